@@ -1,0 +1,35 @@
+"""The Laikago quadruped of ``laikago_walk.txt``: pybullet's ``laikago/laikago_toes.urdf``."""
+
+from __future__ import annotations
+
+from ampkit.characters.spec import CharacterSpec
+
+_LEGS = ("FR", "FL", "RR", "RL")
+#: Joint order of ``laikago_walk.txt`` frames: FR, FL, RR, RL x (hip, upper, lower).
+LAIKAGO_CLIP_JOINTS = tuple(
+    f"{leg}_{j}"
+    for leg in _LEGS
+    for j in ("hip_motor_2_chassis_joint", "upper_leg_2_hip_motor_joint", "lower_leg_2_upper_leg_joint")
+)
+
+LAIKAGO = CharacterSpec(
+    name="laikago",
+    urdf="laikago/laikago_toes.urdf",
+    root_link="chassis",
+    scale=1.0,
+    up_rotation=(1.0, 0.0, 0.0, 0.0),  # the clip is z-up already
+    # Measured: read as w-first, the root would lie on its side; x, y, z, w stands it upright
+    # (and is the order pybullet's own laikago example passes to resetBasePositionAndOrientation).
+    clip_quat_order="xyzw",
+    clip_joints=LAIKAGO_CLIP_JOINTS,
+    # pybullet's laikago example: urdf_angle = direction * clip_angle + offset.
+    clip_hinge_sign=(-1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    clip_hinge_offset=(0.0, -0.7, 0.7) * 4,
+    # The chassis frame is y-up and faces +z with its right side on -x.
+    heading_offset=(0.5, -0.5, -0.5, -0.5),
+    key_bodies=("toeFR", "toeFL", "toeRR", "toeRL"),
+    foot_bodies=("toeFR", "toeFL", "toeRR", "toeRL", "FR_lower_leg", "FL_lower_leg", "RR_lower_leg", "RL_lower_leg"),
+    # pybullet's base position is the chassis inertial frame, which sits off the link origin.
+    clip_root_is_inertial=True,
+    clip_glob="data/motions/laikago_*.txt",
+)

@@ -1,0 +1,58 @@
+"""The ``ampkit`` command line.
+
+Each command is a plain function in the module that owns the work, with typed, documented
+arguments; tyro turns its signature into flags. ``COMMANDS`` maps a command (or a group and a
+command, such as ``motion list``) to ``"module:function"``, imported only when called, so
+``ampkit --help`` stays fast and a command's heavy dependencies load only for that command.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+COMMANDS: dict[str, str] = {
+    "motion list": "ampkit.motion.commands:motion_list",
+    "motion info": "ampkit.motion.commands:motion_info",
+    "motion export": "ampkit.motion.commands:motion_export",
+}
+
+
+def _resolve(target: str) -> Callable[..., Any]:
+    module, _, name = target.partition(":")
+    return getattr(importlib.import_module(module), name)  # type: ignore[no-any-return]
+
+
+def _usage() -> str:
+    lines = ["usage: ampkit COMMAND [ARGS] (ampkit COMMAND --help for its flags)", "", "commands:"]
+    for cmd, target in COMMANDS.items():
+        doc = (_resolve(target).__doc__ or "").strip().splitlines()
+        lines.append(f"  {cmd:<16} {doc[0] if doc else ''}")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Dispatch ``argv`` to a command; returns the process exit code."""
+    import tyro
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    for n in (2, 1):
+        key = " ".join(args[:n])
+        if len(args) >= n and key in COMMANDS:
+            from ampkit.errors import ConfigError, MotionDataError
+
+            fn = _resolve(COMMANDS[key])
+            try:
+                result = tyro.cli(fn, args=args[n:], prog=f"ampkit {key}")
+            except (MotionDataError, ConfigError) as e:
+                print(f"ampkit {key}: error: {e}", file=sys.stderr)
+                return 2
+            return int(result) if isinstance(result, int) else 0
+    print(_usage(), file=sys.stderr if args and args[0] not in ("-h", "--help") else sys.stdout)
+    return 0 if not args or args[0] in ("-h", "--help") else 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

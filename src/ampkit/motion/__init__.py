@@ -1,0 +1,1 @@
+"""Motion data: clip formats, kinematic trees, and the batched motion library."""

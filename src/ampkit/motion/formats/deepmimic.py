@@ -1,0 +1,157 @@
+"""DeepMimic clip files: JSON with ``Loop`` and ``Frames`` (duration, root position, root rotation, joints).
+
+A frame is ``[dt, root_pos(3), root_rot(4), joint_0, joint_1, ...]`` where each joint is a
+quaternion (w, x, y, z) for a ball joint or one angle for a hinge, in the character's clip
+joint order. The character's :class:`~ampkit.characters.CharacterSpec` says how the file's
+frame maps into ampkit's z-up world; this is the only place that mapping is applied.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ampkit import rotations as R
+from ampkit.characters import CHARACTERS, CharacterSpec
+from ampkit.errors import MotionDataError
+from ampkit.motion.clip import MotionClip
+
+#: Largest accepted deviation of a quaternion's norm from 1; within it, quaternions are
+#: renormalised. The shipped clips need a wide band: measured norms run from 0.58 (kick) to
+#: 1.12 (backflip), while a zero or garbage quaternion is far outside it.
+QUAT_NORM_TOL = 0.5
+_LOOP_MODES = {"wrap": True, "none": False, "clamp": False}
+
+
+def frame_layout(spec: CharacterSpec) -> list[tuple[str, int, int]]:
+    """``(field name, start column, width)`` of every field in a frame of ``spec``'s clips."""
+    skel = spec.skeleton()
+    fields = [("duration", 0, 1), ("root position", 1, 3), ("root rotation", 4, 4)]
+    col = 8
+    for jname in spec.clip_joints:
+        kind = skel.joint_kinds[skel.joint_names.index(jname)]
+        width = 4 if kind == "ball" else 1
+        fields.append((f"joint {jname!r}", col, width))
+        col += width
+    return fields
+
+
+def _frame_width(spec: CharacterSpec) -> int:
+    _, start, width = frame_layout(spec)[-1]
+    return start + width
+
+
+def _field_at(layout: list[tuple[str, int, int]], col: int) -> str:
+    return next(name for name, start, width in layout if start <= col < start + width)
+
+
+def load_deepmimic(path: str | Path, character: CharacterSpec | None = None) -> MotionClip:
+    """Read a DeepMimic clip file into a :class:`MotionClip`.
+
+    Args:
+        path: the ``.txt`` (JSON) file.
+        character: the character; default: the registered one whose frame width matches.
+
+    Raises:
+        MotionDataError: missing file, malformed JSON, a frame of the wrong width, NaN/inf,
+            a non-positive duration, or a quaternion whose norm is off by more than
+            :data:`QUAT_NORM_TOL`. The message names the file, the frame and the field.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise MotionDataError(f"{path}: clip file not found")
+    try:
+        doc = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise MotionDataError(f"{path}: malformed JSON ({e}); a DeepMimic clip is an object with 'Loop' and 'Frames'") from e
+    if not isinstance(doc, dict) or not isinstance(doc.get("Frames"), list) or not doc["Frames"]:
+        raise MotionDataError(f"{path}: field 'Frames' must be a non-empty list of frames")
+    frames = doc["Frames"]
+    loop_mode = doc.get("Loop", "none")
+    if loop_mode not in _LOOP_MODES:
+        raise MotionDataError(f"{path}: field 'Loop' is {loop_mode!r}; expected one of {sorted(_LOOP_MODES)}")
+    if character is None:
+        n0 = len(frames[0]) if isinstance(frames[0], list) else -1
+        matches = [c for c in CHARACTERS.values() if _frame_width(c) == n0]
+        if not matches:
+            widths = {c.name: _frame_width(c) for c in CHARACTERS.values()}
+            raise MotionDataError(f"{path}: frame 0 has {n0} values; no character matches (widths: {widths})")
+        character = matches[0]
+    layout = frame_layout(character)
+    width = _frame_width(character)
+    for i, fr in enumerate(frames):
+        if not isinstance(fr, list) or len(fr) != width:
+            got = len(fr) if isinstance(fr, list) else type(fr).__name__
+            raise MotionDataError(
+                f"{path}: frame {i}: expected {width} values for {character.name} "
+                f"(duration, root position, root rotation, {len(character.clip_joints)} joints), got {got}"
+            )
+    try:
+        data = np.asarray(frames, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise MotionDataError(f"{path}: 'Frames' holds a value that is not a number ({e})") from e
+    bad = np.argwhere(~np.isfinite(data))
+    if len(bad):
+        i, c = bad[0]
+        raise MotionDataError(f"{path}: frame {i}: field {_field_at(layout, int(c))} is not finite ({data[i, c]})")
+    if len(data) < 2:
+        raise MotionDataError(f"{path}: needs at least 2 frames, got {len(data)}")
+    dt = data[:-1, 0]
+    if (dt <= 0).any():
+        i = int(np.argmax(dt <= 0))
+        raise MotionDataError(f"{path}: frame {i}: field duration is {dt[i]}; every frame but the last needs > 0")
+    for name, start, w in layout:
+        if w != 4:
+            continue
+        norms = np.linalg.norm(data[:, start : start + 4], axis=1)
+        off = np.abs(norms - 1.0) > QUAT_NORM_TOL
+        if off.any():
+            i = int(np.argmax(off))
+            raise MotionDataError(
+                f"{path}: frame {i}: field {name} has quaternion norm {norms[i]:.4f}; "
+                f"expected 1 within {QUAT_NORM_TOL} (fix the file or renormalise it)"
+            )
+    return _to_clip(path, character, data, _LOOP_MODES[loop_mode], layout)
+
+
+def _to_clip(
+    path: Path, spec: CharacterSpec, data: np.ndarray, loop: bool, layout: list[tuple[str, int, int]]
+) -> MotionClip:
+    """Map validated frame rows ``[T, width]`` into the z-up world and the skeleton's DoF layout."""
+    skel = spec.skeleton()
+    up = np.asarray(spec.up_rotation, dtype=np.float64)
+    root_q = data[:, 4:8]
+    if spec.clip_quat_order == "xyzw":
+        root_q = root_q[:, [3, 0, 1, 2]]
+    root_rot = R.quat_canonical(R.quat_normalize(R.quat_mul(up, R.quat_normalize(root_q))))
+    root_pos = R.quat_rotate(np.broadcast_to(up, (len(data), 4)), data[:, 1:4])
+    if spec.clip_root_is_inertial:
+        com = skel.urdf.links[spec.root_link].com.xyz * spec.scale
+        root_pos = root_pos - R.quat_rotate(root_rot, np.broadcast_to(com, root_pos.shape))
+    sign, offset = spec.clip_hinge_transform()
+    dof = np.zeros((len(data), skel.num_dof))
+    filled = np.zeros(skel.num_dof, dtype=bool)
+    for k, (_, start, width) in enumerate(layout[3:]):
+        b = skel.joint_names.index(spec.clip_joints[k])
+        off = skel.dof_offsets[b]
+        if width == 4:
+            dof[:, off : off + 3] = R.quat_to_exp_map(R.quat_normalize(data[:, start : start + 4]))
+            filled[off : off + 3] = True
+        else:
+            dof[:, off] = sign[k] * data[:, start] + offset[k]
+            filled[off] = True
+    if not filled.all():
+        missing = [n for n, c, o in zip(skel.joint_names, skel.dof_counts, skel.dof_offsets, strict=True) if c and not filled[o]]
+        raise MotionDataError(f"{path}: character {spec.name} has joints {missing} that clip frames do not store")
+    return MotionClip(
+        name=path.stem,
+        source=str(path),
+        character=spec,
+        loop=loop,
+        frame_dt=data[:-1, 0].copy(),
+        root_pos=root_pos,
+        root_rot=root_rot,
+        dof_pos=dof,
+    )
