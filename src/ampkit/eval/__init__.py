@@ -1,0 +1,1 @@
+"""Discriminator-free evaluation: motion and pose metrics, renders and plots."""
