@@ -46,7 +46,9 @@ def clip_info(clip: MotionClip) -> dict[str, object]:
     }
 
 
-def motion_info(clip: Annotated[str, tyro.conf.Positional], json_out: Annotated[bool, tyro.conf.arg(name="json")] = False) -> None:
+def motion_info(
+    clip: Annotated[str, tyro.conf.Positional], json_out: Annotated[bool, tyro.conf.arg(name="json")] = False
+) -> None:
     """Show a clip's frames, fps, duration, loop mode, DoF and joint names.
 
     Args:
@@ -69,11 +71,11 @@ def export_arrays(clip: MotionClip, fps: float) -> dict[str, np.ndarray]:
     times = torch.arange(n, dtype=torch.float64) / fps
     s = lib.sample(torch.zeros(n, dtype=torch.long), times)
     skel = lib.skeleton
-    arrays = {k: v.numpy() for k, v in s.as_dict().items()}
+    arrays: dict[str, np.ndarray] = {k: v.numpy() for k, v in s.as_dict().items()}
     arrays.update(
-        fps=np.float64(fps),
-        character=np.str_(clip.character.name),
-        loop=np.bool_(clip.loop),
+        fps=np.asarray(fps, dtype=np.float64),
+        character=np.asarray(clip.character.name),
+        loop=np.asarray(clip.loop),
         body_names=np.array(skel.body_names),
         joint_names=np.array(skel.dof_joint_names),
     )

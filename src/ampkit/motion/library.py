@@ -69,7 +69,9 @@ class MotionLibrary:
             raise MotionDataError("MotionLibrary needs at least one clip")
         chars = {c.character.name for c in loaded}
         if len(chars) != 1:
-            raise MotionDataError(f"MotionLibrary clips animate different characters {sorted(chars)}; use one library each")
+            raise MotionDataError(
+                f"MotionLibrary clips animate different characters {sorted(chars)}; use one library each"
+            )
         self.clips = loaded
         self.character: CharacterSpec = loaded[0].character
         self.skeleton = self.character.skeleton()
@@ -78,7 +80,9 @@ class MotionLibrary:
         durations = np.array([c.duration for c in loaded])
         w = durations if weights is None else np.asarray(weights, dtype=np.float64)
         if w.shape != durations.shape or (w < 0).any() or w.sum() <= 0:
-            raise MotionDataError(f"weights must be {len(loaded)} non-negative numbers with a positive sum, got {weights}")
+            raise MotionDataError(
+                f"weights must be {len(loaded)} non-negative numbers with a positive sum, got {weights}"
+            )
 
         def t(x: np.ndarray) -> torch.Tensor:
             return torch.as_tensor(np.asarray(x), dtype=dtype, device=self.device)
@@ -97,7 +101,9 @@ class MotionLibrary:
         # between clips keep searchsorted from ever crossing into a neighbour.
         base = np.concatenate(([0.0], np.cumsum(durations + 1.0)[:-1]))
         self.frame_time = torch.as_tensor(
-            np.concatenate([b + c.frame_times for b, c in zip(base, loaded, strict=True)]), dtype=torch.float64, device=self.device
+            np.concatenate([b + c.frame_times for b, c in zip(base, loaded, strict=True)]),
+            dtype=torch.float64,
+            device=self.device,
         )
         offsets = np.stack([c.root_pos[-1] - c.root_pos[0] if c.loop else np.zeros(3) for c in loaded])
         offsets[:, 2] = 0.0
@@ -110,7 +116,9 @@ class MotionLibrary:
         self.clip_weights = torch.as_tensor(w / w.sum(), dtype=torch.float64, device=self.device)
         self._ball = [i for i, k in enumerate(self.skeleton.joint_kinds) if k == "ball"]
         self._ball_dofs = torch.as_tensor(
-            [self.skeleton.dof_offsets[i] + k for i in self._ball for k in range(3)], dtype=torch.long, device=self.device
+            [self.skeleton.dof_offsets[i] + k for i in self._ball for k in range(3)],
+            dtype=torch.long,
+            device=self.device,
         )
 
     @property
@@ -132,7 +140,9 @@ class MotionLibrary:
         u = torch.rand(clip_ids.shape, dtype=torch.float64, generator=generator).to(self.device)
         return u * self.clip_duration[clip_ids]
 
-    def frame_blend(self, clip_ids: torch.Tensor, times: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def frame_blend(
+        self, clip_ids: torch.Tensor, times: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Where each time falls.
 
         Args:
@@ -179,7 +189,9 @@ class MotionLibrary:
         dof_pos = lerp(self.dof_pos)
         joint_rot = self.skeleton.joint_quats(dof_pos)
         if self._ball:
-            ball = R.quat_slerp(self.joint_rot[f][:, self._ball], self.joint_rot[g][:, self._ball], a.expand(-1, len(self._ball)))
+            ball = R.quat_slerp(
+                self.joint_rot[f][:, self._ball], self.joint_rot[g][:, self._ball], a.expand(-1, len(self._ball))
+            )
             joint_rot[:, self._ball] = ball
             dof_pos[:, self._ball_dofs] = R.quat_to_exp_map(ball).reshape(len(f), -1)
         body_pos, body_rot = self.skeleton.forward_kinematics_quats(root_pos, root_rot, joint_rot)

@@ -170,7 +170,7 @@ def load_urdf(path: str | Path) -> URDFModel:
                 inertia = np.array(
                     [[g["ixx"], g["ixy"], g["ixz"]], [g["ixy"], g["iyy"], g["iyz"]], [g["ixz"], g["iyz"], g["izz"]]]
                 )
-        cols = tuple(g for c in el.findall("collision") if (g := _geometry(c, where)) is not None)
+        cols = tuple(geom for c in el.findall("collision") if (geom := _geometry(c, where)) is not None)
         links[name] = Link(name, mass, com, inertia, cols)
     joints = []
     for el in root.findall("joint"):

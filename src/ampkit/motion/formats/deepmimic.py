@@ -65,7 +65,9 @@ def load_deepmimic(path: str | Path, character: CharacterSpec | None = None) -> 
     try:
         doc = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise MotionDataError(f"{path}: malformed JSON ({e}); a DeepMimic clip is an object with 'Loop' and 'Frames'") from e
+        raise MotionDataError(
+            f"{path}: malformed JSON ({e}); a DeepMimic clip is an object with 'Loop' and 'Frames'"
+        ) from e
     if not isinstance(doc, dict) or not isinstance(doc.get("Frames"), list) or not doc["Frames"]:
         raise MotionDataError(f"{path}: field 'Frames' must be a non-empty list of frames")
     frames = doc["Frames"]
@@ -143,7 +145,11 @@ def _to_clip(
             dof[:, off] = sign[k] * data[:, start] + offset[k]
             filled[off] = True
     if not filled.all():
-        missing = [n for n, c, o in zip(skel.joint_names, skel.dof_counts, skel.dof_offsets, strict=True) if c and not filled[o]]
+        missing = [
+            n
+            for n, c, o in zip(skel.joint_names, skel.dof_counts, skel.dof_offsets, strict=True)
+            if c and not filled[o]
+        ]
         raise MotionDataError(f"{path}: character {spec.name} has joints {missing} that clip frames do not store")
     return MotionClip(
         name=path.stem,

@@ -77,14 +77,18 @@ def load_npz(path: str | Path, character: CharacterSpec | None = None) -> Motion
             arrays[key] = a
         names = tuple(str(n) for n in z["joint_names"])
         if names != skel.dof_joint_names:
-            raise MotionDataError(f"{path}: field 'joint_names' {names} does not match {character.name}'s {skel.dof_joint_names}")
+            raise MotionDataError(
+                f"{path}: field 'joint_names' {names} does not match {character.name}'s {skel.dof_joint_names}"
+            )
         loop = bool(z["loop"]) if "loop" in z.files else False
     if t < 2:
         raise MotionDataError(f"{path}: needs at least 2 frames, got {t}")
     norms = np.linalg.norm(arrays["root_rot"], axis=-1)
     if (np.abs(norms - 1) > 0.02).any():
         i = int(np.argmax(np.abs(norms - 1) > 0.02))
-        raise MotionDataError(f"{path}: frame {i}: field 'root_rot' has norm {norms[i]:.4f}; expected a unit quaternion")
+        raise MotionDataError(
+            f"{path}: frame {i}: field 'root_rot' has norm {norms[i]:.4f}; expected a unit quaternion"
+        )
     return MotionClip(
         name=path.stem,
         source=str(path),
