@@ -187,7 +187,7 @@ class MotionLibrary:
         root_pos = lerp(self.root_pos) + cycle.to(self.dtype)[:, None] * self.clip_offset[clip_ids]
         root_rot = R.quat_slerp(self.root_rot[f], self.root_rot[g], a[:, 0])
         dof_pos = lerp(self.dof_pos)
-        joint_rot = self.skeleton.joint_quats(dof_pos)
+        joint_rot = self.skeleton.joint_quats(dof_pos, include_ball=False)
         if self._ball:
             ball = R.quat_slerp(
                 self.joint_rot[f][:, self._ball], self.joint_rot[g][:, self._ball], a.expand(-1, len(self._ball))

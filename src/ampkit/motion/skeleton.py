@@ -82,11 +82,12 @@ class Skeleton:
         except ValueError:
             raise KeyError(f"no body {name!r}; bodies are {list(self.body_names)}") from None
 
-    def joint_quats(self, dof_pos: torch.Tensor) -> torch.Tensor:
+    def joint_quats(self, dof_pos: torch.Tensor, include_ball: bool = True) -> torch.Tensor:
         """Local joint rotations (identity for root and fixed joints).
 
         Args:
             dof_pos: ``[B, ndof]`` joint coordinates.
+            include_ball: if False, leave ball joints at identity (for callers that fill them).
 
         Returns:
             ``[B, nbody, 4]`` rotation of each body relative to its joint origin frame.
@@ -96,7 +97,7 @@ class Skeleton:
         out[..., 0] = 1.0
         axes = torch.as_tensor(self.hinge_axis, dtype=dof_pos.dtype, device=dof_pos.device)
         for i, (kind, off) in enumerate(zip(self.joint_kinds, self.dof_offsets, strict=True)):
-            if kind == "ball":
+            if kind == "ball" and include_ball:
                 out[:, i] = R.exp_map_to_quat(dof_pos[:, off : off + 3])
             elif kind == "hinge":
                 out[:, i] = R.quat_from_axis_angle(axes[i].expand(b, 3), dof_pos[:, off])
@@ -153,12 +154,14 @@ class Skeleton:
         dtype = root_pos.dtype
         local_pos = torch.as_tensor(self.local_pos, dtype=dtype, device=root_pos.device)
         local_rot = torch.as_tensor(self.local_rot, dtype=dtype, device=root_pos.device)
+        identity = np.all(self.local_rot == np.array([1.0, 0.0, 0.0, 0.0]), axis=-1)
         pos: list[torch.Tensor] = [root_pos]
         rot: list[torch.Tensor] = [root_rot]
         for i in range(1, self.num_bodies):
             p = self.parents[i]
             pos.append(pos[p] + R.quat_rotate(rot[p], local_pos[i].expand_as(root_pos)))
-            rot.append(R.quat_mul(R.quat_mul(rot[p], local_rot[i].expand_as(root_rot)), joint_rot[:, i]))
+            frame = rot[p] if identity[i] else R.quat_mul(rot[p], local_rot[i].expand_as(root_rot))
+            rot.append(R.quat_mul(frame, joint_rot[:, i]))
         return torch.stack(pos, dim=1), torch.stack(rot, dim=1)
 
     def dof_velocity(self, dof0: torch.Tensor, dof1: torch.Tensor, dt: torch.Tensor) -> torch.Tensor:
