@@ -1,1 +1,5 @@
-"""Discriminator-free evaluation: motion and pose metrics, renders and plots."""
+"""Discriminator-free evaluation: style-fidelity and pose metrics as pure functions."""
+
+from ampkit.eval.metrics import frechet_distance, gaussian_fit, style_distance
+
+__all__ = ["frechet_distance", "gaussian_fit", "style_distance"]

@@ -1,0 +1,66 @@
+"""The discriminator: an MLP over a K-frame feature window with its own running feature normaliser."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+from ampkit.adversarial.normalizer import RunningNormalizer
+
+
+def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: type[nn.Module] = nn.ReLU) -> nn.Sequential:
+    """A plain MLP: Linear-activation pairs over ``hidden``, then a Linear to ``out_dim``."""
+    layers: list[nn.Module] = []
+    d = in_dim
+    for h in hidden:
+        layers += [nn.Linear(d, h), activation()]
+        d = h
+    layers.append(nn.Linear(d, out_dim))
+    return nn.Sequential(*layers)
+
+
+class Discriminator(nn.Module):
+    """``D(window) -> logit``: normalise the raw features, then an MLP to one output.
+
+    The normaliser is part of the module so its statistics are saved with it. Penalties that
+    need the normalised inputs call :meth:`normalize` and :meth:`logits_from_normalized`.
+    """
+
+    def __init__(self, input_dim: int, hidden: Sequence[int] = (1024, 512), init_output_scale: float = 1.0) -> None:
+        """Build the network.
+
+        Args:
+            input_dim: length of a flattened K-frame feature window.
+            hidden: hidden layer widths (ReLU).
+            init_output_scale: uniform init range of the logit layer's weights (AMP uses 1.0).
+        """
+        super().__init__()
+        self.normalizer = RunningNormalizer(input_dim)
+        self.trunk = mlp(input_dim, hidden[:-1], hidden[-1]) if hidden else nn.Identity()
+        width = hidden[-1] if hidden else input_dim
+        self.act = nn.ReLU() if hidden else nn.Identity()
+        self.logit = nn.Linear(width, 1)
+        nn.init.uniform_(self.logit.weight, -init_output_scale, init_output_scale)
+        nn.init.zeros_(self.logit.bias)
+
+    def normalize(self, x: torch.Tensor) -> torch.Tensor:
+        """``[B, D]`` raw features -> ``[B, D]`` normalised features."""
+        return self.normalizer(x)
+
+    def logits_from_normalized(self, z: torch.Tensor) -> torch.Tensor:
+        """``[B, D]`` normalised features -> ``[B]`` logits."""
+        return self.logit(self.act(self.trunk(z))).squeeze(-1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """``[B, D]`` raw features -> ``[B]`` logits."""
+        return self.logits_from_normalized(self.normalize(x))
+
+    def logit_weight(self) -> torch.Tensor:
+        """``[1, H]`` weights of the output layer (for logit regularisation)."""
+        return self.logit.weight
+
+    def weights(self) -> list[torch.Tensor]:
+        """Every linear layer's weight matrix, output layer included (for weight decay)."""
+        return [m.weight for m in self.modules() if isinstance(m, nn.Linear)]

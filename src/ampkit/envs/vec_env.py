@@ -1,0 +1,50 @@
+"""The batched environment contract that the trainer needs, and nothing more.
+
+``step`` returns ``(obs, rewards, dones, extras)``. ``dones`` is termination *or* time-out;
+``extras`` carries:
+
+- ``"time_outs"``: ``[N]`` bool, the episode was cut by the time limit (bootstrap from it);
+- ``"amp_obs"``: ``[N, amp_obs_dim]`` the AMP feature window ending at the state this step
+  reached, taken *before* any reset (so a terminal transition keeps its own final frame);
+- ``"terminal_obs"``: ``[N, obs_dim]`` the policy observation of that state before reset
+  (equal to ``obs`` where the episode goes on), for time-out bootstrapping.
+
+Reset environments are reset inside ``step``; their AMP history is refilled from the reference
+so the next window holds no frames of the previous episode.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import torch
+
+
+@runtime_checkable
+class VecEnv(Protocol):
+    """``N`` environments stepped together with torch tensors."""
+
+    num_envs: int
+    """``N``."""
+    obs_dim: int
+    """Policy observation size."""
+    action_dim: int
+    """Action size."""
+    amp_obs_dim: int
+    """Length of a flattened AMP feature window (``K * F``)."""
+    max_episode_length: int
+    """Time limit in control steps."""
+    dt: float
+    """Control step in seconds."""
+
+    def reset(self) -> torch.Tensor:
+        """Reset every environment; returns ``[N, obs_dim]`` observations."""
+        ...
+
+    def step(self, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+        """Apply ``[N, action_dim]`` actions; returns ``(obs, task_rewards [N], dones [N], extras)``."""
+        ...
+
+    def sample_reference_amp_obs(self, n: int) -> torch.Tensor:
+        """``[n, amp_obs_dim]`` feature windows drawn from the reference motions."""
+        ...

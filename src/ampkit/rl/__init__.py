@@ -1,0 +1,1 @@
+"""Reinforcement learning: GAE, PPO, rollout storage and a Gaussian actor-critic."""

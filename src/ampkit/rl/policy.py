@@ -1,0 +1,73 @@
+"""A Gaussian actor-critic with running observation normalisation and a state-independent log-std."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+from ampkit.adversarial.networks import mlp
+from ampkit.adversarial.normalizer import RunningNormalizer
+
+
+class ActorCritic(nn.Module):
+    """``pi(a|s) = N(mu(s), diag(exp(log_std)^2))`` and ``V(s)``, separate MLPs on normalised observations."""
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        actor_hidden: Sequence[int] = (256, 256),
+        critic_hidden: Sequence[int] = (256, 256),
+        init_log_std: float = -1.0,
+        learn_std: bool = True,
+    ) -> None:
+        """Build the actor and critic.
+
+        Args:
+            obs_dim: observation size.
+            action_dim: action size.
+            actor_hidden: actor MLP widths (ELU).
+            critic_hidden: critic MLP widths (ELU).
+            init_log_std: initial log standard deviation of every action dimension.
+            learn_std: whether the log-std is trained (otherwise fixed).
+        """
+        super().__init__()
+        self.obs_norm = RunningNormalizer(obs_dim)
+        self.actor = mlp(obs_dim, actor_hidden, action_dim, nn.ELU)
+        self.critic = mlp(obs_dim, critic_hidden, 1, nn.ELU)
+        nn.init.uniform_(self.actor[-1].weight, -0.01, 0.01)
+        nn.init.zeros_(self.actor[-1].bias)
+        self.log_std = nn.Parameter(torch.full((action_dim,), float(init_log_std)), requires_grad=learn_std)
+
+    def distribution(self, obs: torch.Tensor) -> torch.distributions.Normal:
+        """The action distribution at ``[B, obs_dim]`` raw observations (normalised inside)."""
+        mu = self.actor(self.obs_norm(obs))
+        return torch.distributions.Normal(mu, self.log_std.exp().expand_as(mu))
+
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        """``[B, obs_dim]`` -> ``[B]`` state values."""
+        return self.critic(self.obs_norm(obs)).squeeze(-1)
+
+    def act(
+        self, obs: torch.Tensor, deterministic: bool = False, generator: torch.Generator | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Sample actions (from ``generator``): returns ``(actions [B, A], log_probs [B], values [B])``."""
+        dist = self.distribution(obs)
+        if deterministic:
+            a = dist.mean
+        else:
+            a = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=generator, dtype=dist.mean.dtype)
+        return a, dist.log_prob(a).sum(-1), self.value(obs)
+
+    def evaluate(self, obs: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(log_probs [B], entropy [B], values [B])`` of given actions."""
+        dist = self.distribution(obs)
+        return dist.log_prob(actions).sum(-1), dist.entropy().sum(-1), self.value(obs)
+
+
+def gaussian_entropy(log_std: torch.Tensor) -> torch.Tensor:
+    """Entropy of a diagonal Gaussian, ``sum(log_std) + 0.5 A (1 + log 2 pi)``: ``[A] -> []``."""
+    return log_std.sum() + 0.5 * log_std.shape[-1] * (1.0 + math.log(2 * math.pi))

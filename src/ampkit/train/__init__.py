@@ -1,0 +1,1 @@
+"""Training: configs, the trainer loop, checkpoints, logging and the CLI commands."""

@@ -1,0 +1,227 @@
+"""Frozen, validated training configs. Defaults follow DESIGN.md section 4; environments override them."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ampkit.adversarial.objective import DISC_LOSSES
+from ampkit.adversarial.rewards import STYLE_REWARD_KINDS
+from ampkit.errors import ConfigError
+
+
+def _check(cond: bool, name: str, fix: str) -> None:
+    if not cond:
+        raise ConfigError(f"{name}: {fix}")
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """Policy optimisation (PPO) and the actor-critic."""
+
+    learning_rate: float = 3e-4
+    """Adam step size of the policy and value networks (their own optimiser)."""
+    gamma: float = 0.99
+    """Discount (0.99 for tasks; 0.95 for single-clip imitation)."""
+    lam: float = 0.95
+    """GAE lambda."""
+    clip: float = 0.2
+    """Surrogate ratio clip range."""
+    value_clip: float | None = 0.2
+    """Value prediction clip range around the old values; None turns value clipping off."""
+    value_coef: float = 1.0
+    """Weight of the value loss."""
+    entropy_coef: float = 0.0
+    """Weight of the entropy bonus."""
+    epochs: int = 5
+    """Passes over each rollout."""
+    minibatches: int = 4
+    """Minibatches per pass."""
+    max_grad_norm: float = 1.0
+    """Global gradient-norm clip of the policy update."""
+    target_kl: float | None = None
+    """If set, the learning rate adapts to hold the approximate KL near this value."""
+    actor_hidden: tuple[int, ...] = (1024, 512)
+    """Actor MLP widths."""
+    critic_hidden: tuple[int, ...] = (1024, 512)
+    """Critic MLP widths."""
+    init_log_std: float = -2.9
+    """Initial log standard deviation of the Gaussian policy (AMP: -2.9, a fixed std of 0.055)."""
+    learn_std: bool = False
+    """Whether the log-std is trained."""
+
+    def __post_init__(self) -> None:
+        _check(self.learning_rate > 0, "ppo.learning_rate", "must be positive, e.g. 3e-4")
+        _check(0 < self.gamma <= 1, "ppo.gamma", "must lie in (0, 1]")
+        _check(0 <= self.lam <= 1, "ppo.lam", "must lie in [0, 1]")
+        _check(self.clip > 0, "ppo.clip", "must be positive, e.g. 0.2")
+        _check(self.value_clip is None or self.value_clip > 0, "ppo.value_clip", "must be positive or None")
+        _check(self.epochs >= 1 and self.minibatches >= 1, "ppo.epochs/minibatches", "must be at least 1")
+        _check(self.max_grad_norm > 0, "ppo.max_grad_norm", "must be positive")
+        _check(self.target_kl is None or self.target_kl > 0, "ppo.target_kl", "must be positive or None")
+
+
+@dataclass(frozen=True)
+class AMPConfig:
+    """The discriminator, its regularisers, the style reward and the reward mix."""
+
+    enabled: bool = True
+    """Train a discriminator and add its style reward; False gives task-only PPO."""
+    hidden: tuple[int, ...] = (1024, 512)
+    """Discriminator MLP widths (ReLU)."""
+    loss: str = "bce"
+    """Discriminator loss: bce, lsgan (targets +1/-1, paper), lsgan_vibe (1/0) or wasserstein."""
+    reward_kind: str = "gail"
+    """Style reward: gail (-log(max(1-sigmoid(d), 1e-4))), lsgan (max(0, 1-0.25(d-1)^2)) or log_d."""
+    reward_scale: float = 2.0
+    """Multiplier of the style reward."""
+    w_task: float = 0.5
+    """Weight of the task reward in ``w_task * r_task + w_style * r_style``."""
+    w_style: float = 0.5
+    """Weight of the style reward."""
+    grad_penalty: float = 5.0
+    """Weight of the gradient penalty on real samples w.r.t. normalised features (the paper uses 10)."""
+    logit_reg: float = 0.05
+    """Weight of the squared logit-layer weights."""
+    weight_decay: float = 1e-4
+    """Weight of the squared weights of every discriminator layer."""
+    learning_rate: float = 1e-4
+    """Adam step size of the discriminator (its own optimiser, never shared with the policy)."""
+    updates_per_ppo_step: float = 1.0
+    """Discriminator gradient steps per PPO minibatch step (1.0 = one to one)."""
+    batch_size: int = 0
+    """Samples per discriminator batch, real and fake each; 0 uses the PPO minibatch size."""
+    replay_capacity: int = 100_000
+    """Entries in the replay buffer of policy features."""
+    replay_fraction: float = 0.5
+    """Fraction of each fake batch drawn from the replay buffer (the rest from the fresh rollout)."""
+
+    def __post_init__(self) -> None:
+        _check(self.loss in DISC_LOSSES, "amp.loss", f"use one of {DISC_LOSSES}")
+        _check(self.reward_kind in STYLE_REWARD_KINDS, "amp.reward_kind", f"use one of {STYLE_REWARD_KINDS}")
+        _check(len(self.hidden) >= 1 and min(self.hidden) > 0, "amp.hidden", "give at least one positive width")
+        _check(self.reward_scale > 0, "amp.reward_scale", "must be positive")
+        _check(self.w_task >= 0 and self.w_style >= 0, "amp.w_task/w_style", "must be non-negative")
+        for name in ("grad_penalty", "logit_reg", "weight_decay"):
+            _check(getattr(self, name) >= 0, f"amp.{name}", "must be non-negative")
+        _check(self.learning_rate > 0, "amp.learning_rate", "must be positive")
+        _check(self.updates_per_ppo_step > 0, "amp.updates_per_ppo_step", "must be positive")
+        _check(self.batch_size >= 0, "amp.batch_size", "must be >= 0 (0: the PPO minibatch size)")
+        _check(self.replay_capacity > 0, "amp.replay_capacity", "must be positive, e.g. 100000")
+        _check(0 <= self.replay_fraction <= 1, "amp.replay_fraction", "must lie in [0, 1]")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run."""
+
+    env: str = "toy-style"
+    """Registered environment name (see ``ampkit envs``)."""
+    total_steps: int = 200_000
+    """Environment steps (summed over all environments) to train for."""
+    seed: int = 0
+    """Seed of networks, sampling and the environment."""
+    num_envs: int = 64
+    """Environments stepped together."""
+    rollout_steps: int = 32
+    """Steps per environment per PPO iteration."""
+    log_every: int = 1
+    """Iterations between log lines."""
+    checkpoint_every: int = 50
+    """Iterations between checkpoints (one is always written at the end)."""
+    threads: int = 1
+    """torch CPU threads."""
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    """Policy optimisation."""
+    amp: AMPConfig = field(default_factory=AMPConfig)
+    """Adversarial motion prior."""
+
+    def __post_init__(self) -> None:
+        _check(self.total_steps > 0, "total_steps", "must be positive")
+        _check(self.num_envs >= 1, "num_envs", "must be at least 1")
+        _check(self.rollout_steps >= 1, "rollout_steps", "must be at least 1")
+        _check(self.log_every >= 1 and self.checkpoint_every >= 1, "log_every/checkpoint_every", "must be >= 1")
+        _check(self.threads >= 1, "threads", "must be at least 1")
+        _check(
+            (self.num_envs * self.rollout_steps) // self.ppo.minibatches >= 1,
+            "ppo.minibatches",
+            f"must not exceed num_envs * rollout_steps = {self.num_envs * self.rollout_steps}",
+        )
+
+    @property
+    def steps_per_iteration(self) -> int:
+        """Environment steps collected per PPO iteration."""
+        return self.num_envs * self.rollout_steps
+
+    @property
+    def iterations(self) -> int:
+        """PPO iterations needed to reach ``total_steps`` (at least one)."""
+        return max(1, -(-self.total_steps // self.steps_per_iteration))
+
+
+def with_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
+    """A copy of a (nested) frozen config with dotted fields replaced, e.g. ``{"ppo.gamma": 0.95}``."""
+    direct: dict[str, Any] = {}
+    nested: dict[str, dict[str, Any]] = {}
+    names = {f.name for f in dataclasses.fields(cfg)}
+    for key, value in overrides.items():
+        head, _, rest = key.partition(".")
+        if head not in names:
+            raise ConfigError(f"{type(cfg).__name__} has no field {head!r} (from override {key!r})")
+        if rest:
+            nested.setdefault(head, {})[rest] = value
+        else:
+            direct[head] = value
+    for head, sub in nested.items():
+        direct[head] = with_overrides(direct.get(head, getattr(cfg, head)), sub)
+    return dataclasses.replace(cfg, **direct)
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    """A JSON-ready dict of a config (tuples become lists)."""
+    return dataclasses.asdict(cfg)
+
+
+def _coerce(tp: Any, value: Any) -> Any:
+    if dataclasses.is_dataclass(tp) and isinstance(value, dict):
+        return from_dict(tp, value)  # type: ignore[arg-type]
+    origin = typing.get_origin(tp)
+    if origin is tuple and isinstance(value, list):
+        return tuple(value)
+    if origin in (typing.Union, types.UnionType):
+        for arg in typing.get_args(tp):
+            if arg is not type(None) and value is not None:
+                return _coerce(arg, value)
+    return value
+
+
+def from_dict(cls: type[Any], data: dict[str, Any]) -> Any:
+    """Rebuild a config from :func:`to_dict` output; unknown keys raise ConfigError."""
+    hints = typing.get_type_hints(cls)
+    known = {f.name for f in dataclasses.fields(cls)}
+    extra = set(data) - known
+    if extra:
+        raise ConfigError(f"{cls.__name__}: unknown config fields {sorted(extra)}")
+    return cls(**{k: _coerce(hints[k], v) for k, v in data.items()})
+
+
+def save_config(cfg: TrainConfig, path: str | Path) -> None:
+    """Write ``cfg`` as JSON to ``path``."""
+    Path(path).write_text(json.dumps(to_dict(cfg), indent=2) + "\n")
+
+
+def load_config(path: str | Path) -> TrainConfig:
+    """Read a :class:`TrainConfig` written by :func:`save_config`."""
+    p = Path(path)
+    try:
+        data = json.loads(p.read_text())
+    except FileNotFoundError as e:
+        raise ConfigError(f"{p}: no config file here; pass a run directory written by `ampkit train`") from e
+    except json.JSONDecodeError as e:
+        raise ConfigError(f"{p}: not valid JSON ({e})") from e
+    return from_dict(TrainConfig, data)  # type: ignore[no-any-return]

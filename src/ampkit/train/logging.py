@@ -1,0 +1,78 @@
+"""Run logging: TensorBoard scalars, a JSON-lines log, and a rich progress bar."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from types import TracebackType
+
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+
+def summary_line(stats: dict[str, float]) -> str:
+    """The short live summary shown beside the progress bar."""
+
+    def g(key: str) -> float:
+        return stats.get(key, float("nan"))
+
+    return (
+        f"{g('perf/steps_per_s'):7.0f} steps/s | task r {g('reward/task'):+.3f} | style r {g('reward/style'):.3f} | "
+        f"disc acc real {g('disc/acc_real'):.2f} fake {g('disc/acc_fake'):.2f} | "
+        f"style dist {g('eval/style_distance'):.3f}"
+    )
+
+
+class RunLogger:
+    """Writes scalars to TensorBoard (``run_dir/tb``) and ``run_dir/metrics.jsonl``, and drives a progress bar."""
+
+    def __init__(self, run_dir: str | Path | None, total_steps: int, progress: bool = True) -> None:
+        """Open the writers; ``run_dir=None`` logs nowhere but the progress bar."""
+        self.run_dir = Path(run_dir) if run_dir is not None else None
+        self.writer = None
+        self.jsonl = None
+        if self.run_dir is not None:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+            self.writer = SummaryWriter(str(self.run_dir / "tb"))
+            self.jsonl = (self.run_dir / "metrics.jsonl").open("a")
+        self.progress: Progress | None = None
+        if progress:
+            self.progress = Progress(
+                TextColumn("[bold]train"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                TextColumn("{task.fields[summary]}"),
+            )  # fmt: skip
+            self.task = self.progress.add_task("train", total=total_steps, summary="")
+
+    def __enter__(self) -> RunLogger:
+        if self.progress is not None:
+            self.progress.start()
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+    def log(self, step: int, stats: dict[str, float]) -> None:
+        """Record ``stats`` at environment step ``step``."""
+        if self.writer is not None:
+            for k, v in stats.items():
+                self.writer.add_scalar(k, v, step)
+        if self.jsonl is not None:
+            self.jsonl.write(json.dumps({"step": step, **stats}) + "\n")
+            self.jsonl.flush()
+        if self.progress is not None:
+            self.progress.update(self.task, completed=step, summary=summary_line(stats))
+
+    def close(self) -> None:
+        """Flush and close everything."""
+        if self.progress is not None:
+            self.progress.stop()
+            self.progress = None
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+        if self.jsonl is not None:
+            self.jsonl.close()
+            self.jsonl = None

@@ -1,0 +1,232 @@
+"""The training loop, and the only place that sequences it.
+
+collect -> features -> discriminator update -> rewards ``w_task r_task + w_style r_style`` ->
+GAE and PPO update -> observation statistics -> log -> checkpoint.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from ampkit.adversarial.networks import Discriminator
+from ampkit.adversarial.objective import discriminator_objective
+from ampkit.adversarial.replay import FeatureReplayBuffer
+from ampkit.adversarial.rewards import combine_rewards, style_reward
+from ampkit.envs import VecEnv, get_env
+from ampkit.eval.metrics import style_distance
+from ampkit.rl.gae import compute_gae
+from ampkit.rl.policy import ActorCritic
+from ampkit.rl.ppo import PPOHyper, ppo_update
+from ampkit.rl.storage import RolloutStorage
+from ampkit.train.checkpoint import save_checkpoint
+from ampkit.train.config import TrainConfig
+from ampkit.train.logging import RunLogger
+
+
+def build_policy(cfg: TrainConfig, env: VecEnv) -> ActorCritic:
+    """The actor-critic that ``cfg`` describes for ``env``."""
+    p = cfg.ppo
+    return ActorCritic(env.obs_dim, env.action_dim, p.actor_hidden, p.critic_hidden, p.init_log_std, p.learn_std)
+
+
+class Trainer:
+    """AMP (or, with ``amp.enabled=False``, task-only) PPO on one registered environment."""
+
+    def __init__(self, cfg: TrainConfig, run_dir: str | Path | None = None, env: VecEnv | None = None) -> None:
+        """Seed everything, build the environment, the networks and their two separate optimisers."""
+        self.cfg = cfg
+        self.run_dir = Path(run_dir) if run_dir is not None else None
+        torch.set_num_threads(cfg.threads)
+        torch.set_flush_denormal(True)
+        torch.manual_seed(cfg.seed)
+        self.gen = torch.Generator().manual_seed(cfg.seed + 1)
+        self.env = env if env is not None else get_env(cfg.env).make(cfg.num_envs, cfg.seed)
+        e = self.env
+        self.policy = build_policy(cfg, e)
+        self.policy_opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.ppo.learning_rate)
+        self.disc: Discriminator | None = None
+        self.disc_opt: torch.optim.Optimizer | None = None
+        if cfg.amp.enabled:
+            self.disc = Discriminator(e.amp_obs_dim, cfg.amp.hidden)
+            self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.amp.learning_rate)
+            self.replay = FeatureReplayBuffer(cfg.amp.replay_capacity, e.amp_obs_dim)
+        self.storage = RolloutStorage(cfg.rollout_steps, e.num_envs, e.obs_dim, e.action_dim, e.amp_obs_dim)
+        p = cfg.ppo
+        self.hp = PPOHyper(
+            p.epochs, p.minibatches, p.clip, p.value_clip, p.value_coef, p.entropy_coef, p.max_grad_norm, p.target_kl
+        )
+        self.obs = e.reset()
+        self.ep_return = torch.zeros(e.num_envs)
+        self.ep_length = torch.zeros(e.num_envs)
+        self.steps = 0
+        self.iteration = 0
+
+    # --- phases ----------------------------------------------------------------------------
+    @torch.no_grad()
+    def collect(self) -> dict[str, float]:
+        """Step the environments ``rollout_steps`` times with the current policy into the storage."""
+        st, env = self.storage, self.env
+        st.clear()
+        finished_r: list[torch.Tensor] = []
+        finished_l: list[torch.Tensor] = []
+        for _ in range(st.num_steps):
+            actions, log_probs, values = self.policy.act(self.obs, generator=self.gen)
+            next_obs, task_r, dones, extras = env.step(actions)
+            next_values = self.policy.value(extras["terminal_obs"])
+            terminated = dones & ~extras["time_outs"]
+            st.add(
+                obs=self.obs, actions=actions, log_probs=log_probs, values=values, next_values=next_values,
+                task_rewards=task_r, terminated=terminated, dones=dones, amp_obs=extras["amp_obs"],
+            )  # fmt: skip
+            self.ep_return += task_r
+            self.ep_length += 1
+            finished_r.append(self.ep_return[dones])
+            finished_l.append(self.ep_length[dones])
+            self.ep_return[dones] = 0.0
+            self.ep_length[dones] = 0.0
+            self.obs = next_obs
+        self.steps += st.num_steps * st.num_envs
+        out = {"reward/task": float(st.task_rewards.mean())}
+        r, ln = torch.cat(finished_r), torch.cat(finished_l)
+        if r.numel():
+            out["episode/task_return"] = float(r.mean())
+            out["episode/length"] = float(ln.mean())
+        return out
+
+    def update_discriminator(self, fake_all: torch.Tensor) -> dict[str, float]:
+        """Normaliser update, then discriminator steps on reference vs fresh + replayed policy windows."""
+        assert self.disc is not None and self.disc_opt is not None
+        a, p = self.cfg.amp, self.cfg.ppo
+        n_fake = fake_all.shape[0]
+        self.disc.normalizer.update(torch.cat((self.env.sample_reference_amp_obs(n_fake), fake_all)))
+        steps = max(1, round(a.updates_per_ppo_step * p.epochs * p.minibatches))
+        bs = a.batch_size or max(1, n_fake // p.minibatches)
+        sums: dict[str, float] = {}
+        for _ in range(steps):
+            real = self.env.sample_reference_amp_obs(bs)
+            n_rep = int(round(bs * a.replay_fraction)) if len(self.replay) else 0
+            fresh = fake_all[torch.randint(0, n_fake, (bs - n_rep,), generator=self.gen)]
+            fake = torch.cat((fresh, self.replay.sample(n_rep, generator=self.gen))) if n_rep else fresh
+            loss, stats = discriminator_objective(
+                self.disc, real, fake, a.loss, a.grad_penalty, a.logit_reg, a.weight_decay, generator=self.gen
+            )
+            self.disc_opt.zero_grad(set_to_none=True)
+            loss.backward()
+            self.disc_opt.step()
+            for k, v in stats.items():
+                sums[k] = sums.get(k, 0.0) + v
+        self.replay.add(fake_all)
+        return {k: v / steps for k, v in sums.items()}
+
+    @torch.no_grad()
+    def compute_rewards(self, fake_all: torch.Tensor) -> dict[str, float]:
+        """Fill ``storage.rewards``: the task reward alone, or ``w_task r_task + w_style r_style``."""
+        st, a = self.storage, self.cfg.amp
+        if self.disc is None:
+            st.rewards.copy_(st.task_rewards)
+            return {}
+        r_style = style_reward(self.disc(fake_all), a.reward_kind, a.reward_scale).reshape(st.rewards.shape)
+        st.rewards.copy_(combine_rewards(st.task_rewards, r_style, a.w_task, a.w_style))
+        return {"reward/style": float(r_style.mean()), "reward/total": float(st.rewards.mean())}
+
+    def update_policy(self) -> dict[str, float]:
+        """GAE, PPO epochs, then the observation normaliser (after, so PPO's ratios start at exactly 1)."""
+        st, p = self.storage, self.cfg.ppo
+        st.advantages, st.returns = compute_gae(
+            st.rewards, st.values, st.next_values, st.terminated, st.dones, p.gamma, p.lam
+        )
+        stats = ppo_update(self.policy, self.policy_opt, st, self.hp, generator=self.gen)
+        self.policy.obs_norm.update(st.obs.reshape(-1, st.obs.shape[-1]))
+        return stats
+
+    def iterate(self) -> dict[str, float]:
+        """One full iteration of the loop; returns its statistics."""
+        t0 = time.perf_counter()
+        stats = self.collect()
+        fake_all = self.storage.amp_obs.reshape(-1, self.storage.amp_obs.shape[-1])
+        if self.disc is not None:
+            stats.update(self.update_discriminator(fake_all))
+        stats.update(self.compute_rewards(fake_all))
+        stats.update(self.update_policy())
+        stats["eval/style_distance"] = style_distance(fake_all, self.env.sample_reference_amp_obs(fake_all.shape[0]))
+        stats["perf/steps_per_s"] = self.storage.num_steps * self.storage.num_envs / (time.perf_counter() - t0)
+        self.iteration += 1
+        return stats
+
+    # --- the loop --------------------------------------------------------------------------
+    def train(self, progress: bool = True) -> dict[str, float]:
+        """Run ``cfg.iterations`` iterations with logging and checkpoints; returns the last statistics."""
+        stats: dict[str, float] = {}
+        with RunLogger(self.run_dir, self.cfg.iterations * self.cfg.steps_per_iteration, progress) as log:
+            for it in range(self.cfg.iterations):
+                stats = self.iterate()
+                if it % self.cfg.log_every == 0 or it == self.cfg.iterations - 1:
+                    log.log(self.steps, stats)
+                if self.run_dir is not None and (it + 1) % self.cfg.checkpoint_every == 0:
+                    self.save()
+        if self.run_dir is not None:
+            self.save()
+        return stats
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything a checkpoint holds (tensors and plain numbers only)."""
+        state: dict[str, Any] = {
+            "policy": self.policy.state_dict(),
+            "policy_opt": self.policy_opt.state_dict(),
+            "iteration": self.iteration,
+            "steps": self.steps,
+        }
+        if self.disc is not None and self.disc_opt is not None:
+            state["disc"] = self.disc.state_dict()
+            state["disc_opt"] = self.disc_opt.state_dict()
+        return state
+
+    def save(self) -> Path:
+        """Write the checkpoint and config into the run directory."""
+        if self.run_dir is None:
+            raise ValueError("this trainer has no run directory")
+        return save_checkpoint(self.run_dir, self.cfg, self.state_dict())
+
+
+@torch.no_grad()
+def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = None) -> dict[str, float]:
+    """Run the deterministic policy; metrics over the episodes that started during the evaluation.
+
+    Returns ``style_distance`` (policy vs reference feature windows), ``task_return`` and
+    ``episode_length`` (means over complete episodes), ``task_reward_per_step`` and ``episodes``.
+    """
+    n = env.num_envs
+    num_steps = num_steps or 2 * env.max_episode_length
+    obs = env.reset()
+    fresh = torch.zeros(n, dtype=torch.bool)  # episode began inside the evaluation
+    ep_r, ep_l = torch.zeros(n), torch.zeros(n)
+    returns: list[torch.Tensor] = []
+    lengths: list[torch.Tensor] = []
+    amp: list[torch.Tensor] = []
+    total_r = 0.0
+    for _ in range(num_steps):
+        actions, _, _ = policy.act(obs, deterministic=True)
+        obs, r, dones, extras = env.step(actions)
+        amp.append(extras["amp_obs"])
+        total_r += float(r.sum())
+        ep_r += r
+        ep_l += 1
+        done_fresh = dones & fresh
+        returns.append(ep_r[done_fresh])
+        lengths.append(ep_l[done_fresh])
+        fresh |= dones
+        ep_r[dones] = 0.0
+        ep_l[dones] = 0.0
+    feats = torch.cat(amp)
+    ret, ln = torch.cat(returns), torch.cat(lengths)
+    return {
+        "style_distance": style_distance(feats, env.sample_reference_amp_obs(feats.shape[0])),
+        "task_return": float(ret.mean()) if ret.numel() else float("nan"),
+        "episode_length": float(ln.mean()) if ln.numel() else float("nan"),
+        "task_reward_per_step": total_r / (num_steps * n),
+        "episodes": int(ret.numel()),
+    }
