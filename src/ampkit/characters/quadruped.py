@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ampkit.characters.spec import CharacterSpec
+from ampkit.characters.spec import CharacterSpec, JointPD
 
 _LEGS = ("FR", "FL", "RR", "RL")
 #: Joint order of ``laikago_walk.txt`` frames: FR, FL, RR, RL x (hip, upper, lower).
@@ -11,6 +11,9 @@ LAIKAGO_CLIP_JOINTS = tuple(
     for leg in _LEGS
     for j in ("hip_motor_2_chassis_joint", "upper_leg_2_hip_motor_joint", "lower_leg_2_upper_leg_joint")
 )
+
+# Chosen here (no source gives them): stiff enough to hold a 22 kg robot, stable at 1/600 s.
+LAIKAGO_PD = tuple(JointPD(j, 100.0, 2.0, 40.0) for j in LAIKAGO_CLIP_JOINTS)
 
 LAIKAGO = CharacterSpec(
     name="laikago",
@@ -32,4 +35,6 @@ LAIKAGO = CharacterSpec(
     # pybullet's base position is the chassis inertial frame, which sits off the link origin.
     clip_root_is_inertial=True,
     clip_glob="data/motions/laikago_*.txt",
+    # The URDF's inertias are all zero (MuJoCo rejects them); computed from the collision shapes instead.
+    pd_gains=LAIKAGO_PD,
 )

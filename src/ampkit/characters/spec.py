@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ampkit.errors import ConfigError
 from ampkit.motion.skeleton import Skeleton, skeleton_from_urdf
 
 
@@ -24,6 +25,24 @@ def pybullet_data_path() -> Path:
     if spec is None or spec.origin is None:
         raise FileNotFoundError("pybullet_data is not installed: `pip install pybullet` ships the clips and URDFs")
     return Path(spec.origin).parent
+
+
+@dataclass(frozen=True)
+class JointPD:
+    """PD servo parameters of one actuated joint: ``tau = kp * err - kd * vel``, clipped to ``torque_limit``."""
+
+    joint: str
+    """URDF joint name."""
+    kp: float
+    """Stiffness in N m / rad."""
+    kd: float
+    """Damping in N m s / rad."""
+    torque_limit: float
+    """Largest torque in N m (the norm of the torque for a ball joint)."""
+
+    def __post_init__(self) -> None:
+        if not (self.kp > 0 and self.kd >= 0 and self.torque_limit > 0):
+            raise ConfigError(f"JointPD {self.joint!r}: need kp > 0, kd >= 0 and torque_limit > 0, got {self}")
 
 
 @dataclass(frozen=True)
@@ -39,7 +58,7 @@ class CharacterSpec:
     scale: float
     """Length scale of the URDF (pybullet's ``globalScaling``)."""
     up_rotation: tuple[float, float, float, float]
-    """Rotation (w, x, y, z) from the clip's world frame to ampkit's z-up world; applied to root position and rotation."""
+    """Rotation (w, x, y, z) from the clip's world to ampkit's z-up world (root position and rotation)."""
     clip_quat_order: str
     """Order of the root quaternion in clip files: ``wxyz`` or ``xyzw``."""
     clip_joints: tuple[str, ...]
@@ -49,7 +68,7 @@ class CharacterSpec:
     clip_hinge_offset: tuple[float, ...]
     """Per clip joint: added to a hinge angle from the clip after the sign (0 for ball joints)."""
     heading_offset: tuple[float, float, float, float]
-    """Rotation from an x-forward, z-up frame to the root link frame: ``root_rot * heading_offset`` faces +x when upright."""
+    """Rotation from an x-forward, z-up frame to the root link frame (``root_rot * heading_offset`` is canonical)."""
     key_bodies: tuple[str, ...]
     """Bodies whose positions enter AMP features (hands, feet, head)."""
     foot_bodies: tuple[str, ...]
@@ -58,6 +77,17 @@ class CharacterSpec:
     """Clip root positions are the root link's centre of mass (pybullet's base frame), not its origin."""
     clip_glob: str = ""
     """Glob, relative to ``pybullet_data``, of the clips shipped for this character."""
+    pd_gains: tuple[JointPD, ...] = ()
+    """PD gains and torque limits, one per joint with DoF (any order); the simulator needs every one."""
+    inertia_from_shapes: bool = False
+    """The URDF's inertia tensors are placeholders: compute them from the collision shapes at the URDF mass."""
+
+    def pd_for(self, joint: str) -> JointPD:
+        """The PD parameters of a joint; raises a ConfigError naming the joint if there are none."""
+        for g in self.pd_gains:
+            if g.joint == joint:
+                return g
+        raise ConfigError(f"character {self.name!r}: no pd_gains entry for joint {joint!r}; add a JointPD for it")
 
     @property
     def urdf_path(self) -> Path:
