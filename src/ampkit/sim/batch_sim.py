@@ -138,11 +138,13 @@ class BatchSim:
         out = out.astype(np.int64).ravel()
         if out.size and (out.min() < 0 or out.max() >= self.num_envs):
             raise ConfigError(f"env ids must lie in [0, {self.num_envs}), got {out.min()}..{out.max()}")
+        if np.unique(out).size != out.size:
+            raise ConfigError(f"env ids must be distinct, got {out.tolist()}")
         return out
 
     def reset(self, ids: Ids = None) -> None:
         """Put environments in the standing pose at rest, PD targets holding it."""
-        idx = self._ids(ids)
+        idx = np.sort(self._ids(ids))
         if idx.size == 0:
             return
         self.batch.reset(idx)
@@ -167,7 +169,7 @@ class BatchSim:
         self._qvel[idx] = self.map.qvel(s["root_rot"], s["root_lin_vel"], s["root_ang_vel"], s["dof_vel"])
         self._warm[idx] = 0.0
         self._ctrl[idx] = self.map.ctrl(s["dof_pos"])
-        self.batch.forward(idx, stage=self._stage_pos)
+        self.batch.forward(np.sort(idx), stage=self._stage_pos)
 
     def set_root_state(self, state: BodyState, ids: Ids = None) -> None:
         """Overwrite only the root's pose and velocity (joints keep theirs); body poses update at the next step."""
