@@ -14,9 +14,13 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 COMMANDS: dict[str, str] = {
+    "train": "ampkit.train.commands:train",
+    "eval": "ampkit.train.commands:eval",
+    "envs": "ampkit.train.commands:envs",
     "motion list": "ampkit.motion.commands:motion_list",
     "motion info": "ampkit.motion.commands:motion_info",
     "motion export": "ampkit.motion.commands:motion_export",
+    "pose-demo": "ampkit.structured.commands:pose_demo",
 }
 
 

@@ -68,7 +68,20 @@ register(
         task="reach goals",
         description="2D point reaching goals; its reference motion zig-zags at a steady speed (learns in ~1 min)",
         make=_make_toy,
-        config_overrides={},
+        config_overrides={
+            "total_steps": 150_000,
+            "num_envs": 64,
+            "rollout_steps": 32,
+            "ppo.actor_hidden": (64, 64),
+            "ppo.critic_hidden": (64, 64),
+            "ppo.learning_rate": 1e-3,
+            "ppo.gamma": 0.95,
+            "ppo.init_log_std": -1.0,
+            "ppo.learn_std": True,
+            "amp.hidden": (64, 64),
+            "amp.learning_rate": 1e-3,
+            "amp.replay_capacity": 20_000,
+        },
     )
 )
 

@@ -38,8 +38,10 @@ class ActorCritic(nn.Module):
         self.obs_norm = RunningNormalizer(obs_dim)
         self.actor = mlp(obs_dim, actor_hidden, action_dim, nn.ELU)
         self.critic = mlp(obs_dim, critic_hidden, 1, nn.ELU)
-        nn.init.uniform_(self.actor[-1].weight, -0.01, 0.01)
-        nn.init.zeros_(self.actor[-1].bias)
+        out = self.actor[-1]
+        assert isinstance(out, nn.Linear)
+        nn.init.uniform_(out.weight, -0.01, 0.01)  # near-zero initial mean action
+        nn.init.zeros_(out.bias)
         self.log_std = nn.Parameter(torch.full((action_dim,), float(init_log_std)), requires_grad=learn_std)
 
     def distribution(self, obs: torch.Tensor) -> torch.distributions.Normal:

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from pathlib import Path
 from types import TracebackType
 
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.console import RenderableType
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskProgressColumn, TextColumn, TimeRemainingColumn
+from rich.text import Text
 
 
 def summary_line(stats: dict[str, float]) -> str:
@@ -16,10 +19,20 @@ def summary_line(stats: dict[str, float]) -> str:
         return stats.get(key, float("nan"))
 
     return (
-        f"{g('perf/steps_per_s'):7.0f} steps/s | task r {g('reward/task'):+.3f} | style r {g('reward/style'):.3f} | "
+        f"{g('perf/steps_per_s'):.0f} steps/s | task r {g('reward/task'):+.3f} | style r {g('reward/style'):.3f} | "
         f"disc acc real {g('disc/acc_real'):.2f} fake {g('disc/acc_fake'):.2f} | "
         f"style dist {g('eval/style_distance'):.3f}"
     )
+
+
+class _SummaryProgress(Progress):
+    """A progress bar with a line of live training statistics under it."""
+
+    summary = ""
+
+    def get_renderables(self) -> Iterable[RenderableType]:
+        yield self.make_tasks_table(self.tasks)
+        yield Text(self.summary, overflow="fold")
 
 
 class RunLogger:
@@ -36,13 +49,13 @@ class RunLogger:
             self.run_dir.mkdir(parents=True, exist_ok=True)
             self.writer = SummaryWriter(str(self.run_dir / "tb"))
             self.jsonl = (self.run_dir / "metrics.jsonl").open("a")
-        self.progress: Progress | None = None
+        self.progress: _SummaryProgress | None = None
         if progress:
-            self.progress = Progress(
-                TextColumn("[bold]train"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-                TextColumn("{task.fields[summary]}"),
+            self.progress = _SummaryProgress(
+                TextColumn("[bold]train"), BarColumn(), TaskProgressColumn(), MofNCompleteColumn(), TextColumn("steps"),
+                TimeRemainingColumn(),
             )  # fmt: skip
-            self.task = self.progress.add_task("train", total=total_steps, summary="")
+            self.task = self.progress.add_task("train", total=total_steps)
 
     def __enter__(self) -> RunLogger:
         if self.progress is not None:
@@ -63,7 +76,8 @@ class RunLogger:
             self.jsonl.write(json.dumps({"step": step, **stats}) + "\n")
             self.jsonl.flush()
         if self.progress is not None:
-            self.progress.update(self.task, completed=step, summary=summary_line(stats))
+            self.progress.summary = summary_line(stats)
+            self.progress.update(self.task, completed=step)
 
     def close(self) -> None:
         """Flush and close everything."""

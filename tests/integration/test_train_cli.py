@@ -1,0 +1,137 @@
+import inspect
+import json
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from ampkit import cli
+from ampkit.train import commands
+from ampkit.train.checkpoint import CHECKPOINT_NAME, CONFIG_NAME, load_checkpoint
+from ampkit.train.commands import make_config
+from ampkit.train.config import load_config
+from ampkit.train.trainer import Trainer
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def test_train_then_eval_json(tmp_path, capsys):
+    run = tmp_path / "run"
+    args = ["--env", "toy-style", "--steps", "4096", "--run-dir", str(run), "--seed", "1", "--no-progress"]
+    rc = cli.main(["train", *args])
+    assert rc == 0
+    files = sorted(p.name for p in run.iterdir())
+    assert CHECKPOINT_NAME in files and CONFIG_NAME in files and "metrics.jsonl" in files and "tb" in files
+    assert not [f for f in files if f.endswith(".tmp")]  # atomic writes leave no temporaries
+    assert any(p.name.startswith("events.out.tfevents") for p in (run / "tb").iterdir())
+    cfg, state = load_checkpoint(run)  # weights_only=True
+    assert cfg.env == "toy-style" and cfg.seed == 1 and cfg.total_steps == 4096
+    assert state["steps"] == 4096 and "disc" in state and "normalizer.mean" in state["disc"]
+    line = json.loads((run / "metrics.jsonl").read_text().splitlines()[-1])
+    for key in ("perf/steps_per_s", "reward/task", "reward/style", "disc/acc_real", "disc/acc_fake",
+                "eval/style_distance"):
+        assert key in line
+    capsys.readouterr()
+    assert cli.main(["eval", str(run), "--json", "--num-envs", "8"]) == 0
+    out = json.loads(capsys.readouterr().out)  # exactly one JSON object on stdout
+    assert out["style_distance"] > 0 and out["episode_length"] > 0 and "task_return" in out
+    assert out["steps_trained"] == 4096
+
+
+def test_eval_json_from_the_installed_command(tmp_path):
+    run = tmp_path / "run"
+    Trainer(make_config("toy-style", steps=2048, seed=0), run).train(progress=False)
+    exe = [sys.executable, "-m", "ampkit.cli"]
+    res = subprocess.run([*exe, "eval", str(run), "--json", "--num-envs", "4", "--steps", "20"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert set(out) >= {"style_distance", "task_return", "episode_length"}
+
+
+def test_config_saved_beside_checkpoint_round_trips(tmp_path):
+    cfg = make_config("toy-style", steps=2048, seed=4, **{"amp.loss": "lsgan", "amp.reward_kind": "lsgan"})
+    Trainer(cfg, tmp_path).train(progress=False)
+    assert load_config(tmp_path / CONFIG_NAME) == cfg
+
+
+def test_envs_lists_toy(capsys):
+    assert cli.main(["envs"]) == 0
+    out = capsys.readouterr().out
+    assert "toy-style" in out and "point" in out and "reach goals" in out
+
+
+def test_bad_input_is_a_clean_error(tmp_path, capsys):
+    assert cli.main(["train", "--env", "nope", "--steps", "10", "--run-dir", str(tmp_path)]) == 2
+    assert "nope" in capsys.readouterr().err
+    assert cli.main(["eval", str(tmp_path / "missing"), "--json"]) == 2
+    assert "checkpoint" in capsys.readouterr().err
+
+
+def test_default_train_is_toy_style():
+    sig = inspect.signature(commands.train)
+    assert sig.parameters["env"].default == "toy-style"
+    assert make_config("toy-style").total_steps <= 200_000  # a short default budget for `make train`
+
+
+def test_policy_and_discriminator_have_separate_optimisers():
+    t = Trainer(make_config("toy-style", steps=2048, seed=0))
+    pol = {id(p) for g in t.policy_opt.param_groups for p in g["params"]}
+    dis = {id(p) for g in t.disc_opt.param_groups for p in g["params"]}
+    assert pol == {id(p) for p in t.policy.parameters()}
+    assert dis == {id(p) for p in t.disc.parameters()}
+    assert not pol & dis
+    assert t.policy_opt is not t.disc_opt
+    # a discriminator update leaves the policy untouched
+    t.collect()
+    before = [p.detach().clone() for p in t.policy.parameters()]
+    t.update_discriminator(t.storage.amp_obs.reshape(-1, t.env.amp_obs_dim))
+    assert all(torch.equal(a, b) for a, b in zip(before, t.policy.parameters(), strict=True))
+
+
+class _Recorder:
+    """Wraps an env and keeps every step's extras, to check what the trainer stores."""
+
+    def __init__(self, env):
+        self.env = env
+        self.log = []
+        for k in ("num_envs", "obs_dim", "action_dim", "amp_obs_dim", "max_episode_length", "dt"):
+            setattr(self, k, getattr(env, k))
+
+    def reset(self):
+        return self.env.reset()
+
+    def sample_reference_amp_obs(self, n):
+        return self.env.sample_reference_amp_obs(n)
+
+    def step(self, actions):
+        obs, r, dones, extras = self.env.step(actions)
+        self.log.append((obs.clone(), dones.clone(), {k: v.clone() for k, v in extras.items()}))
+        return obs, r, dones, extras
+
+
+def test_trainer_bootstraps_from_terminal_obs_and_stores_pre_reset_amp_obs():
+    from ampkit.envs.toy_style import ToyStyleConfig, ToyStyleEnv
+
+    env = _Recorder(ToyStyleEnv(16, seed=0, cfg=ToyStyleConfig(max_episode_length=8)))
+    t = Trainer(make_config("toy-style", steps=16 * 32, seed=0), env=env)
+    t.collect()
+    st = t.storage
+    dones = torch.stack([d for _, d, _ in env.log])
+    time_outs = torch.stack([e["time_outs"] for _, _, e in env.log])
+    assert dones.any() and time_outs.any()
+    assert torch.equal(st.dones, dones)
+    assert torch.equal(st.terminated, dones & ~time_outs)
+    with torch.no_grad():
+        for step, (obs, d, extras) in enumerate(env.log):
+            assert torch.allclose(st.next_values[step], t.policy.value(extras["terminal_obs"]))
+            assert torch.equal(st.amp_obs[step], extras["amp_obs"])
+            if d.any():  # for a finished episode that is not the value of the post-reset observation
+                assert not torch.allclose(st.next_values[step][d], t.policy.value(obs)[d])
