@@ -169,8 +169,15 @@ def _random_actions(name: str, num_envs: int, seconds: float) -> tuple[int, floa
     return failed, time.perf_counter() - t0
 
 
+def test_random_actions_64_envs_10s() -> None:
+    failed, wall = _random_actions("humanoid", 64, 10.0)
+    print(f"\nhumanoid 64 envs x 10 s random actions: {failed} resets, {wall:.1f} s wall")
+    assert failed == 0
+
+
+@pytest.mark.slow
 def test_random_actions_256_envs_10s() -> None:
-    """About 40 s of wall time on 2 shared cores (1.5 M physics steps)."""
+    """The issue's check: 1.5 M physics steps, 35-50 s of wall time on the 2 shared cores, hence slow."""
     failed, wall = _random_actions("humanoid", 256, 10.0)
     print(f"\nhumanoid 256 envs x 10 s random actions: {failed} resets, {wall:.1f} s wall")
     assert failed == 0
@@ -179,6 +186,35 @@ def test_random_actions_256_envs_10s() -> None:
 def test_random_actions_laikago() -> None:
     failed, _ = _random_actions("laikago", 16, 3.0)
     assert failed == 0
+
+
+def _random_drops(ball_actuator: str, sim_hz: float) -> int:
+    """20 reference poses from all humanoid clips, lifted 0.3 m and spun, under random targets for 3 s."""
+    from ampkit.characters.mjcf import MJCFConfig
+    from ampkit.motion.clip import shipped_clips
+
+    sim = BatchSim("humanoid", 20, 30, sim_hz, threads=0, mjcf=MJCFConfig(ball_actuator=ball_actuator))
+    lib = MotionLibrary([n for n in shipped_clips() if n.startswith("humanoid3d_")])
+    g = torch.Generator().manual_seed(0)
+    ids = lib.sample_clips(sim.num_envs, g)
+    s = lib.sample(ids, lib.sample_times(ids, g))
+    s.root_pos[:, 2] += 0.3
+    s.root_ang_vel += 2.0 * torch.randn(sim.num_envs, 3, generator=g)
+    sim.set_state(s)
+    rng = np.random.default_rng(0)
+    failed = np.zeros(sim.num_envs, dtype=bool)
+    for _ in range(90):
+        failed |= sim.step(_random_targets(sim, rng, amp=1.0)).failed.numpy()
+    return int(failed.sum())
+
+
+@pytest.mark.parametrize("ball_actuator", ["orientation", "position3"])
+def test_pd_servos_stable_at_600hz_and_blow_up_at_120hz(ball_actuator, tmp_path, monkeypatch) -> None:
+    """Measured: both ball-joint servos survive random drops at 1/600 s; at 1/120 s every drop blows up
+    (the explicit stiffness term of the light feet), and the blow-ups are caught and reset."""
+    monkeypatch.chdir(tmp_path)
+    assert _random_drops(ball_actuator, 600) == 0
+    assert _random_drops(ball_actuator, 120) >= 10
 
 
 def test_config_errors_name_the_field() -> None:

@@ -148,11 +148,8 @@ class BatchSim:
         if idx.size == 0:
             return
         self.batch.reset(idx)
-        self._ctrl[idx] = self._hold_ctrl(self._qpos[idx])
+        self._ctrl[idx] = self.map.ctrl(self.map.root_and_dofs(self._qpos[idx])[2].numpy())
         self.batch.forward(idx, stage=self._stage_pos)
-
-    def _hold_ctrl(self, qpos: np.ndarray) -> np.ndarray:
-        return self.map.ctrl(self.map.root_and_dofs(qpos)[2])
 
     def set_state(self, state: BodyState, ids: Ids = None) -> None:
         """Set environments ``ids`` (default all) to ``state`` (batch ``len(ids)``), PD targets holding its pose.
@@ -190,17 +187,15 @@ class BatchSim:
 
     def get_state(self, ids: Ids = None) -> BodyState:
         """The :class:`BodyState` of environments ``ids`` (default all) as of the last step or set."""
-        idx = self._ids(ids)
-        qpos, qvel = self._qpos[idx], self._qvel[idx]
-        root_pos, root_rot, dof_pos = self.map.root_and_dofs(qpos)
-        lin, ang, dof_vel = self.map.velocities(root_rot, qvel)
-        body_pos = self._xpos[idx][:, self.map.body_ids]
-        body_rot = self._xquat[idx][:, self.map.body_ids]
-
-        def t(x: np.ndarray) -> torch.Tensor:
-            return torch.as_tensor(np.ascontiguousarray(x), dtype=self.dtype)
-
-        return BodyState(t(root_pos), t(root_rot), t(lin), t(ang), t(dof_pos), t(dof_vel), t(body_pos), t(body_rot))
+        rows = slice(None) if ids is None else self._ids(ids)
+        body = self.map.body_ids
+        root_pos, root_rot, dof_pos = self.map.root_and_dofs(torch.from_numpy(self._qpos[rows]))
+        lin, ang, dof_vel = self.map.velocities(root_rot, torch.from_numpy(self._qvel[rows]))
+        # Fancy indexing copies out of MuJoCo's (read-only, live) arrays.
+        body_pos = torch.from_numpy(self._xpos[rows][:, body])
+        body_rot = torch.from_numpy(self._xquat[rows][:, body])
+        out = (root_pos, root_rot, lin, ang, dof_pos, dof_vel, body_pos, body_rot)
+        return BodyState(*(x.to(self.dtype) for x in out))
 
     def body_contact(self, ids: Ids = None) -> torch.Tensor:
         """``[n, nbody]`` bool: body in contact with the floor at the current state (one contact sensor per body)."""
@@ -224,6 +219,9 @@ class BatchSim:
         """
         import mujoco.batch
 
+        nstep = self.substeps if substeps is None else int(substeps)
+        if nstep < 1:
+            raise ConfigError(f"step: substeps must be >= 1, got {substeps}")
         tgt = (
             targets.detach().cpu().double().numpy()
             if isinstance(targets, torch.Tensor)
@@ -237,7 +235,7 @@ class BatchSim:
         warn0 = self.batch.warning[..., 1].sum(axis=1)
         failed = bad_input.copy()
         try:
-            self.batch.step(nstep=self.substeps if substeps is None else int(substeps), stage=self._stage_pos)
+            self.batch.step(nstep=nstep, stage=self._stage_pos)
         except mujoco.batch.SimulationError as e:
             failed[np.asarray(e.ids, dtype=np.int64)] = True
         warn1 = self.batch.warning[..., 1].sum(axis=1)

@@ -5,8 +5,8 @@ hinge as its angle, with bodies in URDF joint order. MuJoCo stores a ball joint 
 quaternion (4 numbers), numbers bodies depth first, and its free joint's ``qvel`` holds the
 root's linear velocity in the world frame but its angular velocity in the root's own frame.
 Ball-joint and hinge velocities have the same meaning on both sides (child-frame angular
-velocity, angle rate), so they only move. Every method is vectorised over the batch (numpy,
-float64, MuJoCo's ``mjtNum``).
+velocity, angle rate), so they only move. Every method is vectorised over the batch: writers
+take and return numpy float64 (MuJoCo's ``mjtNum``), readers return float64 torch tensors.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import torch
 
 from ampkit import rotations as R
 from ampkit.errors import ConfigError
@@ -89,6 +90,11 @@ class StateMap:
             self.dof_ctrl[self.ball_dof.ravel()] = np.concatenate(ball_ctrl)
         self.dof_ctrl[self.hinge_dof] = np.array(hinge_ctrl, dtype=np.int64)
         self._ball_qidx = (self.ball_qadr[:, None] + np.arange(4)).ravel()
+        self._t_ball_qidx = torch.as_tensor(self._ball_qidx)
+        self._t_ball_dof = torch.as_tensor(self.ball_dof.ravel())
+        self._t_hinge_dof = torch.as_tensor(self.hinge_dof)
+        self._t_hinge_qadr = torch.as_tensor(self.hinge_qadr)
+        self._t_dof_vadr = torch.as_tensor(self.dof_vadr)
 
     @staticmethod
     def _ctrl_indices(model: Any, joint: int, kind: str) -> np.ndarray:
@@ -137,21 +143,24 @@ class StateMap:
         c[:, self.dof_ctrl[has]] = targets[:, has]
         return c
 
-    # ------------------------------------------------------------------ MuJoCo -> skeleton
+    # ------------------------------------------------------------------ MuJoCo -> skeleton (torch)
 
-    def root_and_dofs(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(root_pos [B, 3], root_rot [B, 4] unit, dof_pos [B, ndof])`` from ``qpos [B, nq]``."""
-        b = qpos.shape[0]
-        dof = np.zeros((b, self.skeleton.num_dof))
+    def root_and_dofs(self, qpos: np.ndarray | torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(root_pos [B, 3], root_rot [B, 4] unit, dof_pos [B, ndof])`` from ``qpos [B, nq]`` (float64 tensors)."""
+        q = torch.as_tensor(qpos, dtype=torch.float64)
+        b = q.shape[0]
+        dof = q.new_zeros(b, self.skeleton.num_dof)
         if len(self.ball_qadr):
-            quats = R.quat_normalize(qpos[:, self._ball_qidx].reshape(b, -1, 4))
-            dof[:, self.ball_dof] = R.quat_to_exp_map(quats)
-        dof[:, self.hinge_dof] = qpos[:, self.hinge_qadr]
-        rot = R.quat_normalize(qpos[:, self.root_qadr + 3 : self.root_qadr + 7])
-        return qpos[:, self.root_qadr : self.root_qadr + 3].copy(), rot, dof
+            dof[:, self._t_ball_dof] = R.quat_to_exp_map(q[:, self._t_ball_qidx].reshape(b, -1, 4)).reshape(b, -1)
+        dof[:, self._t_hinge_dof] = q[:, self._t_hinge_qadr]
+        a = self.root_qadr
+        return q[:, a : a + 3].clone(), R.quat_normalize(q[:, a + 3 : a + 7]), dof
 
-    def velocities(self, root_rot: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def velocities(
+        self, root_rot: torch.Tensor, qvel: np.ndarray | torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``(root_lin_vel [B, 3], root_ang_vel [B, 3] world, dof_vel [B, ndof])`` from ``qvel [B, nv]``."""
-        lin = qvel[:, self.root_vadr : self.root_vadr + 3].copy()
-        ang = R.quat_rotate(root_rot, qvel[:, self.root_vadr + 3 : self.root_vadr + 6])
-        return lin, ang, qvel[:, self.dof_vadr]
+        v = torch.as_tensor(qvel, dtype=torch.float64)
+        a = self.root_vadr
+        ang = R.quat_rotate(torch.as_tensor(root_rot, dtype=torch.float64), v[:, a + 3 : a + 6])
+        return v[:, a : a + 3].clone(), ang, v[:, self._t_dof_vadr]
