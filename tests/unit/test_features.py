@@ -119,3 +119,12 @@ def test_feature_history_push_refill_window():
     assert torch.equal(w[0], torch.tensor([3.0, 3, 2, 2, 1, 1]))
     h.push(torch.zeros(2, 2))
     assert torch.equal(h.window()[1], torch.tensor([0.0, 0, 9, 9, 8, 8]))
+
+
+def test_simulator_and_library_give_the_same_features(lib, states):
+    # one function for both sources: a MuJoCo state set from library states reads back to the same features
+    from ampkit.sim.batch_sim import BatchSim
+
+    sim = BatchSim("humanoid", states.batch_size, threads=1)
+    sim.set_state(states)
+    assert torch.allclose(amp_features(sim.get_state(), HUMANOID), amp_features(states, HUMANOID), atol=1e-5)

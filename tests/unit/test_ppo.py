@@ -112,3 +112,13 @@ def test_grad_clipping_bounds_update():
     ppo_update(model, opt, st, hp)
     after = torch.cat([p.detach().flatten() for p in model.parameters()])
     assert (after - before).norm().item() <= 0.5 + 1e-4
+
+
+def test_ppo_update_with_target_kl_adapts_lr():
+    torch.manual_seed(0)
+    model = ActorCritic(3, 2, (16,), (16,), init_log_std=0.0)
+    st = _filled_storage(model)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-2)
+    hp = PPOHyper(2, 2, 0.2, 0.2, 1.0, 0.0, 1.0, target_kl=1e-8)  # any step overshoots this KL
+    stats = ppo_update(model, opt, st, hp)
+    assert stats["ppo/lr"] < 1e-2
