@@ -101,6 +101,25 @@ def test_set_state_subset_then_get_state_round_trip() -> None:
     )
 
 
+def test_root_velocities_are_world_frame_in_physics() -> None:
+    """Set world-frame root velocities on a tilted character in the air; one physics step moves it by them."""
+    sim = BatchSim("humanoid", 1, threads=1, dtype=torch.float64)
+    s = sim.get_state()
+    s.root_pos[0, 2] = 5.0
+    tilt = R.quat_from_axis_angle(torch.tensor([[1.0, 2.0, 0.5]]) / math.sqrt(5.25), torch.tensor([1.1]))
+    s.root_rot[:] = R.quat_mul(tilt.double(), s.root_rot)
+    s.root_lin_vel[:] = torch.tensor([[0.7, -0.4, 0.2]])
+    s.root_ang_vel[:] = torch.tensor([[0.5, -1.5, 1.0]])
+    sim.set_state(s)
+    dt = 1.0 / sim.sim_hz
+    s1 = sim.step(s.dof_pos, substeps=1).state
+    lin = (s1.root_pos - s.root_pos) / dt
+    ang = R.quat_angular_velocity(s.root_rot, s1.root_rot, dt)
+    torch.testing.assert_close(lin, s.root_lin_vel + torch.tensor([[0, 0, -9.81 * dt]]).double(), atol=0.02, rtol=0)
+    torch.testing.assert_close(ang, s.root_ang_vel, atol=0.02, rtol=0)
+    torch.testing.assert_close(s1.root_ang_vel, s.root_ang_vel, atol=0.02, rtol=0)
+
+
 def test_blow_up_is_reset_and_reported_others_untouched(tmp_path, monkeypatch) -> None:
     monkeypatch.chdir(tmp_path)  # MuJoCo writes its warnings to MUJOCO_LOG.TXT in the working directory
     clean = BatchSim("humanoid", 4, threads=1, dtype=torch.float64)
