@@ -33,22 +33,44 @@ def _zigzag_fraction(policy, seed=321):
     return torch.cat(hits).float().mean().item()
 
 
-def test_amp_matches_reference_style_while_solving_the_task():
-    results = {}
-    for name, enabled in (("amp", True), ("task_only", False)):
-        cfg = make_config("toy-style", seed=0, **{"amp.enabled": enabled})
-        trainer = Trainer(cfg)
-        trainer.train(progress=False)
-        ev = evaluate_policy(trainer.policy, get_env("toy-style").make(64, 999))
-        ev["zigzag"] = _zigzag_fraction(trainer.policy)
-        results[name] = ev
-        print(f"{name:9s} steps={trainer.steps} style_distance={ev['style_distance']:.3f} "
-              f"task_return={ev['task_return']:.2f} zigzag={ev['zigzag']:.2f}")
-    amp, task = results["amp"], results["task_only"]
-    assert task["task_return"] > 60.0  # the baseline really solves the task (max 100)
-    assert amp["style_distance"] <= 0.5 * task["style_distance"]
-    assert amp["task_return"] >= 0.8 * task["task_return"]
-    assert amp["zigzag"] > 0.8 and task["zigzag"] < 0.2  # the style itself, read off the motion
+def _train_and_eval(**overrides):
+    cfg = make_config("toy-style", seed=0, **overrides)
+    trainer = Trainer(cfg)
+    trainer.train(progress=False)
+    ev = evaluate_policy(trainer.policy, get_env("toy-style").make(64, 999))
+    ev["zigzag"] = _zigzag_fraction(trainer.policy)
+    ev["steps"] = trainer.steps
+    return ev
+
+
+@pytest.fixture(scope="module")
+def task_only():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    ev = _train_and_eval(**{"amp.enabled": False})
+    torch.set_num_threads(n)
+    print(f"\ntask-only  steps={ev['steps']} style_distance={ev['style_distance']:.3f} "
+          f"task_return={ev['task_return']:.2f} zigzag={ev['zigzag']:.2f}")
+    assert ev["task_return"] > 60.0  # the baseline really solves the task (max 100)
+    assert ev["zigzag"] < 0.2  # and, left to itself, does not zig-zag
+    return ev
+
+
+@pytest.mark.parametrize(
+    "name,overrides",
+    [
+        ("bce+gail", {}),  # the defaults
+        ("lsgan+-1", {"amp.loss": "lsgan", "amp.reward_kind": "lsgan"}),  # the paper's form
+    ],
+)
+def test_amp_matches_reference_style_while_solving_the_task(task_only, name, overrides):
+    amp = _train_and_eval(**overrides)
+    print(f"\nAMP {name} steps={amp['steps']} style_distance={amp['style_distance']:.3f} "
+          f"task_return={amp['task_return']:.2f} zigzag={amp['zigzag']:.2f} "
+          f"(task-only style_distance={task_only['style_distance']:.3f}, task_return={task_only['task_return']:.2f})")
+    assert amp["style_distance"] <= 0.5 * task_only["style_distance"]
+    assert amp["task_return"] >= 0.8 * task_only["task_return"]
+    assert amp["zigzag"] > 0.8  # the style itself, read off the motion
 
 
 def test_seeded_training_is_reproducible():
