@@ -1,0 +1,56 @@
+import dataclasses
+
+import pytest
+
+from ampkit.errors import ConfigError
+from ampkit.train.commands import make_config
+from ampkit.train.config import AMPConfig, PPOConfig, TrainConfig, from_dict, to_dict, with_overrides
+
+
+def test_defaults_follow_the_design():
+    a, p = AMPConfig(), PPOConfig()
+    assert a.hidden == (1024, 512) and a.loss == "bce"
+    assert (a.grad_penalty, a.logit_reg, a.weight_decay) == (5.0, 0.05, 1e-4)
+    assert (a.reward_scale, a.w_task, a.w_style) == (2.0, 0.5, 0.5)
+    assert a.replay_capacity >= 100_000 and a.updates_per_ppo_step == 1.0
+    assert (p.clip, p.lam, p.gamma) == (0.2, 0.95, 0.99)
+
+
+def test_configs_are_frozen():
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        TrainConfig().seed = 3  # type: ignore[misc]
+
+
+@pytest.mark.parametrize(
+    "build,field",
+    [
+        (lambda: AMPConfig(loss="hinge"), "amp.loss"),
+        (lambda: AMPConfig(reward_kind="exp"), "amp.reward_kind"),
+        (lambda: AMPConfig(grad_penalty=-1.0), "amp.grad_penalty"),
+        (lambda: AMPConfig(replay_fraction=1.5), "amp.replay_fraction"),
+        (lambda: PPOConfig(gamma=1.5), "ppo.gamma"),
+        (lambda: PPOConfig(clip=0.0), "ppo.clip"),
+        (lambda: TrainConfig(num_envs=0), "num_envs"),
+        (lambda: TrainConfig(num_envs=2, rollout_steps=1, ppo=PPOConfig(minibatches=4)), "ppo.minibatches"),
+    ],
+)
+def test_validation_names_the_field(build, field):
+    with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
+        build()
+
+
+def test_overrides_and_round_trip():
+    cfg = with_overrides(TrainConfig(), {"seed": 3, "ppo.gamma": 0.9, "amp.hidden": (8, 8)})
+    assert cfg.seed == 3 and cfg.ppo.gamma == 0.9 and cfg.amp.hidden == (8, 8) and cfg.ppo.clip == 0.2
+    assert from_dict(TrainConfig, to_dict(cfg)) == cfg
+    with pytest.raises(ConfigError, match="gama"):
+        with_overrides(TrainConfig(), {"ppo.gama": 0.9})
+    with pytest.raises(ConfigError, match="unknown"):
+        from_dict(TrainConfig, {**to_dict(cfg), "bogus": 1})
+
+
+def test_env_preset_then_user_values():
+    cfg = make_config("toy-style", steps=1000, seed=5, **{"amp.enabled": False})
+    assert cfg.env == "toy-style" and cfg.total_steps == 1000 and cfg.seed == 5 and not cfg.amp.enabled
+    assert cfg.amp.hidden == (64, 64)  # the environment's small discriminator
+    assert cfg.iterations == 1 and cfg.steps_per_iteration == 64 * 32
