@@ -184,3 +184,16 @@ def test_ctrl_map_puts_each_target_on_its_actuator() -> None:
         adr, n = int(m.actuator_ctrladr[act.id]), int(m.actuator_ctrlnum[act.id])
         np.testing.assert_array_equal(ctrl[adr : adr + n], targets[0, off : off + n])
     assert sorted(ctrl) == sorted(targets[0])
+
+
+def test_cli_sim_mjcf_writes_a_model_that_compiles(tmp_path, capsys) -> None:
+    from ampkit.cli import main
+
+    out = tmp_path / "laikago.xml"
+    assert main(["sim", "mjcf", "laikago", "--out", str(out)]) == 0
+    m = mujoco.MjModel.from_xml_path(str(out))
+    ref = load_model(LAIKAGO)
+    assert m.nbody == ref.nbody and m.nu == ref.nu
+    np.testing.assert_array_equal(m.qpos0, ref.qpos0)
+    assert '"nu": 12' in capsys.readouterr().out
+    assert main(["sim", "mjcf", "robot"]) == 2

@@ -176,8 +176,13 @@ def link_inertial(
 # ----------------------------------------------------------------------------- MJCF text
 
 
+def _g(v: float) -> str:
+    """Shortest text that reads back as exactly ``v``."""
+    return repr(float(v) + 0.0)  # + 0.0 turns -0.0 into 0.0
+
+
 def _f(x: np.ndarray | tuple[float, ...] | list[float]) -> str:
-    return " ".join(f"{float(v):.17g}" for v in np.asarray(x, dtype=np.float64).ravel())
+    return " ".join(_g(v) for v in np.asarray(x, dtype=np.float64).ravel())
 
 
 def upright_root_rot(spec: CharacterSpec) -> np.ndarray:
@@ -219,7 +224,7 @@ def build_mjcf(spec: CharacterSpec, config: MJCFConfig | None = None, root_heigh
     def body(i: int, indent: str) -> list[str]:
         name, kind = skel.body_names[i], skel.joint_kinds[i]
         if i == 0:
-            pose = f'pos="0 0 {root_height:.17g}" quat="{_f(upright_root_rot(spec))}"'
+            pose = f'pos="0 0 {_g(root_height)}" quat="{_f(upright_root_rot(spec))}"'
         else:
             pose = f'pos="{_f(skel.local_pos[i])}" quat="{_f(skel.local_rot[i])}"'
         lines = [f'{indent}<body name="{name}" {pose}>']
@@ -239,7 +244,7 @@ def build_mjcf(spec: CharacterSpec, config: MJCFConfig | None = None, root_heigh
         link = skel.urdf.links[name]
         mass, com, inertia = link_inertial(link, skel.scale, mesh_dir, spec.inertia_from_shapes, cfg)
         full = _f([inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]])
-        lines.append(f'{indent}  <inertial pos="{_f(com)}" mass="{mass:.17g}" fullinertia="{full}"/>')
+        lines.append(f'{indent}  <inertial pos="{_f(com)}" mass="{_g(mass)}" fullinertia="{full}"/>')
         for k, g in enumerate(link.collisions):
             lines.append(f"{indent}  " + _geom_xml(f"{name}_geom{k}", g, skel.scale, mesh_dir, cfg.friction, assets))
         for c in children[i]:
@@ -261,7 +266,7 @@ def build_mjcf(spec: CharacterSpec, config: MJCFConfig | None = None, root_heigh
         [
             f'<mujoco model="{spec.name}">',
             '  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>',
-            f'  <option timestep="{cfg.timestep:.17g}" integrator="{cfg.integrator}"/>',
+            f'  <option timestep="{_g(cfg.timestep)}" integrator="{cfg.integrator}"/>',
             "  <asset>",
             *mesh_assets,
             "  </asset>",
@@ -282,13 +287,13 @@ def build_mjcf(spec: CharacterSpec, config: MJCFConfig | None = None, root_heigh
 
 def _actuators(spec: CharacterSpec, joint: str, kind: str, cfg: MJCFConfig) -> list[str]:
     pd = spec.pd_for(joint)
-    gains = f'kp="{pd.kp:.17g}" kv="{pd.kd:.17g}"'
+    gains = f'kp="{_g(pd.kp)}" kv="{_g(pd.kd)}"'
     if kind == "hinge":
-        lim = f'forcerange="{-pd.torque_limit:.17g} {pd.torque_limit:.17g}"'
+        lim = f'forcerange="{_g(-pd.torque_limit)} {_g(pd.torque_limit)}"'
         return [f'    <position name="pd_{joint}" joint="{joint}" {gains} {lim}/>']
     if cfg.ball_actuator == "orientation":
-        return [f'    <orientation name="pd_{joint}" joint="{joint}" {gains} forcerange="0 {pd.torque_limit:.17g}"/>']
-    lim = f'forcerange="{-pd.torque_limit:.17g} {pd.torque_limit:.17g}"'
+        return [f'    <orientation name="pd_{joint}" joint="{joint}" {gains} forcerange="0 {_g(pd.torque_limit)}"/>']
+    lim = f'forcerange="{_g(-pd.torque_limit)} {_g(pd.torque_limit)}"'
     gears = ("1 0 0 0 0 0", "0 1 0 0 0 0", "0 0 1 0 0 0")
     return [
         f'    <position name="pd_{joint}_{a}" joint="{joint}" gear="{g}" {gains} {lim}/>'

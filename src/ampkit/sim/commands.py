@@ -1,0 +1,50 @@
+"""``ampkit sim ...``: inspect the generated MuJoCo models."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import tyro
+
+from ampkit.characters import get_character
+from ampkit.characters.mjcf import MJCFConfig, build_mjcf, load_model
+from ampkit.errors import ConfigError
+
+
+def sim_mjcf(
+    character: Annotated[str, tyro.conf.Positional],
+    out: Path | None = None,
+    ball_actuator: str = "orientation",
+    sim_hz: float = 600.0,
+) -> None:
+    """Write a character's generated MJCF (standing on the floor), e.g. to open it in MuJoCo's viewer.
+
+    Args:
+        character: ``humanoid`` or ``laikago``.
+        out: file to write; default: print to stdout.
+        ball_actuator: ball-joint PD servo: ``orientation`` or ``position3``.
+        sim_hz: physics rate (the MJCF timestep is its inverse).
+    """
+    try:
+        spec = get_character(character)
+    except KeyError as e:
+        raise ConfigError(str(e.args[0])) from None
+    if not sim_hz > 0:
+        raise ConfigError(f"--sim-hz must be > 0, got {sim_hz}")
+    cfg = MJCFConfig(timestep=1.0 / sim_hz, ball_actuator=ball_actuator)
+    model = load_model(spec, cfg)
+    text = build_mjcf(spec, cfg, root_height=float(model.qpos0[2]))
+    if out is None:
+        print(text)
+        return
+    out.write_text(text)
+    summary = {
+        "file": str(out),
+        "bodies": int(model.nbody) - 1,
+        "nq": int(model.nq),
+        "nv": int(model.nv),
+        "nu": int(model.nu),
+    }
+    print(json.dumps(summary))
