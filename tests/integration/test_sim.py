@@ -137,6 +137,9 @@ def test_blow_up_is_reset_and_reported_others_untouched(tmp_path, monkeypatch) -
     np.testing.assert_array_equal(hit.batch.bind("qpos")[1], hit.default_qpos)
     assert torch.isfinite(b.state.dof_vel).all()
     assert not hit.step(targets).failed.any()
+    # A second blow-up of the same environment is caught too (MuJoCo's own counter restarts at 1).
+    hit.batch.bind("qvel")[1, 10] = np.inf
+    assert hit.step(targets).failed.tolist() == [False, True, False, False]
     # A NaN action fails only its own environment.
     bad = targets.copy()
     bad[3, 0] = np.nan

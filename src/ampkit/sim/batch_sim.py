@@ -101,6 +101,9 @@ class BatchSim:
         self.map = StateMap(self.skeleton, self.model)
         self.batch = mujoco.batch.Batch(self.model, self.num_envs, self.threads)
         self._stage_pos = int(mujoco.mjtStage.mjSTAGE_POS)
+        # MuJoCo resets a simulation itself on a bad qpos/qvel/qacc/ctrl and counts a warning.
+        w = mujoco.mjtWarning
+        self._bad_warnings = [int(x) for x in (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL, w.mjWARN_BADQACC, w.mjWARN_BADCTRL)]
         self._qpos = self.batch.bind("qpos")
         self._qvel = self.batch.bind("qvel")
         self._ctrl = self.batch.bind("ctrl")
@@ -232,13 +235,13 @@ class BatchSim:
         bad_input = ~np.isfinite(tgt).all(axis=1)
         tgt = np.where(np.isfinite(tgt), tgt, 0.0)
         self._ctrl[:] = self.map.ctrl(tgt)
-        warn0 = self.batch.warning[..., 1].sum(axis=1)
+        warn0 = self.batch.warning[:, self._bad_warnings, 1].sum(axis=1)
         failed = bad_input.copy()
         try:
             self.batch.step(nstep=nstep, stage=self._stage_pos)
         except mujoco.batch.SimulationError as e:
             failed[np.asarray(e.ids, dtype=np.int64)] = True
-        warn1 = self.batch.warning[..., 1].sum(axis=1)
+        warn1 = self.batch.warning[:, self._bad_warnings, 1].sum(axis=1)
         failed |= warn1 > warn0
         failed |= ~np.isfinite(self._qpos).all(axis=1) | ~np.isfinite(self._qvel).all(axis=1)
         failed |= np.abs(self._qvel).max(axis=1) > self.max_speed
