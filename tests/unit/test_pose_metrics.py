@@ -103,3 +103,15 @@ def test_bad_shapes_raise():
         mpjpe(np.zeros((4, 15, 3)), np.zeros((4, 14, 3)))
     with pytest.raises(ValueError, match="frames"):
         jitter(np.zeros((3, 15, 3)))
+
+
+def test_reexported_from_eval_metrics():
+    import ampkit.eval.metrics as metrics
+    import ampkit.eval.pose_metrics as pm
+
+    assert (metrics.mpjpe, metrics.pa_mpjpe, metrics.accel_error, metrics.jitter) == (
+        pm.mpjpe,
+        pm.pa_mpjpe,
+        pm.accel_error,
+        pm.jitter,
+    )

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import torch
 
+from ampkit.eval.pose_metrics import accel_error, jitter, mpjpe, pa_mpjpe  # noqa: F401 (re-exported)
+
 
 def gaussian_fit(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Mean and (unbiased) covariance of samples: ``[B, D] -> ([D], [D, D])``, in float64."""
