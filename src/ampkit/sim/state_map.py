@@ -39,7 +39,7 @@ class StateMap:
         def ident(kind: Any, name: str) -> int:
             i = int(mujoco.mj_name2id(model, kind, name))
             if i < 0:
-                raise ConfigError(f"MuJoCo model {model.names[:40]!r}...: no {kind.name} named {name!r}")
+                raise ConfigError(f"MuJoCo model has no {kind.name} named {name!r} (build it with characters.mjcf)")
             return i
 
         #: ``[nbody]`` MuJoCo body id of each skeleton body.
@@ -66,7 +66,7 @@ class StateMap:
                 ball_q.append(int(model.jnt_qposadr[j]))
                 ball_v.append(int(model.jnt_dofadr[j]) + np.arange(3))
                 ball_dof.append(off + np.arange(3))
-                ball_ctrl.append(ctrl)
+                ball_ctrl.append(ctrl if len(ctrl) else np.full(3, -1))
             else:
                 hinge_q.append(int(model.jnt_qposadr[j]))
                 hinge_v.append(int(model.jnt_dofadr[j]))
