@@ -71,14 +71,16 @@ def measure(
     stage = int(mujoco.mjtStage.mjSTAGE_POS)
     task = progress.add_task(f"N={num_envs}", total=seconds) if progress else None
     t_batch = t_raw_batch = t_raw = 0.0
+    cpu_batch = cpu_raw = 0.0
     identical = True
     k = 0
     while k + chunk <= cap and t_batch < seconds:
         s0 = sim.batch.state.copy()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for i in range(k, k + chunk):
             sim.step(targets[i])
         t_batch += time.perf_counter() - t0
+        cpu_batch += time.process_time() - c0
         s1 = sim.batch.state.copy()
         sim.batch.state[:] = s0
         t0 = time.perf_counter()
@@ -87,12 +89,13 @@ def measure(
             sim.batch.step(nstep=sim.substeps, stage=stage)
         t_raw_batch += time.perf_counter() - t0
         identical &= bool(np.array_equal(sim.batch.state, s1))
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for i in range(k, k + chunk):
             for d, c in zip(datas, ctrls[i], strict=True):
                 d.ctrl[:] = c
                 mujoco.mj_step(model, d, nstep=sim.substeps)
         t_raw += time.perf_counter() - t0
+        cpu_raw += time.process_time() - c0
         k += chunk
         if progress and task is not None:
             progress.update(task, completed=min(t_batch, seconds))
@@ -111,6 +114,10 @@ def measure(
         "ratio": batch / (sim.threads * raw),
         "raw_batch_ratio": raw_batch / (sim.threads * raw),
         "trajectories_identical": identical,
+        # CPU seconds the process got per wall second while BatchSim ran (< cores on a loaded machine).
+        "batch_cores_obtained": cpu_batch / t_batch,
+        # Physics steps per CPU second, BatchSim over raw: its efficiency on the CPU time it got.
+        "cpu_efficiency": (steps / cpu_batch) / (steps / cpu_raw),
     }
 
 
@@ -142,7 +149,8 @@ def main() -> None:
             f"N={r['num_envs']:4d}: raw 1 thread {r['raw_steps_per_s']:8.0f} steps/s | Batch.step (C only) "
             f"{r['raw_batch_steps_per_s']:8.0f} | BatchSim {r['batch_steps_per_s']:8.0f} "
             f"({r['batch_control_steps_per_s']:6.0f} control steps/s) | ratio {r['ratio']:.3f} "
-            f"on {r['cores']} cores | identical {r['trajectories_identical']}"
+            f"on {r['cores']} cores ({r['batch_cores_obtained']:.2f} obtained) | per CPU second "
+            f"{r['cpu_efficiency']:.3f} | identical {r['trajectories_identical']}"
         )
     print(f"load average before {load_before}, after {out['load_after']}")
 
