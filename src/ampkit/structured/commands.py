@@ -45,9 +45,9 @@ def write_plot(result: dict, path: Path) -> None:
             bh = (y1 - y0) * val / top
             dr.rectangle((x0 + 40 * k, y1 - bh, x0 + 40 * k + 30, y1), fill=_COLORS[v])
             dr.text((x0 + 40 * k, y1 - bh - 14), f"{1e3 * val:.1f}", fill="black")
-    dr.text((30, 340), "  ".join(f"{v}" for v in VARIANTS), fill="black")
-    for k, v in enumerate(VARIANTS):
-        dr.rectangle((30 + 90 * k, 356, 40 + 90 * k, 366), fill=_COLORS[v])
+    for k, v in enumerate(VARIANTS):  # legend
+        dr.rectangle((30 + 120 * k, 345, 42 + 120 * k, 357), fill=_COLORS[v])
+        dr.text((48 + 120 * k, 345), v, fill="black")
     # Trace panel.
     px0, px1, py0, py1 = 500, 880, 60, 320
     dr.text((px0, 30), "left wrist x (m), one held-out window", fill="black")
@@ -134,5 +134,7 @@ def pose_demo(
             f"{100 * (m['pa_mpjpe'] / base['pa_mpjpe'] - 1):+.1f}%",
         )
     con = Console()
+    if con.width < 100:  # pipes and narrow terminals: keep the variant names and columns whole
+        con = Console(width=100)
     con.print(table)
     con.print(f"{elapsed:.0f} s on {threads} thread(s), load {os.getloadavg()[0]:.2f}; plot: {plot}")

@@ -106,20 +106,24 @@ class PerJointGRUPrior(nn.Module):
         j0, d0 = self.num_joints, self.feat_dim
         if (j, d) != (j0, d0):
             raise ValueError(f"PerJointGRUPrior expects [B, T, {j0}, {d0}], got {tuple(x.shape)}")
+        hd = self.hidden
         xj = x.permute(2, 0, 1, 3).reshape(j, b * t, d)
-        gi = torch.baddbmm(self.bias_ih[:, None, :], xj, self.weight_ih.transpose(1, 2)).reshape(j, b, t, -1)
-        w_hh = self.weight_hh.transpose(1, 2)
-        h = x.new_zeros(j, b, self.hidden)
+        # Input projections of all steps at once, r/z gates and n gate apart (slicing per step would make the
+        # backward fill zero tensors); b_hh of the r and z gates is folded in (it is only ever added).
+        w_ih_rz, w_ih_n = self.weight_ih[:, : 2 * hd], self.weight_ih[:, 2 * hd :]
+        b_rz = (self.bias_ih[:, : 2 * hd] + self.bias_hh[:, : 2 * hd])[:, None]
+        gi_rz = torch.baddbmm(b_rz, xj, w_ih_rz.transpose(1, 2)).reshape(j, b, t, -1)
+        gi_n = torch.baddbmm(self.bias_ih[:, None, 2 * hd :], xj, w_ih_n.transpose(1, 2)).reshape(j, b, t, -1)
+        w_rz = self.weight_hh[:, : 2 * hd].transpose(1, 2)
+        w_n = self.weight_hh[:, 2 * hd :].transpose(1, 2)
+        b_n = self.bias_hh[:, None, 2 * hd :]
+        h = x.new_zeros(j, b, hd)
         acc = torch.zeros_like(h)
         # unbind once: indexing gi[:, :, k] per step would make backward fill a full-size zero tensor T times.
-        for gi_k in gi.unbind(2):
-            gh = torch.baddbmm(self.bias_hh[:, None, :], h, w_hh)
-            i_r, i_z, i_n = gi_k.chunk(3, dim=-1)
-            h_r, h_z, h_n = gh.chunk(3, dim=-1)
-            r = torch.sigmoid(i_r + h_r)
-            z = torch.sigmoid(i_z + h_z)
-            n = torch.tanh(i_n + r * h_n)
-            h = n + z * (h - n)
+        for gi_rz_k, gi_n_k in zip(gi_rz.unbind(2), gi_n.unbind(2), strict=True):
+            r, z = torch.sigmoid(torch.baddbmm(gi_rz_k, h, w_rz)).chunk(2, dim=-1)
+            n = torch.tanh(torch.addcmul(gi_n_k, r, torch.baddbmm(b_n, h, w_n)))
+            h = torch.lerp(n, h, z)  # (1 - z) n + z h
             acc = acc + h
         pooled = acc / t
         return torch.einsum("jbh,jh->bj", pooled, self.head_weight) + self.head_bias
