@@ -102,7 +102,7 @@ def test_feature_loss_hand_value():
     f = torch.tensor([[1.0, 2.0], [3.0, 4.0]], requires_grad=True)
     ref = torch.tensor([[1.0, 0.0], [0.0, 4.0]], requires_grad=True)
     loss = amp.feature_loss(f, ref)
-    assert float(loss) == pytest.approx(0.5 * (0 + 4 + 9 + 0) / 4)
+    assert float(loss.detach()) == pytest.approx(0.5 * (0 + 4 + 9 + 0) / 4)
     loss.backward()
     assert ref.grad is None
     torch.testing.assert_close(f.grad, 0.5 * 2 * (f - ref).detach() / 4)
