@@ -1,0 +1,85 @@
+"""Curricula that widen a range as a tracked metric passes a threshold.
+
+A :class:`ThresholdCurriculum` holds a level in ``[0, 1]`` and interpolates a range between an
+easy start and a hard end (e.g. target speed ``[0.5, 1.0]`` -> ``[0.0, 4.0]`` m/s, or a
+randomisation strength). Each :meth:`update` takes the metric's latest value, keeps an
+exponential moving average, and raises the level by ``step`` whenever the average passes the
+threshold (then waits ``patience`` updates before it may rise again). Its state round-trips
+through ``state_dict`` so that a resumed run continues where it stopped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ampkit.envs.randomization import Range
+from ampkit.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class CurriculumConfig:
+    """When and how far a curriculum advances."""
+
+    start: Range
+    """The range at level 0 (easy)."""
+    end: Range
+    """The range at level 1 (hard)."""
+    threshold: float
+    """The metric's moving average that must be reached to advance."""
+    step: float = 0.1
+    """Level increase per advance (``0 < step <= 1``)."""
+    ema: float = 0.9
+    """Smoothing of the metric's moving average (``0 <= ema < 1``; 0: no smoothing)."""
+    patience: int = 5
+    """Updates to wait after an advance before the next one."""
+    higher_is_better: bool = True
+    """Advance when the average is >= threshold (True) or <= threshold (False)."""
+
+    def __post_init__(self) -> None:
+        if not 0 < self.step <= 1:
+            raise ConfigError(f"CurriculumConfig.step = {self.step}: must be in (0, 1]")
+        if not 0 <= self.ema < 1:
+            raise ConfigError(f"CurriculumConfig.ema = {self.ema}: must be in [0, 1)")
+        if self.patience < 0:
+            raise ConfigError(f"CurriculumConfig.patience = {self.patience}: must be >= 0")
+
+
+class ThresholdCurriculum:
+    """A level in ``[0, 1]`` that rises with a tracked metric."""
+
+    def __init__(self, cfg: CurriculumConfig) -> None:
+        """Start at level 0 with no history."""
+        self.cfg = cfg
+        self.level = 0.0
+        self.average: float | None = None
+        self.wait = 0
+
+    def update(self, metric: float) -> bool:
+        """Feed the latest metric value; returns True if the level rose."""
+        c = self.cfg
+        self.average = metric if self.average is None else c.ema * self.average + (1 - c.ema) * metric
+        if self.wait > 0:
+            self.wait -= 1
+            return False
+        passed = self.average >= c.threshold if c.higher_is_better else self.average <= c.threshold
+        if passed and self.level < 1.0:
+            self.level = min(1.0, self.level + c.step)
+            self.wait = c.patience
+            return True
+        return False
+
+    @property
+    def range(self) -> Range:
+        """The current range: ``start + level * (end - start)`` for both bounds."""
+        s, e, a = self.cfg.start, self.cfg.end, self.level
+        return Range(s.low + a * (e.low - s.low), s.high + a * (e.high - s.high))
+
+    def state_dict(self) -> dict[str, float | int | None]:
+        """The mutable state, for checkpoints."""
+        return {"level": self.level, "average": self.average, "wait": self.wait}
+
+    def load_state_dict(self, state: dict[str, float | int | None]) -> None:
+        """Restore :meth:`state_dict`'s output."""
+        self.level = float(state["level"] or 0.0)
+        self.average = None if state["average"] is None else float(state["average"])
+        self.wait = int(state["wait"] or 0)
