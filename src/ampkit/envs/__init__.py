@@ -31,6 +31,9 @@ class EnvEntry:
     """``make(num_envs, seed)`` builds the environment."""
     config_overrides: dict[str, Any] = field(default_factory=dict)
     """Training defaults for this environment, as dotted TrainConfig field names, e.g. ``{"ppo.gamma": 0.95}``."""
+    env_config: Any = None
+    """The environment's own config (a :class:`ampkit.envs.character_env.CharacterEnvConfig`) that
+    :func:`make_env` overrides field by field; None for environments without one."""
 
 
 _REGISTRY: dict[str, EnvEntry] = {}
@@ -53,6 +56,24 @@ def get_env(name: str) -> EnvEntry:
 def list_envs() -> list[EnvEntry]:
     """All registered environments, in registration order."""
     return list(_REGISTRY.values())
+
+
+def make_env(name: str, num_envs: int, seed: int, **overrides: Any) -> VecEnv:
+    """Build registered environment ``name``; ``overrides`` replace fields of its ``env_config`` (e.g. ``clips``)."""
+    entry = get_env(name)
+    if not overrides:
+        return entry.make(num_envs, seed)
+    if entry.env_config is None:
+        raise ConfigError(f"--env {name!r} takes no environment options (got {sorted(overrides)})")
+    import dataclasses
+
+    from ampkit.envs.character_env import CharacterEnv
+
+    names = {f.name for f in dataclasses.fields(entry.env_config)}
+    bad = sorted(set(overrides) - names)
+    if bad:
+        raise ConfigError(f"--env {name!r} has no option(s) {bad}; choose from {sorted(names)}")
+    return CharacterEnv(num_envs, seed, dataclasses.replace(entry.env_config, **overrides))
 
 
 def _make_toy(num_envs: int, seed: int) -> VecEnv:
@@ -85,4 +106,58 @@ register(
     )
 )
 
-__all__ = ["EnvEntry", "VecEnv", "get_env", "list_envs", "register"]
+
+def _character_entry(name: str, task: str, description: str, cfg: Any, overrides: dict[str, Any]) -> EnvEntry:
+    def make(num_envs: int, seed: int) -> VecEnv:
+        from ampkit.envs.character_env import CharacterEnv
+
+        return CharacterEnv(num_envs, seed, cfg)
+
+    return EnvEntry(name, cfg.character, task, description, make, overrides, cfg)
+
+
+def _register_characters() -> None:
+    from ampkit.envs.character_env import CharacterEnvConfig
+    from ampkit.envs.tasks import TaskConfig
+
+    # Sizes chosen by measurement on the 2-core CPU (benchmarks/results_humanoid.md): physics costs
+    # ~0.5 ms per humanoid control step per core, so 32 envs x 32 steps is ~0.5 s of physics per
+    # iteration, and [512, 256] networks keep the PPO/discriminator updates at about the same cost.
+    # The paper's sizes ([1024, 512], 4096 envs) are the `paper` preset (ampkit.train.config.PRESETS).
+    base = {
+        "total_steps": 20_000_000,
+        "num_envs": 32,
+        "rollout_steps": 32,
+        "threads": 2,
+        "checkpoint_every": 25,
+        "eval_every": 25,
+        "ppo.actor_hidden": (512, 256),
+        "ppo.critic_hidden": (512, 256),
+        "ppo.learning_rate": 2e-4,
+        "ppo.epochs": 4,
+        "ppo.minibatches": 4,
+        "ppo.init_log_std": -2.9,
+        "ppo.learn_std": False,
+        "amp.hidden": (512, 256),
+        "amp.learning_rate": 1e-4,
+        "amp.replay_capacity": 50_000,
+    }
+    imitate = {**base, "ppo.gamma": 0.95, "amp.w_task": 0.0, "amp.w_style": 1.0}
+    tasks = {**base, "ppo.gamma": 0.99, "amp.w_task": 0.5, "amp.w_style": 0.5}
+    walk = CharacterEnvConfig()
+    register(_character_entry("humanoid-imitate", "imitate", "DeepMimic humanoid imitating humanoid3d_walk (style "
+                              "reward only); --clip picks other clips", walk, imitate))  # fmt: skip
+    heading = CharacterEnvConfig(task=TaskConfig(name="heading"))
+    desc = "humanoid walks in a target direction at a target speed (both resampled) in the style of the clip"
+    register(_character_entry("humanoid-heading", "target heading", desc, heading, tasks))
+    location = CharacterEnvConfig(task=TaskConfig(name="location", speed_range=(1.0, 1.0)))
+    register(_character_entry("humanoid-location", "target location", "humanoid walks to target locations on the "
+                              "ground in the style of the clip", location, tasks))  # fmt: skip
+    quad = CharacterEnvConfig(character="laikago", clips=("laikago_walk",), action_scale=0.5)
+    register(_character_entry("quadruped-imitate", "imitate", "Laikago quadruped imitating laikago_walk (style "
+                              "reward only)", quad, imitate))  # fmt: skip
+
+
+_register_characters()
+
+__all__ = ["EnvEntry", "VecEnv", "get_env", "list_envs", "make_env", "register"]

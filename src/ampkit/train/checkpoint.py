@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import os
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -10,10 +13,12 @@ from typing import Any
 import torch
 
 from ampkit.errors import ConfigError
-from ampkit.train.config import TrainConfig, load_config, save_config
+from ampkit.train.config import TrainConfig, load_config, save_config, to_dict
 
 CHECKPOINT_NAME = "checkpoint.pt"
 CONFIG_NAME = "config.json"
+RUN_INFO_NAME = "run_info.json"
+SNAPSHOT_DIR = "checkpoints"
 
 
 def _atomic_write(path: Path, write: Any) -> None:
@@ -47,3 +52,50 @@ def load_checkpoint(run_dir: str | Path) -> tuple[TrainConfig, dict[str, Any]]:
     cfg = load_config(d / CONFIG_NAME)
     state = torch.load(path, map_location="cpu", weights_only=True)
     return cfg, state
+
+
+def save_snapshot(run_dir: str | Path, state: dict[str, Any], steps: int, keep: int) -> Path:
+    """Write ``run_dir/checkpoints/step_<steps>.pt`` atomically and delete all but the newest ``keep``."""
+    d = Path(run_dir) / SNAPSHOT_DIR
+    d.mkdir(parents=True, exist_ok=True)
+    path = d / f"step_{steps:012d}.pt"
+    _atomic_write(path, lambda p: torch.save(state, p))
+    for old in sorted(d.glob("step_*.pt"))[:-keep]:
+        old.unlink()
+    return path
+
+
+def git_revision(cwd: str | Path | None = None) -> dict[str, Any]:
+    """``{"commit": sha or None, "dirty": bool or None}`` of the git checkout holding this package (or ``cwd``)."""
+    where = Path(cwd) if cwd is not None else Path(__file__).resolve().parent
+
+    def git(*args: str) -> str | None:
+        try:
+            out = subprocess.run(["git", *args], cwd=where, capture_output=True, text=True, timeout=10)
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return out.stdout.strip() if out.returncode == 0 else None
+
+    sha = git("rev-parse", "HEAD")
+    status = git("status", "--porcelain", "--untracked-files=no") if sha else None
+    return {"commit": sha, "dirty": bool(status) if status is not None else None}
+
+
+def write_run_info(run_dir: str | Path, cfg: TrainConfig) -> Path:
+    """Write the resolved config and ``run_info.json`` (git revision, command line, versions) into ``run_dir``."""
+    import mujoco
+
+    d = Path(run_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    _atomic_write(d / CONFIG_NAME, lambda p: save_config(cfg, p))
+    info = {
+        "git": git_revision(),
+        "argv": sys.argv,
+        "python": sys.version.split()[0],
+        "torch": torch.__version__,
+        "mujoco": mujoco.__version__,
+        "config": to_dict(cfg),
+    }
+    path = d / RUN_INFO_NAME
+    _atomic_write(path, lambda p: Path(p).write_text(json.dumps(info, indent=2) + "\n"))
+    return path

@@ -133,7 +133,13 @@ class TrainConfig:
     log_every: int = 1
     """Iterations between log lines."""
     checkpoint_every: int = 50
-    """Iterations between checkpoints (one is always written at the end)."""
+    """Iterations between checkpoints (one is always written at the end, and one on Ctrl-C)."""
+    keep_checkpoints: int = 3
+    """Snapshots ``checkpoints/step_*.pt`` kept besides the latest ``checkpoint.pt`` (oldest deleted first)."""
+    eval_every: int = 0
+    """Iterations between in-training evaluations of character envs (DTW pose error, fall); 0: never."""
+    clips: tuple[str, ...] = ()
+    """Reference clips (names or paths) replacing the environment's own; empty: the environment's default."""
     threads: int = 1
     """torch CPU threads."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -147,6 +153,8 @@ class TrainConfig:
         _check(self.rollout_steps >= 1, "rollout_steps", "must be at least 1")
         _check(self.log_every >= 1 and self.checkpoint_every >= 1, "log_every/checkpoint_every", "must be >= 1")
         _check(self.threads >= 1, "threads", "must be at least 1")
+        _check(self.keep_checkpoints >= 0, "keep_checkpoints", "must be >= 0 (0 keeps only checkpoint.pt)")
+        _check(self.eval_every >= 0, "eval_every", "must be >= 0 (0: never)")
         _check(
             (self.num_envs * self.rollout_steps) // self.ppo.minibatches >= 1,
             "ppo.minibatches",

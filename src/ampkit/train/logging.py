@@ -18,11 +18,16 @@ def summary_line(stats: dict[str, float]) -> str:
     def g(key: str) -> float:
         return stats.get(key, float("nan"))
 
-    return (
+    line = (
         f"{g('perf/steps_per_s'):.0f} steps/s | task r {g('reward/task'):+.3f} | style r {g('reward/style'):.3f} | "
         f"disc acc real {g('disc/acc_real'):.2f} fake {g('disc/acc_fake'):.2f} | "
         f"style dist {g('eval/style_distance'):.3f}"
     )
+    if "episode/length" in stats:
+        line += f" | ep len {g('episode/length'):.0f}"
+    if "eval/pose_error_dtw" in stats:
+        line += f" | pose err {g('eval/pose_error_dtw'):.3f} m"
+    return line
 
 
 class _SummaryProgress(Progress):
@@ -38,8 +43,13 @@ class _SummaryProgress(Progress):
 class RunLogger:
     """Writes scalars to TensorBoard (``run_dir/tb``) and ``run_dir/metrics.jsonl``, and drives a progress bar."""
 
-    def __init__(self, run_dir: str | Path | None, total_steps: int, progress: bool = True) -> None:
-        """Open the writers; ``run_dir=None`` logs nowhere but the progress bar."""
+    def __init__(
+        self, run_dir: str | Path | None, total_steps: int, progress: bool = True, start_step: int = 0
+    ) -> None:
+        """Open the writers (appending); ``run_dir=None`` logs nowhere but the progress bar.
+
+        A resumed run passes its ``start_step`` so that the bar starts where it stopped.
+        """
         self.run_dir = Path(run_dir) if run_dir is not None else None
         self.writer = None
         self.jsonl = None
@@ -50,12 +60,13 @@ class RunLogger:
             self.writer = SummaryWriter(str(self.run_dir / "tb"))
             self.jsonl = (self.run_dir / "metrics.jsonl").open("a")
         self.progress: _SummaryProgress | None = None
+        self._last: dict[str, float] = {}
         if progress:
             self.progress = _SummaryProgress(
                 TextColumn("[bold]train"), BarColumn(), TaskProgressColumn(), MofNCompleteColumn(), TextColumn("steps"),
                 TimeRemainingColumn(),
             )  # fmt: skip
-            self.task = self.progress.add_task("train", total=total_steps)
+            self.task = self.progress.add_task("train", total=total_steps, completed=start_step)
 
     def __enter__(self) -> RunLogger:
         if self.progress is not None:
@@ -76,7 +87,8 @@ class RunLogger:
             self.jsonl.write(json.dumps({"step": step, **stats}) + "\n")
             self.jsonl.flush()
         if self.progress is not None:
-            self.progress.summary = summary_line(stats)
+            self._last.update(stats)  # periodic evaluations stay on the live line until the next one
+            self.progress.summary = summary_line(self._last)
             self.progress.update(self.task, completed=step)
 
     def close(self) -> None:

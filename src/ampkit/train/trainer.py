@@ -6,8 +6,10 @@ GAE and PPO update -> observation statistics -> log -> checkpoint.
 
 from __future__ import annotations
 
+import signal
 import time
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 import torch
@@ -16,21 +18,64 @@ from ampkit.adversarial.networks import Discriminator
 from ampkit.adversarial.objective import discriminator_objective
 from ampkit.adversarial.replay import FeatureReplayBuffer
 from ampkit.adversarial.rewards import combine_rewards, style_reward
-from ampkit.envs import VecEnv, get_env
+from ampkit.envs import VecEnv, make_env
 from ampkit.eval.metrics import style_distance
 from ampkit.rl.gae import compute_gae
 from ampkit.rl.policy import ActorCritic
 from ampkit.rl.ppo import PPOHyper, ppo_update
 from ampkit.rl.storage import RolloutStorage
-from ampkit.train.checkpoint import save_checkpoint
+from ampkit.train.checkpoint import load_checkpoint, save_checkpoint, save_snapshot, write_run_info
 from ampkit.train.config import TrainConfig
 from ampkit.train.logging import RunLogger
 
 
 def build_policy(cfg: TrainConfig, env: VecEnv) -> ActorCritic:
     """The actor-critic that ``cfg`` describes for ``env``."""
+    return build_policy_from_dims(cfg, env.obs_dim, env.action_dim)
+
+
+def build_policy_from_dims(cfg: TrainConfig, obs_dim: int, action_dim: int) -> ActorCritic:
+    """The actor-critic that ``cfg`` describes for observation and action sizes."""
     p = cfg.ppo
-    return ActorCritic(env.obs_dim, env.action_dim, p.actor_hidden, p.critic_hidden, p.init_log_std, p.learn_std)
+    return ActorCritic(obs_dim, action_dim, p.actor_hidden, p.critic_hidden, p.init_log_std, p.learn_std)
+
+
+def make_train_env(cfg: TrainConfig) -> VecEnv:
+    """The environment of a training config (its ``clips`` replace the environment's own, if given)."""
+    return make_env(cfg.env, cfg.num_envs, cfg.seed, **({"clips": cfg.clips} if cfg.clips else {}))
+
+
+def env_state(env: VecEnv) -> dict[str, Any]:
+    """An environment's full state for exact resume.
+
+    Its ``state_dict()`` if it has one, else its tensor, generator and feature-history attributes.
+    Nothing in ampkit draws from numpy's global RNG (the simulator is deterministic), so it is not saved.
+    """
+    if hasattr(env, "state_dict"):
+        return env.state_dict()  # type: ignore[no-any-return]
+    out: dict[str, Any] = {}
+    for k, v in vars(env).items():
+        if isinstance(v, torch.Tensor):
+            out[k] = v.clone()
+        elif isinstance(v, torch.Generator):
+            out[f"{k}.generator"] = v.get_state()
+        elif isinstance(getattr(v, "buf", None), torch.Tensor):
+            out[f"{k}.buf"] = v.buf.clone()
+    return out
+
+
+def load_env_state(env: VecEnv, state: dict[str, Any]) -> None:
+    """Inverse of :func:`env_state`."""
+    if hasattr(env, "load_state_dict"):
+        env.load_state_dict(state)
+        return
+    for k, v in state.items():
+        if k.endswith(".generator"):
+            getattr(env, k[: -len(".generator")]).set_state(v)
+        elif k.endswith(".buf"):
+            getattr(env, k[: -len(".buf")]).buf = v.clone()
+        else:
+            setattr(env, k, v.clone())
 
 
 class Trainer:
@@ -44,7 +89,7 @@ class Trainer:
         torch.set_flush_denormal(True)
         torch.manual_seed(cfg.seed)
         self.gen = torch.Generator().manual_seed(cfg.seed + 1)
-        self.env = env if env is not None else get_env(cfg.env).make(cfg.num_envs, cfg.seed)
+        self.env = env if env is not None else make_train_env(cfg)
         e = self.env
         self.policy = build_policy(cfg, e)
         self.policy_opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.ppo.learning_rate)
@@ -64,6 +109,7 @@ class Trainer:
         self.ep_length = torch.zeros(e.num_envs)
         self.steps = 0
         self.iteration = 0
+        self._stop = False
 
     # --- phases ----------------------------------------------------------------------------
     @torch.no_grad()
@@ -158,38 +204,122 @@ class Trainer:
         return stats
 
     # --- the loop --------------------------------------------------------------------------
+    def periodic_eval(self) -> dict[str, float]:
+        """For character environments: DTW pose error and fall of one deterministic episode from the clip's start."""
+        from ampkit.envs import get_env
+        from ampkit.train.rollout import episode_pose_error, run_episode
+
+        entry = get_env(self.cfg.env)
+        if entry.env_config is None:
+            return {}
+        seconds = min(10.0, entry.env_config.max_episode_seconds)
+        ep = run_episode(self.policy, self.cfg, seconds, seed=self.cfg.seed + 1000)
+        spec = getattr(self.env, "spec", None)
+        offset = spec.heading_offset if spec is not None else (1.0, 0.0, 0.0, 0.0)
+        return {"eval/pose_error_dtw": episode_pose_error(ep, offset), "eval/fell": float(ep.fell)}
+
+    def _on_sigint(self, signum: int, frame: FrameType | None) -> None:
+        if self._stop:  # a second Ctrl-C stops at once
+            raise KeyboardInterrupt
+        self._stop = True
+
     def train(self, progress: bool = True) -> dict[str, float]:
-        """Run ``cfg.iterations`` iterations with logging and checkpoints; returns the last statistics."""
+        """Run iterations up to ``cfg.iterations`` (from where a resumed run stopped), logging and checkpointing.
+
+        Ctrl-C finishes the current iteration, writes a checkpoint and returns (a second Ctrl-C aborts).
+        """
         stats: dict[str, float] = {}
-        with RunLogger(self.run_dir, self.cfg.iterations * self.cfg.steps_per_iteration, progress) as log:
-            for it in range(self.cfg.iterations):
-                stats = self.iterate()
-                if it % self.cfg.log_every == 0 or it == self.cfg.iterations - 1:
-                    log.log(self.steps, stats)
-                if self.run_dir is not None and (it + 1) % self.cfg.checkpoint_every == 0:
-                    self.save()
+        cfg = self.cfg
         if self.run_dir is not None:
-            self.save()
+            write_run_info(self.run_dir, cfg)
+        old = signal.getsignal(signal.SIGINT)
+        try:
+            signal.signal(signal.SIGINT, self._on_sigint)
+        except ValueError:  # not the main thread
+            old = None
+        try:
+            with RunLogger(self.run_dir, cfg.iterations * cfg.steps_per_iteration, progress, self.steps) as log:
+                while self.iteration < cfg.iterations and not self._stop:
+                    it = self.iteration
+                    stats = self.iterate()
+                    if cfg.eval_every and (it + 1) % cfg.eval_every == 0:
+                        stats.update(self.periodic_eval())
+                    if it % cfg.log_every == 0 or self.iteration == cfg.iterations or self._stop:
+                        log.log(self.steps, stats)
+                    if self.run_dir is not None and (it + 1) % cfg.checkpoint_every == 0:
+                        self.save()
+            if self.run_dir is not None:
+                self.save()
+        finally:
+            if old is not None:
+                signal.signal(signal.SIGINT, old)
         return stats
 
     def state_dict(self) -> dict[str, Any]:
-        """Everything a checkpoint holds (tensors and plain numbers only)."""
+        """Everything a checkpoint holds for an exact resume (tensors and plain numbers only)."""
         state: dict[str, Any] = {
             "policy": self.policy.state_dict(),
             "policy_opt": self.policy_opt.state_dict(),
             "iteration": self.iteration,
             "steps": self.steps,
+            "dims": torch.tensor([self.env.obs_dim, self.env.action_dim, self.env.amp_obs_dim]),
+            "obs": self.obs.clone(),
+            "ep_return": self.ep_return.clone(),
+            "ep_length": self.ep_length.clone(),
+            "gen": self.gen.get_state(),
+            "torch_rng": torch.get_rng_state(),
+            "env": env_state(self.env),
         }
         if self.disc is not None and self.disc_opt is not None:
             state["disc"] = self.disc.state_dict()
             state["disc_opt"] = self.disc_opt.state_dict()
+            state["replay"] = {"data": self.replay.data, "head": self.replay.head, "size": self.replay.size}
         return state
 
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` output (the same config and environment size)."""
+        self.policy.load_state_dict(state["policy"])
+        self.policy_opt.load_state_dict(state["policy_opt"])
+        self.iteration, self.steps = int(state["iteration"]), int(state["steps"])
+        self.obs = state["obs"].clone()
+        self.ep_return, self.ep_length = state["ep_return"].clone(), state["ep_length"].clone()
+        self.gen.set_state(state["gen"])
+        torch.set_rng_state(state["torch_rng"])
+        load_env_state(self.env, state["env"])
+        if self.disc is not None and self.disc_opt is not None:
+            self.disc.load_state_dict(state["disc"])
+            self.disc_opt.load_state_dict(state["disc_opt"])
+            rep = state["replay"]
+            self.replay.data.copy_(rep["data"])
+            self.replay.head, self.replay.size = int(rep["head"]), int(rep["size"])
+
+    @classmethod
+    def resume(cls, run_dir: str | Path, total_steps: int | None = None) -> Trainer:
+        """A trainer that continues the run in ``run_dir`` exactly where its last checkpoint stopped.
+
+        Args:
+            run_dir: a directory written by :meth:`train`.
+            total_steps: a new step budget (default: the run's own).
+        """
+        cfg, state = load_checkpoint(run_dir)
+        if total_steps is not None:
+            from ampkit.train.config import with_overrides
+
+            cfg = with_overrides(cfg, {"total_steps": total_steps})
+        trainer = cls(cfg, run_dir)
+        trainer.load_state_dict(state)
+        return trainer
+
     def save(self) -> Path:
-        """Write the checkpoint and config into the run directory."""
+        """Write the checkpoint (atomically) and a snapshot, keeping the last ``keep_checkpoints`` snapshots."""
         if self.run_dir is None:
             raise ValueError("this trainer has no run directory")
-        return save_checkpoint(self.run_dir, self.cfg, self.state_dict())
+        state = self.state_dict()
+        path = save_checkpoint(self.run_dir, self.cfg, state)
+        if self.cfg.keep_checkpoints:
+            light = {k: v for k, v in state.items() if k in ("policy", "disc", "iteration", "steps", "dims")}
+            save_snapshot(self.run_dir, light, self.steps, self.cfg.keep_checkpoints)
+        return path
 
 
 @torch.no_grad()

@@ -1,0 +1,264 @@
+"""One physics AMP environment for any character: BatchSim + MotionLibrary + a task.
+
+Per control step: PD targets ``offset + action_scale * a`` (exp map per ball joint, angle per
+hinge) go to :class:`ampkit.sim.BatchSim`; the new state gives the AMP frame
+(:func:`ampkit.features.amp_features`, pushed into a K-frame history), the policy observation
+(the same local frame features plus the task's goal features in the heading frame) and the
+task reward (a pure kernel of :mod:`ampkit.envs.tasks`). Episodes end when a body other than
+the feet touches the ground (per clip, off for rolls and get-ups), when the simulation blows
+up, or at the time limit. Finished environments are re-initialised inside ``step`` *after*
+the terminal AMP window and observation are taken: with probability ``rsi_prob`` from a random
+time of a random clip (reference-state initialisation), otherwise from the clip's start, and
+their AMP history is refilled from the reference at that time. No Python loop over envs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from ampkit import rotations as R
+from ampkit.envs.tasks import Task, TaskConfig
+from ampkit.errors import ConfigError
+from ampkit.features import FeatureHistory, amp_feature_dim, amp_features, library_windows
+from ampkit.motion.library import MotionLibrary
+from ampkit.sim import BatchSim
+from ampkit.state import BodyState
+
+_NO_TERMINATION_WORDS = ("roll", "getup", "get_up", "crawl")
+
+
+@dataclass(frozen=True)
+class CharacterEnvConfig:
+    """A character imitating clips, optionally while solving a task."""
+
+    character: str = "humanoid"
+    """Character name (``humanoid``, ``laikago``)."""
+    clips: tuple[str, ...] = ("humanoid3d_walk",)
+    """Reference clips: shipped names or paths (.txt, .npz)."""
+    clip_weights: tuple[float, ...] | None = None
+    """Sampling weight per clip; None: proportional to duration."""
+    control_hz: float = 30.0
+    """Policy rate."""
+    sim_hz: float = 600.0
+    """Physics rate (a whole multiple of ``control_hz``)."""
+    threads: int = 0
+    """Physics threads; 0: all CPU cores."""
+    rsi_prob: float = 0.85
+    """Probability that a reset starts at a random clip time (else at the clip's start)."""
+    early_termination: tuple[bool, ...] | None = None
+    """Per clip: end the episode when a non-foot body touches the ground. None: on, except for clips
+    whose names contain roll, getup or crawl."""
+    max_episode_seconds: float = 10.0
+    """Time limit of an episode."""
+    history: int = 2
+    """AMP window length ``K`` in frames (2 to 10)."""
+    action_scale: float = 1.0
+    """PD target = offset + action_scale * action (radians per unit action)."""
+    action_offset: str = "reference_mean"
+    """``reference_mean`` (mean pose of the clips) or ``zero``."""
+    action_clip: float = 3.0
+    """Actions are clamped to ``[-action_clip, action_clip]`` before scaling."""
+    task: TaskConfig = field(default_factory=TaskConfig)
+    """The task and its goal ranges."""
+
+    def __post_init__(self) -> None:
+        if not self.clips:
+            raise ConfigError("CharacterEnvConfig.clips: give at least one clip name or path")
+        if self.clip_weights is not None and len(self.clip_weights) != len(self.clips):
+            raise ConfigError(f"clip_weights: need {len(self.clips)} weights (one per clip), got {self.clip_weights}")
+        if self.early_termination is not None and len(self.early_termination) != len(self.clips):
+            raise ConfigError(f"early_termination: need {len(self.clips)} flags (one per clip)")
+        if not 0.0 <= self.rsi_prob <= 1.0:
+            raise ConfigError(f"rsi_prob={self.rsi_prob}: must lie in [0, 1]")
+        if self.max_episode_seconds * self.control_hz < 1:
+            raise ConfigError(f"max_episode_seconds={self.max_episode_seconds}: must be at least one control step")
+        if not 1 <= self.history <= 32:
+            raise ConfigError(f"history={self.history}: use 1 to 32 frames (2 by default)")
+        if self.action_scale <= 0 or self.action_clip <= 0:
+            raise ConfigError("action_scale and action_clip must be positive")
+        if self.action_offset not in ("reference_mean", "zero"):
+            raise ConfigError(f"action_offset={self.action_offset!r}: use reference_mean or zero")
+
+    def termination_flags(self) -> tuple[bool, ...]:
+        """The per-clip early-termination switches, defaults resolved."""
+        if self.early_termination is not None:
+            return self.early_termination
+        return tuple(not any(w in str(c).lower() for w in _NO_TERMINATION_WORDS) for c in self.clips)
+
+
+class CharacterEnv:
+    """``N`` simulated characters; implements :class:`ampkit.envs.vec_env.VecEnv`."""
+
+    def __init__(self, num_envs: int, seed: int = 0, cfg: CharacterEnvConfig | None = None) -> None:
+        """Build the simulator and the motion library, then reset every environment."""
+        self.cfg = cfg or CharacterEnvConfig()
+        c = self.cfg
+        self.num_envs = int(num_envs)
+        self.lib = MotionLibrary(list(c.clips), c.clip_weights)
+        if self.lib.character.name != c.character:
+            raise ConfigError(
+                f"clips {list(c.clips)} animate {self.lib.character.name!r}, not character {c.character!r}"
+            )
+        self.sim = BatchSim(c.character, self.num_envs, c.control_hz, c.sim_hz, c.threads)
+        self.spec = self.sim.spec
+        self.dt = 1.0 / c.control_hz
+        self.max_episode_length = max(1, round(c.max_episode_seconds * c.control_hz))
+        self.frame_dim = amp_feature_dim(self.spec)
+        self.task = Task(c.task, self.num_envs, self.dt, torch.Generator().manual_seed(seed + 7919))
+        self.obs_dim = self.frame_dim + c.task.obs_dim
+        self.action_dim = self.sim.num_dof
+        self.amp_obs_dim = c.history * self.frame_dim
+        self.gen = torch.Generator().manual_seed(seed)
+        self.action_offset = (
+            self.lib.dof_pos.mean(dim=0) if c.action_offset == "reference_mean" else torch.zeros(self.action_dim)
+        )
+        self.clip_terminates = torch.tensor(c.termination_flags())
+        self._heading_offset = torch.tensor(self.spec.heading_offset, dtype=torch.float32)
+        self._com = self.sim.batch.bind("subtree_com")
+        self._time = self.sim.batch.bind("time")
+        self._root_body = int(self.sim.map.body_ids[0])
+        n = self.num_envs
+        self.history = FeatureHistory(n, c.history, self.frame_dim)
+        self.steps = torch.zeros(n, dtype=torch.long)
+        self.clip_ids = torch.zeros(n, dtype=torch.long)
+        self.start_time = torch.zeros(n, dtype=torch.float64)
+        self.com_prev = torch.zeros(n, 3)
+        self.state = self.sim.get_state()
+
+    # --- reference -------------------------------------------------------------------------
+    def sample_reference_amp_obs(self, n: int) -> torch.Tensor:
+        """``[n, K * F]`` reference windows at uniform random times of clips drawn by weight."""
+        clips = self.lib.sample_clips(n, self.gen)
+        times = self.lib.sample_times(clips, self.gen)
+        return library_windows(self.lib, self.spec, clips, times, self.cfg.history, self.dt).reshape(n, -1)
+
+    # --- helpers ---------------------------------------------------------------------------
+    def com(self) -> torch.Tensor:
+        """``[N, 3]`` whole-body centre of mass (MuJoCo's subtree COM of the root)."""
+        return torch.from_numpy(np.array(self._com[:, self._root_body], dtype=np.float32))
+
+    def heading(self, state: BodyState) -> torch.Tensor:
+        """``[N]`` facing angle about z (radians) of the character's canonical root frame."""
+        q = R.quat_mul(state.root_rot, self._heading_offset.expand(state.batch_size, 4))
+        return R.heading_angle(q)
+
+    def _obs(self, state: BodyState, frame: torch.Tensor) -> torch.Tensor:
+        goal = self.task.observation(state.root_pos[:, :2], self.heading(state))
+        return torch.cat((frame, goal), dim=-1)
+
+    def targets(self, actions: torch.Tensor) -> torch.Tensor:
+        """``[N, ndof]`` PD targets of ``[N, ndof]`` actions."""
+        a = actions.detach().float().clamp(-self.cfg.action_clip, self.cfg.action_clip)
+        return self.action_offset + self.cfg.action_scale * a
+
+    # --- episodes --------------------------------------------------------------------------
+    def reset_to(self, ids: torch.Tensor, clips: torch.Tensor, times: torch.Tensor) -> None:
+        """Put environments ``ids [n]`` at reference clips ``[n]`` and times ``[n]`` (s), history refilled."""
+        if ids.numel() == 0:
+            return
+        ref = self.lib.sample(clips, times)
+        self.sim.set_state(ref, ids)
+        self.history.refill(ids, library_windows(self.lib, self.spec, clips, times, self.cfg.history, self.dt))
+        self.steps[ids] = 0
+        self.clip_ids[ids] = clips
+        self.start_time[ids] = times.to(torch.float64)
+        self.com_prev[ids] = self.com()[ids]
+        self.task.reset(ids, ref.root_pos[:, :2])
+
+    def _reset_ids(self, ids: torch.Tensor) -> None:
+        n = ids.numel()
+        if n == 0:
+            return
+        clips = self.lib.sample_clips(n, self.gen)
+        times = self.lib.sample_times(clips, self.gen)
+        rsi = torch.rand(n, generator=self.gen) < self.cfg.rsi_prob
+        self.reset_to(ids, clips, torch.where(rsi, times, torch.zeros_like(times)))
+
+    def _refresh(self, ids: torch.Tensor, obs: torch.Tensor) -> None:
+        """Re-read the state of reset environments and rewrite their observations."""
+        if ids.numel() == 0:
+            return
+        fresh = self.sim.get_state(ids)
+        for k, v in fresh.as_dict().items():
+            getattr(self.state, k)[ids] = v
+        obs[ids] = self._obs(fresh, amp_features(fresh, self.spec))
+
+    def reset(self) -> torch.Tensor:
+        """Reset every environment (RSI with probability ``rsi_prob``); ``[N, obs_dim]`` observations."""
+        self._reset_ids(torch.arange(self.num_envs))
+        self.state = self.sim.get_state()
+        return self._obs(self.state, amp_features(self.state, self.spec))
+
+    def reset_at(self, clips: torch.Tensor, times: torch.Tensor) -> torch.Tensor:
+        """Reset every environment to reference clips ``[N]`` at times ``[N]``; ``[N, obs_dim]`` observations."""
+        self.reset_to(torch.arange(self.num_envs), clips.long(), times.to(torch.float64))
+        self.state = self.sim.get_state()
+        return self._obs(self.state, amp_features(self.state, self.spec))
+
+    def step(self, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+        """PD step, AMP frame, task reward, termination; finished environments are reset last."""
+        res = self.sim.step(self.targets(actions))
+        state = res.state
+        com = self.com()
+        com_vel = (com - self.com_prev) / self.dt
+        self.com_prev = com
+        frame = amp_features(state, self.spec)
+        self.history.push(frame)
+        root_xy = state.root_pos[:, :2]
+        reward = self.task.reward(root_xy, com_vel[:, :2])
+        self.task.update(root_xy)
+        self.steps += 1
+        fell = res.fallen & self.clip_terminates[self.clip_ids]
+        terminated = fell | res.failed
+        time_outs = (self.steps >= self.max_episode_length) & ~terminated
+        dones = terminated | time_outs
+        obs = self._obs(state, frame)
+        extras = {
+            "amp_obs": self.history.window(),
+            "terminal_obs": obs.clone(),
+            "time_outs": time_outs,
+            "fallen": res.fallen,
+            "terminated": terminated,
+            "com_vel": com_vel,
+        }
+        self.state = state
+        ids = torch.nonzero(dones).squeeze(-1)
+        self._reset_ids(ids)
+        self._refresh(ids, obs)
+        return obs, reward, dones, extras
+
+    # --- exact resume ----------------------------------------------------------------------
+    _SIM_FIELDS = ("_qpos", "_qvel", "_ctrl", "_warm")
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """Everything that the next steps depend on: MuJoCo state, buffers, goals and RNG states."""
+        out = {f"sim{k}": torch.from_numpy(np.array(getattr(self.sim, k))) for k in self._SIM_FIELDS}
+        out["sim_time"] = torch.from_numpy(np.array(self._time))
+        out.update(
+            history=self.history.buf.clone(), steps=self.steps.clone(), clip_ids=self.clip_ids.clone(),
+            start_time=self.start_time.clone(), com_prev=self.com_prev.clone(),
+            gen=self.gen.get_state(), task_gen=self.task.gen.get_state(),
+        )  # fmt: skip
+        out.update({f"task_{k}": v.clone() for k, v in self.task.state_dict().items()})
+        return out
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        """Restore :meth:`state_dict` output into an environment built with the same config and size."""
+        if state["steps"].shape[0] != self.num_envs:
+            raise ConfigError(f"env state holds {state['steps'].shape[0]} environments, this env has {self.num_envs}")
+        for k in self._SIM_FIELDS:
+            getattr(self.sim, k)[:] = state[f"sim{k}"].numpy()
+        self._time[:] = state["sim_time"].numpy()
+        self.sim.batch.forward(np.arange(self.num_envs), stage=self.sim._stage_pos)
+        self.history.buf = state["history"].clone()
+        self.steps = state["steps"].clone()
+        self.clip_ids = state["clip_ids"].clone()
+        self.start_time = state["start_time"].clone()
+        self.com_prev = state["com_prev"].clone()
+        self.gen.set_state(state["gen"])
+        self.task.gen.set_state(state["task_gen"])
+        self.task.load_state_dict({k[5:]: v for k, v in state.items() if k.startswith("task_") and k != "task_gen"})
+        self.state = self.sim.get_state()

@@ -1,0 +1,166 @@
+"""Task rewards as pure kernels, and the goal bookkeeping of each task (AMP paper, Peng et al. 2021).
+
+A task owns its goals (``[N, ...]`` tensors), resamples them, turns them into policy
+observation features in the character's heading frame, and scores a step with one of the
+pure reward functions below. The character environment knows nothing else about tasks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from ampkit.errors import ConfigError
+
+TASKS = ("imitate", "heading", "location")
+
+
+def heading_reward(target_dir: torch.Tensor, target_speed: torch.Tensor, com_vel: torch.Tensor) -> torch.Tensor:
+    """Target heading: ``r = exp(-0.25 (v* - d* . v_com)^2)``.
+
+    Args:
+        target_dir: ``[N, 2]`` unit target direction ``d*`` on the ground plane.
+        target_speed: ``[N]`` target speed ``v*`` in m/s.
+        com_vel: ``[N, 2]`` horizontal centre-of-mass velocity in m/s.
+
+    Returns:
+        ``[N]`` rewards in ``(0, 1]``.
+    """
+    along = (target_dir * com_vel).sum(-1)
+    return torch.exp(-0.25 * (target_speed - along).square())
+
+
+def location_reward(
+    target_pos: torch.Tensor, root_pos: torch.Tensor, target_speed: torch.Tensor, com_vel: torch.Tensor
+) -> torch.Tensor:
+    """Target location: ``r = 0.7 exp(-0.5 |x* - x_root|^2) + 0.3 exp(-max(0, v* - d* . v_com)^2)``.
+
+    ``d*`` is the unit direction from the root to the target (zero at the target itself, where
+    the velocity term is then ``exp(-v*^2)``).
+
+    Args:
+        target_pos: ``[N, 2]`` target ``x*`` on the ground plane.
+        root_pos: ``[N, 2]`` root position on the ground plane.
+        target_speed: ``[N]`` speed ``v*`` to approach with, m/s.
+        com_vel: ``[N, 2]`` horizontal centre-of-mass velocity.
+
+    Returns:
+        ``[N]`` rewards in ``(0, 1]``.
+    """
+    delta = target_pos - root_pos
+    dist2 = delta.square().sum(-1)
+    d = delta / dist2.sqrt().clamp(min=1e-6)[:, None]
+    shortfall = (target_speed - (d * com_vel).sum(-1)).clamp(min=0.0)
+    return 0.7 * torch.exp(-0.5 * dist2) + 0.3 * torch.exp(-shortfall.square())
+
+
+def to_heading_frame(vec: torch.Tensor, heading: torch.Tensor) -> torch.Tensor:
+    """Rotate world-plane vectors ``[N, 2]`` by ``-heading [N]`` (radians) into the heading frame."""
+    c, s = torch.cos(heading), torch.sin(heading)
+    return torch.stack((c * vec[:, 0] + s * vec[:, 1], -s * vec[:, 0] + c * vec[:, 1]), dim=-1)
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """The task and the ranges of its goals."""
+
+    name: str = "imitate"
+    """``imitate`` (no goal, reward 0), ``heading`` or ``location``."""
+    speed_range: tuple[float, float] = (0.5, 1.5)
+    """Target speeds ``v*`` are drawn uniformly from this range (m/s)."""
+    change_seconds: float = 5.0
+    """Heading: mean time between resamplings of direction and speed (exponential)."""
+    location_radius: tuple[float, float] = (1.0, 5.0)
+    """Location: new targets appear this far (m) from the root, in a uniformly random direction."""
+    reach_radius: float = 0.5
+    """Location: a target closer than this is replaced by a new one."""
+
+    def __post_init__(self) -> None:
+        if self.name not in TASKS:
+            raise ConfigError(f"task.name={self.name!r}: use one of {TASKS}")
+        lo, hi = self.speed_range
+        if not 0 <= lo <= hi:
+            raise ConfigError(f"task.speed_range={self.speed_range}: need 0 <= low <= high")
+        if self.change_seconds <= 0:
+            raise ConfigError(f"task.change_seconds={self.change_seconds}: must be positive")
+        if not 0 < self.location_radius[0] <= self.location_radius[1]:
+            raise ConfigError(f"task.location_radius={self.location_radius}: need 0 < low <= high")
+        if self.reach_radius <= 0:
+            raise ConfigError(f"task.reach_radius={self.reach_radius}: must be positive")
+
+    @property
+    def obs_dim(self) -> int:
+        """Goal features in the policy observation: 0, 3 (direction, speed) or 2 (target offset)."""
+        return {"imitate": 0, "heading": 3, "location": 2}[self.name]
+
+
+class Task:
+    """Goals of ``N`` environments for one :class:`TaskConfig`."""
+
+    def __init__(self, cfg: TaskConfig, num_envs: int, dt: float, generator: torch.Generator) -> None:
+        """Allocate goals; ``generator`` draws every goal."""
+        self.cfg = cfg
+        self.dt = dt
+        self.gen = generator
+        self.target_dir = torch.zeros(num_envs, 2)
+        self.target_dir[:, 0] = 1.0
+        self.target_speed = torch.zeros(num_envs)
+        self.target_pos = torch.zeros(num_envs, 2)
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """The goals (for exact resume)."""
+        return {"target_dir": self.target_dir, "target_speed": self.target_speed, "target_pos": self.target_pos}
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        """Restore goals written by :meth:`state_dict`."""
+        for k in ("target_dir", "target_speed", "target_pos"):
+            getattr(self, k).copy_(state[k])
+
+    def _speeds(self, n: int) -> torch.Tensor:
+        lo, hi = self.cfg.speed_range
+        return lo + (hi - lo) * torch.rand(n, generator=self.gen)
+
+    def reset(self, ids: torch.Tensor, root_xy: torch.Tensor) -> None:
+        """New goals for environments ``ids [n]`` whose roots are at ``root_xy [n, 2]``."""
+        n = ids.shape[0]
+        if n == 0 or self.cfg.name == "imitate":
+            return
+        a = 2 * math.pi * torch.rand(n, generator=self.gen)
+        unit = torch.stack((torch.cos(a), torch.sin(a)), dim=-1)
+        self.target_speed[ids] = self._speeds(n)
+        if self.cfg.name == "heading":
+            self.target_dir[ids] = unit
+        else:
+            lo, hi = self.cfg.location_radius
+            r = lo + (hi - lo) * torch.rand(n, generator=self.gen)
+            self.target_pos[ids] = root_xy + r[:, None] * unit
+
+    def update(self, root_xy: torch.Tensor) -> None:
+        """Resample during the episode: headings at random times, locations once reached."""
+        if self.cfg.name == "heading":
+            change = torch.rand(root_xy.shape[0], generator=self.gen) < self.dt / self.cfg.change_seconds
+        elif self.cfg.name == "location":
+            change = (self.target_pos - root_xy).norm(dim=-1) < self.cfg.reach_radius
+        else:
+            return
+        ids = torch.nonzero(change).squeeze(-1)
+        self.reset(ids, root_xy[ids])
+
+    def reward(self, root_xy: torch.Tensor, com_vel: torch.Tensor) -> torch.Tensor:
+        """``[N]`` task rewards (zeros for ``imitate``)."""
+        if self.cfg.name == "heading":
+            return heading_reward(self.target_dir, self.target_speed, com_vel)
+        if self.cfg.name == "location":
+            return location_reward(self.target_pos, root_xy, self.target_speed, com_vel)
+        return torch.zeros(root_xy.shape[0])
+
+    def observation(self, root_xy: torch.Tensor, heading: torch.Tensor) -> torch.Tensor:
+        """``[N, obs_dim]`` goal features in the heading frame (``heading [N]`` radians)."""
+        if self.cfg.name == "heading":
+            local = to_heading_frame(self.target_dir, heading)
+            return torch.cat((local, self.target_speed[:, None]), dim=-1)
+        if self.cfg.name == "location":
+            return to_heading_frame(self.target_pos - root_xy, heading)
+        return torch.zeros(root_xy.shape[0], 0)
