@@ -1,0 +1,80 @@
+"""Multi-AMP: the commanded style's discriminator alone gives the reward; data-free styles get none."""
+
+import torch
+
+from ampkit.adversarial.multi import MultiStylePrior, StyleCommand
+from ampkit.adversarial.rewards import style_reward
+
+
+def constant_logit(prior: MultiStylePrior, style: int, value: float) -> None:
+    d = prior.disc(style)
+    with torch.no_grad():
+        for p in d.parameters():
+            p.zero_()
+        d.logit.bias.fill_(value)
+
+
+def test_reward_comes_from_the_commanded_style_only():
+    prior = MultiStylePrior(input_dim=4, has_data=[True, True, False], hidden=(8,))
+    constant_logit(prior, 0, 1.0)  # lsgan reward max(0, 1 - 0.25 (1 - 1)^2) = 1 -> scale 2 -> 2
+    constant_logit(prior, 1, -1.0)  # 1 - 0.25 * 4 = 0
+    obs = torch.randn(6, 4)
+    ids = torch.tensor([0, 1, 2, 0, 1, 2])
+    r = prior.reward(obs, ids, kind="lsgan", scale=2.0)
+    assert torch.allclose(r, torch.tensor([2.0, 0.0, 0.0, 2.0, 0.0, 0.0]))
+    # gail kind, one style: -log(1 - sigmoid(1)) = log(1 + e)
+    r_gail = prior.reward(obs[:1], ids[:1], kind="gail", scale=1.0)
+    assert torch.allclose(r_gail, style_reward(torch.tensor([1.0]), "gail", 1.0))
+
+
+def test_data_free_style_has_no_discriminator_and_zero_reward():
+    prior = MultiStylePrior(input_dim=3, has_data=[False, True], hidden=(8,))
+    assert prior.disc(0) is None and prior.disc(1) is not None and prior.num_styles == 2
+    r = prior.reward(torch.randn(5, 3), torch.zeros(5, dtype=torch.long))
+    assert torch.equal(r, torch.zeros(5))
+
+
+def test_update_trains_each_style_on_its_own_data_with_its_own_optimiser():
+    torch.manual_seed(0)
+    prior = MultiStylePrior(input_dim=2, has_data=[True, True], hidden=(32,), learning_rate=3e-3)
+    params0 = {id(p) for p in prior.disc(0).parameters()}
+    params1 = {id(p) for p in prior.disc(1).parameters()}
+    assert params0.isdisjoint(params1)
+    opt_params = [{id(p) for g in o.param_groups for p in g["params"]} for o in prior.optimizers.values()]
+    assert opt_params == [params0, params1]
+    # Style 0's reference sits at +2, style 1's at -2; the policy is at 0 under both commands.
+    real = {0: torch.randn(256, 2) * 0.3 + 2.0, 1: torch.randn(256, 2) * 0.3 - 2.0}
+    fake = torch.randn(512, 2) * 0.3
+    ids = torch.arange(512) % 2
+    for _ in range(150):
+        prior.record(fake, ids)
+        stats = prior.update(real, fake, ids, loss="bce", grad_penalty=0.0, logit_reg=0.0, weight_decay=0.0)
+    assert {"style0/acc_real", "style1/acc_fake"} <= set(stats)
+    with torch.no_grad():
+        # Each discriminator accepts its own style's data and rejects the other style's.
+        assert prior.disc(0)(real[0]).mean() > 0 > prior.disc(0)(real[1]).mean()
+        assert prior.disc(1)(real[1]).mean() > 0 > prior.disc(1)(real[0]).mean()
+
+
+def test_update_skips_a_style_with_no_fresh_samples():
+    prior = MultiStylePrior(input_dim=2, has_data=[True, True], hidden=(4,))
+    before = [p.clone() for p in prior.disc(1).parameters()]
+    stats = prior.update(
+        {0: torch.randn(8, 2), 1: torch.randn(8, 2)}, torch.randn(8, 2), torch.zeros(8, dtype=torch.long)
+    )
+    assert all(k.startswith("style0/") for k in stats)
+    assert all(torch.equal(a, b) for a, b in zip(before, prior.disc(1).parameters(), strict=True))
+
+
+def test_style_command_one_hot_and_switching_rate():
+    g = torch.Generator().manual_seed(0)
+    cmd = StyleCommand(num_envs=4096, num_styles=3, switch_prob=0.05, generator=g)
+    oh = cmd.one_hot()
+    assert oh.shape == (4096, 3) and torch.equal(oh.argmax(-1), cmd.ids) and torch.equal(oh.sum(-1), torch.ones(4096))
+    counts = torch.bincount(cmd.ids, minlength=3).double() / 4096
+    assert (counts - 1 / 3).abs().max() < 0.03
+    redrawn = torch.stack([cmd.step() for _ in range(50)]).double().mean().item()
+    assert abs(redrawn - 0.05) < 0.005
+    fixed = StyleCommand(num_envs=16, num_styles=2, switch_prob=0.0, generator=g)
+    ids = fixed.ids.clone()
+    assert not fixed.step().any() and torch.equal(fixed.ids, ids)
