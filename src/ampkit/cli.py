@@ -20,6 +20,9 @@ COMMANDS: dict[str, str] = {
     "motion list": "ampkit.motion.commands:motion_list",
     "motion info": "ampkit.motion.commands:motion_info",
     "motion export": "ampkit.motion.commands:motion_export",
+    "motion render": "ampkit.eval.commands:motion_render",
+    "render": "ampkit.eval.commands:render",
+    "export": "ampkit.export:export",
     "sim mjcf": "ampkit.sim.commands:sim_mjcf",
     "pose-demo": "ampkit.structured.commands:pose_demo",
 }

@@ -1,0 +1,93 @@
+"""``ampkit motion render`` (a clip alone) and ``ampkit render`` (a trained policy beside its reference)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import tyro
+
+from ampkit.errors import ConfigError
+
+
+def motion_render(
+    clip: Annotated[str, tyro.conf.Positional],
+    output: Annotated[Path, tyro.conf.arg(aliases=["-o"])],
+    fps: float = 30.0,
+    width: int = 640,
+    height: int = 360,
+    seconds: float | None = None,
+    png_dir: Path | None = None,
+    num_png: int = 0,
+    progress: bool = True,
+) -> int:
+    """Render a motion clip alone to an .mp4 or .gif with MuJoCo's offscreen renderer.
+
+    Args:
+        clip: a shipped clip's name (e.g. humanoid3d_walk) or a path (.txt or .npz).
+        output: the video file (.mp4 or .gif).
+        fps: frames per second; the clip is sampled at this rate.
+        width: frame width in pixels (even).
+        height: frame height in pixels (even).
+        seconds: how long to render (default: the clip's duration; looping clips repeat past it).
+        png_dir: also save the first frames as PNGs in this directory.
+        num_png: how many leading frames to save as PNGs (with --png-dir).
+        progress: show the progress bar.
+    """
+    import numpy as np
+    import torch
+
+    from ampkit.eval.render import RenderConfig, render_video
+    from ampkit.motion.clip import load_clip
+    from ampkit.motion.library import MotionLibrary
+
+    if not fps > 0:
+        raise ConfigError(f"--fps must be > 0, got {fps}")
+    if seconds is not None and not seconds > 0:
+        raise ConfigError(f"--seconds must be > 0, got {seconds}")
+    cfg = RenderConfig(width=width, height=height)
+    c = load_clip(clip)
+    duration = c.duration if seconds is None else seconds
+    n = int(np.floor(duration * fps + 0.01)) + 1  # the slack keeps the end frame of whole-frame durations
+    lib = MotionLibrary([c], dtype=torch.float64)
+    states = lib.sample(torch.zeros(n, dtype=torch.long), torch.arange(n, dtype=torch.float64) / fps)
+    count = render_video(c.character, states, output, fps=fps, config=cfg, png_dir=png_dir,
+                         num_png=num_png if png_dir is not None else 0, progress=progress)  # fmt: skip
+    print(f"wrote {output}: {count} frames at {fps:g} fps, {width}x{height}")
+    return 0
+
+
+def render(
+    run_dir: Annotated[Path, tyro.conf.Positional],
+    output: Annotated[Path, tyro.conf.arg(aliases=["-o"])],
+    seconds: float = 10.0,
+    width: int = 640,
+    height: int = 360,
+    layout: str = "overlay",
+    num_png: int = 4,
+    progress: bool = True,
+) -> int:
+    """Render a trained policy (orange) beside its reference motion (blue) to an .mp4 or .gif.
+
+    Args:
+        run_dir: a directory written by `ampkit train`.
+        output: the video file (.mp4 or .gif).
+        seconds: length of the deterministic rollout to render.
+        width: frame width in pixels (even).
+        height: frame height in pixels (even).
+        layout: overlay (both characters in one scene, side by side) or split (two panels).
+        num_png: the first frames also go to RUN_DIR/frames/frame_000.png, ... (0: none).
+        progress: show the progress bar.
+    """
+    from ampkit.characters import get_character
+    from ampkit.eval.render import RenderConfig, render_video
+    from ampkit.train.rollout import rollout_states
+
+    if not seconds > 0:
+        raise ConfigError(f"--seconds must be > 0, got {seconds}")
+    cfg = RenderConfig(width=width, height=height, layout=layout)  # validates before the rollout runs
+    policy, reference, character, fps = rollout_states(run_dir, seconds)
+    count = render_video(get_character(character), policy, output, reference=reference, fps=fps, config=cfg,
+                         png_dir=Path(run_dir) / "frames", num_png=num_png, progress=progress)  # fmt: skip
+    print(f"wrote {output}: {count} frames at {fps:g} fps (policy orange, reference blue)")
+    return 0

@@ -1,0 +1,431 @@
+"""Offscreen MuJoCo videos of motion: a clip alone, or a policy beside its reference.
+
+Rendering is kinematic: each frame sets ``qpos`` (from a :class:`BodyState` through
+:class:`ampkit.sim.StateMap`), runs ``mj_kinematics`` and draws the character's collision
+shapes on a checkered floor. A second character (the reference) is drawn into the same scene
+with ``mjv_addGeoms``, translucent and shifted along the camera's horizontal axis, so it
+appears beside the first whatever the camera angle (``layout="overlay"``); or the two are
+drawn as two panels of one frame, each with its own camera (``layout="split"``). The camera
+looks at a moving average of the root's ground position.
+
+OpenGL runs headless through Mesa: EGL by default, OSMesa where EGL is missing; the backend
+is chosen through ``MUJOCO_GL`` before MuJoCo's GL modules load (see :func:`choose_backend`).
+Videos are written as ``.mp4`` (H.264 through the encoder inside the PyAV wheel) or ``.gif``
+(Pillow), with the first frames optionally saved as PNGs.
+"""
+
+from __future__ import annotations
+
+import ctypes.util
+import os
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ampkit.characters.spec import CharacterSpec
+from ampkit.errors import ConfigError
+from ampkit.state import BodyState
+
+BACKENDS = ("egl", "osmesa")
+LAYOUTS = ("overlay", "split")
+VIDEO_SUFFIXES = (".mp4", ".gif")
+_LIBRARIES = {"egl": "EGL", "osmesa": "OSMesa"}
+
+
+class RenderError(RuntimeError):
+    """Offscreen OpenGL could not start."""
+
+
+def choose_backend(requested: str | None, available: Callable[[str], bool]) -> str:
+    """The offscreen backend to use.
+
+    Args:
+        requested: the value of ``MUJOCO_GL`` (None or empty: not set).
+        available: whether a backend's system library (``egl``: libEGL, ``osmesa``: libOSMesa) is installed.
+
+    Returns:
+        ``requested`` where it is set and is a headless backend, else ``egl`` if available, else ``osmesa``.
+
+    Raises:
+        RenderError: ``MUJOCO_GL`` names a backend that cannot run headless, or neither library is installed.
+    """
+    if requested:
+        if requested.lower() not in BACKENDS:
+            raise RenderError(
+                f"MUJOCO_GL={requested!r} cannot render without a display; set MUJOCO_GL=egl or MUJOCO_GL=osmesa"
+            )
+        return requested.lower()
+    for b in BACKENDS:
+        if available(b):
+            return b
+    raise RenderError(
+        "no offscreen OpenGL: neither libEGL nor libOSMesa is installed. Install Mesa's EGL "
+        "(apt-get install libegl1) and set MUJOCO_GL=egl, or OSMesa (apt-get install libosmesa6) and MUJOCO_GL=osmesa"
+    )
+
+
+def _gl_context_class() -> tuple[str, Any]:
+    """Pick the backend (setting ``MUJOCO_GL`` for MuJoCo) and import its ``GLContext`` class."""
+    backend = choose_backend(os.environ.get("MUJOCO_GL"), lambda b: ctypes.util.find_library(_LIBRARIES[b]) is not None)
+    os.environ["MUJOCO_GL"] = backend
+    try:
+        if backend == "egl":
+            from mujoco.egl import GLContext
+        else:
+            from mujoco.osmesa import GLContext
+    except (ImportError, OSError) as e:
+        raise RenderError(
+            f"MUJOCO_GL={backend}: could not load the OpenGL backend ({e}); try the other of egl/osmesa"
+        ) from e
+    return backend, GLContext
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """How a motion is drawn and framed."""
+
+    width: int = 640
+    """Frame width in pixels (even, for H.264)."""
+    height: int = 360
+    """Frame height in pixels (even, for H.264)."""
+    layout: str = "overlay"
+    """``overlay``: the reference in the same scene, beside the policy; ``split``: two panels, policy left."""
+    reference_offset: float | None = None
+    """Overlay only: metres the reference is shifted along the camera's horizontal axis (None: 1.2 body sizes)."""
+    distance: float | None = None
+    """Camera distance to its target in metres (None: from the character's size)."""
+    azimuth: float = 90.0
+    """Camera azimuth in degrees (90: looking along +y, so motion along +x runs to the right)."""
+    follow_heading: bool = True
+    """Add the character's heading at the first frame to ``azimuth`` (90 then is a side view, walking right)."""
+    elevation: float = -15.0
+    """Camera elevation in degrees (negative: looking down)."""
+    track_seconds: float = 1.0
+    """Width of the moving average the camera target follows, in seconds (0: follow the root exactly)."""
+    rgba: tuple[float, float, float, float] = (0.85, 0.55, 0.30, 1.0)
+    """Colour of the first character (the policy, or the clip)."""
+    reference_rgba: tuple[float, float, float, float] = (0.35, 0.60, 0.95, 0.55)
+    """Colour of the reference; alpha below 1 draws it translucent."""
+
+    def __post_init__(self) -> None:
+        if self.width < 16 or self.height < 16 or self.width % 2 or self.height % 2:
+            raise ConfigError(f"RenderConfig.width/height must be even and >= 16, got {self.width}x{self.height}")
+        if self.layout not in LAYOUTS:
+            raise ConfigError(f"RenderConfig.layout is {self.layout!r}; use one of {LAYOUTS}")
+        if self.layout == "split" and self.width % 4:
+            raise ConfigError(f"RenderConfig.width must be a multiple of 4 for the split layout, got {self.width}")
+        if self.distance is not None and not self.distance > 0:
+            raise ConfigError(f"RenderConfig.distance must be > 0 metres, got {self.distance}")
+        if self.track_seconds < 0:
+            raise ConfigError(f"RenderConfig.track_seconds must be >= 0, got {self.track_seconds}")
+        for name in ("rgba", "reference_rgba"):
+            c = getattr(self, name)
+            if len(c) != 4 or not all(0.0 <= v <= 1.0 for v in c):
+                raise ConfigError(f"RenderConfig.{name} must be 4 numbers in [0, 1], got {c}")
+
+
+def scene_model(character: CharacterSpec, width: int, height: int) -> Any:
+    """The character's ``MjModel`` with a checkered floor, a sky, a light and a ``width x height`` offscreen buffer."""
+    import mujoco
+
+    from ampkit.characters.mjcf import MJCFConfig, build_mjcf
+
+    s = mujoco.MjSpec.from_string(build_mjcf(character, MJCFConfig(contact_sensors=False)))
+    s.add_texture(
+        name="checker",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.42, 0.46, 0.50],
+        rgb2=[0.31, 0.34, 0.37],
+        width=256,
+        height=256,
+    )
+    s.add_texture(
+        name="sky",
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        rgb1=[0.62, 0.72, 0.84],
+        rgb2=[0.95, 0.96, 0.98],
+        width=64,
+        height=64,
+    )
+    mat = s.add_material(name="checker", texrepeat=[1, 1], texuniform=True, reflectance=0.0)
+    mat.textures[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = "checker"
+    floor = s.geom("floor")
+    floor.size = [0.0, 0.0, 0.05]
+    floor.material = "checker"
+    s.worldbody.add_light(pos=[0, 0, 6], dir=[0, 0, -1], diffuse=[0.5, 0.5, 0.5], castshadow=False)
+    s.visual.global_.offwidth = width
+    s.visual.global_.offheight = height
+    s.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    s.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+    return s.compile()
+
+
+def states_to_qpos(character: CharacterSpec, model: Any, states: BodyState) -> np.ndarray:
+    """``[T, nq]`` MuJoCo positions of a sequence of ``T`` body states (the batch axis is time)."""
+    from ampkit.sim import StateMap
+
+    smap = StateMap(character.skeleton(), model)
+
+    def a(x: Any) -> np.ndarray:
+        return np.asarray(x.detach().cpu().numpy() if hasattr(x, "detach") else x, dtype=np.float64)
+
+    return smap.qpos(a(states.root_pos), a(states.root_rot), a(states.dof_pos))
+
+
+def moving_average(x: np.ndarray, window: int) -> np.ndarray:
+    """Centred moving average of ``x [T, D]`` over ``window`` samples, edges padded by the end values."""
+    if window <= 1 or x.shape[0] < 2:
+        return x.copy()
+    half = window // 2
+    padded = np.concatenate([np.repeat(x[:1], half, 0), x, np.repeat(x[-1:], window - 1 - half, 0)])
+    c = np.cumsum(np.concatenate([np.zeros((1, x.shape[1])), padded]), axis=0)
+    return (c[window:] - c[:-window]) / window
+
+
+def camera_right(azimuth_deg: float) -> np.ndarray:
+    """``[3]`` world direction of the image's +x axis for a MuJoCo free camera at ``azimuth_deg``."""
+    a = np.deg2rad(azimuth_deg)
+    return np.array([np.sin(a), -np.cos(a), 0.0])
+
+
+class MotionRenderer:
+    """Draws one or two poses of a character per frame into an offscreen buffer."""
+
+    def __init__(self, character: CharacterSpec, config: RenderConfig | None = None) -> None:
+        """Build the scene and the OpenGL context.
+
+        Raises:
+            RenderError: offscreen OpenGL is unavailable (the message names ``MUJOCO_GL``).
+        """
+        self.cfg = config or RenderConfig()
+        self.character = character
+        self.panel_width = self.cfg.width // 2 if self.cfg.layout == "split" else self.cfg.width
+        backend, context_cls = _gl_context_class()
+        import mujoco
+
+        self._mj = mujoco
+        self.model = scene_model(character, self.cfg.width, self.cfg.height)
+        self.data = [mujoco.MjData(self.model), mujoco.MjData(self.model)]
+        floor = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        self._body_geoms = np.array([g for g in range(self.model.ngeom) if g != floor])
+        try:
+            self._gl = context_cls(self.cfg.width, self.cfg.height)
+            self._gl.make_current()
+            self._ctx = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        except Exception as e:  # noqa: BLE001 - any GL failure becomes one clear message
+            raise RenderError(
+                f"offscreen OpenGL failed with MUJOCO_GL={backend} ({type(e).__name__}: {e}); "
+                "install Mesa (libegl1 for egl, libosmesa6 for osmesa) or set MUJOCO_GL to the other backend"
+            ) from e
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
+        self.scene = mujoco.MjvScene(self.model, maxgeom=4 * self.model.ngeom + 16)
+        self.option = mujoco.MjvOption()
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.camera.azimuth, self.camera.elevation = self.cfg.azimuth, self.cfg.elevation
+        self._pert = mujoco.MjvPerturb()
+        self._rgb = np.zeros((self.cfg.height, self.panel_width, 3), dtype=np.uint8)
+
+    def _pose(self, k: int, qpos: np.ndarray) -> Any:
+        d = self.data[k]
+        d.qpos[:] = qpos
+        self._mj.mj_kinematics(self.model, d)
+        return d
+
+    def _draw(
+        self, lookat: np.ndarray, distance: float, poses: list[tuple[np.ndarray, tuple[float, ...]]]
+    ) -> np.ndarray:
+        mj, m = self._mj, self.model
+        self.camera.lookat[:] = lookat
+        self.camera.distance = distance
+        saved = m.geom_rgba[self._body_geoms].copy()
+        for k, (qpos, rgba) in enumerate(poses):
+            m.geom_rgba[self._body_geoms] = rgba  # read from the model while the geoms are added
+            d = self._pose(k, qpos)
+            if k == 0:
+                mj.mjv_updateScene(m, d, self.option, None, self.camera, mj.mjtCatBit.mjCAT_ALL, self.scene)
+            else:
+                mj.mjv_addGeoms(m, d, self.option, self._pert, mj.mjtCatBit.mjCAT_DYNAMIC, self.scene)
+        m.geom_rgba[self._body_geoms] = saved
+        rect = mj.MjrRect(0, 0, self.panel_width, self.cfg.height)
+        mj.mjr_render(rect, self.scene, self._ctx)
+        mj.mjr_readPixels(self._rgb, None, rect, self._ctx)
+        return np.flipud(self._rgb).copy()
+
+    def frames(self, qpos: np.ndarray, reference: np.ndarray | None = None, fps: float = 30.0) -> Iterator[np.ndarray]:
+        """Yield ``[H, W, 3]`` uint8 frames of ``qpos [T, nq]`` (and ``reference [T', nq]``, cut to the shorter).
+
+        The camera target is the moving average of the root's position over ``track_seconds``, at
+        the mean root height; its distance and the overlay offset follow the character's size.
+        """
+        cfg = self.cfg
+        seqs = [np.asarray(qpos, dtype=np.float64)]
+        if reference is not None:
+            seqs.append(np.asarray(reference, dtype=np.float64))
+        n = min(len(s) for s in seqs)
+        seqs = [s[:n] for s in seqs]
+        for s in seqs:
+            if s.ndim != 2 or s.shape[1] != self.model.nq:
+                raise ConfigError(f"render: qpos must be [T, {self.model.nq}] for {self.character.name}, got {s.shape}")
+        size = self._size(seqs[0][0])
+        azimuth = cfg.azimuth + (self._heading_deg(seqs[0][0]) if cfg.follow_heading else 0.0)
+        self.camera.azimuth = azimuth
+        dist = cfg.distance if cfg.distance is not None else 1.6 * size + 1.0
+        offset = (cfg.reference_offset if cfg.reference_offset is not None else 1.2 * size) * camera_right(azimuth)
+        if len(seqs) == 2 and cfg.layout == "overlay":
+            seqs[1] = seqs[1].copy()
+            seqs[1][:, 0:3] += offset  # the free joint comes first: qpos[0:3] is the root position
+        window = max(1, int(round(cfg.track_seconds * fps)))
+        targets = []
+        for s in seqs if cfg.layout == "split" else [np.mean([s[:, 0:3] for s in seqs], axis=0)]:
+            t = moving_average(s[:, 0:3], window)
+            t[:, 2] = seqs[0][:, 2].mean()
+            targets.append(t)
+        colours = [cfg.rgba, cfg.reference_rgba]
+        for i in range(n):
+            if cfg.layout == "overlay" or len(seqs) == 1:
+                yield self._draw(targets[0][i], dist, [(s[i], colours[k]) for k, s in enumerate(seqs)])
+            else:
+                panels = [self._draw(targets[k][i], dist, [(s[i], colours[k])]) for k, s in enumerate(seqs)]
+                frame = np.concatenate(panels, axis=1)
+                frame[:, self.panel_width - 1 : self.panel_width + 1] = 255  # a white line between the panels
+                yield frame
+
+    def _size(self, qpos: np.ndarray) -> float:
+        """Largest extent of the character's body origins in one pose, in metres (at least 0.3)."""
+        d = self._pose(0, qpos)
+        pos = np.asarray(d.xpos[1:])
+        return float(max(0.3, np.ptp(pos, axis=0).max()))
+
+    def _heading_deg(self, qpos: np.ndarray) -> float:
+        """Heading of the character's facing direction in one pose, degrees about +z."""
+        from ampkit import rotations as R
+
+        facing = R.quat_mul(qpos[3:7], np.asarray(self.character.heading_offset, dtype=np.float64))
+        return float(np.rad2deg(R.heading_angle(facing)))
+
+    def close(self) -> None:
+        """Free the OpenGL context."""
+        if getattr(self, "_gl", None) is not None:
+            self._ctx.free()
+            self._gl.free()
+            self._gl = None
+
+    def __enter__(self) -> MotionRenderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def write_video(
+    frames: Iterable[np.ndarray],
+    path: str | Path,
+    fps: float = 30.0,
+    total: int | None = None,
+    png_dir: str | Path | None = None,
+    num_png: int = 0,
+    progress: bool = True,
+) -> int:
+    """Encode ``[H, W, 3]`` uint8 frames to ``.mp4`` (H.264, yuv420p) or ``.gif``; returns the frame count.
+
+    Args:
+        frames: the frames, consumed once (a generator renders while it encodes).
+        path: output file; the suffix picks the format.
+        fps: frames per second.
+        total: number of frames, for the progress bar.
+        png_dir: where the first ``num_png`` frames are also saved as ``frame_000.png``, ...
+        num_png: how many leading frames to save as PNG.
+        progress: show a progress bar.
+    """
+    from PIL import Image
+    from rich.progress import Progress
+
+    path = Path(path)
+    if path.suffix.lower() not in VIDEO_SUFFIXES:
+        raise ConfigError(f"{path}: unsupported video type {path.suffix!r}; use one of {VIDEO_SUFFIXES}")
+    if not fps > 0:
+        raise ConfigError(f"fps must be > 0, got {fps}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if png_dir is not None:
+        Path(png_dir).mkdir(parents=True, exist_ok=True)
+    gif: list[Any] = []
+    count = 0
+    container: Any = None
+    stream: Any = None
+    with Progress(disable=not progress, transient=True) as bar:
+        task = bar.add_task(f"rendering {path.name}", total=total)
+        for frame in frames:
+            if png_dir is not None and count < num_png:
+                Image.fromarray(frame).save(Path(png_dir) / f"frame_{count:03d}.png")
+            if path.suffix.lower() == ".gif":
+                gif.append(Image.fromarray(frame).convert("P", palette=Image.Palette.ADAPTIVE))
+            else:
+                if container is None:
+                    container, stream = _open_mp4(path, fps, frame.shape[1], frame.shape[0])
+                _encode(container, stream, frame)
+            count += 1
+            bar.advance(task)
+    if count == 0:
+        raise ConfigError(f"{path}: no frames to write")
+    if gif:
+        # GIF delays are in hundredths of a second; Pillow keeps identical frames with disposal 1.
+        gif[0].save(path, save_all=True, append_images=gif[1:], duration=round(1000 / fps), loop=0, disposal=1)
+    if container is not None:
+        _encode(container, stream, None)
+        container.close()
+    return count
+
+
+def _open_mp4(path: Path, fps: float, width: int, height: int) -> tuple[Any, Any]:
+    import av
+
+    container = av.open(str(path), mode="w")
+    stream = container.add_stream("libx264", rate=Fraction(fps).limit_denominator(1001))
+    stream.width, stream.height, stream.pix_fmt = width, height, "yuv420p"
+    stream.options = {"crf": "20", "preset": "veryfast"}
+    return container, stream
+
+
+def _encode(container: Any, stream: Any, frame: np.ndarray | None) -> None:
+    import av
+
+    vf = None if frame is None else av.VideoFrame.from_ndarray(np.ascontiguousarray(frame), format="rgb24")
+    for packet in stream.encode(vf):
+        container.mux(packet)
+
+
+def render_video(
+    character: CharacterSpec,
+    motion: BodyState | np.ndarray,
+    path: str | Path,
+    reference: BodyState | np.ndarray | None = None,
+    fps: float = 30.0,
+    config: RenderConfig | None = None,
+    png_dir: str | Path | None = None,
+    num_png: int = 0,
+    progress: bool = True,
+) -> int:
+    """Render a motion (``T`` body states, or ``[T, nq]`` qpos), optionally beside a reference, to a video.
+
+    Returns:
+        The number of frames written (one per state, played at ``fps``).
+
+    Raises:
+        RenderError: no offscreen OpenGL. ConfigError: bad output type or shapes.
+    """
+    with MotionRenderer(character, config) as r:
+
+        def qpos(m: BodyState | np.ndarray) -> np.ndarray:
+            return states_to_qpos(character, r.model, m) if isinstance(m, BodyState) else np.asarray(m)
+
+        q = qpos(motion)
+        ref = None if reference is None else qpos(reference)
+        n = len(q) if ref is None else min(len(q), len(ref))
+        return write_video(r.frames(q, ref, fps), path, fps, n, png_dir, num_png, progress)
