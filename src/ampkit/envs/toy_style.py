@@ -106,13 +106,16 @@ class ToyStyleEnv:
         self.steps = torch.zeros(n, dtype=torch.long)
 
     # --- reference -------------------------------------------------------------------------
-    def _reference_frames(self, n: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """``(windows [n, K, 2], v_prev [n, 2], v [n, 2])`` at random times of random reference clips."""
+    def _reference_frames(
+        self, n: int, ref: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(windows [n, K, 2], v_prev [n, 2], v [n, 2])`` at random times of clips of ``ref`` (or ``self.ref``)."""
+        ref = self.ref if ref is None else ref
         k = self.cfg.history
-        clip = torch.randint(0, self.ref.shape[0], (n,), generator=self.gen)
-        t = torch.randint(k, self.ref.shape[1], (n,), generator=self.gen)
+        clip = torch.randint(0, ref.shape[0], (n,), generator=self.gen)
+        t = torch.randint(k, ref.shape[1], (n,), generator=self.gen)
         lags = torch.arange(k + 1)
-        v = self.ref[clip[:, None], t[:, None] - lags]  # [n, K+1, 2], newest first
+        v = ref[clip[:, None], t[:, None] - lags]  # [n, K+1, 2], newest first
         frames = frame_features(v[:, 1:], v[:, :-1])  # [n, K, 2]
         return frames, v[:, 1], v[:, 0]
 
