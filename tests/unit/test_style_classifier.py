@@ -1,0 +1,29 @@
+"""The independent style classifier and the confusion matrix."""
+
+import torch
+
+from ampkit.envs.toy_multistyle import ToyMultiStyleEnv
+from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
+
+
+def test_confusion_matrix_by_hand():
+    commanded = torch.tensor([0, 0, 0, 0, 1, 1])
+    recognised = torch.tensor([0, 0, 0, 1, 1, 1])
+    m = confusion_matrix(commanded, recognised, 3)
+    expected = torch.tensor([[0.75, 0.25, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]], dtype=torch.float64)
+    assert torch.equal(m, expected)
+
+
+def test_classifier_separates_the_toy_styles_on_held_out_reference_windows():
+    env = ToyMultiStyleEnv(4, seed=0)
+    train = env.sample_reference_amp_obs_styles(1000)
+    test = env.sample_reference_amp_obs_styles(1000)
+    clf = fit_style_classifier(train, steps=200)
+    commanded = torch.cat([torch.full((1000,), s) for s in sorted(test)])
+    recognised = clf.predict(torch.cat([test[s] for s in sorted(test)]))
+    m = confusion_matrix(commanded, recognised, 2)
+    assert m.diagonal().min() > 0.97
+    # Random motion (uniform velocities) is not confidently one of the styles: it splits.
+    noise = torch.rand(2000, 4) * 4 - 2
+    share = (clf.predict(noise) == 0).double().mean().item()
+    assert 0.05 < share < 0.95
