@@ -23,6 +23,7 @@ COMMANDS: dict[str, str] = {
     "motion render": "ampkit.eval.commands:motion_render",
     "render": "ampkit.eval.commands:render",
     "export": "ampkit.export:export",
+    "plot": "ampkit.eval.commands:plot",
     "sim mjcf": "ampkit.sim.commands:sim_mjcf",
     "pose-demo": "ampkit.structured.commands:pose_demo",
 }

@@ -91,3 +91,19 @@ def render(
                          png_dir=Path(run_dir) / "frames", num_png=num_png, progress=progress)  # fmt: skip
     print(f"wrote {output}: {count} frames at {fps:g} fps (policy orange, reference blue)")
     return 0
+
+
+def plot(
+    run_dir: Annotated[Path, tyro.conf.Positional],
+    output: Annotated[Path | None, tyro.conf.arg(aliases=["-o"])] = None,
+) -> int:
+    """Plot a run's learning curves (rewards, discriminator accuracy, pose error, ...) from its metrics.jsonl.
+
+    Args:
+        run_dir: a directory written by `ampkit train`.
+        output: the PNG to write (default RUN_DIR/learning_curves.png).
+    """
+    from ampkit.eval.plots import plot_learning_curves
+
+    print(f"wrote {plot_learning_curves(run_dir, output)}")
+    return 0
