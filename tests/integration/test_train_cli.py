@@ -75,9 +75,9 @@ def test_bad_input_is_a_clean_error(tmp_path, capsys):
     assert "checkpoint" in capsys.readouterr().err
 
 
-def test_default_train_is_toy_style():
+def test_default_train_is_humanoid_walk():
     sig = inspect.signature(commands.train)
-    assert sig.parameters["env"].default == "toy-style"
+    assert sig.parameters["env"].default == "humanoid-imitate"  # issue 6: `ampkit train` trains the walk
     assert make_config("toy-style").total_steps <= 200_000  # a short default budget for `make train`
 
 

@@ -160,4 +160,12 @@ def _register_characters() -> None:
 
 _register_characters()
 
-__all__ = ["EnvEntry", "VecEnv", "get_env", "list_envs", "make_env", "register"]
+
+def to_gymnasium(env: VecEnv, action_bound: float = 1.0) -> Any:
+    """``env`` as a ``gymnasium.vector.VectorEnv`` (see :mod:`ampkit.envs.gym_adapter`)."""
+    from ampkit.envs.gym_adapter import to_gymnasium as _to_gym
+
+    return _to_gym(env, action_bound)
+
+
+__all__ = ["EnvEntry", "VecEnv", "get_env", "list_envs", "make_env", "register", "to_gymnasium"]

@@ -14,10 +14,17 @@ from ampkit.envs import get_env, list_envs
 from ampkit.train.config import TrainConfig, with_overrides
 
 
-def make_config(env: str, steps: int | None = None, seed: int = 0, **overrides: Any) -> TrainConfig:
-    """The environment's training defaults with ``steps``, ``seed`` and dotted ``overrides`` applied."""
+def make_config(
+    env: str, steps: int | None = None, seed: int = 0, preset: str | None = None, **overrides: Any
+) -> TrainConfig:
+    """The environment's training defaults, then a named preset, then ``steps``, ``seed`` and dotted ``overrides``."""
+    from ampkit.errors import ConfigError
+    from ampkit.train.config import PRESETS
+
     entry = get_env(env)
-    over: dict[str, Any] = {"env": env, **entry.config_overrides, "seed": seed}
+    if preset is not None and preset not in PRESETS:
+        raise ConfigError(f"--preset {preset!r} is unknown; choose one of {sorted(PRESETS)}")
+    over: dict[str, Any] = {"env": env, **entry.config_overrides, **(PRESETS[preset] if preset else {}), "seed": seed}
     if steps is not None:
         over["total_steps"] = steps
     over.update(overrides)
@@ -25,38 +32,58 @@ def make_config(env: str, steps: int | None = None, seed: int = 0, **overrides: 
 
 
 def train(
-    env: str = "toy-style",
+    env: str = "humanoid-imitate",
     steps: int | None = None,
     run_dir: Path | None = None,
     seed: int = 0,
     num_envs: int | None = None,
+    clip: tuple[str, ...] = (),
+    preset: str | None = None,
+    resume: Path | None = None,
+    threads: int | None = None,
     task_only: bool = False,
     progress: bool = True,
 ) -> int:
-    """Train a policy with AMP on a registered environment, writing checkpoints and TensorBoard logs.
+    """Train a policy with AMP (default: the humanoid imitating humanoid3d_walk), with checkpoints and logs.
 
     Args:
         env: registered environment (see `ampkit envs`).
-        steps: environment steps to train for (default: the environment's own budget).
-        run_dir: where checkpoint.pt, config.json, metrics.jsonl and tb/ go (default runs/ENV).
+        steps: environment steps to train for (default: the environment's own budget); with
+            --resume, the new total.
+        run_dir: where checkpoint.pt, config.json, run_info.json, metrics.jsonl and tb/ go (default runs/ENV).
         seed: random seed; the same seed gives the same parameters.
         num_envs: environments stepped together (default: the environment's own).
+        clip: reference clips (shipped names or .txt/.npz paths) replacing the environment's own.
+        preset: a named group of settings, e.g. `paper` (the AMP paper's network sizes).
+        resume: continue the run in this directory exactly where its last checkpoint stopped.
+        threads: torch threads (default: the environment's own).
         task_only: train without the discriminator (task reward only), as a baseline.
         progress: show the progress bar.
     """
     from ampkit.train.trainer import Trainer
 
-    extra: dict[str, Any] = {"amp.enabled": not task_only}
-    if num_envs is not None:
-        extra["num_envs"] = num_envs
-    cfg = make_config(env, steps, seed, **extra)
-    out = run_dir if run_dir is not None else Path("runs") / env
-    trainer = Trainer(cfg, out)
+    if resume is not None:
+        trainer = Trainer.resume(resume, total_steps=steps)
+        out = resume
+        env = trainer.cfg.env
+    else:
+        extra: dict[str, Any] = {"amp.enabled": not task_only}
+        if num_envs is not None:
+            extra["num_envs"] = num_envs
+        if threads is not None:
+            extra["threads"] = threads
+        if clip:
+            extra["clips"] = tuple(clip)
+        cfg = make_config(env, steps, seed, preset, **extra)
+        out = run_dir if run_dir is not None else Path("runs") / env
+        trainer = Trainer(cfg, out)
     stats = trainer.train(progress=progress)
-    print(
-        f"trained {trainer.steps} steps on {env}: style distance {stats.get('eval/style_distance', math.nan):.3f}, "
-        f"task reward/step {stats.get('reward/task', math.nan):.3f}; checkpoint in {out}"
-    )
+    line = f"trained {trainer.steps} steps on {env}: style distance {stats.get('eval/style_distance', math.nan):.3f}"
+    if "episode/length" in stats:
+        line += f", episode length {stats['episode/length']:.0f}"
+    if "eval/pose_error_dtw" in stats:
+        line += f", DTW pose error {stats['eval/pose_error_dtw']:.3f} m"
+    print(f"{line}; checkpoint in {out} (resume with --resume {out})")
     return 0
 
 
@@ -64,28 +91,37 @@ def eval(
     run_dir: Annotated[Path, tyro.conf.Positional],
     json_out: Annotated[bool, tyro.conf.arg(name="json")] = False,
     steps: int | None = None,
-    num_envs: int = 64,
+    num_envs: int | None = None,
     seed: int = 12345,
+    seconds: float = 10.0,
+    record: Path | None = None,
 ) -> int:
-    """Evaluate a trained run's deterministic policy: style distance, task return, episode length.
+    """Evaluate a trained run's deterministic policy: pose error (DTW), fall rate, style distance, task return.
 
     Args:
         run_dir: a directory written by `ampkit train`.
         json_out: print one JSON object instead of a table.
         steps: control steps per environment (default: two episode lengths).
-        num_envs: environments to evaluate in parallel.
+        num_envs: environments to evaluate in parallel (default 64; 16 for character environments).
         seed: seed of the evaluation environments.
+        seconds: length of the episode from each clip's start used for the DTW pose error (character envs).
+        record: write that episode of the first clip to this .npz (ampkit's clip format: it loads as a clip).
     """
-    from ampkit.train.checkpoint import load_checkpoint
-    from ampkit.train.trainer import build_policy, evaluate_policy
+    from ampkit.envs import get_env
+    from ampkit.errors import ConfigError
+    from ampkit.train.rollout import load_run_policy
+    from ampkit.train.trainer import evaluate_policy, make_eval_env
 
-    cfg, state = load_checkpoint(run_dir)
+    cfg, policy, state = load_run_policy(run_dir)
     torch.set_num_threads(cfg.threads)
-    env = get_env(cfg.env).make(num_envs, seed)
-    policy = build_policy(cfg, env)
-    policy.load_state_dict(state["policy"])
+    character = get_env(cfg.env).env_config is not None
+    if record is not None and not character:
+        raise ConfigError(f"--record: run env {cfg.env!r} is not a character environment; nothing to record")
+    env = make_eval_env(cfg, num_envs or (16 if character else 64), seed)
     result: dict[str, Any] = {"env": cfg.env, "steps_trained": int(state["steps"]), "amp": cfg.amp.enabled}
     result.update(evaluate_policy(policy, env, steps))
+    if character:
+        result.update(character_metrics(cfg, policy, seconds, seed, record))
     if json_out:
         print(json.dumps(result))
     else:
@@ -99,6 +135,35 @@ def eval(
             table.add_row(k, f"{v:.4f}" if isinstance(v, float) else str(v))
         Console().print(table)
     return 0
+
+
+def character_metrics(
+    cfg: TrainConfig, policy: Any, seconds: float, seed: int, record: Path | None = None
+) -> dict[str, Any]:
+    """DTW pose error (mean over the run's clips) of deterministic episodes from each clip's start.
+
+    ``record`` saves the first clip's episode as an npz clip.
+    """
+    from ampkit.motion.formats.npz import save_npz
+    from ampkit.train.rollout import character_env_for, episode_arrays, episode_pose_error, run_episode
+
+    probe = character_env_for(cfg, 1, seed)
+    errors, falls = [], []
+    for c in range(probe.lib.num_clips):
+        ep = run_episode(policy, cfg, seconds, clip=c, seed=seed)
+        errors.append(episode_pose_error(ep, probe.spec.heading_offset))
+        falls.append(ep.fell)
+        if c == 0 and record is not None:
+            skel = probe.sim.skeleton
+            save_npz(record, **episode_arrays(ep, list(skel.dof_joint_names), list(skel.body_names)))
+    out: dict[str, Any] = {
+        "pose_error_dtw": float(sum(errors) / len(errors)),
+        "fell_from_clip_start": float(sum(falls) / len(falls)),
+        "dtw_seconds": seconds,
+    }
+    if record is not None:
+        out["record"] = str(record)
+    return out
 
 
 def envs() -> int:

@@ -172,6 +172,26 @@ class TrainConfig:
         return max(1, -(-self.total_steps // self.steps_per_iteration))
 
 
+PRESETS: dict[str, dict[str, Any]] = {
+    # The AMP paper's networks and discriminator (Peng et al. 2021; IsaacGym's HumanoidAMP config):
+    # [1024, 512] everywhere, LSGAN with +1/-1 targets, gradient penalty 10, policy step 2e-5.
+    "paper": {
+        "ppo.actor_hidden": (1024, 512),
+        "ppo.critic_hidden": (1024, 512),
+        "ppo.learning_rate": 2e-5,
+        "ppo.init_log_std": -2.9,
+        "ppo.learn_std": False,
+        "amp.hidden": (1024, 512),
+        "amp.loss": "lsgan",
+        "amp.reward_kind": "lsgan",
+        "amp.grad_penalty": 10.0,
+        "amp.learning_rate": 1e-5,
+        "amp.replay_capacity": 200_000,
+    },
+}
+"""Named groups of overrides, applied on top of an environment's defaults (``ampkit train --preset NAME``)."""
+
+
 def with_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
     """A copy of a (nested) frozen config with dotted fields replaced, e.g. ``{"ppo.gamma": 0.95}``."""
     direct: dict[str, Any] = {}

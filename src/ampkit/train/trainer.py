@@ -42,7 +42,12 @@ def build_policy_from_dims(cfg: TrainConfig, obs_dim: int, action_dim: int) -> A
 
 def make_train_env(cfg: TrainConfig) -> VecEnv:
     """The environment of a training config (its ``clips`` replace the environment's own, if given)."""
-    return make_env(cfg.env, cfg.num_envs, cfg.seed, **({"clips": cfg.clips} if cfg.clips else {}))
+    return make_eval_env(cfg, cfg.num_envs, cfg.seed)
+
+
+def make_eval_env(cfg: TrainConfig, num_envs: int, seed: int) -> VecEnv:
+    """A run's environment at another size and seed."""
+    return make_env(cfg.env, num_envs, seed, **({"clips": cfg.clips} if cfg.clips else {}))
 
 
 def env_state(env: VecEnv) -> dict[str, Any]:
@@ -327,7 +332,8 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
     """Run the deterministic policy; metrics over the episodes that started during the evaluation.
 
     Returns ``style_distance`` (policy vs reference feature windows), ``task_return`` and
-    ``episode_length`` (means over complete episodes), ``task_reward_per_step`` and ``episodes``.
+    ``episode_length`` (means over complete episodes), ``fall_rate`` (the fraction of those that
+    ended by termination, a fall, rather than the time limit), ``task_reward_per_step`` and ``episodes``.
     """
     n = env.num_envs
     num_steps = num_steps or 2 * env.max_episode_length
@@ -336,6 +342,7 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
     ep_r, ep_l = torch.zeros(n), torch.zeros(n)
     returns: list[torch.Tensor] = []
     lengths: list[torch.Tensor] = []
+    ended_early: list[torch.Tensor] = []
     amp: list[torch.Tensor] = []
     total_r = 0.0
     for _ in range(num_steps):
@@ -348,6 +355,7 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
         done_fresh = dones & fresh
         returns.append(ep_r[done_fresh])
         lengths.append(ep_l[done_fresh])
+        ended_early.append((~extras["time_outs"])[done_fresh])
         fresh |= dones
         ep_r[dones] = 0.0
         ep_l[dones] = 0.0
@@ -357,6 +365,7 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
         "style_distance": style_distance(feats, env.sample_reference_amp_obs(feats.shape[0])),
         "task_return": float(ret.mean()) if ret.numel() else float("nan"),
         "episode_length": float(ln.mean()) if ln.numel() else float("nan"),
+        "fall_rate": float(torch.cat(ended_early).float().mean()) if ln.numel() else float("nan"),
         "task_reward_per_step": total_r / (num_steps * n),
         "episodes": int(ret.numel()),
     }

@@ -1,0 +1,83 @@
+"""Any ampkit :class:`~ampkit.envs.vec_env.VecEnv` as a ``gymnasium.vector.VectorEnv``.
+
+Other RL libraries (skrl, Stable-Baselines3 through its vec-env wrappers, CleanRL) can then
+train on ampkit's environments. Arrays are numpy float32. ampkit environments reset finished
+episodes inside ``step``, which is gymnasium's ``SAME_STEP`` autoreset mode: the returned
+observation of a finished environment is its first of the next episode, and the last one is
+in ``infos["final_obs"]`` (masked by ``infos["_final_obs"]``). The AMP feature window of the
+state each step reached, taken before any reset, is in ``infos["amp_obs"]`` ``[N, amp_obs_dim]``;
+reference windows for a discriminator come from :meth:`GymVecEnv.sample_reference_amp_obs`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from ampkit.envs.vec_env import VecEnv
+
+
+def _generators(env: Any) -> list[torch.Generator]:
+    """The torch generators an environment (and its task, if any) draws from, in a fixed order."""
+    found = []
+    for obj in (env, getattr(env, "task", None)):
+        if obj is None:
+            continue
+        for name in sorted(vars(obj)):
+            if isinstance(getattr(obj, name), torch.Generator):
+                found.append(getattr(obj, name))
+    return found
+
+
+class GymVecEnv(VectorEnv):
+    """A gymnasium vector environment over an ampkit ``VecEnv``."""
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+
+    def __init__(self, env: VecEnv, action_bound: float = 1.0) -> None:
+        """Wrap ``env``; the action space is the box ``[-action_bound, action_bound]^action_dim``."""
+        self.env = env
+        self.num_envs = env.num_envs
+        self.single_observation_space = gym.spaces.Box(-np.inf, np.inf, (env.obs_dim,), np.float32)
+        self.single_action_space = gym.spaces.Box(-action_bound, action_bound, (env.action_dim,), np.float32)
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
+        self.amp_obs_dim = env.amp_obs_dim
+
+    @staticmethod
+    def _np(x: torch.Tensor) -> np.ndarray:
+        return x.detach().cpu().numpy().astype(np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        """Reset every environment; a ``seed`` re-seeds the environment's generators first."""
+        if seed is not None:
+            for k, g in enumerate(_generators(self.env)):
+                g.manual_seed(int(seed) + 7919 * k)
+            self._np_random, _ = gym.utils.seeding.np_random(seed)
+        return self._np(self.env.reset()), {}
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """Step with ``[N, action_dim]`` actions; returns gymnasium's five-tuple (time-outs are truncations)."""
+        a = torch.as_tensor(np.asarray(actions, dtype=np.float32)).reshape(self.num_envs, -1)
+        obs, reward, dones, extras = self.env.step(a)
+        time_outs = extras["time_outs"]
+        done = dones.cpu().numpy().astype(bool)
+        infos: dict[str, Any] = {"amp_obs": self._np(extras["amp_obs"])}
+        if done.any():
+            infos["final_obs"] = self._np(extras["terminal_obs"])
+            infos["_final_obs"] = done
+        truncated = time_outs.cpu().numpy().astype(bool)
+        return self._np(obs), self._np(reward).astype(np.float64), done & ~truncated, truncated, infos
+
+    def sample_reference_amp_obs(self, n: int) -> np.ndarray:
+        """``[n, amp_obs_dim]`` reference AMP windows (the discriminator's real samples)."""
+        return self._np(self.env.sample_reference_amp_obs(n))
+
+
+def to_gymnasium(env: VecEnv, action_bound: float = 1.0) -> GymVecEnv:
+    """``env`` as a ``gymnasium.vector.VectorEnv`` with AMP features in ``infos["amp_obs"]``."""
+    return GymVecEnv(env, action_bound)

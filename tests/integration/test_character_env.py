@@ -1,0 +1,121 @@
+"""The physics AMP environment: shapes, RSI, early termination, time-outs, terminal windows, AMP parity, resume."""
+
+import math
+
+import pytest
+import torch
+
+from ampkit import rotations as R
+from ampkit.envs import get_env, make_env
+from ampkit.envs.character_env import CharacterEnv, CharacterEnvConfig
+from ampkit.features import amp_feature_dim, amp_features, library_windows
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def _env(n=8, seed=0, **kw):
+    return CharacterEnv(n, seed, CharacterEnvConfig(threads=1, **kw))
+
+
+def test_shapes_and_registry():
+    env = make_env("humanoid-imitate", 4, 0, threads=1)
+    f = amp_feature_dim(env.spec)
+    assert (env.obs_dim, env.action_dim, env.amp_obs_dim, env.max_episode_length) == (f, 28, 2 * f, 300)
+    obs = env.reset()
+    assert obs.shape == (4, f)
+    obs, r, d, x = env.step(torch.zeros(4, 28))
+    assert obs.shape == (4, f) and r.shape == (4,) and d.shape == (4,) and d.dtype == torch.bool
+    assert x["amp_obs"].shape == (4, 2 * f) and x["terminal_obs"].shape == (4, f) and x["time_outs"].shape == (4,)
+    assert torch.equal(r, torch.zeros(4))  # imitate: no task reward
+    heading = make_env("humanoid-heading", 2, 0, threads=1)
+    assert heading.obs_dim == f + 3 and get_env("humanoid-location").env_config.task.name == "location"
+    quad = make_env("quadruped-imitate", 2, 0, threads=1)
+    o, _, _, xq = quad.step(torch.zeros(2, quad.action_dim))
+    assert o.shape == (2, quad.obs_dim) and xq["amp_obs"].shape == (2, quad.amp_obs_dim)
+
+
+def test_rsi_probability_and_history_parity_with_library():
+    env = _env(256, rsi_prob=0.85)
+    env.reset()
+    frac = float((env.start_time > 0).float().mean())
+    assert 0.78 < frac < 0.92  # binomial(256, 0.85): sd 0.022
+    assert len(torch.unique(env.start_time)) > 150  # random times, not one frame
+    # The history was refilled from the reference at the reset time ...
+    want = library_windows(env.lib, env.spec, env.clip_ids, env.start_time, 2, env.dt)
+    torch.testing.assert_close(env.history.buf, want)
+    # ... and the simulator's state there has the same features as the library's frame.
+    sim_frame = amp_features(env.state, env.spec)
+    torch.testing.assert_close(sim_frame, want[:, 0], atol=2e-3, rtol=1e-3)
+    start = _env(16, rsi_prob=0.0)
+    start.reset()
+    assert torch.equal(start.start_time, torch.zeros(16, dtype=torch.float64))
+
+
+def _lying(env, ids):
+    """Reference states turned onto their side and lowered to the floor."""
+    s = env.lib.sample(torch.zeros(len(ids), dtype=torch.long), torch.zeros(len(ids), dtype=torch.float64))
+    tilt = R.quat_from_axis_angle(
+        torch.tensor([[1.0, 0.0, 0.0]]).expand(len(ids), 3), torch.full((len(ids),), math.pi / 2)
+    )
+    s.root_rot = R.quat_mul(tilt, s.root_rot)
+    s.root_pos[:, 2] = 0.12
+    s.root_lin_vel.zero_()
+    return s
+
+
+def test_early_termination_reset_and_terminal_window():
+    env = _env(4)
+    env.reset()
+    for _ in range(2):
+        env.step(torch.zeros(4, 28))
+    env.sim.set_state(_lying(env, [0]), [0])
+    steps_before = env.steps.clone()
+    obs, _, dones, x = env.step(torch.zeros(4, 28))
+    assert bool(dones[0]) and bool(x["fallen"][0]) and not bool(x["time_outs"][0])
+    assert not bool(dones[1:].any())
+    assert int(env.steps[0]) == 0 and torch.equal(env.steps[1:], steps_before[1:] + 1)
+    f = env.frame_dim
+    # terminal AMP window: its newest frame is the fallen state, before the reset ...
+    torch.testing.assert_close(x["amp_obs"][0, :f], x["terminal_obs"][0, :f])
+    assert float(x["terminal_obs"][0, 0]) < 0.3  # root height on the floor
+    # ... while the history and the observation already belong to the new episode
+    torch.testing.assert_close(
+        env.history.buf[0], library_windows(env.lib, env.spec, env.clip_ids[:1], env.start_time[:1], 2, env.dt)[0]
+    )
+    assert float(obs[0, 0]) > 0.6
+
+
+def test_no_early_termination_for_roll_clips_and_time_outs():
+    roll = CharacterEnvConfig(clips=("humanoid3d_roll",))
+    assert roll.termination_flags() == (False,) and CharacterEnvConfig().termination_flags() == (True,)
+    env = _env(2, clips=("humanoid3d_roll",), max_episode_seconds=3 / 30)
+    env.reset()
+    env.sim.set_state(_lying(env, [0]), [0])
+    dones = []
+    for _ in range(3):
+        _, _, d, x = env.step(torch.zeros(2, 28))
+        dones.append(d)
+    assert not bool(torch.stack(dones[:2]).any())  # lying on the floor does not end a roll episode
+    assert bool(dones[2].all()) and bool(x["time_outs"].all())  # the time limit (3 steps) does
+
+
+def test_state_dict_resumes_the_simulation_exactly():
+    a, b = _env(4, seed=0), _env(4, seed=99)
+    a.reset()
+    b.reset()
+    gen = torch.Generator().manual_seed(0)
+    acts = [0.3 * torch.randn(4, 28, generator=gen) for _ in range(12)]
+    for act in acts[:6]:
+        a.step(act)
+    b.load_state_dict(a.state_dict())
+    for act in acts[6:]:
+        oa, ra, da, xa = a.step(act)
+        ob, rb, db, xb = b.step(act)
+        assert torch.equal(oa, ob) and torch.equal(da, db) and torch.equal(xa["amp_obs"], xb["amp_obs"])
+    assert torch.equal(a.sample_reference_amp_obs(8), b.sample_reference_amp_obs(8))

@@ -1,0 +1,71 @@
+"""``to_gymnasium``: gymnasium's own checks (spaces, obs in space, single-env checker) and random steps."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium.utils.env_checker import check_env
+from gymnasium.utils.passive_env_checker import (
+    _check_box_action_space,
+    _check_box_observation_space,
+    check_obs,
+    check_space,
+)
+
+from ampkit.envs import make_env, to_gymnasium
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+class _One(gym.Env):
+    """A one-environment view of the adapter, so gymnasium's single-env checker can run over it."""
+
+    def __init__(self, venv):
+        self.venv = venv
+        self.observation_space = venv.single_observation_space
+        self.action_space = venv.single_action_space
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        obs, info = self.venv.reset(seed=seed)
+        return obs[0], {}
+
+    def step(self, action):
+        obs, r, term, trunc, _ = self.venv.step(action[None])
+        return obs[0], float(r[0]), bool(term[0]), bool(trunc[0]), {}
+
+
+@pytest.mark.parametrize("name", ["humanoid-imitate", "toy-style"])
+def test_gymnasium_checks_and_random_steps(name):
+    kw = {"threads": 1} if name.startswith("humanoid") else {}
+    venv = to_gymnasium(make_env(name, 4, 0, **kw))
+    assert isinstance(venv, gym.vector.VectorEnv)
+    assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
+    check_space(venv.single_observation_space, "observation", _check_box_observation_space)
+    check_space(venv.single_action_space, "action", _check_box_action_space)
+    obs, _ = venv.reset(seed=5)
+    check_obs(obs, venv.observation_space, "reset")
+    obs2, _ = venv.reset(seed=5)
+    np.testing.assert_array_equal(obs, obs2)  # seeded resets are reproducible
+    venv.action_space.seed(0)
+    finals = 0
+    for _ in range(300 if name.startswith("humanoid") else 200):
+        obs, r, term, trunc, info = venv.step(venv.action_space.sample())
+        check_obs(obs, venv.observation_space, "step")
+        assert r.shape == (4,) and term.dtype == bool and trunc.dtype == bool and not (term & trunc).any()
+        assert info["amp_obs"].shape == (4, venv.amp_obs_dim) and np.isfinite(info["amp_obs"]).all()
+        if "final_obs" in info:
+            np.testing.assert_array_equal(info["_final_obs"], term | trunc)
+            finals += int(info["_final_obs"].sum())
+    assert finals > 0  # episodes ended and were reset in the same step
+    assert venv.sample_reference_amp_obs(5).shape == (5, venv.amp_obs_dim)
+
+
+def test_single_env_view_passes_gymnasium_check_env():
+    check_env(_One(to_gymnasium(make_env("humanoid-imitate", 1, 0, threads=1))), skip_render_check=True)

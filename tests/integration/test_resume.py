@@ -1,0 +1,110 @@
+"""Exact resume, checkpoints on Ctrl-C, snapshots kept, run info and the humanoid eval/record path."""
+
+import json
+import signal
+import subprocess
+
+import numpy as np
+import pytest
+import torch
+
+from ampkit import cli
+from ampkit.envs import make_env
+from ampkit.motion.clip import load_clip
+from ampkit.train.checkpoint import RUN_INFO_NAME, SNAPSHOT_DIR, load_checkpoint
+from ampkit.train.commands import make_config
+from ampkit.train.trainer import Trainer
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def _params(t):
+    out = [p.detach().clone() for p in t.policy.parameters()]
+    out += [p.detach().clone() for p in t.disc.parameters()] + [t.disc.normalizer.mean.clone()]
+    return out + [t.policy.obs_norm.mean.clone()]
+
+
+def _assert_same(a, b):
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        assert torch.equal(x, y)
+
+
+def test_resume_equals_uninterrupted_toy(tmp_path):
+    cfg = make_config("toy-style", steps=6 * 64 * 32, seed=3, checkpoint_every=3, keep_checkpoints=2)
+    straight = Trainer(cfg)
+    straight.train(progress=False)
+    first = Trainer(make_config("toy-style", steps=3 * 64 * 32, seed=3, checkpoint_every=3), tmp_path / "run")
+    first.train(progress=False)
+    resumed = Trainer.resume(tmp_path / "run", total_steps=6 * 64 * 32)
+    assert resumed.iteration == 3 and resumed.steps == 3 * 64 * 32
+    resumed.train(progress=False)
+    assert resumed.iteration == 6
+    _assert_same(_params(straight), _params(resumed))
+    # the interrupted run would differ if the replay buffer or RNG state were not restored
+    assert not torch.equal(_params(first)[0], _params(resumed)[0])
+
+
+def test_resume_equals_uninterrupted_humanoid(tmp_path):
+    small = {"num_envs": 4, "rollout_steps": 8, "ppo.minibatches": 2, "ppo.epochs": 1, "threads": 1,
+             "ppo.actor_hidden": (32,), "ppo.critic_hidden": (32,), "amp.hidden": (32,), "amp.replay_capacity": 256,
+             "keep_checkpoints": 0}  # fmt: skip
+    straight = Trainer(make_config("humanoid-imitate", steps=4 * 32, seed=1, **small))
+    straight.train(progress=False)
+    Trainer(make_config("humanoid-imitate", steps=2 * 32, seed=1, **small), tmp_path / "h").train(progress=False)
+    resumed = Trainer.resume(tmp_path / "h", total_steps=4 * 32)
+    resumed.train(progress=False)
+    _assert_same(_params(straight), _params(resumed))
+    assert torch.equal(straight.env.sim.get_state().root_pos, resumed.env.sim.get_state().root_pos)
+
+
+def test_ctrl_c_checkpoints_and_snapshots_are_kept(tmp_path, monkeypatch):
+    cfg = make_config("toy-style", steps=10 * 64 * 32, seed=0, checkpoint_every=1, keep_checkpoints=2)
+    t = Trainer(cfg, tmp_path / "run")
+    iterate = t.iterate
+
+    def interrupted():
+        out = iterate()
+        if t.iteration == 4:
+            signal.raise_signal(signal.SIGINT)  # as if the user pressed Ctrl-C during iteration 4
+        return out
+
+    monkeypatch.setattr(t, "iterate", interrupted)
+    t.train(progress=False)
+    assert t.iteration == 4
+    _, state = load_checkpoint(tmp_path / "run")
+    assert state["iteration"] == 4 and state["steps"] == 4 * 64 * 32
+    snaps = sorted(p.name for p in (tmp_path / "run" / SNAPSHOT_DIR).iterdir())
+    assert snaps == [f"step_{3 * 2048:012d}.pt", f"step_{4 * 2048:012d}.pt"]
+    lines = (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(x)["step"] for x in lines] == [2048, 4096, 6144, 8192]
+    info = json.loads((tmp_path / "run" / RUN_INFO_NAME).read_text())
+    head = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+    assert info["git"]["commit"] == head and info["config"]["env"] == "toy-style"
+
+
+def test_humanoid_eval_json_and_record_as_reference(tmp_path, capsys):
+    run = tmp_path / "h"
+    args = ["--env", "humanoid-imitate", "--steps", "256", "--num-envs", "8", "--threads", "1", "--run-dir", str(run),
+            "--no-progress"]  # fmt: skip
+    assert cli.main(["train", *args]) == 0
+    capsys.readouterr()
+    rec = tmp_path / "rec.npz"
+    assert cli.main(["eval", str(run), "--json", "--steps", "150", "--num-envs", "4", "--seconds", "1",
+                     "--record", str(rec)]) == 0  # fmt: skip
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    for k in ("pose_error_dtw", "fall_rate", "task_return", "style_distance", "episode_length"):
+        assert isinstance(out[k], float)
+    assert 0.0 < out["pose_error_dtw"] < 1.0 and 0.0 <= out["fall_rate"] <= 1.0
+    clip = load_clip(rec)
+    assert clip.num_frames == 31 and clip.character.name == "humanoid" and abs(clip.fps - 30.0) < 1e-9
+    with np.load(rec) as z:
+        assert z["body_pos"].shape == (31, 15, 3)
+    env = make_env("humanoid-imitate", 2, 0, clips=(str(rec),), threads=1)  # a recording serves as reference data
+    assert env.sample_reference_amp_obs(3).shape == (3, env.amp_obs_dim)

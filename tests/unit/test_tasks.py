@@ -1,0 +1,87 @@
+"""Task reward kernels against hand-computed values, goal resampling and heading-frame goals."""
+
+import math
+
+import pytest
+import torch
+
+from ampkit.envs.tasks import Task, TaskConfig, heading_reward, location_reward, to_heading_frame
+from ampkit.errors import ConfigError
+
+
+def test_heading_reward_hand_values():
+    d = torch.tensor([[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]])
+    v_star = torch.tensor([1.0, 2.0, 1.5])
+    v = torch.tensor([[1.0, 5.0], [3.0, 1.0], [-0.5, 0.0]])
+    # along d*: 1.0, 1.0, -0.5 -> errors 0, 1, 2 -> exp(0), exp(-0.25), exp(-1)
+    r = heading_reward(d, v_star, v)
+    torch.testing.assert_close(r, torch.tensor([1.0, math.exp(-0.25), math.exp(-1.0)]))
+
+
+def test_location_reward_hand_values():
+    target = torch.tensor([[3.0, 4.0], [1.0, 0.0], [0.0, 0.0]])
+    root = torch.zeros(3, 2)
+    v_star = torch.tensor([1.0, 1.0, 1.0])
+    v = torch.tensor([[0.6, 0.8], [0.25, 0.0], [0.0, 0.0]])
+    # row 0: |x*-x|^2 = 25, d* = (0.6, 0.8), d*.v = 1 -> shortfall 0
+    # row 1: dist^2 = 1, d*.v = 0.25 -> shortfall 0.75
+    # row 2: at the target: dist 0, d* = 0 -> shortfall 1
+    want = torch.tensor([
+        0.7 * math.exp(-12.5) + 0.3,
+        0.7 * math.exp(-0.5) + 0.3 * math.exp(-0.5625),
+        0.7 + 0.3 * math.exp(-1.0),
+    ])  # fmt: skip
+    torch.testing.assert_close(location_reward(target, root, v_star, v), want)
+    # moving faster than v* towards the target is not penalised (max(0, .))
+    fast = location_reward(target[:1], root[:1], v_star[:1], torch.tensor([[3.0, 4.0]]))
+    torch.testing.assert_close(fast, torch.tensor([0.7 * math.exp(-12.5) + 0.3]))
+
+
+def test_to_heading_frame_rotates_by_minus_heading():
+    v = torch.tensor([[0.0, 1.0], [1.0, 0.0]])
+    out = to_heading_frame(v, torch.tensor([math.pi / 2, math.pi / 2]))
+    torch.testing.assert_close(out, torch.tensor([[1.0, 0.0], [0.0, -1.0]]), atol=1e-6, rtol=0)
+
+
+def test_heading_task_goals_and_resampling():
+    g = torch.Generator().manual_seed(0)
+    task = Task(TaskConfig(name="heading", speed_range=(1.0, 2.0), change_seconds=1.0), 2000, 0.1, g)
+    task.reset(torch.arange(2000), torch.zeros(2000, 2))
+    torch.testing.assert_close(task.target_dir.norm(dim=-1), torch.ones(2000))
+    assert 1.0 <= float(task.target_speed.min()) and float(task.target_speed.max()) <= 2.0
+    before = task.target_dir.clone()
+    task.update(torch.zeros(2000, 2))
+    changed = (task.target_dir != before).any(dim=-1).float().mean()
+    assert abs(float(changed) - 0.1) < 0.03  # dt / change_seconds per step
+    obs = task.observation(torch.zeros(2000, 2), torch.zeros(2000))
+    assert obs.shape == (2000, 3)
+    torch.testing.assert_close(obs[:, :2], task.target_dir)
+
+
+def test_location_task_replaces_reached_targets():
+    g = torch.Generator().manual_seed(1)
+    task = Task(TaskConfig(name="location", location_radius=(2.0, 3.0), reach_radius=0.5), 3, 0.1, g)
+    task.reset(torch.arange(3), torch.zeros(3, 2))
+    d = task.target_pos.norm(dim=-1)
+    assert bool(((d >= 2.0) & (d <= 3.0)).all())
+    root = task.target_pos.clone()
+    root[1:] = 0.0  # env 0 stands on its target
+    old = task.target_pos.clone()
+    task.update(root)
+    assert not torch.equal(task.target_pos[0], old[0]) and torch.equal(task.target_pos[1:], old[1:])
+    assert task.observation(root, torch.zeros(3)).shape == (3, 2)
+
+
+def test_imitate_has_no_goal_and_zero_reward():
+    task = Task(TaskConfig(), 4, 0.1, torch.Generator())
+    assert TaskConfig().obs_dim == 0
+    assert torch.equal(task.reward(torch.zeros(4, 2), torch.ones(4, 2)), torch.zeros(4))
+
+
+@pytest.mark.parametrize(
+    ("kw", "field"),
+    [({"name": "dance"}, "task.name"), ({"speed_range": (2.0, 1.0)}, "speed_range"), ({"reach_radius": 0.0}, "reach")],
+)
+def test_task_config_validation(kw, field):
+    with pytest.raises(ConfigError, match=field):
+        TaskConfig(**kw)
