@@ -148,3 +148,21 @@ def test_motion_render_cli_quadruped(tmp_path: Path) -> None:
     with Image.open(out) as im:
         assert im.n_frames == 7 and im.size == (96, 64)  # frames at 0, 0.05, ..., 0.3 s
     assert main(["motion", "render", "laikago_walk", "-o", str(out), "--fps", "0"]) == 2
+
+
+def test_render_run_dir_policy_beside_reference(tmp_path: Path) -> None:
+    """`ampkit render RUN_DIR`: a (barely) trained humanoid run's rollout, policy and reference in every frame."""
+    from PIL import Image
+
+    run = tmp_path / "run"
+    assert main(["train", "--env", "humanoid-imitate", "--steps", "256", "--num-envs", "4", "--run-dir", str(run),
+                 "--no-progress"]) == 0  # fmt: skip
+    out = tmp_path / "policy.gif"
+    args = ["render", str(run), "-o", str(out), "--seconds", "0.5", "--width", "128", "--height", "96"]
+    assert main([*args, "--num-png", "2", "--no-progress"]) == 0
+    with Image.open(out) as im:
+        assert im.n_frames == 16 and im.size == (128, 96)  # round(0.5 s * 30 Hz) + 1 frames
+    first = np.asarray(Image.open(run / "frames" / "frame_000.png"))
+    assert _mask(first, "orange").sum() > 30 and _mask(first, "blue").sum() > 30
+    assert sorted(p.name for p in (run / "frames").iterdir()) == ["frame_000.png", "frame_001.png"]
+    assert main(["render", str(run), "-o", str(out), "--layout", "grid"]) == 2  # validated before the rollout

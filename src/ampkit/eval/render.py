@@ -262,7 +262,9 @@ class MotionRenderer:
         """Yield ``[H, W, 3]`` uint8 frames of ``qpos [T, nq]`` (and ``reference [T', nq]``, cut to the shorter).
 
         The camera target is the moving average of the root's position over ``track_seconds``, at
-        the mean root height; its distance and the overlay offset follow the character's size.
+        the highest mean root height. Unless ``distance`` is set, the camera stands far enough to frame the
+        character (and, in the overlay, both characters however far apart they drift), given the
+        field of view and the panel's aspect ratio.
         """
         cfg = self.cfg
         seqs = [np.asarray(qpos, dtype=np.float64)]
@@ -276,23 +278,29 @@ class MotionRenderer:
         size = self._size(seqs[0][0])
         azimuth = cfg.azimuth + (self._heading_deg(seqs[0][0]) if cfg.follow_heading else 0.0)
         self.camera.azimuth = azimuth
-        dist = cfg.distance if cfg.distance is not None else 1.6 * size + 1.0
-        offset = (cfg.reference_offset if cfg.reference_offset is not None else 1.2 * size) * camera_right(azimuth)
+        right = camera_right(azimuth)
+        offset = (cfg.reference_offset if cfg.reference_offset is not None else 1.2 * size) * right
+        window = max(1, int(round(cfg.track_seconds * fps)))
+        half_width = np.full(n, 0.6 * size)  # image half-width to keep in view, metres
         if len(seqs) == 2 and cfg.layout == "overlay":
             seqs[1] = seqs[1].copy()
             seqs[1][:, 0:3] += offset  # the free joint comes first: qpos[0:3] is the root position
-        window = max(1, int(round(cfg.track_seconds * fps)))
+            apart = np.abs((seqs[1][:, 0:3] - seqs[0][:, 0:3]) @ right)[:, None]
+            half_width += moving_average(apart, window)[:, 0] / 2
+        tan = np.tan(np.deg2rad(self.model.vis.global_.fovy) / 2)
+        fit = np.maximum(0.9 * size / tan, half_width / (tan * self.panel_width / cfg.height))
+        dist = np.full(n, cfg.distance) if cfg.distance is not None else fit
         targets = []
         for s in seqs if cfg.layout == "split" else [np.mean([s[:, 0:3] for s in seqs], axis=0)]:
             t = moving_average(s[:, 0:3], window)
-            t[:, 2] = seqs[0][:, 2].mean()
+            t[:, 2] = max(float(s[:, 2].mean()) for s in seqs)  # a fallen policy does not lower the view
             targets.append(t)
         colours = [cfg.rgba, cfg.reference_rgba]
         for i in range(n):
             if cfg.layout == "overlay" or len(seqs) == 1:
-                yield self._draw(targets[0][i], dist, [(s[i], colours[k]) for k, s in enumerate(seqs)])
+                yield self._draw(targets[0][i], dist[i], [(s[i], colours[k]) for k, s in enumerate(seqs)])
             else:
-                panels = [self._draw(targets[k][i], dist, [(s[i], colours[k])]) for k, s in enumerate(seqs)]
+                panels = [self._draw(targets[k][i], dist[i], [(s[i], colours[k])]) for k, s in enumerate(seqs)]
                 frame = np.concatenate(panels, axis=1)
                 frame[:, self.panel_width - 1 : self.panel_width + 1] = 255  # a white line between the panels
                 yield frame
