@@ -1,0 +1,127 @@
+"""Train ``humanoid-imitate`` on walk for a wall-clock budget; DTW pose error and fall rate over time.
+
+Measured in one run, on the same cores:
+
+1. the raw physics rate: ``mujoco.mj_step`` of the same model on one thread (one MjData), as
+   control steps/s; the physical limit is that times the cores used;
+2. training with the environment's default config, with an evaluation every ``--eval-minutes``:
+   DTW pose error (m) of a deterministic 10 s episode from the clip's start, whether it fell,
+   and the fall rate / episode length of deterministic episodes from reference-state starts.
+
+The trainer's env-steps/s (training time only, evaluations excluded) is reported as a fraction
+of the physical limit. Usage::
+
+    .venv/bin/python benchmarks/humanoid_walk.py --minutes 15 --out benchmarks/results_humanoid.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import subprocess
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import torch
+from rich.progress import Progress
+
+from ampkit.envs.character_env import CharacterEnv, CharacterEnvConfig
+from ampkit.train.commands import make_config
+from ampkit.train.rollout import episode_pose_error, run_episode
+from ampkit.train.trainer import Trainer, evaluate_policy, make_eval_env
+
+
+def raw_control_rate(seconds: float = 3.0) -> float:
+    """Single-thread humanoid control steps/s (20 ``mj_step`` at 1/600 s each) from walk RSI states."""
+    env = CharacterEnv(1, 0, CharacterEnvConfig(threads=1))
+    model = env.sim.model
+    data = mujoco.MjData(model)
+    qpos0 = np.array(env.sim._qpos[0])
+    data.qpos[:] = qpos0
+    data.ctrl[:] = np.array(env.sim._ctrl[0])
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        mujoco.mj_step(model, data, nstep=env.sim.substeps)
+        n += 1
+        if n % 60 == 0:  # restart before it wanders off
+            data.qpos[:] = qpos0
+            data.qvel[:] = 0.0
+    return n / (time.perf_counter() - t0)
+
+
+def evaluate(trainer: Trainer, seed: int = 4242) -> dict[str, float]:
+    """DTW pose error and fall from the clip's start, plus fall rate over 8 RSI episodes."""
+    ep = run_episode(trainer.policy, trainer.cfg, 10.0, seed=seed)
+    env = make_eval_env(trainer.cfg, 8, seed)
+    ev = evaluate_policy(trainer.policy, env, 2 * env.max_episode_length)
+    return {
+        "pose_error_dtw": episode_pose_error(ep, env.spec.heading_offset),  # type: ignore[attr-defined]
+        "fell_from_start": float(ep.fell),
+        "fall_rate": ev["fall_rate"],
+        "episode_length": ev["episode_length"],
+    }
+
+
+def main() -> None:
+    """Run the benchmark and append a section to ``--out``."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=60.0, help="wall-clock training budget")
+    ap.add_argument("--eval-minutes", type=float, default=10.0, help="minutes between evaluations")
+    ap.add_argument("--run-dir", default="runs/bench_humanoid_walk")
+    ap.add_argument("--out", default="benchmarks/results_humanoid.md")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    cfg = make_config("humanoid-imitate", seed=args.seed)
+    torch.set_num_threads(cfg.threads)
+    raw = raw_control_rate()
+    cores = min(cfg.threads, os.cpu_count() or 1)
+    trainer = Trainer(cfg, args.run_dir)
+    Path(args.run_dir).mkdir(parents=True, exist_ok=True)
+    rows = [{"minutes": 0.0, "steps": 0, **evaluate(trainer)}]
+    budget, every = 60 * args.minutes, 60 * args.eval_minutes
+    train_time, start, next_eval = 0.0, time.perf_counter(), every
+    with Progress() as bar:
+        task = bar.add_task("humanoid walk", total=budget)
+        while train_time < budget:
+            t0 = time.perf_counter()
+            stats = trainer.iterate()
+            train_time += time.perf_counter() - t0
+            bar.update(task, completed=train_time, description=f"ep len {stats.get('episode/length', 0):.0f}")
+            with (Path(args.run_dir) / "bench_metrics.jsonl").open("a") as f:
+                f.write(json.dumps({"step": trainer.steps, "train_s": train_time, **stats}) + "\n")
+            if train_time >= next_eval or train_time >= budget:
+                rows.append({"minutes": train_time / 60, "steps": trainer.steps, **evaluate(trainer)})
+                next_eval += every
+                trainer.save()
+    wall = time.perf_counter() - start
+    rate = trainer.steps / train_time
+    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    lines = [
+        f"\n## humanoid walk, {args.minutes:g} min budget ({datetime.date.today()})\n",
+        f"Command: `.venv/bin/python benchmarks/humanoid_walk.py --minutes {args.minutes:g} "
+        f"--eval-minutes {args.eval_minutes:g}`  ",
+        f"Machine: 2-core CPU, shared with other jobs; `uptime` at the end: {load}  ",
+        f"Config: num_envs {cfg.num_envs}, rollout {cfg.rollout_steps}, actor/critic {cfg.ppo.actor_hidden}, "
+        f"disc {cfg.amp.hidden}, threads {cfg.threads}; wall time {wall / 60:.1f} min incl. evaluations.\n",
+        f"Raw physics (one thread, same model): {raw:.0f} control steps/s; limit on {cores} cores "
+        f"{cores * raw:.0f}/s. Trainer: {rate:.0f} env-steps/s = **{rate / (cores * raw):.2f}** of the limit.\n",
+        "| train min | env steps | DTW pose error (m) | fell from clip start | fall rate (RSI) | episode length |",
+        "|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['minutes']:.1f} | {r['steps']} | {r['pose_error_dtw']:.3f} | {r['fell_from_start']:.0f} | "
+            f"{r['fall_rate']:.2f} | {r['episode_length']:.0f} |"
+        )
+    text = "\n".join(lines) + "\n"
+    print(text)
+    with open(args.out, "a") as f:
+        f.write(text)
+
+
+if __name__ == "__main__":
+    main()
