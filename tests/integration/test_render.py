@@ -40,7 +40,9 @@ def walk_frames() -> tuple[np.ndarray, np.ndarray]:
 def test_choose_backend() -> None:
     assert rd.choose_backend(None, lambda b: True) == "egl"
     assert rd.choose_backend("", lambda b: b == "osmesa") == "osmesa"
-    assert rd.choose_backend("OSMesa", lambda b: False) == "osmesa"  # the user's choice is kept
+    assert rd.choose_backend("OSMesa", lambda b: True) == "osmesa"  # the user's choice is kept
+    with pytest.raises(rd.RenderError, match="libOSMesa is not installed.*MUJOCO_GL=egl"):
+        rd.choose_backend("osmesa", lambda b: b == "egl")
     with pytest.raises(rd.RenderError, match="MUJOCO_GL"):
         rd.choose_backend("glfw", lambda b: True)
     with pytest.raises(rd.RenderError, match="MUJOCO_GL=egl"):

@@ -34,10 +34,11 @@ BACKENDS = ("egl", "osmesa")
 LAYOUTS = ("overlay", "split")
 VIDEO_SUFFIXES = (".mp4", ".gif")
 _LIBRARIES = {"egl": "EGL", "osmesa": "OSMesa"}
+_PACKAGES = {"egl": "apt-get install libegl1", "osmesa": "apt-get install libosmesa6"}
 
 
-class RenderError(RuntimeError):
-    """Offscreen OpenGL could not start."""
+class RenderError(ConfigError):
+    """Offscreen OpenGL could not start (a setup problem; the CLI prints it as a one-line error)."""
 
 
 def choose_backend(requested: str | None, available: Callable[[str], bool]) -> str:
@@ -48,17 +49,25 @@ def choose_backend(requested: str | None, available: Callable[[str], bool]) -> s
         available: whether a backend's system library (``egl``: libEGL, ``osmesa``: libOSMesa) is installed.
 
     Returns:
-        ``requested`` where it is set and is a headless backend, else ``egl`` if available, else ``osmesa``.
+        ``requested`` where it is set, else ``egl`` if available, else ``osmesa``.
 
     Raises:
-        RenderError: ``MUJOCO_GL`` names a backend that cannot run headless, or neither library is installed.
+        RenderError: ``MUJOCO_GL`` names a backend that cannot run headless or whose library is
+            missing, or neither library is installed.
     """
     if requested:
-        if requested.lower() not in BACKENDS:
+        b = requested.lower()
+        if b not in BACKENDS:
             raise RenderError(
                 f"MUJOCO_GL={requested!r} cannot render without a display; set MUJOCO_GL=egl or MUJOCO_GL=osmesa"
             )
-        return requested.lower()
+        if not available(b):
+            other = BACKENDS[1 - BACKENDS.index(b)]
+            raise RenderError(
+                f"MUJOCO_GL={b} but lib{_LIBRARIES[b]} is not installed: install it ({_PACKAGES[b]}) "
+                f"or set MUJOCO_GL={other}"
+            )
+        return b
     for b in BACKENDS:
         if available(b):
             return b
@@ -77,7 +86,7 @@ def _gl_context_class() -> tuple[str, Any]:
             from mujoco.egl import GLContext
         else:
             from mujoco.osmesa import GLContext
-    except (ImportError, OSError) as e:
+    except Exception as e:  # PyOpenGL fails with ImportError, OSError or AttributeError where a library is off
         raise RenderError(
             f"MUJOCO_GL={backend}: could not load the OpenGL backend ({e}); try the other of egl/osmesa"
         ) from e
@@ -218,7 +227,7 @@ class MotionRenderer:
             self._gl = context_cls(self.cfg.width, self.cfg.height)
             self._gl.make_current()
             self._ctx = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_150)
-        except Exception as e:  # noqa: BLE001 - any GL failure becomes one clear message
+        except Exception as e:  # any GL failure becomes one clear message
             raise RenderError(
                 f"offscreen OpenGL failed with MUJOCO_GL={backend} ({type(e).__name__}: {e}); "
                 "install Mesa (libegl1 for egl, libosmesa6 for osmesa) or set MUJOCO_GL to the other backend"
