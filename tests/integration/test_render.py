@@ -156,9 +156,12 @@ def test_render_run_dir_policy_beside_reference(tmp_path: Path) -> None:
     """`ampkit render RUN_DIR`: a (barely) trained humanoid run's rollout, policy and reference in every frame."""
     from PIL import Image
 
+    from ampkit.train.commands import make_config
+    from ampkit.train.trainer import Trainer
+
     run = tmp_path / "run"
-    assert main(["train", "--env", "humanoid-imitate", "--steps", "256", "--num-envs", "4", "--run-dir", str(run),
-                 "--no-progress"]) == 0  # fmt: skip
+    small = {"ppo.actor_hidden": (64, 64), "ppo.critic_hidden": (64,), "amp.hidden": (64,)}  # one quick iteration
+    Trainer(make_config("humanoid-imitate", steps=64, num_envs=2, **small), run).train(progress=False)
     out = tmp_path / "policy.gif"
     args = ["render", str(run), "-o", str(out), "--seconds", "0.5", "--width", "128", "--height", "96"]
     assert main([*args, "--num-png", "2", "--no-progress"]) == 0
