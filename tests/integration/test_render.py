@@ -171,3 +171,17 @@ def test_render_run_dir_policy_beside_reference(tmp_path: Path) -> None:
     assert _mask(first, "orange").sum() > 30 and _mask(first, "blue").sum() > 30
     assert sorted(p.name for p in (run / "frames").iterdir()) == ["frame_000.png", "frame_001.png"]
     assert main(["render", str(run), "-o", str(out), "--layout", "grid"]) == 2  # validated before the rollout
+
+
+def test_motion_render_npz_clip(tmp_path: Path) -> None:
+    import av
+
+    npz, out = tmp_path / "walk.npz", tmp_path / "walk.mp4"
+    assert main(["motion", "export", "humanoid3d_walk", "--fps", "20", "-o", str(npz)]) == 0
+    assert main(["motion", "render", str(npz), "-o", str(out), "--width", "64", "--height", "48", "--fps", "10",
+                 "--no-progress"]) == 0  # fmt: skip
+    with av.open(str(out)) as c:
+        frames = [f.to_ndarray(format="rgb24") for f in c.decode(video=0)]
+    # walk is 1.27 s; exported at 20 fps it keeps 0..1.25 s, rendered at 10 fps that is 0, 0.1, ..., 1.2 s.
+    assert abs(load_clip(npz).duration - 1.25) < 1e-9
+    assert len(frames) == 13 and frames[0].shape == (48, 64, 3)
