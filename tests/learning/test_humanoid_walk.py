@@ -17,7 +17,7 @@ SECONDS = 150.0
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="measured 2026 run: 150 s (~80 iterations, ~80k env steps, shared 2 cores) leave episode length at "
+    reason="measured: 150 s (~80 iterations, ~80k env steps, shared 2 cores) leave episode length at "
     "~24 -> ~26 steps with the default config; the humanoid does not yet learn to stay up in this budget",
 )
 def test_humanoid_walk_learns_to_stay_up():
