@@ -6,3 +6,6 @@ import torch
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 torch.set_flush_denormal(True)  # denormals once slowed a PPO update 10x on this machine
+# The suite's networks are small: one intra-op thread is faster than two here, and it keeps
+# torch from fighting MuJoCo's stepping threads (and other jobs) for the two cores.
+torch.set_num_threads(1)
