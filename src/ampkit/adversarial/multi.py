@@ -10,7 +10,7 @@ discriminator: its style reward is 0, and it learns from its task reward only.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import cast
+from typing import Any, cast
 
 import torch
 from torch import nn
@@ -81,12 +81,40 @@ class MultiStylePrior(nn.Module):
                 out[mask] = style_reward(disc(amp_obs[mask]), kind, scale).to(out.dtype)
         return out
 
+    def state(self) -> dict[str, object]:
+        """Discriminators, optimisers and replay buffers, for checkpoints."""
+        return {
+            "discs": self.discs.state_dict(),
+            "optimizers": {k: o.state_dict() for k, o in self.optimizers.items()},
+            "replays": {k: {"data": b.data, "head": b.head, "size": b.size} for k, b in self.replays.items()},
+        }
+
+    def load_state(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state`'s output."""
+        self.discs.load_state_dict(state["discs"])
+        for k, o in self.optimizers.items():
+            o.load_state_dict(state["optimizers"][k])
+        for k, b in self.replays.items():
+            rep = state["replays"][k]
+            b.data.copy_(rep["data"])
+            b.head, b.size = int(rep["head"]), int(rep["size"])
+
     def record(self, amp_obs: torch.Tensor, style_ids: torch.Tensor) -> None:
         """Add policy features to the replay buffer of the style they were produced under."""
         for key, buf in self.replays.items():
             mask = style_ids == int(key)
             if mask.any():
                 buf.add(amp_obs[mask])
+
+    @torch.no_grad()
+    def update_normalizers(
+        self, real: dict[int, torch.Tensor], fake: torch.Tensor, fake_style_ids: torch.Tensor
+    ) -> None:
+        """Update each style's feature normaliser with its reference and its policy windows."""
+        for key, module in self.discs.items():
+            s = int(key)
+            if s in real:
+                cast(Discriminator, module).normalizer.update(torch.cat((real[s], fake[fake_style_ids == s])))
 
     def update(
         self,
@@ -98,6 +126,8 @@ class MultiStylePrior(nn.Module):
         **objective: float | str,
     ) -> dict[str, float]:
         """One optimiser step of each discriminator that has fresh samples of its style.
+
+        Normalisers are not touched here (see :meth:`update_normalizers`, once per iteration).
 
         Args:
             real: ``{style: [B_s, D]}`` reference windows of each style with data.
@@ -121,7 +151,6 @@ class MultiStylePrior(nn.Module):
             buf = self.replays[key]
             n_old = min(int(replay_fraction * fresh.shape[0]), len(buf))
             neg = torch.cat((fresh, buf.sample(n_old, generator))) if n_old else fresh
-            disc.normalizer.update(real[s])
             loss, st = discriminator_objective(disc, real[s], neg, generator=generator, **objective)  # type: ignore[arg-type]
             opt = self.optimizers[key]
             opt.zero_grad()

@@ -107,6 +107,24 @@ register(
 )
 
 
+def _make_toy_multistyle(num_envs: int, seed: int) -> VecEnv:
+    from ampkit.envs.toy_multistyle import ToyMultiStyleConfig, ToyMultiStyleEnv
+
+    return ToyMultiStyleEnv(num_envs, seed, ToyMultiStyleConfig(switch_prob=0.01))
+
+
+register(
+    EnvEntry(
+        name="toy-multistyle",
+        character="point",
+        task="reach goals",
+        description="toy-style with two commanded styles (zig-zag, straight glide): Multi-AMP, one prior per style",
+        make=_make_toy_multistyle,
+        config_overrides=_REGISTRY["toy-style"].config_overrides,
+    )
+)
+
+
 def _character_entry(name: str, task: str, description: str, cfg: Any, overrides: dict[str, Any]) -> EnvEntry:
     def make(num_envs: int, seed: int) -> VecEnv:
         from ampkit.envs.character_env import CharacterEnv

@@ -14,6 +14,7 @@ from typing import Any
 
 import torch
 
+from ampkit.adversarial.multi import MultiStylePrior
 from ampkit.adversarial.networks import Discriminator
 from ampkit.adversarial.objective import discriminator_objective
 from ampkit.adversarial.replay import FeatureReplayBuffer
@@ -100,7 +101,13 @@ class Trainer:
         self.policy_opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.ppo.learning_rate)
         self.disc: Discriminator | None = None
         self.disc_opt: torch.optim.Optimizer | None = None
-        if cfg.amp.enabled:
+        self.multi: MultiStylePrior | None = None
+        has_data = getattr(e, "has_data", None)  # multi-style environments say which styles have data
+        self.style_ids = torch.zeros(cfg.rollout_steps, e.num_envs, dtype=torch.long)
+        if cfg.amp.enabled and has_data is not None:
+            a = cfg.amp
+            self.multi = MultiStylePrior(e.amp_obs_dim, has_data, a.hidden, a.learning_rate, a.replay_capacity)
+        elif cfg.amp.enabled:
             self.disc = Discriminator(e.amp_obs_dim, cfg.amp.hidden)
             self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.amp.learning_rate)
             self.replay = FeatureReplayBuffer(cfg.amp.replay_capacity, e.amp_obs_dim)
@@ -124,9 +131,11 @@ class Trainer:
         st.clear()
         finished_r: list[torch.Tensor] = []
         finished_l: list[torch.Tensor] = []
-        for _ in range(st.num_steps):
+        for t in range(st.num_steps):
             actions, log_probs, values = self.policy.act(self.obs, generator=self.gen)
             next_obs, task_r, dones, extras = env.step(actions)
+            if "style_ids" in extras:
+                self.style_ids[t] = extras["style_ids"]
             next_values = self.policy.value(extras["terminal_obs"])
             terminated = dones & ~extras["time_outs"]
             st.add(
@@ -173,14 +182,39 @@ class Trainer:
         self.replay.add(fake_all)
         return {k: v / steps for k, v in sums.items()}
 
+    def update_multi_style(self, fake_all: torch.Tensor, style_all: torch.Tensor) -> dict[str, float]:
+        """Multi-AMP: each style's discriminator steps on its reference vs the windows made under its command."""
+        assert self.multi is not None
+        a, p = self.cfg.amp, self.cfg.ppo
+        n_fake = fake_all.shape[0]
+        sample_styles = self.env.sample_reference_amp_obs_styles  # type: ignore[attr-defined]
+        self.multi.update_normalizers(sample_styles(n_fake), fake_all, style_all)
+        steps = max(1, round(a.updates_per_ppo_step * p.epochs * p.minibatches))
+        bs = a.batch_size or max(1, n_fake // p.minibatches)
+        sums: dict[str, float] = {}
+        for _ in range(steps):
+            idx = torch.randint(0, n_fake, (bs,), generator=self.gen)
+            stats = self.multi.update(
+                sample_styles(bs), fake_all[idx], style_all[idx], a.replay_fraction, self.gen,
+                loss=a.loss, grad_penalty=a.grad_penalty, logit_reg=a.logit_reg, weight_decay=a.weight_decay,
+            )  # fmt: skip
+            for k, v in stats.items():
+                sums[k] = sums.get(k, 0.0) + v
+        self.multi.record(fake_all, style_all)
+        return {f"disc/{k}": v / steps for k, v in sums.items()}
+
     @torch.no_grad()
     def compute_rewards(self, fake_all: torch.Tensor) -> dict[str, float]:
         """Fill ``storage.rewards``: the task reward alone, or ``w_task r_task + w_style r_style``."""
         st, a = self.storage, self.cfg.amp
-        if self.disc is None:
+        if self.multi is not None:
+            style_all = self.style_ids.reshape(-1)
+            r_style = self.multi.reward(fake_all, style_all, a.reward_kind, a.reward_scale).reshape(st.rewards.shape)
+        elif self.disc is not None:
+            r_style = style_reward(self.disc(fake_all), a.reward_kind, a.reward_scale).reshape(st.rewards.shape)
+        else:
             st.rewards.copy_(st.task_rewards)
             return {}
-        r_style = style_reward(self.disc(fake_all), a.reward_kind, a.reward_scale).reshape(st.rewards.shape)
         st.rewards.copy_(combine_rewards(st.task_rewards, r_style, a.w_task, a.w_style))
         return {"reward/style": float(r_style.mean()), "reward/total": float(st.rewards.mean())}
 
@@ -201,6 +235,8 @@ class Trainer:
         fake_all = self.storage.amp_obs.reshape(-1, self.storage.amp_obs.shape[-1])
         if self.disc is not None:
             stats.update(self.update_discriminator(fake_all))
+        if self.multi is not None:
+            stats.update(self.update_multi_style(fake_all, self.style_ids.reshape(-1)))
         stats.update(self.compute_rewards(fake_all))
         stats.update(self.update_policy())
         stats["eval/style_distance"] = style_distance(fake_all, self.env.sample_reference_amp_obs(fake_all.shape[0]))
@@ -279,6 +315,8 @@ class Trainer:
             state["disc"] = self.disc.state_dict()
             state["disc_opt"] = self.disc_opt.state_dict()
             state["replay"] = {"data": self.replay.data, "head": self.replay.head, "size": self.replay.size}
+        if self.multi is not None:
+            state["multi"] = self.multi.state()
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -297,6 +335,8 @@ class Trainer:
             rep = state["replay"]
             self.replay.data.copy_(rep["data"])
             self.replay.head, self.replay.size = int(rep["head"]), int(rep["size"])
+        if self.multi is not None:
+            self.multi.load_state(state["multi"])
 
     @classmethod
     def resume(cls, run_dir: str | Path, total_steps: int | None = None) -> Trainer:

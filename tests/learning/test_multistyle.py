@@ -1,0 +1,67 @@
+"""Multi-AMP learns two commanded styles on toy-multistyle: each command produces its own style."""
+
+import pytest
+import torch
+
+from ampkit.envs.toy_multistyle import ToyMultiStyleConfig, ToyMultiStyleEnv
+from ampkit.eval.metrics import style_distance
+from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
+from ampkit.train.commands import make_config
+from ampkit.train.trainer import Trainer
+
+
+def rollout_under_command(policy, style, steps=100, seed=999):
+    env = ToyMultiStyleEnv(64, seed, ToyMultiStyleConfig())
+    env.force_style(style)
+    obs = env.reset()
+    windows, task_return = [], 0.0
+    for _ in range(steps):
+        with torch.no_grad():
+            a, _, _ = policy.act(obs, deterministic=True)
+        obs, r, _, extras = env.step(a)
+        assert torch.equal(extras["style_ids"], torch.full((64,), style))
+        windows.append(extras["amp_obs"])
+        task_return += float(r.mean())
+    return torch.cat(windows), task_return
+
+
+@pytest.fixture(scope="module")
+def trained():
+    trainer = Trainer(make_config("toy-multistyle", seed=0))
+    trainer.train(progress=False)
+    return trainer
+
+
+def test_each_command_produces_motion_closest_to_its_own_reference(trained):
+    ref = ToyMultiStyleEnv(4, seed=7).sample_reference_amp_obs_styles(4000)
+    dist = {}
+    for s in (0, 1):
+        w, ret = rollout_under_command(trained.policy, s)
+        dist[s] = (style_distance(w, ref[0]), style_distance(w, ref[1]))
+        print(f"\ncommand {s}: distance to style 0 / 1 = {dist[s][0]:.1f} / {dist[s][1]:.1f}, task return {ret:.1f}")
+        assert ret > 60.0  # the task (max 100) is still solved under both commands
+    assert dist[0][0] < 0.5 * dist[0][1]
+    assert dist[1][1] < 0.5 * dist[1][0]
+
+
+def test_an_independent_classifier_recognises_the_commanded_style(trained):
+    ref_env = ToyMultiStyleEnv(4, seed=11)
+    clf = fit_style_classifier(ref_env.sample_reference_amp_obs_styles(2000), steps=200)
+    commanded, recognised = [], []
+    for s in (0, 1):
+        w, _ = rollout_under_command(trained.policy, s, steps=50)
+        commanded.append(torch.full((w.shape[0],), s))
+        recognised.append(clf.predict(w))
+    m = confusion_matrix(torch.cat(commanded), torch.cat(recognised), 2)
+    print(f"\nconfusion matrix (rows: commanded, columns: recognised)\n{m}")
+    assert m[0, 0] > 0.8 and m[1, 1] > 0.8
+
+
+def test_multi_style_state_round_trips(trained):
+    state = trained.state_dict()
+    assert set(state["multi"]["discs"]) and len(state["multi"]["replays"]) == 2
+    fresh = Trainer(make_config("toy-multistyle", seed=0, **{"total_steps": 2048}))
+    fresh.load_state_dict(state)
+    for a, b in zip(trained.multi.parameters(), fresh.multi.parameters(), strict=True):
+        assert torch.equal(a, b)
+    assert torch.equal(fresh.multi.replays["1"].data, trained.multi.replays["1"].data)
