@@ -26,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "plot": "ampkit.eval.commands:plot",
     "sim mjcf": "ampkit.sim.commands:sim_mjcf",
     "pose-demo": "ampkit.structured.commands:pose_demo",
+    "sweep style-weight": "ampkit.train.sweep:sweep_style_weight",
 }
 
 
