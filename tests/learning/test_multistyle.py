@@ -65,3 +65,29 @@ def test_multi_style_state_round_trips(trained):
     for a, b in zip(trained.multi.parameters(), fresh.multi.parameters(), strict=True):
         assert torch.equal(a, b)
     assert torch.equal(fresh.multi.replays["1"].data, trained.multi.replays["1"].data)
+
+
+def test_multi_style_metrics_agree_with_the_learned_styles(trained):
+    from ampkit.eval.multistyle import multi_style_metrics
+
+    env = ToyMultiStyleEnv(64, 5, ToyMultiStyleConfig())
+    m = multi_style_metrics(trained.policy, env, steps=60)
+    d = m["style_distance_matrix"]
+    assert d[0][0] < d[0][1] and d[1][1] < d[1][0]
+    assert m["style_accuracy"] > 0.8 and len(m["style_confusion"]) == 2
+    assert env.forced_style is None  # commands are free again afterwards
+
+
+def test_eval_cli_reports_the_confusion_matrix(tmp_path, capsys):
+    import json
+
+    from ampkit.cli import main
+
+    run = tmp_path / "run"
+    assert main(["train", "--env", "toy-multistyle", "--steps", "4096", "--run-dir", str(run), "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["eval", str(run), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    conf = torch.tensor(out["style_confusion"])
+    assert conf.shape == (2, 2) and torch.allclose(conf.sum(-1), torch.ones(2, dtype=conf.dtype))
+    assert len(out["style_distance_matrix"]) == 2 and 0.0 <= out["style_accuracy"] <= 1.0

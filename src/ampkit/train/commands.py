@@ -122,6 +122,10 @@ def eval(
     result.update(evaluate_policy(policy, env, steps))
     if character:
         result.update(character_metrics(cfg, policy, seconds, seed, record))
+    if hasattr(env, "force_style"):  # multi-style: per-command fidelity and an independent classifier
+        from ampkit.eval.multistyle import multi_style_metrics
+
+        result.update(multi_style_metrics(policy, env))
     if json_out:
         print(json.dumps(result))
     else:
@@ -132,7 +136,7 @@ def eval(
         table.add_column("metric")
         table.add_column("value", justify="right")
         for k, v in result.items():
-            table.add_row(k, f"{v:.4f}" if isinstance(v, float) else str(v))
+            table.add_row(k, f"{v:.4f}" if isinstance(v, float) else str(v))  # matrices print as nested lists
         Console().print(table)
     return 0
 
