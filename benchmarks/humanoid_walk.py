@@ -78,7 +78,7 @@ def main() -> None:
     cfg = make_config("humanoid-imitate", seed=args.seed)
     torch.set_num_threads(cfg.threads)
     raw = raw_control_rate()
-    cores = min(cfg.threads, os.cpu_count() or 1)
+    cores = os.cpu_count() or 1  # the simulator steps on every core (CharacterEnvConfig.threads = 0)
     trainer = Trainer(cfg, args.run_dir)
     Path(args.run_dir).mkdir(parents=True, exist_ok=True)
     rows = [{"minutes": 0.0, "steps": 0, **evaluate(trainer)}]
@@ -106,7 +106,7 @@ def main() -> None:
         f"--eval-minutes {args.eval_minutes:g}`  ",
         f"Machine: 2-core CPU, shared with other jobs; `uptime` at the end: {load}  ",
         f"Config: num_envs {cfg.num_envs}, rollout {cfg.rollout_steps}, actor/critic {cfg.ppo.actor_hidden}, "
-        f"disc {cfg.amp.hidden}, threads {cfg.threads}; wall time {wall / 60:.1f} min incl. evaluations.\n",
+        f"disc {cfg.amp.hidden}, torch threads {cfg.threads}; wall time {wall / 60:.1f} min incl. evaluations.\n",
         f"Raw physics (one thread, same model): {raw:.0f} control steps/s; limit on {cores} cores "
         f"{cores * raw:.0f}/s. Trainer: {rate:.0f} env-steps/s = **{rate / (cores * raw):.2f}** of the limit.\n",
         "| train min | env steps | DTW pose error (m) | fell from clip start | fall rate (RSI) | episode length |",

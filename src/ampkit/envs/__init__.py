@@ -138,30 +138,42 @@ def _register_characters() -> None:
     from ampkit.envs.character_env import CharacterEnvConfig
     from ampkit.envs.tasks import TaskConfig
 
-    # Sizes chosen by measurement on the 2-core CPU (benchmarks/results_humanoid.md): physics costs
-    # ~0.5 ms per humanoid control step per core, so 32 envs x 32 steps is ~0.5 s of physics per
-    # iteration, and [512, 256] networks keep the PPO/discriminator updates at about the same cost.
-    # The paper's sizes ([1024, 512], 4096 envs) are the `paper` preset (ampkit.train.config.PRESETS).
+    # Chosen by measurement on the 2-core CPU (benchmarks/results_humanoid.md, issue 6 follow-up):
+    # - one torch thread: torch's 2 threads beside MuJoCo's 2 stepping threads oversubscribe the
+    #   cores (80 env-steps/s vs 1230 with one torch thread, same config, minutes apart);
+    # - 256 envs x 16 steps and [256, 128] networks: ~2.1k env-steps/s on an idle machine (vs 578
+    #   with 32 x 32, [512, 256], 2 torch threads; [512, 256] at 256 x 16: ~1.7k/s);
+    # - a fixed PPO step 1e-4 with value clipping off: approx KL 0.006-0.02 and clip fraction
+    #   0.08-0.22 per minibatch; the KL-adaptive rule pinned the step at its 1e-5 floor, and value
+    #   clipping at 0.2 (absolute) held the value fit back while returns are ~20;
+    # - a learned std from 0.2 (gamma 0.99 for imitation): the only setting of those tried in which
+    #   episodes lengthened at all in 3 minutes (23 -> 25.5 steps at 350k env steps; fixed std 0.055
+    #   with gamma 0.95 stayed at ~24.7); gradient penalty 10 and half as many disc updates, since the
+    #   discriminator reached ~1.0 real / 0.97 fake accuracy within 20 iterations either way.
+    # The paper's sizes ([1024, 512], 4096 envs, fixed std 0.055, step 2e-5) are the `paper` preset.
     base = {
         "total_steps": 20_000_000,
-        "num_envs": 32,
-        "rollout_steps": 32,
-        "threads": 2,
+        "num_envs": 256,
+        "rollout_steps": 16,
+        "threads": 1,
         "checkpoint_every": 25,
         "eval_every": 25,
-        "ppo.actor_hidden": (512, 256),
-        "ppo.critic_hidden": (512, 256),
+        "ppo.actor_hidden": (256, 128),
+        "ppo.critic_hidden": (256, 128),
         "ppo.learning_rate": 1e-4,
-        "ppo.target_kl": 0.02,
+        "ppo.target_kl": None,
+        "ppo.value_clip": None,
         "ppo.epochs": 4,
         "ppo.minibatches": 4,
-        "ppo.init_log_std": -2.9,
-        "ppo.learn_std": False,
-        "amp.hidden": (512, 256),
+        "ppo.init_log_std": -1.6,
+        "ppo.learn_std": True,
+        "amp.hidden": (256, 128),
         "amp.learning_rate": 1e-4,
+        "amp.grad_penalty": 10.0,
+        "amp.updates_per_ppo_step": 0.5,
         "amp.replay_capacity": 50_000,
     }
-    imitate = {**base, "ppo.gamma": 0.95, "amp.w_task": 0.0, "amp.w_style": 1.0}
+    imitate = {**base, "ppo.gamma": 0.99, "amp.w_task": 0.0, "amp.w_style": 1.0}
     tasks = {**base, "ppo.gamma": 0.99, "amp.w_task": 0.5, "amp.w_style": 0.5}
     walk = CharacterEnvConfig()
     register(_character_entry("humanoid-imitate", "imitate", "DeepMimic humanoid imitating humanoid3d_walk (style "
