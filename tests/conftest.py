@@ -2,6 +2,7 @@
 
 import os
 
+import pytest
 import torch
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -9,3 +10,11 @@ torch.set_flush_denormal(True)  # denormals once slowed a PPO update 10x on this
 # The suite's networks are small: one intra-op thread is faster than two here, and it keeps
 # torch from fighting MuJoCo's stepping threads (and other jobs) for the two cores.
 torch.set_num_threads(1)
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    """Every test starts on one torch thread (a Trainer sets its own count and may leave it changed)."""
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(1)

@@ -2,21 +2,12 @@
 
 import math
 
-import pytest
 import torch
 
 from ampkit import rotations as R
 from ampkit.envs import get_env, make_env
 from ampkit.envs.character_env import CharacterEnv, CharacterEnvConfig
 from ampkit.features import amp_feature_dim, amp_features, library_windows
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def _env(n=8, seed=0, **kw):

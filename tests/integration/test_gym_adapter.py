@@ -3,7 +3,6 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-import torch
 from gymnasium.utils.env_checker import check_env
 from gymnasium.utils.passive_env_checker import (
     _check_box_action_space,
@@ -13,14 +12,6 @@ from gymnasium.utils.passive_env_checker import (
 )
 
 from ampkit.envs import make_env, to_gymnasium
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 class _One(gym.Env):

@@ -5,7 +5,6 @@ import signal
 import subprocess
 
 import numpy as np
-import pytest
 import torch
 
 from ampkit import cli
@@ -14,14 +13,6 @@ from ampkit.motion.clip import load_clip
 from ampkit.train.checkpoint import RUN_INFO_NAME, SNAPSHOT_DIR, load_checkpoint
 from ampkit.train.commands import make_config
 from ampkit.train.trainer import Trainer
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def _params(t):

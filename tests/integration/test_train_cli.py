@@ -3,7 +3,6 @@ import json
 import subprocess
 import sys
 
-import pytest
 import torch
 
 from ampkit import cli
@@ -12,14 +11,6 @@ from ampkit.train.checkpoint import CHECKPOINT_NAME, CONFIG_NAME, load_checkpoin
 from ampkit.train.commands import make_config
 from ampkit.train.config import load_config
 from ampkit.train.trainer import Trainer
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def test_train_then_eval_json(tmp_path, capsys):

@@ -9,14 +9,6 @@ from ampkit.train.commands import make_config
 from ampkit.train.trainer import Trainer, evaluate_policy
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
-
 def _zigzag_fraction(policy, seed=321):
     """Fraction of steps whose turn has the opposite sign of the previous one and > 45 degrees."""
     env = ToyStyleEnv(64, seed=seed)

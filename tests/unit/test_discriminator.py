@@ -7,15 +7,6 @@ from ampkit.adversarial.penalties import gradient_penalty
 from ampkit.errors import ConfigError
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    # two torch threads on this shared 2-core machine are ~15x slower for small nets than one
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
-
-
 def _disc(seed=0, dim=3, hidden=(16, 16)):
     torch.manual_seed(seed)
     return Discriminator(dim, hidden)
