@@ -1,6 +1,6 @@
 """End to end: a few minutes of AMP on humanoid-imitate (walk) make the humanoid stay up longer.
 
-Slow (about 3 minutes on 2 cores): ``pytest -m slow tests/learning/test_humanoid_walk.py``.
+Slow (about 3.5 minutes on 2 cores): ``pytest -m slow tests/learning/test_humanoid_walk.py``.
 """
 
 import time
@@ -11,18 +11,21 @@ import torch
 from ampkit.train.commands import make_config
 from ampkit.train.trainer import Trainer
 
-SECONDS = 150.0
+SECONDS = 180.0
 
 
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="measured: 150 s (~80 iterations, ~80k env steps, shared 2 cores) leave episode length at "
-    "~24 -> ~26 steps with the default config; the humanoid does not yet learn to stay up in this budget",
+    reason="measured (issue 6 follow-up): with the 256-env defaults (~2.1k env-steps/s on 2 idle cores) 180 s "
+    "(~90 iterations, ~370k env steps) lengthen episodes only from ~21 (first iterations) to ~26 steps (< 1.3x), "
+    "and the style reward falls (0.68 -> 0.32) as the discriminator learns; the humanoid does not yet learn to "
+    "stay up in this budget",
 )
 def test_humanoid_walk_learns_to_stay_up():
-    torch.set_num_threads(2)
-    trainer = Trainer(make_config("humanoid-imitate", seed=0))
+    cfg = make_config("humanoid-imitate", seed=0)
+    torch.set_num_threads(cfg.threads)  # one: the simulator steps on both cores
+    trainer = Trainer(cfg)
     history = []
     t0 = time.perf_counter()
     while time.perf_counter() - t0 < SECONDS:
