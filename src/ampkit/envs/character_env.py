@@ -20,6 +20,14 @@ import numpy as np
 import torch
 
 from ampkit import rotations as R
+from ampkit.envs.randomization import (
+    ActionDelay,
+    DomainRandomizationConfig,
+    add_observation_noise,
+    push_velocity,
+    resample,
+    sample_parameters,
+)
 from ampkit.envs.tasks import Task, TaskConfig
 from ampkit.errors import ConfigError
 from ampkit.features import FeatureHistory, amp_feature_dim, amp_features, library_windows
@@ -63,6 +71,9 @@ class CharacterEnvConfig:
     """Actions are clamped to ``[-action_clip, action_clip]`` before scaling."""
     task: TaskConfig = field(default_factory=TaskConfig)
     """The task and its goal ranges."""
+    randomization: DomainRandomizationConfig | None = None
+    """Domain randomisation (friction, masses, PD gains, action delay, pushes, observation noise),
+    redrawn for each environment at its reset; None: the nominal model."""
 
     def __post_init__(self) -> None:
         if not self.clips:
@@ -127,6 +138,16 @@ class CharacterEnv:
         self.start_time = torch.zeros(n, dtype=torch.float64)
         self.com_prev = torch.zeros(n, 3)
         self.state = self.sim.get_state()
+        self.rand = None
+        self.delay: ActionDelay | None = None
+        if c.randomization is not None:
+            self.rand_gen = torch.Generator().manual_seed(seed + 104729)
+            self.rand = sample_parameters(c.randomization, n, self.spec.skeleton().num_bodies, self.rand_gen)
+            from ampkit.sim.randomize import apply_randomization
+
+            apply_randomization(self.sim, self.rand)
+            if c.randomization.action_delay[1] > 0:
+                self.delay = ActionDelay(n, self.action_dim, c.randomization.action_delay[1])
 
     # --- reference -------------------------------------------------------------------------
     def sample_reference_amp_obs(self, n: int) -> torch.Tensor:
@@ -147,7 +168,9 @@ class CharacterEnv:
 
     def _obs(self, state: BodyState, frame: torch.Tensor) -> torch.Tensor:
         goal = self.task.observation(state.root_pos[:, :2], self.heading(state))
-        return torch.cat((frame, goal), dim=-1)
+        obs = torch.cat((frame, goal), dim=-1)
+        r = self.cfg.randomization
+        return obs if r is None else add_observation_noise(obs, r.obs_noise_std, self.rand_gen)
 
     def targets(self, actions: torch.Tensor) -> torch.Tensor:
         """``[N, ndof]`` PD targets of ``[N, ndof]`` actions."""
@@ -175,7 +198,14 @@ class CharacterEnv:
         clips = self.lib.sample_clips(n, self.gen)
         times = self.lib.sample_times(clips, self.gen)
         rsi = torch.rand(n, generator=self.gen) < self.cfg.rsi_prob
+        if self.rand is not None and self.cfg.randomization is not None:
+            from ampkit.sim.randomize import apply_randomization
+
+            resample(self.rand, self.cfg.randomization, ids, self.rand_gen)
+            apply_randomization(self.sim, self.rand, ids.numpy())
         self.reset_to(ids, clips, torch.where(rsi, times, torch.zeros_like(times)))
+        if self.delay is not None:
+            self.delay.reset(ids, torch.zeros(n, self.action_dim))
 
     def _refresh(self, ids: torch.Tensor, obs: torch.Tensor) -> None:
         """Re-read the state of reset environments and rewrite their observations."""
@@ -200,7 +230,11 @@ class CharacterEnv:
 
     def step(self, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
         """PD step, AMP frame, task reward, termination; finished environments are reset last."""
-        res = self.sim.step(self.targets(actions))
+        targets = self.targets(actions)
+        if self.delay is not None and self.rand is not None:
+            targets = self.delay.push(targets - self.action_offset, self.rand.action_delay) + self.action_offset
+        self._push()
+        res = self.sim.step(targets)
         state = res.state
         com = self.com()
         com_vel = (com - self.com_prev) / self.dt
@@ -230,6 +264,19 @@ class CharacterEnv:
         self._refresh(ids, obs)
         return obs, reward, dones, extras
 
+    def _push(self) -> None:
+        """Random shoves: add a horizontal root velocity to envs whose push time has come."""
+        r = self.cfg.randomization
+        if r is None or r.push_interval_s is None or self.rand is None or self.rand.push_phase is None:
+            return
+        period = max(1, round(r.push_interval_s / self.dt))
+        phase = (self.rand.push_phase / self.dt).round().long()
+        due = torch.nonzero((self.steps + phase) % period == period - 1).squeeze(-1)
+        if due.numel():
+            s = self.sim.get_state(due)
+            s.root_lin_vel += push_velocity(r, int(due.numel()), self.rand_gen).to(s.root_lin_vel.dtype)
+            self.sim.set_root_state(s, due.numpy())
+
     # --- exact resume ----------------------------------------------------------------------
     _SIM_FIELDS = ("_qpos", "_qvel", "_ctrl", "_warm")
 
@@ -243,6 +290,11 @@ class CharacterEnv:
             gen=self.gen.get_state(), task_gen=self.task.gen.get_state(),
         )  # fmt: skip
         out.update({f"task_{k}": v.clone() for k, v in self.task.state_dict().items()})
+        if self.rand is not None:
+            out["rand_gen"] = self.rand_gen.get_state()
+            out.update({f"rand_{k}": v.clone() for k, v in vars(self.rand).items() if v is not None})
+        if self.delay is not None:
+            out["delay_buffer"], out["delay_head"] = self.delay.buffer.clone(), torch.tensor(self.delay.head)
         return out
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
@@ -261,4 +313,14 @@ class CharacterEnv:
         self.gen.set_state(state["gen"])
         self.task.gen.set_state(state["task_gen"])
         self.task.load_state_dict({k[5:]: v for k, v in state.items() if k.startswith("task_") and k != "task_gen"})
+        if self.rand is not None:
+            from ampkit.sim.randomize import apply_randomization
+
+            self.rand_gen.set_state(state["rand_gen"])
+            for k in vars(self.rand):
+                if f"rand_{k}" in state:
+                    setattr(self.rand, k, state[f"rand_{k}"].clone())
+            apply_randomization(self.sim, self.rand)
+        if self.delay is not None:
+            self.delay.buffer, self.delay.head = state["delay_buffer"].clone(), int(state["delay_head"])
         self.state = self.sim.get_state()
