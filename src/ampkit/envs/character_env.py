@@ -33,6 +33,7 @@ from ampkit.errors import ConfigError
 from ampkit.features import FeatureHistory, amp_feature_dim, amp_features, library_windows
 from ampkit.motion.library import MotionLibrary
 from ampkit.sim import BatchSim
+from ampkit.sim.randomize import apply_randomization
 from ampkit.state import BodyState
 
 _NO_TERMINATION_WORDS = ("roll", "getup", "get_up", "crawl")
@@ -143,8 +144,6 @@ class CharacterEnv:
         if c.randomization is not None:
             self.rand_gen = torch.Generator().manual_seed(seed + 104729)
             self.rand = sample_parameters(c.randomization, n, self.spec.skeleton().num_bodies, self.rand_gen)
-            from ampkit.sim.randomize import apply_randomization
-
             apply_randomization(self.sim, self.rand)
             if c.randomization.action_delay[1] > 0:
                 self.delay = ActionDelay(n, self.action_dim, c.randomization.action_delay[1])
@@ -199,8 +198,6 @@ class CharacterEnv:
         times = self.lib.sample_times(clips, self.gen)
         rsi = torch.rand(n, generator=self.gen) < self.cfg.rsi_prob
         if self.rand is not None and self.cfg.randomization is not None:
-            from ampkit.sim.randomize import apply_randomization
-
             resample(self.rand, self.cfg.randomization, ids, self.rand_gen)
             apply_randomization(self.sim, self.rand, ids.numpy())
         self.reset_to(ids, clips, torch.where(rsi, times, torch.zeros_like(times)))
@@ -314,8 +311,6 @@ class CharacterEnv:
         self.task.gen.set_state(state["task_gen"])
         self.task.load_state_dict({k[5:]: v for k, v in state.items() if k.startswith("task_") and k != "task_gen"})
         if self.rand is not None:
-            from ampkit.sim.randomize import apply_randomization
-
             self.rand_gen.set_state(state["rand_gen"])
             for k in vars(self.rand):
                 if f"rand_{k}" in state:

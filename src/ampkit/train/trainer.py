@@ -157,14 +157,20 @@ class Trainer:
             out["episode/length"] = float(ln.mean())
         return out
 
+    def _disc_schedule(self, n_fake: int) -> tuple[int, int]:
+        """``(discriminator steps per iteration, batch size)`` for ``n_fake`` fresh policy windows."""
+        a, p = self.cfg.amp, self.cfg.ppo
+        return max(1, round(a.updates_per_ppo_step * p.epochs * p.minibatches)), a.batch_size or max(
+            1, n_fake // p.minibatches
+        )
+
     def update_discriminator(self, fake_all: torch.Tensor) -> dict[str, float]:
         """Normaliser update, then discriminator steps on reference vs fresh + replayed policy windows."""
         assert self.disc is not None and self.disc_opt is not None
-        a, p = self.cfg.amp, self.cfg.ppo
+        a = self.cfg.amp
         n_fake = fake_all.shape[0]
         self.disc.normalizer.update(torch.cat((self.env.sample_reference_amp_obs(n_fake), fake_all)))
-        steps = max(1, round(a.updates_per_ppo_step * p.epochs * p.minibatches))
-        bs = a.batch_size or max(1, n_fake // p.minibatches)
+        steps, bs = self._disc_schedule(n_fake)
         sums: dict[str, float] = {}
         for _ in range(steps):
             real = self.env.sample_reference_amp_obs(bs)
@@ -185,12 +191,11 @@ class Trainer:
     def update_multi_style(self, fake_all: torch.Tensor, style_all: torch.Tensor) -> dict[str, float]:
         """Multi-AMP: each style's discriminator steps on its reference vs the windows made under its command."""
         assert self.multi is not None
-        a, p = self.cfg.amp, self.cfg.ppo
+        a = self.cfg.amp
         n_fake = fake_all.shape[0]
         sample_styles = self.env.sample_reference_amp_obs_styles  # type: ignore[attr-defined]
         self.multi.update_normalizers(sample_styles(n_fake), fake_all, style_all)
-        steps = max(1, round(a.updates_per_ppo_step * p.epochs * p.minibatches))
-        bs = a.batch_size or max(1, n_fake // p.minibatches)
+        steps, bs = self._disc_schedule(n_fake)
         sums: dict[str, float] = {}
         for _ in range(steps):
             idx = torch.randint(0, n_fake, (bs,), generator=self.gen)
