@@ -58,6 +58,9 @@ class MJCFConfig:
     """Rotor inertia added to every joint DoF, kg m^2."""
     contact_sensors: bool = True
     """Add one sensor per body that counts its contacts with the floor."""
+    foot_force_sensors: bool = False
+    """Add, after those, one sensor per ``spec.foot_bodies`` entry: the net contact force (3 numbers, world
+    frame) between that body and the floor, computed in the acceleration stage (off by default: it costs)."""
 
     def __post_init__(self) -> None:
         if not self.timestep > 0:
@@ -259,6 +262,11 @@ def build_mjcf(spec: CharacterSpec, config: MJCFConfig | None = None, root_heigh
         if cfg.contact_sensors
         else []
     )
+    if cfg.foot_force_sensors:
+        sensors += [
+            f'    <contact name="foot_force_{n}" body1="{n}" geom2="floor" data="force" reduce="netforce"/>'
+            for n in spec.foot_bodies
+        ]
     mesh_assets = [
         f'    <mesh name="{k}" file="{p}" scale="{_f([skel.scale] * 3)}" inertia="convex"/>' for k, p in assets.items()
     ]

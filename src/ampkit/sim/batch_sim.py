@@ -7,6 +7,12 @@ bit-identical at any thread count. ``stage=mjSTAGE_POS`` makes ``xpos``/``xquat`
 the state after the step (without it they lag one substep). There is no Python loop over
 environments anywhere: states, targets and contacts move as ``[N, ...]`` arrays.
 
+With ``readouts=True`` the simulator also reports, per control step, the physics that safety
+rewards need (:class:`SimReadouts`): the PD servo torques and the feet's floor contact forces
+of the last substep, and the feet's heights and horizontal speeds after the step. They cost
+one extra velocity stage per control step, a force sensor per foot evaluated at every substep,
+and four more bound arrays, so they are off by default.
+
 Environments that blow up (MuJoCo's own error or bad-acceleration warning, a non-finite or
 huge velocity) are reset to the standing pose and reported in :attr:`SimStep.failed`, so that
 the caller can re-initialise them; the others are untouched.
@@ -31,6 +37,38 @@ Ids = torch.Tensor | np.ndarray | list[int] | None
 
 
 @dataclass
+class SimReadouts:
+    """Physics read-outs of every environment, batch first (``BatchSim(readouts=True)``).
+
+    After :meth:`BatchSim.step`, torques and contact forces are those of the step's last
+    substep (as MuJoCo computed them before integrating it), heights and speeds describe the
+    state after the step. After :meth:`BatchSim.set_state` / :meth:`BatchSim.reset` all of them
+    describe the state just set, with the holding PD targets (a forward pass there).
+    """
+
+    joint_torque: torch.Tensor
+    """``[N, ndof]`` PD servo torque on each DoF in the skeleton layout (MuJoCo's ``qfrc_actuator``, so
+    clamped to the torque limit; ball joints: child-frame axes; 0 where a DoF has no servo), N m."""
+    foot_force: torch.Tensor
+    """``[N, F, 3]`` world-frame force of the floor on each ``spec.foot_bodies`` entry (N)."""
+    foot_height: torch.Tensor
+    """``[N, F]`` height of each foot's collision-shape centre above the floor (m): at rest on a flat
+    foot, its half height."""
+    foot_speed: torch.Tensor
+    """``[N, F]`` horizontal speed of each foot's collision-shape centre (m/s)."""
+
+    @property
+    def foot_normal_force(self) -> torch.Tensor:
+        """``[N, F]`` the vertical (floor-normal) part of :attr:`foot_force`."""
+        return self.foot_force[..., 2]
+
+    @property
+    def foot_force_magnitude(self) -> torch.Tensor:
+        """``[N, F]`` the magnitude of :attr:`foot_force`."""
+        return self.foot_force.norm(dim=-1)
+
+
+@dataclass
 class SimStep:
     """What one control step returns, batch first."""
 
@@ -42,6 +80,8 @@ class SimStep:
     """``[N]`` bool: a body other than ``spec.foot_bodies`` touches the floor (early termination)."""
     failed: torch.Tensor
     """``[N]`` bool: the simulation blew up during the step and was reset to the standing pose."""
+    readouts: SimReadouts | None = None
+    """Torques, foot forces, heights and speeds; only with ``BatchSim(readouts=True)``."""
 
 
 class BatchSim:
@@ -57,6 +97,7 @@ class BatchSim:
         mjcf: MJCFConfig | None = None,
         max_speed: float = 1000.0,
         dtype: torch.dtype = torch.float32,
+        readouts: bool = False,
     ) -> None:
         """Build the model and the batch.
 
@@ -69,6 +110,7 @@ class BatchSim:
             mjcf: model options (its ``timestep`` is replaced by ``1 / sim_hz``).
             max_speed: a joint or root speed above this (rad/s or m/s) counts as a blow-up.
             dtype: floating point type of the returned tensors.
+            readouts: also compute :class:`SimReadouts` (torques, foot forces, heights, speeds).
 
         Raises:
             ConfigError: a bad value; the message names it.
@@ -95,12 +137,17 @@ class BatchSim:
         self.max_speed = float(max_speed)
         self.dtype = dtype
         cfg = mjcf or MJCFConfig()
-        self.mjcf = MJCFConfig(**{**cfg.__dict__, "timestep": 1.0 / self.sim_hz})
+        extra = {"foot_force_sensors": True} if readouts else {}
+        self.mjcf = MJCFConfig(**{**cfg.__dict__, "timestep": 1.0 / self.sim_hz, **extra})
         self.skeleton = self.spec.skeleton()
         self.model: Any = load_model(self.spec, self.mjcf)
         self.map = StateMap(self.skeleton, self.model)
         self.batch = mujoco.batch.Batch(self.model, self.num_envs, self.threads)
         self._stage_pos = int(mujoco.mjtStage.mjSTAGE_POS)
+        self.has_readouts = bool(readouts)
+        # With read-outs: the velocity stage after a step (foot speeds), mj_forward after a set.
+        self._stage_step = int(mujoco.mjtStage.mjSTAGE_VEL) if readouts else self._stage_pos
+        self._stage_set = int(mujoco.mjtStage.mjSTAGE_ACC) if readouts else self._stage_pos
         # MuJoCo resets a simulation itself on a bad qpos/qvel/qacc/ctrl and counts a warning.
         w = mujoco.mjtWarning
         self._bad_warnings = [int(x) for x in (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL, w.mjWARN_BADQACC, w.mjWARN_BADCTRL)]
@@ -110,7 +157,14 @@ class BatchSim:
         self._warm = self.batch.bind("qacc_warmstart")
         self._xpos = self.batch.bind("xpos")
         self._xquat = self.batch.bind("xquat")
-        self._sensor = self.batch.bind("sensordata") if self.mjcf.contact_sensors else None
+        self._sensordata: np.ndarray | None = self.batch.bind("sensordata") if self.model.nsensor else None
+        self._sensor = (
+            self._sensordata[:, : self.skeleton.num_bodies]
+            if self._sensordata is not None and self.mjcf.contact_sensors
+            else None
+        )
+        if readouts:
+            self._init_readouts()
         foot = np.zeros(self.skeleton.num_bodies, dtype=bool)
         for name in self.spec.foot_bodies:
             foot[self.skeleton.body_index(name)] = True
@@ -152,7 +206,7 @@ class BatchSim:
             return
         self.batch.reset(idx)
         self._ctrl[idx] = self.map.ctrl(self.map.root_and_dofs(self._qpos[idx])[2].numpy())
-        self.batch.forward(idx, stage=self._stage_pos)
+        self.batch.forward(idx, stage=self._stage_set)
 
     def set_state(self, state: BodyState, ids: Ids = None) -> None:
         """Set environments ``ids`` (default all) to ``state`` (batch ``len(ids)``), PD targets holding its pose.
@@ -169,7 +223,7 @@ class BatchSim:
         self._qvel[idx] = self.map.qvel(s["root_rot"], s["root_lin_vel"], s["root_ang_vel"], s["dof_vel"])
         self._warm[idx] = 0.0
         self._ctrl[idx] = self.map.ctrl(s["dof_pos"])
-        self.batch.forward(np.sort(idx), stage=self._stage_pos)
+        self.batch.forward(np.sort(idx), stage=self._stage_set)
 
     def set_root_state(self, state: BodyState, ids: Ids = None) -> None:
         """Overwrite only the root's pose and velocity (joints keep theirs); body poses update at the next step."""
@@ -207,6 +261,53 @@ class BatchSim:
             raise ConfigError("body_contact needs MJCFConfig(contact_sensors=True)")
         return torch.as_tensor(self._sensor[idx] > 0)
 
+    # ------------------------------------------------------------------ read-outs
+
+    def _init_readouts(self) -> None:
+        """Bind the arrays and build the index maps that :meth:`readouts` gathers from."""
+        import mujoco
+
+        m = self.model
+        feet = [self.skeleton.body_index(n) for n in self.spec.foot_bodies]
+        foot_bodies = self.map.body_ids[feet]
+        geoms = []
+        for name, b in zip(self.spec.foot_bodies, foot_bodies, strict=True):
+            own = np.flatnonzero(np.asarray(m.geom_bodyid) == b)
+            if own.size == 0:
+                raise ConfigError(f"foot body {name!r} of {self.spec.name!r} has no collision shape to read")
+            geoms.append(int(own[0]))
+        self._foot_geoms = np.array(geoms, dtype=np.int64)
+        self._foot_bodies = np.asarray(foot_bodies, dtype=np.int64)
+        self._foot_roots = np.asarray(m.body_rootid)[self._foot_bodies]
+        sens = mujoco.mjtObj.mjOBJ_SENSOR
+        adr = [int(m.sensor_adr[mujoco.mj_name2id(m, sens, f"foot_force_{n}")]) for n in self.spec.foot_bodies]
+        self._foot_force_cols = (np.array(adr, dtype=np.int64)[:, None] + np.arange(3)).ravel()
+        self._qfrc_act = self.batch.bind("qfrc_actuator")
+        self._geom_xpos = self.batch.bind("geom_xpos")
+        self._cvel = self.batch.bind("cvel")
+        self._subtree_com = self.batch.bind("subtree_com")
+
+    def readouts(self, ids: Ids = None) -> SimReadouts:
+        """:class:`SimReadouts` of environments ``ids`` (default all); needs ``BatchSim(readouts=True)``.
+
+        Gathered from MuJoCo's arrays with fancy indexing, no loop over environments. The foot
+        speed is the linear velocity of the shape centre ``p``: ``v + w x (p - c)`` from the
+        body's spatial velocity ``(w, v)`` about its tree's centre of mass ``c`` (``cvel``).
+        """
+        if not self.has_readouts or self._sensordata is None:
+            raise ConfigError("readouts need BatchSim(..., readouts=True)")
+        rows = slice(None) if ids is None else self._ids(ids)
+        n_feet = self._foot_geoms.size
+        torque = self._qfrc_act[rows][:, self.map.dof_vadr]
+        # The sensor reports the force of the foot on the floor; the floor pushes back.
+        force = -self._sensordata[rows][:, self._foot_force_cols].reshape(-1, n_feet, 3)
+        pos = self._geom_xpos[rows][:, self._foot_geoms]  # [n, F, 3]
+        cvel = self._cvel[rows][:, self._foot_bodies]  # [n, F, 6] (angular, linear)
+        lever = pos - self._subtree_com[rows][:, self._foot_roots]
+        vel = cvel[..., 3:] + np.cross(cvel[..., :3], lever)
+        out = (torque, force, pos[..., 2], np.linalg.norm(vel[..., :2], axis=-1))
+        return SimReadouts(*(torch.from_numpy(np.ascontiguousarray(x)).to(self.dtype) for x in out))
+
     # ------------------------------------------------------------------ stepping
 
     def step(self, targets: torch.Tensor | np.ndarray, substeps: int | None = None) -> SimStep:
@@ -238,7 +339,7 @@ class BatchSim:
         warn0 = self.batch.warning[:, self._bad_warnings, 1].sum(axis=1)
         failed = bad_input.copy()
         try:
-            self.batch.step(nstep=nstep, stage=self._stage_pos)
+            self.batch.step(nstep=nstep, stage=self._stage_step)
         except mujoco.batch.SimulationError as e:
             failed[np.asarray(e.ids, dtype=np.int64)] = True
         warn1 = self.batch.warning[:, self._bad_warnings, 1].sum(axis=1)
@@ -257,4 +358,5 @@ class BatchSim:
             body_contact=contact,
             fallen=(contact & self._non_foot).any(dim=1),
             failed=torch.as_tensor(failed),
+            readouts=self.readouts() if self.has_readouts else None,
         )
