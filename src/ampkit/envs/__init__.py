@@ -68,12 +68,16 @@ def make_env(name: str, num_envs: int, seed: int, **overrides: Any) -> VecEnv:
     import dataclasses
 
     from ampkit.envs.character_env import CharacterEnv
+    from ampkit.envs.character_multistyle import CharacterMultiStyleConfig, CharacterMultiStyleEnv
 
     names = {f.name for f in dataclasses.fields(entry.env_config)}
     bad = sorted(set(overrides) - names)
     if bad:
         raise ConfigError(f"--env {name!r} has no option(s) {bad}; choose from {sorted(names)}")
-    return CharacterEnv(num_envs, seed, dataclasses.replace(entry.env_config, **overrides))
+    cfg = dataclasses.replace(entry.env_config, **overrides)
+    if isinstance(cfg, CharacterMultiStyleConfig):
+        return CharacterMultiStyleEnv(num_envs, seed, cfg)
+    return CharacterEnv(num_envs, seed, cfg)
 
 
 def _make_toy(num_envs: int, seed: int) -> VecEnv:
@@ -187,6 +191,47 @@ def _register_characters() -> None:
     quad = CharacterEnvConfig(character="laikago", clips=("laikago_walk",), action_scale=0.5)
     register(_character_entry("quadruped-imitate", "imitate", "Laikago quadruped imitating laikago_walk (style "
                               "reward only)", quad, imitate))  # fmt: skip
+    _register_multistyle(tasks)
+
+
+def _multistyle_entry(name: str, task: str, description: str, cfg: Any, overrides: dict[str, Any]) -> EnvEntry:
+    def make(num_envs: int, seed: int) -> VecEnv:
+        from ampkit.envs.character_multistyle import CharacterMultiStyleEnv
+
+        return CharacterMultiStyleEnv(num_envs, seed, cfg)
+
+    return EnvEntry(name, cfg.character, task, description, make, overrides, cfg)
+
+
+def _register_multistyle(tasks: dict[str, Any]) -> None:
+    """Multi-AMP character environments (issue 7), with the heading task's training defaults ``tasks``."""
+    from ampkit.envs.character_multistyle import CharacterMultiStyleConfig, CharacterStyle
+    from ampkit.envs.tasks import TaskConfig
+
+    # One heading task for all styles (as in Multi-AMP: the command picks the style, not the goal);
+    # target speeds span walk (1.0 m/s in the clip), jump (0.6) and run (3.6).
+    humanoid = CharacterMultiStyleConfig(
+        styles=(
+            CharacterStyle("walk", ("humanoid3d_walk",)),
+            CharacterStyle("run", ("humanoid3d_run",)),
+            CharacterStyle("jump", ("humanoid3d_jump",)),
+        ),
+        switch_prob=0.005,
+        task=TaskConfig(name="heading", speed_range=(0.5, 3.5)),
+    )
+    desc = "humanoid with three commanded styles (walk, run, jump; one discriminator each) following target headings"
+    register(_multistyle_entry("humanoid-multistyle", "target heading", desc, humanoid, tasks))
+    # Only laikago_walk ships: walk from the clip, plus a data-free skill (no reference, zero style
+    # reward) that learns to follow the heading from the task reward alone.
+    quad = CharacterMultiStyleConfig(
+        character="laikago",
+        styles=(CharacterStyle("walk", ("laikago_walk",)), CharacterStyle("free")),
+        switch_prob=0.005,
+        action_scale=0.5,
+        task=TaskConfig(name="heading", speed_range=(0.1, 0.6)),
+    )
+    desc = "Laikago with two commanded styles: walk (laikago_walk) and a data-free skill (task reward only)"
+    register(_multistyle_entry("quadruped-multistyle", "target heading", desc, quad, tasks))
 
 
 _register_characters()

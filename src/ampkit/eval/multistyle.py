@@ -22,15 +22,17 @@ def multi_style_metrics(policy: Any, env: Any, steps: int = 100, reference_windo
     Args:
         policy: an actor-critic with ``act(obs, deterministic=True)``.
         env: a multi-style environment (``force_style``, ``num_styles``,
-            ``sample_reference_amp_obs_styles``); its command is left free again afterwards.
+            ``sample_reference_amp_obs_styles``, optionally ``style_names``; the toy or the
+            character one); its command is left free again afterwards.
         steps: control steps per commanded style.
         reference_windows: reference windows per style, for the classifier and the distances.
 
     Returns:
-        ``style_confusion`` (``[S][S]`` fractions, rows commanded, columns recognised),
-        ``style_distance_matrix`` (``[S][S]``: distance of command ``i``'s motion to style
-        ``j``'s reference; ``None`` for data-free ``j``), and ``style_accuracy`` (mean of the
-        confusion diagonal over styles with data).
+        ``style_names`` (``[S]``, the env's names or the indices), ``style_confusion``
+        (``[S][S]`` fractions, rows commanded, columns recognised), ``style_distance_matrix``
+        (``[S][S]``: distance of command ``i``'s motion to style ``j``'s reference; ``None``
+        for data-free ``j``), and ``style_accuracy`` (mean of the confusion diagonal over
+        styles with data).
     """
     refs: dict[int, torch.Tensor] = env.sample_reference_amp_obs_styles(reference_windows)
     clf = fit_style_classifier(refs) if len(refs) >= 2 else None
@@ -50,7 +52,9 @@ def multi_style_metrics(policy: Any, env: Any, steps: int = 100, reference_windo
             commanded.append(torch.full((w.shape[0],), s))
             recognised.append(clf.predict(w))
     env.force_style(None)
-    out: dict[str, Any] = {"style_distance_matrix": dist}
+    names = getattr(env, "style_names", None)
+    out: dict[str, Any] = {"style_names": list(names) if names else [str(s) for s in range(env.num_styles)]}
+    out["style_distance_matrix"] = dist
     if clf is not None:
         m = confusion_matrix(torch.cat(commanded), torch.cat(recognised), env.num_styles)
         out["style_confusion"] = m.tolist()

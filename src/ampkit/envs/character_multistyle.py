@@ -1,0 +1,244 @@
+"""Multi-style physics environments (Multi-AMP, Vollenweider et al. 2022) on :class:`CharacterEnv`.
+
+Every style has a name and its own clip set; a style with no clips is a data-free skill (no
+reference, no discriminator, zero style reward: it learns from the task reward alone). All
+clips of all styles live in one :class:`~ampkit.motion.library.MotionLibrary` (the config's
+``clips`` is their union, in style order); a style is a set of clip indices with the library's
+weights restricted to it. The policy observation ends with the one-hot style command
+(:class:`~ampkit.adversarial.multi.StyleCommand`), redrawn at reset and, with probability
+``switch_prob`` per control step, mid-episode. ``extras["style_ids"]`` is the command under
+which each step's AMP window was produced.
+
+Resets start from the commanded style's clips (reference-state initialisation with
+``rsi_prob``, otherwise the clip's start). A data-free style starts from a clip drawn by weight
+over *all* clips with data (the parent's own draw). Early termination is per clip, and a
+clip's switch is its style's (``CharacterStyle.early_termination``; by default as in
+CharacterEnv, off for clips whose names contain roll, getup or crawl); a data-free style
+terminates like the clip it started from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from ampkit.adversarial.multi import StyleCommand
+from ampkit.envs.character_env import _NO_TERMINATION_WORDS, CharacterEnv, CharacterEnvConfig
+from ampkit.errors import ConfigError
+from ampkit.features import amp_features, library_windows
+from ampkit.state import BodyState
+
+
+@dataclass(frozen=True)
+class CharacterStyle:
+    """One commanded style of a multi-style character environment."""
+
+    name: str
+    """Style name (shown in evaluations), unique within the environment."""
+    clips: tuple[str, ...] = ()
+    """Reference clips of this style (shipped names or .txt/.npz paths); empty: a data-free skill."""
+    early_termination: bool | None = None
+    """End the episode when a non-foot body touches the ground while on this style's clips. None: on,
+    unless a clip's name contains roll, getup or crawl. Must stay None for a data-free style."""
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            raise ConfigError("CharacterStyle.name: give every style a non-empty name")
+        if not self.clips and self.early_termination is not None:
+            raise ConfigError(
+                f"style {self.name!r}: early_termination is set, but the style has no clips (data-free); "
+                "a data-free style terminates like the clip it starts from, so leave it None"
+            )
+
+    @property
+    def has_data(self) -> bool:
+        """Whether the style has reference motion."""
+        return bool(self.clips)
+
+
+def _style_flags(styles: tuple[CharacterStyle, ...]) -> dict[str, bool]:
+    """``{clip: early-termination switch}`` from each clip's style (ConfigError if two styles disagree)."""
+    flags: dict[str, bool] = {}
+    for s in styles:
+        for c in s.clips:
+            f = s.early_termination
+            f = not any(w in str(c).lower() for w in _NO_TERMINATION_WORDS) if f is None else f
+            if flags.setdefault(c, f) != f:
+                raise ConfigError(f"clip {c!r} is in two styles with different early_termination; make them agree")
+    return flags
+
+
+def _default_styles() -> tuple[CharacterStyle, ...]:
+    return (CharacterStyle("walk", ("humanoid3d_walk",)), CharacterStyle("run", ("humanoid3d_run",)))
+
+
+@dataclass(frozen=True)
+class CharacterMultiStyleConfig(CharacterEnvConfig):
+    """A character with several commanded styles; every CharacterEnvConfig field keeps its meaning."""
+
+    clips: tuple[str, ...] = ()
+    """Derived: the union of the styles' clips, in style order (leave empty; it cannot replace the styles' clips)."""
+    styles: tuple[CharacterStyle, ...] = _default_styles()
+    """The styles, in command order (one-hot index = position here)."""
+    switch_prob: float = 0.0
+    """Per control step, the probability that an environment's command is redrawn (uniformly over all
+    styles, so it may land on the same one) mid-episode; 0: commands change only at reset."""
+
+    def __post_init__(self) -> None:
+        if not self.styles:
+            raise ConfigError("CharacterMultiStyleConfig.styles: give at least one CharacterStyle")
+        names = [s.name for s in self.styles]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"CharacterMultiStyleConfig.styles: style names must be unique, got {names}")
+        union = tuple(dict.fromkeys(c for s in self.styles for c in s.clips))
+        if not union:
+            raise ConfigError("CharacterMultiStyleConfig.styles: at least one style needs reference clips")
+        if not self.clips:
+            object.__setattr__(self, "clips", union)  # derived field of a frozen config
+        elif tuple(self.clips) != union:
+            raise ConfigError(
+                f"clips={list(self.clips)}: a multi-style environment takes its clips from its styles "
+                f"(union {list(union)}); set CharacterStyle.clips instead (--clip cannot replace them)"
+            )
+        if not 0.0 <= self.switch_prob <= 1.0:
+            raise ConfigError(f"switch_prob={self.switch_prob}: must be a probability in [0, 1]")
+        _style_flags(self.styles)  # validates that shared clips agree
+        super().__post_init__()
+
+    def termination_flags(self) -> tuple[bool, ...]:
+        """Per clip of ``clips``: early termination from the explicit ``early_termination``, else its style's."""
+        if self.early_termination is not None:
+            return self.early_termination
+        flags = _style_flags(self.styles)
+        return tuple(flags[c] for c in self.clips)
+
+
+class CharacterMultiStyleEnv(CharacterEnv):
+    """``N`` characters, each with a style command; the VecEnv contract plus the multi-style one.
+
+    The multi-style contract (as :class:`ampkit.envs.toy_multistyle.ToyMultiStyleEnv`): ``has_data``,
+    ``num_styles``, ``sample_reference_amp_obs_styles(n)``, ``force_style(style | None)`` and
+    ``extras["style_ids"]``.
+    """
+
+    def __init__(self, num_envs: int, seed: int = 0, cfg: CharacterMultiStyleConfig | None = None) -> None:
+        """Build the simulator and the pooled library, the per-style clip weights and the commands."""
+        cfg = cfg or CharacterMultiStyleConfig()
+        if not isinstance(cfg, CharacterMultiStyleConfig):
+            raise ConfigError(f"CharacterMultiStyleEnv needs a CharacterMultiStyleConfig, got {type(cfg).__name__}")
+        super().__init__(num_envs, seed, cfg)
+        self.mcfg = cfg
+        self.num_styles = len(cfg.styles)
+        self.style_names = tuple(s.name for s in cfg.styles)
+        index = {c: i for i, c in enumerate(cfg.clips)}  # the library holds cfg.clips in this order
+        pooled = self.lib.clip_weights
+        rows = []
+        for s in cfg.styles:
+            mask = torch.zeros_like(pooled)
+            mask[[index[c] for c in s.clips]] = 1.0
+            w = pooled * mask if s.has_data else pooled  # data-free: starts drawn over all clips
+            if w.sum() <= 0:
+                raise ConfigError(f"style {s.name!r}: all its clips have clip_weights 0; give one a positive weight")
+            rows.append(w / w.sum())
+        self.style_weights = torch.stack(rows)  # [S, C] float64
+        """``[S, C]`` probability of starting (and sampling references) from each clip under each style."""
+        self.clip_style = torch.tensor([next(i for i, s in enumerate(cfg.styles) if c in s.clips) for c in cfg.clips])
+        """``[C]`` the first style owning each clip (the command given by :meth:`reset_at`)."""
+        self.obs_dim = self.obs_dim + self.num_styles
+        self.command = StyleCommand(self.num_envs, self.num_styles, cfg.switch_prob, self.gen)
+        self.forced_style: int | None = None
+
+    # --- the multi-style contract ----------------------------------------------------------
+    @property
+    def has_data(self) -> tuple[bool, ...]:
+        """Per style, whether it has reference motion."""
+        return tuple(s.has_data for s in self.mcfg.styles)
+
+    def force_style(self, style: int | None) -> None:
+        """Command every environment to ``style`` from now on (None: random commands again), for evaluation."""
+        if style is not None and not 0 <= style < self.num_styles:
+            raise ConfigError(f"style {style} is out of range: this environment has {self.num_styles} styles")
+        self.forced_style = style
+        if style is not None:
+            self.command.ids[:] = style
+
+    def sample_reference_amp_obs_styles(self, n: int) -> dict[int, torch.Tensor]:
+        """``{style: [n, K * F]}`` reference windows of every style with data, at uniform clip times."""
+        styles = [s for s, h in enumerate(self.has_data) if h]
+        clips = torch.multinomial(self.style_weights[styles], n, replacement=True, generator=self.gen).reshape(-1)
+        times = self.lib.sample_times(clips, self.gen)
+        w = library_windows(self.lib, self.spec, clips, times, self.cfg.history, self.dt).reshape(len(styles), n, -1)
+        return {s: w[i] for i, s in enumerate(styles)}
+
+    # --- episodes --------------------------------------------------------------------------
+    def _reset_ids(self, ids: torch.Tensor) -> None:
+        """New commands, then a start on a clip of each environment's commanded style."""
+        if ids.numel() == 0:
+            return
+        self.command.reset(ids)
+        if self.forced_style is not None:
+            self.command.ids[ids] = self.forced_style
+        super()._reset_ids(ids)  # randomisation, action delay, and a start drawn by weight over all clips
+        # Keep the parent's draw where its clip belongs to the commanded style (given that, it has the
+        # style's distribution, RSI included); redraw the others from the style's own clips.
+        styles = self.command.ids[ids]
+        wrong = self.style_weights[styles, self.clip_ids[ids]] == 0
+        if wrong.any():
+            sub = ids[wrong]
+            clips = torch.multinomial(self.style_weights[styles[wrong]], 1, generator=self.gen).squeeze(-1)
+            times = self.lib.sample_times(clips, self.gen)
+            rsi = torch.rand(sub.numel(), generator=self.gen) < self.cfg.rsi_prob
+            self.reset_to(sub, clips, torch.where(rsi, times, torch.zeros_like(times)))
+
+    def reset_at(self, clips: torch.Tensor, times: torch.Tensor) -> torch.Tensor:
+        """As :meth:`CharacterEnv.reset_at`; each env is commanded the style that owns its clip (unless forced)."""
+        if self.forced_style is None:
+            self.command.ids[:] = self.clip_style[clips.long()]
+        return super().reset_at(clips, times)
+
+    def _obs(self, state: BodyState, frame: torch.Tensor) -> torch.Tensor:
+        """``[N, obs_dim]``: the parent's observation of the full batch, then the one-hot command."""
+        return torch.cat((super()._obs(state, frame), self.command.one_hot()), dim=-1)
+
+    def _refresh(self, ids: torch.Tensor, obs: torch.Tensor) -> None:
+        """Re-read reset environments and rewrite their observations from the full batch.
+
+        (The parent builds them from the subset's state alone, which cannot carry the per-env
+        command, and whose task goal features are those of the full batch.)
+        """
+        if ids.numel() == 0:
+            return
+        fresh = self.sim.get_state(ids)
+        for k, v in fresh.as_dict().items():
+            getattr(self.state, k)[ids] = v
+        obs[ids] = self._obs(self.state, amp_features(self.state, self.spec))[ids]
+
+    def step(self, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
+        """Step as CharacterEnv; ``extras["style_ids"]`` is the command each window was made under.
+
+        Mid-episode switches happen after the step, so the returned observation carries the new command.
+        """
+        style_ids = self.command.ids.clone()
+        obs, reward, dones, extras = super().step(actions)
+        extras["style_ids"] = style_ids
+        if self.mcfg.switch_prob > 0 and self.forced_style is None and self.command.step().any():
+            obs[:, -self.num_styles :] = self.command.one_hot()
+        return obs, reward, dones, extras
+
+    # --- exact resume ----------------------------------------------------------------------
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """CharacterEnv's state plus the commands (their generator is the parent's ``gen``)."""
+        out = super().state_dict()
+        out["command_ids"] = self.command.ids.clone()
+        out["forced_style"] = torch.tensor(-1 if self.forced_style is None else self.forced_style)
+        return out
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        """Restore :meth:`state_dict` output into an environment built with the same config and size."""
+        if "command_ids" not in state:
+            raise ConfigError("env state has no style commands: it was not written by a multi-style environment")
+        super().load_state_dict(state)
+        self.command.ids = state["command_ids"].clone()
+        forced = int(state["forced_style"])
+        self.forced_style = None if forced < 0 else forced

@@ -1,0 +1,228 @@
+"""Multi-style character environments: commands in the observation, per-style references and resets,
+data-free skills, mid-episode switching, exact resume, a Trainer smoke run and the eval confusion matrix."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from ampkit import cli
+from ampkit.adversarial.multi import MultiStylePrior
+from ampkit.envs import get_env, make_env
+from ampkit.envs.character_multistyle import CharacterMultiStyleConfig, CharacterMultiStyleEnv, CharacterStyle
+from ampkit.errors import ConfigError
+from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
+from ampkit.features import amp_feature_dim, amp_features, library_windows
+from ampkit.motion.clip import load_clip
+from ampkit.train.commands import make_config
+from ampkit.train.trainer import Trainer
+
+WALK, RUN, JUMP = 0, 1, 2
+
+
+def clip_mean_speed(name):
+    """Time-weighted mean root speed (m/s) of a clip from finite differences of its raw frames."""
+    c = load_clip(name)
+    dt = np.asarray(c.frame_dt)[: c.num_frames - 1]
+    speed = np.linalg.norm(np.diff(c.root_pos, axis=0), axis=1) / dt
+    return float((speed * dt).sum() / dt.sum())
+
+
+def root_speed(windows):
+    """``[n]`` newest-frame root speed of ``[n, K * F]`` windows (features 7:10: root velocity, heading frame)."""
+    return windows[:, 7:10].norm(dim=-1)
+
+
+def test_observation_ends_with_the_one_hot_command_after_the_frame_and_goal():
+    env = make_env("humanoid-multistyle", 32, 0, threads=1)
+    f = amp_feature_dim(env.spec)
+    assert env.obs_dim == f + 3 + 3 and env.num_styles == 3 and env.style_names == ("walk", "run", "jump")
+    obs = env.reset()
+    assert obs.shape == (32, f + 6)
+    torch.testing.assert_close(obs[:, :f], amp_features(env.state, env.spec))  # frame first, then the goal
+    speed = env.task.target_speed
+    assert torch.equal(obs[:, f + 2], speed) and 0.5 <= float(speed.min()) and float(speed.max()) <= 3.5
+    assert torch.equal(obs[:, -3:], torch.nn.functional.one_hot(env.command.ids, 3).float())
+    assert len(torch.unique(env.command.ids)) == 3
+    before = env.command.ids.clone()
+    for _ in range(40):  # falls happen, so reset rows get their new command in the observation too
+        obs, _, dones, extras = env.step(torch.zeros(32, 28))
+        assert torch.equal(extras["style_ids"], before)
+        assert torch.equal(obs[:, -3:].argmax(-1), env.command.ids)
+        before = env.command.ids.clone()
+    assert dones.dtype == torch.bool
+
+
+def test_reference_windows_of_each_style_come_from_its_own_clips():
+    env = make_env("humanoid-multistyle", 2, 0, threads=1)
+    ref = env.sample_reference_amp_obs_styles(4000)
+    assert set(ref) == {WALK, RUN, JUMP} and ref[WALK].shape == (4000, env.amp_obs_dim)
+    speed = {s: root_speed(w) for s, w in ref.items()}
+    # Mean root speed of each style's windows = its clip's, from the raw frames (1.0, 3.6, 1.2 m/s).
+    for s, name in ((WALK, "humanoid3d_walk"), (RUN, "humanoid3d_run"), (JUMP, "humanoid3d_jump")):
+        assert abs(float(speed[s].mean()) - clip_mean_speed(name)) < 0.03 * clip_mean_speed(name)
+    assert abs(float(speed[WALK].mean()) - 0.99) < 0.03 and abs(float(speed[RUN].mean()) - 3.63) < 0.1
+    # Not a mixture: the run's slow tail is faster than the walk's fast tail.
+    assert float(speed[RUN].quantile(0.05)) > 2.5 > 1.3 > float(speed[WALK].quantile(0.95))
+
+
+def test_data_free_style_has_no_reference_and_zero_style_reward():
+    env = make_env("quadruped-multistyle", 64, 0, threads=1)
+    assert env.has_data == (True, False) and env.style_names == ("walk", "free")
+    assert set(env.sample_reference_amp_obs_styles(16)) == {0}
+    env.reset()
+    free = env.command.ids == 1
+    assert free.any() and (~free).any()
+    assert torch.equal(env.clip_ids, torch.zeros(64, dtype=torch.long))  # data-free starts from the walk clip
+    _, _, _, extras = env.step(torch.zeros(64, env.action_dim))
+    torch.manual_seed(0)
+    prior = MultiStylePrior(env.amp_obs_dim, env.has_data, hidden=(16,))
+    x, ids = extras["amp_obs"], extras["style_ids"]
+    r = prior.reward(x, ids, kind="lsgan", scale=2.0)
+    data_free = ids == 1
+    assert prior.disc(1) is None and prior.disc(0) is not None
+    assert torch.equal(r[data_free], torch.zeros(int(data_free.sum())))
+    with torch.no_grad():  # the walk style is scored by its own discriminator: 2 max(0, 1 - 0.25 (d - 1)^2)
+        d = prior.disc(0)(x[~data_free])
+    torch.testing.assert_close(r[~data_free], 2 * (1 - 0.25 * (d - 1).square()).clamp(min=0))
+    assert float(r[~data_free].abs().sum()) > 0
+
+
+@pytest.mark.parametrize("p", [0.0, 1.0])
+def test_switching_probability_one_redraws_every_step_and_zero_never(p):
+    env = make_env("humanoid-multistyle", 64, 1, threads=1, switch_prob=p)
+    env.reset()
+    changed = total = 0
+    for _ in range(20):
+        before = env.command.ids.clone()
+        obs, _, dones, _ = env.step(torch.zeros(64, 28))
+        assert torch.equal(obs[:, -3:].argmax(-1), env.command.ids)
+        live = ~dones  # a reset draws a fresh command anyway
+        changed += int((env.command.ids != before)[live].sum())
+        total += int(live.sum())
+    if p == 0.0:
+        assert changed == 0
+    else:  # redrawn every step, uniformly over 3 styles: it changes with probability 2/3
+        assert total > 800 and abs(changed / total - 2 / 3) < 0.05
+
+
+def test_resets_start_from_the_commanded_styles_clip():
+    env = make_env("humanoid-multistyle", 256, 2, threads=1, rsi_prob=1.0)
+    env.reset()
+    s = env.command.ids
+    assert torch.equal(env.clip_ids, s)  # one clip per style, in style order
+    # The history is the reference window of that clip at the start time ...
+    want = library_windows(env.lib, env.spec, env.clip_ids, env.start_time, 2, env.dt)
+    torch.testing.assert_close(env.history.buf, want)
+    # ... and the simulator state moves at that clip's speed (run ~3.6 m/s, walk ~1.0 m/s).
+    v = env.state.root_lin_vel.norm(dim=-1)
+    assert float(v[s == RUN].mean()) > 3.0 and 0.8 < float(v[s == WALK].mean()) < 1.2
+    env.force_style(RUN)
+    env.reset()
+    assert torch.equal(env.command.ids, torch.full((256,), RUN)) and torch.equal(env.clip_ids, env.command.ids)
+    env.force_style(None)
+    start = make_env("humanoid-multistyle", 8, 3, threads=1, rsi_prob=0.0)
+    start.reset()
+    assert torch.equal(start.start_time, torch.zeros(8, dtype=torch.float64))
+    first = start.lib.sample(start.clip_ids, torch.zeros(8))
+    torch.testing.assert_close(start.state.root_pos.float(), first.root_pos, atol=1e-4, rtol=0)
+    # reset_at commands the style that owns each clip (the DTW evaluation runs clip c under its style)
+    obs = start.reset_at(torch.tensor([2, 1, 0, 2, 1, 0, 0, 0]), torch.zeros(8))
+    assert torch.equal(obs[:, -3:].argmax(-1), torch.tensor([2, 1, 0, 2, 1, 0, 0, 0]))
+
+
+def test_config_checks():
+    with pytest.raises(ConfigError, match="--clip cannot replace"):
+        make_env("humanoid-multistyle", 2, 0, clips=("humanoid3d_walk",))
+    with pytest.raises(ConfigError, match="at least one style needs reference clips"):
+        CharacterMultiStyleConfig(styles=(CharacterStyle("a"),))
+    with pytest.raises(ConfigError, match="unique"):
+        CharacterMultiStyleConfig(styles=(CharacterStyle("a", ("humanoid3d_walk",)), CharacterStyle("a")))
+    with pytest.raises(ConfigError, match="data-free"):
+        CharacterStyle("free", early_termination=True)
+    cfg = CharacterMultiStyleConfig(
+        styles=(CharacterStyle("roll", ("humanoid3d_roll",)), CharacterStyle("walk", ("humanoid3d_walk",), False))
+    )
+    assert cfg.clips == ("humanoid3d_roll", "humanoid3d_walk") and cfg.termination_flags() == (False, False)
+    assert get_env("humanoid-multistyle").env_config.termination_flags() == (True, True, True)
+
+
+def test_exact_resume_round_trip_is_bit_exact():
+    def run(env, actions):
+        out = []
+        for a in actions:
+            obs, r, d, x = env.step(a)
+            out.append((obs, r, d, x["amp_obs"], x["style_ids"], x["terminal_obs"]))
+        return out
+
+    gen = torch.Generator().manual_seed(0)
+    actions = [0.3 * torch.randn(12, 28, generator=gen) for _ in range(30)]
+    a = make_env("humanoid-multistyle", 12, 5, threads=1, switch_prob=0.3)
+    a.reset()
+    run(a, actions[:10])
+    saved = a.state_dict()
+    first = run(a, actions[10:])
+    b = make_env("humanoid-multistyle", 12, 77, threads=1, switch_prob=0.3)
+    b.reset()
+    b.load_state_dict(saved)
+    second = run(b, actions[10:])
+    assert any(bool(x[2].any()) for x in first)  # resets (new commands, new starts) happened after the save
+    for x, y in zip(first, second, strict=True):
+        for u, v in zip(x, y, strict=True):
+            assert torch.equal(u, v)
+    with pytest.raises(ConfigError, match="multi-style"):
+        b.load_state_dict({k: v for k, v in saved.items() if k != "command_ids"})
+
+
+TINY = {"num_envs": 12, "rollout_steps": 8, "ppo.minibatches": 2, "ppo.epochs": 1, "threads": 1,
+        "ppo.actor_hidden": (32,), "ppo.critic_hidden": (32,), "amp.hidden": (32,), "amp.replay_capacity": 512,
+        "keep_checkpoints": 0, "eval_every": 0}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("ms") / "run"
+    trainer = Trainer(make_config("humanoid-multistyle", steps=3 * 12 * 8, seed=0, **TINY), run)
+    trainer.train(progress=False)
+    return run, trainer
+
+
+def test_trainer_smoke_logs_per_style_discriminator_stats(tiny_run):
+    run, trainer = tiny_run
+    assert trainer.iteration == 3 and trainer.multi is not None and trainer.multi.num_styles == 3
+    lines = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
+    assert len(lines) == 3
+    for s in range(3):
+        for stat in ("acc_real", "acc_fake"):
+            vals = [x[f"disc/style{s}/{stat}"] for x in lines if f"disc/style{s}/{stat}" in x]
+            assert vals and all(0.0 <= v <= 1.0 for v in vals)
+    assert all("reward/style" in x and "reward/task" in x for x in lines)
+
+
+def test_reference_classifier_separates_the_humanoid_styles():
+    env = make_env("humanoid-multistyle", 2, 9, threads=1)
+    clf = fit_style_classifier(env.sample_reference_amp_obs_styles(1500))
+    test = env.sample_reference_amp_obs_styles(1000)
+    m = confusion_matrix(
+        torch.cat([torch.full((1000,), s) for s in test]), torch.cat([clf.predict(w) for w in test.values()]), 3
+    )
+    assert float(m.diagonal().min()) > 0.95
+
+
+def test_eval_json_reports_the_confusion_and_distance_matrices(tiny_run, capsys):
+    run, _ = tiny_run
+    capsys.readouterr()
+    assert cli.main(["eval", str(run), "--json", "--num-envs", "4", "--steps", "10", "--seconds", "0.5"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    m = torch.tensor(out["style_confusion"], dtype=torch.float64)
+    assert m.shape == (3, 3) and torch.allclose(m.sum(-1), torch.ones(3, dtype=torch.float64))
+    dist = out["style_distance_matrix"]
+    assert len(dist) == 3 and all(len(row) == 3 and all(d > 0 for d in row) for row in dist)
+    assert out["style_names"] == ["walk", "run", "jump"] and 0.0 <= out["style_accuracy"] <= 1.0
+    assert out["pose_error_dtw"] > 0
+
+
+def test_env_class_is_used_for_overridden_builds():
+    env = make_env("quadruped-multistyle", 2, 0, threads=1, rsi_prob=0.0)
+    assert isinstance(env, CharacterMultiStyleEnv) and env.cfg.rsi_prob == 0.0
