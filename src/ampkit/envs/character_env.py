@@ -10,11 +10,20 @@ up, or at the time limit. Finished environments are re-initialised inside ``step
 the terminal AMP window and observation are taken: with probability ``rsi_prob`` from a random
 time of a random clip (reference-state initialisation), otherwise from the clip's start, and
 their AMP history is refilled from the reference at that time. No Python loop over envs.
+
+With ``safety`` set, the simulator reports torques and foot contacts (``BatchSim(readouts=True)``)
+and the weighted safety penalties of :mod:`ampkit.envs.safety` are added to the task reward (so
+the trainer's ``w_task`` scales them too); every term's mean over the envs is in ``extras`` as
+``safety/<term>`` (the raw penalty) and ``safety/reward`` (their weighted, negative sum).
+:meth:`CharacterEnv.set_curriculum_range` lets a curriculum widen the task's speed or location
+range, or a randomisation range, for the draws that follow.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import torch
@@ -23,16 +32,27 @@ from ampkit import rotations as R
 from ampkit.envs.randomization import (
     ActionDelay,
     DomainRandomizationConfig,
+    Range,
     add_observation_noise,
     push_velocity,
     resample,
     sample_parameters,
+)
+from ampkit.envs.safety import (
+    SafetyRewardConfig,
+    action_rate_penalty,
+    foot_clearance_penalty,
+    foot_impact_penalty,
+    safety_reward,
+    stumble_penalty,
+    torque_penalty,
 )
 from ampkit.envs.tasks import Task, TaskConfig
 from ampkit.errors import ConfigError
 from ampkit.features import FeatureHistory, amp_feature_dim, amp_features, library_windows
 from ampkit.motion.library import MotionLibrary
 from ampkit.sim import BatchSim
+from ampkit.sim.batch_sim import SimReadouts
 from ampkit.sim.randomize import apply_randomization
 from ampkit.state import BodyState
 
@@ -75,6 +95,9 @@ class CharacterEnvConfig:
     randomization: DomainRandomizationConfig | None = None
     """Domain randomisation (friction, masses, PD gains, action delay, pushes, observation noise),
     redrawn for each environment at its reset; None: the nominal model."""
+    safety: SafetyRewardConfig | None = None
+    """Safety penalties (joint torque, action rate, foot impact, stumble, foot clearance) added to the
+    task reward with their weights, each logged as ``extras["safety/<term>"]``; None: no read-outs, no terms."""
 
     def __post_init__(self) -> None:
         if not self.clips:
@@ -114,7 +137,9 @@ class CharacterEnv:
             raise ConfigError(
                 f"clips {list(c.clips)} animate {self.lib.character.name!r}, not character {c.character!r}"
             )
-        self.sim = BatchSim(c.character, self.num_envs, c.control_hz, c.sim_hz, c.threads)
+        self.sim = BatchSim(
+            c.character, self.num_envs, c.control_hz, c.sim_hz, c.threads, readouts=c.safety is not None
+        )
         self.spec = self.sim.spec
         self.dt = 1.0 / c.control_hz
         self.max_episode_length = max(1, round(c.max_episode_seconds * c.control_hz))
@@ -139,6 +164,8 @@ class CharacterEnv:
         self.start_time = torch.zeros(n, dtype=torch.float64)
         self.com_prev = torch.zeros(n, 3)
         self.state = self.sim.get_state()
+        self.prev_actions = torch.zeros(n, self.action_dim)
+        self.prev_foot_force = torch.zeros(n, len(self.spec.foot_bodies))
         self.rand = None
         self.delay: ActionDelay | None = None
         if c.randomization is not None:
@@ -189,6 +216,9 @@ class CharacterEnv:
         self.start_time[ids] = times.to(torch.float64)
         self.com_prev[ids] = self.com()[ids]
         self.task.reset(ids, ref.root_pos[:, :2])
+        if self.cfg.safety is not None:  # no previous action yet; the contact force at the reset state
+            self.prev_actions[ids] = 0.0
+            self.prev_foot_force[ids] = self.sim.readouts(ids).foot_normal_force
 
     def _reset_ids(self, ids: torch.Tensor) -> None:
         n = ids.numel()
@@ -255,11 +285,78 @@ class CharacterEnv:
             "terminated": terminated,
             "com_vel": com_vel,
         }
+        if self.cfg.safety is not None:
+            reward = reward + self._safety(actions, res.readouts, extras)
         self.state = state
         ids = torch.nonzero(dones).squeeze(-1)
         self._reset_ids(ids)
         self._refresh(ids, obs)
         return obs, reward, dones, extras
+
+    def safety_terms(self, actions: torch.Tensor, readouts: SimReadouts) -> dict[str, torch.Tensor]:
+        """``{term: [N]}`` raw safety penalties of one step (before weighting), from this step's read-outs.
+
+        The action rate compares the clamped policy actions with the previous step's (zero after
+        a reset); the foot impact compares the feet's normal forces with the previous step's (the
+        reset state's after a reset).
+        """
+        s = self.cfg.safety or SafetyRewardConfig()
+        a = actions.detach().float().clamp(-self.cfg.action_clip, self.cfg.action_clip)
+        return {
+            "torque": torque_penalty(readouts.joint_torque),
+            "action_rate": action_rate_penalty(a, self.prev_actions),
+            "foot_impact": foot_impact_penalty(readouts.foot_normal_force, self.prev_foot_force),
+            "stumble": stumble_penalty(readouts.foot_force, s.stumble_ratio),
+            "foot_clearance": foot_clearance_penalty(readouts.foot_height, readouts.foot_speed, s.clearance_height),
+        }
+
+    def _safety(
+        self, actions: torch.Tensor, readouts: SimReadouts | None, extras: dict[str, torch.Tensor]
+    ) -> torch.Tensor:
+        """``[N]`` weighted safety reward (<= 0); logs each term's mean into ``extras``; remembers this step."""
+        assert readouts is not None and self.cfg.safety is not None
+        terms = self.safety_terms(actions, readouts)
+        reward, _ = safety_reward(terms, self.cfg.safety)
+        extras.update({f"safety/{k}": v.mean() for k, v in terms.items()})
+        extras["safety/reward"] = reward.mean()
+        self.prev_actions = actions.detach().float().clamp(-self.cfg.action_clip, self.cfg.action_clip)
+        self.prev_foot_force = readouts.foot_normal_force.clone()
+        return reward
+
+    # --- curriculum ------------------------------------------------------------------------
+    CURRICULUM_TARGETS = (
+        "task.speed_range",
+        "task.location_radius",
+        "randomization.friction",
+        "randomization.mass_scale",
+        "randomization.pd_gain_scale",
+        "randomization.push_velocity",
+    )
+
+    def set_curriculum_range(self, target: str, value: Range) -> None:
+        """Make the draws that follow use range ``value`` for ``target`` (one of :attr:`CURRICULUM_TARGETS`).
+
+        Goals and randomised parameters already drawn stay until their next draw (the next goal
+        change or reset). Raises ConfigError for an unknown target or a randomisation range
+        that this environment's config does not randomise.
+        """
+        head, _, name = target.partition(".")
+        if target not in self.CURRICULUM_TARGETS:
+            raise ConfigError(f"curriculum target {target!r}: choose one of {self.CURRICULUM_TARGETS}")
+        if head == "task":
+            update: dict[str, Any] = {name: (value.low, value.high)}
+            task = dataclasses.replace(self.cfg.task, **update)
+            self.cfg = dataclasses.replace(self.cfg, task=task)
+            self.task.cfg = task
+            return
+        rand = self.cfg.randomization
+        if rand is None or getattr(rand, name) is None:
+            raise ConfigError(
+                f"curriculum target {target!r}: this environment does not randomise {name}; "
+                f"set CharacterEnvConfig.randomization.{name} to a Range first"
+            )
+        widened: dict[str, Any] = {name: value}
+        self.cfg = dataclasses.replace(self.cfg, randomization=dataclasses.replace(rand, **widened))
 
     def _push(self) -> None:
         """Random shoves: add a horizontal root velocity to envs whose push time has come."""
@@ -292,6 +389,8 @@ class CharacterEnv:
             out.update({f"rand_{k}": v.clone() for k, v in vars(self.rand).items() if v is not None})
         if self.delay is not None:
             out["delay_buffer"], out["delay_head"] = self.delay.buffer.clone(), torch.tensor(self.delay.head)
+        if self.cfg.safety is not None:
+            out["prev_actions"], out["prev_foot_force"] = self.prev_actions.clone(), self.prev_foot_force.clone()
         return out
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
@@ -318,4 +417,7 @@ class CharacterEnv:
             apply_randomization(self.sim, self.rand)
         if self.delay is not None:
             self.delay.buffer, self.delay.head = state["delay_buffer"].clone(), int(state["delay_head"])
+        if self.cfg.safety is not None:
+            self.prev_actions = state["prev_actions"].clone()
+            self.prev_foot_force = state["prev_foot_force"].clone()
         self.state = self.sim.get_state()
