@@ -1,0 +1,172 @@
+"""Train ``humanoid-multistyle`` (walk / run / jump, heading task) for a wall-clock budget; style confusion.
+
+After training with the environment's default config, the deterministic policy is rolled out
+under each style command in turn (:func:`ampkit.eval.multistyle.multi_style_metrics`):
+
+- the **confusion matrix** of an independent classifier trained on the reference clips only
+  (rows: commanded style, columns: recognised style), with the same classifier's accuracy on
+  held-out reference windows as a sanity check of the judge itself;
+- the **style-distance matrix**: Fréchet distance of command ``i``'s motion to style ``j``'s reference;
+- per style: DTW pose error and fall of a deterministic 10 s episode from its clip's start
+  (commanded to that style), and task return / episode length / fall rate of RSI episodes.
+
+``--sweep`` then runs the ``ampkit sweep style-weight`` logic (:func:`ampkit.train.sweep.run_sweep`)
+on humanoid-multistyle with short runs and embeds its plot. Results are appended to ``--out``::
+
+    .venv/bin/python benchmarks/humanoid_multistyle.py --minutes 15 --sweep --sweep-steps 200000
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import shutil
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from ampkit.eval.multistyle import multi_style_metrics
+from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
+from ampkit.train.commands import make_config
+from ampkit.train.rollout import episode_pose_error, run_episode
+from ampkit.train.trainer import Trainer, evaluate_policy, make_eval_env
+
+ENV = "humanoid-multistyle"
+
+
+def matrix_md(m: list[list[Any]], names: list[str], corner: str) -> list[str]:
+    """A square matrix as a markdown table with style names on both axes."""
+    lines = [f"| {corner} | " + " | ".join(names) + " |", "|---|" + "---:|" * len(names)]
+    for name, row in zip(names, m, strict=True):
+        cells = ["-" if v is None else f"{v:.3g}" for v in row]
+        lines.append(f"| **{name}** | " + " | ".join(cells) + " |")
+    return lines
+
+
+def judge_accuracy(env: Any, n: int = 1000) -> list[float]:
+    """Per style, the reference classifier's accuracy on held-out reference windows."""
+    clf = fit_style_classifier(env.sample_reference_amp_obs_styles(2000))
+    test = env.sample_reference_amp_obs_styles(n)
+    cmd = torch.cat([torch.full((n,), s) for s in test])
+    m = confusion_matrix(cmd, torch.cat([clf.predict(w) for w in test.values()]), env.num_styles)
+    return [float(m[s, s]) for s in range(env.num_styles)]
+
+
+def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, Any]:
+    """Confusion and distance matrices, per-style DTW from each clip's start, RSI episode stats."""
+    cfg, policy = trainer.cfg, trainer.policy
+    env: Any = make_eval_env(cfg, envs, seed)
+    out: dict[str, Any] = multi_style_metrics(policy, env, steps=steps)
+    out["judge_accuracy"] = judge_accuracy(env)
+    per_style = []
+    for s in range(env.num_styles):
+        clip = int((env.clip_style == s).nonzero()[0])  # the style's first clip (run_episode commands its style)
+        ep = run_episode(policy, cfg, 10.0, clip=clip, seed=seed)
+        env.force_style(s)
+        ev = evaluate_policy(policy, env, steps)
+        per_style.append({"dtw": episode_pose_error(ep, env.spec.heading_offset), "fell": ep.fell, **ev})
+    env.force_style(None)
+    out["per_style"] = per_style
+    return out
+
+
+def train_for(trainer: Trainer, minutes: float, log: Path) -> float:
+    """Iterate until ``minutes`` of training time have passed; returns the training seconds."""
+    budget, spent = 60.0 * minutes, 0.0
+    cols = (TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), TextColumn("{task.fields[info]}"))
+    with Progress(*cols) as bar:
+        task = bar.add_task(ENV, total=budget, info="")
+        while spent < budget:
+            t0 = time.perf_counter()
+            stats = trainer.iterate()
+            spent += time.perf_counter() - t0
+            info = f"{trainer.steps} steps, ep len {stats.get('episode/length', float('nan')):.1f}"
+            bar.update(task, completed=min(spent, budget), info=info)
+            with log.open("a") as f:
+                f.write(json.dumps({"step": trainer.steps, "train_s": spent, **stats}) + "\n")
+    trainer.save()
+    return spent
+
+
+def main() -> None:
+    """Train, evaluate, optionally sweep, and append a section to ``--out``."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=15.0, help="wall-clock training budget")
+    ap.add_argument("--run-dir", default="runs/bench_humanoid_multistyle")
+    ap.add_argument("--out", default="benchmarks/results_multistyle.md")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--eval-envs", type=int, default=16, help="environments per evaluation rollout")
+    ap.add_argument("--eval-steps", type=int, default=150, help="control steps per commanded style")
+    ap.add_argument("--sweep", action="store_true", help="also run the style-weight sweep on humanoid-multistyle")
+    ap.add_argument("--sweep-values", default="0.1,0.3,0.5,0.7,0.9")
+    ap.add_argument("--sweep-steps", type=int, default=200_000, help="environment steps per sweep run")
+    ap.add_argument("--label", default="", help="extra words for the section title (e.g. 'smoke run')")
+    args = ap.parse_args()
+    cfg = make_config(ENV, seed=args.seed)
+    torch.set_num_threads(cfg.threads)
+    run_dir = Path(args.run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    trainer = Trainer(cfg, run_dir)
+    start = time.perf_counter()
+    train_s = train_for(trainer, args.minutes, run_dir / "bench_metrics.jsonl")
+    ev = evaluate(trainer, args.seed + 4242, args.eval_envs, args.eval_steps)
+    (run_dir / "bench_eval.json").write_text(json.dumps(ev, indent=2))
+    names = ev["style_names"]
+    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    title = f"humanoid multi-style, {args.minutes:g} min budget{', ' + args.label if args.label else ''}"
+    lines = [
+        f"\n## {title} ({datetime.date.today()})\n",
+        f"Command: `.venv/bin/python benchmarks/humanoid_multistyle.py --minutes {args.minutes:g}"
+        + (f" --sweep --sweep-values {args.sweep_values} --sweep-steps {args.sweep_steps}" if args.sweep else "")
+        + (f' --label "{args.label}"' if args.label else "")
+        + "`  ",
+        f"Machine: 2-core CPU, shared with other jobs; `uptime` after training and evaluation: {load}  ",
+        f"Env {ENV}: styles {names}, heading task; num_envs {cfg.num_envs}, rollout {cfg.rollout_steps}, "
+        f"actor/critic {cfg.ppo.actor_hidden}, disc {cfg.amp.hidden} per style, w_task/w_style "
+        f"{cfg.amp.w_task}/{cfg.amp.w_style}, torch threads {cfg.threads}.  ",
+        f"Trained {trainer.steps} env steps in {train_s / 60:.1f} min ({trainer.steps / train_s:.0f} env-steps/s); "
+        f"wall time incl. evaluation {(time.perf_counter() - start) / 60:.1f} min.\n",
+        f"Confusion matrix (rows: commanded, columns: recognised by a classifier trained on the reference clips "
+        f"only; {args.eval_envs} envs x {args.eval_steps} steps per command). Style accuracy "
+        f"**{ev.get('style_accuracy', float('nan')):.2f}**; the judge's own accuracy on held-out reference "
+        f"windows: {', '.join(f'{n} {a:.2f}' for n, a in zip(names, ev['judge_accuracy'], strict=True))}.\n",
+        *matrix_md(ev["style_confusion"], names, "commanded \\ recognised"),
+        "\nStyle-distance matrix (Fréchet distance of command i's motion to style j's reference; lower is closer):\n",
+        *matrix_md(ev["style_distance_matrix"], names, "commanded \\ reference"),
+        "\nPer style (commanded): DTW pose error of a 10 s episode from its clip's start, and RSI episodes:\n",
+        "| style | DTW pose error (m) | fell from clip start | episode length | fall rate | task return |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for n, r in zip(names, ev["per_style"], strict=True):
+        lines.append(
+            f"| {n} | {r['dtw']:.3f} | {int(r['fell'])} | {r['episode_length']:.1f} | {r['fall_rate']:.2f} | "
+            f"{r['task_return']:.2f} |"
+        )
+    if args.sweep:
+        from ampkit.train.sweep import run_sweep, write_sweep
+
+        values = [float(v) for v in args.sweep_values.split(",")]
+        sweep_dir = run_dir / "sweep"
+        t0 = time.perf_counter()
+        rows = run_sweep(ENV, values, args.sweep_steps, args.seed, sweep_dir)
+        plot = Path(args.out).parent / "sweep_style_weight_multistyle.png"
+        shutil.copyfile(write_sweep(rows, sweep_dir), plot)
+        lines += [
+            f"\nStyle-weight sweep (`ampkit sweep style-weight` logic on {ENV}, {args.sweep_steps} env steps per "
+            f"weight, {(time.perf_counter() - t0) / 60:.1f} min in all); plot: `{plot}`\n",
+            (sweep_dir / "sweep.md").read_text(),
+            f"![style-weight sweep]({plot.name})",
+        ]
+    text = "\n".join(lines) + "\n"
+    print(text)
+    with open(args.out, "a") as f:
+        f.write(text)
+
+
+if __name__ == "__main__":
+    main()
