@@ -99,3 +99,19 @@ def test_curriculum_range_setter():
     f = icy.rand.friction
     assert float(f.min()) >= 0.2 and float(f.max()) <= 0.4 and float(f.std()) > 0.03
     assert abs(float(icy.sim.batch.expand("geom_friction")[:, 0, 0].mean()) - float(f.mean())) < 1e-6
+
+
+def test_trainer_and_evaluation_log_every_safety_term():
+    from ampkit.train.commands import make_config
+    from ampkit.train.trainer import Trainer, evaluate_policy
+
+    small = {"num_envs": 8, "rollout_steps": 4, "threads": 1, "eval_every": 0, "ppo.minibatches": 2,
+             "ppo.epochs": 1, "ppo.actor_hidden": (32,), "ppo.critic_hidden": (32,), "amp.hidden": (32,)}  # fmt: skip
+    cfg = make_config("humanoid-heading", steps=8 * 4, **small)
+    trainer = Trainer(cfg, env=_env(SAFETY, n=8))
+    for stats in (trainer.iterate(), evaluate_policy(trainer.policy, _env(SAFETY, n=4, seed=8), num_steps=6)):
+        assert {f"safety/{k}" for k in TERMS} | {"safety/reward"} <= set(stats)
+        assert stats["safety/torque"] > 1e3  # (N m)^2: the servos work against gravity
+        # The logged reward is the weighted sum of the logged terms (means are linear).
+        weighted = sum(getattr(SAFETY, k) * stats[f"safety/{k}"] for k in TERMS)
+        assert stats["safety/reward"] == pytest.approx(-weighted, rel=1e-5)

@@ -29,6 +29,7 @@ import numpy as np
 import torch
 
 from ampkit import rotations as R
+from ampkit.envs.curriculum import CURRICULUM_TARGETS
 from ampkit.envs.randomization import (
     ActionDelay,
     DomainRandomizationConfig,
@@ -235,13 +236,17 @@ class CharacterEnv:
             self.delay.reset(ids, torch.zeros(n, self.action_dim))
 
     def _refresh(self, ids: torch.Tensor, obs: torch.Tensor) -> None:
-        """Re-read the state of reset environments and rewrite their observations."""
+        """Re-read the state of reset environments and rewrite their observations.
+
+        The observation is built for the full batch and then indexed: the task's goal features
+        (heading, location) are kept for all ``N`` environments, not for the subset.
+        """
         if ids.numel() == 0:
             return
         fresh = self.sim.get_state(ids)
         for k, v in fresh.as_dict().items():
             getattr(self.state, k)[ids] = v
-        obs[ids] = self._obs(fresh, amp_features(fresh, self.spec))
+        obs[ids] = self._obs(self.state, amp_features(self.state, self.spec))[ids]
 
     def reset(self) -> torch.Tensor:
         """Reset every environment (RSI with probability ``rsi_prob``); ``[N, obs_dim]`` observations."""
@@ -324,25 +329,16 @@ class CharacterEnv:
         return reward
 
     # --- curriculum ------------------------------------------------------------------------
-    CURRICULUM_TARGETS = (
-        "task.speed_range",
-        "task.location_radius",
-        "randomization.friction",
-        "randomization.mass_scale",
-        "randomization.pd_gain_scale",
-        "randomization.push_velocity",
-    )
-
     def set_curriculum_range(self, target: str, value: Range) -> None:
-        """Make the draws that follow use range ``value`` for ``target`` (one of :attr:`CURRICULUM_TARGETS`).
+        """Make the draws that follow use range ``value`` for ``target`` (one of ``CURRICULUM_TARGETS``).
 
         Goals and randomised parameters already drawn stay until their next draw (the next goal
         change or reset). Raises ConfigError for an unknown target or a randomisation range
         that this environment's config does not randomise.
         """
         head, _, name = target.partition(".")
-        if target not in self.CURRICULUM_TARGETS:
-            raise ConfigError(f"curriculum target {target!r}: choose one of {self.CURRICULUM_TARGETS}")
+        if target not in CURRICULUM_TARGETS:
+            raise ConfigError(f"curriculum target {target!r}: choose one of {CURRICULUM_TARGETS}")
         if head == "task":
             update: dict[str, Any] = {name: (value.low, value.high)}
             task = dataclasses.replace(self.cfg.task, **update)

@@ -6,6 +6,10 @@ randomisation strength). Each :meth:`update` takes the metric's latest value, ke
 exponential moving average, and raises the level by ``step`` whenever the average passes the
 threshold (then waits ``patience`` updates before it may rise again). Its state round-trips
 through ``state_dict`` so that a resumed run continues where it stopped.
+
+The trainer runs it (``TrainConfig.curriculum``): after every iteration it feeds the logged
+statistic named by ``metric`` and sets the environment's ``target`` range to :attr:`range`
+(``CharacterEnv.set_curriculum_range``).
 """
 
 from __future__ import annotations
@@ -14,6 +18,16 @@ from dataclasses import dataclass
 
 from ampkit.envs.randomization import Range
 from ampkit.errors import ConfigError
+
+CURRICULUM_TARGETS = (
+    "task.speed_range",
+    "task.location_radius",
+    "randomization.friction",
+    "randomization.mass_scale",
+    "randomization.pd_gain_scale",
+    "randomization.push_velocity",
+)
+"""The ranges a curriculum can widen: a character environment's task goals or randomisation ranges."""
 
 
 @dataclass(frozen=True)
@@ -34,6 +48,11 @@ class CurriculumConfig:
     """Updates to wait after an advance before the next one."""
     higher_is_better: bool = True
     """Advance when the average is >= threshold (True) or <= threshold (False)."""
+    metric: str = "episode/length"
+    """The training statistic that is tracked (a key of the trainer's log, e.g. ``episode/length``,
+    ``reward/task``); iterations in which it is absent (no episode ended) leave the curriculum as it is."""
+    target: str = "task.speed_range"
+    """The environment range it widens: one of :data:`CURRICULUM_TARGETS`."""
 
     def __post_init__(self) -> None:
         if not 0 < self.step <= 1:
@@ -42,6 +61,10 @@ class CurriculumConfig:
             raise ConfigError(f"CurriculumConfig.ema = {self.ema}: must be in [0, 1)")
         if self.patience < 0:
             raise ConfigError(f"CurriculumConfig.patience = {self.patience}: must be >= 0")
+        if self.target not in CURRICULUM_TARGETS:
+            raise ConfigError(f"CurriculumConfig.target = {self.target!r}: choose one of {CURRICULUM_TARGETS}")
+        if not self.metric:
+            raise ConfigError("CurriculumConfig.metric is empty: name a logged statistic, e.g. episode/length")
 
 
 class ThresholdCurriculum:

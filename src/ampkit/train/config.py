@@ -12,6 +12,7 @@ from typing import Any
 
 from ampkit.adversarial.objective import DISC_LOSSES
 from ampkit.adversarial.rewards import STYLE_REWARD_KINDS
+from ampkit.envs.curriculum import CurriculumConfig
 from ampkit.errors import ConfigError
 
 
@@ -146,6 +147,9 @@ class TrainConfig:
     """Policy optimisation."""
     amp: AMPConfig = field(default_factory=AMPConfig)
     """Adversarial motion prior."""
+    curriculum: CurriculumConfig | None = None
+    """Widen an environment range (task speed, a randomisation range) as a logged statistic passes a
+    threshold; None: the environment's own ranges throughout."""
 
     def __post_init__(self) -> None:
         _check(self.total_steps > 0, "total_steps", "must be positive")

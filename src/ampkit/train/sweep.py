@@ -4,6 +4,8 @@ Trains one short run per style weight ``w`` (with ``w_task = 1 - w``, ``w_style 
 same seed and budget for all, evaluates each deterministically, and writes a table
 (``sweep.json``, ``sweep.md``) and a plot (``sweep.png``: style distance and task return
 against ``w``). Alvarez et al. (2025) report the best compromise near ``w = 0.4-0.5``.
+For environments with safety rewards (``CharacterEnvConfig.safety``) the table also has the
+evaluation's mean of each safety term (``safety/torque``, ..., ``safety/reward``).
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ def write_sweep(rows: list[dict[str, Any]], out_dir: Path) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "sweep.json").write_text(json.dumps(rows, indent=2))
     cols = ["w_style", "style_distance", "task_return", "episode_length", "fall_rate"]
+    cols += sorted({k for r in rows for k in r if k.startswith("safety/")})  # envs with safety rewards
     cols = [c for c in cols if all(c in r for r in rows)]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(f"{r[c]:.3g}" for c in cols) + " |" for r in rows]

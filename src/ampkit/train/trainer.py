@@ -20,6 +20,8 @@ from ampkit.adversarial.objective import discriminator_objective
 from ampkit.adversarial.replay import FeatureReplayBuffer
 from ampkit.adversarial.rewards import combine_rewards, style_reward
 from ampkit.envs import VecEnv, make_env
+from ampkit.envs.curriculum import ThresholdCurriculum
+from ampkit.errors import ConfigError
 from ampkit.eval.metrics import style_distance
 from ampkit.rl.gae import compute_gae
 from ampkit.rl.policy import ActorCritic
@@ -116,6 +118,8 @@ class Trainer:
         self.hp = PPOHyper(
             p.epochs, p.minibatches, p.clip, p.value_clip, p.value_coef, p.entropy_coef, p.max_grad_norm, p.target_kl
         )
+        self.curriculum = ThresholdCurriculum(cfg.curriculum) if cfg.curriculum is not None else None
+        self.update_curriculum()  # the first episodes already draw from the level-0 range
         self.obs = e.reset()
         self.ep_return = torch.zeros(e.num_envs)
         self.ep_length = torch.zeros(e.num_envs)
@@ -131,11 +135,15 @@ class Trainer:
         st.clear()
         finished_r: list[torch.Tensor] = []
         finished_l: list[torch.Tensor] = []
+        logged: dict[str, float] = {}  # per-step means the env reports (safety terms), summed over the rollout
         for t in range(st.num_steps):
             actions, log_probs, values = self.policy.act(self.obs, generator=self.gen)
             next_obs, task_r, dones, extras = env.step(actions)
             if "style_ids" in extras:
                 self.style_ids[t] = extras["style_ids"]
+            for k, v in extras.items():
+                if k.startswith("safety/"):
+                    logged[k] = logged.get(k, 0.0) + float(v)
             next_values = self.policy.value(extras["terminal_obs"])
             terminated = dones & ~extras["time_outs"]
             st.add(
@@ -150,7 +158,7 @@ class Trainer:
             self.ep_length[dones] = 0.0
             self.obs = next_obs
         self.steps += st.num_steps * st.num_envs
-        out = {"reward/task": float(st.task_rewards.mean())}
+        out = {"reward/task": float(st.task_rewards.mean()), **{k: v / st.num_steps for k, v in logged.items()}}
         r, ln = torch.cat(finished_r), torch.cat(finished_l)
         if r.numel():
             out["episode/task_return"] = float(r.mean())
@@ -246,8 +254,32 @@ class Trainer:
         stats.update(self.update_policy())
         stats["eval/style_distance"] = style_distance(fake_all, self.env.sample_reference_amp_obs(fake_all.shape[0]))
         stats["perf/steps_per_s"] = self.storage.num_steps * self.storage.num_envs / (time.perf_counter() - t0)
+        stats.update(self.update_curriculum(stats))
         self.iteration += 1
         return stats
+
+    def update_curriculum(self, stats: dict[str, float] | None = None) -> dict[str, float]:
+        """Feed ``stats[metric]`` (if given) to the curriculum and set the env's range to its level.
+
+        Returns ``curriculum/level``, ``curriculum/low`` and ``curriculum/high`` for the log (empty
+        without a curriculum). An iteration without the metric (no episode ended) changes nothing.
+        """
+        cur = self.curriculum
+        if cur is None:
+            return {}
+        c = cur.cfg
+        if stats is not None and c.metric in stats:
+            cur.update(stats[c.metric])
+        elif stats is not None and not c.metric.startswith("episode/"):
+            raise ConfigError(
+                f"curriculum.metric {c.metric!r} is not a training statistic; choose from {sorted(stats)}"
+            )
+        setter = getattr(self.env, "set_curriculum_range", None)
+        if setter is None:
+            raise ConfigError(f"curriculum: env {self.cfg.env!r} has no ranges to widen (use a character environment)")
+        r = cur.range
+        setter(c.target, r)
+        return {"curriculum/level": cur.level, "curriculum/low": r.low, "curriculum/high": r.high}
 
     # --- the loop --------------------------------------------------------------------------
     def periodic_eval(self) -> dict[str, float]:
@@ -322,6 +354,8 @@ class Trainer:
             state["replay"] = {"data": self.replay.data, "head": self.replay.head, "size": self.replay.size}
         if self.multi is not None:
             state["multi"] = self.multi.state()
+        if self.curriculum is not None:
+            state["curriculum"] = self.curriculum.state_dict()
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -342,6 +376,9 @@ class Trainer:
             self.replay.head, self.replay.size = int(rep["head"]), int(rep["size"])
         if self.multi is not None:
             self.multi.load_state(state["multi"])
+        if self.curriculum is not None:
+            self.curriculum.load_state_dict(state["curriculum"])
+            self.update_curriculum()
 
     @classmethod
     def resume(cls, run_dir: str | Path, total_steps: int | None = None) -> Trainer:
@@ -389,11 +426,15 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
     lengths: list[torch.Tensor] = []
     ended_early: list[torch.Tensor] = []
     amp: list[torch.Tensor] = []
+    safety: dict[str, float] = {}
     total_r = 0.0
     for _ in range(num_steps):
         actions, _, _ = policy.act(obs, deterministic=True)
         obs, r, dones, extras = env.step(actions)
         amp.append(extras["amp_obs"])
+        for k, v in extras.items():
+            if k.startswith("safety/"):
+                safety[k] = safety.get(k, 0.0) + float(v) / num_steps
         total_r += float(r.sum())
         ep_r += r
         ep_l += 1
@@ -413,4 +454,5 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
         "fall_rate": float(torch.cat(ended_early).float().mean()) if ln.numel() else float("nan"),
         "task_reward_per_step": total_r / (num_steps * n),
         "episodes": int(ret.numel()),
+        **safety,
     }
