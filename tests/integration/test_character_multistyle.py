@@ -226,3 +226,19 @@ def test_eval_json_reports_the_confusion_and_distance_matrices(tiny_run, capsys)
 def test_env_class_is_used_for_overridden_builds():
     env = make_env("quadruped-multistyle", 2, 0, threads=1, rsi_prob=0.0)
     assert isinstance(env, CharacterMultiStyleEnv) and env.cfg.rsi_prob == 0.0
+
+
+def test_trainer_on_the_quadruped_trains_only_the_walk_discriminator():
+    t = Trainer(make_config("quadruped-multistyle", steps=2 * 12 * 8, seed=1, **TINY))
+    stats = t.iterate()
+    assert t.multi is not None and t.multi.has_data == (True, False) and list(t.multi.discs) == ["0"]
+    assert "disc/style0/acc_real" in stats and not any(k.startswith("disc/style1/") for k in stats)
+    free = t.style_ids.reshape(-1) == 1
+    assert free.any()
+    # the data-free style's transitions were rewarded by the task alone: w_task * r_task
+    st = t.storage
+    torch.testing.assert_close(
+        st.rewards.reshape(-1)[free], t.cfg.amp.w_task * st.task_rewards.reshape(-1)[free], rtol=1e-6, atol=1e-7
+    )
+    walk = st.rewards.reshape(-1)[~free] - t.cfg.amp.w_task * st.task_rewards.reshape(-1)[~free]
+    assert float(walk.mean()) > 0.05  # while the walk style also earns w_style * its discriminator's reward
