@@ -30,6 +30,9 @@ import torch
 from rich.progress import Progress
 
 from ampkit.envs.character_env import CharacterEnv, CharacterEnvConfig
+from ampkit.eval.commands import render
+from ampkit.eval.plots import learning_curve_figure, read_metrics
+from ampkit.eval.render import RenderError
 from ampkit.train.commands import make_config
 from ampkit.train.rollout import episode_pose_error, run_episode
 from ampkit.train.trainer import Trainer, evaluate_policy, make_eval_env
@@ -66,6 +69,32 @@ def evaluate(trainer: Trainer, seed: int = 4242) -> dict[str, float]:
     }
 
 
+def interval_table(path: Path, every_s: float) -> list[str]:
+    """Training statistics averaged over each evaluation interval of training time (markdown rows)."""
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    out = [
+        "| train min | env steps | episode length | style reward | disc acc real / fake | env-steps/s |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    k = 0
+    while rows:
+        chunk = [r for r in rows if r["train_s"] <= (k + 1) * every_s]
+        rows = rows[len(chunk) :]
+        if chunk:
+
+            def m(key: str, c: list[dict[str, float]] = chunk) -> float:
+                vals = [r[key] for r in c if key in r]
+                return float(np.mean(vals)) if vals else float("nan")
+
+            out.append(
+                f"| {k * every_s / 60:.0f}-{(k + 1) * every_s / 60:.0f} | {chunk[-1]['step']} | "
+                f"{m('episode/length'):.1f} | {m('reward/style'):.3f} | {m('disc/acc_real'):.2f} / "
+                f"{m('disc/acc_fake'):.2f} | {m('perf/steps_per_s'):.0f} |"
+            )
+        k += 1
+    return out
+
+
 def main() -> None:
     """Run the benchmark and append a section to ``--out``."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -81,6 +110,7 @@ def main() -> None:
     cores = os.cpu_count() or 1  # the simulator steps on every core (CharacterEnvConfig.threads = 0)
     trainer = Trainer(cfg, args.run_dir)
     Path(args.run_dir).mkdir(parents=True, exist_ok=True)
+    (Path(args.run_dir) / "bench_metrics.jsonl").unlink(missing_ok=True)  # this run's curve only
     rows = [{"minutes": 0.0, "steps": 0, **evaluate(trainer)}]
     budget, every = 60 * args.minutes, 60 * args.eval_minutes
     train_time, start, next_eval = 0.0, time.perf_counter(), every
@@ -99,6 +129,14 @@ def main() -> None:
                 trainer.save()
     wall = time.perf_counter() - start
     rate = trainer.steps / train_time
+    run_dir = Path(args.run_dir)
+    curves = learning_curve_figure(read_metrics(run_dir / "bench_metrics.jsonl"), title="humanoid walk benchmark")
+    curves.savefig(run_dir / "learning_curves.png", dpi=100)
+    try:  # the policy beside the reference; its first frames as PNGs in run_dir/frames
+        render(run_dir, run_dir / "policy.mp4", seconds=5.0, num_png=4, progress=False)
+        video = f"`{run_dir}/policy.mp4`, first frames `{run_dir}/frames/frame_000.png` ..."
+    except RenderError as e:
+        video = f"not rendered ({e})"
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     lines = [
         f"\n## humanoid walk, {args.minutes:g} min budget ({datetime.date.today()})\n",
@@ -109,6 +147,7 @@ def main() -> None:
         f"disc {cfg.amp.hidden}, torch threads {cfg.threads}; wall time {wall / 60:.1f} min incl. evaluations.\n",
         f"Raw physics (one thread, same model): {raw:.0f} control steps/s; limit on {cores} cores "
         f"{cores * raw:.0f}/s. Trainer: {rate:.0f} env-steps/s = **{rate / (cores * raw):.2f}** of the limit.\n",
+        f"Learning curves: `{run_dir}/learning_curves.png`; video: {video}.\n",
         "| train min | env steps | DTW pose error (m) | fell from clip start | fall rate (RSI) | episode length |",
         "|---:|---:|---:|---:|---:|---:|",
     ]
@@ -117,6 +156,7 @@ def main() -> None:
             f"| {r['minutes']:.1f} | {r['steps']} | {r['pose_error_dtw']:.3f} | {r['fell_from_start']:.0f} | "
             f"{r['fall_rate']:.2f} | {r['episode_length']:.0f} |"
         )
+    lines += ["", *interval_table(run_dir / "bench_metrics.jsonl", every)]
     text = "\n".join(lines) + "\n"
     print(text)
     with open(args.out, "a") as f:

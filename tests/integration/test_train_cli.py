@@ -21,6 +21,11 @@ def test_train_then_eval_json(tmp_path, capsys):
     files = sorted(p.name for p in run.iterdir())
     assert CHECKPOINT_NAME in files and CONFIG_NAME in files and "metrics.jsonl" in files and "tb" in files
     assert not [f for f in files if f.endswith(".tmp")]  # atomic writes leave no temporaries
+    assert "learning_curves.png" in files  # issue 6: the learning-curve PNG is written at the end of training
+    from PIL import Image
+
+    with Image.open(run / "learning_curves.png") as im:
+        assert im.size[0] >= 600 and im.size[1] >= 300
     assert any(p.name.startswith("events.out.tfevents") for p in (run / "tb").iterdir())
     cfg, state = load_checkpoint(run)  # weights_only=True
     assert cfg.env == "toy-style" and cfg.seed == 1 and cfg.total_steps == 4096

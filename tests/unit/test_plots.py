@@ -114,3 +114,13 @@ def test_plot_learning_curves_writes_png(tmp_path: Path) -> None:
     assert px.std() > 10  # lines and text, not a blank canvas
     with pytest.raises(ConfigError, match="no metrics file"):
         plot_learning_curves(tmp_path / "nothing")
+
+
+def test_summary_line_shows_multi_style_disc_accuracy_as_mean_over_styles():
+    from ampkit.train.logging import summary_line
+
+    stats = {"disc/style0/acc_real": 0.9, "disc/style1/acc_real": 0.7, "disc/style0/acc_fake": 0.6,
+             "disc/style1/acc_fake": 0.4, "perf/steps_per_s": 100.0}  # fmt: skip
+    line = summary_line(stats)
+    assert "disc acc real 0.80 fake 0.50" in line
+    assert "disc acc real 0.95" in summary_line({"disc/acc_real": 0.95, "disc/style0/acc_real": 0.1})

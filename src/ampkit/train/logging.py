@@ -16,7 +16,13 @@ def summary_line(stats: dict[str, float]) -> str:
     """The short live summary shown beside the progress bar."""
 
     def g(key: str) -> float:
-        return stats.get(key, float("nan"))
+        if key in stats:
+            return stats[key]
+        if key.startswith("disc/"):  # multi-style runs log disc/style{i}/...: show the mean over styles
+            vals = [v for k, v in stats.items() if k.startswith("disc/style") and k.endswith("/" + key[5:])]
+            if vals:
+                return sum(vals) / len(vals)
+        return float("nan")
 
     line = (
         f"{g('perf/steps_per_s'):.0f} steps/s | task r {g('reward/task'):+.3f} | style r {g('reward/style'):.3f} | "

@@ -328,10 +328,19 @@ class Trainer:
                         self.save()
             if self.run_dir is not None:
                 self.save()
+                self._plot_curves()
         finally:
             if old is not None:
                 signal.signal(signal.SIGINT, old)
         return stats
+
+    def _plot_curves(self) -> None:
+        """Write ``run_dir/learning_curves.png`` from the run's metrics (nothing if none were logged yet)."""
+        from ampkit.eval.plots import METRICS_NAME, plot_learning_curves
+
+        assert self.run_dir is not None
+        if (self.run_dir / METRICS_NAME).is_file() and (self.run_dir / METRICS_NAME).stat().st_size:
+            plot_learning_curves(self.run_dir)
 
     def state_dict(self) -> dict[str, Any]:
         """Everything a checkpoint holds for an exact resume (tensors and plain numbers only)."""
