@@ -192,6 +192,43 @@ def _register_characters() -> None:
     register(_character_entry("quadruped-imitate", "imitate", "Laikago quadruped imitating laikago_walk (style "
                               "reward only)", quad, imitate))  # fmt: skip
     _register_multistyle(tasks)
+    _register_robust(tasks)
+
+
+def _register_robust(tasks: dict[str, Any]) -> None:
+    """The robustness recipe for a legged robot (issue 7; after Alvarez et al. 2025).
+
+    AMP beside a heading task with domain randomisation, safety rewards, a target-speed curriculum
+    and a style weight of 0.45 (their best trade-off lay at 0.4-0.5).
+
+    The style reward stays the default ``-log(1 - D) >= 0``, not ``log_d``: ``log D <= 0`` makes every step
+    cost reward, and with early termination a young policy then learns to fall as early as it can
+    (set ``amp.reward_kind log_d`` only beside an alive bonus or without early termination).
+    """
+    from ampkit.envs.character_env import CharacterEnvConfig
+    from ampkit.envs.curriculum import CurriculumConfig
+    from ampkit.envs.randomization import DomainRandomizationConfig, Range
+    from ampkit.envs.safety import SafetyRewardConfig
+    from ampkit.envs.tasks import TaskConfig
+
+    rand = DomainRandomizationConfig(
+        friction=Range(0.5, 1.25), mass_scale=Range(0.9, 1.1), pd_gain_scale=Range(0.9, 1.1),
+        action_delay=(0, 1), push_interval_s=4.0, push_velocity=Range(0.0, 0.3), obs_noise_std=0.01,
+    )  # fmt: skip
+    # Typical legged-robot weights: each term costs ~0.01-0.1 per step against a task reward <= 1.
+    safety = SafetyRewardConfig(torque=1e-5, action_rate=0.01, foot_impact=1e-3, stumble=0.5, foot_clearance=1.0)
+    cfg = CharacterEnvConfig(
+        character="laikago", clips=("laikago_walk",), action_scale=0.5,
+        task=TaskConfig(name="heading", speed_range=(0.1, 0.3)), randomization=rand, safety=safety,
+    )  # fmt: skip
+    curriculum = CurriculumConfig(
+        start=Range(0.1, 0.3), end=Range(0.0, 0.8), threshold=150.0, step=0.1, metric="episode/length",
+        target="task.speed_range",
+    )  # fmt: skip
+    overrides = {**tasks, "amp.w_task": 0.55, "amp.w_style": 0.45, "curriculum": curriculum}
+    desc = ("Laikago walking to target headings in the style of laikago_walk, with domain randomisation, "
+            "safety rewards and a speed curriculum")  # fmt: skip
+    register(_character_entry("quadruped-robust", "target heading", desc, cfg, overrides))
 
 
 def _multistyle_entry(name: str, task: str, description: str, cfg: Any, overrides: dict[str, Any]) -> EnvEntry:
