@@ -26,7 +26,7 @@ import torch
 from ampkit.adversarial.multi import StyleCommand
 from ampkit.envs.character_env import _NO_TERMINATION_WORDS, CharacterEnv, CharacterEnvConfig
 from ampkit.errors import ConfigError
-from ampkit.features import amp_features, library_windows
+from ampkit.features import library_windows
 from ampkit.state import BodyState
 
 
@@ -200,19 +200,6 @@ class CharacterMultiStyleEnv(CharacterEnv):
     def _obs(self, state: BodyState, frame: torch.Tensor) -> torch.Tensor:
         """``[N, obs_dim]``: the parent's observation of the full batch, then the one-hot command."""
         return torch.cat((super()._obs(state, frame), self.command.one_hot()), dim=-1)
-
-    def _refresh(self, ids: torch.Tensor, obs: torch.Tensor) -> None:
-        """Re-read reset environments and rewrite their observations from the full batch.
-
-        (The parent builds them from the subset's state alone, which cannot carry the per-env
-        command, and whose task goal features are those of the full batch.)
-        """
-        if ids.numel() == 0:
-            return
-        fresh = self.sim.get_state(ids)
-        for k, v in fresh.as_dict().items():
-            getattr(self.state, k)[ids] = v
-        obs[ids] = self._obs(self.state, amp_features(self.state, self.spec))[ids]
 
     def step(self, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
         """Step as CharacterEnv; ``extras["style_ids"]`` is the command each window was made under.
