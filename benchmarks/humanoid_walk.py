@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import math
 import os
 import subprocess
 import time
@@ -69,17 +70,21 @@ def evaluate(trainer: Trainer, seed: int = 4242) -> dict[str, float]:
     }
 
 
-def interval_table(path: Path, every_s: float) -> list[str]:
-    """Training statistics averaged over each evaluation interval of training time (markdown rows)."""
+def interval_table(path: Path, every_s: float, budget_s: float) -> list[str]:
+    """Training statistics averaged over each evaluation interval of training time (markdown rows).
+
+    The iteration that crosses the budget counts in the last interval.
+    """
     rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    last = max(1, math.ceil(budget_s / every_s)) - 1
+    for r in rows:
+        r["interval"] = min(int(r["train_s"] // every_s), last)
     out = [
         "| train min | env steps | episode length | style reward | disc acc real / fake | env-steps/s |",
         "|---|---:|---:|---:|---:|---:|",
     ]
-    k = 0
-    while rows:
-        chunk = [r for r in rows if r["train_s"] <= (k + 1) * every_s]
-        rows = rows[len(chunk) :]
+    for k in range(last + 1):
+        chunk = [r for r in rows if r["interval"] == k]
         if chunk:
 
             def m(key: str, c: list[dict[str, float]] = chunk) -> float:
@@ -91,7 +96,6 @@ def interval_table(path: Path, every_s: float) -> list[str]:
                 f"{m('episode/length'):.1f} | {m('reward/style'):.3f} | {m('disc/acc_real'):.2f} / "
                 f"{m('disc/acc_fake'):.2f} | {m('perf/steps_per_s'):.0f} |"
             )
-        k += 1
     return out
 
 
@@ -156,7 +160,7 @@ def main() -> None:
             f"| {r['minutes']:.1f} | {r['steps']} | {r['pose_error_dtw']:.3f} | {r['fell_from_start']:.0f} | "
             f"{r['fall_rate']:.2f} | {r['episode_length']:.0f} |"
         )
-    lines += ["", *interval_table(run_dir / "bench_metrics.jsonl", every)]
+    lines += ["", *interval_table(run_dir / "bench_metrics.jsonl", every, budget)]
     text = "\n".join(lines) + "\n"
     print(text)
     with open(args.out, "a") as f:
