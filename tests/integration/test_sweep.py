@@ -29,3 +29,17 @@ def test_sweep_rejects_bad_values(tmp_path, capsys, values, msg):
 
     assert main(["sweep", "style-weight", "--values", values, "-o", str(tmp_path), "--no-progress"]) == 2
     assert re.search(msg, capsys.readouterr().err)
+
+
+def test_sweep_on_a_robot_reports_pose_error_and_safety_terms(tmp_path):
+    import math
+
+    from ampkit.train.sweep import run_sweep, write_sweep
+
+    rows = run_sweep("quadruped-robust", [0.45], steps=4096, seed=0, out_dir=tmp_path, progress=False)
+    (row,) = rows
+    assert math.isfinite(row["pose_error_dtw"]) and 0.0 < row["pose_error_dtw"] < 2.0  # metres, untrained
+    assert row["safety/torque"] > 0.0 and row["safety/reward"] < 0.0
+    write_sweep(rows, tmp_path)
+    head = (tmp_path / "sweep.md").read_text().splitlines()[0]
+    assert "pose_error_dtw" in head and "safety/torque" in head and "safety/foot_impact" in head

@@ -1,7 +1,8 @@
 """``ampkit sweep style-weight``: the trade-off between style fidelity and the task.
 
 Trains one short run per style weight ``w`` (with ``w_task = 1 - w``, ``w_style = w``), the
-same seed and budget for all, evaluates each deterministically, and writes a table
+same seed and budget for all, evaluates each deterministically (character environments: also the
+DTW pose error of a 10 s episode from each clip's start), and writes a table
 (``sweep.json``, ``sweep.md``) and a plot (``sweep.png``: style distance and task return
 against ``w``). Alvarez et al. (2025) report the best compromise near ``w = 0.4-0.5``.
 For environments with safety rewards (``CharacterEnvConfig.safety``) the table also has the
@@ -24,8 +25,8 @@ def run_sweep(
     env: str, values: Sequence[float], steps: int | None, seed: int, out_dir: Path, progress: bool = True
 ) -> list[dict[str, Any]]:
     """Train and evaluate one run per style weight; returns one row of metrics per weight."""
-    from ampkit.envs import make_env
-    from ampkit.train.commands import make_config
+    from ampkit.envs import get_env, make_env
+    from ampkit.train.commands import character_metrics, make_config
     from ampkit.train.trainer import Trainer, evaluate_policy
 
     rows = []
@@ -37,6 +38,8 @@ def run_sweep(
         trainer = Trainer(cfg, out_dir / f"w{w:.2f}")
         trainer.train(progress=progress)
         ev = evaluate_policy(trainer.policy, make_env(cfg.env, min(cfg.num_envs, 64), seed + 999))
+        if get_env(env).env_config is not None:  # characters: the DTW pose error from each clip's start
+            ev.update(character_metrics(cfg, trainer.policy, 10.0, seed + 999))
         rows.append({"w_style": w, "w_task": 1.0 - w, "steps": trainer.steps, **ev})
     return rows
 
@@ -50,7 +53,7 @@ def write_sweep(rows: list[dict[str, Any]], out_dir: Path) -> Path:
 
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "sweep.json").write_text(json.dumps(rows, indent=2))
-    cols = ["w_style", "style_distance", "task_return", "episode_length", "fall_rate"]
+    cols = ["w_style", "pose_error_dtw", "style_distance", "task_return", "episode_length", "fall_rate"]
     cols += sorted({k for r in rows for k in r if k.startswith("safety/")})  # envs with safety rewards
     cols = [c for c in cols if all(c in r for r in rows)]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
