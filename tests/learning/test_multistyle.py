@@ -75,7 +75,7 @@ def test_multi_style_metrics_agree_with_the_learned_styles(trained):
     d = m["style_distance_matrix"]
     assert d[0][0] < d[0][1] and d[1][1] < d[1][0]
     assert m["style_accuracy"] > 0.8 and len(m["style_confusion"]) == 2
-    assert env.forced_style is None  # commands are free again afterwards
+    assert env.command.forced is None  # commands are free again afterwards
 
 
 def test_eval_cli_reports_the_confusion_matrix(tmp_path, capsys):

@@ -78,3 +78,21 @@ def test_style_command_one_hot_and_switching_rate():
     fixed = StyleCommand(num_envs=16, num_styles=2, switch_prob=0.0, generator=g)
     ids = fixed.ids.clone()
     assert not fixed.step().any() and torch.equal(fixed.ids, ids)
+
+
+def test_style_command_force_holds_resets_and_switches():
+    import pytest
+
+    from ampkit.errors import ConfigError
+
+    cmd = StyleCommand(64, 3, switch_prob=1.0, generator=torch.Generator().manual_seed(0))
+    cmd.force(2)
+    assert (cmd.ids == 2).all()
+    assert not cmd.step().any() and (cmd.ids == 2).all()  # no switches while forced
+    cmd.reset(torch.arange(10))
+    assert (cmd.ids == 2).all()
+    cmd.force(None)
+    switched = cmd.step()
+    assert switched.all() and 0 < int((cmd.ids == 2).sum()) < 64  # free again: redrawn over all styles
+    with pytest.raises(ConfigError, match="out of range"):
+        cmd.force(3)

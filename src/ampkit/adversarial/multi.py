@@ -181,17 +181,34 @@ class StyleCommand:
         self.switch_prob = switch_prob
         self.generator = generator
         self.ids = torch.randint(num_styles, (num_envs,), generator=generator)
+        self.forced: int | None = None
+        """A style that every environment is held to (evaluation), or None."""
+
+    def force(self, style: int | None) -> None:
+        """Hold every environment to ``style`` from now on, resets and switches included (None: free again)."""
+        if style is not None and not 0 <= style < self.num_styles:
+            raise ConfigError(f"style {style} is out of range: this environment has {self.num_styles} styles")
+        self.forced = style
+        if style is not None:
+            self.ids[:] = style
 
     def one_hot(self) -> torch.Tensor:
         """``[N, num_styles]`` float one-hot commands (appended to the policy observation)."""
         return nn.functional.one_hot(self.ids, self.num_styles).float()
 
     def reset(self, env_ids: torch.Tensor) -> None:
-        """Draw fresh commands for the environments ``env_ids``."""
+        """Draw fresh commands for the environments ``env_ids`` (the forced style, if one is set)."""
         self.ids[env_ids] = torch.randint(self.num_styles, (int(env_ids.numel()),), generator=self.generator)
+        if self.forced is not None:
+            self.ids[env_ids] = self.forced
 
     def step(self) -> torch.Tensor:
-        """Redraw each command with probability ``switch_prob``; returns the ``[N]`` bool mask redrawn."""
+        """Redraw each command with probability ``switch_prob``; returns the ``[N]`` bool mask redrawn.
+
+        Nothing is drawn (and nothing switches) while a style is forced or ``switch_prob`` is 0.
+        """
+        if self.forced is not None or self.switch_prob == 0.0:
+            return torch.zeros(self.ids.shape, dtype=torch.bool)
         redraw = torch.rand(self.ids.shape, generator=self.generator) < self.switch_prob
         if redraw.any():
             self.reset(redraw.nonzero().squeeze(-1))

@@ -147,7 +147,6 @@ class CharacterMultiStyleEnv(CharacterEnv):
         """``[C]`` the first style owning each clip (the command given by :meth:`reset_at`)."""
         self.obs_dim = self.obs_dim + self.num_styles
         self.command = StyleCommand(self.num_envs, self.num_styles, cfg.switch_prob, self.gen)
-        self.forced_style: int | None = None
 
     # --- the multi-style contract ----------------------------------------------------------
     @property
@@ -157,11 +156,7 @@ class CharacterMultiStyleEnv(CharacterEnv):
 
     def force_style(self, style: int | None) -> None:
         """Command every environment to ``style`` from now on (None: random commands again), for evaluation."""
-        if style is not None and not 0 <= style < self.num_styles:
-            raise ConfigError(f"style {style} is out of range: this environment has {self.num_styles} styles")
-        self.forced_style = style
-        if style is not None:
-            self.command.ids[:] = style
+        self.command.force(style)
 
     def sample_reference_amp_obs_styles(self, n: int) -> dict[int, torch.Tensor]:
         """``{style: [n, K * F]}`` reference windows of every style with data, at uniform clip times."""
@@ -177,8 +172,6 @@ class CharacterMultiStyleEnv(CharacterEnv):
         if ids.numel() == 0:
             return
         self.command.reset(ids)
-        if self.forced_style is not None:
-            self.command.ids[ids] = self.forced_style
         super()._reset_ids(ids)  # randomisation, action delay, and a start drawn by weight over all clips
         # Keep the parent's draw where its clip belongs to the commanded style (given that, it has the
         # style's distribution, RSI included); redraw the others from the style's own clips.
@@ -193,7 +186,7 @@ class CharacterMultiStyleEnv(CharacterEnv):
 
     def reset_at(self, clips: torch.Tensor, times: torch.Tensor) -> torch.Tensor:
         """As :meth:`CharacterEnv.reset_at`; each env is commanded the style that owns its clip (unless forced)."""
-        if self.forced_style is None:
+        if self.command.forced is None:
             self.command.ids[:] = self.clip_style[clips.long()]
         return super().reset_at(clips, times)
 
@@ -209,7 +202,7 @@ class CharacterMultiStyleEnv(CharacterEnv):
         style_ids = self.command.ids.clone()
         obs, reward, dones, extras = super().step(actions)
         extras["style_ids"] = style_ids
-        if self.mcfg.switch_prob > 0 and self.forced_style is None and self.command.step().any():
+        if self.command.step().any():
             obs[:, -self.num_styles :] = self.command.one_hot()
         return obs, reward, dones, extras
 
@@ -218,7 +211,7 @@ class CharacterMultiStyleEnv(CharacterEnv):
         """CharacterEnv's state plus the commands (their generator is the parent's ``gen``)."""
         out = super().state_dict()
         out["command_ids"] = self.command.ids.clone()
-        out["forced_style"] = torch.tensor(-1 if self.forced_style is None else self.forced_style)
+        out["forced_style"] = torch.tensor(-1 if self.command.forced is None else self.command.forced)
         return out
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
@@ -228,4 +221,4 @@ class CharacterMultiStyleEnv(CharacterEnv):
         super().load_state_dict(state)
         self.command.ids = state["command_ids"].clone()
         forced = int(state["forced_style"])
-        self.forced_style = None if forced < 0 else forced
+        self.command.forced = None if forced < 0 else forced

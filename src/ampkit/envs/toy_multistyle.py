@@ -64,15 +64,10 @@ class ToyMultiStyleEnv(ToyStyleEnv):
             if spec.has_data
         }
         self.command = StyleCommand(num_envs, self.num_styles, self.multi.switch_prob, self.gen)
-        self.forced_style: int | None = None
 
     def force_style(self, style: int | None) -> None:
         """Command every environment to ``style`` from now on (None: random commands again), for evaluation."""
-        if style is not None and not 0 <= style < self.num_styles:
-            raise ConfigError(f"style {style} is out of range: this environment has {self.num_styles} styles")
-        self.forced_style = style
-        if style is not None:
-            self.command.ids[:] = style
+        self.command.force(style)
 
     @property
     def has_data(self) -> tuple[bool, ...]:
@@ -94,8 +89,6 @@ class ToyMultiStyleEnv(ToyStyleEnv):
         if ids.shape[0] == 0:
             return
         self.command.reset(ids)
-        if self.forced_style is not None:
-            self.command.ids[ids] = self.forced_style
         super()._reset_ids(ids)  # positions, goals, clocks; history and velocities refined below
         for s, ref in self.style_refs.items():
             sub = ids[self.command.ids[ids] == s]
@@ -114,6 +107,6 @@ class ToyMultiStyleEnv(ToyStyleEnv):
         style_ids = self.command.ids.clone()
         obs, reward, dones, extras = super().step(actions)
         extras["style_ids"] = style_ids
-        if self.multi.switch_prob > 0 and self.forced_style is None and self.command.step().any():
+        if self.command.step().any():
             obs = self._obs()
         return obs, reward, dones, extras
