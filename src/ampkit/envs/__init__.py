@@ -67,14 +67,18 @@ def make_env(name: str, num_envs: int, seed: int, **overrides: Any) -> VecEnv:
         raise ConfigError(f"--env {name!r} takes no environment options (got {sorted(overrides)})")
     import dataclasses
 
-    from ampkit.envs.character_env import CharacterEnv
-    from ampkit.envs.character_multistyle import CharacterMultiStyleConfig, CharacterMultiStyleEnv
-
     names = {f.name for f in dataclasses.fields(entry.env_config)}
     bad = sorted(set(overrides) - names)
     if bad:
         raise ConfigError(f"--env {name!r} has no option(s) {bad}; choose from {sorted(names)}")
-    cfg = dataclasses.replace(entry.env_config, **overrides)
+    return _character_env(num_envs, seed, dataclasses.replace(entry.env_config, **overrides))
+
+
+def _character_env(num_envs: int, seed: int, cfg: Any) -> VecEnv:
+    """The physics environment of a character config: multi-style for a CharacterMultiStyleConfig."""
+    from ampkit.envs.character_env import CharacterEnv
+    from ampkit.envs.character_multistyle import CharacterMultiStyleConfig, CharacterMultiStyleEnv
+
     if isinstance(cfg, CharacterMultiStyleConfig):
         return CharacterMultiStyleEnv(num_envs, seed, cfg)
     return CharacterEnv(num_envs, seed, cfg)
@@ -131,9 +135,7 @@ register(
 
 def _character_entry(name: str, task: str, description: str, cfg: Any, overrides: dict[str, Any]) -> EnvEntry:
     def make(num_envs: int, seed: int) -> VecEnv:
-        from ampkit.envs.character_env import CharacterEnv
-
-        return CharacterEnv(num_envs, seed, cfg)
+        return _character_env(num_envs, seed, cfg)
 
     return EnvEntry(name, cfg.character, task, description, make, overrides, cfg)
 
@@ -231,15 +233,6 @@ def _register_robust(tasks: dict[str, Any]) -> None:
     register(_character_entry("quadruped-robust", "target heading", desc, cfg, overrides))
 
 
-def _multistyle_entry(name: str, task: str, description: str, cfg: Any, overrides: dict[str, Any]) -> EnvEntry:
-    def make(num_envs: int, seed: int) -> VecEnv:
-        from ampkit.envs.character_multistyle import CharacterMultiStyleEnv
-
-        return CharacterMultiStyleEnv(num_envs, seed, cfg)
-
-    return EnvEntry(name, cfg.character, task, description, make, overrides, cfg)
-
-
 def _register_multistyle(tasks: dict[str, Any]) -> None:
     """Multi-AMP character environments (issue 7), with the heading task's training defaults ``tasks``."""
     from ampkit.envs.character_multistyle import CharacterMultiStyleConfig, CharacterStyle
@@ -257,7 +250,7 @@ def _register_multistyle(tasks: dict[str, Any]) -> None:
         task=TaskConfig(name="heading", speed_range=(0.5, 3.5)),
     )
     desc = "humanoid with three commanded styles (walk, run, jump; one discriminator each) following target headings"
-    register(_multistyle_entry("humanoid-multistyle", "target heading", desc, humanoid, tasks))
+    register(_character_entry("humanoid-multistyle", "target heading", desc, humanoid, tasks))
     # Only laikago_walk ships: walk from the clip, plus a data-free skill (no reference, zero style
     # reward) that learns to follow the heading from the task reward alone.
     quad = CharacterMultiStyleConfig(
@@ -268,7 +261,7 @@ def _register_multistyle(tasks: dict[str, Any]) -> None:
         task=TaskConfig(name="heading", speed_range=(0.1, 0.6)),
     )
     desc = "Laikago with two commanded styles: walk (laikago_walk) and a data-free skill (task reward only)"
-    register(_multistyle_entry("quadruped-multistyle", "target heading", desc, quad, tasks))
+    register(_character_entry("quadruped-multistyle", "target heading", desc, quad, tasks))
 
 
 _register_characters()

@@ -201,8 +201,11 @@ class CharacterEnv:
 
     def targets(self, actions: torch.Tensor) -> torch.Tensor:
         """``[N, ndof]`` PD targets of ``[N, ndof]`` actions."""
-        a = actions.detach().float().clamp(-self.cfg.action_clip, self.cfg.action_clip)
-        return self.action_offset + self.cfg.action_scale * a
+        return self.action_offset + self.cfg.action_scale * self.clamped(actions)
+
+    def clamped(self, actions: torch.Tensor) -> torch.Tensor:
+        """``[N, ndof]`` actions as the environment applies them: detached, float, within ``action_clip``."""
+        return actions.detach().float().clamp(-self.cfg.action_clip, self.cfg.action_clip)
 
     # --- episodes --------------------------------------------------------------------------
     def reset_to(self, ids: torch.Tensor, clips: torch.Tensor, times: torch.Tensor) -> None:
@@ -306,10 +309,9 @@ class CharacterEnv:
         reset state's after a reset).
         """
         s = self.cfg.safety or SafetyRewardConfig()
-        a = actions.detach().float().clamp(-self.cfg.action_clip, self.cfg.action_clip)
         return {
             "torque": torque_penalty(readouts.joint_torque),
-            "action_rate": action_rate_penalty(a, self.prev_actions),
+            "action_rate": action_rate_penalty(self.clamped(actions), self.prev_actions),
             "foot_impact": foot_impact_penalty(readouts.foot_normal_force, self.prev_foot_force),
             "stumble": stumble_penalty(readouts.foot_force, s.stumble_ratio),
             "foot_clearance": foot_clearance_penalty(readouts.foot_height, readouts.foot_speed, s.clearance_height),
@@ -324,7 +326,7 @@ class CharacterEnv:
         reward, _ = safety_reward(terms, self.cfg.safety)
         extras.update({f"safety/{k}": v.mean() for k, v in terms.items()})
         extras["safety/reward"] = reward.mean()
-        self.prev_actions = actions.detach().float().clamp(-self.cfg.action_clip, self.cfg.action_clip)
+        self.prev_actions = self.clamped(actions)
         self.prev_foot_force = readouts.foot_normal_force.clone()
         return reward
 
