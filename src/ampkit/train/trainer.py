@@ -86,6 +86,13 @@ def load_env_state(env: VecEnv, state: dict[str, Any]) -> None:
             setattr(env, k, v.clone())
 
 
+def add_safety_terms(sums: dict[str, float], extras: dict[str, Any]) -> None:
+    """Add one step's ``safety/*`` means from an env's ``extras`` into ``sums`` (in place)."""
+    for k, v in extras.items():
+        if k.startswith("safety/"):
+            sums[k] = sums.get(k, 0.0) + float(v)
+
+
 class Trainer:
     """AMP (or, with ``amp.enabled=False``, task-only) PPO on one registered environment."""
 
@@ -141,9 +148,7 @@ class Trainer:
             next_obs, task_r, dones, extras = env.step(actions)
             if "style_ids" in extras:
                 self.style_ids[t] = extras["style_ids"]
-            for k, v in extras.items():
-                if k.startswith("safety/"):
-                    logged[k] = logged.get(k, 0.0) + float(v)
+            add_safety_terms(logged, extras)
             next_values = self.policy.value(extras["terminal_obs"])
             terminated = dones & ~extras["time_outs"]
             st.add(
@@ -441,9 +446,7 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
         actions, _, _ = policy.act(obs, deterministic=True)
         obs, r, dones, extras = env.step(actions)
         amp.append(extras["amp_obs"])
-        for k, v in extras.items():
-            if k.startswith("safety/"):
-                safety[k] = safety.get(k, 0.0) + float(v) / num_steps
+        add_safety_terms(safety, extras)
         total_r += float(r.sum())
         ep_r += r
         ep_l += 1
@@ -463,5 +466,5 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
         "fall_rate": float(torch.cat(ended_early).float().mean()) if ln.numel() else float("nan"),
         "task_reward_per_step": total_r / (num_steps * n),
         "episodes": int(ret.numel()),
-        **safety,
+        **{k: v / num_steps for k, v in safety.items()},
     }
