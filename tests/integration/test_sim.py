@@ -210,12 +210,13 @@ def test_random_actions_laikago() -> None:
     assert failed == 0
 
 
-def _random_drops(ball_actuator: str, sim_hz: float) -> int:
+def _random_drops(ball_actuator: str, sim_hz: float, armature: float = 0.01) -> int:
     """20 reference poses from all humanoid clips, lifted 0.3 m and spun, under random targets for 3 s."""
     from ampkit.characters.mjcf import MJCFConfig
     from ampkit.motion.clip import shipped_clips
 
-    sim = BatchSim("humanoid", 20, 30, sim_hz, threads=0, mjcf=MJCFConfig(ball_actuator=ball_actuator))
+    mjcf = MJCFConfig(ball_actuator=ball_actuator, armature=armature)
+    sim = BatchSim("humanoid", 20, 30, sim_hz, threads=0, mjcf=mjcf)
     lib = MotionLibrary([n for n in shipped_clips() if n.startswith("humanoid3d_")])
     g = torch.Generator().manual_seed(0)
     ids = lib.sample_clips(sim.num_envs, g)
@@ -232,11 +233,15 @@ def _random_drops(ball_actuator: str, sim_hz: float) -> int:
 
 @pytest.mark.parametrize("ball_actuator", ["orientation", "position3"])
 def test_pd_servos_stable_at_600hz_and_blow_up_at_120hz(ball_actuator, tmp_path, monkeypatch) -> None:
-    """Measured: both ball-joint servos survive random drops at 1/600 s; at 1/120 s every drop blows up
-    (the explicit stiffness term of the light feet), and the blow-ups are caught and reset."""
+    """Measured: both ball-joint servos survive random drops at 1/600 s. At 1/120 s the default
+    armature (0.01 kg m^2) keeps the orientation servo stable (0 of 20 blow up), while without it, or
+    with three exp-map position servos, most drops blow up (the explicit stiffness term of the
+    light feet); the blow-ups are caught and reset."""
     monkeypatch.chdir(tmp_path)
     assert _random_drops(ball_actuator, 600) == 0
-    assert _random_drops(ball_actuator, 120) >= 10
+    assert _random_drops(ball_actuator, 120, armature=0.0) >= 10
+    at_120 = _random_drops(ball_actuator, 120)
+    assert at_120 == 0 if ball_actuator == "orientation" else at_120 >= 10
 
 
 def test_config_errors_name_the_field() -> None:

@@ -74,3 +74,37 @@ def test_tracking_walk_under_5cm_and_report() -> None:
     assert mean[0] < 0.05, f"walk tracking error {100 * mean[0]:.2f} cm >= 5 cm"
     # Not a loose pass: the error is measured, it is not zero (the servos lag the reference).
     assert mean[0] > 0.005
+
+
+def _speed_rms(armature: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per-DoF joint speed rms (rad/s) of walk replayed through the PD targets from 64 RSI states, and the clip's."""
+    from ampkit.characters.mjcf import MJCFConfig
+
+    lib = MotionLibrary(["humanoid3d_walk"])
+    sim = BatchSim("humanoid", 64, 30, 600, threads=1, mjcf=MJCFConfig(armature=armature))
+    gen = torch.Generator().manual_seed(1)
+    clips = lib.sample_clips(64, gen)
+    t = lib.sample_times(clips, gen)
+    sim.set_state(lib.sample(clips, t))
+    sim_sq, ref_sq = torch.zeros(sim.num_dof), torch.zeros(sim.num_dof)
+    for _ in range(8):
+        t = t + sim.control_dt
+        ref = lib.sample(clips, t)
+        sim_sq += sim.step(ref.dof_pos).state.dof_vel.double().square().mean(dim=0) / 8
+        ref_sq += ref.dof_vel.double().square().mean(dim=0) / 8
+    return sim_sq.sqrt().numpy(), ref_sq.sqrt().numpy()
+
+
+def test_joint_speeds_do_not_chatter() -> None:
+    """With the default armature, no DoF moves much faster than the clip; without it the feet chatter.
+
+    Measured: without armature the fastest DoF (an ankle) runs at ~15 rad/s rms against ~1.4 in the
+    clip, a difference a discriminator separates perfectly; with 0.01 kg m^2 every DoF is below
+    twice the clip's speed plus 0.5 rad/s.
+    """
+    sim_rms, ref_rms = _speed_rms(armature=0.01)
+    ratio = sim_rms / (2.0 * ref_rms + 0.5)
+    worst = int(ratio.argmax())
+    assert ratio.max() < 1.0, f"DoF {worst} at {sim_rms[worst]:.2f} rad/s rms (clip {ref_rms[worst]:.2f})"
+    chatter, ref0 = _speed_rms(armature=0.0)
+    assert (chatter / (2.0 * ref0 + 0.5)).max() > 3.0  # the failure this default prevents is real

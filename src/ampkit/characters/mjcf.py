@@ -54,8 +54,12 @@ class MJCFConfig:
     """Lower bound on each body's mass in kg (MuJoCo rejects moving bodies with mass below mjMINVAL)."""
     min_inertia: float = 1e-6
     """Lower bound on each principal moment of inertia in kg m^2."""
-    armature: float = 0.0
-    """Rotor inertia added to every joint DoF, kg m^2."""
+    armature: float = 0.01
+    """Rotor inertia added to every joint DoF, kg m^2. Without it the light bodies (feet, hands)
+    chatter under MuJoCo's ``orientation`` servo: humanoid walk replayed through the PD targets gives
+    ankle speeds of 15.5 rad/s rms against 1.4 in the clip (shoulders 5.0 against 1.0) at 1/600 s,
+    which a discriminator spots at once; 0.01 brings them to 0.75 and 0.77, with the same 4.7 cm
+    pose error (``tests/integration/test_tracking.py``). 0 turns it off."""
     contact_sensors: bool = True
     """Add one sensor per body that counts its contacts with the floor."""
     foot_force_sensors: bool = False
