@@ -110,3 +110,27 @@ def test_state_dict_resumes_the_simulation_exactly():
         ob, rb, db, xb = b.step(act)
         assert torch.equal(oa, ob) and torch.equal(da, db) and torch.equal(xa["amp_obs"], xb["amp_obs"])
     assert torch.equal(a.sample_reference_amp_obs(8), b.sample_reference_amp_obs(8))
+
+
+def test_trainer_masks_the_constant_neck_of_walk_and_run_only():
+    """humanoid3d_walk never moves its neck; the discriminators of walk and run drop those features, jump's keep them.
+
+    Per frame: feature 2 (a root-rotation component that no clip varies), the neck's 6D rotation
+    (19-24) and its angular velocity (68-70); two frames per window.
+    """
+    from ampkit.train.config import TrainConfig, with_overrides
+    from ampkit.train.trainer import Trainer
+
+    F = amp_feature_dim(get_env("humanoid-imitate").make(1, 0).spec)  # type: ignore[attr-defined]
+    frame = [2, 19, 20, 21, 22, 23, 24, 68, 69, 70]
+    defaults = get_env("humanoid-imitate").config_overrides
+    cfg = with_overrides(TrainConfig(env="humanoid-imitate"), {**defaults, "num_envs": 2})
+    tr = Trainer(cfg)
+    assert tr.disc is not None and tr.masked_features == 20
+    assert torch.nonzero(tr.disc.feature_mask == 0).squeeze(-1).tolist() == frame + [F + i for i in frame]
+    ms = Trainer(with_overrides(cfg, {"env": "humanoid-multistyle"}))
+    assert ms.multi is not None
+    masked = [int((ms.multi.disc(s).feature_mask == 0).sum()) for s in range(3)]  # type: ignore[union-attr]
+    assert masked == [20, 20, 2]  # walk, run, jump
+    off = with_overrides(cfg, {"amp.mask_constant_features": False})
+    assert Trainer(off).disc.feature_mask.min() == 1.0  # type: ignore[union-attr]

@@ -88,3 +88,29 @@ def test_discriminator_shapes_and_normaliser_in_state_dict():
     assert d.logit_weight().shape == (1, 4)
     assert len(d.weights()) == 3
     assert {"normalizer.mean", "normalizer.var", "normalizer.count"} <= set(d.state_dict())
+
+
+def test_constant_reference_features_are_masked_out():
+    """A feature the reference never varies is zeroed: D ignores it and the penalty sees no gradient there."""
+    d = _disc()
+    g = torch.Generator().manual_seed(0)
+    ref = torch.randn(512, 3, generator=g)
+    ref[:, 1] = 0.25  # constant in every reference window
+    assert d.mask_constant_features(ref) == 1
+    assert d.feature_mask.tolist() == [1.0, 0.0, 1.0]
+    d.normalizer.update(torch.cat((ref, torch.randn(512, 3, generator=g))))
+    x = torch.randn(8, 3, generator=g)
+    y = x.clone()
+    y[:, 1] += 5.0  # the policy "jitters" in the constant feature
+    assert torch.equal(d(x), d(y))
+    z = d.normalize(x).requires_grad_(True)
+    (grad,) = torch.autograd.grad(d.logits_from_normalized(z).sum(), z)
+    assert grad[:, 1].abs().max() > 0  # the network itself could use it ...
+    x.requires_grad_(True)
+    (raw_grad,) = torch.autograd.grad(d(x).sum(), x)
+    assert torch.equal(raw_grad[:, 1], torch.zeros(8))  # ... but the masked input carries none
+    assert raw_grad[:, [0, 2]].abs().min() > 0
+    # The mask is a buffer: saved and restored with the discriminator.
+    e = _disc(seed=1)
+    e.load_state_dict(d.state_dict())
+    assert e.feature_mask.tolist() == [1.0, 0.0, 1.0]

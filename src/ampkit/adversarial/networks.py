@@ -26,7 +26,10 @@ class Discriminator(nn.Module):
 
     The normaliser is part of the module so its statistics are saved with it. Penalties that
     need the normalised inputs call :meth:`normalize` and :meth:`logits_from_normalized`.
+    Features that never vary in the reference can be switched off (:meth:`mask_constant_features`).
     """
+
+    feature_mask: torch.Tensor
 
     def __init__(self, input_dim: int, hidden: Sequence[int] = (1024, 512), init_output_scale: float = 1.0) -> None:
         """Build the network.
@@ -44,10 +47,23 @@ class Discriminator(nn.Module):
         self.logit = nn.Linear(width, 1)
         nn.init.uniform_(self.logit.weight, -init_output_scale, init_output_scale)
         nn.init.zeros_(self.logit.bias)
+        self.register_buffer("feature_mask", torch.ones(input_dim))
+
+    def mask_constant_features(self, reference: torch.Tensor, tol: float = 1e-4) -> int:
+        """Zero every feature whose standard deviation over ``reference [B, D]`` windows is below ``tol``.
+
+        A feature the clips never vary (the neck of ``humanoid3d_walk``: its rotation and speed are
+        constant) teaches nothing about style, yet any simulated motion in it separates policy from
+        reference perfectly, and the gradient penalty on real samples cannot stop that: the
+        reference has no spread there for it to act on. Returns how many features were masked.
+        """
+        keep = reference.detach().double().std(dim=0) >= tol
+        self.feature_mask.copy_(keep.to(self.feature_mask.dtype))
+        return int((~keep).sum())
 
     def normalize(self, x: torch.Tensor) -> torch.Tensor:
-        """``[B, D]`` raw features -> ``[B, D]`` normalised features."""
-        return self.normalizer(x)
+        """``[B, D]`` raw features -> ``[B, D]`` normalised features (masked features are 0)."""
+        return self.normalizer(x) * self.feature_mask.to(x.dtype)
 
     def logits_from_normalized(self, z: torch.Tensor) -> torch.Tensor:
         """``[B, D]`` normalised features -> ``[B]`` logits."""

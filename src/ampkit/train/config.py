@@ -101,6 +101,10 @@ class AMPConfig:
     """Entries in the replay buffer of policy features."""
     replay_fraction: float = 0.5
     """Fraction of each fake batch drawn from the replay buffer (the rest from the fresh rollout)."""
+    mask_constant_features: bool = True
+    """Leave out of the discriminator every feature that the reference clips never vary (std < 1e-4 over
+    4096 windows; e.g. the neck in walk and run): simulated jitter there tells policy from reference
+    perfectly and carries no style."""
 
     def __post_init__(self) -> None:
         _check(self.loss in DISC_LOSSES, "amp.loss", f"use one of {DISC_LOSSES}")

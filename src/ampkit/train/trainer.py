@@ -120,6 +120,7 @@ class Trainer:
             self.disc = Discriminator(e.amp_obs_dim, cfg.amp.hidden)
             self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.amp.learning_rate)
             self.replay = FeatureReplayBuffer(cfg.amp.replay_capacity, e.amp_obs_dim)
+        self.masked_features = self._mask_constant_features() if cfg.amp.mask_constant_features else 0
         self.storage = RolloutStorage(cfg.rollout_steps, e.num_envs, e.obs_dim, e.action_dim, e.amp_obs_dim)
         p = cfg.ppo
         self.hp = PPOHyper(
@@ -133,6 +134,15 @@ class Trainer:
         self.steps = 0
         self.iteration = 0
         self._stop = False
+
+    def _mask_constant_features(self, n: int = 4096) -> int:
+        """Switch off, in every discriminator, the features its reference never varies; how many (summed)."""
+        if self.disc is not None:
+            return self.disc.mask_constant_features(self.env.sample_reference_amp_obs(n))
+        if self.multi is None:
+            return 0
+        real = self.env.sample_reference_amp_obs_styles(n)  # type: ignore[attr-defined]
+        return sum(d.mask_constant_features(real[s]) for s in real if (d := self.multi.disc(s)) is not None)
 
     # --- phases ----------------------------------------------------------------------------
     @torch.no_grad()
