@@ -63,7 +63,7 @@ def test_low_friction_lets_the_stance_foot_slide():
     assert slide[0] > 2.5 * slide[1], slide
 
 
-def test_stronger_gains_move_the_joints_further_toward_a_step_target():
+def test_stronger_gains_hold_a_step_target_closer():
     sim = make_sim(2)
     p = sample_parameters(DomainRandomizationConfig(pd_gain_scale=Range(0.1, 0.1)), 2, sim.skeleton.num_bodies)
     p.pd_gain_scale[1] = 1.0
@@ -72,8 +72,8 @@ def test_stronger_gains_move_the_joints_further_toward_a_step_target():
     state.dof_vel[:] = 0.0
     sim.set_state(state)
     start = sim.get_state().dof_pos.clone()
-    for _ in range(3):  # 0.1 s toward targets 0.3 rad away
+    for _ in range(10):  # 1/3 s toward targets 0.3 rad away
         step = sim.step(start + 0.3)
-    progress = (step.state.dof_pos - start).abs().mean(-1)
-    # Measured: 0.15 rad at 10% gains against 0.24 rad at full gains.
-    assert progress[1] > 1.3 * progress[0], progress
+    err = (step.state.dof_pos - start - 0.3).abs().mean(-1)
+    # Measured (armature 0.01): 0.111 rad off at 10% gains against 0.017 rad at full gains.
+    assert err[1] < 0.05 and err[0] > 3.0 * err[1], err
