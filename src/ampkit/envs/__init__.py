@@ -156,6 +156,10 @@ def _register_characters() -> None:
     #   episodes lengthened at all in 3 minutes (23 -> 25.5 steps at 350k env steps; fixed std 0.055
     #   with gamma 0.95 stayed at ~24.7); gradient penalty 10 and half as many disc updates, since the
     #   discriminator reached ~1.0 real / 0.97 fake accuracy within 20 iterations either way.
+    # - after the armature fix (MJCFConfig.armature; the feet had chattered at ~15 rad/s), a learned std
+    #   from 0.1 rather than 0.2: mean training episode 56.9 steps at 0.7M env steps against 47.3 (one
+    #   seed each). Before the fix, lr 3e-4 with the adaptive-KL step, or 8 epochs x 8 minibatches, were
+    #   within noise of these settings; after it, a std floor of 0.05 in the discriminator's normaliser was.
     # The paper's sizes ([1024, 512], 4096 envs, fixed std 0.055, step 2e-5) are the `paper` preset.
     base = {
         "total_steps": 20_000_000,
@@ -171,7 +175,7 @@ def _register_characters() -> None:
         "ppo.value_clip": None,
         "ppo.epochs": 4,
         "ppo.minibatches": 4,
-        "ppo.init_log_std": -1.6,
+        "ppo.init_log_std": -2.3,
         "ppo.learn_std": True,
         "amp.hidden": (256, 128),
         "amp.learning_rate": 1e-4,
