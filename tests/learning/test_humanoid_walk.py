@@ -4,10 +4,10 @@ Slow (120 iterations, ~490k env steps, about 3 minutes on 2 idle cores):
 ``pytest -m slow tests/learning/test_humanoid_walk.py -s``. The budget is in iterations, not
 seconds, so that a loaded machine makes the test slower, not different.
 
-Measured (seed 0, benchmarks/results_humanoid.md, 60-minute run): episode length 21.9 over
-iterations 0-9 -> 25.7 over iterations 100-109; style reward 0.64 at the start (an untrained
-discriminator scores everything alike), 0.26-0.28 over iterations 20-39 once it separates
-policy from reference, back to 0.32 by iterations 90-109 as the policy's motion moves closer.
+Measured (seed 0, 2026-12-15, after the armature fix): episode length 30.8 over iterations
+0-9 -> 55.1 over iterations 110-119; style reward 0.442 over iterations 20-39 (after the
+discriminator's warm-up) -> 0.505 over the last 10. Before the fix (feet chattering) the same
+test measured 21.9 -> 25.7 steps.
 """
 
 import pytest
@@ -37,5 +37,5 @@ def test_humanoid_walk_learns_to_stay_up():
     start_style, end_style = _mean("reward/style", history[20:40]), _mean("reward/style", history[-10:])
     print(f"\nepisode length {start_len:.2f} -> {end_len:.2f}; style reward {start_style:.3f} -> {end_style:.3f}")
     # Noise: a mean over 10 iterations of ~150 finished episodes each moves by ~0.2 steps.
-    assert end_len >= start_len + 2.0
+    assert end_len >= start_len + 10.0
     assert end_style >= start_style + 0.02
