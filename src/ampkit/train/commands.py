@@ -77,6 +77,9 @@ def train(
         cfg = make_config(env, steps, seed, preset, **extra)
         out = run_dir if run_dir is not None else Path("runs") / env
         trainer = Trainer(cfg, out)
+    if trainer.masked_features:
+        n = trainer.masked_features
+        print(f"discriminator: {n} features that the reference never varies are left out (amp.mask_constant_features)")
     stats = trainer.train(progress=progress)
     line = f"trained {trainer.steps} steps on {env}: style distance {stats.get('eval/style_distance', math.nan):.3f}"
     if "episode/length" in stats:
