@@ -18,42 +18,30 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import torch
 
-from ampkit.characters import get_character
 from ampkit.characters.mjcf import MJCFConfig
-from ampkit.features import amp_features, library_windows
 from ampkit.motion.library import MotionLibrary
 from ampkit.sim import BatchSim
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "integration"))
-from test_tracking import CLIPS, _track  # noqa: E402  (the tracking replay, one implementation)
+from test_tracking import CLIPS, _track, replay_from_rsi  # noqa: E402  (the replays, one implementation each)
 
-# Velocity block of one AMP frame (after height 1, rotation 6, velocities 6, joint rotations 52).
-JOINTS = {"neck": slice(68, 71), "hip": slice(71, 74), "knee": slice(74, 75), "ankle": slice(75, 78),
-          "shoulder": slice(78, 81), "elbow": slice(81, 82)}  # fmt: skip
+# The humanoid's DoFs of each right-side joint (chest 0-2, then neck, right hip, knee, ankle, shoulder, elbow).
+JOINTS = {"neck": slice(3, 6), "hip": slice(6, 9), "knee": slice(9, 10), "ankle": slice(10, 13),
+          "shoulder": slice(13, 16), "elbow": slice(16, 17)}  # fmt: skip
 
 
-def chatter(armature: float, sim_hz: float, n: int = 64) -> tuple[dict[str, tuple[float, float]], float]:
-    """``({joint: (sim rms, clip rms)}, mean body position error in m)`` over 8 control steps (right side)."""
-    lib, spec = MotionLibrary(["humanoid3d_walk"]), get_character("humanoid")
-    sim = BatchSim("humanoid", n, 30.0, sim_hz, 1, mjcf=MJCFConfig(armature=armature))
-    gen = torch.Generator().manual_seed(1)
-    clips = lib.sample_clips(n, gen)
-    t = lib.sample_times(clips, gen)
-    sim.set_state(lib.sample(clips, t))
-    sq = {k: [0.0, 0.0] for k in JOINTS}
-    err = 0.0
-    for _ in range(8):
-        t = t + 1 / 30
-        ref = lib.sample(clips, t)
-        state = sim.step(ref.dof_pos.float()).state
-        f, fr = amp_features(state, spec), library_windows(lib, spec, clips, t, 1, 1 / 30).reshape(n, -1)
-        for k, s in JOINTS.items():
-            sq[k][0] += f[:, s].square().mean().item() / 8
-            sq[k][1] += fr[:, s].square().mean().item() / 8
-        err += (state.body_pos - ref.body_pos.float()).norm(dim=-1).mean().item() / 8
-    return {k: (a**0.5, b**0.5) for k, (a, b) in sq.items()}, err
+def rms(x: np.ndarray) -> float:
+    """Root mean square of ``x``."""
+    return float(np.sqrt(np.mean(x**2)))
+
+
+def chatter(armature: float, sim_hz: float) -> tuple[dict[str, tuple[float, float]], float]:
+    """``({joint: (sim rms, clip rms)}, mean body position error in m)`` of :func:`replay_from_rsi`."""
+    sim_rms, ref_rms, err = replay_from_rsi(armature, sim_hz)
+    return {k: (rms(sim_rms[s]), rms(ref_rms[s])) for k, s in JOINTS.items()}, err
 
 
 def main() -> None:

@@ -76,23 +76,29 @@ def test_tracking_walk_under_5cm_and_report() -> None:
     assert mean[0] > 0.005
 
 
-def _speed_rms(armature: float) -> tuple[np.ndarray, np.ndarray]:
-    """Per-DoF joint speed rms (rad/s) of walk replayed through the PD targets from 64 RSI states, and the clip's."""
+def replay_from_rsi(armature: float, sim_hz: float = 600.0, n: int = 64) -> tuple[np.ndarray, np.ndarray, float]:
+    """Walk from ``n`` RSI states stepped 8 control steps toward the clip's next poses.
+
+    Returns ``(sim rms [ndof], clip rms [ndof], body error)``: per-DoF joint speed rms (rad/s) of the
+    simulation and of the clip at the same times, and the mean body position error (m).
+    """
     from ampkit.characters.mjcf import MJCFConfig
 
     lib = MotionLibrary(["humanoid3d_walk"])
-    sim = BatchSim("humanoid", 64, 30, 600, threads=1, mjcf=MJCFConfig(armature=armature))
+    sim = BatchSim("humanoid", n, 30, sim_hz, threads=1, mjcf=MJCFConfig(armature=armature))
     gen = torch.Generator().manual_seed(1)
-    clips = lib.sample_clips(64, gen)
+    clips = lib.sample_clips(n, gen)
     t = lib.sample_times(clips, gen)
     sim.set_state(lib.sample(clips, t))
-    sim_sq, ref_sq = torch.zeros(sim.num_dof), torch.zeros(sim.num_dof)
+    sim_sq, ref_sq, err = torch.zeros(sim.num_dof), torch.zeros(sim.num_dof), 0.0
     for _ in range(8):
         t = t + sim.control_dt
         ref = lib.sample(clips, t)
-        sim_sq += sim.step(ref.dof_pos).state.dof_vel.double().square().mean(dim=0) / 8
+        state = sim.step(ref.dof_pos).state
+        sim_sq += state.dof_vel.double().square().mean(dim=0) / 8
         ref_sq += ref.dof_vel.double().square().mean(dim=0) / 8
-    return sim_sq.sqrt().numpy(), ref_sq.sqrt().numpy()
+        err += float((state.body_pos - ref.body_pos).norm(dim=-1).mean()) / 8
+    return sim_sq.sqrt().numpy(), ref_sq.sqrt().numpy(), err
 
 
 def test_joint_speeds_do_not_chatter() -> None:
@@ -102,9 +108,9 @@ def test_joint_speeds_do_not_chatter() -> None:
     clip, a difference a discriminator separates perfectly; with 0.01 kg m^2 every DoF is below
     twice the clip's speed plus 0.5 rad/s.
     """
-    sim_rms, ref_rms = _speed_rms(armature=0.01)
+    sim_rms, ref_rms, _ = replay_from_rsi(armature=0.01)
     ratio = sim_rms / (2.0 * ref_rms + 0.5)
     worst = int(ratio.argmax())
     assert ratio.max() < 1.0, f"DoF {worst} at {sim_rms[worst]:.2f} rad/s rms (clip {ref_rms[worst]:.2f})"
-    chatter, ref0 = _speed_rms(armature=0.0)
+    chatter, ref0, _ = replay_from_rsi(armature=0.0)
     assert (chatter / (2.0 * ref0 + 0.5)).max() > 3.0  # the failure this default prevents is real
