@@ -37,6 +37,29 @@ def amp_feature_dim(spec: CharacterSpec) -> int:
     return 13 + 6 * len(balls) + len(hinges) + spec.skeleton().num_dof + 3 * len(keys)
 
 
+def amp_feature_groups(spec: CharacterSpec, num_frames: int = 1) -> dict[str, torch.Tensor]:
+    """Indices of each feature group in a window of ``num_frames`` frames of :func:`amp_features`.
+
+    Groups: ``root`` (height, 6D rotation, linear and angular velocity: 13 per frame),
+    ``joint_rot`` (6 per ball joint, 1 per hinge), ``joint_vel`` (ndof) and ``end_effectors``
+    (3 per key body). A window is ``[f_t, f_{t-1}, ...]`` flattened, so each group's indices
+    repeat with stride ``F = amp_feature_dim(spec)``.
+
+    Returns:
+        ``{group: [num_frames * n_group] long indices}``, together a partition of ``range(K * F)``.
+    """
+    balls, hinges, keys = _layout(spec)
+    sizes = {"root": 13, "joint_rot": 6 * len(balls) + len(hinges), "joint_vel": spec.skeleton().num_dof,
+             "end_effectors": 3 * len(keys)}  # fmt: skip
+    f = amp_feature_dim(spec)
+    out, start = {}, 0
+    for name, n in sizes.items():
+        one = torch.arange(start, start + n)
+        out[name] = (one[None, :] + f * torch.arange(num_frames)[:, None]).reshape(-1)
+        start += n
+    return out
+
+
 def amp_features(state: BodyState, spec: CharacterSpec, global_obs: bool = False) -> torch.Tensor:
     """One frame of AMP features per character.
 

@@ -32,7 +32,7 @@ def test_train_then_eval_json(tmp_path, capsys):
     assert state["steps"] == 4096 and "disc" in state and "normalizer.mean" in state["disc"]
     line = json.loads((run / "metrics.jsonl").read_text().splitlines()[-1])
     for key in ("perf/steps_per_s", "reward/task", "reward/style", "disc/acc_real", "disc/acc_fake",
-                "eval/style_distance"):
+                "train/style_distance"):
         assert key in line
     capsys.readouterr()
     assert cli.main(["eval", str(run), "--json", "--num-envs", "8"]) == 0

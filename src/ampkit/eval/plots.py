@@ -26,7 +26,9 @@ PANELS: tuple[tuple[str, str, Callable[[str], bool]], ...] = (
     ("rewards", "reward per step", lambda k: "reward" in k),
     ("discriminator accuracy", "accuracy", lambda k: "acc" in k and "disc" in k),
     ("pose error (DTW)", "metres", lambda k: "pose" in k or "dtw" in k or "mpjpe" in k),
-    ("style distance (Fréchet)", "distance", lambda k: "style_distance" in k),
+    ("travel and tempo (ratio to the clip)", "ratio", lambda k: k.endswith(("speed_ratio", "cadence_ratio"))),
+    ("style distance (Fréchet)", "distance", lambda k: "style_distance" in k and "style_distance/" not in k),
+    ("foot skate", "m/s", lambda k: "foot_skate" in k),
     ("episodes", "value", lambda k: k.startswith("episode") or "fall_rate" in k or "task_return" in k),
 )
 

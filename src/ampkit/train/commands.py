@@ -97,21 +97,35 @@ def eval(
     num_envs: int | None = None,
     seed: int = 12345,
     seconds: float = 10.0,
+    phases: int = 4,
+    rsi: int = 4,
+    classifier: bool = True,
     record: Path | None = None,
 ) -> int:
-    """Evaluate a trained run's deterministic policy: pose error (DTW), fall rate, style distance, task return.
+    """Evaluate a trained run's deterministic policy.
+
+    Character environments: deterministic episodes of --seconds from --phases evenly spaced clip
+    phases and --rsi random ones per clip, early termination off; their pose error (DTW), speed
+    ratio, cadence ratio, foot skate, penetration, jerk (each beside the clip's own value and with
+    its spread over episodes), fall rate, the style distance on their windows beside its noise
+    floor, per feature group, and a held-out classifier's AUC. Every environment: the task return
+    and episode length of deterministic episodes from the environment's own resets.
 
     Args:
         run_dir: a directory written by `ampkit train`.
         json_out: print one JSON object instead of a table.
-        steps: control steps per environment (default: two episode lengths).
-        num_envs: environments to evaluate in parallel (default 64; 16 for character environments).
-        seed: seed of the evaluation environments.
-        seconds: length of the episode from each clip's start used for the DTW pose error (character envs).
-        record: write that episode of the first clip to this .npz (ampkit's clip format: it loads as a clip).
+        steps: control steps per environment of the reset-based evaluation (default: two episode lengths).
+        num_envs: environments of the reset-based evaluation (default 64; 16 for character environments).
+        seed: seed of the evaluation environments, phases and reference samples.
+        seconds: length of each deterministic phase episode (character envs).
+        phases: evenly spaced clip phases per clip (character envs).
+        rsi: random clip phases per clip (character envs).
+        classifier: also fit the held-out policy-vs-reference classifier (its AUC; a few seconds).
+        record: write the episode from the first clip's start to this .npz (ampkit's clip format).
     """
     from ampkit.envs import get_env
     from ampkit.errors import ConfigError
+    from ampkit.eval.character_eval import EvalConfig
     from ampkit.train.rollout import load_run_policy
     from ampkit.train.trainer import evaluate_policy, make_eval_env
 
@@ -124,7 +138,10 @@ def eval(
     result: dict[str, Any] = {"env": cfg.env, "steps_trained": int(state["steps"]), "amp": cfg.amp.enabled}
     result.update(evaluate_policy(policy, env, steps))
     if character:
-        result.update(character_metrics(cfg, policy, seconds, seed, record))
+        result["reset_fall_rate"] = result.pop("fall_rate")
+        result["reset_style_distance"] = result.pop("style_distance")
+        ecfg = EvalConfig(seconds=seconds, phases=phases, rsi=rsi, seed=seed, classifier=classifier)
+        result.update(character_metrics(cfg, policy, ecfg, record))
     if hasattr(env, "force_style"):  # multi-style: per-command fidelity and an independent classifier
         from ampkit.eval.multistyle import multi_style_metrics
 
@@ -132,43 +149,47 @@ def eval(
     if json_out:
         print(json.dumps(result))
     else:
-        from rich.console import Console
-        from rich.table import Table
-
-        table = Table(title=f"eval {run_dir}")
-        table.add_column("metric")
-        table.add_column("value", justify="right")
-        for k, v in result.items():
-            table.add_row(k, f"{v:.4f}" if isinstance(v, float) else str(v))  # matrices print as nested lists
-        Console().print(table)
+        print_eval_table(run_dir, result)
     return 0
 
 
-def character_metrics(
-    cfg: TrainConfig, policy: Any, seconds: float, seed: int, record: Path | None = None
-) -> dict[str, Any]:
-    """DTW pose error (mean over the run's clips) of deterministic episodes from each clip's start.
+def print_eval_table(run_dir: Path, result: dict[str, Any]) -> None:
+    """The evaluation as a rich table: headline numbers beside the clip's, then the rest and the flags."""
+    from rich.console import Console
+    from rich.table import Table
 
-    ``record`` saves the first clip's episode as an npz clip.
-    """
+    table = Table(title=f"eval {run_dir}")
+    for col in ("metric", "policy", "spread", "clip"):
+        table.add_column(col, justify="left" if col == "metric" else "right")
+
+    def f(v: Any) -> str:
+        return f"{v:.4f}" if isinstance(v, float) else str(v)
+
+    for k, v in result.items():
+        if k.endswith("_std") or k.startswith("ref_") or isinstance(v, dict) or k == "flags":
+            continue
+        ref = result.get(f"ref_{k}", "")
+        table.add_row(k, f(v), f(result.get(f"{k}_std", "")), f(ref))
+    for k, v in result.items():
+        if isinstance(v, dict):
+            table.add_row(k, ", ".join(f"{a}: {f(b)}" for a, b in v.items() if not isinstance(b, dict)), "", "")
+    console = Console()
+    console.print(table)
+    for flag in result.get("flags", []):
+        console.print(f"[bold yellow]flag:[/] {flag}")
+
+
+def character_metrics(cfg: TrainConfig, policy: Any, ecfg: Any, record: Path | None = None) -> dict[str, Any]:
+    """:func:`ampkit.train.rollout.evaluate_run`; ``record`` saves the first clip's episode from t = 0 as a clip."""
     from ampkit.motion.formats.npz import save_npz
-    from ampkit.train.rollout import character_env_for, episode_arrays, episode_pose_error, run_episode
+    from ampkit.train.rollout import character_env_for, episode_arrays, evaluate_run, run_episode
 
-    probe = character_env_for(cfg, 1, seed)
-    errors, falls = [], []
-    for c in range(probe.lib.num_clips):
-        ep = run_episode(policy, cfg, seconds, clip=c, seed=seed)
-        errors.append(episode_pose_error(ep, probe.spec.heading_offset))
-        falls.append(ep.fell)
-        if c == 0 and record is not None:
-            skel = probe.sim.skeleton
-            save_npz(record, **episode_arrays(ep, list(skel.dof_joint_names), list(skel.body_names)))
-    out: dict[str, Any] = {
-        "pose_error_dtw": float(sum(errors) / len(errors)),
-        "fell_from_clip_start": float(sum(falls) / len(falls)),
-        "dtw_seconds": seconds,
-    }
+    out = evaluate_run(policy, cfg, ecfg)
     if record is not None:
+        probe = character_env_for(cfg, 1, ecfg.seed)
+        ep = run_episode(policy, cfg, ecfg.seconds, clip=0, seed=ecfg.seed)
+        skel = probe.sim.skeleton
+        save_npz(record, **episode_arrays(ep, list(skel.dof_joint_names), list(skel.body_names)))
         out["record"] = str(record)
     return out
 

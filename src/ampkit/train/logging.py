@@ -27,12 +27,12 @@ def summary_line(stats: dict[str, float]) -> str:
     line = (
         f"{g('perf/steps_per_s'):.0f} steps/s | task r {g('reward/task'):+.3f} | style r {g('reward/style'):.3f} | "
         f"disc acc real {g('disc/acc_real'):.2f} fake {g('disc/acc_fake'):.2f} | "
-        f"style dist {g('eval/style_distance'):.3f}"
+        f"style dist {g('eval/style_distance' if 'eval/style_distance' in stats else 'train/style_distance'):.3f}"
     )
     if "episode/length" in stats:
         line += f" | ep len {g('episode/length'):.0f}"
     if "eval/pose_error_dtw" in stats:
-        line += f" | pose err {g('eval/pose_error_dtw'):.3f} m"
+        line += f" | pose err {g('eval/pose_error_dtw'):.3f} m | speed ratio {g('eval/speed_ratio'):.2f}"
     return line
 
 

@@ -1,56 +1,25 @@
-"""Deterministic episodes of a trained character policy from the clip's start, beside the reference.
+"""A run directory's policy and environments for evaluation: the glue between a run's config and ``ampkit.eval``.
 
-Used by ``ampkit eval`` (DTW pose error, ``--record``), by the trainer's periodic evaluation and
-by ``ampkit render`` (:func:`rollout_states`). Recording runs with early termination off, so a
-fall stays in the motion (and is reported in :attr:`Episode.fallen`) instead of cutting it.
+Used by ``ampkit eval``, by the trainer's periodic evaluation and by ``ampkit render``
+(:func:`rollout_states`). The episodes and metrics themselves live in :mod:`ampkit.eval`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from ampkit import rotations as R
 from ampkit.envs import get_env, make_env
 from ampkit.envs.character_env import CharacterEnv
 from ampkit.errors import ConfigError
-from ampkit.eval.dtw import pose_error_dtw
+from ampkit.eval.character_eval import EvalConfig, evaluate_character
+from ampkit.eval.episodes import Episode, run_episodes
 from ampkit.rl.policy import ActorCritic
 from ampkit.state import BodyState
 from ampkit.train.config import TrainConfig
-
-
-@dataclass
-class Episode:
-    """One deterministic episode, frame 0 being the reset state at the clip's start."""
-
-    policy: BodyState
-    """``[T]`` simulated states at times ``k / fps``."""
-    reference: BodyState
-    """``[T]`` reference states of the clip at the same times."""
-    fallen: torch.Tensor
-    """``[T]`` bool: a non-foot body touched the ground at that frame (frame 0 is False)."""
-    task_rewards: torch.Tensor
-    """``[T - 1]`` task rewards of the steps."""
-    fps: float
-    """Frames per second (the control rate)."""
-    character: str
-    """Character name."""
-    clip: str
-    """Name of the reference clip."""
-
-    @property
-    def fell(self) -> bool:
-        """Whether the character fell at any frame."""
-        return bool(self.fallen.any())
-
-
-def _stack(states: list[BodyState]) -> BodyState:
-    return BodyState(**{k: torch.cat([getattr(s, k) for s in states]) for k in states[0].as_dict()})
 
 
 def character_env_for(cfg: TrainConfig, num_envs: int, seed: int, **overrides: Any) -> CharacterEnv:
@@ -66,55 +35,48 @@ def character_env_for(cfg: TrainConfig, num_envs: int, seed: int, **overrides: A
     return env
 
 
-@torch.no_grad()
-def run_episode(policy: ActorCritic, cfg: TrainConfig, seconds: float, clip: int = 0, seed: int = 0) -> Episode:
-    """Run the deterministic policy for ``seconds`` from the start of the run's clip number ``clip``."""
-    probe = character_env_for(cfg, 1, seed)
-    nclips = probe.lib.num_clips
-    if not 0 <= clip < nclips:
-        raise ConfigError(f"clip index {clip} out of range: the run has {nclips} clips")
-    env = character_env_for(
-        cfg, 1, seed, rsi_prob=0.0, early_termination=(False,) * nclips, max_episode_seconds=seconds + 1.0
-    )
-    steps = max(1, round(seconds / env.dt))
-    ids = torch.tensor([clip])
-    obs = env.reset_at(ids, torch.zeros(1))
-    states = [env.state.index(slice(0, 1))]
-    fallen = [torch.zeros(1, dtype=torch.bool)]
-    rewards = []
-    for _ in range(steps):
-        action, _, _ = policy.act(obs, deterministic=True)
-        obs, r, _, extras = env.step(action)
-        states.append(env.state.index(slice(0, 1)))
-        fallen.append(extras["fallen"])
-        rewards.append(r)
-    times = torch.arange(steps + 1, dtype=torch.float64) * env.dt
-    ref = env.lib.sample(ids.expand(steps + 1), times)
-    return Episode(
-        policy=_stack(states), reference=ref, fallen=torch.cat(fallen), task_rewards=torch.cat(rewards),
-        fps=1.0 / env.dt, character=env.spec.name, clip=env.lib.clip_names[clip],
+def num_clips(cfg: TrainConfig) -> int:
+    """How many clips the run's character environment holds; ConfigError for toy envs."""
+    entry = get_env(cfg.env)
+    if entry.env_config is None:
+        raise ConfigError(f"run env {cfg.env!r} is not a character environment (no clips to compare against)")
+    return len(cfg.clips or entry.env_config.clips)
+
+
+def eval_env_for(cfg: TrainConfig, num_envs: int, seconds: float, seed: int) -> CharacterEnv:
+    """The run's character environment for deterministic evaluation episodes of ``seconds``.
+
+    Early termination is off (a fall stays in the motion) and the episode limit lies past
+    ``seconds``, so no environment resets during an evaluation. The simulator uses the run's
+    physics threads.
+    """
+    return character_env_for(
+        cfg, num_envs, seed, rsi_prob=0.0, early_termination=(False,) * num_clips(cfg),
+        max_episode_seconds=seconds + 1.0, threads=get_env(cfg.env).env_config.threads,  # type: ignore[union-attr]
     )  # fmt: skip
 
 
-def heading_local_positions(state: BodyState, heading_offset: tuple[float, ...]) -> np.ndarray:
-    """``[T, nbody, 3]`` body positions relative to the root, rotated into each frame's heading frame."""
-    off = torch.tensor(heading_offset, dtype=torch.float64).expand(len(state.root_rot), 4)
-    q = R.quat_mul(state.root_rot.double(), off)
-    inv = R.heading_quat_inv(q)  # [T, 4]
-    rel = state.body_pos.double() - state.root_pos.double()[:, None]
-    local = R.quat_rotate(inv[:, None].expand(*rel.shape[:-1], 4), rel)
-    return local.numpy()
+def evaluate_run(
+    policy: ActorCritic, cfg: TrainConfig, eval_cfg: EvalConfig | None = None, env: CharacterEnv | None = None
+) -> dict[str, Any]:
+    """:func:`ampkit.eval.character_eval.evaluate_character` on the run's clips.
 
-
-def episode_pose_error(ep: Episode, heading_offset: tuple[float, ...]) -> float:
-    """DTW pose error (m, :func:`ampkit.eval.dtw.pose_error_dtw`) of the episode against its reference.
-
-    Root-relative body positions are taken in each character's own heading frame, since an
-    imitation policy has no goal heading: turning away from the clip's direction is not a pose error.
+    ``env`` reuses an environment from :func:`eval_env_for` with ``num_clips * (phases + rsi)``
+    environments and an episode limit past ``seconds`` (the trainer keeps one between evaluations).
     """
-    return pose_error_dtw(
-        heading_local_positions(ep.policy, heading_offset), heading_local_positions(ep.reference, heading_offset)
-    )
+    e = eval_cfg or EvalConfig()
+    if env is None:
+        env = eval_env_for(cfg, num_clips(cfg) * (e.phases + e.rsi), e.seconds, e.seed)
+    return evaluate_character(policy, env, e)
+
+
+def run_episode(policy: ActorCritic, cfg: TrainConfig, seconds: float, clip: int = 0, seed: int = 0) -> Episode:
+    """One deterministic episode of ``seconds`` from the start of the run's clip number ``clip``."""
+    env = eval_env_for(cfg, 1, seconds, seed)
+    if not 0 <= clip < env.lib.num_clips:
+        raise ConfigError(f"clip index {clip} out of range: the run has {env.lib.num_clips} clips")
+    steps = max(1, round(seconds / env.dt))
+    return run_episodes(policy, env, torch.tensor([clip]), torch.zeros(1, dtype=torch.float64), steps)[0]
 
 
 def load_run_policy(run_dir: str | Path) -> tuple[TrainConfig, ActorCritic, dict[str, Any]]:

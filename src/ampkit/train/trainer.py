@@ -134,6 +134,7 @@ class Trainer:
         self.steps = 0
         self.iteration = 0
         self._stop = False
+        self._eval_env: Any = None  # the periodic evaluation's environment, built on first use
 
     def _mask_constant_features(self, n: int = 4096) -> int:
         """Switch off, in every discriminator, the features its reference never varies; how many (summed)."""
@@ -267,7 +268,9 @@ class Trainer:
             stats.update(self.update_multi_style(fake_all, self.style_ids.reshape(-1)))
         stats.update(self.compute_rewards(fake_all))
         stats.update(self.update_policy())
-        stats["eval/style_distance"] = style_distance(fake_all, self.env.sample_reference_amp_obs(fake_all.shape[0]))
+        # on the stochastic training batch: a cheap trend only; the periodic evaluation's eval/style_distance
+        # (character envs) is measured on deterministic episodes beside its noise floor
+        stats["train/style_distance"] = style_distance(fake_all, self.env.sample_reference_amp_obs(fake_all.shape[0]))
         stats["perf/steps_per_s"] = self.storage.num_steps * self.storage.num_envs / (time.perf_counter() - t0)
         stats.update(self.update_curriculum(stats))
         self.iteration += 1
@@ -298,18 +301,29 @@ class Trainer:
 
     # --- the loop --------------------------------------------------------------------------
     def periodic_eval(self) -> dict[str, float]:
-        """For character environments: DTW pose error and fall of one deterministic episode from the clip's start."""
+        """For character environments: the deterministic evaluation (:func:`ampkit.train.rollout.evaluate_run`).
+
+        Four episodes (two evenly spaced clip phases and two random ones per clip) of up to 10 s;
+        its headline numbers are logged under ``eval/``. The classifier AUC is left out (cost).
+        """
         from ampkit.envs import get_env
-        from ampkit.train.rollout import episode_pose_error, run_episode
+        from ampkit.eval.character_eval import EvalConfig
+        from ampkit.train.rollout import eval_env_for, evaluate_run, num_clips
 
         entry = get_env(self.cfg.env)
         if entry.env_config is None:
             return {}
         seconds = min(10.0, entry.env_config.max_episode_seconds)
-        ep = run_episode(self.policy, self.cfg, seconds, seed=self.cfg.seed + 1000)
-        spec = getattr(self.env, "spec", None)
-        offset = spec.heading_offset if spec is not None else (1.0, 0.0, 0.0, 0.0)
-        return {"eval/pose_error_dtw": episode_pose_error(ep, offset), "eval/fell": float(ep.fell)}
+        ecfg = EvalConfig(seconds=seconds, phases=2, rsi=2, seed=self.cfg.seed + 1000, classifier=False)
+        if self._eval_env is None:  # built once: an MJCF compile costs about 0.3 s
+            n = num_clips(self.cfg) * (ecfg.phases + ecfg.rsi)
+            self._eval_env = eval_env_for(self.cfg, n, seconds, ecfg.seed)
+        res = evaluate_run(self.policy, self.cfg, ecfg, self._eval_env)
+        keys = ("pose_error_dtw", "speed_ratio", "cadence_ratio", "foot_skate", "penetration", "jerk", "fall_rate",
+                "fell_from_clip_start", "style_distance", "style_distance_floor")
+        out = {f"eval/{k}": float(res[k]) for k in keys if k in res}
+        out.update({f"eval/style_distance/{k}": v for k, v in res.get("style_distance_groups", {}).items()})
+        return out
 
     def _on_sigint(self, signum: int, frame: FrameType | None) -> None:
         if self._stop:  # a second Ctrl-C stops at once
