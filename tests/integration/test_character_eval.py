@@ -211,7 +211,7 @@ def test_feature_groups_partition_the_window(walk):
 
 
 def test_ampkit_eval_json_reports_the_new_numbers(tmp_path, capsys):
-    """`ampkit eval --json` on a (barely trained) humanoid: top-level numbers with spreads; it falls and is flagged."""
+    """`ampkit eval --json` on a barely trained humanoid: top-level numbers with spreads; it falls and is flagged."""
     import json
 
     from ampkit import cli
@@ -232,5 +232,5 @@ def test_ampkit_eval_json_reports_the_new_numbers(tmp_path, capsys):
     assert out["episodes"] == 3 and out["eval_seconds"] == 2.0
     assert out["ref_speed"] == pytest.approx(1.2386 / 1.2666, rel=0.05)
     assert set(out["style_distance_groups"]) == {"root", "joint_rot", "joint_vel", "end_effectors"}
-    assert out["speed_ratio"] < 0.5 and out["classifier_auc"] > 0.9  # an untrained policy sinks on the spot
-    assert any("barely travels" in f for f in out["flags"])
+    assert out["fall_rate"] == 1.0 and out["classifier_auc"] > 0.9  # an untrained policy falls within 2 s
+    assert any("falls in 100%" in f for f in out["flags"])
