@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from ampkit import rotations as R
 from ampkit.cli import main
 from ampkit.errors import ConfigError
 from ampkit.eval import render as rd
@@ -117,6 +118,77 @@ def test_split_layout_panels() -> None:
     assert _mask(right, "blue").sum() > 50 and not _mask(right, "orange").any()
 
 
+def _yawed(q: np.ndarray, fps: float, yaw_rate: float) -> np.ndarray:
+    """``q [T, nq]`` turned progressively: each frame's root step and root rotation yawed by ``yaw_rate * t``."""
+    out = q.copy()
+    yaw = yaw_rate * np.arange(len(q)) / fps
+    c, s, d = np.cos(yaw[1:]), np.sin(yaw[1:]), np.diff(q[:, 0:2], axis=0)
+    out[1:, 0:2] = q[0, 0:2] + np.cumsum(np.stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]], 1), 0)
+    z = np.zeros_like(yaw)
+    out[:, 3:7] = R.quat_mul(np.stack([np.cos(yaw / 2), z, z, np.sin(yaw / 2)], 1), np.ascontiguousarray(q[:, 3:7]))
+    return out
+
+
+def _walk_qpos(r: rd.MotionRenderer, n: int, fps: float, speed: float = 1.0) -> np.ndarray:
+    clip = load_clip("humanoid3d_walk")
+    lib = MotionLibrary([clip], dtype=torch.float64)
+    times = speed * torch.arange(n, dtype=torch.float64) / fps
+    return rd.states_to_qpos(clip.character, r.model, lib.sample(torch.zeros(n, dtype=torch.long), times))
+
+
+def test_reference_stays_beside_a_drifting_policy() -> None:
+    """10 s of the walk against itself at 0.8x speed turning 6 deg/s: re-anchored at each loop, both stay in view."""
+    clip = load_clip("humanoid3d_walk")
+    counts, cols = {}, {}
+    for anchor, fps in (("loop", 5.0), ("none", 2.0)):  # frames every 0.2 s (every 0.5 s is enough to fail)
+        n = int(10 * fps) + 1
+        with rd.MotionRenderer(clip.character, rd.RenderConfig(width=W, height=H, anchor=anchor)) as r:
+            ref = _walk_qpos(r, n, fps)
+            policy = _yawed(_walk_qpos(r, n, fps, speed=0.8), fps, np.deg2rad(6.0))
+            frames = list(r.frames(policy, ref, fps, period=clip.duration))
+        masks = {c: [_mask(f, c) for f in frames] for c in ("orange", "blue")}
+        counts[anchor] = {c: np.array([m.sum() for m in ms]) for c, ms in masks.items()}
+        cols[anchor] = {
+            c: np.array([np.nonzero(m)[1].mean() if m.any() else np.nan for m in ms]) for c, ms in masks.items()
+        }
+    # The world poses drift apart: 10 s at 0.8x, 60 degrees off the clip's straight line, ends about 5 m away.
+    assert np.linalg.norm(policy[-1, 0:2] - ref[-1, 0:2]) > 4.0
+    loop = counts["loop"]
+    assert (loop["orange"] > 200).all() and (loop["blue"] > 200).all(), loop  # both in every frame
+    # Side by side, the reference on the right; the camera follows the policy (left of centre in every frame).
+    assert (cols["loop"]["blue"] > cols["loop"]["orange"] + 0.25 * W).all(), cols["loop"]
+    assert ((cols["loop"]["orange"] > 0.1 * W) & (cols["loop"]["orange"] < 0.5 * W)).all()
+    # Drawn at its own world position, the reference leaves the picture of the followed policy for good.
+    assert (counts["none"]["orange"] > 200).all()
+    assert (counts["none"]["blue"] == 0).sum() > 10 and counts["none"]["blue"][-5:].max() == 0, counts["none"]
+
+
+def test_split_panels_follow_each_character() -> None:
+    """The policy is the clip turned 90 degrees and moved 3 m: each panel's camera follows its own character."""
+    fps, n = 2.0, 21  # 0, 0.5, ..., 10 s
+    clip = load_clip("humanoid3d_walk")
+    opaque = (0.35, 0.60, 0.95, 1.0)
+    ious = {}
+    for follow in (True, False):
+        cfg = rd.RenderConfig(width=W, height=H, layout="split", reference_rgba=opaque, follow_heading=follow)
+        with rd.MotionRenderer(clip.character, cfg) as r:
+            ref = _walk_qpos(r, n if follow else 3, fps)
+            policy = ref.copy()
+            policy[:, 0], policy[:, 1] = 3.0 - ref[:, 1], ref[:, 0]  # (x, y) -> (3 - y, x): +90 degrees about z
+            policy[:, 3:7] = R.quat_mul(np.array([np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)]), ref[:, 3:7])
+            frames = list(r.frames(policy, ref, fps))
+        left = [_mask(f[:, : W // 2], "orange") for f in frames]
+        right = [_mask(f[:, W // 2 :], "blue") for f in frames]
+        ious[follow] = np.array([(a & b).sum() / (a | b).sum() for a, b in zip(left, right, strict=True)])
+        if follow:
+            for m in (*left, *right):  # each character in every frame, near its panel's middle
+                assert m.sum() > 150 and 0.3 * W / 2 < np.nonzero(m)[1].mean() < 0.7 * W / 2
+    # Each camera turns with its character, so the two panels show the same picture of the same pose;
+    # with one camera heading for both, the turned policy is seen from another side.
+    assert (ious[True] > 0.8).all(), ious[True]
+    assert (ious[False] < 0.5).all(), ious[False]
+
+
 def test_mp4_and_gif_decode_back(walk_frames: tuple[np.ndarray, np.ndarray], tmp_path: Path) -> None:
     import av
     from PIL import Image
@@ -171,6 +243,11 @@ def test_render_run_dir_policy_beside_reference(tmp_path: Path) -> None:
     assert _mask(first, "orange").sum() > 30 and _mask(first, "blue").sum() > 30
     assert sorted(p.name for p in (run / "frames").iterdir()) == ["frame_000.png", "frame_001.png"]
     assert main(["render", str(run), "-o", str(out), "--layout", "grid"]) == 2  # validated before the rollout
+    assert main(["render", str(run), "-o", str(out), "--anchor", "sometimes"]) == 2
+    # The reference re-anchors at each cycle of the run's clip: humanoid3d_walk, 38 frames of 0.033332 s.
+    from ampkit.eval.commands import _reference_period
+
+    assert abs(_reference_period(run) - 38 * 0.033332) < 1e-9
 
 
 def test_motion_render_npz_clip(tmp_path: Path) -> None:

@@ -5,8 +5,12 @@ Rendering is kinematic: each frame sets ``qpos`` (from a :class:`BodyState` thro
 shapes on a checkered floor. A second character (the reference) is drawn into the same scene
 with ``mjv_addGeoms``, translucent and shifted along the camera's horizontal axis, so it
 appears beside the first whatever the camera angle (``layout="overlay"``); or the two are
-drawn as two panels of one frame, each with its own camera (``layout="split"``). The camera
-looks at a moving average of the root's ground position.
+drawn as two panels of one frame, each with its own camera (``layout="split"``).
+
+The camera follows the first character (the policy): it looks at a moving average of its root
+and, with ``follow_heading``, turns with a moving average of its heading. In the overlay the
+reference is re-anchored beside the policy (:mod:`ampkit.eval.anchor`) at each cycle of its
+clip or at every frame, so heading and speed drift do not carry it out of the picture.
 
 OpenGL runs headless through Mesa: EGL by default, OSMesa where EGL is missing; the backend
 is chosen through ``MUJOCO_GL`` before MuJoCo's GL modules load (see :func:`choose_backend`).
@@ -28,6 +32,7 @@ import numpy as np
 
 from ampkit.characters.spec import CharacterSpec
 from ampkit.errors import ConfigError
+from ampkit.eval.anchor import ANCHORS, anchor_frames, facing_yaw, reanchor_qpos
 from ampkit.state import BodyState
 
 BACKENDS = ("egl", "osmesa")
@@ -105,16 +110,22 @@ class RenderConfig:
     """``overlay``: the reference in the same scene, beside the policy; ``split``: two panels, policy left."""
     reference_offset: float | None = None
     """Overlay only: metres the reference is shifted along the camera's horizontal axis (None: 1.2 body sizes)."""
+    anchor: str = "loop"
+    """Overlay only: where the reference's root stands. ``loop``: put beside the policy (its horizontal
+    position plus the offset, and its heading) at the first frame and each time the clip starts a new
+    cycle, moving as in the clip in between; ``continuous``: beside the policy at every frame (limbs
+    from the clip, root from the policy); ``none``: at its own world position plus the first frame's offset."""
     distance: float | None = None
     """Camera distance to its target in metres (None: from the character's size)."""
     azimuth: float = 90.0
     """Camera azimuth in degrees (90: looking along +y, so motion along +x runs to the right)."""
     follow_heading: bool = True
-    """Add the character's heading at the first frame to ``azimuth`` (90 then is a side view, walking right)."""
+    """Add the character's heading (a moving average over ``track_seconds``) to ``azimuth`` at every frame,
+    so the camera turns with it (90 then is a side view, walking right); split: each panel its own character's."""
     elevation: float = -15.0
     """Camera elevation in degrees (negative: looking down)."""
     track_seconds: float = 1.0
-    """Width of the moving average the camera target follows, in seconds (0: follow the root exactly)."""
+    """Width of the moving averages the camera's target and heading follow, in seconds (0: follow exactly)."""
     rgba: tuple[float, float, float, float] = (0.85, 0.55, 0.30, 1.0)
     """Colour of the first character (the policy, or the clip)."""
     reference_rgba: tuple[float, float, float, float] = (0.35, 0.60, 0.95, 0.55)
@@ -125,6 +136,8 @@ class RenderConfig:
             raise ConfigError(f"RenderConfig.width/height must be even and >= 16, got {self.width}x{self.height}")
         if self.layout not in LAYOUTS:
             raise ConfigError(f"RenderConfig.layout is {self.layout!r}; use one of {LAYOUTS}")
+        if self.anchor not in ANCHORS:
+            raise ConfigError(f"RenderConfig.anchor is {self.anchor!r}; use one of {ANCHORS}")
         if self.layout == "split" and self.width % 4:
             raise ConfigError(f"RenderConfig.width must be a multiple of 4 for the split layout, got {self.width}")
         if self.distance is not None and not self.distance > 0:
@@ -197,10 +210,10 @@ def moving_average(x: np.ndarray, window: int) -> np.ndarray:
     return (c[window:] - c[:-window]) / window
 
 
-def camera_right(azimuth_deg: float) -> np.ndarray:
-    """``[3]`` world direction of the image's +x axis for a MuJoCo free camera at ``azimuth_deg``."""
-    a = np.deg2rad(azimuth_deg)
-    return np.array([np.sin(a), -np.cos(a), 0.0])
+def camera_right(azimuth_deg: float | np.ndarray) -> np.ndarray:
+    """``[..., 3]`` world direction of the image's +x axis for a MuJoCo free camera at ``azimuth_deg [...]``."""
+    a = np.deg2rad(np.asarray(azimuth_deg, dtype=np.float64))
+    return np.stack([np.sin(a), -np.cos(a), np.zeros_like(a)], axis=-1)
 
 
 class MotionRenderer:
@@ -248,11 +261,12 @@ class MotionRenderer:
         return d
 
     def _draw(
-        self, lookat: np.ndarray, distance: float, poses: list[tuple[np.ndarray, tuple[float, ...]]]
+        self, lookat: np.ndarray, distance: float, azimuth: float, poses: list[tuple[np.ndarray, tuple[float, ...]]]
     ) -> np.ndarray:
         mj, m = self._mj, self.model
         self.camera.lookat[:] = lookat
         self.camera.distance = distance
+        self.camera.azimuth = azimuth
         saved = m.geom_rgba[self._body_geoms].copy()
         for k, (qpos, rgba) in enumerate(poses):
             m.geom_rgba[self._body_geoms] = rgba  # read from the model while the geoms are added
@@ -267,13 +281,23 @@ class MotionRenderer:
         mj.mjr_readPixels(self._rgb, None, rect, self._ctx)
         return np.flipud(self._rgb).copy()
 
-    def frames(self, qpos: np.ndarray, reference: np.ndarray | None = None, fps: float = 30.0) -> Iterator[np.ndarray]:
+    def frames(
+        self,
+        qpos: np.ndarray,
+        reference: np.ndarray | None = None,
+        fps: float = 30.0,
+        period: float | None = None,
+    ) -> Iterator[np.ndarray]:
         """Yield ``[H, W, 3]`` uint8 frames of ``qpos [T, nq]`` (and ``reference [T', nq]``, cut to the shorter).
 
-        The camera target is the moving average of the root's position over ``track_seconds``, at
-        the highest mean root height. Unless ``distance`` is set, the camera stands far enough to frame the
-        character (and, in the overlay, both characters however far apart they drift), given the
-        field of view and the panel's aspect ratio.
+        A camera follows the first character (in the split layout, each panel's its own): it looks at
+        the moving average of the root over ``track_seconds``, at the highest mean root height, and
+        (``follow_heading``) turns with the moving average of the heading. In the overlay the
+        reference is re-anchored beside the first character as ``anchor`` says, ``period`` being its
+        clip's cycle in seconds (None: a clip that does not loop, anchored at frame 0 only), and the
+        camera looks between the two. Unless ``distance`` is set, the camera stands far enough to
+        frame the character (and, in the overlay, both as they drift apart between anchors), given
+        the field of view and the panel's aspect ratio.
         """
         cfg = self.cfg
         seqs = [np.asarray(qpos, dtype=np.float64)]
@@ -285,33 +309,41 @@ class MotionRenderer:
             if s.ndim != 2 or s.shape[1] != self.model.nq:
                 raise ConfigError(f"render: qpos must be [T, {self.model.nq}] for {self.character.name}, got {s.shape}")
         size = self._size(seqs[0][0])
-        azimuth = cfg.azimuth + (self._heading_deg(seqs[0][0]) if cfg.follow_heading else 0.0)
-        self.camera.azimuth = azimuth
-        right = camera_right(azimuth)
-        offset = (cfg.reference_offset if cfg.reference_offset is not None else 1.2 * size) * right
         window = max(1, int(round(cfg.track_seconds * fps)))
+        overlay = cfg.layout == "overlay"
+        followed = seqs[:1] if overlay else seqs  # the characters a camera follows
+        azimuths = [
+            np.full(n, cfg.azimuth) + (self._heading_track(s, window) if cfg.follow_heading else 0) for s in followed
+        ]
+        targets = [moving_average(s[:, 0:3], window) for s in followed]
+        for t in targets:
+            t[:, 2] = max(float(s[:, 2].mean()) for s in seqs)  # a fallen policy does not lower the view
         half_width = np.full(n, 0.6 * size)  # image half-width to keep in view, metres
-        if len(seqs) == 2 and cfg.layout == "overlay":
-            seqs[1] = seqs[1].copy()
-            seqs[1][:, 0:3] += offset  # the free joint comes first: qpos[0:3] is the root position
-            apart = np.abs((seqs[1][:, 0:3] - seqs[0][:, 0:3]) @ right)[:, None]
-            half_width += moving_average(apart, window)[:, 0] / 2
+        if overlay and len(seqs) == 2:
+            right = camera_right(azimuths[0])  # [n, 3]
+            length = cfg.reference_offset if cfg.reference_offset is not None else 1.2 * size
+            anchors = anchor_frames(cfg.anchor, n, fps, period)
+            seqs[1] = reanchor_qpos(seqs[1], seqs[0], anchors, length * right, self.character.heading_offset)
+            targets[0] += length * right / 2
+            extent = [np.abs(np.sum((s[:, 0:3] - targets[0]) * right, axis=1)) for s in seqs]  # [n] along the image
+            extent[1] = np.full(n, abs(length) / 2) if cfg.anchor == "none" else extent[1]  # follow the policy only
+            half_width += moving_average(np.maximum(*extent)[:, None], window)[:, 0]
         tan = np.tan(np.deg2rad(self.model.vis.global_.fovy) / 2)
         fit = np.maximum(0.9 * size / tan, half_width / (tan * self.panel_width / cfg.height))
         dist = np.full(n, cfg.distance) if cfg.distance is not None else fit
-        targets = []
-        for s in seqs if cfg.layout == "split" else [np.mean([s[:, 0:3] for s in seqs], axis=0)]:
-            t = moving_average(s[:, 0:3], window)
-            t[:, 2] = max(float(s[:, 2].mean()) for s in seqs)  # a fallen policy does not lower the view
-            targets.append(t)
         colours = [cfg.rgba, cfg.reference_rgba]
         for i in range(n):
-            if cfg.layout == "overlay" or len(seqs) == 1:
-                yield self._draw(targets[0][i], dist[i], [(s[i], colours[k]) for k, s in enumerate(seqs)])
+            if overlay:
+                yield self._draw(
+                    targets[0][i], dist[i], azimuths[0][i], [(s[i], colours[k]) for k, s in enumerate(seqs)]
+                )
             else:
-                panels = [self._draw(targets[k][i], dist[i], [(s[i], colours[k])]) for k, s in enumerate(seqs)]
+                panels = [
+                    self._draw(targets[k][i], dist[i], azimuths[k][i], [(s[i], colours[k])]) for k, s in enumerate(seqs)
+                ]
                 frame = np.concatenate(panels, axis=1)
-                frame[:, self.panel_width - 1 : self.panel_width + 1] = 255  # a white line between the panels
+                if len(panels) == 2:
+                    frame[:, self.panel_width - 1 : self.panel_width + 1] = 255  # a white line between the panels
                 yield frame
 
     def _size(self, qpos: np.ndarray) -> float:
@@ -320,12 +352,10 @@ class MotionRenderer:
         pos = np.asarray(d.xpos[1:])
         return float(max(0.3, np.ptp(pos, axis=0).max()))
 
-    def _heading_deg(self, qpos: np.ndarray) -> float:
-        """Heading of the character's facing direction in one pose, degrees about +z."""
-        from ampkit import rotations as R
-
-        facing = R.quat_mul(qpos[3:7], np.asarray(self.character.heading_offset, dtype=np.float64))
-        return float(np.rad2deg(R.heading_angle(facing)))
+    def _heading_track(self, qpos: np.ndarray, window: int) -> np.ndarray:
+        """``[T]`` moving average over ``window`` frames of the facing heading of ``qpos [T, nq]``, degrees about +z."""
+        yaw = np.unwrap(facing_yaw(qpos[:, 3:7], self.character.heading_offset))
+        return np.rad2deg(moving_average(yaw[:, None], window)[:, 0])
 
     def close(self) -> None:
         """Free the OpenGL context."""
@@ -428,8 +458,12 @@ def render_video(
     png_dir: str | Path | None = None,
     num_png: int = 0,
     progress: bool = True,
+    period: float | None = None,
 ) -> int:
     """Render a motion (``T`` body states, or ``[T, nq]`` qpos), optionally beside a reference, to a video.
+
+    The reference is sampled at the same times as the motion, from its clip's start; ``period`` is
+    its clip's cycle in seconds, where ``RenderConfig.anchor`` is ``loop`` (None: anchored at frame 0 only).
 
     Returns:
         The number of frames written (one per state, played at ``fps``).
@@ -445,4 +479,4 @@ def render_video(
         q = qpos(motion)
         ref = None if reference is None else qpos(reference)
         n = len(q) if ref is None else min(len(q), len(ref))
-        return write_video(r.frames(q, ref, fps), path, fps, n, png_dir, num_png, progress)
+        return write_video(r.frames(q, ref, fps, period), path, fps, n, png_dir, num_png, progress)
