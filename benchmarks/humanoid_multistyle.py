@@ -10,6 +10,11 @@ under each style command in turn (:func:`ampkit.eval.multistyle.multi_style_metr
 - per style: DTW pose error and fall of a deterministic 10 s episode from its clip's start
   (commanded to that style), and task return / episode length / fall rate of RSI episodes.
 
+The trainer's env-steps/s is also reported as a fraction of the physics limit: 2 cores x the
+single-thread ``mj_step`` control rate of the same model on RSI states of the three styles' clips,
+measured immediately before and after training (``benchmarks/physics_limit.py``; their mean), with
+the old standing-pose figure beside it for one release.
+
 ``--sweep`` then runs the ``ampkit sweep style-weight`` logic (:func:`ampkit.train.sweep.run_sweep`)
 on humanoid-multistyle with short runs and embeds its plot. Results are appended to ``--out``::
 
@@ -21,8 +26,10 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import os
 import shutil
 import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -35,6 +42,9 @@ from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
 from ampkit.train.commands import make_config
 from ampkit.train.rollout import episode_pose_error, run_episode
 from ampkit.train.trainer import Trainer, evaluate_policy, make_eval_env
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from physics_limit import env_clips, limit_line, mean_limit, physics_limit  # noqa: E402
 
 ENV = "humanoid-multistyle"
 
@@ -112,8 +122,14 @@ def main() -> None:
     run_dir = Path(args.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     trainer = Trainer(cfg, run_dir)
+    clips = env_clips(ENV)  # all three styles' clips, drawn by the pooled weights
+    limit_before = physics_limit(clips, ENV, seed=args.seed)  # immediately before and after training
     start = time.perf_counter()
     train_s = train_for(trainer, args.minutes, run_dir / "bench_metrics.jsonl")
+    limit_after = physics_limit(clips, ENV, seed=args.seed)
+    limit = mean_limit([limit_before, limit_after])
+    cores = os.cpu_count() or 1  # the simulator steps on every core
+    rate, raw, raw_old = trainer.steps / train_s, limit.rsi.control_steps_per_s, limit.standing.control_steps_per_s
     ev = evaluate(trainer, args.seed + 4242, args.eval_envs, args.eval_steps)
     (run_dir / "bench_eval.json").write_text(json.dumps(ev, indent=2))
     names = ev["style_names"]
@@ -130,7 +146,14 @@ def main() -> None:
         f"actor/critic {cfg.ppo.actor_hidden}, disc {cfg.amp.hidden} per style, w_task/w_style "
         f"{cfg.amp.w_task}/{cfg.amp.w_style}, torch threads {cfg.threads}.  ",
         f"Trained {trainer.steps} env steps in {train_s / 60:.1f} min ({trainer.steps / train_s:.0f} env-steps/s); "
-        f"wall time incl. evaluation {(time.perf_counter() - start) / 60:.1f} min.\n",
+        f"wall time incl. evaluation {(time.perf_counter() - start) / 60:.1f} min.  ",
+        f"Raw physics (one thread, same model, RSI states of {list(clips)}, mean of before and after training): "
+        f"{raw:.0f} control steps/s; limit on {cores} cores {cores * raw:.0f}/s; trainer "
+        f"**{rate / (cores * raw):.2f}** of it. Old method (standing default pose, ncon "
+        f"{limit.standing.mean_ncon:.1f} against {limit.rsi.mean_ncon:.1f}): {raw_old:.0f}/s, "
+        f"{rate / (cores * raw_old):.2f} of that understated limit.  ",
+        limit_line("Before training", limit_before) + "  ",
+        limit_line("After training", limit_after) + "\n",
         f"Confusion matrix (rows: commanded, columns: recognised by a classifier trained on the reference clips "
         f"only; {args.eval_envs} envs x {args.eval_steps} steps per command). Style accuracy "
         f"**{ev.get('style_accuracy', float('nan')):.2f}**; the judge's own accuracy on held-out reference "

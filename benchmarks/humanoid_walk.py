@@ -2,8 +2,12 @@
 
 Measured in one run, on the same cores:
 
-1. the raw physics rate: ``mujoco.mj_step`` of the same model on one thread (one MjData), as
-   control steps/s; the physical limit is that times the cores used;
+1. the raw physics rate, immediately before and after training: ``mujoco.mj_step`` of the same
+   model on one thread (one MjData), as control steps/s, on the states training simulates
+   (reference-state initialisation at random phases of the run's clips, PD targets tracking the
+   reference; ``benchmarks/physics_limit.py``); the physical limit is the mean of the two times
+   the cores used. The old figure, from the standing default pose (about 8 foot contacts against
+   about 2 in walk states, so slower and an understated limit), is printed beside it for one release;
 2. training with the environment's default config, with an evaluation every ``--eval-minutes``:
    DTW pose error (m) of a deterministic 10 s episode from the clip's start, whether it fell,
    and the fall rate / episode length of deterministic episodes from reference-state starts.
@@ -22,39 +26,29 @@ import json
 import math
 import os
 import subprocess
+import sys
 import time
 from pathlib import Path
 
-import mujoco
 import numpy as np
 import torch
 from rich.progress import Progress
 
-from ampkit.envs.character_env import CharacterEnv, CharacterEnvConfig
 from ampkit.eval.commands import render
 from ampkit.eval.plots import learning_curve_figure, read_metrics
 from ampkit.eval.render import RenderError
 from ampkit.train.commands import make_config
+from ampkit.train.config import TrainConfig
 from ampkit.train.rollout import episode_pose_error, run_episode
 from ampkit.train.trainer import Trainer, evaluate_policy, make_eval_env
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from physics_limit import PhysicsLimit, env_clips, limit_line, mean_limit, physics_limit  # noqa: E402
 
-def raw_control_rate(seconds: float = 3.0) -> float:
-    """Single-thread humanoid control steps/s (20 ``mj_step`` at 1/600 s each) from walk RSI states."""
-    env = CharacterEnv(1, 0, CharacterEnvConfig(threads=1))
-    model = env.sim.model
-    data = mujoco.MjData(model)
-    qpos0 = np.array(env.sim._qpos[0])
-    data.qpos[:] = qpos0
-    data.ctrl[:] = np.array(env.sim._ctrl[0])
-    n, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        mujoco.mj_step(model, data, nstep=env.sim.substeps)
-        n += 1
-        if n % 60 == 0:  # restart before it wanders off
-            data.qpos[:] = qpos0
-            data.qvel[:] = 0.0
-    return n / (time.perf_counter() - t0)
+
+def raw_control_rate(cfg: TrainConfig, seconds: float = 3.0) -> PhysicsLimit:
+    """Single-thread control steps/s of the run's model: on RSI states of its clips, and (old) standing."""
+    return physics_limit(cfg.clips or env_clips(cfg.env), cfg.env, seconds, seed=cfg.seed)
 
 
 def evaluate(trainer: Trainer, seed: int = 4242) -> dict[str, float]:
@@ -110,7 +104,7 @@ def main() -> None:
     args = ap.parse_args()
     cfg = make_config("humanoid-imitate", seed=args.seed)
     torch.set_num_threads(cfg.threads)
-    raw = raw_control_rate()
+    limit_before = raw_control_rate(cfg)  # immediately before training and again right after it
     cores = os.cpu_count() or 1  # the simulator steps on every core (CharacterEnvConfig.threads = 0)
     trainer = Trainer(cfg, args.run_dir)
     Path(args.run_dir).mkdir(parents=True, exist_ok=True)
@@ -131,8 +125,11 @@ def main() -> None:
                 rows.append({"minutes": train_time / 60, "steps": trainer.steps, **evaluate(trainer)})
                 next_eval += every
                 trainer.save()
+    limit_after = raw_control_rate(cfg)
     wall = time.perf_counter() - start
     rate = trainer.steps / train_time
+    limit = mean_limit([limit_before, limit_after])
+    raw, raw_old = limit.rsi.control_steps_per_s, limit.standing.control_steps_per_s
     run_dir = Path(args.run_dir)
     curves = learning_curve_figure(read_metrics(run_dir / "bench_metrics.jsonl"), title="humanoid walk benchmark")
     curves.savefig(run_dir / "learning_curves.png", dpi=100)
@@ -149,8 +146,14 @@ def main() -> None:
         f"Machine: 2-core CPU, shared with other jobs; `uptime` at the end: {load}  ",
         f"Config: num_envs {cfg.num_envs}, rollout {cfg.rollout_steps}, actor/critic {cfg.ppo.actor_hidden}, "
         f"disc {cfg.amp.hidden}, torch threads {cfg.threads}; wall time {wall / 60:.1f} min incl. evaluations.\n",
-        f"Raw physics (one thread, same model): {raw:.0f} control steps/s; limit on {cores} cores "
-        f"{cores * raw:.0f}/s. Trainer: {rate:.0f} env-steps/s = **{rate / (cores * raw):.2f}** of the limit.\n",
+        f"Raw physics (one thread, same model, on RSI states of the run's clips, mean of before and after "
+        f"training): {raw:.0f} control steps/s; limit on {cores} cores {cores * raw:.0f}/s. Trainer: {rate:.0f} "
+        f"env-steps/s = **{rate / (cores * raw):.2f}** of the limit.  ",
+        f"Old method (standing default pose, mean ncon {limit.standing.mean_ncon:.1f} against "
+        f"{limit.rsi.mean_ncon:.1f} on RSI states), same run: {raw_old:.0f} control steps/s, so "
+        f"{rate / (cores * raw_old):.2f} of that (understated) limit.  ",
+        limit_line("Before training", limit_before) + "  ",
+        limit_line("After training", limit_after) + "\n",
         f"Learning curves: `{run_dir}/learning_curves.png`; video: {video}.\n",
         "| train min | env steps | DTW pose error (m) | fell from clip start | fall rate (RSI) | episode length |",
         "|---:|---:|---:|---:|---:|---:|",

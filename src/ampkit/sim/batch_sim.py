@@ -254,6 +254,27 @@ class BatchSim:
         out = (root_pos, root_rot, lin, ang, dof_pos, dof_vel, body_pos, body_rot)
         return BodyState(*(x.to(self.dtype) for x in out))
 
+    def qpos(self, ids: Ids = None) -> np.ndarray:
+        """``[n, nq]`` copy of MuJoCo's ``qpos`` of environments ``ids`` (default all), as of the last step or set.
+
+        Read-only: writing to the returned array does not touch the simulation (use :meth:`set_state`).
+        With :meth:`qvel` and :meth:`ctrl` it lets a plain ``mujoco.MjData`` of :attr:`model` start where
+        an environment is (e.g. to time single-thread ``mj_step`` on the states the batch simulates).
+        """
+        return np.array(self._qpos[self._ids(ids)], dtype=np.float64)
+
+    def qvel(self, ids: Ids = None) -> np.ndarray:
+        """``[n, nv]`` copy of MuJoCo's ``qvel`` of environments ``ids`` (default all); read-only like :meth:`qpos`."""
+        return np.array(self._qvel[self._ids(ids)], dtype=np.float64)
+
+    def ctrl(self, ids: Ids = None) -> np.ndarray:
+        """``[n, nu]`` copy of the MuJoCo controls (PD targets) of environments ``ids`` (default all).
+
+        After :meth:`set_state` / :meth:`reset` they hold the pose just set; after :meth:`step`, the
+        step's targets. Read-only like :meth:`qpos`.
+        """
+        return np.array(self._ctrl[self._ids(ids)], dtype=np.float64)
+
     def body_contact(self, ids: Ids = None) -> torch.Tensor:
         """``[n, nbody]`` bool: body in contact with the floor at the current state (one contact sensor per body)."""
         idx = self._ids(ids)

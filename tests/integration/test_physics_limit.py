@@ -1,0 +1,100 @@
+"""The physics limit is measured on RSI walk states (walk-like contacts), not on the standing pose.
+
+Asserts what the measurement simulates, never how fast it runs. Numbers measured once on walk
+(humanoid3d_walk, 2026-12-16): mean ncon 1.56 on RSI states with tracking targets, 8.00 standing.
+"""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from ampkit.motion.library import MotionLibrary
+from ampkit.sim import BatchSim
+from ampkit.sim.limit import compare_control_rates, rsi_control_rate, rsi_starts, standing_control_rate
+
+WALK = ["humanoid3d_walk"]
+
+
+@pytest.fixture(scope="module")
+def sim_lib() -> tuple[BatchSim, MotionLibrary]:
+    return BatchSim("humanoid", 4, threads=1, dtype=torch.float64), MotionLibrary(WALK)
+
+
+def _bench_module():
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "physics_limit.py"
+    spec = importlib.util.spec_from_file_location("physics_limit", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up there
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_public_accessors_read_the_state_just_set_and_are_copies(sim_lib) -> None:
+    sim, _ = sim_lib
+    lib = MotionLibrary(WALK, dtype=torch.float64)
+    g = torch.Generator().manual_seed(5)
+    clips = lib.sample_clips(2, g)
+    ref = lib.sample(clips, lib.sample_times(clips, g))
+    sim.set_state(ref, [3, 1])
+    s = {k: v.numpy() for k, v in ref.as_dict().items()}
+    np.testing.assert_allclose(sim.qpos([3, 1]), sim.map.qpos(s["root_pos"], s["root_rot"], s["dof_pos"]), atol=1e-12)
+    np.testing.assert_allclose(
+        sim.qvel([3, 1]), sim.map.qvel(s["root_rot"], s["root_lin_vel"], s["root_ang_vel"], s["dof_vel"]), atol=1e-12
+    )
+    np.testing.assert_allclose(sim.ctrl([3, 1]), sim.map.ctrl(s["dof_pos"]), atol=1e-12)
+    assert sim.qpos().shape == (4, sim.model.nq) and sim.qvel().shape == (4, sim.model.nv)
+    assert sim.ctrl().shape == (4, sim.model.nu) and sim.qpos().dtype == np.float64
+    q = sim.qpos([1])
+    q[:] = 123.0  # a copy: the simulation is untouched
+    assert not np.any(sim.qpos([1]) == 123.0)
+    np.testing.assert_allclose(sim.get_state([1]).root_pos.numpy(), s["root_pos"][1:2], atol=1e-12)
+
+
+def test_rsi_starts_are_reference_states_and_targets_track_the_reference(sim_lib) -> None:
+    sim, lib = sim_lib
+    st = rsi_starts(sim, lib, 9, segment_steps=5, seed=1)
+    z = st.qpos[:, sim.map.root_qadr + 2]
+    lo, hi = float(lib.root_pos[:, 2].min()), float(lib.root_pos[:, 2].max())
+    assert np.all((z >= lo - 1e-5) & (z <= hi + 1e-5))
+    assert np.abs(st.qvel).max() > 0.1  # reference velocities, not a start at rest
+    assert st.ctrl.shape == (9, 5, sim.model.nu) and st.terminates.all()
+    assert np.abs(np.diff(st.ctrl, axis=1)).max() > 1e-3  # the targets move with the reference
+    held = rsi_starts(sim, lib, 9, segment_steps=5, seed=1, track=False)
+    np.testing.assert_array_equal(held.qpos, st.qpos)  # same draws
+    assert np.abs(np.diff(held.ctrl, axis=1)).max() == 0.0
+
+
+def test_walk_rsi_states_have_walk_like_contacts_and_standing_has_eight(sim_lib) -> None:
+    sim, lib = sim_lib
+    rsi = rsi_control_rate(sim, lib, seconds=0.4, seed=2)
+    standing = standing_control_rate(sim, seconds=0.2)
+    assert rsi.states == "rsi" and standing.states == "standing"
+    assert rsi.mean_ncon < 5.0, rsi.mean_ncon  # measured 1.56
+    assert standing.mean_ncon >= 7.0, standing.mean_ncon  # measured 8.00
+    assert rsi.segments >= 3 and rsi.control_steps >= 30 * (rsi.segments - 1)
+    # Every segment started from an RSI state: root heights within the clip's range, unlike standing's.
+    lo, hi = float(lib.root_pos[:, 2].min()), float(lib.root_pos[:, 2].max())
+    h = rsi.start_root_height
+    assert h.shape == (rsi.segments,) and np.all((h >= lo - 1e-5) & (h <= hi + 1e-5))
+    assert np.unique(np.round(h, 6)).size > 1  # different phases
+    np.testing.assert_allclose(standing.start_root_height, sim.default_qpos[sim.map.root_qadr + 2])
+    assert rsi.control_steps_per_s > 0 and rsi.mj_steps_per_s == pytest.approx(20 * rsi.control_steps_per_s)
+
+
+def test_compare_alternates_both_and_the_benchmark_takes_clip_names(sim_lib) -> None:
+    sim, lib = sim_lib
+    standing, rsi = compare_control_rates(sim, lib, seconds=0.2, chunk_seconds=0.05)
+    assert standing.seconds >= 0.2 and rsi.seconds >= 0.2
+    assert rsi.mean_ncon < standing.mean_ncon
+    bench = _bench_module()
+    assert bench.env_clips("humanoid-multistyle") == ("humanoid3d_walk", "humanoid3d_run", "humanoid3d_jump")
+    lim = bench.physics_limit(WALK, "humanoid-imitate", seconds=0.15)
+    assert lim.rsi.mean_ncon < 5.0 <= lim.standing.mean_ncon and lim.ratio > 0
+    both = bench.mean_limit([lim, lim])
+    assert both.rsi.control_steps_per_s == pytest.approx(lim.rsi.control_steps_per_s)
+    assert "standing/RSI" in bench.limit_line("x", lim)
