@@ -29,18 +29,20 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 from rich.progress import Progress
 
+from ampkit.eval.character_eval import EvalConfig
 from ampkit.eval.commands import render
 from ampkit.eval.plots import learning_curve_figure, read_metrics
 from ampkit.eval.render import RenderError
 from ampkit.train.commands import make_config
 from ampkit.train.config import TrainConfig
-from ampkit.train.rollout import episode_pose_error, run_episode
-from ampkit.train.trainer import Trainer, evaluate_policy, make_eval_env
+from ampkit.train.rollout import evaluate_run
+from ampkit.train.trainer import Trainer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from physics_limit import PhysicsLimit, env_clips, limit_line, mean_limit, physics_limit  # noqa: E402
@@ -51,17 +53,9 @@ def raw_control_rate(cfg: TrainConfig, seconds: float = 3.0) -> PhysicsLimit:
     return physics_limit(cfg.clips or env_clips(cfg.env), cfg.env, seconds, seed=cfg.seed)
 
 
-def evaluate(trainer: Trainer, seed: int = 4242) -> dict[str, float]:
-    """DTW pose error and fall from the clip's start, plus fall rate over 8 RSI episodes."""
-    ep = run_episode(trainer.policy, trainer.cfg, 10.0, seed=seed)
-    env = make_eval_env(trainer.cfg, 8, seed)
-    ev = evaluate_policy(trainer.policy, env, 2 * env.max_episode_length)
-    return {
-        "pose_error_dtw": episode_pose_error(ep, env.spec.heading_offset),  # type: ignore[attr-defined]
-        "fell_from_start": float(ep.fell),
-        "fall_rate": ev["fall_rate"],
-        "episode_length": ev["episode_length"],
-    }
+def evaluate(trainer: Trainer, seed: int = 4242) -> dict[str, Any]:
+    """The full evaluation (``ampkit eval``'s): 8 deterministic 10 s episodes from 4 even and 4 random phases."""
+    return evaluate_run(trainer.policy, trainer.cfg, EvalConfig(seed=seed))
 
 
 def interval_table(path: Path, every_s: float, budget_s: float) -> list[str]:
@@ -104,7 +98,8 @@ def main() -> None:
     args = ap.parse_args()
     cfg = make_config("humanoid-imitate", seed=args.seed)
     torch.set_num_threads(cfg.threads)
-    limit_before = raw_control_rate(cfg)  # immediately before training and again right after it
+    limit_before = raw_control_rate(cfg)  # immediately before training, at each evaluation and right after it
+    limits = [limit_before]
     cores = os.cpu_count() or 1  # the simulator steps on every core (CharacterEnvConfig.threads = 0)
     trainer = Trainer(cfg, args.run_dir)
     Path(args.run_dir).mkdir(parents=True, exist_ok=True)
@@ -123,12 +118,14 @@ def main() -> None:
                 f.write(json.dumps({"step": trainer.steps, "train_s": train_time, **stats}) + "\n")
             if train_time >= next_eval or train_time >= budget:
                 rows.append({"minutes": train_time / 60, "steps": trainer.steps, **evaluate(trainer)})
+                (Path(args.run_dir) / "bench_evals.json").write_text(json.dumps(rows, indent=1))
+                limits.append(raw_control_rate(cfg))
                 next_eval += every
                 trainer.save()
     limit_after = raw_control_rate(cfg)
     wall = time.perf_counter() - start
     rate = trainer.steps / train_time
-    limit = mean_limit([limit_before, limit_after])
+    limit = mean_limit([*limits, limit_after])
     raw, raw_old = limit.rsi.control_steps_per_s, limit.standing.control_steps_per_s
     run_dir = Path(args.run_dir)
     curves = learning_curve_figure(read_metrics(run_dir / "bench_metrics.jsonl"), title="humanoid walk benchmark")
@@ -146,8 +143,9 @@ def main() -> None:
         f"Machine: 2-core CPU, shared with other jobs; `uptime` at the end: {load}  ",
         f"Config: num_envs {cfg.num_envs}, rollout {cfg.rollout_steps}, actor/critic {cfg.ppo.actor_hidden}, "
         f"disc {cfg.amp.hidden}, torch threads {cfg.threads}; wall time {wall / 60:.1f} min incl. evaluations.\n",
-        f"Raw physics (one thread, same model, on RSI states of the run's clips, mean of before and after "
-        f"training): {raw:.0f} control steps/s; limit on {cores} cores {cores * raw:.0f}/s. Trainer: {rate:.0f} "
+        f"Raw physics (one thread, same model, on RSI states of the run's clips, mean of {len(limits) + 1} "
+        f"measurements before, during (at each evaluation) and after training): {raw:.0f} control steps/s; "
+        f"limit on {cores} cores {cores * raw:.0f}/s. Trainer: {rate:.0f} "
         f"env-steps/s = **{rate / (cores * raw):.2f}** of the limit.  ",
         f"Old method (standing default pose, mean ncon {limit.standing.mean_ncon:.1f} against "
         f"{limit.rsi.mean_ncon:.1f} on RSI states), same run: {raw_old:.0f} control steps/s, so "
@@ -155,13 +153,21 @@ def main() -> None:
         limit_line("Before training", limit_before) + "  ",
         limit_line("After training", limit_after) + "\n",
         f"Learning curves: `{run_dir}/learning_curves.png`; video: {video}.\n",
-        "| train min | env steps | DTW pose error (m) | fell from clip start | fall rate (RSI) | episode length |",
-        "|---:|---:|---:|---:|---:|---:|",
+        "Each row: 8 deterministic 10 s episodes (clip phases 0, 1/4, 1/2, 3/4 and 4 random), early "
+        "termination off; mean ± spread over episodes; the clip's own value in brackets; style distance "
+        "beside its noise floor (two random halves of reference windows).\n",
+        "| train min | env steps | DTW pose error (m) | speed ratio | cadence ratio | foot skate m/s (clip) | "
+        "penetration mm (clip) | style distance (floor) | classifier AUC | fall rate | flags |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['minutes']:.1f} | {r['steps']} | {r['pose_error_dtw']:.3f} | {r['fell_from_start']:.0f} | "
-            f"{r['fall_rate']:.2f} | {r['episode_length']:.0f} |"
+            f"| {r['minutes']:.1f} | {r['steps']} | {r['pose_error_dtw']:.3f} ± {r['pose_error_dtw_std']:.3f} | "
+            f"{r['speed_ratio']:.2f} ± {r['speed_ratio_std']:.2f} | {r['cadence_ratio']:.2f} ± "
+            f"{r['cadence_ratio_std']:.2f} | {r['foot_skate']:.3f} ({r['ref_foot_skate']:.3f}) | "
+            f"{1e3 * r['penetration']:.1f} ({1e3 * r['ref_penetration']:.1f}) | {r['style_distance']:.1f} "
+            f"({r['style_distance_floor']:.2f}) | {r['classifier_auc']:.2f} | {r['fall_rate']:.2f} | "
+            f"{'; '.join(r['flags']) or '-'} |"
         )
     lines += ["", *interval_table(run_dir / "bench_metrics.jsonl", every, budget)]
     text = "\n".join(lines) + "\n"
