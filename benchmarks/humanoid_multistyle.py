@@ -37,10 +37,11 @@ from typing import Any
 import torch
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+from ampkit.eval.character_eval import EvalConfig
 from ampkit.eval.multistyle import multi_style_metrics
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
 from ampkit.train.commands import make_config
-from ampkit.train.rollout import episode_pose_error, run_episode
+from ampkit.train.rollout import evaluate_run
 from ampkit.train.trainer import Trainer, evaluate_policy, make_eval_env
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -68,18 +69,19 @@ def judge_accuracy(env: Any, n: int = 1000) -> list[float]:
 
 
 def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, Any]:
-    """Confusion and distance matrices, per-style DTW from each clip's start, RSI episode stats."""
+    """Confusion and distance matrices; per style, its first clip's deterministic phase episodes and RSI stats."""
     cfg, policy = trainer.cfg, trainer.policy
     env: Any = make_eval_env(cfg, envs, seed)
     out: dict[str, Any] = multi_style_metrics(policy, env, steps=steps)
     out["judge_accuracy"] = judge_accuracy(env)
+    phase = evaluate_run(policy, cfg, EvalConfig(phases=2, rsi=2, seed=seed, classifier=False))
+    out["task_speed_ratio"] = phase.get("task_speed_ratio", float("nan"))
     per_style = []
     for s in range(env.num_styles):
-        clip = int((env.clip_style == s).nonzero()[0])  # the style's first clip (run_episode commands its style)
-        ep = run_episode(policy, cfg, 10.0, clip=clip, seed=seed)
+        clip = int((env.clip_style == s).nonzero()[0])  # the style's first clip (a reset there commands its style)
         env.force_style(s)
         ev = evaluate_policy(policy, env, steps)
-        per_style.append({"dtw": episode_pose_error(ep, env.spec.heading_offset), "fell": ep.fell, **ev})
+        per_style.append({**phase["per_clip"][env.lib.clip_names[clip]], "rsi": ev})
     env.force_style(None)
     out["per_style"] = per_style
     return out
@@ -161,14 +163,18 @@ def main() -> None:
         *matrix_md(ev["style_confusion"], names, "commanded \\ recognised"),
         "\nStyle-distance matrix (Fréchet distance of command i's motion to style j's reference; lower is closer):\n",
         *matrix_md(ev["style_distance_matrix"], names, "commanded \\ reference"),
-        "\nPer style (commanded): DTW pose error of a 10 s episode from its clip's start, and RSI episodes:\n",
-        "| style | DTW pose error (m) | fell from clip start | episode length | fall rate | task return |",
-        "|---|---:|---:|---:|---:|---:|",
+        "\nPer style (commanded): 4 deterministic 10 s episodes from its first clip's phases (0, 1/2 and 2 random; "
+        "early termination off; mean ± spread), and RSI episodes under the forced command. Speed along the "
+        f"commanded heading over the target, all styles: {ev['task_speed_ratio']:.2f}.\n",
+        "| style | DTW pose error (m) | speed ratio | cadence ratio | fall rate | RSI episode length | RSI fall rate "
+        "| task return |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for n, r in zip(names, ev["per_style"], strict=True):
         lines.append(
-            f"| {n} | {r['dtw']:.3f} | {int(r['fell'])} | {r['episode_length']:.1f} | {r['fall_rate']:.2f} | "
-            f"{r['task_return']:.2f} |"
+            f"| {n} | {r['pose_error_dtw']:.3f} ± {r['pose_error_dtw_std']:.3f} | {r['speed_ratio']:.2f} | "
+            f"{r['cadence_ratio']:.2f} | {r['fall_rate']:.2f} | {r['rsi']['episode_length']:.1f} | "
+            f"{r['rsi']['fall_rate']:.2f} | {r['rsi']['task_return']:.2f} |"
         )
     if args.sweep:
         from ampkit.train.sweep import run_sweep, write_sweep
