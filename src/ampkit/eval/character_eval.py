@@ -68,23 +68,30 @@ class FootGeometry:
 
     @staticmethod
     def from_model(model: Any, spec: CharacterSpec) -> FootGeometry:
-        """Read the foot geoms of ``spec.foot_bodies`` from a compiled MuJoCo model (first box/sphere geom each)."""
+        """Read the foot geoms of ``spec.foot_bodies`` from a compiled MuJoCo model (first box/sphere geom each).
+
+        Foot bodies with neither (the Laikago's lower legs, meshes allowed to touch the ground) are
+        left out: the feet are the bodies that end in a box or a sphere (its toes; the humanoid's ankles).
+        """
         skel = spec.skeleton()
-        pos, rot, half, sphere = [], [], [], []
+        pos, rot, half, sphere, names = [], [], [], [], []
         for name in spec.foot_bodies:
             b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
             kinds = (int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_SPHERE))
             own = [g for g in np.flatnonzero(np.asarray(model.geom_bodyid) == b) if int(model.geom_type[g]) in kinds]
             if not own:
-                raise ValueError(f"foot body {name!r} of {spec.name!r} has no box or sphere geom")
+                continue
             g = own[0]
+            names.append(name)
             is_sphere = int(model.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_SPHERE)
             pos.append(np.array(model.geom_pos[g], dtype=np.float64))
             rot.append(R.quat_to_matrix(torch.as_tensor(np.array(model.geom_quat[g]), dtype=torch.float64)).numpy())
             size = np.array(model.geom_size[g], dtype=np.float64)
             half.append(np.array([size[0], 0.0, 0.0]) if is_sphere else size[:3])
             sphere.append(is_sphere)
-        bodies = tuple(skel.body_index(n) for n in spec.foot_bodies)
+        if not names:
+            raise ValueError(f"no foot body of {spec.name!r} ({spec.foot_bodies}) has a box or sphere geom")
+        bodies = tuple(skel.body_index(n) for n in names)
         return FootGeometry(bodies, np.stack(pos), np.stack(rot), np.stack(half), np.array(sphere))
 
     def lowest_z(self, state: BodyState) -> np.ndarray:
@@ -107,7 +114,8 @@ def motion_report(
         reference: ``[T]`` reference states at the same times (the clip played from the same phase).
         spec: the character (heading offset, foot bodies).
         dt: seconds between frames.
-        feet: the character's foot geoms (for penetration; None leaves it out).
+        feet: the character's foot geoms: the feet whose strikes, skate and penetration are measured
+            (None: every body of ``spec.foot_bodies``, and no penetration).
 
     Returns:
         ``pose_error_dtw`` (m); ``speed`` and ``ref_speed`` (m/s), ``speed_ratio``; ``cadence`` and
@@ -115,7 +123,7 @@ def motion_report(
         (m/s); ``penetration`` and ``ref_penetration`` (m); ``jerk`` and ``ref_jerk`` (m/s^3).
     """
     skel = spec.skeleton()
-    fi = [skel.body_index(n) for n in spec.foot_bodies]
+    fi = list(feet.bodies) if feet is not None else [skel.body_index(n) for n in spec.foot_bodies]
     out: dict[str, float] = {"pose_error_dtw": pose_error(policy, reference, spec.heading_offset)}
     p_pos, r_pos = policy.body_pos.double().numpy(), reference.body_pos.double().numpy()
     land, lift = M.contact_thresholds(r_pos[:, fi, 2])
