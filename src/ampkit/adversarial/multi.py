@@ -192,6 +192,19 @@ class StyleCommand:
         if style is not None:
             self.ids[:] = style
 
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """The commands and the forced style (-1: none), for exact resume; the generator belongs to its owner."""
+        return {"ids": self.ids.clone(), "forced": torch.tensor(-1 if self.forced is None else self.forced)}
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        """Restore :meth:`state_dict` output into a command of the same size."""
+        if state["ids"].shape != self.ids.shape:
+            have, want = tuple(state["ids"].shape), tuple(self.ids.shape)
+            raise ConfigError(f"style command state holds {have} commands, this one {want}")
+        self.ids = state["ids"].clone()
+        forced = int(state["forced"])
+        self.forced = None if forced < 0 else forced
+
     def one_hot(self) -> torch.Tensor:
         """``[N, num_styles]`` float one-hot commands (appended to the policy observation)."""
         return nn.functional.one_hot(self.ids, self.num_styles).float()

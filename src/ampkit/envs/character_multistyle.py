@@ -209,16 +209,11 @@ class CharacterMultiStyleEnv(CharacterEnv):
     # --- exact resume ----------------------------------------------------------------------
     def state_dict(self) -> dict[str, torch.Tensor]:
         """CharacterEnv's state plus the commands (their generator is the parent's ``gen``)."""
-        out = super().state_dict()
-        out["command_ids"] = self.command.ids.clone()
-        out["forced_style"] = torch.tensor(-1 if self.command.forced is None else self.command.forced)
-        return out
+        return {**super().state_dict(), **{f"command_{k}": v for k, v in self.command.state_dict().items()}}
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
         """Restore :meth:`state_dict` output into an environment built with the same config and size."""
         if "command_ids" not in state:
             raise ConfigError("env state has no style commands: it was not written by a multi-style environment")
         super().load_state_dict(state)
-        self.command.ids = state["command_ids"].clone()
-        forced = int(state["forced_style"])
-        self.command.forced = None if forced < 0 else forced
+        self.command.load_state_dict({k[8:]: v for k, v in state.items() if k.startswith("command_")})

@@ -65,6 +65,15 @@ class ToyMultiStyleEnv(ToyStyleEnv):
         }
         self.command = StyleCommand(num_envs, self.num_styles, self.multi.switch_prob, self.gen)
 
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """:meth:`ToyStyleEnv.state_dict` plus the style commands."""
+        return {**super().state_dict(), **{f"command_{k}": v for k, v in self.command.state_dict().items()}}
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        """Restore :meth:`state_dict` output."""
+        super().load_state_dict(state)
+        self.command.load_state_dict({k[8:]: v for k, v in state.items() if k.startswith("command_")})
+
     def force_style(self, style: int | None) -> None:
         """Command every environment to ``style`` from now on (None: random commands again), for evaluation."""
         self.command.force(style)

@@ -106,6 +106,21 @@ class ToyStyleEnv:
         self.steps = torch.zeros(n, dtype=torch.long)
 
     # --- reference -------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """Everything the next steps depend on (positions, goals, velocities, clocks, history, RNG): exact resume."""
+        return {"pos": self.pos.clone(), "goal": self.goal.clone(), "vel": self.vel.clone(),
+                "vel_prev": self.vel_prev.clone(), "steps": self.steps.clone(), "history": self.history.buf.clone(),
+                "gen": self.gen.get_state()}  # fmt: skip
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        """Restore :meth:`state_dict` output into an environment built with the same config and size."""
+        if state["steps"].shape[0] != self.num_envs:
+            raise ConfigError(f"env state holds {state['steps'].shape[0]} environments, this env has {self.num_envs}")
+        for k in ("pos", "goal", "vel", "vel_prev", "steps"):
+            setattr(self, k, state[k].clone())
+        self.history.buf = state["history"].clone()
+        self.gen.set_state(state["gen"])
+
     def _reference_frames(
         self, n: int, ref: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

@@ -10,12 +10,14 @@
   (equal to ``obs`` where the episode goes on), for time-out bootstrapping.
 
 Reset environments are reset inside ``step``; their AMP history is refilled from the reference
-so the next window holds no frames of the previous episode.
+so the next window holds no frames of the previous episode. Each environment saves and restores
+its own state (``state_dict`` / ``load_state_dict``), composing those of the parts it owns (its
+simulator, task, style command, randomiser); nobody walks its attributes.
 """
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import torch
 
@@ -47,4 +49,12 @@ class VecEnv(Protocol):
 
     def sample_reference_amp_obs(self, n: int) -> torch.Tensor:
         """``[n, amp_obs_dim]`` feature windows drawn from the reference motions."""
+        ...
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything the next steps depend on (tensors and generator states), for exact resume."""
+        ...
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore :meth:`state_dict` output into an environment built with the same config and size."""
         ...

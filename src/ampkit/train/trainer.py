@@ -54,36 +54,18 @@ def make_eval_env(cfg: TrainConfig, num_envs: int, seed: int) -> VecEnv:
 
 
 def env_state(env: VecEnv) -> dict[str, Any]:
-    """An environment's full state for exact resume.
-
-    Its ``state_dict()`` if it has one, else its tensor, generator and feature-history attributes.
-    Nothing in ampkit draws from numpy's global RNG (the simulator is deterministic), so it is not saved.
-    """
-    if hasattr(env, "state_dict"):
-        return env.state_dict()  # type: ignore[no-any-return]
-    out: dict[str, Any] = {}
-    for k, v in vars(env).items():
-        if isinstance(v, torch.Tensor):
-            out[k] = v.clone()
-        elif isinstance(v, torch.Generator):
-            out[f"{k}.generator"] = v.get_state()
-        elif isinstance(getattr(v, "buf", None), torch.Tensor):
-            out[f"{k}.buf"] = v.buf.clone()
-    return out
+    """An environment's full state for exact resume: its own ``state_dict()`` (the VecEnv contract)."""
+    if not callable(getattr(env, "state_dict", None)) or not callable(getattr(env, "load_state_dict", None)):
+        raise ConfigError(
+            f"{type(env).__name__} has no state_dict()/load_state_dict(): the VecEnv contract needs both for "
+            "checkpoints (see ampkit.envs.vec_env)"
+        )
+    return env.state_dict()
 
 
 def load_env_state(env: VecEnv, state: dict[str, Any]) -> None:
     """Inverse of :func:`env_state`."""
-    if hasattr(env, "load_state_dict"):
-        env.load_state_dict(state)
-        return
-    for k, v in state.items():
-        if k.endswith(".generator"):
-            getattr(env, k[: -len(".generator")]).set_state(v)
-        elif k.endswith(".buf"):
-            getattr(env, k[: -len(".buf")]).buf = v.clone()
-        else:
-            setattr(env, k, v.clone())
+    env.load_state_dict(state)
 
 
 def add_safety_terms(sums: dict[str, float], extras: dict[str, Any]) -> None:
