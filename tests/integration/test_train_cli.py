@@ -3,6 +3,7 @@ import json
 import subprocess
 import sys
 
+import pytest
 import torch
 
 from ampkit import cli
@@ -131,3 +132,28 @@ def test_trainer_bootstraps_from_terminal_obs_and_stores_pre_reset_amp_obs():
             assert torch.equal(st.amp_obs[step], extras["amp_obs"])
             if d.any():  # for a finished episode that is not the value of the post-reset observation
                 assert not torch.allclose(st.next_values[step][d], t.policy.value(obs)[d])
+
+
+def test_set_overrides_any_config_field_with_its_type(tmp_path, capsys):
+    from ampkit.errors import ConfigError
+    from ampkit.train.config import TrainConfig, parse_set
+
+    over = parse_set(TrainConfig, ["amp.w_style=0.3", "ppo.gamma=0.95", "amp.hidden=512,256", "ppo.learn_std=false",
+                                   "num_envs=8"])  # fmt: skip
+    assert over == {"amp.w_style": 0.3, "ppo.gamma": 0.95, "amp.hidden": (512, 256), "ppo.learn_std": False,
+                    "num_envs": 8}  # fmt: skip
+    cfg = make_config("toy-style", **over)
+    assert cfg.amp.w_style == 0.3 and cfg.ppo.gamma == 0.95 and cfg.amp.hidden == (512, 256) and cfg.num_envs == 8
+    with pytest.raises(ConfigError, match="has no field 'gama'"):
+        parse_set(TrainConfig, ["ppo.gama=0.9"])
+    with pytest.raises(ConfigError, match="expected float"):
+        parse_set(TrainConfig, ["ppo.gamma=high"])
+    with pytest.raises(ConfigError, match="FIELD=VALUE"):
+        parse_set(TrainConfig, ["ppo.gamma"])
+    run = tmp_path / "run"
+    assert cli.main(["train", "--env", "toy-style", "--steps", "2048", "--run-dir", str(run), "--no-progress",
+                     "--set", "ppo.gamma=0.9", "--set", "amp.w_style=0.25"]) == 0  # fmt: skip
+    saved, _ = load_checkpoint(run)
+    assert saved.ppo.gamma == 0.9 and saved.amp.w_style == 0.25 and saved.amp.w_task == 0.5
+    assert cli.main(["train", "--resume", str(run), "--set", "ppo.gamma=0.5"]) == 2  # a clear error, nothing written
+    assert load_checkpoint(run)[0].ppo.gamma == 0.9

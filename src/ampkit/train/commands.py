@@ -11,7 +11,7 @@ import torch
 import tyro
 
 from ampkit.envs import get_env, list_envs
-from ampkit.train.config import TrainConfig, with_overrides
+from ampkit.train.config import TrainConfig, parse_set, with_overrides
 
 
 def make_config(
@@ -42,6 +42,7 @@ def train(
     resume: Path | None = None,
     threads: int | None = None,
     task_only: bool = False,
+    set_: Annotated[tuple[str, ...], tyro.conf.arg(name="set"), tyro.conf.UseAppendAction] = (),
     progress: bool = True,
 ) -> int:
     """Train a policy with AMP (default: the humanoid imitating humanoid3d_walk), with checkpoints and logs.
@@ -58,11 +59,17 @@ def train(
         resume: continue the run in this directory exactly where its last checkpoint stopped.
         threads: torch threads (default: the environment's own).
         task_only: train without the discriminator (task reward only), as a baseline.
+        set_: any training-config field as FIELD=VALUE, repeatable, e.g. --set amp.w_style=0.3 --set
+            ppo.gamma=0.95 (tuples as 512,256); applied last, validated by the field's own check.
         progress: show the progress bar.
     """
     from ampkit.train.trainer import Trainer
 
     if resume is not None:
+        if set_:
+            from ampkit.errors import ConfigError
+
+            raise ConfigError(f"--set {' '.join(set_)}: a resumed run keeps its own config (--resume {resume})")
         trainer = Trainer.resume(resume, total_steps=steps)
         out = resume
         env = trainer.cfg.env
@@ -74,6 +81,7 @@ def train(
             extra["threads"] = threads
         if clip:
             extra["clips"] = tuple(clip)
+        extra.update(parse_set(TrainConfig, set_))
         cfg = make_config(env, steps, seed, preset, **extra)
         out = run_dir if run_dir is not None else Path("runs") / env
         trainer = Trainer(cfg, out)

@@ -218,6 +218,59 @@ def with_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
     return dataclasses.replace(cfg, **direct)
 
 
+def _field_type(cls: type[Any], key: str) -> Any:
+    """The type hint of dotted field ``key`` of dataclass ``cls``; ConfigError naming the valid fields."""
+    head, _, rest = key.partition(".")
+    hints = typing.get_type_hints(cls)
+    if head not in hints:
+        raise ConfigError(f"--set {key}: {cls.__name__} has no field {head!r}; its fields are {sorted(hints)}")
+    tp = hints[head]
+    if rest:
+        if not dataclasses.is_dataclass(tp):
+            raise ConfigError(f"--set {key}: {cls.__name__}.{head} is not a config section")
+        return _field_type(tp, rest)  # type: ignore[arg-type]
+    return tp
+
+
+def _parse_value(tp: Any, text: str, key: str) -> Any:
+    """``text`` as a value of type ``tp`` (bool, int, float, str, None-able, tuples as ``a,b,c``)."""
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        if text.lower() in ("none", "null") and type(None) in args:
+            return None
+        inner = [a for a in args if a is not type(None)]
+        return _parse_value(inner[0], text, key) if len(inner) == 1 else text
+    if origin is tuple:
+        parts = [p.strip() for p in text.strip("()[] ").split(",") if p.strip()]
+        elem = args[0] if args else str
+        return tuple(_parse_value(elem, p, key) for p in parts)
+    try:
+        if tp is bool:
+            if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
+                raise ValueError(text)
+            return text.lower() in ("true", "1", "yes")
+        if tp in (int, float, str):
+            return tp(text)
+    except ValueError:
+        raise ConfigError(f"--set {key}={text}: expected {tp.__name__}, got {text!r}") from None
+    return text
+
+
+def parse_set(cls: type[Any], items: typing.Sequence[str]) -> dict[str, Any]:
+    """``["ppo.gamma=0.95", "amp.hidden=512,256"]`` as typed dotted overrides of config class ``cls``.
+
+    Each value is converted to its field's type (tuples from comma-separated values, ``none``
+    for optional fields); the config's own validation then checks the value itself.
+    """
+    out: dict[str, Any] = {}
+    for item in items:
+        key, eq, text = item.partition("=")
+        if not eq or not key:
+            raise ConfigError(f"--set {item!r}: write FIELD=VALUE, e.g. --set ppo.gamma=0.95")
+        out[key.strip()] = _parse_value(_field_type(cls, key.strip()), text.strip(), key.strip())
+    return out
+
+
 def to_dict(cfg: Any) -> dict[str, Any]:
     """A JSON-ready dict of a config (tuples become lists)."""
     return dataclasses.asdict(cfg)
