@@ -35,11 +35,11 @@ def test_action_delay_holds_back_the_targets():
     delayed.step(kick)
     plain.step(zero)
     # One step in, the delayed env has applied the zero (offset-only) action, like the plain env did.
-    np.testing.assert_allclose(delayed.sim._ctrl, plain.sim._ctrl, atol=1e-6)
+    np.testing.assert_allclose(delayed.sim.ctrl(), plain.sim.ctrl(), atol=1e-6)
     delayed.step(zero)
     delayed.step(zero)  # the kick reaches the actuators on the third step
     target = (delayed.action_offset + 0.5).numpy()[None].repeat(2, 0)
-    np.testing.assert_allclose(delayed.sim._ctrl, delayed.sim.map.ctrl(target), atol=1e-6)
+    np.testing.assert_allclose(delayed.sim.ctrl(), delayed.sim.map.ctrl(target), atol=1e-6)
 
 
 def test_pushes_change_the_root_velocity_on_schedule():

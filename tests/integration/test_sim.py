@@ -254,3 +254,20 @@ def test_config_errors_name_the_field() -> None:
         sim.step(np.zeros((3, sim.num_dof)))
     with pytest.raises(ConfigError, match="env ids"):
         sim.reset([5])
+
+
+def test_batch_sim_state_dict_continues_bit_for_bit():
+    """A second simulator loaded with the first's state_dict steps to the same state (exact resume)."""
+    a, b = BatchSim("humanoid", 3, 30, 600, 1), BatchSim("humanoid", 3, 30, 600, 1)
+    g = torch.Generator().manual_seed(0)
+    targets = 0.3 * torch.randn(4, 3, a.num_dof, generator=g)
+    for k in range(2):
+        a.step(targets[k])
+    b.load_state_dict(a.state_dict())
+    assert torch.equal(a.get_state().body_pos, b.get_state().body_pos)
+    for k in range(2, 4):
+        sa, sb = a.step(targets[k]).state, b.step(targets[k]).state
+    assert torch.equal(sa.root_pos, sb.root_pos) and torch.equal(sa.dof_vel, sb.dof_vel)
+    assert float(a.state_dict()["time"][0]) == pytest.approx(4 / 30)
+    with pytest.raises(ConfigError, match="another model or number of environments"):
+        BatchSim("humanoid", 2, 30, 600, 1).load_state_dict(a.state_dict())

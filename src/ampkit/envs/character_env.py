@@ -156,7 +156,6 @@ class CharacterEnv:
         self.clip_terminates = torch.tensor(c.termination_flags())
         self._heading_offset = torch.tensor(self.spec.heading_offset, dtype=torch.float32)
         self._com = self.sim.batch.bind("subtree_com")
-        self._time = self.sim.batch.bind("time")
         self._root_body = int(self.sim.map.body_ids[0])
         n = self.num_envs
         self.history = FeatureHistory(n, c.history, self.frame_dim)
@@ -370,12 +369,10 @@ class CharacterEnv:
             self.sim.set_root_state(s, due.numpy())
 
     # --- exact resume ----------------------------------------------------------------------
-    _SIM_FIELDS = ("_qpos", "_qvel", "_ctrl", "_warm")
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         """Everything that the next steps depend on: MuJoCo state, buffers, goals and RNG states."""
-        out = {f"sim{k}": torch.from_numpy(np.array(getattr(self.sim, k))) for k in self._SIM_FIELDS}
-        out["sim_time"] = torch.from_numpy(np.array(self._time))
+        out = {f"sim_{k}": v for k, v in self.sim.state_dict().items()}
         out.update(
             history=self.history.buf.clone(), steps=self.steps.clone(), clip_ids=self.clip_ids.clone(),
             start_time=self.start_time.clone(), com_prev=self.com_prev.clone(),
@@ -395,10 +392,7 @@ class CharacterEnv:
         """Restore :meth:`state_dict` output into an environment built with the same config and size."""
         if state["steps"].shape[0] != self.num_envs:
             raise ConfigError(f"env state holds {state['steps'].shape[0]} environments, this env has {self.num_envs}")
-        for k in self._SIM_FIELDS:
-            getattr(self.sim, k)[:] = state[f"sim{k}"].numpy()
-        self._time[:] = state["sim_time"].numpy()
-        self.sim.batch.forward(np.arange(self.num_envs), stage=self.sim._stage_pos)
+        self.sim.load_state_dict({k[4:]: v for k, v in state.items() if k.startswith("sim_")})
         self.history.buf = state["history"].clone()
         self.steps = state["steps"].clone()
         self.clip_ids = state["clip_ids"].clone()

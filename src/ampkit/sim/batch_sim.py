@@ -155,6 +155,7 @@ class BatchSim:
         self._qvel = self.batch.bind("qvel")
         self._ctrl = self.batch.bind("ctrl")
         self._warm = self.batch.bind("qacc_warmstart")
+        self._time = self.batch.bind("time")
         self._xpos = self.batch.bind("xpos")
         self._xquat = self.batch.bind("xquat")
         self._sensordata: np.ndarray | None = self.batch.bind("sensordata") if self.model.nsensor else None
@@ -224,6 +225,27 @@ class BatchSim:
         self._warm[idx] = 0.0
         self._ctrl[idx] = self.map.ctrl(s["dof_pos"])
         self.batch.forward(np.sort(idx), stage=self._stage_set)
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        """MuJoCo's state of every environment (``qpos``, ``qvel``, ``ctrl``, the warm start and the time).
+
+        With it a simulator of the same model and size continues bit for bit (exact resume).
+        """
+        return {k: torch.from_numpy(np.array(v)) for k, v in
+                (("qpos", self._qpos), ("qvel", self._qvel), ("ctrl", self._ctrl), ("warm", self._warm),
+                 ("time", self._time))}  # fmt: skip
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        """Restore :meth:`state_dict` output; positions, contacts and sensors are recomputed from it."""
+        if tuple(state["qpos"].shape) != tuple(np.shape(self._qpos)):
+            raise ConfigError(
+                f"simulator state has qpos of shape {tuple(state['qpos'].shape)}, this simulator "
+                f"{tuple(np.shape(self._qpos))} (another model or number of environments)"
+            )
+        for k, v in (("qpos", self._qpos), ("qvel", self._qvel), ("ctrl", self._ctrl), ("warm", self._warm),
+                     ("time", self._time)):  # fmt: skip
+            v[:] = state[k].numpy()
+        self.batch.forward(np.arange(self.num_envs), stage=self._stage_pos)
 
     def set_root_state(self, state: BodyState, ids: Ids = None) -> None:
         """Overwrite only the root's pose and velocity (joints keep theirs); body poses update at the next step."""
