@@ -40,7 +40,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from ampkit.eval.character_eval import EvalConfig
 from ampkit.eval.multistyle import multi_style_metrics
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
-from ampkit.train.commands import make_config
+from ampkit.train.recipes import make_config
 from ampkit.train.rollout import evaluate_run
 from ampkit.train.trainer import Trainer, evaluate_policy, make_eval_env
 

@@ -39,8 +39,8 @@ from ampkit.eval.character_eval import EvalConfig
 from ampkit.eval.commands import render
 from ampkit.eval.plots import learning_curve_figure, read_metrics
 from ampkit.eval.render import RenderError
-from ampkit.train.commands import make_config
 from ampkit.train.config import TrainConfig
+from ampkit.train.recipes import make_config
 from ampkit.train.rollout import evaluate_run
 from ampkit.train.trainer import Trainer
 

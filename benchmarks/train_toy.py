@@ -9,7 +9,7 @@ import time
 import torch
 
 from ampkit.envs import get_env
-from ampkit.train.commands import make_config
+from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer, evaluate_policy
 
 

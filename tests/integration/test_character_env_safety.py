@@ -102,7 +102,7 @@ def test_curriculum_range_setter():
 
 
 def test_trainer_and_evaluation_log_every_safety_term():
-    from ampkit.train.commands import make_config
+    from ampkit.train.recipes import make_config
     from ampkit.train.trainer import Trainer, evaluate_policy
 
     small = {"num_envs": 8, "rollout_steps": 4, "threads": 1, "eval_every": 0, "ppo.minibatches": 2,

@@ -215,7 +215,7 @@ def test_ampkit_eval_json_reports_the_new_numbers(tmp_path, capsys):
     import json
 
     from ampkit import cli
-    from ampkit.train.commands import make_config
+    from ampkit.train.recipes import make_config
     from ampkit.train.trainer import Trainer
 
     run = tmp_path / "run"

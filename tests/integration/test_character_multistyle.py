@@ -15,7 +15,7 @@ from ampkit.errors import ConfigError
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
 from ampkit.features import amp_feature_dim, amp_features, library_windows
 from ampkit.motion.clip import load_clip
-from ampkit.train.commands import make_config
+from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
 
 WALK, RUN, JUMP = 0, 1, 2

@@ -8,7 +8,7 @@ import torch
 from ampkit.envs.curriculum import CurriculumConfig
 from ampkit.envs.randomization import Range
 from ampkit.errors import ConfigError
-from ampkit.train.commands import make_config
+from ampkit.train.recipes import make_config
 from ampkit.train.sweep import write_sweep
 from ampkit.train.trainer import Trainer
 

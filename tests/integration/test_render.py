@@ -228,7 +228,7 @@ def test_render_run_dir_policy_beside_reference(tmp_path: Path) -> None:
     """`ampkit render RUN_DIR`: a (barely) trained humanoid run's rollout, policy and reference in every frame."""
     from PIL import Image
 
-    from ampkit.train.commands import make_config
+    from ampkit.train.recipes import make_config
     from ampkit.train.trainer import Trainer
 
     run = tmp_path / "run"

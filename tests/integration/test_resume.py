@@ -11,7 +11,7 @@ from ampkit import cli
 from ampkit.envs import make_env
 from ampkit.motion.clip import load_clip
 from ampkit.train.checkpoint import RUN_INFO_NAME, SNAPSHOT_DIR, load_checkpoint
-from ampkit.train.commands import make_config
+from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
 
 

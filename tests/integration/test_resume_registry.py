@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from ampkit.envs import list_envs
-from ampkit.train.commands import make_config
+from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
 
 SMALL = {"num_envs": 4, "rollout_steps": 8, "ppo.minibatches": 2, "ppo.epochs": 1, "threads": 1,

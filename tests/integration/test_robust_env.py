@@ -5,7 +5,7 @@ import math
 import torch
 
 from ampkit.envs import get_env, make_env
-from ampkit.train.commands import make_config
+from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
 
 

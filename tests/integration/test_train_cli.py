@@ -9,8 +9,8 @@ import torch
 from ampkit import cli
 from ampkit.train import commands
 from ampkit.train.checkpoint import CHECKPOINT_NAME, CONFIG_NAME, load_checkpoint
-from ampkit.train.commands import make_config
 from ampkit.train.config import load_config
+from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
 
 

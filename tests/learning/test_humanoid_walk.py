@@ -13,7 +13,7 @@ test measured 21.9 -> 25.7 steps.
 import pytest
 import torch
 
-from ampkit.train.commands import make_config
+from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
 
 ITERATIONS = 120

@@ -6,7 +6,7 @@ import torch
 from ampkit.envs.toy_multistyle import ToyMultiStyleConfig, ToyMultiStyleEnv
 from ampkit.eval.metrics import style_distance
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
-from ampkit.train.commands import make_config
+from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
 
 

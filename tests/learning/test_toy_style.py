@@ -5,7 +5,7 @@ import torch
 
 from ampkit.envs import get_env
 from ampkit.envs.toy_style import ToyStyleEnv
-from ampkit.train.commands import make_config
+from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer, evaluate_policy
 
 

@@ -3,8 +3,8 @@ import dataclasses
 import pytest
 
 from ampkit.errors import ConfigError
-from ampkit.train.commands import make_config
 from ampkit.train.config import AMPConfig, PPOConfig, TrainConfig, from_dict, to_dict, with_overrides
+from ampkit.train.recipes import make_config
 
 
 def test_defaults_follow_the_design():

@@ -2,8 +2,9 @@
 
 import torch
 
-from ampkit.adversarial.multi import MultiStylePrior, StyleCommand
+from ampkit.adversarial.multi import MultiStylePrior
 from ampkit.adversarial.rewards import style_reward
+from ampkit.envs.style_command import StyleCommand
 
 
 def constant_logit(prior: MultiStylePrior, style: int, value: float) -> None:

@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import torch
 
-from ampkit.adversarial.multi import StyleCommand
 from ampkit.envs.character_env import _NO_TERMINATION_WORDS, CharacterEnv, CharacterEnvConfig
+from ampkit.envs.style_command import StyleCommand
 from ampkit.errors import ConfigError
 from ampkit.features import library_windows
 from ampkit.state import BodyState

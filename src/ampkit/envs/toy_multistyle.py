@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 
 import torch
 
-from ampkit.adversarial.multi import StyleCommand
+from ampkit.envs.style_command import StyleCommand
 from ampkit.envs.toy_style import ToyStyleConfig, ToyStyleEnv, _rot, reference_velocities
 from ampkit.errors import ConfigError
 

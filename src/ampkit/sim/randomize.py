@@ -14,13 +14,23 @@ any subset of environments (typically the ones being reset), with no loop over e
 
 from __future__ import annotations
 
-import numpy as np
+from typing import Protocol
 
-from ampkit.envs.randomization import RandomizedParameters
+import numpy as np
+import torch
+
 from ampkit.sim.batch_sim import BatchSim
 
 
-def apply_randomization(sim: BatchSim, params: RandomizedParameters, ids: np.ndarray | None = None) -> None:
+class ModelDraws(Protocol):
+    """Per-environment model parameters to write (``ampkit.envs.randomization.RandomizedParameters`` is one)."""
+
+    friction: torch.Tensor | None
+    mass_scale: torch.Tensor | None
+    pd_gain_scale: torch.Tensor | None
+
+
+def apply_randomization(sim: BatchSim, params: ModelDraws, ids: np.ndarray | None = None) -> None:
     """Set the randomised model parameters of environments ``ids`` (default: all).
 
     Args:

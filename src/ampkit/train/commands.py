@@ -11,24 +11,8 @@ import torch
 import tyro
 
 from ampkit.envs import get_env, list_envs
-from ampkit.train.config import TrainConfig, parse_set, with_overrides
-
-
-def make_config(
-    env: str, steps: int | None = None, seed: int = 0, preset: str | None = None, **overrides: Any
-) -> TrainConfig:
-    """The environment's training defaults, then a named preset, then ``steps``, ``seed`` and dotted ``overrides``."""
-    from ampkit.errors import ConfigError
-    from ampkit.train.config import PRESETS
-
-    entry = get_env(env)
-    if preset is not None and preset not in PRESETS:
-        raise ConfigError(f"--preset {preset!r} is unknown; choose one of {sorted(PRESETS)}")
-    over: dict[str, Any] = {"env": env, **entry.config_overrides, **(PRESETS[preset] if preset else {}), "seed": seed}
-    if steps is not None:
-        over["total_steps"] = steps
-    over.update(overrides)
-    return with_overrides(TrainConfig(), over)  # type: ignore[no-any-return]
+from ampkit.train.config import TrainConfig, parse_set
+from ampkit.train.recipes import make_config
 
 
 def train(
@@ -131,7 +115,6 @@ def eval(
         classifier: also fit the held-out policy-vs-reference classifier (its AUC; a few seconds).
         record: write the episode from the first clip's start to this .npz (ampkit's clip format).
     """
-    from ampkit.envs import get_env
     from ampkit.errors import ConfigError
     from ampkit.eval.character_eval import EvalConfig
     from ampkit.train.rollout import load_run_policy

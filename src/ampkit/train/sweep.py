@@ -27,7 +27,8 @@ def run_sweep(
     """Train and evaluate one run per style weight; returns one row of metrics per weight."""
     from ampkit.envs import get_env, make_env
     from ampkit.eval.character_eval import EvalConfig
-    from ampkit.train.commands import character_metrics, make_config
+    from ampkit.train.recipes import make_config
+    from ampkit.train.rollout import evaluate_run
     from ampkit.train.trainer import Trainer, evaluate_policy
 
     rows = []
@@ -41,7 +42,7 @@ def run_sweep(
         ev = evaluate_policy(trainer.policy, make_env(cfg.env, min(cfg.num_envs, 64), seed + 999))
         if get_env(env).env_config is not None:  # characters: the deterministic phase episodes' numbers
             ev["reset_fall_rate"] = ev.pop("fall_rate")
-            ev.update(character_metrics(cfg, trainer.policy, EvalConfig(phases=2, rsi=2, seed=seed + 999)))
+            ev.update(evaluate_run(trainer.policy, cfg, EvalConfig(phases=2, rsi=2, seed=seed + 999)))
         rows.append({"w_style": w, "w_task": 1.0 - w, "steps": trainer.steps, **ev})
     return rows
 
