@@ -2,8 +2,9 @@ import math
 
 import torch
 
+from ampkit.rl.config import PPOConfig
 from ampkit.rl.policy import ActorCritic, gaussian_entropy
-from ampkit.rl.ppo import PPOHyper, adapt_learning_rate, ppo_loss, ppo_update
+from ampkit.rl.ppo import adapt_learning_rate, ppo_loss, ppo_update
 from ampkit.rl.storage import RolloutStorage
 
 
@@ -88,8 +89,8 @@ def test_ppo_update_starts_at_ratio_one_and_improves_surrogate():
     torch.manual_seed(0)
     model = ActorCritic(3, 2, (16,), (16,), init_log_std=0.0)
     st = _filled_storage(model)
-    hp = PPOHyper(epochs=1, minibatches=1, clip=0.2, value_clip=0.2, value_coef=1.0, entropy_coef=0.0,
-                  max_grad_norm=1.0, target_kl=None)
+    hp = PPOConfig(epochs=1, minibatches=1, clip=0.2, value_clip=0.2, value_coef=1.0, entropy_coef=0.0,
+                   max_grad_norm=1.0, target_kl=None)
     with torch.no_grad():
         lp, _, _ = model.evaluate(st.obs.reshape(-1, 3), st.actions.reshape(-1, 2))
     assert torch.allclose(lp, st.log_probs.reshape(-1), atol=1e-6)
@@ -106,7 +107,7 @@ def test_grad_clipping_bounds_update():
     model = ActorCritic(3, 2, (16,), (16,))
     st = _filled_storage(model)
     st.returns = st.values + 1e4  # huge value error -> huge gradient
-    hp = PPOHyper(1, 1, 0.2, None, 1.0, 0.0, max_grad_norm=0.5, target_kl=None)
+    hp = PPOConfig(epochs=1, minibatches=1, value_clip=None, value_coef=1.0, entropy_coef=0.0, max_grad_norm=0.5)
     opt = torch.optim.SGD(model.parameters(), lr=1.0)
     before = torch.cat([p.detach().flatten().clone() for p in model.parameters()])
     ppo_update(model, opt, st, hp)
@@ -119,6 +120,7 @@ def test_ppo_update_with_target_kl_adapts_lr():
     model = ActorCritic(3, 2, (16,), (16,), init_log_std=0.0)
     st = _filled_storage(model)
     opt = torch.optim.Adam(model.parameters(), lr=1e-2)
-    hp = PPOHyper(2, 2, 0.2, 0.2, 1.0, 0.0, 1.0, target_kl=1e-8)  # any step overshoots this KL
+    hp = PPOConfig(epochs=2, minibatches=2, clip=0.2, value_clip=0.2, value_coef=1.0, entropy_coef=0.0,
+                   max_grad_norm=1.0, target_kl=1e-8)  # any step overshoots this KL
     stats = ppo_update(model, opt, st, hp)
     assert stats["ppo/lr"] < 1e-2

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 from torch import nn
 
+from ampkit.rl.config import PPOConfig
 from ampkit.rl.storage import RolloutStorage
 
 
@@ -74,33 +73,11 @@ def adapt_learning_rate(
     return lr
 
 
-@dataclass(frozen=True)
-class PPOHyper:
-    """The numbers that :func:`ppo_update` needs (a view of the trainer's PPO config)."""
-
-    epochs: int
-    """Passes over the rollout."""
-    minibatches: int
-    """Minibatches per pass."""
-    clip: float
-    """Surrogate clip range."""
-    value_clip: float | None
-    """Value clip range (None: off)."""
-    value_coef: float
-    """Value loss weight."""
-    entropy_coef: float
-    """Entropy bonus weight."""
-    max_grad_norm: float
-    """Global gradient-norm clip."""
-    target_kl: float | None
-    """If set, the learning rate adapts to keep the approximate KL near it."""
-
-
 def ppo_update(
     model: nn.Module,
     optimizer: torch.optim.Optimizer,
     storage: RolloutStorage,
-    hp: PPOHyper,
+    hp: PPOConfig,
     generator: torch.Generator | None = None,
 ) -> dict[str, float]:
     """Run the PPO epochs over a filled storage (advantages and returns already computed).

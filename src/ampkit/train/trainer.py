@@ -25,7 +25,7 @@ from ampkit.errors import ConfigError
 from ampkit.eval.metrics import style_distance
 from ampkit.rl.gae import compute_gae
 from ampkit.rl.policy import ActorCritic
-from ampkit.rl.ppo import PPOHyper, ppo_update
+from ampkit.rl.ppo import ppo_update
 from ampkit.rl.storage import RolloutStorage
 from ampkit.train.checkpoint import load_checkpoint, save_checkpoint, save_snapshot, write_run_info
 from ampkit.train.config import TrainConfig
@@ -104,10 +104,6 @@ class Trainer:
             self.replay = FeatureReplayBuffer(cfg.amp.replay_capacity, e.amp_obs_dim)
         self.masked_features = self._mask_constant_features() if cfg.amp.mask_constant_features else 0
         self.storage = RolloutStorage(cfg.rollout_steps, e.num_envs, e.obs_dim, e.action_dim, e.amp_obs_dim)
-        p = cfg.ppo
-        self.hp = PPOHyper(
-            p.epochs, p.minibatches, p.clip, p.value_clip, p.value_coef, p.entropy_coef, p.max_grad_norm, p.target_kl
-        )
         self.curriculum = ThresholdCurriculum(cfg.curriculum) if cfg.curriculum is not None else None
         self.update_curriculum()  # the first episodes already draw from the level-0 range
         self.obs = e.reset()
@@ -235,7 +231,7 @@ class Trainer:
         st.advantages, st.returns = compute_gae(
             st.rewards, st.values, st.next_values, st.terminated, st.dones, p.gamma, p.lam
         )
-        stats = ppo_update(self.policy, self.policy_opt, st, self.hp, generator=self.gen)
+        stats = ppo_update(self.policy, self.policy_opt, st, self.cfg.ppo, generator=self.gen)
         self.policy.obs_norm.update(st.obs.reshape(-1, st.obs.shape[-1]))
         return stats
 
