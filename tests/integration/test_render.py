@@ -245,9 +245,9 @@ def test_render_run_dir_policy_beside_reference(tmp_path: Path) -> None:
     assert main(["render", str(run), "-o", str(out), "--layout", "grid"]) == 2  # validated before the rollout
     assert main(["render", str(run), "-o", str(out), "--anchor", "sometimes"]) == 2
     # The reference re-anchors at each cycle of the run's clip: humanoid3d_walk, 38 frames of 0.033332 s.
-    from ampkit.eval.commands import _reference_period
+    from ampkit.train.rollout import rollout_states
 
-    assert abs(_reference_period(run) - 38 * 0.033332) < 1e-9
+    assert abs(rollout_states(run, 0.1).clip_period - 38 * 0.033332) < 1e-9
 
 
 def test_motion_render_npz_clip(tmp_path: Path) -> None:

@@ -88,27 +88,13 @@ def render(
     if not seconds > 0:
         raise ConfigError(f"--seconds must be > 0, got {seconds}")
     cfg = RenderConfig(width=width, height=height, layout=layout, anchor=anchor)  # validated before the rollout
-    policy, reference, character, fps = rollout_states(run_dir, seconds)
-    period = _reference_period(run_dir) if cfg.anchor == "loop" and cfg.layout == "overlay" else None
-    count = render_video(get_character(character), policy, output, reference=reference, fps=fps, config=cfg,
+    ep = rollout_states(run_dir, seconds)
+    fps = ep.fps
+    count = render_video(get_character(ep.character), ep.policy, output, reference=ep.reference, fps=fps, config=cfg,
                          png_dir=Path(run_dir) / "frames", num_png=num_png, progress=progress,
-                         period=period)  # fmt: skip
+                         period=ep.clip_period)  # fmt: skip
     print(f"wrote {output}: {count} frames at {fps:g} fps (policy orange, reference blue)")
     return 0
-
-
-def _reference_period(run_dir: Path) -> float | None:
-    """Cycle in seconds of the clip ``rollout_states`` plays as the reference (the run's first; None: no loop)."""
-    from ampkit.envs import make_env
-    from ampkit.envs.character_env import CharacterEnv
-    from ampkit.train.checkpoint import CONFIG_NAME
-    from ampkit.train.config import load_config
-
-    cfg = load_config(Path(run_dir) / CONFIG_NAME)
-    env = make_env(cfg.env, 1, 0, threads=1, **({"clips": cfg.clips} if cfg.clips else {}))
-    if not isinstance(env, CharacterEnv):
-        return None
-    return float(env.lib.clip_duration[0]) if bool(env.lib.clip_loop[0]) else None
 
 
 def plot(

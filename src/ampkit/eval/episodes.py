@@ -49,6 +49,8 @@ class Episode:
     """Index of the clip in the environment's library."""
     start_time: float
     """Clip phase (s) the episode starts from."""
+    clip_period: float | None
+    """Cycle of the reference clip (s), or None where it does not loop."""
 
     @property
     def fell(self) -> bool:
@@ -125,6 +127,9 @@ def run_episodes(
     ref = env.lib.sample(clips.repeat(steps + 1), t)
     stacked = {name: torch.stack([s[name] for s in states]) for name in states[0]}  # [T, E, ...]
     ref_d = {name: v.reshape(steps + 1, e, *v.shape[1:]) for name, v in ref.as_dict().items()}
+    def period(c: int) -> float | None:
+        return float(env.lib.clip_duration[c]) if bool(env.lib.clip_loop[c]) else None
+
     fall, rew, feats = torch.stack(fallen), torch.stack(rewards), torch.stack(amp)
     speed, tspeed = torch.stack(along), torch.stack(target)
     return [
@@ -134,7 +139,7 @@ def run_episodes(
             fallen=fall[:, i], task_rewards=rew[:, i], amp_obs=feats[:, i], task_speed=speed[:, i],
             target_speed=tspeed[:, i], fps=1.0 / env.dt,
             character=env.spec.name, clip=env.lib.clip_names[int(clips[i])], clip_id=int(clips[i]),
-            start_time=float(times[i]),
+            start_time=float(times[i]), clip_period=period(int(clips[i])),
         )  # fmt: skip
         for i in range(e)
     ]

@@ -18,7 +18,6 @@ from ampkit.errors import ConfigError
 from ampkit.eval.character_eval import EvalConfig, evaluate_character
 from ampkit.eval.episodes import Episode, run_episodes
 from ampkit.rl.policy import ActorCritic
-from ampkit.state import BodyState
 from ampkit.train.config import TrainConfig
 
 
@@ -94,14 +93,10 @@ def load_run_policy(run_dir: str | Path) -> tuple[TrainConfig, ActorCritic, dict
     return cfg, policy, state
 
 
-def rollout_states(run_dir: str | Path, seconds: float = 5.0) -> tuple[BodyState, BodyState, str, float]:
-    """``(policy_states [T], reference_states [T], character_name, fps)`` of a run's deterministic episode.
-
-    The episode starts at the first clip's start; ``T = round(seconds * fps) + 1``.
-    """
+def rollout_states(run_dir: str | Path, seconds: float = 5.0) -> Episode:
+    """A run's deterministic episode from its first clip's start, ``T = round(seconds * fps) + 1`` frames."""
     cfg, policy, _ = load_run_policy(run_dir)
-    ep = run_episode(policy, cfg, seconds)
-    return ep.policy, ep.reference, ep.character, ep.fps
+    return run_episode(policy, cfg, seconds)
 
 
 def episode_arrays(ep: Episode, joint_names: list[str], body_names: list[str]) -> dict[str, np.ndarray]:
