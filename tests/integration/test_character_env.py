@@ -119,11 +119,12 @@ def test_trainer_masks_the_constant_neck_of_walk_and_run_only():
     (19-24) and its angular velocity (68-70); two frames per window.
     """
     from ampkit.train.config import TrainConfig, with_overrides
+    from ampkit.train.recipes import RECIPES
     from ampkit.train.trainer import Trainer
 
     F = amp_feature_dim(get_env("humanoid-imitate").make(1, 0).spec)  # type: ignore[attr-defined]
     frame = [2, 19, 20, 21, 22, 23, 24, 68, 69, 70]
-    defaults = get_env("humanoid-imitate").config_overrides
+    defaults = RECIPES["humanoid-imitate"]
     cfg = with_overrides(TrainConfig(env="humanoid-imitate"), {**defaults, "num_envs": 2})
     tr = Trainer(cfg)
     assert tr.disc is not None and tr.masked_features == 20

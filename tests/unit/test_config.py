@@ -54,3 +54,14 @@ def test_env_preset_then_user_values():
     assert cfg.env == "toy-style" and cfg.total_steps == 1000 and cfg.seed == 5 and not cfg.amp.enabled
     assert cfg.amp.hidden == (64, 64)  # the environment's small discriminator
     assert cfg.iterations == 1 and cfg.steps_per_iteration == 64 * 32
+
+
+def test_every_registered_env_has_a_validated_recipe():
+    from ampkit.envs import list_envs
+    from ampkit.train.recipes import RECIPES, make_config, register_recipe
+
+    assert sorted(RECIPES) == sorted(e.name for e in list_envs())
+    assert make_config("humanoid-imitate").amp.w_style == 1.0 and make_config("quadruped-robust").amp.w_style == 0.45
+    with pytest.raises(ConfigError, match="no field 'gama'"):
+        register_recipe("my-env", {"ppo.gama": 0.9})  # a typo fails at registration, not at the first run
+    assert "my-env" not in RECIPES

@@ -1,14 +1,15 @@
 """Environments: the VecEnv contract, a registry by name, and the registered environments.
 
 To add an environment, call :func:`register` with an :class:`EnvEntry` (usually at the bottom of
-this file): a factory ``make(num_envs, seed) -> VecEnv`` and the training-config overrides that
-suit it (dotted field names of :class:`ampkit.train.config.TrainConfig`).
+this file): a factory ``make(num_envs, seed) -> VecEnv`` and, for character environments, its
+config. Nothing here is about training: the training defaults that suit each environment live in
+:mod:`ampkit.train.recipes`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from ampkit.envs.vec_env import VecEnv
@@ -29,8 +30,6 @@ class EnvEntry:
     """One line for ``ampkit envs``."""
     make: Callable[[int, int], VecEnv]
     """``make(num_envs, seed)`` builds the environment."""
-    config_overrides: dict[str, Any] = field(default_factory=dict)
-    """Training defaults for this environment, as dotted TrainConfig field names, e.g. ``{"ppo.gamma": 0.95}``."""
     env_config: Any = None
     """The environment's own config (a :class:`ampkit.envs.character_env.CharacterEnvConfig`) that
     :func:`make_env` overrides field by field; None for environments without one."""
@@ -97,20 +96,6 @@ register(
         task="reach goals",
         description="2D point reaching goals; its reference motion zig-zags at a steady speed (learns in ~1 min)",
         make=_make_toy,
-        config_overrides={
-            "total_steps": 150_000,
-            "num_envs": 64,
-            "rollout_steps": 32,
-            "ppo.actor_hidden": (64, 64),
-            "ppo.critic_hidden": (64, 64),
-            "ppo.learning_rate": 1e-3,
-            "ppo.gamma": 0.95,
-            "ppo.init_log_std": -1.0,
-            "ppo.learn_std": True,
-            "amp.hidden": (64, 64),
-            "amp.learning_rate": 1e-3,
-            "amp.replay_capacity": 20_000,
-        },
     )
 )
 
@@ -128,91 +113,44 @@ register(
         task="reach goals",
         description="toy-style with two commanded styles (zig-zag, straight glide): Multi-AMP, one prior per style",
         make=_make_toy_multistyle,
-        config_overrides=_REGISTRY["toy-style"].config_overrides,
     )
 )
 
 
-def _character_entry(name: str, task: str, description: str, cfg: Any, overrides: dict[str, Any]) -> EnvEntry:
+def _character_entry(name: str, task: str, description: str, cfg: Any) -> EnvEntry:
     def make(num_envs: int, seed: int) -> VecEnv:
         return _character_env(num_envs, seed, cfg)
 
-    return EnvEntry(name, cfg.character, task, description, make, overrides, cfg)
+    return EnvEntry(name, cfg.character, task, description, make, cfg)
 
 
 def _register_characters() -> None:
     from ampkit.envs.character_env import CharacterEnvConfig
     from ampkit.envs.tasks import TaskConfig
 
-    # Chosen by measurement on the 2-core CPU (benchmarks/results_humanoid.md, issue 6 follow-up):
-    # - one torch thread: torch's 2 threads beside MuJoCo's 2 stepping threads oversubscribe the
-    #   cores (80 env-steps/s vs 1230 with one torch thread, same config, minutes apart);
-    # - 256 envs x 16 steps and [256, 128] networks: ~2.1k env-steps/s on an idle machine (vs 578
-    #   with 32 x 32, [512, 256], 2 torch threads; [512, 256] at 256 x 16: ~1.7k/s);
-    # - a fixed PPO step 1e-4 with value clipping off: approx KL 0.006-0.02 and clip fraction
-    #   0.08-0.22 per minibatch; the KL-adaptive rule pinned the step at its 1e-5 floor, and value
-    #   clipping at 0.2 (absolute) held the value fit back while returns are ~20;
-    # - a learned std from 0.2 (gamma 0.99 for imitation): the only setting of those tried in which
-    #   episodes lengthened at all in 3 minutes (23 -> 25.5 steps at 350k env steps; fixed std 0.055
-    #   with gamma 0.95 stayed at ~24.7); gradient penalty 10 and half as many disc updates, since the
-    #   discriminator reached ~1.0 real / 0.97 fake accuracy within 20 iterations either way.
-    # - after the armature fix (MJCFConfig.armature; the feet had chattered at ~15 rad/s), a learned std
-    #   from 0.1 rather than 0.2: mean training episode 56.9 steps at 0.7M env steps against 47.3 (one
-    #   seed each). Before the fix, lr 3e-4 with the adaptive-KL step, or 8 epochs x 8 minibatches, were
-    #   within noise of these settings; after it, a std floor of 0.05 in the discriminator's normaliser was.
-    # The paper's sizes ([1024, 512], 4096 envs, fixed std 0.055, step 2e-5) are the `paper` preset.
-    base = {
-        "total_steps": 20_000_000,
-        "num_envs": 256,
-        "rollout_steps": 16,
-        "threads": 1,
-        "checkpoint_every": 25,
-        "eval_every": 25,
-        "ppo.actor_hidden": (256, 128),
-        "ppo.critic_hidden": (256, 128),
-        "ppo.learning_rate": 1e-4,
-        "ppo.target_kl": None,
-        "ppo.value_clip": None,
-        "ppo.epochs": 4,
-        "ppo.minibatches": 4,
-        "ppo.init_log_std": -2.3,
-        "ppo.learn_std": True,
-        "amp.hidden": (256, 128),
-        "amp.learning_rate": 1e-4,
-        "amp.grad_penalty": 10.0,
-        "amp.updates_per_ppo_step": 0.5,
-        "amp.replay_capacity": 50_000,
-    }
-    imitate = {**base, "ppo.gamma": 0.99, "amp.w_task": 0.0, "amp.w_style": 1.0}
-    tasks = {**base, "ppo.gamma": 0.99, "amp.w_task": 0.5, "amp.w_style": 0.5}
     walk = CharacterEnvConfig()
     register(_character_entry("humanoid-imitate", "imitate", "DeepMimic humanoid imitating humanoid3d_walk (style "
-                              "reward only); --clip picks other clips", walk, imitate))  # fmt: skip
+                              "reward only); --clip picks other clips", walk))  # fmt: skip
     heading = CharacterEnvConfig(task=TaskConfig(name="heading"))
     desc = "humanoid walks in a target direction at a target speed (both resampled) in the style of the clip"
-    register(_character_entry("humanoid-heading", "target heading", desc, heading, tasks))
+    register(_character_entry("humanoid-heading", "target heading", desc, heading))
     location = CharacterEnvConfig(task=TaskConfig(name="location", speed_range=(1.0, 1.0)))
     register(_character_entry("humanoid-location", "target location", "humanoid walks to target locations on the "
-                              "ground in the style of the clip", location, tasks))  # fmt: skip
+                              "ground in the style of the clip", location))  # fmt: skip
     quad = CharacterEnvConfig(character="laikago", clips=("laikago_walk",), action_scale=0.5)
     register(_character_entry("quadruped-imitate", "imitate", "Laikago quadruped imitating laikago_walk (style "
-                              "reward only)", quad, imitate))  # fmt: skip
-    _register_multistyle(tasks)
-    _register_robust(tasks)
+                              "reward only)", quad))  # fmt: skip
+    _register_multistyle()
+    _register_robust()
 
 
-def _register_robust(tasks: dict[str, Any]) -> None:
+def _register_robust() -> None:
     """The robustness recipe for a legged robot (issue 7; after Alvarez et al. 2025).
 
-    AMP beside a heading task with domain randomisation, safety rewards, a target-speed curriculum
-    and a style weight of 0.45 (their best trade-off lay at 0.4-0.5).
-
-    The style reward stays the default ``-log(1 - D) >= 0``, not ``log_d``: ``log D <= 0`` makes every step
-    cost reward, and with early termination a young policy then learns to fall as early as it can
-    (set ``amp.reward_kind log_d`` only beside an alive bonus or without early termination).
+    A heading task with domain randomisation and safety rewards; its training recipe
+    (:mod:`ampkit.train.recipes`) adds the target-speed curriculum and a style weight of 0.45.
     """
     from ampkit.envs.character_env import CharacterEnvConfig
-    from ampkit.envs.curriculum import CurriculumConfig
     from ampkit.envs.randomization import DomainRandomizationConfig, Range
     from ampkit.envs.safety import SafetyRewardConfig
     from ampkit.envs.tasks import TaskConfig
@@ -227,18 +165,13 @@ def _register_robust(tasks: dict[str, Any]) -> None:
         character="laikago", clips=("laikago_walk",), action_scale=0.5,
         task=TaskConfig(name="heading", speed_range=(0.1, 0.3)), randomization=rand, safety=safety,
     )  # fmt: skip
-    curriculum = CurriculumConfig(
-        start=Range(0.1, 0.3), end=Range(0.0, 0.8), threshold=150.0, step=0.1, metric="episode/length",
-        target="task.speed_range",
-    )  # fmt: skip
-    overrides = {**tasks, "amp.w_task": 0.55, "amp.w_style": 0.45, "curriculum": curriculum}
     desc = ("Laikago walking to target headings in the style of laikago_walk, with domain randomisation, "
             "safety rewards and a speed curriculum")  # fmt: skip
-    register(_character_entry("quadruped-robust", "target heading", desc, cfg, overrides))
+    register(_character_entry("quadruped-robust", "target heading", desc, cfg))
 
 
-def _register_multistyle(tasks: dict[str, Any]) -> None:
-    """Multi-AMP character environments (issue 7), with the heading task's training defaults ``tasks``."""
+def _register_multistyle() -> None:
+    """Multi-AMP character environments (issue 7)."""
     from ampkit.envs.character_multistyle import CharacterMultiStyleConfig, CharacterStyle
     from ampkit.envs.tasks import TaskConfig
 
@@ -254,7 +187,7 @@ def _register_multistyle(tasks: dict[str, Any]) -> None:
         task=TaskConfig(name="heading", speed_range=(0.5, 3.5)),
     )
     desc = "humanoid with three commanded styles (walk, run, jump; one discriminator each) following target headings"
-    register(_character_entry("humanoid-multistyle", "target heading", desc, humanoid, tasks))
+    register(_character_entry("humanoid-multistyle", "target heading", desc, humanoid))
     # Only laikago_walk ships: walk from the clip, plus a data-free skill (no reference, zero style
     # reward) that learns to follow the heading from the task reward alone.
     quad = CharacterMultiStyleConfig(
@@ -265,7 +198,7 @@ def _register_multistyle(tasks: dict[str, Any]) -> None:
         task=TaskConfig(name="heading", speed_range=(0.1, 0.6)),
     )
     desc = "Laikago with two commanded styles: walk (laikago_walk) and a data-free skill (task reward only)"
-    register(_character_entry("quadruped-multistyle", "target heading", desc, quad, tasks))
+    register(_character_entry("quadruped-multistyle", "target heading", desc, quad))
 
 
 _register_characters()
