@@ -49,17 +49,10 @@ def load_policy(run_dir: str | Path) -> tuple[ActorCritic, dict[str, Any]]:
     Raises:
         ConfigError: ``run_dir`` holds no checkpoint, or one without a policy.
     """
-    from ampkit.train.checkpoint import load_checkpoint
-    from ampkit.train.trainer import build_policy_from_dims
+    from ampkit.train.rollout import load_run_policy
 
-    cfg, state = load_checkpoint(run_dir)
-    sd = state.get("policy")
-    if not isinstance(sd, dict) or "obs_norm.mean" not in sd or "log_std" not in sd:
-        raise ConfigError(f"{Path(run_dir) / 'checkpoint.pt'}: no 'policy' state with a normaliser and log_std")
-    obs_dim, action_dim = int(sd["obs_norm.mean"].shape[0]), int(sd["log_std"].shape[0])
-    policy = build_policy_from_dims(cfg, obs_dim, action_dim)
-    policy.load_state_dict(sd)
-    policy.eval()
+    cfg, policy, state = load_run_policy(run_dir)
+    obs_dim, action_dim = int(policy.obs_norm.mean.shape[0]), int(policy.log_std.shape[0])
     info = {"env": cfg.env, "steps": int(state.get("steps", 0)), "obs_dim": obs_dim, "action_dim": action_dim}
     return policy, info
 

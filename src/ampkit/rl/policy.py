@@ -10,6 +10,7 @@ from torch import nn
 
 from ampkit.adversarial.networks import mlp
 from ampkit.adversarial.normalizer import RunningNormalizer
+from ampkit.rl.config import PPOConfig
 
 
 class ActorCritic(nn.Module):
@@ -43,6 +44,11 @@ class ActorCritic(nn.Module):
         nn.init.uniform_(out.weight, -0.01, 0.01)  # near-zero initial mean action
         nn.init.zeros_(out.bias)
         self.log_std = nn.Parameter(torch.full((action_dim,), float(init_log_std)), requires_grad=learn_std)
+
+    @classmethod
+    def from_config(cls, cfg: PPOConfig, obs_dim: int, action_dim: int) -> ActorCritic:
+        """The actor-critic that a PPO config describes (widths, initial log-std, learned or fixed)."""
+        return cls(obs_dim, action_dim, cfg.actor_hidden, cfg.critic_hidden, cfg.init_log_std, cfg.learn_std)
 
     def distribution(self, obs: torch.Tensor) -> torch.distributions.Normal:
         """The action distribution at ``[B, obs_dim]`` raw observations (normalised inside)."""

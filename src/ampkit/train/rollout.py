@@ -79,16 +79,22 @@ def run_episode(policy: ActorCritic, cfg: TrainConfig, seconds: float, clip: int
 
 
 def load_run_policy(run_dir: str | Path) -> tuple[TrainConfig, ActorCritic, dict[str, Any]]:
-    """``(config, policy with trained weights, checkpoint state)`` of a run directory."""
-    from ampkit.train.checkpoint import load_checkpoint
-    from ampkit.train.trainer import build_policy_from_dims
+    """``(config, policy with trained weights, checkpoint state)`` of a run directory: the one loader.
+
+    The sizes come from the config and from the saved weights themselves (``ampkit eval``,
+    ``render`` and ``export`` all load a run through here).
+
+    Raises:
+        ConfigError: ``run_dir`` holds no checkpoint, or one without a policy.
+    """
+    from ampkit.train.checkpoint import CHECKPOINT_NAME, load_checkpoint
 
     cfg, state = load_checkpoint(run_dir)
-    dims = state.get("dims")
-    if dims is None:
-        raise ConfigError(f"{run_dir}: checkpoint has no 'dims' entry (written by an older ampkit); retrain it")
-    policy = build_policy_from_dims(cfg, int(dims[0]), int(dims[1]))
-    policy.load_state_dict(state["policy"])
+    sd = state.get("policy")
+    if not isinstance(sd, dict) or "obs_norm.mean" not in sd or "log_std" not in sd:
+        raise ConfigError(f"{Path(run_dir) / CHECKPOINT_NAME}: no 'policy' state with a normaliser and log_std")
+    policy = ActorCritic.from_config(cfg.ppo, int(sd["obs_norm.mean"].shape[0]), int(sd["log_std"].shape[0]))
+    policy.load_state_dict(sd)
     policy.eval()
     return cfg, policy, state
 

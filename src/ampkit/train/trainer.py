@@ -34,13 +34,7 @@ from ampkit.train.logging import RunLogger
 
 def build_policy(cfg: TrainConfig, env: VecEnv) -> ActorCritic:
     """The actor-critic that ``cfg`` describes for ``env``."""
-    return build_policy_from_dims(cfg, env.obs_dim, env.action_dim)
-
-
-def build_policy_from_dims(cfg: TrainConfig, obs_dim: int, action_dim: int) -> ActorCritic:
-    """The actor-critic that ``cfg`` describes for observation and action sizes."""
-    p = cfg.ppo
-    return ActorCritic(obs_dim, action_dim, p.actor_hidden, p.critic_hidden, p.init_log_std, p.learn_std)
+    return ActorCritic.from_config(cfg.ppo, env.obs_dim, env.action_dim)
 
 
 def make_train_env(cfg: TrainConfig) -> VecEnv:
