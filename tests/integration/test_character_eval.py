@@ -234,3 +234,27 @@ def test_ampkit_eval_json_reports_the_new_numbers(tmp_path, capsys):
     assert set(out["style_distance_groups"]) == {"root", "joint_rot", "joint_vel", "end_effectors"}
     assert out["fall_rate"] == 1.0 and out["classifier_auc"] > 0.9  # an untrained policy falls within 2 s
     assert any("falls in 100%" in f for f in out["flags"])
+
+
+def test_mode_coverage_shares_the_policy_time_among_clips():
+    """Windows from walk only: a classifier trained on walk and run gives walk about all of the time."""
+    from ampkit.envs.character_env import CharacterEnv, CharacterEnvConfig
+    from ampkit.eval.character_eval import mode_coverage
+    from ampkit.eval.episodes import Episode
+
+    env = CharacterEnv(1, 0, CharacterEnvConfig(clips=("humanoid3d_walk", "humanoid3d_run"), threads=1))
+    g = torch.Generator().manual_seed(3)
+
+    def episode(clip: int, n: int) -> Episode:
+        ids = torch.full((n,), clip, dtype=torch.long)
+        w = library_windows(env.lib, env.spec, ids, env.lib.sample_times(ids, g), 2, env.dt).reshape(n, -1)
+        ref = env.lib.sample(ids[:2], torch.zeros(2, dtype=torch.float64))
+        return Episode(policy=ref, reference=ref, fallen=torch.zeros(2, dtype=torch.bool), task_rewards=torch.zeros(1),
+                       amp_obs=w, task_speed=torch.zeros(1), target_speed=torch.zeros(1), fps=30.0,
+                       character="humanoid", clip=env.lib.clip_names[clip], clip_id=clip, start_time=0.0,
+                       clip_period=None)  # fmt: skip
+
+    only_walk = mode_coverage([episode(0, 300), episode(0, 300)], env)
+    assert only_walk["humanoid3d_walk"] > 0.95 and only_walk["humanoid3d_run"] < 0.05
+    mixed = mode_coverage([episode(0, 300), episode(1, 100)], env)
+    assert mixed["humanoid3d_run"] == pytest.approx(0.25, abs=0.05)  # 100 of 400 windows are run's
