@@ -138,7 +138,7 @@ def windows(lib, spec, times, edit=None):
     """``[n, 2F]`` windows ``[f(t), f(t - dt)]`` of states at ``times``, each state passed through ``edit``."""
     frames = []
     for t in (times, times - DT):
-        s = lib.sample(torch.zeros(len(t), dtype=torch.long), t.clamp_min(0.0))
+        s = lib.sample(torch.zeros(len(t), dtype=torch.long), t)  # a looping clip wraps t < 0
         frames.append(amp_features(edit(s) if edit else s, spec))
     return torch.cat(frames, dim=-1)
 
