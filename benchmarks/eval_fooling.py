@@ -71,7 +71,7 @@ def main() -> None:
     pool_all = windows(states(ref_lib, rt), states(ref_lib, rt - DT), spec)
     n = 8 * (T - 1)  # as many windows as 8 evaluation episodes
     pool, held = pool_all[: 2 * n], pool_all[2 * n :]
-    floor = style_distance_floor(pool, n, g, floor=STD_FLOOR)
+    floor = style_distance_floor(pool, n, g, floor=STD_FLOOR, repeats=5)
 
     def motion(lib: MotionLibrary, edit: Callable[[BodyState], BodyState] = lambda s: s) -> tuple[BodyState, ...]:
         """(the 10 s motion, its windows at 8 x 300 random times) of ``lib``'s clip, through ``edit``."""

@@ -91,6 +91,22 @@ def test_standing_pose_is_flagged(walk, feet):
     assert any("barely travels" in f for f in flags) and any("few foot strikes" in f for f in flags)
 
 
+def test_shuffle_counts_its_steps_and_is_flagged_by_clearance(walk, feet):
+    """The clip with its feet lifted to 40% of their height: same steps, a shuffle by clearance."""
+    ref = played(walk)
+    spec = walk.character
+    shuffle = BodyState(**{k: v.clone() for k, v in ref.as_dict().items()})
+    for name in spec.foot_bodies:
+        i = spec.skeleton().body_index(name)
+        z = shuffle.body_pos[:, i, 2]
+        shuffle.body_pos[:, i, 2] = z.min() + 0.4 * (z - z.min())
+    r = motion_report(shuffle, ref, spec, DT, feet)
+    assert r["cadence_ratio"] == pytest.approx(1.0, abs=0.1)  # it still steps at the clip's tempo
+    assert r["clearance_ratio"] == pytest.approx(0.4, abs=0.03) and r["speed_ratio"] == pytest.approx(1.0, abs=0.02)
+    assert any("shuffling" in f for f in motion_flags(r))
+    assert r["ref_foot_clearance"] == pytest.approx(0.205, abs=0.01)  # the walk's ankles swing about 0.2 m
+
+
 def test_yaw_rotated_walk_has_zero_pose_error(walk):
     ref = played(walk, seconds=3.0)
     z = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)
@@ -150,7 +166,7 @@ def test_style_distance_against_its_noise_floor(walk):
     lib = MotionLibrary([walk], dtype=torch.float64)
     pool = windows(lib, spec, torch.rand(2 * n, generator=g, dtype=torch.float64) * walk.duration)
     times = torch.rand(n, generator=g, dtype=torch.float64) * walk.duration
-    floor = style_distance_floor(pool, n, g, floor=STD_FLOOR)
+    floor = style_distance_floor(pool, n, g, floor=STD_FLOOR, repeats=5)
 
     def dist(x):
         return style_distance(x, pool[:n], floor=STD_FLOOR, scale_from=pool)

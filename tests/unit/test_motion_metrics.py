@@ -75,3 +75,15 @@ def test_style_distance_leaves_out_constant_features_and_floors_spread():
     assert style_distance(shifted, ref, floor=0.05) == pytest.approx(4.0, rel=0.02)  # 0.1 / 0.05: 2 sd
     floor = style_distance_floor(torch.randn(4000, 3, generator=g), 2000, g)
     assert 0.0 < floor < 0.02  # two halves of one Gaussian sample: a few 1e-3
+
+
+def test_a_foot_that_barely_swings_does_not_step():
+    t = np.arange(61) / 30.0
+    h = np.stack((0.05 + 0.1 * (1 - np.cos(2 * np.pi * t)) / 2, 0.05 + 0.005 * np.sin(2 * np.pi * t)), axis=-1)
+    land, lift = M.contact_thresholds(h, min_swing=0.02)
+    assert np.isfinite(land[0]) and land[1] == -np.inf and lift[1] == np.inf
+    c = M.foot_contacts(h, land, lift)
+    assert M.touchdown_rate(c[:, 1:], 1 / 30) == 0.0  # the 1 cm foot never lands or lifts
+    assert M.touchdown_rate(c[:, :1], 1 / 30) == pytest.approx(2 / 2.0, abs=0.51)  # one strike a second
+    lo, hi = M.foot_swing(h)
+    np.testing.assert_allclose(hi - lo, np.percentile(h, 98, 0) - np.percentile(h, 2, 0))

@@ -32,6 +32,9 @@ STD_FLOOR = 0.05
 LOW_TRAVEL = 0.2
 """Clips whose root travels less than this (m/s) are judged by pose error, not by speed ratio."""
 
+MIN_SWING = 0.02
+"""A foot whose height varies by less than this (m, 2nd to 98th percentile) does not step."""
+
 
 @dataclass(frozen=True)
 class EvalConfig:
@@ -119,19 +122,22 @@ def motion_report(
 
     Returns:
         ``pose_error_dtw`` (m); ``speed`` and ``ref_speed`` (m/s), ``speed_ratio``; ``cadence`` and
-        ``ref_cadence`` (foot strikes/s), ``cadence_ratio``; ``foot_skate`` and ``ref_foot_skate``
+        ``ref_cadence`` (foot strikes/s), ``cadence_ratio``; ``foot_clearance`` and ``ref_foot_clearance``
+        (m, how high the feet lift), ``clearance_ratio``; ``foot_skate`` and ``ref_foot_skate``
         (m/s); ``penetration`` and ``ref_penetration`` (m); ``jerk`` and ``ref_jerk`` (m/s^3).
     """
     skel = spec.skeleton()
     fi = list(feet.bodies) if feet is not None else [skel.body_index(n) for n in spec.foot_bodies]
     out: dict[str, float] = {"pose_error_dtw": pose_error(policy, reference, spec.heading_offset)}
     p_pos, r_pos = policy.body_pos.double().numpy(), reference.body_pos.double().numpy()
-    land, lift = M.contact_thresholds(r_pos[:, fi, 2])
-    plant, _ = M.contact_thresholds(r_pos[:, fi, 2], low=0.1)
+    plant, _ = M.contact_thresholds(r_pos[:, fi, 2], low=0.1)  # planted: within a tenth of the clip's swing
     for pre, pos, root in (("", p_pos, policy.root_pos), ("ref_", r_pos, reference.root_pos)):
+        land, lift = M.contact_thresholds(pos[:, fi, 2], min_swing=MIN_SWING)  # its own steps, however high
         contact = M.foot_contacts(pos[:, fi, 2], land, lift)
+        lo, hi = M.foot_swing(pos[:, fi, 2])
         out[pre + "speed"] = M.travel_speed(root.double().numpy(), dt)
         out[pre + "cadence"] = M.touchdown_rate(contact, dt)
+        out[pre + "foot_clearance"] = float((hi - lo).mean())
         planted = pos[:, fi, 2] < plant  # skate: mid-stance only, not the heel-off and landing frames
         out[pre + "foot_skate"] = M.foot_skate(pos[:, fi], planted, dt)
         out[pre + "jerk"] = M.jerk(pos[:, 1:], dt)
@@ -140,6 +146,8 @@ def motion_report(
         out["ref_penetration"] = M.penetration(feet.lowest_z(reference))
     out["speed_ratio"] = out["speed"] / out["ref_speed"] if out["ref_speed"] > 0 else float("nan")
     out["cadence_ratio"] = out["cadence"] / out["ref_cadence"] if out["ref_cadence"] > 0 else float("nan")
+    ref_cl = out["ref_foot_clearance"]
+    out["clearance_ratio"] = out["foot_clearance"] / ref_cl if ref_cl > 0 else float("nan")
     return out
 
 
@@ -154,9 +162,12 @@ def motion_flags(report: dict[str, float], fall_rate: float = 0.0) -> list[str]:
             flags.append(f"travels {'slower' if s < 1 else 'faster'} than the clip (speed ratio {s:.2f})")
     c = report.get("cadence_ratio", float("nan"))
     if report["ref_cadence"] > 0 and c < 0.5:
-        flags.append(f"few foot strikes (cadence ratio {c:.2f}): shuffling or standing")
+        flags.append(f"few foot strikes (cadence ratio {c:.2f}): standing or stepping slowly")
     elif report["ref_cadence"] > 0 and c > 1.5:
         flags.append(f"steps faster than the clip (cadence ratio {c:.2f})")
+    cl = report.get("clearance_ratio", float("nan"))
+    if report.get("ref_foot_clearance", 0.0) > MIN_SWING and cl < 0.6:
+        flags.append(f"feet lift to {cl:.0%} of the clip's height: shuffling")
     if fall_rate > 0:
         flags.append(f"falls in {fall_rate:.0%} of the episodes")
     return flags
@@ -186,7 +197,7 @@ def style_report(episodes: list[Episode], env: CharacterEnv, cfg: EvalConfig) ->
     pool, held = ref[: 2 * n], ref[2 * n :]
     out: dict[str, Any] = {
         "style_distance": style_distance(feats, held[:n], floor=STD_FLOOR, scale_from=pool),
-        "style_distance_floor": style_distance_floor(pool, n, g, floor=STD_FLOOR),
+        "style_distance_floor": style_distance_floor(pool, n, g, floor=STD_FLOOR, repeats=5),
     }
     groups = amp_feature_groups(env.spec, env.cfg.history)
     out["style_distance_groups"] = {
@@ -194,7 +205,7 @@ def style_report(episodes: list[Episode], env: CharacterEnv, cfg: EvalConfig) ->
         for k, idx in groups.items()
     }
     out["style_distance_floor_groups"] = {
-        k: style_distance_floor(pool[:, idx], n, g, floor=STD_FLOOR) for k, idx in groups.items()
+        k: style_distance_floor(pool[:, idx], n, g, floor=STD_FLOOR, repeats=5) for k, idx in groups.items()
     }
     if cfg.classifier:
         ep_ids = torch.cat([torch.full((ep.amp_obs.shape[0],), i) for i, ep in enumerate(episodes)])

@@ -103,12 +103,19 @@ def style_distance(
 
 
 def style_distance_floor(
-    reference: torch.Tensor, n: int, generator: torch.Generator, min_std: float = 1e-4, floor: float = 0.0
+    reference: torch.Tensor,
+    n: int,
+    generator: torch.Generator,
+    min_std: float = 1e-4,
+    floor: float = 0.0,
+    repeats: int = 1,
 ) -> float:
     """The style distance between two random halves of reference windows: the distance's noise floor.
 
     ``reference`` is split at random (not first half against second, which differ in gait
-    phase) into two sets of ``n`` windows, standardised by the statistics of the whole.
+    phase) into two sets of ``n`` windows, standardised by the statistics of the whole; with
+    ``repeats`` the mean over that many random splits (one split of walk windows, ``n = 2400``,
+    ranges over 0.16-0.78 from seed to seed).
 
     Args:
         reference: ``[>= 2n, D]`` reference windows drawn at random times.
@@ -116,12 +123,16 @@ def style_distance_floor(
         generator: the split's generator.
         min_std: see :func:`standardizer`.
         floor: see :func:`standardizer`.
+        repeats: random splits to average over.
     """
     if reference.shape[0] < 2 * n:
         raise ValueError(f"need at least {2 * n} reference windows for two halves of {n}, got {reference.shape[0]}")
-    perm = torch.randperm(reference.shape[0], generator=generator)
-    a, b = reference[perm[:n]], reference[perm[n : 2 * n]]
-    return style_distance(a, b, min_std=min_std, floor=floor, scale_from=reference)
+    total = 0.0
+    for _ in range(repeats):
+        perm = torch.randperm(reference.shape[0], generator=generator)
+        a, b = reference[perm[:n]], reference[perm[n : 2 * n]]
+        total += style_distance(a, b, min_std=min_std, floor=floor, scale_from=reference)
+    return total / repeats
 
 
 def roc_auc(scores_pos: torch.Tensor, scores_neg: torch.Tensor) -> float:

@@ -4,7 +4,10 @@ The AMP pose error is root-relative and heading-local: a walk on the spot scores
 slowed-down clip scores well. These numbers catch what it cannot:
 
 - ``travel_speed``: net horizontal root travel per second (a walk on the spot: 0);
-- ``foot_contacts`` / ``touchdown_rate``: foot-strike frequency (a clip at half speed: half);
+- ``foot_contacts`` / ``touchdown_rate``: foot-strike frequency (a clip at half speed: half),
+  with landing and lift-off heights from the motion's own foot heights (``contact_thresholds``),
+  so that a gait with low foot clearance still counts its steps;
+- ``foot_swing``: how high the feet lift (a shuffle lifts them a fraction of the clip's height);
 - ``foot_skate``: horizontal speed of feet while they are on the ground;
 - ``penetration``: depth of the feet's lowest points below the floor (z = 0);
 - ``jerk``: mean magnitude of the third time derivative of body positions.
@@ -45,27 +48,39 @@ def travel_speed(root_pos: Any, dt: float) -> float:
     return float(np.linalg.norm(p[-1, :2] - p[0, :2]) / ((p.shape[0] - 1) * dt))
 
 
-def contact_thresholds(ref_height: Any, low: float = 0.25, high: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
-    """Per-foot hysteresis heights from the reference's foot heights.
+def contact_thresholds(
+    height: Any, low: float = 0.25, high: float = 0.5, min_swing: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-foot hysteresis heights from a motion's own foot heights.
 
-    With ``h0`` the 2nd and ``h1`` the 98th percentile of a foot's height in the reference,
-    a foot lands below ``h0 + low (h1 - h0)`` and lifts off above ``h0 + high (h1 - h0)``.
-    The policy is judged by the clip's thresholds, so a shuffle that never lifts its feet as
-    high as the clip's registers no foot strikes.
+    With ``h0`` the 2nd and ``h1`` the 98th percentile of a foot's height, the foot lands below
+    ``h0 + low (h1 - h0)`` and lifts off above ``h0 + high (h1 - h0)``. A foot whose swing
+    ``h1 - h0`` is below ``min_swing`` never lands or lifts (``-inf`` / ``+inf``): it does not step.
 
     Args:
-        ref_height: ``[T, F]`` reference heights of ``F`` foot bodies (m).
+        height: ``[T, F]`` heights of ``F`` foot bodies (m).
         low: landing fraction of the height range.
         high: lift-off fraction of the height range (``> low``).
+        min_swing: smallest swing (m) that counts as stepping.
 
     Returns:
         ``(land [F], lift [F])`` heights in metres.
     """
-    h = _arr(ref_height, 2, "ref_height")
+    h = _arr(height, 2, "height")
     if not 0.0 <= low < high <= 1.0:
         raise ValueError(f"need 0 <= low < high <= 1, got low={low}, high={high}")
-    h0, h1 = np.percentile(h, 2, axis=0), np.percentile(h, 98, axis=0)
-    return h0 + low * (h1 - h0), h0 + high * (h1 - h0)
+    h0, h1 = foot_swing(h)
+    steps = (h1 - h0) >= min_swing
+    return np.where(steps, h0 + low * (h1 - h0), -np.inf), np.where(steps, h0 + high * (h1 - h0), np.inf)
+
+
+def foot_swing(height: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``(low [F], high [F])``: the 2nd and 98th percentile of each foot's height (m), its swing's ends.
+
+    ``high - low`` is the foot clearance of a gait: a shuffle's is a fraction of a walk's.
+    """
+    h = _arr(height, 2, "height")
+    return np.percentile(h, 2, axis=0), np.percentile(h, 98, axis=0)
 
 
 def foot_contacts(height: Any, land: Any, lift: Any) -> np.ndarray:
@@ -86,7 +101,9 @@ def foot_contacts(height: Any, land: Any, lift: Any) -> np.ndarray:
     lo, hi = np.broadcast_to(np.asarray(land, dtype=np.float64), h.shape[1:]), np.asarray(lift, dtype=np.float64)
     hi = np.broadcast_to(hi, h.shape[1:])
     out = np.zeros(h.shape, dtype=bool)
-    state = h[0] < 0.5 * (lo + hi)
+    steps = np.isfinite(lo) & np.isfinite(hi)  # a foot that does not step is never in contact
+    mid = 0.5 * (np.where(steps, lo, 0.0) + np.where(steps, hi, 0.0))
+    state = steps & (h[0] < mid)
     for t in range(h.shape[0]):
         state = np.where(state, h[t] <= hi, h[t] < lo)
         out[t] = state
