@@ -42,19 +42,6 @@ def test_resume_equals_uninterrupted_toy(tmp_path):
     assert not torch.equal(_params(first)[0], _params(resumed)[0])
 
 
-def test_resume_equals_uninterrupted_humanoid(tmp_path):
-    small = {"num_envs": 4, "rollout_steps": 8, "ppo.minibatches": 2, "ppo.epochs": 1, "threads": 1,
-             "ppo.actor_hidden": (32,), "ppo.critic_hidden": (32,), "amp.hidden": (32,), "amp.replay_capacity": 256,
-             "keep_checkpoints": 0}  # fmt: skip
-    straight = Trainer(make_config("humanoid-imitate", steps=4 * 32, seed=1, **small))
-    straight.train(progress=False)
-    Trainer(make_config("humanoid-imitate", steps=2 * 32, seed=1, **small), tmp_path / "h").train(progress=False)
-    resumed = Trainer.resume(tmp_path / "h", total_steps=4 * 32)
-    resumed.train(progress=False)
-    _assert_same(_params(straight), _params(resumed))
-    assert torch.equal(straight.env.sim.get_state().root_pos, resumed.env.sim.get_state().root_pos)
-
-
 def test_ctrl_c_checkpoints_and_snapshots_are_kept(tmp_path, monkeypatch):
     cfg = make_config("toy-style", steps=10 * 64 * 32, seed=0, checkpoint_every=1, keep_checkpoints=2)
     t = Trainer(cfg, tmp_path / "run")

@@ -20,7 +20,8 @@ def _tensors(t: Trainer) -> list[torch.Tensor]:
     return out
 
 
-@pytest.mark.parametrize("env", [e.name for e in list_envs()])
+# toy-style is covered by test_resume.py::test_resume_equals_uninterrupted_toy (longer, with snapshots)
+@pytest.mark.parametrize("env", [e.name for e in list_envs() if e.name != "toy-style"])
 def test_resume_is_exact_for_every_registered_env(tmp_path, env):
     # toy episodes last up to 100 steps: 64-step rollouts make episodes end (and style commands redraw)
     # before the interruption, so state that only changes at resets is covered too
