@@ -127,9 +127,8 @@ def run_episodes(
     ref = env.lib.sample(clips.repeat(steps + 1), t)
     stacked = {name: torch.stack([s[name] for s in states]) for name in states[0]}  # [T, E, ...]
     ref_d = {name: v.reshape(steps + 1, e, *v.shape[1:]) for name, v in ref.as_dict().items()}
-    def period(c: int) -> float | None:
-        return float(env.lib.clip_duration[c]) if bool(env.lib.clip_loop[c]) else None
-
+    lib = env.lib
+    periods = [float(lib.clip_duration[c]) if bool(lib.clip_loop[c]) else None for c in range(lib.num_clips)]
     fall, rew, feats = torch.stack(fallen), torch.stack(rewards), torch.stack(amp)
     speed, tspeed = torch.stack(along), torch.stack(target)
     return [
@@ -139,7 +138,7 @@ def run_episodes(
             fallen=fall[:, i], task_rewards=rew[:, i], amp_obs=feats[:, i], task_speed=speed[:, i],
             target_speed=tspeed[:, i], fps=1.0 / env.dt,
             character=env.spec.name, clip=env.lib.clip_names[int(clips[i])], clip_id=int(clips[i]),
-            start_time=float(times[i]), clip_period=period(int(clips[i])),
+            start_time=float(times[i]), clip_period=periods[int(clips[i])],
         )  # fmt: skip
         for i in range(e)
     ]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import torch
 
+from ampkit.adversarial.networks import mlp
 from ampkit.eval.pose_metrics import accel_error, jitter, mpjpe, pa_mpjpe  # noqa: F401 (re-exported)
 
 
@@ -179,8 +180,6 @@ def classifier_auc(
         min_std: see :func:`standardizer`.
         floor: see :func:`standardizer`.
     """
-    from ampkit.adversarial.networks import mlp
-
     g = torch.Generator().manual_seed(seed)
     keep, mean, std = standardizer(reference, min_std, floor)
 

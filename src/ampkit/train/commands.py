@@ -172,14 +172,14 @@ def print_eval_table(run_dir: Path, result: dict[str, Any]) -> None:
 
 def character_metrics(cfg: TrainConfig, policy: Any, ecfg: Any, record: Path | None = None) -> dict[str, Any]:
     """:func:`ampkit.train.rollout.evaluate_run`; ``record`` saves the first clip's episode from t = 0 as a clip."""
+    from ampkit.characters import get_character
     from ampkit.motion.formats.npz import save_npz
-    from ampkit.train.rollout import character_env_for, episode_arrays, evaluate_run, run_episode
+    from ampkit.train.rollout import episode_arrays, evaluate_run, run_episode
 
     out = evaluate_run(policy, cfg, ecfg)
     if record is not None:
-        probe = character_env_for(cfg, 1, ecfg.seed)
         ep = run_episode(policy, cfg, ecfg.seconds, clip=0, seed=ecfg.seed)
-        skel = probe.sim.skeleton
+        skel = get_character(ep.character).skeleton()
         save_npz(record, **episode_arrays(ep, list(skel.dof_joint_names), list(skel.body_names)))
         out["record"] = str(record)
     return out
