@@ -93,10 +93,7 @@ def instrument(tr: trainer_mod.Trainer) -> None:
     tr.policy.act = timed("policy.act", tr.policy.act)  # type: ignore[method-assign]
     tr.policy.value = timed("policy.value", tr.policy.value)  # type: ignore[method-assign]
     tr.storage.add = timed("storage.add", tr.storage.add)  # type: ignore[method-assign]
-    if tr.disc is not None:
-        tr.update_discriminator = timed("update_discriminator", tr.update_discriminator)  # type: ignore[method-assign]
-    if tr.multi is not None:
-        tr.update_multi_style = timed("update_discriminator", tr.update_multi_style)  # type: ignore[method-assign]
+    tr.update_discriminator = timed("update_discriminator", tr.update_discriminator)  # type: ignore[method-assign]
     tr.compute_rewards = timed("compute_rewards", tr.compute_rewards)  # type: ignore[method-assign]
     trainer_mod.compute_gae = timed("gae", trainer_mod.compute_gae)  # type: ignore[assignment]
     trainer_mod.ppo_update = timed("ppo_update", trainer_mod.ppo_update)  # type: ignore[assignment]

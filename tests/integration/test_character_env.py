@@ -127,11 +127,12 @@ def test_trainer_masks_the_constant_neck_of_walk_and_run_only():
     defaults = RECIPES["humanoid-imitate"]
     cfg = with_overrides(TrainConfig(env="humanoid-imitate"), {**defaults, "num_envs": 2})
     tr = Trainer(cfg)
-    assert tr.disc is not None and tr.masked_features == 20
-    assert torch.nonzero(tr.disc.feature_mask == 0).squeeze(-1).tolist() == frame + [F + i for i in frame]
+    disc = tr.prior.disc(0) if tr.prior is not None else None
+    assert disc is not None and tr.masked_features == 20
+    assert torch.nonzero(disc.feature_mask == 0).squeeze(-1).tolist() == frame + [F + i for i in frame]
     ms = Trainer(with_overrides(cfg, {"env": "humanoid-multistyle"}))
-    assert ms.multi is not None
-    masked = [int((ms.multi.disc(s).feature_mask == 0).sum()) for s in range(3)]  # type: ignore[union-attr]
+    assert ms.prior is not None
+    masked = [int((ms.prior.disc(s).feature_mask == 0).sum()) for s in range(3)]  # type: ignore[union-attr]
     assert masked == [20, 20, 2]  # walk, run, jump
     off = with_overrides(cfg, {"amp.mask_constant_features": False})
-    assert Trainer(off).disc.feature_mask.min() == 1.0  # type: ignore[union-attr]
+    assert Trainer(off).prior.disc(0).feature_mask.min() == 1.0  # type: ignore[union-attr]

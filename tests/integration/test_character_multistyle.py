@@ -8,7 +8,8 @@ import pytest
 import torch
 
 from ampkit import cli
-from ampkit.adversarial.multi import MultiStylePrior
+from ampkit.adversarial.config import AMPConfig
+from ampkit.adversarial.prior import StylePrior
 from ampkit.envs import get_env, make_env
 from ampkit.envs.character_multistyle import CharacterMultiStyleConfig, CharacterMultiStyleEnv, CharacterStyle
 from ampkit.errors import ConfigError
@@ -77,9 +78,9 @@ def test_data_free_style_has_no_reference_and_zero_style_reward():
     assert torch.equal(env.clip_ids, torch.zeros(64, dtype=torch.long))  # data-free starts from the walk clip
     _, _, _, extras = env.step(torch.zeros(64, env.action_dim))
     torch.manual_seed(0)
-    prior = MultiStylePrior(env.amp_obs_dim, env.has_data, hidden=(16,))
+    prior = StylePrior(env.amp_obs_dim, AMPConfig(hidden=(16,), reward_kind="lsgan", reward_scale=2.0), env.has_data)
     x, ids = extras["amp_obs"], extras["style_ids"]
-    r = prior.reward(x, ids, kind="lsgan", scale=2.0)
+    r = prior.reward(x, ids)
     data_free = ids == 1
     assert prior.disc(1) is None and prior.disc(0) is not None
     assert torch.equal(r[data_free], torch.zeros(int(data_free.sum())))
@@ -190,7 +191,7 @@ def tiny_run(tmp_path_factory):
 
 def test_trainer_smoke_logs_per_style_discriminator_stats(tiny_run):
     run, trainer = tiny_run
-    assert trainer.iteration == 3 and trainer.multi is not None and trainer.multi.num_styles == 3
+    assert trainer.iteration == 3 and trainer.prior is not None and trainer.prior.num_styles == 3
     lines = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
     assert len(lines) == 3
     for s in range(3):
@@ -231,7 +232,7 @@ def test_env_class_is_used_for_overridden_builds():
 def test_trainer_on_the_quadruped_trains_only_the_walk_discriminator():
     t = Trainer(make_config("quadruped-multistyle", steps=2 * 12 * 8, seed=1, **TINY))
     stats = t.iterate()
-    assert t.multi is not None and t.multi.has_data == (True, False) and list(t.multi.discs) == ["0"]
+    assert t.prior is not None and t.prior.has_data == (True, False) and list(t.prior.discs) == ["0"]
     assert "disc/style0/acc_real" in stats and not any(k.startswith("disc/style1/") for k in stats)
     free = t.style_ids.reshape(-1) == 1
     assert free.any()

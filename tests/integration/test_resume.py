@@ -17,7 +17,8 @@ from ampkit.train.trainer import Trainer
 
 def _params(t):
     out = [p.detach().clone() for p in t.policy.parameters()]
-    out += [p.detach().clone() for p in t.disc.parameters()] + [t.disc.normalizer.mean.clone()]
+    disc = t.prior.disc(0)
+    out += [p.detach().clone() for p in disc.parameters()] + [disc.normalizer.mean.clone()]
     return out + [t.policy.obs_norm.mean.clone()]
 
 

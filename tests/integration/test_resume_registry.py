@@ -14,9 +14,9 @@ SMALL = {"num_envs": 4, "rollout_steps": 8, "ppo.minibatches": 2, "ppo.epochs": 
 
 def _tensors(t: Trainer) -> list[torch.Tensor]:
     out = [p.detach().clone() for p in t.policy.parameters()] + [t.policy.obs_norm.mean.clone()]
-    for prior in (t.disc, t.multi):
-        if prior is not None:
-            out += [v.detach().clone() for v in prior.state_dict().values() if isinstance(v, torch.Tensor)]
+    if t.prior is not None:
+        out += [v.detach().clone() for v in t.prior.discs.state_dict().values()]
+        out += [b.data.clone() for b in t.prior.replays.values()]
     return out
 
 

@@ -30,7 +30,7 @@ def test_train_then_eval_json(tmp_path, capsys):
     assert any(p.name.startswith("events.out.tfevents") for p in (run / "tb").iterdir())
     cfg, state = load_checkpoint(run)  # weights_only=True
     assert cfg.env == "toy-style" and cfg.seed == 1 and cfg.total_steps == 4096
-    assert state["steps"] == 4096 and "disc" in state and "normalizer.mean" in state["disc"]
+    assert state["steps"] == 4096 and "prior" in state and "0.normalizer.mean" in state["prior"]["discs"]
     line = json.loads((run / "metrics.jsonl").read_text().splitlines()[-1])
     for key in ("perf/steps_per_s", "reward/task", "reward/style", "disc/acc_real", "disc/acc_fake",
                 "train/style_distance"):
@@ -81,11 +81,13 @@ def test_default_train_is_humanoid_walk():
 def test_policy_and_discriminator_have_separate_optimisers():
     t = Trainer(make_config("toy-style", steps=2048, seed=0))
     pol = {id(p) for g in t.policy_opt.param_groups for p in g["params"]}
-    dis = {id(p) for g in t.disc_opt.param_groups for p in g["params"]}
+    assert t.prior is not None and list(t.prior.optimizers) == ["0"]
+    disc_opt = t.prior.optimizers["0"]
+    dis = {id(p) for g in disc_opt.param_groups for p in g["params"]}
     assert pol == {id(p) for p in t.policy.parameters()}
-    assert dis == {id(p) for p in t.disc.parameters()}
+    assert dis == {id(p) for p in t.prior.parameters()}
     assert not pol & dis
-    assert t.policy_opt is not t.disc_opt
+    assert t.policy_opt is not disc_opt
     # a discriminator update leaves the policy untouched
     t.collect()
     before = [p.detach().clone() for p in t.policy.parameters()]

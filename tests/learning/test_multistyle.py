@@ -59,12 +59,12 @@ def test_an_independent_classifier_recognises_the_commanded_style(trained):
 
 def test_multi_style_state_round_trips(trained):
     state = trained.state_dict()
-    assert set(state["multi"]["discs"]) and len(state["multi"]["replays"]) == 2
+    assert set(state["prior"]["discs"]) and len(state["prior"]["replays"]) == 2
     fresh = Trainer(make_config("toy-multistyle", seed=0, **{"total_steps": 2048}))
     fresh.load_state_dict(state)
-    for a, b in zip(trained.multi.parameters(), fresh.multi.parameters(), strict=True):
+    for a, b in zip(trained.prior.parameters(), fresh.prior.parameters(), strict=True):
         assert torch.equal(a, b)
-    assert torch.equal(fresh.multi.replays["1"].data, trained.multi.replays["1"].data)
+    assert torch.equal(fresh.prior.replays["1"].data, trained.prior.replays["1"].data)
 
 
 def test_multi_style_metrics_agree_with_the_learned_styles(trained):

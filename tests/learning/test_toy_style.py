@@ -69,7 +69,7 @@ def test_seeded_training_is_reproducible():
     def params(seed):
         t = Trainer(make_config("toy-style", steps=3 * 64 * 32, seed=seed))
         t.train(progress=False)
-        return torch.cat([p.detach().flatten() for p in [*t.policy.parameters(), *t.disc.parameters()]])
+        return torch.cat([p.detach().flatten() for p in [*t.policy.parameters(), *t.prior.parameters()]])
 
     a, b, c = params(7), params(7), params(8)
     assert torch.equal(a, b)

@@ -1,13 +1,19 @@
 """Multi-AMP: the commanded style's discriminator alone gives the reward; data-free styles get none."""
 
+import pytest
 import torch
 
-from ampkit.adversarial.multi import MultiStylePrior
+from ampkit.adversarial.config import AMPConfig
+from ampkit.adversarial.prior import StylePrior
 from ampkit.adversarial.rewards import style_reward
 from ampkit.envs.style_command import StyleCommand
 
 
-def constant_logit(prior: MultiStylePrior, style: int, value: float) -> None:
+def prior_of(input_dim, has_data, **amp):
+    return StylePrior(input_dim, AMPConfig(**amp), has_data)
+
+
+def constant_logit(prior: StylePrior, style: int, value: float) -> None:
     d = prior.disc(style)
     with torch.no_grad():
         for p in d.parameters():
@@ -16,20 +22,22 @@ def constant_logit(prior: MultiStylePrior, style: int, value: float) -> None:
 
 
 def test_reward_comes_from_the_commanded_style_only():
-    prior = MultiStylePrior(input_dim=4, has_data=[True, True, False], hidden=(8,))
+    prior = prior_of(4, [True, True, False], hidden=(8,), reward_kind="lsgan", reward_scale=2.0)
     constant_logit(prior, 0, 1.0)  # lsgan reward max(0, 1 - 0.25 (1 - 1)^2) = 1 -> scale 2 -> 2
     constant_logit(prior, 1, -1.0)  # 1 - 0.25 * 4 = 0
     obs = torch.randn(6, 4)
     ids = torch.tensor([0, 1, 2, 0, 1, 2])
-    r = prior.reward(obs, ids, kind="lsgan", scale=2.0)
+    r = prior.reward(obs, ids)
     assert torch.allclose(r, torch.tensor([2.0, 0.0, 0.0, 2.0, 0.0, 0.0]))
     # gail kind, one style: -log(1 - sigmoid(1)) = log(1 + e)
-    r_gail = prior.reward(obs[:1], ids[:1], kind="gail", scale=1.0)
+    gail = prior_of(4, [True, True, False], hidden=(8,), reward_kind="gail", reward_scale=1.0)
+    gail.discs.load_state_dict(prior.discs.state_dict())
+    r_gail = gail.reward(obs[:1], ids[:1])
     assert torch.allclose(r_gail, style_reward(torch.tensor([1.0]), "gail", 1.0))
 
 
 def test_data_free_style_has_no_discriminator_and_zero_reward():
-    prior = MultiStylePrior(input_dim=3, has_data=[False, True], hidden=(8,))
+    prior = prior_of(3, [False, True], hidden=(8,))
     assert prior.disc(0) is None and prior.disc(1) is not None and prior.num_styles == 2
     r = prior.reward(torch.randn(5, 3), torch.zeros(5, dtype=torch.long))
     assert torch.equal(r, torch.zeros(5))
@@ -37,7 +45,8 @@ def test_data_free_style_has_no_discriminator_and_zero_reward():
 
 def test_update_trains_each_style_on_its_own_data_with_its_own_optimiser():
     torch.manual_seed(0)
-    prior = MultiStylePrior(input_dim=2, has_data=[True, True], hidden=(32,), learning_rate=3e-3)
+    amp = dict(hidden=(32,), learning_rate=3e-3, loss="bce", grad_penalty=0.0, logit_reg=0.0, weight_decay=0.0)
+    prior = prior_of(2, [True, True], **amp)
     params0 = {id(p) for p in prior.disc(0).parameters()}
     params1 = {id(p) for p in prior.disc(1).parameters()}
     assert params0.isdisjoint(params1)
@@ -48,9 +57,9 @@ def test_update_trains_each_style_on_its_own_data_with_its_own_optimiser():
     fake = torch.randn(512, 2) * 0.3
     ids = torch.arange(512) % 2
     for _ in range(150):
-        prior.record(fake, ids)
-        stats = prior.update(real, fake, ids, loss="bce", grad_penalty=0.0, logit_reg=0.0, weight_decay=0.0)
-    assert {"style0/acc_real", "style1/acc_fake"} <= set(stats)
+        stats = prior.update(lambda n: {s: r[:n] for s, r in real.items()}, fake, ids, steps=1, batch_size=256)
+    assert {"disc/style0/acc_real", "disc/style1/acc_fake"} <= set(stats)
+    assert len(prior.replays["0"]) == len(prior.replays["1"]) == 150 * 256  # each style's own windows
     with torch.no_grad():
         # Each discriminator accepts its own style's data and rejects the other style's.
         assert prior.disc(0)(real[0]).mean() > 0 > prior.disc(0)(real[1]).mean()
@@ -58,12 +67,12 @@ def test_update_trains_each_style_on_its_own_data_with_its_own_optimiser():
 
 
 def test_update_skips_a_style_with_no_fresh_samples():
-    prior = MultiStylePrior(input_dim=2, has_data=[True, True], hidden=(4,))
+    prior = prior_of(2, [True, True], hidden=(4,))
     before = [p.clone() for p in prior.disc(1).parameters()]
-    stats = prior.update(
-        {0: torch.randn(8, 2), 1: torch.randn(8, 2)}, torch.randn(8, 2), torch.zeros(8, dtype=torch.long)
-    )
-    assert all(k.startswith("style0/") for k in stats)
+    real = {0: torch.randn(8, 2), 1: torch.randn(8, 2)}
+    stats = prior.update(lambda n: real, torch.randn(8, 2), torch.zeros(8, dtype=torch.long), steps=2, batch_size=8)
+    assert stats and all(k.startswith("disc/style0/") for k in stats)
+    assert len(prior.replays["1"]) == 0 and len(prior.replays["0"]) == 8
     assert all(torch.equal(a, b) for a, b in zip(before, prior.disc(1).parameters(), strict=True))
 
 
@@ -97,3 +106,29 @@ def test_style_command_force_holds_resets_and_switches():
     assert switched.all() and 0 < int((cmd.ids == 2).sum()) < 64  # free again: redrawn over all styles
     with pytest.raises(ConfigError, match="out of range"):
         cmd.force(3)
+
+
+@pytest.mark.parametrize("num_styles", [1, 3])
+def test_every_style_mixes_round_b_f_replayed_windows_into_b_negatives(monkeypatch, num_styles):
+    """One rule for one style and many: B negatives, round(B * f) of them replayed once the buffer holds any."""
+    import ampkit.adversarial.prior as prior_mod
+
+    seen: list[torch.Tensor] = []
+    real_objective = prior_mod.discriminator_objective
+
+    def spy(disc, real, fake, *a, **k):
+        seen.append(fake.detach().clone())
+        return real_objective(disc, real, fake, *a, **k)
+
+    monkeypatch.setattr(prior_mod, "discriminator_objective", spy)
+    prior = prior_of(1, [True] * num_styles, hidden=(4,), replay_fraction=0.3)
+    ids = torch.arange(30) % num_styles
+    real = lambda n: {s: torch.zeros(n, 1) for s in range(num_styles)}  # noqa: E731
+    prior.update(real, torch.full((30, 1), -1.0), ids, steps=1, batch_size=10)  # replay empty: all fresh
+    assert [f.shape[0] for f in seen] == [10] * num_styles and all((f == -1).all() for f in seen)
+    seen.clear()
+    prior.update(real, torch.full((30, 1), 5.0), ids, steps=2, batch_size=10)  # replay holds the -1 windows
+    for f in seen:  # round(10 * 0.3) = 3 replayed (-1) after 7 fresh (5)
+        assert f.shape[0] == 10 and (f[:7] == 5).all() and (f[7:] == -1).all()
+    assert len(seen) == 2 * num_styles
+    assert all(len(b) == 60 // num_styles for b in prior.replays.values())

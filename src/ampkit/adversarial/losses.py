@@ -8,8 +8,12 @@ Nothing here knows about networks, optimisers or features: callers pick the loss
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 import torch.nn.functional as F
+
+from ampkit.errors import ConfigError
 
 
 def bce_discriminator_loss(real_logits: torch.Tensor, fake_logits: torch.Tensor) -> torch.Tensor:
@@ -98,3 +102,36 @@ def wasserstein_generator_loss(fake_logits: torch.Tensor) -> torch.Tensor:
         ``[]`` scalar loss.
     """
     return -fake_logits.mean()
+
+
+DISC_LOSSES = ("bce", "lsgan", "lsgan_vibe", "wasserstein")
+"""Names accepted by :func:`discriminator_loss_fn` and :func:`generator_loss_fn`."""
+
+LossFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+def discriminator_loss_fn(kind: str) -> LossFn:
+    """The discriminator loss ``(real_logits, fake_logits) -> []`` named ``kind`` (one of :data:`DISC_LOSSES`).
+
+    ``lsgan`` has the paper's targets +1 / -1, ``lsgan_vibe`` VIBE's 1 / 0.
+    """
+    if kind == "bce":
+        return bce_discriminator_loss
+    if kind == "lsgan":
+        return lambda r, f: lsgan_discriminator_loss(r, f, real_target=1.0, fake_target=-1.0)
+    if kind == "lsgan_vibe":
+        return lambda r, f: lsgan_discriminator_loss(r, f, real_target=1.0, fake_target=0.0)
+    if kind == "wasserstein":
+        return wasserstein_discriminator_loss
+    raise ConfigError(f"discriminator loss={kind!r} is unknown; use one of {DISC_LOSSES}")
+
+
+def generator_loss_fn(kind: str) -> Callable[[torch.Tensor], torch.Tensor]:
+    """The generator loss ``fake_logits -> []`` that pairs with discriminator loss ``kind``."""
+    if kind == "bce":
+        return bce_generator_loss
+    if kind in ("lsgan", "lsgan_vibe"):
+        return lsgan_generator_loss  # both aim generated samples at the real target, 1
+    if kind == "wasserstein":
+        return wasserstein_generator_loss
+    raise ConfigError(f"generator loss={kind!r} is unknown; use one of {DISC_LOSSES}")

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import torch
 
-from ampkit.adversarial import losses
+from ampkit.adversarial.losses import discriminator_loss_fn
 from ampkit.adversarial.networks import Discriminator
 from ampkit.adversarial.penalties import (
     gradient_penalty,
@@ -15,21 +13,6 @@ from ampkit.adversarial.penalties import (
     weight_decay_penalty,
     wgan_gradient_penalty,
 )
-from ampkit.errors import ConfigError
-
-DISC_LOSSES = ("bce", "lsgan", "lsgan_vibe", "wasserstein")
-
-
-def _loss_fn(kind: str) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
-    if kind == "bce":
-        return losses.bce_discriminator_loss
-    if kind == "lsgan":  # paper targets +1 / -1
-        return lambda r, f: losses.lsgan_discriminator_loss(r, f, real_target=1.0, fake_target=-1.0)
-    if kind == "lsgan_vibe":  # VIBE targets 1 / 0
-        return lambda r, f: losses.lsgan_discriminator_loss(r, f, real_target=1.0, fake_target=0.0)
-    if kind == "wasserstein":
-        return losses.wasserstein_discriminator_loss
-    raise ConfigError(f"discriminator loss={kind!r} is unknown; use one of {DISC_LOSSES}")
 
 
 def discriminator_objective(
@@ -61,7 +44,7 @@ def discriminator_objective(
         ``([] loss, stats)`` with stats ``loss``, ``gp``, ``real_logit``, ``fake_logit``,
         ``acc_real`` and ``acc_fake`` (fraction classified correctly; threshold 0 on the logit).
     """
-    loss_fn = _loss_fn(loss)
+    loss_fn = discriminator_loss_fn(loss)
     z_real = disc.normalize(real).detach().requires_grad_(True)
     z_fake = disc.normalize(fake).detach()
     d_real = disc.logits_from_normalized(z_real)

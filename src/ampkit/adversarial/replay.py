@@ -37,3 +37,14 @@ class FeatureReplayBuffer:
             raise ValueError("cannot sample from an empty replay buffer")
         idx = torch.randint(0, self.size, (n,), generator=generator)
         return self.data[idx]
+
+    def state_dict(self) -> dict[str, torch.Tensor | int]:
+        """The stored entries and the ring position, for checkpoints."""
+        return {"data": self.data, "head": self.head, "size": self.size}
+
+    def load_state_dict(self, state: dict[str, torch.Tensor | int]) -> None:
+        """Restore :meth:`state_dict` output into a buffer of the same capacity and width."""
+        data = state["data"]
+        assert isinstance(data, torch.Tensor)
+        self.data.copy_(data)
+        self.head, self.size = int(state["head"]), int(state["size"])

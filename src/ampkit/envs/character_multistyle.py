@@ -5,7 +5,7 @@ reference, no discriminator, zero style reward: it learns from the task reward a
 clips of all styles live in one :class:`~ampkit.motion.library.MotionLibrary` (the config's
 ``clips`` is their union, in style order); a style is a set of clip indices with the library's
 weights restricted to it. The policy observation ends with the one-hot style command
-(:class:`~ampkit.adversarial.multi.StyleCommand`), redrawn at reset and, with probability
+(:class:`~ampkit.envs.style_command.StyleCommand`), redrawn at reset and, with probability
 ``switch_prob`` per control step, mid-episode. ``extras["style_ids"]`` is the command under
 which each step's AMP window was produced.
 

@@ -7,7 +7,8 @@
 - ``"amp_obs"``: ``[N, amp_obs_dim]`` the AMP feature window ending at the state this step
   reached, taken *before* any reset (so a terminal transition keeps its own final frame);
 - ``"terminal_obs"``: ``[N, obs_dim]`` the policy observation of that state before reset
-  (equal to ``obs`` where the episode goes on), for time-out bootstrapping.
+  (equal to ``obs`` where the episode goes on), for time-out bootstrapping;
+- ``"style_ids"`` (a :class:`StyledEnv` only): ``[N]`` long, the style commanded when each window was made.
 
 Reset environments are reset inside ``step``; their AMP history is refilled from the reference
 so the next window holds no frames of the previous episode. Each environment saves and restores
@@ -20,6 +21,8 @@ from __future__ import annotations
 from typing import Any, Protocol, runtime_checkable
 
 import torch
+
+from ampkit.envs.randomization import Range
 
 
 @runtime_checkable
@@ -58,3 +61,45 @@ class VecEnv(Protocol):
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict` output into an environment built with the same config and size."""
         ...
+
+
+@runtime_checkable
+class StyledEnv(VecEnv, Protocol):
+    """An environment with commanded styles (Multi-AMP); every step's ``extras["style_ids"]`` is ``[N]`` long."""
+
+    num_styles: int
+    """Number of styles, data-free ones included."""
+
+    @property
+    def has_data(self) -> tuple[bool, ...]:
+        """Per style, whether it has reference motion (False: a data-free skill)."""
+        ...
+
+    def sample_reference_amp_obs_styles(self, n: int) -> dict[int, torch.Tensor]:
+        """``{style: [n, amp_obs_dim]}`` reference windows of every style with data."""
+        ...
+
+    def force_style(self, style: int | None) -> None:
+        """Command every environment to ``style`` from now on (None: random commands again)."""
+        ...
+
+
+@runtime_checkable
+class CurriculumEnv(VecEnv, Protocol):
+    """An environment whose ranges (task speed, randomisation) a curriculum may widen."""
+
+    def set_curriculum_range(self, target: str, value: Range) -> None:
+        """Make the draws that follow use range ``value`` for ``target`` (a task speed, a randomised parameter)."""
+        ...
+
+
+def style_data(env: VecEnv) -> tuple[bool, ...]:
+    """Per style, whether it has data: the env's own for a :class:`StyledEnv`, else one style with data."""
+    return env.has_data if isinstance(env, StyledEnv) else (True,)
+
+
+def reference_by_style(env: VecEnv, n: int) -> dict[int, torch.Tensor]:
+    """``{style: [n, amp_obs_dim]}`` reference windows; ``{0: ...}`` for a single-style env."""
+    if isinstance(env, StyledEnv):
+        return env.sample_reference_amp_obs_styles(n)
+    return {0: env.sample_reference_amp_obs(n)}

@@ -32,12 +32,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from ampkit.adversarial.losses import (
-    bce_discriminator_loss,
-    bce_generator_loss,
-    lsgan_discriminator_loss,
-    lsgan_generator_loss,
-)
+from ampkit.adversarial.losses import discriminator_loss_fn, generator_loss_fn
 from ampkit.adversarial.penalties import gradient_penalty
 from ampkit.errors import ConfigError
 from ampkit.structured.priors import sequence_features
@@ -104,11 +99,8 @@ class AMPLoss(nn.Module):
         if w is not None and ((w < 0).any() or w.sum() <= 0 or w.dim() != 1):
             raise ConfigError(f"joint_weights must be a 1-D list of non-negative numbers with a positive sum, got {w}")
         self.register_buffer("joint_weights", torch.ones(1) if w is None else w / w.sum())
-        if self.config.loss == "lsgan":
-            self._d_fn: Callable[..., torch.Tensor] = lsgan_discriminator_loss
-            self._g_fn: Callable[..., torch.Tensor] = lsgan_generator_loss
-        else:
-            self._d_fn, self._g_fn = bce_discriminator_loss, bce_generator_loss
+        self._d_fn: Callable[..., torch.Tensor] = discriminator_loss_fn(self.config.loss)  # the AMP losses' own
+        self._g_fn: Callable[..., torch.Tensor] = generator_loss_fn(self.config.loss)
 
     @torch.no_grad()
     def fit_normaliser(self, real_seq: torch.Tensor) -> None:

@@ -11,6 +11,7 @@ import torch
 import tyro
 
 from ampkit.envs import get_env, list_envs
+from ampkit.envs.vec_env import StyledEnv
 from ampkit.train.config import TrainConfig, parse_set
 from ampkit.train.recipes import make_config
 
@@ -133,7 +134,7 @@ def eval(
         result["reset_style_distance"] = result.pop("style_distance")
         ecfg = EvalConfig(seconds=seconds, phases=phases, rsi=rsi, seed=seed, classifier=classifier)
         result.update(character_metrics(cfg, policy, ecfg, record))
-    if hasattr(env, "force_style"):  # multi-style: per-command fidelity and an independent classifier
+    if isinstance(env, StyledEnv):  # multi-style: per-command fidelity and an independent classifier
         from ampkit.eval.multistyle import multi_style_metrics
 
         result.update(multi_style_metrics(policy, env))

@@ -10,8 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ampkit.adversarial.objective import DISC_LOSSES
-from ampkit.adversarial.rewards import STYLE_REWARD_KINDS
+from ampkit.adversarial.config import AMPConfig
 from ampkit.envs.curriculum import CurriculumConfig
 from ampkit.errors import ConfigError
 from ampkit.rl.config import PPOConfig
@@ -20,60 +19,6 @@ from ampkit.rl.config import PPOConfig
 def _check(cond: bool, name: str, fix: str) -> None:
     if not cond:
         raise ConfigError(f"{name}: {fix}")
-
-
-@dataclass(frozen=True)
-class AMPConfig:
-    """The discriminator, its regularisers, the style reward and the reward mix."""
-
-    enabled: bool = True
-    """Train a discriminator and add its style reward; False gives task-only PPO."""
-    hidden: tuple[int, ...] = (1024, 512)
-    """Discriminator MLP widths (ReLU)."""
-    loss: str = "bce"
-    """Discriminator loss: bce, lsgan (targets +1/-1, paper), lsgan_vibe (1/0) or wasserstein."""
-    reward_kind: str = "gail"
-    """Style reward: gail (-log(max(1-sigmoid(d), 1e-4))), lsgan (max(0, 1-0.25(d-1)^2)) or log_d."""
-    reward_scale: float = 2.0
-    """Multiplier of the style reward."""
-    w_task: float = 0.5
-    """Weight of the task reward in ``w_task * r_task + w_style * r_style``."""
-    w_style: float = 0.5
-    """Weight of the style reward."""
-    grad_penalty: float = 5.0
-    """Weight of the gradient penalty on real samples w.r.t. normalised features (the paper uses 10)."""
-    logit_reg: float = 0.05
-    """Weight of the squared logit-layer weights."""
-    weight_decay: float = 1e-4
-    """Weight of the squared weights of every discriminator layer."""
-    learning_rate: float = 1e-4
-    """Adam step size of the discriminator (its own optimiser, never shared with the policy)."""
-    updates_per_ppo_step: float = 1.0
-    """Discriminator gradient steps per PPO minibatch step (1.0 = one to one)."""
-    batch_size: int = 0
-    """Samples per discriminator batch, real and fake each; 0 uses the PPO minibatch size."""
-    replay_capacity: int = 100_000
-    """Entries in the replay buffer of policy features."""
-    replay_fraction: float = 0.5
-    """Fraction of each fake batch drawn from the replay buffer (the rest from the fresh rollout)."""
-    mask_constant_features: bool = True
-    """Leave out of the discriminator every feature that the reference clips never vary (std < 1e-4 over
-    4096 windows; e.g. the neck in walk and run): simulated jitter there tells policy from reference
-    perfectly and carries no style."""
-
-    def __post_init__(self) -> None:
-        _check(self.loss in DISC_LOSSES, "amp.loss", f"use one of {DISC_LOSSES}")
-        _check(self.reward_kind in STYLE_REWARD_KINDS, "amp.reward_kind", f"use one of {STYLE_REWARD_KINDS}")
-        _check(len(self.hidden) >= 1 and min(self.hidden) > 0, "amp.hidden", "give at least one positive width")
-        _check(self.reward_scale > 0, "amp.reward_scale", "must be positive")
-        _check(self.w_task >= 0 and self.w_style >= 0, "amp.w_task/w_style", "must be non-negative")
-        for name in ("grad_penalty", "logit_reg", "weight_decay"):
-            _check(getattr(self, name) >= 0, f"amp.{name}", "must be non-negative")
-        _check(self.learning_rate > 0, "amp.learning_rate", "must be positive")
-        _check(self.updates_per_ppo_step > 0, "amp.updates_per_ppo_step", "must be positive")
-        _check(self.batch_size >= 0, "amp.batch_size", "must be >= 0 (0: the PPO minibatch size)")
-        _check(self.replay_capacity > 0, "amp.replay_capacity", "must be positive, e.g. 100000")
-        _check(0 <= self.replay_fraction <= 1, "amp.replay_fraction", "must lie in [0, 1]")
 
 
 @dataclass(frozen=True)

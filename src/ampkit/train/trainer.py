@@ -14,13 +14,11 @@ from typing import Any
 
 import torch
 
-from ampkit.adversarial.multi import MultiStylePrior
-from ampkit.adversarial.networks import Discriminator
-from ampkit.adversarial.objective import discriminator_objective
-from ampkit.adversarial.replay import FeatureReplayBuffer
-from ampkit.adversarial.rewards import combine_rewards, style_reward
+from ampkit.adversarial.prior import StylePrior
+from ampkit.adversarial.rewards import combine_rewards
 from ampkit.envs import VecEnv, make_env
 from ampkit.envs.curriculum import ThresholdCurriculum
+from ampkit.envs.vec_env import CurriculumEnv, reference_by_style, style_data
 from ampkit.errors import ConfigError
 from ampkit.eval.metrics import style_distance
 from ampkit.rl.gae import compute_gae
@@ -49,7 +47,7 @@ def make_eval_env(cfg: TrainConfig, num_envs: int, seed: int) -> VecEnv:
 
 def env_state(env: VecEnv) -> dict[str, Any]:
     """An environment's full state for exact resume: its own ``state_dict()`` (the VecEnv contract)."""
-    if not callable(getattr(env, "state_dict", None)) or not callable(getattr(env, "load_state_dict", None)):
+    if not isinstance(env, VecEnv):
         raise ConfigError(
             f"{type(env).__name__} has no state_dict()/load_state_dict(): the VecEnv contract needs both for "
             "checkpoints (see ampkit.envs.vec_env)"
@@ -84,19 +82,11 @@ class Trainer:
         e = self.env
         self.policy = build_policy(cfg, e)
         self.policy_opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.ppo.learning_rate)
-        self.disc: Discriminator | None = None
-        self.disc_opt: torch.optim.Optimizer | None = None
-        self.multi: MultiStylePrior | None = None
-        has_data = getattr(e, "has_data", None)  # multi-style environments say which styles have data
         self.style_ids = torch.zeros(cfg.rollout_steps, e.num_envs, dtype=torch.long)
-        if cfg.amp.enabled and has_data is not None:
-            a = cfg.amp
-            self.multi = MultiStylePrior(e.amp_obs_dim, has_data, a.hidden, a.learning_rate, a.replay_capacity)
-        elif cfg.amp.enabled:
-            self.disc = Discriminator(e.amp_obs_dim, cfg.amp.hidden)
-            self.disc_opt = torch.optim.Adam(self.disc.parameters(), lr=cfg.amp.learning_rate)
-            self.replay = FeatureReplayBuffer(cfg.amp.replay_capacity, e.amp_obs_dim)
-        self.masked_features = self._mask_constant_features() if cfg.amp.mask_constant_features else 0
+        self.prior = StylePrior(e.amp_obs_dim, cfg.amp, style_data(e)) if cfg.amp.enabled else None
+        self.masked_features = 0
+        if self.prior is not None and cfg.amp.mask_constant_features:
+            self.masked_features = self.prior.mask_constant_features(reference_by_style(e, 4096))
         self.storage = RolloutStorage(cfg.rollout_steps, e.num_envs, e.obs_dim, e.action_dim, e.amp_obs_dim)
         self.curriculum = ThresholdCurriculum(cfg.curriculum) if cfg.curriculum is not None else None
         self.update_curriculum()  # the first episodes already draw from the level-0 range
@@ -107,15 +97,6 @@ class Trainer:
         self.iteration = 0
         self._stop = False
         self._eval_env: Any = None  # the periodic evaluation's environment, built on first use
-
-    def _mask_constant_features(self, n: int = 4096) -> int:
-        """Switch off, in every discriminator, the features its reference never varies; how many (summed)."""
-        if self.disc is not None:
-            return self.disc.mask_constant_features(self.env.sample_reference_amp_obs(n))
-        if self.multi is None:
-            return 0
-        real = self.env.sample_reference_amp_obs_styles(n)  # type: ignore[attr-defined]
-        return sum(d.mask_constant_features(real[s]) for s in real if (d := self.multi.disc(s)) is not None)
 
     # --- phases ----------------------------------------------------------------------------
     @torch.no_grad()
@@ -161,61 +142,20 @@ class Trainer:
         )
 
     def update_discriminator(self, fake_all: torch.Tensor) -> dict[str, float]:
-        """Normaliser update, then discriminator steps on reference vs fresh + replayed policy windows."""
-        assert self.disc is not None and self.disc_opt is not None
-        a = self.cfg.amp
-        n_fake = fake_all.shape[0]
-        self.disc.normalizer.update(torch.cat((self.env.sample_reference_amp_obs(n_fake), fake_all)))
-        steps, bs = self._disc_schedule(n_fake)
-        sums: dict[str, float] = {}
-        for _ in range(steps):
-            real = self.env.sample_reference_amp_obs(bs)
-            n_rep = int(round(bs * a.replay_fraction)) if len(self.replay) else 0
-            fresh = fake_all[torch.randint(0, n_fake, (bs - n_rep,), generator=self.gen)]
-            fake = torch.cat((fresh, self.replay.sample(n_rep, generator=self.gen))) if n_rep else fresh
-            loss, stats = discriminator_objective(
-                self.disc, real, fake, a.loss, a.grad_penalty, a.logit_reg, a.weight_decay, generator=self.gen
-            )
-            self.disc_opt.zero_grad(set_to_none=True)
-            loss.backward()
-            self.disc_opt.step()
-            for k, v in stats.items():
-                sums[k] = sums.get(k, 0.0) + v
-        self.replay.add(fake_all)
-        return {k: v / steps for k, v in sums.items()}
-
-    def update_multi_style(self, fake_all: torch.Tensor, style_all: torch.Tensor) -> dict[str, float]:
-        """Multi-AMP: each style's discriminator steps on its reference vs the windows made under its command."""
-        assert self.multi is not None
-        a = self.cfg.amp
-        n_fake = fake_all.shape[0]
-        sample_styles = self.env.sample_reference_amp_obs_styles  # type: ignore[attr-defined]
-        self.multi.update_normalizers(sample_styles(n_fake), fake_all, style_all)
-        steps, bs = self._disc_schedule(n_fake)
-        sums: dict[str, float] = {}
-        for _ in range(steps):
-            idx = torch.randint(0, n_fake, (bs,), generator=self.gen)
-            stats = self.multi.update(
-                sample_styles(bs), fake_all[idx], style_all[idx], a.replay_fraction, self.gen,
-                loss=a.loss, grad_penalty=a.grad_penalty, logit_reg=a.logit_reg, weight_decay=a.weight_decay,
-            )  # fmt: skip
-            for k, v in stats.items():
-                sums[k] = sums.get(k, 0.0) + v
-        self.multi.record(fake_all, style_all)
-        return {f"disc/{k}": v / steps for k, v in sums.items()}
+        """The style prior's iteration on this rollout's windows ``[M, D]`` (see :meth:`StylePrior.update`)."""
+        assert self.prior is not None
+        steps, bs = self._disc_schedule(fake_all.shape[0])
+        sample = lambda n: reference_by_style(self.env, n)  # noqa: E731
+        return self.prior.update(sample, fake_all, self.style_ids.reshape(-1), steps, bs, self.gen)
 
     @torch.no_grad()
     def compute_rewards(self, fake_all: torch.Tensor) -> dict[str, float]:
         """Fill ``storage.rewards``: the task reward alone, or ``w_task r_task + w_style r_style``."""
         st, a = self.storage, self.cfg.amp
-        if self.multi is not None:
-            style_all = self.style_ids.reshape(-1)
-            r_style = self.multi.reward(fake_all, style_all, a.reward_kind, a.reward_scale).reshape(st.rewards.shape)
-        elif self.disc is not None:
-            r_style = style_reward(self.disc(fake_all), a.reward_kind, a.reward_scale).reshape(st.rewards.shape)
-        else:
+        if self.prior is None:
             st.rewards.copy_(st.task_rewards)
             return {}
+        r_style = self.prior.reward(fake_all, self.style_ids.reshape(-1)).reshape(st.rewards.shape)
         st.rewards.copy_(combine_rewards(st.task_rewards, r_style, a.w_task, a.w_style))
         return {"reward/style": float(r_style.mean()), "reward/total": float(st.rewards.mean())}
 
@@ -234,10 +174,8 @@ class Trainer:
         t0 = time.perf_counter()
         stats = self.collect()
         fake_all = self.storage.amp_obs.reshape(-1, self.storage.amp_obs.shape[-1])
-        if self.disc is not None:
+        if self.prior is not None:
             stats.update(self.update_discriminator(fake_all))
-        if self.multi is not None:
-            stats.update(self.update_multi_style(fake_all, self.style_ids.reshape(-1)))
         stats.update(self.compute_rewards(fake_all))
         stats.update(self.update_policy())
         # on the stochastic training batch: a cheap trend only; the periodic evaluation's eval/style_distance
@@ -264,11 +202,10 @@ class Trainer:
             raise ConfigError(
                 f"curriculum.metric {c.metric!r} is not a training statistic; choose from {sorted(stats)}"
             )
-        setter = getattr(self.env, "set_curriculum_range", None)
-        if setter is None:
+        if not isinstance(self.env, CurriculumEnv):
             raise ConfigError(f"curriculum: env {self.cfg.env!r} has no ranges to widen (use a character environment)")
         r = cur.range
-        setter(c.target, r)
+        self.env.set_curriculum_range(c.target, r)
         return {"curriculum/level": cur.level, "curriculum/low": r.low, "curriculum/high": r.high}
 
     # --- the loop --------------------------------------------------------------------------
@@ -291,8 +228,18 @@ class Trainer:
             n = num_clips(self.cfg) * (ecfg.phases + ecfg.rsi)
             self._eval_env = eval_env_for(self.cfg, n, seconds, ecfg.seed)
         res = evaluate_run(self.policy, self.cfg, ecfg, self._eval_env)
-        keys = ("pose_error_dtw", "speed_ratio", "cadence_ratio", "foot_skate", "penetration", "jerk", "fall_rate",
-                "fell_from_clip_start", "style_distance", "style_distance_floor")
+        keys = (
+            "pose_error_dtw",
+            "speed_ratio",
+            "cadence_ratio",
+            "foot_skate",
+            "penetration",
+            "jerk",
+            "fall_rate",
+            "fell_from_clip_start",
+            "style_distance",
+            "style_distance_floor",
+        )
         out = {f"eval/{k}": float(res[k]) for k in keys if k in res}
         out.update({f"eval/style_distance/{k}": v for k, v in res.get("style_distance_groups", {}).items()})
         return out
@@ -358,12 +305,8 @@ class Trainer:
             "torch_rng": torch.get_rng_state(),
             "env": env_state(self.env),
         }
-        if self.disc is not None and self.disc_opt is not None:
-            state["disc"] = self.disc.state_dict()
-            state["disc_opt"] = self.disc_opt.state_dict()
-            state["replay"] = {"data": self.replay.data, "head": self.replay.head, "size": self.replay.size}
-        if self.multi is not None:
-            state["multi"] = self.multi.state()
+        if self.prior is not None:
+            state["prior"] = self.prior.state_dict()
         if self.curriculum is not None:
             state["curriculum"] = self.curriculum.state_dict()
         return state
@@ -378,14 +321,8 @@ class Trainer:
         self.gen.set_state(state["gen"])
         torch.set_rng_state(state["torch_rng"])
         load_env_state(self.env, state["env"])
-        if self.disc is not None and self.disc_opt is not None:
-            self.disc.load_state_dict(state["disc"])
-            self.disc_opt.load_state_dict(state["disc_opt"])
-            rep = state["replay"]
-            self.replay.data.copy_(rep["data"])
-            self.replay.head, self.replay.size = int(rep["head"]), int(rep["size"])
-        if self.multi is not None:
-            self.multi.load_state(state["multi"])
+        if self.prior is not None:
+            self.prior.load_state_dict(state["prior"])
         if self.curriculum is not None:
             self.curriculum.load_state_dict(state["curriculum"])
             self.update_curriculum()
@@ -414,7 +351,9 @@ class Trainer:
         state = self.state_dict()
         path = save_checkpoint(self.run_dir, self.cfg, state)
         if self.cfg.keep_checkpoints:
-            light = {k: v for k, v in state.items() if k in ("policy", "disc", "iteration", "steps", "dims")}
+            light = {k: v for k, v in state.items() if k in ("policy", "iteration", "steps", "dims")}
+            if self.prior is not None:
+                light["discs"] = self.prior.discs.state_dict()
             save_snapshot(self.run_dir, light, self.steps, self.cfg.keep_checkpoints)
         return path
 
