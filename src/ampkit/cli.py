@@ -20,6 +20,7 @@ COMMANDS: dict[str, str] = {
     "motion list": "ampkit.motion.commands:motion_list",
     "motion info": "ampkit.motion.commands:motion_info",
     "motion export": "ampkit.motion.commands:motion_export",
+    "motion import": "ampkit.motion.commands:motion_import",
     "motion render": "ampkit.eval.commands:motion_render",
     "render": "ampkit.eval.commands:render",
     "export": "ampkit.export:export",

@@ -1,15 +1,18 @@
-"""``ampkit motion ...``: list, inspect and export clips."""
+"""``ampkit motion ...``: list, inspect, export (.npz, BVH) and import (BVH) clips."""
 
 from __future__ import annotations
 
 import json
+import sys
+import warnings
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 import torch
 import tyro
 
+from ampkit.errors import ConfigError
 from ampkit.motion.clip import MotionClip, load_clip, shipped_clips
 from ampkit.motion.formats.npz import save_npz
 from ampkit.motion.library import MotionLibrary
@@ -86,19 +89,103 @@ def motion_export(
     clip: Annotated[str, tyro.conf.Positional],
     output: Annotated[Path, tyro.conf.arg(aliases=["-o"])],
     fps: float = 30.0,
+    fmt: Annotated[Literal["npz", "bvh"] | None, tyro.conf.arg(name="format")] = None,
+    scale: float | None = None,
+    up: Literal["y", "z"] | None = None,
 ) -> None:
-    """Resample a clip at a fixed rate into ampkit's .npz interchange format.
+    """Resample a clip at a fixed rate into ampkit's .npz interchange format, or into BVH (for Blender).
 
     Args:
         clip: a shipped clip's name or a path.
-        output: the .npz file to write (written atomically).
+        output: the file to write (written atomically).
         fps: frames per second of the output.
+        fmt: npz or bvh; default: from the output's suffix (.bvh is BVH, anything else .npz).
+        scale: BVH only: metres per file unit (default 0.01, centimetres; Blender's BVH import
+            then wants Scale 0.01, or pass --scale 1 to write metres).
+        up: BVH only: the file's up axis (default y, BVH's usual, which Blender expects).
     """
     if not fps > 0:
-        from ampkit.errors import ConfigError
-
         raise ConfigError(f"--fps must be > 0, got {fps}")
+    kind = fmt or ("bvh" if output.suffix.lower() == ".bvh" else "npz")
+    if kind == "npz" and (scale is not None or up is not None):
+        raise ConfigError("--scale and --up apply to --format bvh only; an .npz is always z-up metres")
     c = load_clip(clip)
     arrays = export_arrays(c, fps)
+    if kind == "bvh":
+        from ampkit.motion.formats.bvh import write_bvh
+        from ampkit.motion.skeleton_map import clip_to_bvh
+
+        m = clip_to_bvh(
+            c.character,
+            arrays["root_pos"],
+            arrays["root_rot"],
+            arrays["dof_pos"],
+            1.0 / fps,
+            up=up or "y",
+            scale=0.01 if scale is None else scale,
+            source=str(output),
+        )
+        write_bvh(output, m)
+        print(
+            f"wrote {output}: {m.num_frames} frames at {fps:g} fps, {len(m.joints)} bones, {up or 'y'}-up, "
+            f"{0.01 if scale is None else scale:g} m per unit"
+        )
+        return
     save_npz(output, **arrays)
+    print(f"wrote {output}: {len(arrays['root_pos'])} frames at {fps:g} fps, {len(arrays['body_names'])} bodies")
+
+
+def motion_import(
+    file: Annotated[Path, tyro.conf.Positional],
+    output: Annotated[Path, tyro.conf.arg(aliases=["-o"])],
+    character: str | None = None,
+    fps: float = 30.0,
+    up: Literal["y", "z"] = "y",
+    scale: float = 0.01,
+) -> None:
+    """Convert a BVH file of a character's own skeleton (bones named as its bodies) into an ampkit .npz.
+
+    Rotations are copied bone by bone (hinges projected onto their axis, the residual reported);
+    other skeletons need retargeting, which is not yet available.
+
+    Args:
+        file: the .bvh file.
+        output: the .npz file to write (written atomically).
+        character: the character whose skeleton the file animates; default: the one whose body
+            names the file's bones are (humanoid if none).
+        fps: frames per second of the output (the file's frames are resampled; slerp for rotations).
+        up: the file's up axis: y (BVH's usual) or z.
+        scale: metres per file unit: 0.01 for centimetres (BVH's usual), 1 for metres, 0.0254 for inches.
+    """
+    from ampkit.characters import CHARACTERS
+    from ampkit.motion.formats.bvh import read_bvh
+    from ampkit.motion.skeleton_map import bvh_to_clip
+
+    if character is not None and character not in CHARACTERS:
+        raise ConfigError(f"--character {character!r} is unknown; known: {sorted(CHARACTERS)}")
+    if not fps > 0:
+        raise ConfigError(f"--fps must be > 0, got {fps}")
+    m = read_bvh(file)
+    if character is None:
+        fits = [c for c in CHARACTERS.values() if set(m.joint_names) <= set(c.skeleton().body_names)]
+        character = fits[0].name if fits else "humanoid"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            clip, report = bvh_to_clip(m, CHARACTERS[character], up=up, scale=scale, fps=fps)
+        finally:
+            for w in caught:
+                print(f"warning: {w.message}", file=sys.stderr)
+    arrays = export_arrays(clip, fps)
+    save_npz(output, **arrays)
+    print(
+        f"read {file}: {report.source_frames} frames at {report.source_fps:.6g} fps; "
+        f"rest offsets within {report.offset_error_m * 1000:.3g} mm of {character}'s"
+    )
+    if report.hinge_residual_deg:
+        top = sorted(report.hinge_residual_deg.items(), key=lambda kv: -kv[1])[:4]
+        res = ", ".join(f"{k} {v:.3g}" for k, v in top)
+        print(f"hinge residual (largest rotation off the axis, dropped), degrees: {res}")
+    for k, v in report.fixed_residual_deg.items():
+        print(f"fixed bone {k} is rotated by up to {v:.3g} degrees in the file (dropped)")
     print(f"wrote {output}: {len(arrays['root_pos'])} frames at {fps:g} fps, {len(arrays['body_names'])} bodies")
