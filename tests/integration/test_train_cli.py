@@ -7,9 +7,10 @@ import pytest
 import torch
 
 from ampkit import cli
+from ampkit.envs.toy_style import ToyStyleConfig
 from ampkit.train import commands
 from ampkit.train.checkpoint import CHECKPOINT_NAME, CONFIG_NAME, load_checkpoint
-from ampkit.train.config import load_config
+from ampkit.train.config import load_config, resolved
 from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
 
@@ -56,7 +57,9 @@ def test_eval_json_from_the_installed_command(tmp_path):
 def test_config_saved_beside_checkpoint_round_trips(tmp_path):
     cfg = make_config("toy-style", steps=2048, seed=4, **{"amp.loss": "lsgan", "amp.reward_kind": "lsgan"})
     Trainer(cfg, tmp_path).train(progress=False)
-    assert load_config(tmp_path / CONFIG_NAME) == cfg
+    saved = load_config(tmp_path / CONFIG_NAME)
+    assert saved == resolved(cfg) and saved.env_config == ToyStyleConfig()  # the environment's config too
+    assert load_checkpoint(tmp_path)[0] == saved  # the checkpoint carries the same config
 
 
 def test_envs_lists_toy(capsys):
@@ -159,3 +162,26 @@ def test_set_overrides_any_config_field_with_its_type(tmp_path, capsys):
     assert saved.ppo.gamma == 0.9 and saved.amp.w_style == 0.25 and saved.amp.w_task == 0.5
     assert cli.main(["train", "--resume", str(run), "--set", "ppo.gamma=0.5"]) == 2  # a clear error, nothing written
     assert load_checkpoint(run)[0].ppo.gamma == 0.9
+
+
+def test_update_threads_apply_to_the_updates_only(monkeypatch):
+    import ampkit.train.trainer as trainer_mod
+
+    seen: dict[str, int] = {}
+    real_ppo = trainer_mod.ppo_update
+
+    def spy(*a, **k):
+        seen["ppo"] = torch.get_num_threads()
+        return real_ppo(*a, **k)
+
+    monkeypatch.setattr(trainer_mod, "ppo_update", spy)
+    t = Trainer(make_config("toy-style", steps=2048, seed=0, update_threads=2))
+    real_step = t.env.step
+
+    def step(actions):
+        seen["collect"] = torch.get_num_threads()
+        return real_step(actions)
+
+    monkeypatch.setattr(t.env, "step", step)
+    t.iterate()
+    assert seen == {"collect": 1, "ppo": 2} and torch.get_num_threads() == 1

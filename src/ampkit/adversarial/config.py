@@ -48,6 +48,11 @@ class AMPConfig:
     """Entries in the replay buffer of policy features."""
     replay_fraction: float = 0.5
     """Fraction of each fake batch drawn from the replay buffer (the rest from the fresh rollout)."""
+    reference_bank: int = 0
+    """Reference windows per style held in a bank (:mod:`ampkit.adversarial.reference_bank`) from which
+    every discriminator batch is drawn, one slice rewritten per iteration; 0: fresh windows for every batch."""
+    reference_bank_slices: int = 8
+    """Slices of the bank; one is rewritten per iteration, so a window is used for this many iterations."""
     mask_constant_features: bool = True
     """Leave out of the discriminator every feature that the reference clips never vary (std < 1e-4 over
     4096 windows; e.g. the neck in walk and run): simulated jitter there tells policy from reference
@@ -66,3 +71,9 @@ class AMPConfig:
         _check(self.batch_size >= 0, "amp.batch_size", "must be >= 0 (0: the PPO minibatch size)")
         _check(self.replay_capacity > 0, "amp.replay_capacity", "must be positive, e.g. 100000")
         _check(0 <= self.replay_fraction <= 1, "amp.replay_fraction", "must lie in [0, 1]")
+        _check(self.reference_bank_slices >= 1, "amp.reference_bank_slices", "must be at least 1")
+        _check(
+            self.reference_bank == 0 or self.reference_bank % self.reference_bank_slices == 0,
+            "amp.reference_bank",
+            f"must be 0 (off) or a positive multiple of amp.reference_bank_slices = {self.reference_bank_slices}",
+        )

@@ -176,10 +176,14 @@ class CharacterEnv:
                 self.delay = ActionDelay(n, self.action_dim, c.randomization.action_delay[1])
 
     # --- reference -------------------------------------------------------------------------
-    def sample_reference_amp_obs(self, n: int) -> torch.Tensor:
-        """``[n, K * F]`` reference windows at uniform random times of clips drawn by weight."""
-        clips = self.lib.sample_clips(n, self.gen)
-        times = self.lib.sample_times(clips, self.gen)
+    def sample_reference_amp_obs(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """``[n, K * F]`` reference windows at uniform random times of clips drawn by weight.
+
+        ``generator`` is the random source (default: the environment's own).
+        """
+        g = self.gen if generator is None else generator
+        clips = self.lib.sample_clips(n, g)
+        times = self.lib.sample_times(clips, g)
         return library_windows(self.lib, self.spec, clips, times, self.cfg.history, self.dt).reshape(n, -1)
 
     # --- helpers ---------------------------------------------------------------------------

@@ -158,11 +158,14 @@ class CharacterMultiStyleEnv(CharacterEnv):
         """Command every environment to ``style`` from now on (None: random commands again), for evaluation."""
         self.command.force(style)
 
-    def sample_reference_amp_obs_styles(self, n: int) -> dict[int, torch.Tensor]:
+    def sample_reference_amp_obs_styles(
+        self, n: int, generator: torch.Generator | None = None
+    ) -> dict[int, torch.Tensor]:
         """``{style: [n, K * F]}`` reference windows of every style with data, at uniform clip times."""
+        g = self.gen if generator is None else generator
         styles = [s for s, h in enumerate(self.has_data) if h]
-        clips = torch.multinomial(self.style_weights[styles], n, replacement=True, generator=self.gen).reshape(-1)
-        times = self.lib.sample_times(clips, self.gen)
+        clips = torch.multinomial(self.style_weights[styles], n, replacement=True, generator=g).reshape(-1)
+        times = self.lib.sample_times(clips, g)
         w = library_windows(self.lib, self.spec, clips, times, self.cfg.history, self.dt).reshape(len(styles), n, -1)
         return {s: w[i] for i, s in enumerate(styles)}
 

@@ -83,15 +83,17 @@ class ToyMultiStyleEnv(ToyStyleEnv):
         """Per style, whether it has reference motion."""
         return tuple(s.has_data for s in self.multi.styles)
 
-    def sample_reference_amp_obs_styles(self, n: int) -> dict[int, torch.Tensor]:
+    def sample_reference_amp_obs_styles(
+        self, n: int, generator: torch.Generator | None = None
+    ) -> dict[int, torch.Tensor]:
         """``{style: [n, 2K]}`` reference windows of every style with data."""
-        return {s: self._reference_frames(n, ref)[0].reshape(n, -1) for s, ref in self.style_refs.items()}
+        return {s: self._reference_frames(n, ref, generator)[0].reshape(n, -1) for s, ref in self.style_refs.items()}
 
-    def sample_reference_amp_obs(self, n: int) -> torch.Tensor:
+    def sample_reference_amp_obs(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """``[n, 2K]`` windows pooled over the styles with data (for single-prior use)."""
-        per = self.sample_reference_amp_obs_styles(n)
+        per = self.sample_reference_amp_obs_styles(n, generator)
         pooled = torch.cat(list(per.values()))
-        return pooled[torch.randperm(pooled.shape[0], generator=self.gen)[:n]]
+        return pooled[torch.randperm(pooled.shape[0], generator=self.gen if generator is None else generator)[:n]]
 
     def _reset_ids(self, ids: torch.Tensor) -> None:
         """New commands, then reference-state initialisation from each env's commanded style."""

@@ -122,21 +122,22 @@ class ToyStyleEnv:
         self.gen.set_state(state["gen"])
 
     def _reference_frames(
-        self, n: int, ref: torch.Tensor | None = None
+        self, n: int, ref: torch.Tensor | None = None, generator: torch.Generator | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``(windows [n, K, 2], v_prev [n, 2], v [n, 2])`` at random times of clips of ``ref`` (or ``self.ref``)."""
         ref = self.ref if ref is None else ref
+        g = self.gen if generator is None else generator
         k = self.cfg.history
-        clip = torch.randint(0, ref.shape[0], (n,), generator=self.gen)
-        t = torch.randint(k, ref.shape[1], (n,), generator=self.gen)
+        clip = torch.randint(0, ref.shape[0], (n,), generator=g)
+        t = torch.randint(k, ref.shape[1], (n,), generator=g)
         lags = torch.arange(k + 1)
         v = ref[clip[:, None], t[:, None] - lags]  # [n, K+1, 2], newest first
         frames = frame_features(v[:, 1:], v[:, :-1])  # [n, K, 2]
         return frames, v[:, 1], v[:, 0]
 
-    def sample_reference_amp_obs(self, n: int) -> torch.Tensor:
+    def sample_reference_amp_obs(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """``[n, 2K]`` reference feature windows."""
-        return self._reference_frames(n)[0].reshape(n, -1)
+        return self._reference_frames(n, generator=generator)[0].reshape(n, -1)
 
     # --- episodes --------------------------------------------------------------------------
     def _new_goals(self, ids: torch.Tensor) -> None:

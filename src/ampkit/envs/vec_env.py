@@ -50,8 +50,11 @@ class VecEnv(Protocol):
         """Apply ``[N, action_dim]`` actions; returns ``(obs, task_rewards [N], dones [N], extras)``."""
         ...
 
-    def sample_reference_amp_obs(self, n: int) -> torch.Tensor:
-        """``[n, amp_obs_dim]`` feature windows drawn from the reference motions."""
+    def sample_reference_amp_obs(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """``[n, amp_obs_dim]`` feature windows drawn from the reference motions.
+
+        ``generator`` is the random source (default: the environment's own).
+        """
         ...
 
     def state_dict(self) -> dict[str, Any]:
@@ -75,7 +78,9 @@ class StyledEnv(VecEnv, Protocol):
         """Per style, whether it has reference motion (False: a data-free skill)."""
         ...
 
-    def sample_reference_amp_obs_styles(self, n: int) -> dict[int, torch.Tensor]:
+    def sample_reference_amp_obs_styles(
+        self, n: int, generator: torch.Generator | None = None
+    ) -> dict[int, torch.Tensor]:
         """``{style: [n, amp_obs_dim]}`` reference windows of every style with data."""
         ...
 
@@ -98,8 +103,8 @@ def style_data(env: VecEnv) -> tuple[bool, ...]:
     return env.has_data if isinstance(env, StyledEnv) else (True,)
 
 
-def reference_by_style(env: VecEnv, n: int) -> dict[int, torch.Tensor]:
+def reference_by_style(env: VecEnv, n: int, generator: torch.Generator | None = None) -> dict[int, torch.Tensor]:
     """``{style: [n, amp_obs_dim]}`` reference windows; ``{0: ...}`` for a single-style env."""
     if isinstance(env, StyledEnv):
-        return env.sample_reference_amp_obs_styles(n)
-    return {0: env.sample_reference_amp_obs(n)}
+        return env.sample_reference_amp_obs_styles(n, generator)
+    return {0: env.sample_reference_amp_obs(n, generator)}

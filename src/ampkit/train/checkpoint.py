@@ -13,7 +13,7 @@ from typing import Any
 import torch
 
 from ampkit.errors import ConfigError
-from ampkit.train.config import TrainConfig, load_config, save_config, to_dict
+from ampkit.train.config import TrainConfig, from_dict, load_config, save_config, to_dict
 
 CHECKPOINT_NAME = "checkpoint.pt"
 CONFIG_NAME = "config.json"
@@ -34,12 +34,16 @@ def _atomic_write(path: Path, write: Any) -> None:
 
 
 def save_checkpoint(run_dir: str | Path, cfg: TrainConfig, state: dict[str, Any]) -> Path:
-    """Write ``state`` (tensors, state dicts, numbers) to ``run_dir/checkpoint.pt`` and the config beside it."""
+    """Write ``state`` (tensors, state dicts, numbers) to ``run_dir/checkpoint.pt`` and the config beside it.
+
+    The checkpoint also carries the whole config (train and environment) as JSON under ``"config"``,
+    so a checkpoint and the config it was trained with are one file: :func:`load_checkpoint` reads that.
+    """
     d = Path(run_dir)
     d.mkdir(parents=True, exist_ok=True)
     _atomic_write(d / CONFIG_NAME, lambda p: save_config(cfg, p))
     path = d / CHECKPOINT_NAME
-    _atomic_write(path, lambda p: torch.save(state, p))
+    _atomic_write(path, lambda p: torch.save({**state, "config": json.dumps(to_dict(cfg))}, p))
     return path
 
 
@@ -49,8 +53,15 @@ def load_checkpoint(run_dir: str | Path) -> tuple[TrainConfig, dict[str, Any]]:
     path = d / CHECKPOINT_NAME
     if not path.is_file():
         raise ConfigError(f"{path}: no checkpoint; pass a run directory written by `ampkit train --run-dir`")
-    cfg = load_config(d / CONFIG_NAME)
     state = torch.load(path, map_location="cpu", weights_only=True)
+    embedded = state.pop("config", None)
+    if isinstance(embedded, str):  # the config the weights were trained with, written with them
+        try:
+            cfg = from_dict(TrainConfig, json.loads(embedded))
+        except (json.JSONDecodeError, TypeError) as e:
+            raise ConfigError(f"{path}: its embedded config is damaged ({e}); the checkpoint cannot be trusted") from e
+    else:  # written before checkpoints carried their config
+        cfg = load_config(d / CONFIG_NAME)
     return cfg, state
 
 

@@ -123,7 +123,7 @@ def eval(
 
     cfg, policy, state = load_run_policy(run_dir)
     torch.set_num_threads(cfg.threads)
-    character = get_env(cfg.env).env_config is not None
+    character = get_env(cfg.env).is_character
     if record is not None and not character:
         raise ConfigError(f"--record: run env {cfg.env!r} is not a character environment; nothing to record")
     env = make_eval_env(cfg, num_envs or (16 if character else 64), seed)

@@ -12,6 +12,7 @@ from typing import Any
 
 from ampkit.adversarial.config import AMPConfig
 from ampkit.envs.curriculum import CurriculumConfig
+from ampkit.envs.registry import ENV_CONFIG_TYPES, EnvConfig, env_config_with
 from ampkit.errors import ConfigError
 from ampkit.rl.config import PPOConfig
 
@@ -43,10 +44,16 @@ class TrainConfig:
     """Snapshots ``checkpoints/step_*.pt`` kept besides the latest ``checkpoint.pt`` (oldest deleted first)."""
     eval_every: int = 0
     """Iterations between in-training evaluations of character envs (DTW pose error, fall); 0: never."""
+    style_distance_every: int = 10
+    """Iterations between ``train/style_distance`` (policy vs reference windows of the training batch, a
+    cheap trend beside the periodic evaluation); 0: never. It draws from its own random source, so it
+    changes nothing in training."""
     clips: tuple[str, ...] = ()
     """Reference clips (names or paths) replacing the environment's own; empty: the environment's default."""
     threads: int = 1
-    """torch CPU threads."""
+    """torch CPU threads (while the environments step: MuJoCo's own threads need the other cores)."""
+    update_threads: int = 0
+    """torch CPU threads in the update phases (discriminator, PPO), when the simulator is idle; 0: ``threads``."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """Policy optimisation."""
     amp: AMPConfig = field(default_factory=AMPConfig)
@@ -54,6 +61,9 @@ class TrainConfig:
     curriculum: CurriculumConfig | None = None
     """Widen an environment range (task speed, a randomisation range) as a logged statistic passes a
     threshold; None: the environment's own ranges throughout."""
+    env_config: EnvConfig | None = None
+    """The environment's whole resolved config, saved with the run so that its directory rebuilds the
+    environment from itself; None: the registry's config for ``env`` with ``clips`` (see :func:`resolved`)."""
 
     def __post_init__(self) -> None:
         _check(self.total_steps > 0, "total_steps", "must be positive")
@@ -61,8 +71,10 @@ class TrainConfig:
         _check(self.rollout_steps >= 1, "rollout_steps", "must be at least 1")
         _check(self.log_every >= 1 and self.checkpoint_every >= 1, "log_every/checkpoint_every", "must be >= 1")
         _check(self.threads >= 1, "threads", "must be at least 1")
+        _check(self.update_threads >= 0, "update_threads", "must be >= 0 (0: the same as threads)")
         _check(self.keep_checkpoints >= 0, "keep_checkpoints", "must be >= 0 (0 keeps only checkpoint.pt)")
         _check(self.eval_every >= 0, "eval_every", "must be >= 0 (0: never)")
+        _check(self.style_distance_every >= 0, "style_distance_every", "must be >= 0 (0: never)")
         _check(
             (self.num_envs * self.rollout_steps) // self.ppo.minibatches >= 1,
             "ppo.minibatches",
@@ -125,11 +137,20 @@ def _field_type(cls: type[Any], key: str) -> Any:
     if head not in hints:
         raise ConfigError(f"--set {key}: {cls.__name__} has no field {head!r}; its fields are {sorted(hints)}")
     tp = hints[head]
-    if rest:
-        if not dataclasses.is_dataclass(tp):
-            raise ConfigError(f"--set {key}: {cls.__name__}.{head} is not a config section")
+    if not rest:
+        return tp
+    if dataclasses.is_dataclass(tp):
         return _field_type(tp, rest)  # type: ignore[arg-type]
-    return tp
+    sections: list[Any] = [a for a in typing.get_args(tp) if dataclasses.is_dataclass(a)]
+    if not sections:
+        raise ConfigError(f"--set {key}: {cls.__name__}.{head} is not a config section")
+    fields = set()
+    for section in sections:  # env_config: the first environment config type with the field
+        names = {f.name for f in dataclasses.fields(section)}
+        if rest.partition(".")[0] in names:
+            return _field_type(section, rest)
+        fields |= names
+    raise ConfigError(f"--set {key}: no {head} section has a field {rest!r}; they have {sorted(fields)}")
 
 
 def _parse_value(tp: Any, text: str, key: str) -> Any:
@@ -171,20 +192,42 @@ def parse_set(cls: type[Any], items: typing.Sequence[str]) -> dict[str, Any]:
     return out
 
 
+def resolved(cfg: TrainConfig) -> TrainConfig:
+    """``cfg`` with its ``env_config`` filled in (the registry's, with ``clips``) if it has none: the one merge."""
+    if cfg.env_config is not None:
+        return cfg
+    env_cfg = env_config_with(cfg.env, **({"clips": cfg.clips} if cfg.clips else {}))
+    return dataclasses.replace(cfg, env_config=env_cfg)
+
+
 def to_dict(cfg: Any) -> dict[str, Any]:
-    """A JSON-ready dict of a config (tuples become lists)."""
-    return dataclasses.asdict(cfg)
+    """A JSON-ready dict of a config (tuples become lists); an environment config is tagged with its ``type``."""
+    out = dataclasses.asdict(cfg)
+    if isinstance(cfg, TrainConfig) and cfg.env_config is not None:
+        out["env_config"] = {"type": type(cfg.env_config).__name__, **dataclasses.asdict(cfg.env_config)}
+    return out
 
 
 def _coerce(tp: Any, value: Any) -> Any:
     if dataclasses.is_dataclass(tp) and isinstance(value, dict):
         return from_dict(tp, value)  # type: ignore[arg-type]
-    origin = typing.get_origin(tp)
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
     if origin is tuple and isinstance(value, list):
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(args[0], v) for v in value)
+        if len(args) == len(value):
+            return tuple(_coerce(a, v) for a, v in zip(args, value, strict=True))
         return tuple(value)
     if origin in (typing.Union, types.UnionType):
-        for arg in typing.get_args(tp):
-            if arg is not type(None) and value is not None:
+        if value is None:
+            return None
+        if isinstance(value, dict) and "type" in value:  # a tagged environment config
+            name = value["type"]
+            if name not in ENV_CONFIG_TYPES:
+                raise ConfigError(f"env_config.type {name!r} is unknown; use one of {sorted(ENV_CONFIG_TYPES)}")
+            return from_dict(ENV_CONFIG_TYPES[name], {k: v for k, v in value.items() if k != "type"})
+        for arg in args:
+            if arg is not type(None):
                 return _coerce(arg, value)
     return value
 

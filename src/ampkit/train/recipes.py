@@ -12,7 +12,7 @@ from typing import Any
 from ampkit.envs import get_env
 from ampkit.envs.curriculum import CurriculumConfig
 from ampkit.envs.randomization import Range
-from ampkit.train.config import TrainConfig, with_overrides
+from ampkit.train.config import TrainConfig, resolved, with_overrides
 
 RECIPES: dict[str, dict[str, Any]] = {}
 """Environment name -> dotted training-config overrides (see :func:`register_recipe`)."""
@@ -78,6 +78,10 @@ _BASE: dict[str, Any] = {
     "amp.learning_rate": 1e-4,
     "amp.grad_penalty": 10.0,
     "amp.updates_per_ppo_step": 0.5,
+    # Reference windows from a bank rewritten 1/16 per iteration (2048 fresh windows) rather than ~12k
+    # fresh ones per iteration: drawing them (FK, slerp) was 11% of an iteration (benchmarks/RESULTS.md).
+    "amp.reference_bank": 32768,
+    "amp.reference_bank_slices": 16,
     "amp.replay_capacity": 50_000,
 }
 _IMITATE = {**_BASE, "ppo.gamma": 0.99, "amp.w_task": 0.0, "amp.w_style": 1.0}
@@ -113,4 +117,9 @@ def make_config(
     if steps is not None:
         over["total_steps"] = steps
     over.update(overrides)
-    return with_overrides(TrainConfig(), over)  # type: ignore[no-any-return]
+    env_over = {k[len("env_config.") :]: over.pop(k) for k in list(over) if k.startswith("env_config.")}
+    cfg = with_overrides(TrainConfig(), over)
+    if env_over:  # fields of the environment's own config, on top of the registry's (with clips)
+        cfg = resolved(cfg)
+        cfg = with_overrides(cfg, {"env_config": with_overrides(cfg.env_config, env_over)})
+    return cfg  # type: ignore[no-any-return]

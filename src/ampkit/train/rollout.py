@@ -6,40 +6,40 @@ Used by ``ampkit eval``, by the trainer's periodic evaluation and by ``ampkit re
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from ampkit.envs import get_env, make_env
-from ampkit.envs.character_env import CharacterEnv
+from ampkit.envs import build_env
+from ampkit.envs.character_env import CharacterEnv, CharacterEnvConfig
 from ampkit.errors import ConfigError
 from ampkit.eval.character_eval import EvalConfig, evaluate_character
 from ampkit.eval.episodes import Episode, run_episodes
 from ampkit.rl.policy import ActorCritic
-from ampkit.train.config import TrainConfig
+from ampkit.train.config import TrainConfig, resolved
+
+
+def character_config(cfg: TrainConfig) -> CharacterEnvConfig:
+    """The run's saved character-environment config; ConfigError for toy envs."""
+    env_cfg = resolved(cfg).env_config
+    if not isinstance(env_cfg, CharacterEnvConfig):
+        raise ConfigError(f"run env {cfg.env!r} is not a character environment (no clips to compare against)")
+    return env_cfg
 
 
 def character_env_for(cfg: TrainConfig, num_envs: int, seed: int, **overrides: Any) -> CharacterEnv:
-    """The run's character environment (its clips), with env-config ``overrides``; ConfigError for toy envs."""
-    entry = get_env(cfg.env)
-    if entry.env_config is None:
-        raise ConfigError(f"run env {cfg.env!r} is not a character environment (no clips to compare against)")
-    if cfg.clips:
-        overrides = {"clips": cfg.clips, **overrides}
-    overrides.setdefault("threads", 1)
-    env = make_env(cfg.env, num_envs, seed, **overrides)
+    """The run's character environment (its saved config), with env-config ``overrides``; ConfigError for toys."""
+    env = build_env(dataclasses.replace(character_config(cfg), **{"threads": 1, **overrides}), num_envs, seed)
     assert isinstance(env, CharacterEnv)
     return env
 
 
 def num_clips(cfg: TrainConfig) -> int:
     """How many clips the run's character environment holds; ConfigError for toy envs."""
-    entry = get_env(cfg.env)
-    if entry.env_config is None:
-        raise ConfigError(f"run env {cfg.env!r} is not a character environment (no clips to compare against)")
-    return len(cfg.clips or entry.env_config.clips)
+    return len(character_config(cfg).clips)
 
 
 def eval_env_for(cfg: TrainConfig, num_envs: int, seconds: float, seed: int) -> CharacterEnv:
@@ -51,7 +51,7 @@ def eval_env_for(cfg: TrainConfig, num_envs: int, seconds: float, seed: int) -> 
     """
     return character_env_for(
         cfg, num_envs, seed, rsi_prob=0.0, early_termination=(False,) * num_clips(cfg),
-        max_episode_seconds=seconds + 1.0, threads=get_env(cfg.env).env_config.threads,  # type: ignore[union-attr]
+        max_episode_seconds=seconds + 1.0, threads=character_config(cfg).threads,
     )  # fmt: skip
 
 

@@ -40,7 +40,7 @@ def run_sweep(
         trainer = Trainer(cfg, out_dir / f"w{w:.2f}")
         trainer.train(progress=progress)
         ev = evaluate_policy(trainer.policy, make_env(cfg.env, min(cfg.num_envs, 64), seed + 999))
-        if get_env(env).env_config is not None:  # characters: the deterministic phase episodes' numbers
+        if get_env(env).is_character:  # characters: the deterministic phase episodes' numbers
             ev["reset_fall_rate"] = ev.pop("fall_rate")
             ev.update(evaluate_run(trainer.policy, cfg, EvalConfig(phases=2, rsi=2, seed=seed + 999)))
         rows.append({"w_style": w, "w_task": 1.0 - w, "steps": trainer.steps, **ev})
@@ -57,7 +57,7 @@ def write_sweep(rows: list[dict[str, Any]], out_dir: Path) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "sweep.json").write_text(json.dumps(rows, indent=2))
     cols = ["w_style", "pose_error_dtw", "speed_ratio", "cadence_ratio", "style_distance", "style_distance_floor",
-            "task_return", "episode_length", "fall_rate"]
+            "task_return", "episode_length", "fall_rate"]  # fmt: skip
     cols += sorted({k for r in rows for k in r if k.startswith("safety/")})  # envs with safety rewards
     cols = [c for c in cols if all(c in r for r in rows)]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]

@@ -15,8 +15,10 @@ from typing import Any
 import torch
 
 from ampkit.adversarial.prior import StylePrior
+from ampkit.adversarial.reference_bank import ReferenceBank
 from ampkit.adversarial.rewards import combine_rewards
-from ampkit.envs import VecEnv, make_env
+from ampkit.envs import VecEnv, build_env
+from ampkit.envs.character_env import CharacterEnvConfig
 from ampkit.envs.curriculum import ThresholdCurriculum
 from ampkit.envs.vec_env import CurriculumEnv, reference_by_style, style_data
 from ampkit.errors import ConfigError
@@ -26,7 +28,7 @@ from ampkit.rl.policy import ActorCritic
 from ampkit.rl.ppo import ppo_update
 from ampkit.rl.storage import RolloutStorage
 from ampkit.train.checkpoint import load_checkpoint, save_checkpoint, save_snapshot, write_run_info
-from ampkit.train.config import TrainConfig
+from ampkit.train.config import TrainConfig, resolved
 from ampkit.train.logging import RunLogger
 
 
@@ -41,8 +43,10 @@ def make_train_env(cfg: TrainConfig) -> VecEnv:
 
 
 def make_eval_env(cfg: TrainConfig, num_envs: int, seed: int) -> VecEnv:
-    """A run's environment at another size and seed."""
-    return make_env(cfg.env, num_envs, seed, **({"clips": cfg.clips} if cfg.clips else {}))
+    """A run's environment (from its saved environment config) at another size and seed."""
+    env_cfg = resolved(cfg).env_config
+    assert env_cfg is not None
+    return build_env(env_cfg, num_envs, seed)
 
 
 def env_state(env: VecEnv) -> dict[str, Any]:
@@ -72,6 +76,7 @@ class Trainer:
 
     def __init__(self, cfg: TrainConfig, run_dir: str | Path | None = None, env: VecEnv | None = None) -> None:
         """Seed everything, build the environment, the networks and their two separate optimisers."""
+        cfg = resolved(cfg)  # the environment's whole config is saved with the run
         self.cfg = cfg
         self.run_dir = Path(run_dir) if run_dir is not None else None
         torch.set_num_threads(cfg.threads)
@@ -84,6 +89,12 @@ class Trainer:
         self.policy_opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.ppo.learning_rate)
         self.style_ids = torch.zeros(cfg.rollout_steps, e.num_envs, dtype=torch.long)
         self.prior = StylePrior(e.amp_obs_dim, cfg.amp, style_data(e)) if cfg.amp.enabled else None
+        self.bank: ReferenceBank | None = None
+        if self.prior is not None and cfg.amp.reference_bank:
+            a = cfg.amp
+            self.bank = ReferenceBank(lambda n, g: reference_by_style(e, n, g), a.reference_bank,
+                                      a.reference_bank_slices, cfg.seed)  # fmt: skip
+        self.metric_gen = torch.Generator().manual_seed(cfg.seed + 2)  # metrics never touch training's draws
         self.masked_features = 0
         if self.prior is not None and cfg.amp.mask_constant_features:
             self.masked_features = self.prior.mask_constant_features(reference_by_style(e, 4096))
@@ -145,8 +156,26 @@ class Trainer:
         """The style prior's iteration on this rollout's windows ``[M, D]`` (see :meth:`StylePrior.update`)."""
         assert self.prior is not None
         steps, bs = self._disc_schedule(fake_all.shape[0])
-        sample = lambda n: reference_by_style(self.env, n)  # noqa: E731
-        return self.prior.update(sample, fake_all, self.style_ids.reshape(-1), steps, bs, self.gen)
+        if self.bank is not None:
+            self.bank.refresh()
+        return self.prior.update(self.reference_windows, fake_all, self.style_ids.reshape(-1), steps, bs, self.gen)
+
+    def reference_windows(self, n: int) -> dict[int, torch.Tensor]:
+        """``{style: [n, D]}`` reference windows for the discriminator: from the bank if there is one."""
+        if self.bank is not None:
+            return self.bank.sample(n, self.gen)
+        return reference_by_style(self.env, n)
+
+    def batch_style_distance(self, fake_all: torch.Tensor) -> float:
+        """Style distance of this rollout's windows ``[M, D]`` to as many reference windows (pooled over styles)."""
+        n = fake_all.shape[0]
+        if self.bank is not None:
+            real = torch.cat(list(self.bank.sample(n, self.metric_gen).values()))
+        else:
+            real = torch.cat(list(reference_by_style(self.env, n, self.metric_gen).values()))
+        if real.shape[0] > n:
+            real = real[torch.randperm(real.shape[0], generator=self.metric_gen)[:n]]
+        return style_distance(fake_all, real)
 
     @torch.no_grad()
     def compute_rewards(self, fake_all: torch.Tensor) -> dict[str, float]:
@@ -172,15 +201,20 @@ class Trainer:
     def iterate(self) -> dict[str, float]:
         """One full iteration of the loop; returns its statistics."""
         t0 = time.perf_counter()
+        torch.set_num_threads(self.cfg.threads)
         stats = self.collect()
+        torch.set_num_threads(self.cfg.update_threads or self.cfg.threads)
         fake_all = self.storage.amp_obs.reshape(-1, self.storage.amp_obs.shape[-1])
         if self.prior is not None:
             stats.update(self.update_discriminator(fake_all))
         stats.update(self.compute_rewards(fake_all))
         stats.update(self.update_policy())
+        torch.set_num_threads(self.cfg.threads)  # periodic evaluation steps a simulator too
         # on the stochastic training batch: a cheap trend only; the periodic evaluation's eval/style_distance
         # (character envs) is measured on deterministic episodes beside its noise floor
-        stats["train/style_distance"] = style_distance(fake_all, self.env.sample_reference_amp_obs(fake_all.shape[0]))
+        every = self.cfg.style_distance_every
+        if every and self.iteration % every == 0:
+            stats["train/style_distance"] = self.batch_style_distance(fake_all)
         stats["perf/steps_per_s"] = self.storage.num_steps * self.storage.num_envs / (time.perf_counter() - t0)
         stats.update(self.update_curriculum(stats))
         self.iteration += 1
@@ -215,14 +249,13 @@ class Trainer:
         Four episodes (two evenly spaced clip phases and two random ones per clip) of up to 10 s;
         its headline numbers are logged under ``eval/``. The classifier AUC is left out (cost).
         """
-        from ampkit.envs import get_env
         from ampkit.eval.character_eval import EvalConfig
         from ampkit.train.rollout import eval_env_for, evaluate_run, num_clips
 
-        entry = get_env(self.cfg.env)
-        if entry.env_config is None:
+        env_cfg = self.cfg.env_config
+        if not isinstance(env_cfg, CharacterEnvConfig):
             return {}
-        seconds = min(10.0, entry.env_config.max_episode_seconds)
+        seconds = min(10.0, env_cfg.max_episode_seconds)
         ecfg = EvalConfig(seconds=seconds, phases=2, rsi=2, seed=self.cfg.seed + 1000, classifier=False)
         if self._eval_env is None:  # built once: an MJCF compile costs about 0.3 s
             n = num_clips(self.cfg) * (ecfg.phases + ecfg.rsi)
@@ -303,10 +336,13 @@ class Trainer:
             "ep_length": self.ep_length.clone(),
             "gen": self.gen.get_state(),
             "torch_rng": torch.get_rng_state(),
+            "metric_gen": self.metric_gen.get_state(),
             "env": env_state(self.env),
         }
         if self.prior is not None:
             state["prior"] = self.prior.state_dict()
+        if self.bank is not None:
+            state["reference_bank"] = self.bank.state_dict()
         if self.curriculum is not None:
             state["curriculum"] = self.curriculum.state_dict()
         return state
@@ -323,6 +359,10 @@ class Trainer:
         load_env_state(self.env, state["env"])
         if self.prior is not None:
             self.prior.load_state_dict(state["prior"])
+        if self.bank is not None:
+            self.bank.load_state_dict(state["reference_bank"])
+        if "metric_gen" in state:
+            self.metric_gen.set_state(state["metric_gen"])
         if self.curriculum is not None:
             self.curriculum.load_state_dict(state["curriculum"])
             self.update_curriculum()

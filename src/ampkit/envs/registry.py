@@ -1,0 +1,210 @@
+"""The environment registry: names to typed environment configs, and the environments built from them.
+
+To add an environment, call :func:`register` with an :class:`EnvEntry` (usually at the bottom of
+this file). Nothing here is about training: the training defaults that suit each environment live
+in :mod:`ampkit.train.recipes`. A run saves its environment's resolved config (:data:`EnvConfig`)
+with every checkpoint and rebuilds the environment from it with :func:`build_env`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from ampkit.envs.character_env import CharacterEnv, CharacterEnvConfig
+from ampkit.envs.character_multistyle import CharacterMultiStyleConfig, CharacterMultiStyleEnv
+from ampkit.envs.toy_multistyle import ToyMultiStyleConfig, ToyMultiStyleEnv
+from ampkit.envs.toy_style import ToyStyleConfig, ToyStyleEnv
+from ampkit.envs.vec_env import VecEnv
+from ampkit.errors import ConfigError
+
+EnvConfig = CharacterEnvConfig | CharacterMultiStyleConfig | ToyStyleConfig | ToyMultiStyleConfig
+"""The config types an environment is built from."""
+
+ENV_CONFIG_TYPES: dict[str, type[Any]] = {
+    c.__name__: c for c in (CharacterEnvConfig, CharacterMultiStyleConfig, ToyStyleConfig, ToyMultiStyleConfig)
+}
+"""Config class names (as saved in a run's ``config.json``) to classes."""
+
+
+@dataclass(frozen=True)
+class EnvEntry:
+    """A registered environment: a name, a few words for ``ampkit envs``, and its typed config."""
+
+    name: str
+    """Registry name, used as ``ampkit train --env NAME``."""
+    character: str
+    """The character it simulates (``point`` for toy environments)."""
+    task: str
+    """Short task name."""
+    description: str
+    """One line for ``ampkit envs``."""
+    env_config: EnvConfig
+    """The environment's own config; :func:`build_env` picks the environment class from its type and
+    :func:`make_env` overrides it field by field."""
+
+    @property
+    def is_character(self) -> bool:
+        """A physics character (MuJoCo) rather than a toy: it has clips to compare a policy against."""
+        return isinstance(self.env_config, CharacterEnvConfig)
+
+    def make(self, num_envs: int, seed: int) -> VecEnv:
+        """Build the environment with its registered config."""
+        return build_env(self.env_config, num_envs, seed)
+
+
+_REGISTRY: dict[str, EnvEntry] = {}
+
+
+def register(entry: EnvEntry) -> None:
+    """Add an environment to the registry (a name may be registered once)."""
+    if entry.name in _REGISTRY:
+        raise ValueError(f"environment {entry.name!r} is already registered")
+    _REGISTRY[entry.name] = entry
+
+
+def get_env(name: str) -> EnvEntry:
+    """The registry entry called ``name``."""
+    if name not in _REGISTRY:
+        raise ConfigError(f"--env {name!r} is not registered; choose one of {sorted(_REGISTRY)} (see `ampkit envs`)")
+    return _REGISTRY[name]
+
+
+def list_envs() -> list[EnvEntry]:
+    """All registered environments, in registration order."""
+    return list(_REGISTRY.values())
+
+
+def env_config_with(name: str, **overrides: Any) -> EnvConfig:
+    """Registered environment ``name``'s config with fields replaced (e.g. ``clips``); ConfigError naming bad ones."""
+    cfg = get_env(name).env_config
+    if not overrides:
+        return cfg
+    names = {f.name for f in dataclasses.fields(cfg)}
+    bad = sorted(set(overrides) - names)
+    if bad:
+        raise ConfigError(f"--env {name!r} has no option(s) {bad}; choose from {sorted(names)}")
+    return dataclasses.replace(cfg, **overrides)
+
+
+def build_env(cfg: EnvConfig, num_envs: int, seed: int) -> VecEnv:
+    """The environment that config ``cfg`` describes (its class follows from the config's type)."""
+    if isinstance(cfg, CharacterMultiStyleConfig):  # before its base class
+        return CharacterMultiStyleEnv(num_envs, seed, cfg)
+    if isinstance(cfg, CharacterEnvConfig):
+        return CharacterEnv(num_envs, seed, cfg)
+    if isinstance(cfg, ToyMultiStyleConfig):
+        return ToyMultiStyleEnv(num_envs, seed, cfg)
+    if isinstance(cfg, ToyStyleConfig):
+        return ToyStyleEnv(num_envs, seed, cfg)
+    raise ConfigError(f"no environment is built from a {type(cfg).__name__}; use one of {sorted(ENV_CONFIG_TYPES)}")
+
+
+def make_env(name: str, num_envs: int, seed: int, **overrides: Any) -> VecEnv:
+    """Build registered environment ``name``; ``overrides`` replace fields of its ``env_config`` (e.g. ``clips``)."""
+    return build_env(env_config_with(name, **overrides), num_envs, seed)
+
+
+register(
+    EnvEntry(
+        name="toy-style",
+        character="point",
+        task="reach goals",
+        description="2D point reaching goals; its reference motion zig-zags at a steady speed (learns in ~1 min)",
+        env_config=ToyStyleConfig(),
+    )
+)
+
+
+register(
+    EnvEntry(
+        name="toy-multistyle",
+        character="point",
+        task="reach goals",
+        description="toy-style with two commanded styles (zig-zag, straight glide): Multi-AMP, one prior per style",
+        env_config=ToyMultiStyleConfig(switch_prob=0.01),
+    )
+)
+
+
+def _character_entry(name: str, task: str, description: str, cfg: CharacterEnvConfig) -> EnvEntry:
+    return EnvEntry(name, cfg.character, task, description, cfg)
+
+
+def _register_characters() -> None:
+    from ampkit.envs.tasks import TaskConfig
+
+    walk = CharacterEnvConfig()
+    register(_character_entry("humanoid-imitate", "imitate", "DeepMimic humanoid imitating humanoid3d_walk (style "
+                              "reward only); --clip picks other clips", walk))  # fmt: skip
+    heading = CharacterEnvConfig(task=TaskConfig(name="heading"))
+    desc = "humanoid walks in a target direction at a target speed (both resampled) in the style of the clip"
+    register(_character_entry("humanoid-heading", "target heading", desc, heading))
+    location = CharacterEnvConfig(task=TaskConfig(name="location", speed_range=(1.0, 1.0)))
+    register(_character_entry("humanoid-location", "target location", "humanoid walks to target locations on the "
+                              "ground in the style of the clip", location))  # fmt: skip
+    quad = CharacterEnvConfig(character="laikago", clips=("laikago_walk",), action_scale=0.5)
+    register(_character_entry("quadruped-imitate", "imitate", "Laikago quadruped imitating laikago_walk (style "
+                              "reward only)", quad))  # fmt: skip
+    _register_multistyle()
+    _register_robust()
+
+
+def _register_robust() -> None:
+    """The robustness recipe for a legged robot (issue 7; after Alvarez et al. 2025).
+
+    A heading task with domain randomisation and safety rewards; its training recipe
+    (:mod:`ampkit.train.recipes`) adds the target-speed curriculum and a style weight of 0.45.
+    """
+    from ampkit.envs.randomization import DomainRandomizationConfig, Range
+    from ampkit.envs.safety import SafetyRewardConfig
+    from ampkit.envs.tasks import TaskConfig
+
+    rand = DomainRandomizationConfig(
+        friction=Range(0.5, 1.25), mass_scale=Range(0.9, 1.1), pd_gain_scale=Range(0.9, 1.1),
+        action_delay=(0, 1), push_interval_s=4.0, push_velocity=Range(0.0, 0.3), obs_noise_std=0.01,
+    )  # fmt: skip
+    # Typical legged-robot weights: each term costs ~0.01-0.1 per step against a task reward <= 1.
+    safety = SafetyRewardConfig(torque=1e-5, action_rate=0.01, foot_impact=1e-3, stumble=0.5, foot_clearance=1.0)
+    cfg = CharacterEnvConfig(
+        character="laikago", clips=("laikago_walk",), action_scale=0.5,
+        task=TaskConfig(name="heading", speed_range=(0.1, 0.3)), randomization=rand, safety=safety,
+    )  # fmt: skip
+    desc = ("Laikago walking to target headings in the style of laikago_walk, with domain randomisation, "
+            "safety rewards and a speed curriculum")  # fmt: skip
+    register(_character_entry("quadruped-robust", "target heading", desc, cfg))
+
+
+def _register_multistyle() -> None:
+    """Multi-AMP character environments (issue 7)."""
+    from ampkit.envs.character_multistyle import CharacterStyle
+    from ampkit.envs.tasks import TaskConfig
+
+    # One heading task for all styles (as in Multi-AMP: the command picks the style, not the goal);
+    # target speeds span walk (1.0 m/s in the clip), jump (0.6) and run (3.6).
+    humanoid = CharacterMultiStyleConfig(
+        styles=(
+            CharacterStyle("walk", ("humanoid3d_walk",)),
+            CharacterStyle("run", ("humanoid3d_run",)),
+            CharacterStyle("jump", ("humanoid3d_jump",)),
+        ),
+        switch_prob=0.005,
+        task=TaskConfig(name="heading", speed_range=(0.5, 3.5)),
+    )
+    desc = "humanoid with three commanded styles (walk, run, jump; one discriminator each) following target headings"
+    register(_character_entry("humanoid-multistyle", "target heading", desc, humanoid))
+    # Only laikago_walk ships: walk from the clip, plus a data-free skill (no reference, zero style
+    # reward) that learns to follow the heading from the task reward alone.
+    quad = CharacterMultiStyleConfig(
+        character="laikago",
+        styles=(CharacterStyle("walk", ("laikago_walk",)), CharacterStyle("free")),
+        switch_prob=0.005,
+        action_scale=0.5,
+        task=TaskConfig(name="heading", speed_range=(0.1, 0.6)),
+    )
+    desc = "Laikago with two commanded styles: walk (laikago_walk) and a data-free skill (task reward only)"
+    register(_character_entry("quadruped-multistyle", "target heading", desc, quad))
+
+
+_register_characters()
