@@ -13,7 +13,7 @@ ROOT = Path(ampkit.__file__).parent
 
 #: (module prefix, layer); the longest matching prefix wins.
 LAYERS = {
-    "ampkit.rotations": 0, "ampkit.state": 0, "ampkit.errors": 0,
+    "ampkit.rotations": 0, "ampkit.state": 0, "ampkit.errors": 0, "ampkit.nn": 0,
     "ampkit.motion.skeleton": 1, "ampkit.motion.urdf": 1,
     "ampkit.characters": 2,
     "ampkit.motion": 3,
@@ -27,6 +27,9 @@ LAYERS = {
     "ampkit.export": 11, "ampkit.cli": 11, "ampkit.motion.commands": 11, "ampkit.eval.commands": 11,
     "ampkit.train.commands": 11, "ampkit.structured.commands": 11,
 }  # fmt: skip
+
+#: packages of one layer that must not import each other either
+SIBLINGS = (("ampkit.adversarial", "ampkit.rl"),)
 
 
 def layer(module: str) -> int | None:
@@ -49,6 +52,11 @@ def upward_imports(module: str, source: str) -> list[str]:
             other = layer(name)
             if me is not None and other is not None and other > me:
                 bad.append(f"{module} -> {name}")
+            for pair in SIBLINGS:
+                mine = [p for p in pair if module == p or module.startswith(p + ".")]
+                theirs = [p for p in pair if name == p or name.startswith(p + ".")]
+                if mine and theirs and mine != theirs:
+                    bad.append(f"{module} -> {name}")
     return bad
 
 
@@ -69,6 +77,10 @@ def test_the_check_catches_an_upward_import():
         "ampkit.envs.toy_style -> ampkit.train.trainer"
     ]
     assert upward_imports("ampkit.train.trainer", "from ampkit.envs import make_env") == []
+    assert upward_imports("ampkit.rl.policy", "from ampkit.adversarial.networks import mlp") == [
+        "ampkit.rl.policy -> ampkit.adversarial.networks"
+    ]
+    assert upward_imports("ampkit.rl.policy", "from ampkit.nn import mlp") == []
     assert layer("ampkit.motion.skeleton") < layer("ampkit.characters") < layer("ampkit.motion.library")
 
 

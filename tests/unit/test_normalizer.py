@@ -1,6 +1,6 @@
 import torch
 
-from ampkit.adversarial.normalizer import RunningNormalizer
+from ampkit.nn import RunningNormalizer
 
 
 def test_running_stats_equal_batch_stats():

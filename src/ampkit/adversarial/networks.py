@@ -7,18 +7,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from ampkit.adversarial.normalizer import RunningNormalizer
-
-
-def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: type[nn.Module] = nn.ReLU) -> nn.Sequential:
-    """A plain MLP: Linear-activation pairs over ``hidden``, then a Linear to ``out_dim``."""
-    layers: list[nn.Module] = []
-    d = in_dim
-    for h in hidden:
-        layers += [nn.Linear(d, h), activation()]
-        d = h
-    layers.append(nn.Linear(d, out_dim))
-    return nn.Sequential(*layers)
+from ampkit.nn import RunningNormalizer, mlp
 
 
 class Discriminator(nn.Module):

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import torch
 
-from ampkit.adversarial.networks import mlp
 from ampkit.eval.pose_metrics import accel_error, jitter, mpjpe, pa_mpjpe  # noqa: F401 (re-exported)
+from ampkit.nn import mlp
 
 
 def gaussian_fit(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from ampkit.adversarial.networks import mlp
+from ampkit.nn import mlp
 
 
 @dataclass

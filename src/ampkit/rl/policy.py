@@ -8,8 +8,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from ampkit.adversarial.networks import mlp
-from ampkit.adversarial.normalizer import RunningNormalizer
+from ampkit.nn import RunningNormalizer, mlp
 from ampkit.rl.config import PPOConfig
 
 

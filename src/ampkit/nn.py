@@ -1,9 +1,25 @@
-"""A running mean / variance normaliser whose statistics live in a module's buffers (saved with it)."""
+"""Torch building blocks shared by the discriminators, the policy and the metrics: an MLP and a running normaliser.
+
+The normaliser's statistics live in a module's buffers, so they are saved with it.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 from torch import nn
+
+
+def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: type[nn.Module] = nn.ReLU) -> nn.Sequential:
+    """A plain MLP: Linear-activation pairs over ``hidden``, then a Linear to ``out_dim``."""
+    layers: list[nn.Module] = []
+    d = in_dim
+    for h in hidden:
+        layers += [nn.Linear(d, h), activation()]
+        d = h
+    layers.append(nn.Linear(d, out_dim))
+    return nn.Sequential(*layers)
 
 
 class RunningNormalizer(nn.Module):
