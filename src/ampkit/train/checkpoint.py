@@ -21,13 +21,28 @@ RUN_INFO_NAME = "run_info.json"
 SNAPSHOT_DIR = "checkpoints"
 
 
+def _fsync(path: str | Path) -> None:
+    """Flush a file's (or a directory's entries') data to the disk."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 def _atomic_write(path: Path, write: Any) -> None:
+    """Write through a temporary file in the same directory: fsync it, rename it over ``path``, fsync the directory.
+
+    A crash at any moment leaves either the old file or the new one, whole, at ``path``.
+    """
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     os.chmod(tmp, 0o644)
     try:
         write(tmp)
+        _fsync(tmp)
         os.replace(tmp, path)
+        _fsync(path.parent)
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)

@@ -1,0 +1,33 @@
+"""Checkpoint files are fsynced before the rename and their directory after it."""
+
+import os
+
+import torch
+
+import ampkit.train.checkpoint as ckpt
+from ampkit.train.config import TrainConfig
+
+
+def test_each_file_is_fsynced_then_renamed_then_its_directory_fsynced(tmp_path, monkeypatch):
+    events: list[tuple[str, str]] = []
+    real_fsync, real_replace = os.fsync, os.replace
+
+    def fsync(fd):
+        events.append(("fsync", os.readlink(f"/proc/self/fd/{fd}")))
+        return real_fsync(fd)
+
+    def replace(src, dst):
+        events.append(("replace", str(dst)))
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(ckpt.os, "fsync", fsync)
+    monkeypatch.setattr(ckpt.os, "replace", replace)
+    ckpt.save_checkpoint(tmp_path, TrainConfig(), {"x": torch.ones(3)})
+    d = str(tmp_path)
+    kinds = [(k, "dir" if p == d else ("tmp" if os.path.basename(p).startswith(".") else p)) for k, p in events]
+    cfg, ck = str(tmp_path / ckpt.CONFIG_NAME), str(tmp_path / ckpt.CHECKPOINT_NAME)
+    assert kinds == [("fsync", "tmp"), ("replace", cfg), ("fsync", "dir"),
+                     ("fsync", "tmp"), ("replace", ck), ("fsync", "dir")]  # fmt: skip
+    assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
+    cfg_back, state = ckpt.load_checkpoint(tmp_path)
+    assert cfg_back == TrainConfig() and torch.equal(state["x"], torch.ones(3))
