@@ -97,3 +97,101 @@ def test_every_shipped_clip_loads():
     assert clips["humanoid3d_kick"].loop is False and clips["humanoid3d_walk"].loop is True
     # Standing height of the walk's root: about 0.85 m, z-up.
     assert 0.8 < clips["humanoid3d_walk"].root_pos[0, 2] < 0.9
+
+
+# Found by the fuzzing in test_fuzz_readers.py: each of these once escaped as a raw exception or loaded.
+def exact_error(path, character=None):
+    """The message of the ampkit error (exact type from ampkit.errors, not any ValueError)."""
+    try:
+        load_clip(path, character)
+    except Exception as e:
+        assert type(e).__module__ == "ampkit.errors", f"raw {type(e).__name__}: {e}"
+        return str(e)
+    raise AssertionError("loaded")
+
+
+@pytest.fixture
+def laikago_doc():
+    return json.loads(resolve_clip("laikago_walk").read_text())
+
+
+HIP = "joint 'FR_upper_leg_2_hip_motor_joint'"
+
+
+@pytest.mark.parametrize(
+    ("edit", "expected"),
+    [
+        (
+            lambda d: d.update(Loop={"mode": "wrap"}),
+            "field 'Loop' is {'mode': 'wrap'}; expected one of ['clamp', 'none', 'wrap']",
+        ),
+        (lambda d: d.update(Loop=["wrap"]), "field 'Loop' is ['wrap']; expected one of ['clamp', 'none', 'wrap']"),
+        (
+            lambda d: d["Frames"][2].__setitem__(9, "0.5"),
+            f"frame 2: field {HIP} is not a number ('0.5'); write plain numbers within +-1e+06",
+        ),
+        (
+            lambda d: d["Frames"][2].__setitem__(9, None),
+            f"frame 2: field {HIP} is not a number (None); write plain numbers within +-1e+06",
+        ),
+        (
+            lambda d: d["Frames"][2].__setitem__(9, [0.5]),
+            f"frame 2: field {HIP} is not a number ([0.5]); write plain numbers within +-1e+06",
+        ),
+        (
+            lambda d: d["Frames"][1].__setitem__(0, True),
+            "frame 1: field duration is not a number (True); write plain numbers within +-1e+06",
+        ),
+        (
+            lambda d: d["Frames"][3].__setitem__(1, 10**400),
+            "frame 3: field root position is out of range (an integer of about 401 digits); "
+            "write plain numbers within +-1e+06",
+        ),
+        (
+            lambda d: d["Frames"][3].__setitem__(1, 1e300),
+            "frame 3: field root position is 1e+300; values beyond +-1e+06 are not motion data (fix the file)",
+        ),
+        (
+            lambda d: d["Frames"][3].__setitem__(0, 1e-9),
+            "frame 3: field duration is 1e-09; every frame but the last needs > 0 (at least 1e-06 s)",
+        ),
+        (lambda d: d.update(Frames=d["Frames"][:1]), "field 'Frames' holds 1 frame; a clip needs at least 2"),
+        (lambda d: d.update(Frames=[]), "field 'Frames' must be a non-empty list of frames (got [])"),
+        (lambda d: d["Frames"].__setitem__(0, {"dt": 1}), "frame 0: expected a list of numbers, got {'dt': 1}"),
+    ],
+)
+def test_fuzz_found_deepmimic_errors(tmp_path, laikago_doc, edit, expected):
+    edit(laikago_doc)
+    p = write(tmp_path, laikago_doc)
+    assert exact_error(p) == f"{p}: {expected}"
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        (b"", "the file is empty; a DeepMimic clip is a JSON object with 'Loop' and 'Frames'"),
+        (
+            b'{\n"Loop": "wrap",\n"Frames": [[0.0\xff]]}',
+            "line 3: byte 33 is not UTF-8 (invalid start byte); "
+            "a DeepMimic clip is JSON text (fix the file or export it again)",
+        ),
+        (b"[1, 2]", "field 'Frames' missing: the file holds a JSON list, not an object with 'Loop' and 'Frames'"),
+    ],
+)
+def test_fuzz_found_text_errors(tmp_path, text, expected):
+    p = tmp_path / "clip.txt"
+    p.write_bytes(text)
+    assert exact_error(p) == f"{p}: {expected}"
+
+
+@pytest.mark.parametrize(
+    ("text", "python_says"),
+    [(b"[" * 100_000, "recursion depth"), (b'{"Frames": [[1' + b"0" * 5000 + b"]]}", "4300 digits")],
+)
+def test_json_the_parser_refuses(tmp_path, text, python_says):
+    """Nesting too deep and integers too long: the parser's words (CPython's, so not matched exactly)."""
+    p = tmp_path / "clip.txt"
+    p.write_bytes(text)
+    msg = exact_error(p)
+    assert msg.startswith(f"{p}: malformed JSON (") and python_says in msg
+    assert msg.endswith("); a DeepMimic clip is an object with 'Loop' and 'Frames'")

@@ -8,7 +8,13 @@ from pathlib import Path
 import numpy as np
 
 from ampkit.characters import CHARACTERS, CharacterSpec, get_character, pybullet_data_path
-from ampkit.errors import MotionDataError
+from ampkit.errors import ConfigError, MotionDataError
+
+#: Largest magnitude a reader accepts for any stored number (metres, radians, seconds, m/s, rad/s).
+#: No motion comes near it, and it keeps finite differences (``2e6 / MIN_FRAME_DT``) finite.
+MAX_ABS_VALUE = 1e6
+#: Shortest accepted time between frames (1 MHz), so frame rates and velocities stay finite.
+MIN_FRAME_DT = 1e-6
 
 
 @dataclass(frozen=True)
@@ -64,6 +70,52 @@ class MotionClip:
         return int(self.dof_pos.shape[1])
 
 
+def check_clip(clip: MotionClip) -> MotionClip:
+    """The readers' last check: shapes agree and nothing is NaN/inf or out of range; returns ``clip``.
+
+    Raises:
+        MotionDataError: naming the clip's source, the field and the first bad frame.
+    """
+    t, ndof = clip.num_frames, clip.character.skeleton().num_dof
+    where = f"{clip.source}: field"
+    if t < 2:
+        raise MotionDataError(f"{where} 'root_pos' holds {t} frame(s); a clip needs at least 2")
+    fields = {"frame_dt": (t - 1,), "root_pos": (t, 3), "root_rot": (t, 4), "dof_pos": (t, ndof)}
+    fields.update(root_lin_vel=(t, 3), root_ang_vel=(t, 3), dof_vel=(t, ndof))
+    for name, shape in fields.items():
+        a = getattr(clip, name)
+        if a is None:
+            continue
+        if a.shape != shape:
+            raise MotionDataError(f"{where} {name!r} has shape {a.shape}; expected {shape} for {clip.character.name}")
+        bad = ~np.isfinite(a) | (np.abs(a) > MAX_ABS_VALUE)
+        if bad.any():
+            idx = tuple(np.argwhere(bad)[0])
+            raise MotionDataError(
+                f"{clip.source}: frame {idx[0]}: field {name!r} holds {a[idx]} after conversion; "
+                f"values must be finite and within +-{MAX_ABS_VALUE:g} (fix the file)"
+            )
+    if (clip.frame_dt < MIN_FRAME_DT).any():
+        i = int(np.argmax(clip.frame_dt < MIN_FRAME_DT))
+        raise MotionDataError(
+            f"{clip.source}: frame {i}: field 'frame_dt' is {clip.frame_dt[i]} s; frames must be at least "
+            f"{MIN_FRAME_DT:g} s apart (fix the durations or the fps)"
+        )
+    norms = np.linalg.norm(clip.root_rot, axis=1)
+    if (np.abs(norms - 1.0) > 1e-9).any():
+        i = int(np.argmax(np.abs(norms - 1.0) > 1e-9))
+        raise MotionDataError(f"{clip.source}: frame {i}: field 'root_rot' has norm {norms[i]}; expected 1")
+    return clip
+
+
+def is_file(path: Path) -> bool:
+    """``path.is_file()``, but False (not OSError) for a name the OS cannot even look up (too long)."""
+    try:
+        return path.is_file()
+    except OSError:
+        return False
+
+
 def shipped_clips() -> dict[str, Path]:
     """The clips that pybullet ships, by name, for every registered character."""
     data = pybullet_data_path()
@@ -77,7 +129,7 @@ def shipped_clips() -> dict[str, Path]:
 def resolve_clip(name_or_path: str | Path) -> Path:
     """Turn a shipped clip's name (``humanoid3d_walk``) or a path into an existing file path."""
     p = Path(name_or_path)
-    if p.is_file():
+    if is_file(p):
         return p
     clips = shipped_clips()
     if str(name_or_path) in clips:
@@ -96,10 +148,13 @@ def load_clip(name_or_path: str | Path, character: str | CharacterSpec | None = 
 
     Raises:
         MotionDataError: the file is missing or malformed (the message names file, frame, field).
+        ConfigError: ``character`` names no registered character.
     """
     from ampkit.motion.formats import deepmimic, npz
 
     path = resolve_clip(name_or_path)
+    if isinstance(character, str) and character not in CHARACTERS:
+        raise ConfigError(f"{name_or_path}: character {character!r} is unknown; pass one of {sorted(CHARACTERS)}")
     spec = get_character(character) if isinstance(character, str) else character
     if path.suffix == ".npz":
         return npz.load_npz(path, spec)

@@ -16,7 +16,7 @@ import numpy as np
 from ampkit import rotations as R
 from ampkit.characters import CHARACTERS, CharacterSpec
 from ampkit.errors import MotionDataError
-from ampkit.motion.clip import MotionClip
+from ampkit.motion.clip import MAX_ABS_VALUE, MIN_FRAME_DT, MotionClip, check_clip, is_file
 
 #: Largest accepted deviation of a quaternion's norm from 1; within it, quaternions are
 #: renormalised. The shipped clips need a wide band: measured norms run from 0.58 (kick) to
@@ -47,6 +47,38 @@ def _field_at(layout: list[tuple[str, int, int]], col: int) -> str:
     return next(name for name, start, width in layout if start <= col < start + width)
 
 
+def _short(v: object) -> str:
+    """A value for an error message: its repr, cut to 40 characters; long integers by their size."""
+    if type(v) is int and abs(v) > 10**12:
+        return f"an integer of about {int(v.bit_length() * 0.30103) + 1} digits"
+    r = repr(v)
+    return r if len(r) <= 40 else r[:37] + "..."
+
+
+def _read_json(path: Path) -> object:
+    """Parse ``path`` as UTF-8 JSON; every failure becomes a MotionDataError naming the file (and line)."""
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise MotionDataError(f"{path}: cannot read the clip file ({e.strerror})") from e
+    if not raw.strip():
+        raise MotionDataError(f"{path}: the file is empty; a DeepMimic clip is a JSON object with 'Loop' and 'Frames'")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = raw[: e.start].count(b"\n") + 1
+        raise MotionDataError(
+            f"{path}: line {line}: byte {e.start} is not UTF-8 ({e.reason}); a DeepMimic clip is JSON text "
+            "(fix the file or export it again)"
+        ) from e
+    try:
+        return json.loads(text)
+    except (ValueError, RecursionError) as e:  # JSONDecodeError, ints past 4300 digits, nesting too deep
+        raise MotionDataError(
+            f"{path}: malformed JSON ({e}); a DeepMimic clip is an object with 'Loop' and 'Frames'"
+        ) from e
+
+
 def load_deepmimic(path: str | Path, character: CharacterSpec | None = None) -> MotionClip:
     """Read a DeepMimic clip file into a :class:`MotionClip`.
 
@@ -55,27 +87,31 @@ def load_deepmimic(path: str | Path, character: CharacterSpec | None = None) -> 
         character: the character; default: the registered one whose frame width matches.
 
     Raises:
-        MotionDataError: missing file, malformed JSON, a frame of the wrong width, NaN/inf,
-            a non-positive duration, or a quaternion whose norm is off by more than
+        MotionDataError: missing, empty or non-UTF-8 file, malformed JSON, an unknown loop mode,
+            fewer than 2 frames, a frame of the wrong width, a value that is not a number, NaN/inf,
+            a value beyond :data:`~ampkit.motion.clip.MAX_ABS_VALUE`, a duration under
+            :data:`~ampkit.motion.clip.MIN_FRAME_DT`, or a quaternion whose norm is off by more than
             :data:`QUAT_NORM_TOL`. The message names the file, the frame and the field.
     """
     path = Path(path)
-    if not path.is_file():
+    if not is_file(path):
         raise MotionDataError(f"{path}: clip file not found")
-    try:
-        doc = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+    doc = _read_json(path)
+    if not isinstance(doc, dict):
         raise MotionDataError(
-            f"{path}: malformed JSON ({e}); a DeepMimic clip is an object with 'Loop' and 'Frames'"
-        ) from e
-    if not isinstance(doc, dict) or not isinstance(doc.get("Frames"), list) or not doc["Frames"]:
-        raise MotionDataError(f"{path}: field 'Frames' must be a non-empty list of frames")
-    frames = doc["Frames"]
+            f"{path}: field 'Frames' missing: the file holds a JSON {type(doc).__name__}, "
+            "not an object with 'Loop' and 'Frames'"
+        )
+    frames = doc.get("Frames")
+    if not isinstance(frames, list) or not frames:
+        raise MotionDataError(f"{path}: field 'Frames' must be a non-empty list of frames (got {_short(frames)})")
     loop_mode = doc.get("Loop", "none")
-    if loop_mode not in _LOOP_MODES:
-        raise MotionDataError(f"{path}: field 'Loop' is {loop_mode!r}; expected one of {sorted(_LOOP_MODES)}")
+    if not isinstance(loop_mode, str) or loop_mode not in _LOOP_MODES:
+        raise MotionDataError(f"{path}: field 'Loop' is {_short(loop_mode)}; expected one of {sorted(_LOOP_MODES)}")
     if character is None:
-        n0 = len(frames[0]) if isinstance(frames[0], list) else -1
+        if not isinstance(frames[0], list):
+            raise MotionDataError(f"{path}: frame 0: expected a list of numbers, got {_short(frames[0])}")
+        n0 = len(frames[0])
         matches = [c for c in CHARACTERS.values() if _frame_width(c) == n0]
         if not matches:
             widths = {c.name: _frame_width(c) for c in CHARACTERS.values()}
@@ -85,25 +121,39 @@ def load_deepmimic(path: str | Path, character: CharacterSpec | None = None) -> 
     width = _frame_width(character)
     for i, fr in enumerate(frames):
         if not isinstance(fr, list) or len(fr) != width:
-            got = len(fr) if isinstance(fr, list) else type(fr).__name__
+            got = len(fr) if isinstance(fr, list) else _short(fr)
             raise MotionDataError(
                 f"{path}: frame {i}: expected {width} values for {character.name} "
                 f"(duration, root position, root rotation, {len(character.clip_joints)} joints), got {got}"
             )
-    try:
-        data = np.asarray(frames, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise MotionDataError(f"{path}: 'Frames' holds a value that is not a number ({e})") from e
+        for c, v in enumerate(fr):
+            if type(v) is not float and not (type(v) is int and abs(v) <= MAX_ABS_VALUE):
+                what = "is out of range" if type(v) is int else "is not a number"
+                raise MotionDataError(
+                    f"{path}: frame {i}: field {_field_at(layout, c)} {what} ({_short(v)}); "
+                    f"write plain numbers within +-{MAX_ABS_VALUE:g}"
+                )
+    if len(frames) < 2:
+        raise MotionDataError(f"{path}: field 'Frames' holds 1 frame; a clip needs at least 2")
+    data = np.asarray(frames, dtype=np.float64)
     bad = np.argwhere(~np.isfinite(data))
     if len(bad):
         i, c = bad[0]
         raise MotionDataError(f"{path}: frame {i}: field {_field_at(layout, int(c))} is not finite ({data[i, c]})")
-    if len(data) < 2:
-        raise MotionDataError(f"{path}: needs at least 2 frames, got {len(data)}")
+    bad = np.argwhere(np.abs(data) > MAX_ABS_VALUE)
+    if len(bad):
+        i, c = bad[0]
+        raise MotionDataError(
+            f"{path}: frame {i}: field {_field_at(layout, int(c))} is {data[i, c]}; "
+            f"values beyond +-{MAX_ABS_VALUE:g} are not motion data (fix the file)"
+        )
     dt = data[:-1, 0]
-    if (dt <= 0).any():
-        i = int(np.argmax(dt <= 0))
-        raise MotionDataError(f"{path}: frame {i}: field duration is {dt[i]}; every frame but the last needs > 0")
+    if (dt < MIN_FRAME_DT).any():
+        i = int(np.argmax(dt < MIN_FRAME_DT))
+        raise MotionDataError(
+            f"{path}: frame {i}: field duration is {dt[i]}; every frame but the last needs > 0 "
+            f"(at least {MIN_FRAME_DT:g} s)"
+        )
     for name, start, w in layout:
         if w != 4:
             continue
@@ -115,7 +165,7 @@ def load_deepmimic(path: str | Path, character: CharacterSpec | None = None) -> 
                 f"{path}: frame {i}: field {name} has quaternion norm {norms[i]:.4f}; "
                 f"expected 1 within {QUAT_NORM_TOL} (fix the file or renormalise it)"
             )
-    return _to_clip(path, character, data, _LOOP_MODES[loop_mode], layout)
+    return check_clip(_to_clip(path, character, data, _LOOP_MODES[loop_mode], layout))
 
 
 def _to_clip(
