@@ -68,12 +68,25 @@ def load_checkpoint(run_dir: str | Path) -> tuple[TrainConfig, dict[str, Any]]:
     path = d / CHECKPOINT_NAME
     if not path.is_file():
         raise ConfigError(f"{path}: no checkpoint; pass a run directory written by `ampkit train --run-dir`")
-    state = torch.load(path, map_location="cpu", weights_only=True)
+    snapshots = sorted((d / SNAPSHOT_DIR).glob("step_*.pt"))
+    fallback = f"; the last snapshot is {snapshots[-1]}" if snapshots else ""
+    if path.stat().st_size == 0:
+        raise ConfigError(f"{path}: the checkpoint is empty (0 bytes): it was never written whole{fallback}")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # truncated, not a torch file, or holding objects that weights_only refuses
+        raise ConfigError(
+            f"{path}: not a readable ampkit checkpoint ({type(e).__name__}: {str(e).splitlines()[0][:200]}); "
+            f"it is damaged or was written by something else{fallback}"
+        ) from None
+    if not isinstance(state, dict) or not {"policy", "iteration", "steps"} <= set(state):
+        keys = sorted(state)[:8] if isinstance(state, dict) else type(state).__name__
+        raise ConfigError(f"{path}: not an ampkit checkpoint (it holds {keys}, not policy/iteration/steps)")
     embedded = state.pop("config", None)
     if isinstance(embedded, str):  # the config the weights were trained with, written with them
         try:
             cfg = from_dict(TrainConfig, json.loads(embedded))
-        except (json.JSONDecodeError, TypeError) as e:
+        except (json.JSONDecodeError, TypeError, ValueError) as e:
             raise ConfigError(f"{path}: its embedded config is damaged ({e}); the checkpoint cannot be trusted") from e
     else:  # written before checkpoints carried their config
         cfg = load_config(d / CONFIG_NAME)

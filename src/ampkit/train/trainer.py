@@ -30,6 +30,7 @@ from ampkit.rl.storage import RolloutStorage
 from ampkit.train.checkpoint import load_checkpoint, save_checkpoint, save_snapshot, write_run_info
 from ampkit.train.config import TrainConfig, resolved
 from ampkit.train.logging import RunLogger
+from ampkit.train.run_lock import RunLock
 
 
 def build_policy(cfg: TrainConfig, env: VecEnv) -> ActorCritic:
@@ -287,10 +288,15 @@ class Trainer:
 
         Ctrl-C finishes the current iteration, writes a checkpoint and returns (a second Ctrl-C aborts).
         """
+        if self.run_dir is None:
+            return self._train(progress)
+        with RunLock(self.run_dir):  # before anything is written: a second trainer changes nothing
+            write_run_info(self.run_dir, self.cfg)
+            return self._train(progress)
+
+    def _train(self, progress: bool) -> dict[str, float]:
         stats: dict[str, float] = {}
         cfg = self.cfg
-        if self.run_dir is not None:
-            write_run_info(self.run_dir, cfg)
         old = signal.getsignal(signal.SIGINT)
         try:
             signal.signal(signal.SIGINT, self._on_sigint)
@@ -381,7 +387,19 @@ class Trainer:
 
             cfg = with_overrides(cfg, {"total_steps": total_steps})
         trainer = cls(cfg, run_dir)
-        trainer.load_state_dict(state)
+        dims = [trainer.env.obs_dim, trainer.env.action_dim, trainer.env.amp_obs_dim]
+        if "dims" in state and state["dims"].tolist() != dims:
+            raise ConfigError(
+                f"{run_dir}: the checkpoint's (observation, action, feature) sizes {state['dims'].tolist()} do not "
+                f"fit environment {cfg.env!r} built from its config ({dims}); was it copied from another run?"
+            )
+        try:
+            trainer.load_state_dict(state)
+        except (KeyError, RuntimeError, ValueError) as e:
+            raise ConfigError(
+                f"{run_dir}: the checkpoint does not fit this version of ampkit's trainer ({type(e).__name__}: "
+                f"{str(e).splitlines()[0][:200]}); evaluate it with the version that wrote it, or start a new run"
+            ) from None
         return trainer
 
     def save(self) -> Path:
