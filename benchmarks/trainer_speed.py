@@ -1,12 +1,13 @@
 """Trainer throughput, a change against its baseline in the same run (issue 14).
 
-Trains ``--env`` (its recipe) with a run directory, so periodic evaluations, checkpoints and
-logging all happen as in ``ampkit train``, once per variant per round; rounds alternate the
-variants (A B A B ...) so drift in the machine's speed falls on both. Each variant is a set of
-dotted config overrides on top of the recipe. Reports env-steps/s per variant and the ratio of
-each to the first, per round and as the mean over rounds.
+Builds one trainer per variant of ``--env``'s recipe (each variant a set of dotted config
+overrides), each with a run directory, and steps them one iteration each in turn, so drift in the
+machine's speed falls on every variant alike. Each step is what ``ampkit train`` does per
+iteration: the iteration itself, then the periodic evaluation and the checkpoint when they are due.
+Reports env-steps/s per variant and the speed-up over the first variant, both from total times and
+as the median of the per-iteration ratios.
 
-    .venv/bin/python benchmarks/trainer_speed.py --iterations 30 --rounds 2 --out benchmarks/RESULTS.md
+    .venv/bin/python benchmarks/trainer_speed.py --iterations 20 --out benchmarks/RESULTS.md
 """
 
 from __future__ import annotations
@@ -31,7 +32,6 @@ from ampkit.train.trainer import Trainer
 VARIANTS: dict[str, dict[str, Any]] = {
     "before": {"amp.reference_bank": 0, "style_distance_every": 1},
     "recipe": {},
-    "recipe+update_threads2": {"update_threads": 2},
 }
 
 
@@ -41,57 +41,63 @@ def lscpu_model() -> str:
     return next((ln.split(":", 1)[1].strip() for ln in out.splitlines() if ln.startswith("Model name")), "?")
 
 
-def run_once(env: str, iterations: int, overrides: dict[str, Any], seed: int) -> tuple[float, int]:
-    """``(env-steps/s, env steps)`` of ``iterations`` iterations with a run directory."""
-    probe = make_config(env)
-    cfg = make_config(env, steps=iterations * probe.steps_per_iteration, seed=seed, **overrides)
-    with tempfile.TemporaryDirectory() as d:
-        t0 = time.perf_counter()
-        tr = Trainer(cfg, Path(d) / "run")  # building the env and the bank counts too
-        tr.train(progress=False)
-        wall = time.perf_counter() - t0
-    return tr.steps / wall, tr.steps
+def one_iteration(tr: Trainer) -> None:
+    """What ``Trainer.train`` does per iteration: iterate, then the periodic evaluation and checkpoint."""
+    it = tr.iteration
+    stats = tr.iterate()
+    if tr.cfg.eval_every and (it + 1) % tr.cfg.eval_every == 0:
+        stats.update(tr.periodic_eval())
+    if (it + 1) % tr.cfg.checkpoint_every == 0:
+        tr.save()
 
 
 def main() -> None:
-    """Run the rounds, print the table and append it to ``--out``."""
+    """Time the variants, print the table and append it to ``--out``."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--env", default="humanoid-imitate")
     ap.add_argument("--iterations", type=int, default=30)
-    ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     ap.add_argument("--out", default="benchmarks/RESULTS.md")
     args = ap.parse_args()
     torch.set_num_threads(1)
     load_before = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
-    rates: dict[str, list[float]] = {v: [] for v in args.variants}
-    steps = 0
-    with Progress() as bar:
-        task = bar.add_task("rounds x variants", total=args.rounds * len(args.variants))
-        for r in range(args.rounds):
-            for v in args.variants:
-                rate, steps = run_once(args.env, args.iterations, VARIANTS[v], seed=r)
-                rates[v].append(rate)
-                bar.advance(task)
+    times: dict[str, list[float]] = {v: [] for v in args.variants}
+    with tempfile.TemporaryDirectory() as d:
+        trainers = {}
+        for i, v in enumerate(args.variants):
+            cfg = make_config(args.env, seed=0, **VARIANTS[v])
+            trainers[v] = Trainer(cfg, Path(d) / f"run{i}")
+            one_iteration(trainers[v])  # warm-up, not timed
+        with Progress() as bar:
+            task = bar.add_task("iterations x variants", total=args.iterations * len(args.variants))
+            for _ in range(args.iterations):
+                for v in args.variants:  # alternating iteration by iteration: drift falls on all alike
+                    t0 = time.perf_counter()
+                    one_iteration(trainers[v])
+                    times[v].append(time.perf_counter() - t0)
+                    bar.advance(task)
+    steps = trainers[args.variants[0]].cfg.steps_per_iteration
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     base = args.variants[0]
     cmd = (f"`.venv/bin/python benchmarks/trainer_speed.py --env {args.env} --iterations {args.iterations} "
-           f"--rounds {args.rounds} --variants {' '.join(args.variants)}`")  # fmt: skip
+           f"--variants {' '.join(args.variants)}`")  # fmt: skip
     lines = [
         f"\n## Trainer throughput against its baseline ({args.env}, {datetime.date.today()})\n",
         f"Command: {cmd}  ",
         f"Machine: {lscpu_model()}, 2 cores; `uptime` before: {load_before}; after: {load}  ",
-        f"Each run: {args.iterations} iterations ({steps} env steps) of the recipe with a run directory "
-        "(periodic evaluation, checkpoints, logging included), variants alternating within each round.\n",
-        "| variant | overrides on the recipe | env-steps/s per round | mean | ratio to " + base + " (per round) |",
-        "|---|---|---|---:|---:|",
+        f"One trainer per variant in one process, stepped one iteration each in turn ({args.iterations} timed "
+        f"iterations of {steps} env steps each, after one warm-up), with what `train` does per iteration "
+        "(periodic evaluation every eval_every, checkpoint every checkpoint_every).\n",
+        f"| variant | overrides on the recipe | env-steps/s | median s per iteration | speed-up over {base} "
+        "(total time) | speed-up (median of per-iteration ratios) |",
+        "|---|---|---:|---:|---:|---:|",
     ]
     for v in args.variants:
-        ratios = [a / b for a, b in zip(rates[v], rates[base], strict=True)]
-        per_round = ", ".join(f"{x:.2f}" for x in ratios)
+        total = sum(times[v])
+        per_it = [b / a for a, b in zip(times[v], times[base], strict=True)]
         lines.append(
-            f"| {v} | `{VARIANTS[v] or 'none'}` | {', '.join(f'{x:.0f}' for x in rates[v])} | "
-            f"{statistics.mean(rates[v]):.0f} | {statistics.mean(ratios):.2f} ({per_round}) |"
+            f"| {v} | `{VARIANTS[v] or 'none'}` | {steps * len(times[v]) / total:.0f} | "
+            f"{statistics.median(times[v]):.2f} | {sum(times[base]) / total:.3f} | {statistics.median(per_it):.3f} |"
         )
     text = "\n".join(lines) + "\n"
     print(text)

@@ -163,25 +163,3 @@ def test_set_overrides_any_config_field_with_its_type(tmp_path, capsys):
     assert cli.main(["train", "--resume", str(run), "--set", "ppo.gamma=0.5"]) == 2  # a clear error, nothing written
     assert load_checkpoint(run)[0].ppo.gamma == 0.9
 
-
-def test_update_threads_apply_to_the_updates_only(monkeypatch):
-    import ampkit.train.trainer as trainer_mod
-
-    seen: dict[str, int] = {}
-    real_ppo = trainer_mod.ppo_update
-
-    def spy(*a, **k):
-        seen["ppo"] = torch.get_num_threads()
-        return real_ppo(*a, **k)
-
-    monkeypatch.setattr(trainer_mod, "ppo_update", spy)
-    t = Trainer(make_config("toy-style", steps=2048, seed=0, update_threads=2))
-    real_step = t.env.step
-
-    def step(actions):
-        seen["collect"] = torch.get_num_threads()
-        return real_step(actions)
-
-    monkeypatch.setattr(t.env, "step", step)
-    t.iterate()
-    assert seen == {"collect": 1, "ppo": 2} and torch.get_num_threads() == 1

@@ -52,8 +52,6 @@ class TrainConfig:
     """Reference clips (names or paths) replacing the environment's own; empty: the environment's default."""
     threads: int = 1
     """torch CPU threads (while the environments step: MuJoCo's own threads need the other cores)."""
-    update_threads: int = 0
-    """torch CPU threads in the update phases (discriminator, PPO), when the simulator is idle; 0: ``threads``."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """Policy optimisation."""
     amp: AMPConfig = field(default_factory=AMPConfig)
@@ -71,7 +69,6 @@ class TrainConfig:
         _check(self.rollout_steps >= 1, "rollout_steps", "must be at least 1")
         _check(self.log_every >= 1 and self.checkpoint_every >= 1, "log_every/checkpoint_every", "must be >= 1")
         _check(self.threads >= 1, "threads", "must be at least 1")
-        _check(self.update_threads >= 0, "update_threads", "must be >= 0 (0: the same as threads)")
         _check(self.keep_checkpoints >= 0, "keep_checkpoints", "must be >= 0 (0 keeps only checkpoint.pt)")
         _check(self.eval_every >= 0, "eval_every", "must be >= 0 (0: never)")
         _check(self.style_distance_every >= 0, "style_distance_every", "must be >= 0 (0: never)")

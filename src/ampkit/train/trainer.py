@@ -202,15 +202,12 @@ class Trainer:
     def iterate(self) -> dict[str, float]:
         """One full iteration of the loop; returns its statistics."""
         t0 = time.perf_counter()
-        torch.set_num_threads(self.cfg.threads)
         stats = self.collect()
-        torch.set_num_threads(self.cfg.update_threads or self.cfg.threads)
         fake_all = self.storage.amp_obs.reshape(-1, self.storage.amp_obs.shape[-1])
         if self.prior is not None:
             stats.update(self.update_discriminator(fake_all))
         stats.update(self.compute_rewards(fake_all))
         stats.update(self.update_policy())
-        torch.set_num_threads(self.cfg.threads)  # periodic evaluation steps a simulator too
         # on the stochastic training batch: a cheap trend only; the periodic evaluation's eval/style_distance
         # (character envs) is measured on deterministic episodes beside its noise floor
         every = self.cfg.style_distance_every
