@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import subprocess
@@ -30,22 +31,95 @@ def _fsync(path: str | Path) -> None:
         os.close(fd)
 
 
+class RunWriteError(ConfigError):
+    """A run file could not be written (a full disk, a file-size limit, ...); the message names the file and why.
+
+    A ConfigError, so that the command line reports it as one line (``ampkit train: error: ...``).
+    """
+
+
+_FULL = {
+    errno.ENOSPC: "the disk is full",
+    errno.EDQUOT: "the disk quota is used up",
+    errno.EFBIG: "the file-size limit was hit (ulimit -f, RLIMIT_FSIZE)",
+}
+
+
+def _os_errno(e: BaseException) -> int | None:
+    """The errno of the OSError behind ``e`` (torch.save wraps a failed write in a RuntimeError)."""
+    seen: BaseException | None = e
+    for _ in range(8):
+        if seen is None:
+            return None
+        if isinstance(seen, OSError) and seen.errno is not None:
+            return seen.errno
+        seen = seen.__cause__ or seen.__context__
+    return None
+
+
+def _torch_save(obj: Any, path: str) -> None:
+    """``torch.save`` through a Python file, so that a failed write raises an OSError with its errno.
+
+    (Given a path, torch's own writer reports a full disk only as ``unexpected pos ...``.)
+    """
+    with open(path, "wb") as f:
+        torch.save(obj, f)
+
+
 def _atomic_write(path: Path, write: Any) -> None:
     """Write through a temporary file in the same directory: fsync it, rename it over ``path``, fsync the directory.
 
-    A crash at any moment leaves either the old file or the new one, whole, at ``path``.
+    A crash at any moment leaves either the old file or the new one, whole, at ``path``. A failed
+    write (a full disk, a file-size limit) removes the temporary file, leaves ``path`` as it was and
+    raises :class:`RunWriteError` naming ``path`` and the cause.
     """
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    os.chmod(tmp, 0o644)
+    tmp: str | None = None
+    replaced = False
     try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        os.close(fd)
+        os.chmod(tmp, 0o644)
         write(tmp)
         _fsync(tmp)
         os.replace(tmp, path)
+        replaced = True
         _fsync(path.parent)
+    except (OSError, RuntimeError) as e:
+        num = _os_errno(e)
+        if num is None:
+            raise
+        code = errno.errorcode.get(num, str(num))
+        why = _FULL.get(num, "")
+        if replaced:
+            kept = f"{path} was written, but its directory could not be synced"
+        elif path.exists():
+            kept = f"the previous {path.name} is intact, and the partial new one was removed"
+        else:
+            kept = "the partial file was removed"
+        msg = f"{path}: could not write it ({code}: {os.strerror(num)})"
+        if why:
+            msg += f": {why}"
+        msg += f"; {kept}"
+        if why:
+            msg += "; free some space (or raise the limit), then continue the run with `ampkit train --resume`"
+        raise RunWriteError(msg) from e
     finally:
-        if os.path.exists(tmp):
+        if tmp is not None and os.path.exists(tmp):
             os.remove(tmp)
+
+
+def remove_stale_temporaries(run_dir: str | Path) -> list[Path]:
+    """Delete the temporary files of writes that never finished (a trainer killed mid-write left them).
+
+    For the trainer that holds the run directory's lock: no other process writes these names there.
+    Returns the files removed.
+    """
+    d = Path(run_dir)
+    stale = [p for name in (CHECKPOINT_NAME, CONFIG_NAME, RUN_INFO_NAME) for p in d.glob(f".{name}.*.tmp")]
+    stale += (d / SNAPSHOT_DIR).glob(".step_*.pt.*.tmp")
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return stale
 
 
 def save_checkpoint(run_dir: str | Path, cfg: TrainConfig, state: dict[str, Any]) -> Path:
@@ -58,7 +132,7 @@ def save_checkpoint(run_dir: str | Path, cfg: TrainConfig, state: dict[str, Any]
     d.mkdir(parents=True, exist_ok=True)
     _atomic_write(d / CONFIG_NAME, lambda p: save_config(cfg, p))
     path = d / CHECKPOINT_NAME
-    _atomic_write(path, lambda p: torch.save({**state, "config": json.dumps(to_dict(cfg))}, p))
+    _atomic_write(path, lambda p: _torch_save({**state, "config": json.dumps(to_dict(cfg))}, p))
     return path
 
 
@@ -98,7 +172,7 @@ def save_snapshot(run_dir: str | Path, state: dict[str, Any], steps: int, keep: 
     d = Path(run_dir) / SNAPSHOT_DIR
     d.mkdir(parents=True, exist_ok=True)
     path = d / f"step_{steps:012d}.pt"
-    _atomic_write(path, lambda p: torch.save(state, p))
+    _atomic_write(path, lambda p: _torch_save(state, p))
     for old in sorted(d.glob("step_*.pt"))[:-keep]:
         old.unlink()
     return path

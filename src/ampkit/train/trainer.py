@@ -27,7 +27,13 @@ from ampkit.rl.gae import compute_gae
 from ampkit.rl.policy import ActorCritic
 from ampkit.rl.ppo import ppo_update
 from ampkit.rl.storage import RolloutStorage
-from ampkit.train.checkpoint import load_checkpoint, save_checkpoint, save_snapshot, write_run_info
+from ampkit.train.checkpoint import (
+    load_checkpoint,
+    remove_stale_temporaries,
+    save_checkpoint,
+    save_snapshot,
+    write_run_info,
+)
 from ampkit.train.config import TrainConfig, resolved
 from ampkit.train.logging import RunLogger
 from ampkit.train.run_lock import RunLock
@@ -288,6 +294,7 @@ class Trainer:
         if self.run_dir is None:
             return self._train(progress)
         with RunLock(self.run_dir):  # before anything is written: a second trainer changes nothing
+            remove_stale_temporaries(self.run_dir)  # left by a trainer killed mid-write
             write_run_info(self.run_dir, self.cfg)
             return self._train(progress)
 
