@@ -1,11 +1,13 @@
 import json
 import math
 
+import pytest
 from PIL import Image
 
 from ampkit.cli import main
 
 
+@pytest.mark.slow  # a 1-2 minute training of three lifters; the priors and AMPLoss have their own unit tests
 def test_pose_demo_quick_json_and_plot(tmp_path, capsys):
     png = tmp_path / "demo.png"
     assert main(["pose-demo", "--quick", "--json", "--plot", str(png)]) == 0

@@ -52,7 +52,8 @@ def task_only():
     "name,overrides",
     [
         ("bce+gail", {}),  # the defaults
-        ("lsgan+-1", {"amp.loss": "lsgan", "amp.reward_kind": "lsgan"}),  # the paper's form
+        # the paper's form: slow (a second 1.5-minute training; the LSGAN losses and reward are unit-tested)
+        pytest.param("lsgan+-1", {"amp.loss": "lsgan", "amp.reward_kind": "lsgan"}, marks=pytest.mark.slow),
     ],
 )
 def test_amp_matches_reference_style_while_solving_the_task(task_only, name, overrides):

@@ -22,7 +22,7 @@ def test_each_file_is_fsynced_then_renamed_then_its_directory_fsynced(tmp_path, 
 
     monkeypatch.setattr(ckpt.os, "fsync", fsync)
     monkeypatch.setattr(ckpt.os, "replace", replace)
-    ckpt.save_checkpoint(tmp_path, TrainConfig(), {"x": torch.ones(3)})
+    ckpt.save_checkpoint(tmp_path, TrainConfig(), {"policy": {}, "iteration": 0, "steps": 0, "x": torch.ones(3)})
     d = str(tmp_path)
     kinds = [(k, "dir" if p == d else ("tmp" if os.path.basename(p).startswith(".") else p)) for k, p in events]
     cfg, ck = str(tmp_path / ckpt.CONFIG_NAME), str(tmp_path / ckpt.CHECKPOINT_NAME)
