@@ -87,3 +87,32 @@ def test_a_checkpoint_from_another_environment_is_refused_by_resume(run, tmp_pat
     torch.save(state, d / CHECKPOINT_NAME)
     with pytest.raises(ConfigError, match="does not fit this version of ampkit's trainer \\(KeyError"):
         Trainer.resume(d)
+
+
+def test_sigterm_checkpoints_like_ctrl_c_and_the_run_resumes_exactly(tmp_path):
+    """Preemption (SIGTERM) mid-run: the iteration finishes, a checkpoint is written, and resuming
+    reaches the same weights as a run that was never stopped."""
+    import os
+    import signal
+
+    cfg = make_config("toy-style", steps=8 * 64 * 6, **TINY)
+    straight = Trainer(cfg, tmp_path / "straight")
+    straight.train(progress=False)
+    t = Trainer(cfg, tmp_path / "stopped")
+    real = t.iterate
+
+    def iterate():
+        out = real()
+        if t.iteration == 2:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return out
+
+    t.iterate = iterate  # type: ignore[method-assign]
+    t.train(progress=False)
+    assert t.iteration == 2 and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    _, state = load_checkpoint(tmp_path / "stopped")
+    assert int(state["iteration"]) == 2
+    resumed = Trainer.resume(tmp_path / "stopped")
+    resumed.train(progress=False)
+    for a, b in zip(resumed.policy.parameters(), straight.policy.parameters(), strict=True):
+        assert torch.equal(a, b)

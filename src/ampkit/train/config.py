@@ -205,38 +205,82 @@ def to_dict(cfg: Any) -> dict[str, Any]:
     return out
 
 
-def _coerce(tp: Any, value: Any) -> Any:
-    if dataclasses.is_dataclass(tp) and isinstance(value, dict):
-        return from_dict(tp, value)  # type: ignore[arg-type]
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
+
+
+def _coerce(tp: Any, value: Any, name: str) -> Any:
+    """``value`` (from JSON) as a value of type hint ``tp``; ConfigError naming field ``name`` if it is not one."""
+    if tp is Any:
+        return value
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{name}: expected a section (a JSON object), got {value!r:.80}")
+        return from_dict(tp, value, name)  # type: ignore[arg-type]
     origin, args = typing.get_origin(tp), typing.get_args(tp)
-    if origin is tuple and isinstance(value, list):
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_coerce(args[0], v) for v in value)
-        if len(args) == len(value):
-            return tuple(_coerce(a, v) for a, v in zip(args, value, strict=True))
-        return tuple(value)
     if origin in (typing.Union, types.UnionType):
         if value is None:
-            return None
+            if type(None) in args:
+                return None
+            raise ConfigError(f"{name}: must not be null")
         if isinstance(value, dict) and "type" in value:  # a tagged environment config
-            name = value["type"]
-            if name not in ENV_CONFIG_TYPES:
-                raise ConfigError(f"env_config.type {name!r} is unknown; use one of {sorted(ENV_CONFIG_TYPES)}")
-            return from_dict(ENV_CONFIG_TYPES[name], {k: v for k, v in value.items() if k != "type"})
-        for arg in args:
-            if arg is not type(None):
-                return _coerce(arg, value)
+            kind = value["type"]
+            if not isinstance(kind, str) or kind not in ENV_CONFIG_TYPES:
+                raise ConfigError(f"{name}.type {kind!r:.80} is unknown; use one of {sorted(ENV_CONFIG_TYPES)}")
+            return from_dict(ENV_CONFIG_TYPES[kind], {k: v for k, v in value.items() if k != "type"}, name)
+        inner = [a for a in args if a is not type(None)]
+        if len(inner) == 1:
+            return _coerce(inner[0], value, name)
+        for arg in inner:  # the first member of the union that accepts it
+            try:
+                return _coerce(arg, value, name)
+            except ConfigError:
+                continue
+        raise ConfigError(f"{name}: expected {_type_name(tp)}, got {value!r:.80}")
+    if origin is tuple:
+        if not isinstance(value, list):
+            raise ConfigError(f"{name}: expected a list, got {value!r:.80}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(args[0], v, f"{name}[{i}]") for i, v in enumerate(value))
+        if args and len(args) != len(value):
+            raise ConfigError(f"{name}: expected {len(args)} values, got {len(value)}")
+        return tuple(_coerce(a, v, f"{name}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True)))
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name}: expected true or false, got {value!r:.80}")
+        return value
+    if tp is int:
+        if isinstance(value, float) and value.is_integer():
+            return int(value)  # 1e5 written by hand
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{name}: expected an integer, got {value!r:.80}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{name}: expected a number, got {value!r:.80}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{name}: expected a string, got {value!r:.80}")
+        return value
     return value
 
 
-def from_dict(cls: type[Any], data: dict[str, Any]) -> Any:
-    """Rebuild a config from :func:`to_dict` output; unknown keys raise ConfigError."""
+def from_dict(cls: type[Any], data: dict[str, Any], name: str = "") -> Any:
+    """Rebuild a config from :func:`to_dict` output; ConfigError naming the field for unknown keys or wrong types."""
     hints = typing.get_type_hints(cls)
     known = {f.name for f in dataclasses.fields(cls)}
     extra = set(data) - known
+    where = name or cls.__name__
     if extra:
-        raise ConfigError(f"{cls.__name__}: unknown config fields {sorted(extra)}")
-    return cls(**{k: _coerce(hints[k], v) for k, v in data.items()})
+        raise ConfigError(f"{where}: unknown config fields {sorted(extra)}; {cls.__name__} has {sorted(known)}")
+    values = {k: _coerce(hints[k], v, f"{name}.{k}" if name else k) for k, v in data.items()}
+    try:
+        return cls(**values)
+    except ConfigError as e:
+        raise ConfigError(f"{where}: {e}" if name else str(e)) from None
+    except (TypeError, ValueError, ArithmeticError) as e:
+        raise ConfigError(f"{where}: {e}") from None
 
 
 def save_config(cfg: TrainConfig, path: str | Path) -> None:
@@ -251,6 +295,11 @@ def load_config(path: str | Path) -> TrainConfig:
         data = json.loads(p.read_text())
     except FileNotFoundError as e:
         raise ConfigError(f"{p}: no config file here; pass a run directory written by `ampkit train`") from e
-    except json.JSONDecodeError as e:
-        raise ConfigError(f"{p}: not valid JSON ({e})") from e
-    return from_dict(TrainConfig, data)  # type: ignore[no-any-return]
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as e:
+        raise ConfigError(f"{p}: not valid JSON ({str(e)[:200]})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{p}: expected a JSON object of config fields, got {type(data).__name__}")
+    try:
+        return from_dict(TrainConfig, data)  # type: ignore[no-any-return]
+    except ConfigError as e:
+        raise ConfigError(f"{p}: {e}; fix the field or write the run again with `ampkit train`") from None

@@ -282,14 +282,14 @@ class Trainer:
         return out
 
     def _on_sigint(self, signum: int, frame: FrameType | None) -> None:
-        if self._stop:  # a second Ctrl-C stops at once
+        if self._stop:  # a second Ctrl-C (or SIGTERM) stops at once
             raise KeyboardInterrupt
         self._stop = True
 
     def train(self, progress: bool = True) -> dict[str, float]:
         """Run iterations up to ``cfg.iterations`` (from where a resumed run stopped), logging and checkpointing.
 
-        Ctrl-C finishes the current iteration, writes a checkpoint and returns (a second Ctrl-C aborts).
+        Ctrl-C or SIGTERM finishes the current iteration, writes a checkpoint and returns (a second one aborts).
         """
         if self.run_dir is None:
             return self._train(progress)
@@ -301,11 +301,12 @@ class Trainer:
     def _train(self, progress: bool) -> dict[str, float]:
         stats: dict[str, float] = {}
         cfg = self.cfg
-        old = signal.getsignal(signal.SIGINT)
-        try:
-            signal.signal(signal.SIGINT, self._on_sigint)
+        old: dict[int, Any] = {}
+        try:  # Ctrl-C, and SIGTERM (what clusters and Ray send on preemption): finish, checkpoint, return
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                old[sig] = signal.signal(sig, self._on_sigint)
         except ValueError:  # not the main thread
-            old = None
+            pass
         try:
             with RunLogger(self.run_dir, cfg.iterations * cfg.steps_per_iteration, progress, self.steps) as log:
                 while self.iteration < cfg.iterations and not self._stop:
@@ -321,8 +322,8 @@ class Trainer:
                 self.save()
                 self._plot_curves()
         finally:
-            if old is not None:
-                signal.signal(signal.SIGINT, old)
+            for num, handler in old.items():
+                signal.signal(num, handler)
         return stats
 
     def _plot_curves(self) -> None:
