@@ -3,14 +3,13 @@
 from pathlib import Path
 
 import numpy as np
+import onnxruntime as ort  # a dev dependency: a missing one fails the suite rather than skipping it
 import pytest
 import torch
 
 from ampkit.cli import main
 from ampkit.errors import ConfigError
 from ampkit.export import export_onnx, load_policy
-
-ort = pytest.importorskip("onnxruntime")
 
 
 @pytest.fixture(scope="module")

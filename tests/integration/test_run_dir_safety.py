@@ -95,7 +95,7 @@ def test_sigterm_checkpoints_like_ctrl_c_and_the_run_resumes_exactly(tmp_path):
     import os
     import signal
 
-    cfg = make_config("toy-style", steps=8 * 64 * 6, **TINY)
+    cfg = make_config("toy-style", steps=64 * 6, **TINY)  # 6 iterations of 8 envs x 8 steps
     straight = Trainer(cfg, tmp_path / "straight")
     straight.train(progress=False)
     t = Trainer(cfg, tmp_path / "stopped")

@@ -32,10 +32,11 @@ def test_train_then_eval_json(tmp_path, capsys):
     cfg, state = load_checkpoint(run)  # weights_only=True
     assert cfg.env == "toy-style" and cfg.seed == 1 and cfg.total_steps == 4096
     assert state["steps"] == 4096 and "prior" in state and "0.normalizer.mean" in state["prior"]["discs"]
-    line = json.loads((run / "metrics.jsonl").read_text().splitlines()[-1])
-    for key in ("perf/steps_per_s", "reward/task", "reward/style", "disc/acc_real", "disc/acc_fake",
-                "train/style_distance"):
-        assert key in line
+    lines = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
+    for key in ("perf/steps_per_s", "reward/task", "reward/style", "disc/acc_real", "disc/acc_fake"):
+        assert key in lines[-1]
+    # the batch style distance every style_distance_every (10) iterations, from the first: 2 iterations here
+    assert [("train/style_distance" in x) for x in lines] == [True, False]
     capsys.readouterr()
     assert cli.main(["eval", str(run), "--json", "--num-envs", "8"]) == 0
     out = json.loads(capsys.readouterr().out)  # exactly one JSON object on stdout
@@ -110,8 +111,8 @@ class _Recorder:
     def reset(self):
         return self.env.reset()
 
-    def sample_reference_amp_obs(self, n):
-        return self.env.sample_reference_amp_obs(n)
+    def sample_reference_amp_obs(self, n, generator=None):
+        return self.env.sample_reference_amp_obs(n, generator)
 
     def step(self, actions):
         obs, r, dones, extras = self.env.step(actions)

@@ -61,7 +61,8 @@ def test_amp_matches_reference_style_while_solving_the_task(task_only, name, ove
     print(f"\nAMP {name} steps={amp['steps']} style_distance={amp['style_distance']:.3f} "
           f"task_return={amp['task_return']:.2f} zigzag={amp['zigzag']:.2f} "
           f"(task-only style_distance={task_only['style_distance']:.3f}, task_return={task_only['task_return']:.2f})")
-    assert amp["style_distance"] <= 0.5 * task_only["style_distance"]
+    # measured 12.7 against 1231 (0.010x, README); 0.05x leaves a 5x margin for seeds (was 0.5x)
+    assert amp["style_distance"] <= 0.05 * task_only["style_distance"]
     assert amp["task_return"] >= 0.8 * task_only["task_return"]
     assert amp["zigzag"] > 0.8  # the style itself, read off the motion
 

@@ -24,8 +24,9 @@ _DIR = Path(tempfile.mkdtemp(prefix="ampkit-fuzz-config-"))
 _BASES = [to_dict(resolved(make_config(e))) for e in ("toy-style", "humanoid-multistyle", "quadruped-robust")]
 _RUNS = [0]
 
+scalars = st.none() | st.booleans() | st.integers(-(10**20), 10**20) | st.text(max_size=8)
 json_values = st.recursive(
-    st.none() | st.booleans() | st.integers(-(10**20), 10**20) | st.floats(allow_nan=True, allow_subnormal=False) | st.text(max_size=8),
+    scalars | st.floats(allow_nan=True, allow_subnormal=False),
     lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=6), inner, max_size=3),
     max_leaves=6,
 )

@@ -238,7 +238,7 @@ def _coerce(tp: Any, value: Any, name: str) -> Any:
                 continue
         raise ConfigError(f"{name}: expected {_type_name(tp)}, got {value!r:.80}")
     if origin is tuple:
-        if not isinstance(value, list):
+        if not isinstance(value, list | tuple):
             raise ConfigError(f"{name}: expected a list, got {value!r:.80}")
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_coerce(args[0], v, f"{name}[{i}]") for i, v in enumerate(value))
