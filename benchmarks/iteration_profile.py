@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import functools
-import subprocess
 import tempfile
 import time
 from collections import defaultdict
@@ -28,6 +27,7 @@ import ampkit.envs.character_env as character_env
 import ampkit.train.trainer as trainer_mod
 from ampkit.train.logging import RunLogger
 from ampkit.train.recipes import make_config
+from machine import lscpu_model, uptime  # benchmarks/machine.py (the script's directory)
 
 SPENT: dict[str, float] = defaultdict(float)
 CALLS: dict[str, int] = defaultdict(int)
@@ -115,7 +115,7 @@ def main() -> None:
     probe = make_config(args.env)
     cfg = make_config(args.env, steps=args.iterations * probe.steps_per_iteration, seed=0)
     torch.set_num_threads(cfg.threads)
-    load_before = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    load_before = uptime()
     with tempfile.TemporaryDirectory() as d:
         tr = trainer_mod.Trainer(cfg, Path(d) / "run")
         instrument(tr)
@@ -124,9 +124,8 @@ def main() -> None:
         wall = time.perf_counter() - t0
         ckpt_mb = (Path(d) / "run" / "checkpoint.pt").stat().st_size / 1e6
     n = tr.iteration
-    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
-    cpu = next((ln.split(":", 1)[1].strip() for ln in subprocess.run(["lscpu"], capture_output=True, text=True)
-                .stdout.splitlines() if ln.startswith("Model name")), "?")  # fmt: skip
+    load = uptime()
+    cpu = lscpu_model()
     top = sum(SPENT[p] for p, parent, _ in PHASES if not parent)  # "-": counted inside other phases already
     lines = [
         f"\n## Where a training iteration's time goes ({args.env}, {datetime.date.today()})\n",

@@ -93,7 +93,6 @@ import json
 import math
 import os
 import shlex
-import subprocess
 import sys
 import tempfile
 import time
@@ -108,20 +107,11 @@ from torch import nn
 
 from ampkit.train.config import TrainConfig, resolved
 from ampkit.train.recipes import make_config
+from machine import lscpu_model, uptime  # benchmarks/machine.py (the script's directory)
 
 ENV = "humanoid-imitate"
 SKRL_VERSION = "2.1.1"
 NAMES = {"ampkit": "ampkit Trainer", "skrl": f"skrl {SKRL_VERSION} AMP"}
-
-
-def lscpu_model() -> str:
-    """The CPU model name from ``lscpu``."""
-    out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-    return next((ln.split(":", 1)[1].strip() for ln in out.splitlines() if ln.startswith("Model name")), "?")
-
-
-def uptime() -> str:
-    return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
 
 
 def load1() -> float:

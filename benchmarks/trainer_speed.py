@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import statistics
-import subprocess
 import tempfile
 import time
 from pathlib import Path
@@ -26,6 +25,7 @@ from rich.progress import Progress
 
 from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
+from machine import lscpu_model, uptime  # benchmarks/machine.py (the script's directory)
 
 #: name -> overrides on the recipe. "before" is the trainer of issue 14's profile: fresh reference
 #: windows for every discriminator batch and the batch style distance every iteration.
@@ -33,12 +33,6 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "before": {"amp.reference_bank": 0, "style_distance_every": 1},
     "recipe": {},
 }
-
-
-def lscpu_model() -> str:
-    """The CPU model name from ``lscpu``."""
-    out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-    return next((ln.split(":", 1)[1].strip() for ln in out.splitlines() if ln.startswith("Model name")), "?")
 
 
 def one_iteration(tr: Trainer) -> None:
@@ -60,7 +54,7 @@ def main() -> None:
     ap.add_argument("--out", default="benchmarks/RESULTS.md")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    load_before = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    load_before = uptime()
     times: dict[str, list[float]] = {v: [] for v in args.variants}
     with tempfile.TemporaryDirectory() as d:
         trainers = {}
@@ -77,7 +71,7 @@ def main() -> None:
                     times[v].append(time.perf_counter() - t0)
                     bar.advance(task)
     steps = trainers[args.variants[0]].cfg.steps_per_iteration
-    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+    load = uptime()
     base = args.variants[0]
     cmd = (f"`.venv/bin/python benchmarks/trainer_speed.py --env {args.env} --iterations {args.iterations} "
            f"--variants {' '.join(args.variants)}`")  # fmt: skip

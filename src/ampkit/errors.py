@@ -7,3 +7,9 @@ class MotionDataError(ValueError):
 
 class ConfigError(ValueError):
     """A configuration value is out of range; the message names the field and the fix."""
+
+
+def require(cond: bool, name: str, fix: str) -> None:
+    """Raise ``ConfigError("{name}: {fix}")`` unless ``cond``: the check of every config's ``__post_init__``."""
+    if not cond:
+        raise ConfigError(f"{name}: {fix}")

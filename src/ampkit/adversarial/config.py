@@ -6,12 +6,7 @@ from dataclasses import dataclass
 
 from ampkit.adversarial.losses import DISC_LOSSES
 from ampkit.adversarial.rewards import STYLE_REWARD_KINDS
-from ampkit.errors import ConfigError
-
-
-def _check(cond: bool, name: str, fix: str) -> None:
-    if not cond:
-        raise ConfigError(f"{name}: {fix}")
+from ampkit.errors import require
 
 
 @dataclass(frozen=True)
@@ -59,20 +54,20 @@ class AMPConfig:
     perfectly and carries no style."""
 
     def __post_init__(self) -> None:
-        _check(self.loss in DISC_LOSSES, "amp.loss", f"use one of {DISC_LOSSES}")
-        _check(self.reward_kind in STYLE_REWARD_KINDS, "amp.reward_kind", f"use one of {STYLE_REWARD_KINDS}")
-        _check(len(self.hidden) >= 1 and min(self.hidden) > 0, "amp.hidden", "give at least one positive width")
-        _check(self.reward_scale > 0, "amp.reward_scale", "must be positive")
-        _check(self.w_task >= 0 and self.w_style >= 0, "amp.w_task/w_style", "must be non-negative")
+        require(self.loss in DISC_LOSSES, "amp.loss", f"use one of {DISC_LOSSES}")
+        require(self.reward_kind in STYLE_REWARD_KINDS, "amp.reward_kind", f"use one of {STYLE_REWARD_KINDS}")
+        require(len(self.hidden) >= 1 and min(self.hidden) > 0, "amp.hidden", "give at least one positive width")
+        require(self.reward_scale > 0, "amp.reward_scale", "must be positive")
+        require(self.w_task >= 0 and self.w_style >= 0, "amp.w_task/w_style", "must be non-negative")
         for name in ("grad_penalty", "logit_reg", "weight_decay"):
-            _check(getattr(self, name) >= 0, f"amp.{name}", "must be non-negative")
-        _check(self.learning_rate > 0, "amp.learning_rate", "must be positive")
-        _check(self.updates_per_ppo_step > 0, "amp.updates_per_ppo_step", "must be positive")
-        _check(self.batch_size >= 0, "amp.batch_size", "must be >= 0 (0: the PPO minibatch size)")
-        _check(self.replay_capacity > 0, "amp.replay_capacity", "must be positive, e.g. 100000")
-        _check(0 <= self.replay_fraction <= 1, "amp.replay_fraction", "must lie in [0, 1]")
-        _check(self.reference_bank_slices >= 1, "amp.reference_bank_slices", "must be at least 1")
-        _check(
+            require(getattr(self, name) >= 0, f"amp.{name}", "must be non-negative")
+        require(self.learning_rate > 0, "amp.learning_rate", "must be positive")
+        require(self.updates_per_ppo_step > 0, "amp.updates_per_ppo_step", "must be positive")
+        require(self.batch_size >= 0, "amp.batch_size", "must be >= 0 (0: the PPO minibatch size)")
+        require(self.replay_capacity > 0, "amp.replay_capacity", "must be positive, e.g. 100000")
+        require(0 <= self.replay_fraction <= 1, "amp.replay_fraction", "must lie in [0, 1]")
+        require(self.reference_bank_slices >= 1, "amp.reference_bank_slices", "must be at least 1")
+        require(
             self.reference_bank == 0 or self.reference_bank % self.reference_bank_slices == 0,
             "amp.reference_bank",
             f"must be 0 (off) or a positive multiple of amp.reference_bank_slices = {self.reference_bank_slices}",

@@ -4,12 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ampkit.errors import ConfigError
-
-
-def _check(cond: bool, name: str, fix: str) -> None:
-    if not cond:
-        raise ConfigError(f"{name}: {fix}")
+from ampkit.errors import require
 
 
 @dataclass(frozen=True)
@@ -48,11 +43,11 @@ class PPOConfig:
     """Whether the log-std is trained."""
 
     def __post_init__(self) -> None:
-        _check(self.learning_rate > 0, "ppo.learning_rate", "must be positive, e.g. 3e-4")
-        _check(0 < self.gamma <= 1, "ppo.gamma", "must lie in (0, 1]")
-        _check(0 <= self.lam <= 1, "ppo.lam", "must lie in [0, 1]")
-        _check(self.clip > 0, "ppo.clip", "must be positive, e.g. 0.2")
-        _check(self.value_clip is None or self.value_clip > 0, "ppo.value_clip", "must be positive or None")
-        _check(self.epochs >= 1 and self.minibatches >= 1, "ppo.epochs/minibatches", "must be at least 1")
-        _check(self.max_grad_norm > 0, "ppo.max_grad_norm", "must be positive")
-        _check(self.target_kl is None or self.target_kl > 0, "ppo.target_kl", "must be positive or None")
+        require(self.learning_rate > 0, "ppo.learning_rate", "must be positive, e.g. 3e-4")
+        require(0 < self.gamma <= 1, "ppo.gamma", "must lie in (0, 1]")
+        require(0 <= self.lam <= 1, "ppo.lam", "must lie in [0, 1]")
+        require(self.clip > 0, "ppo.clip", "must be positive, e.g. 0.2")
+        require(self.value_clip is None or self.value_clip > 0, "ppo.value_clip", "must be positive or None")
+        require(self.epochs >= 1 and self.minibatches >= 1, "ppo.epochs/minibatches", "must be at least 1")
+        require(self.max_grad_norm > 0, "ppo.max_grad_norm", "must be positive")
+        require(self.target_kl is None or self.target_kl > 0, "ppo.target_kl", "must be positive or None")

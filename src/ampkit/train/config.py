@@ -13,13 +13,8 @@ from typing import Any
 from ampkit.adversarial.config import AMPConfig
 from ampkit.envs.curriculum import CurriculumConfig
 from ampkit.envs.registry import ENV_CONFIG_TYPES, EnvConfig, env_config_with
-from ampkit.errors import ConfigError
+from ampkit.errors import ConfigError, require
 from ampkit.rl.config import PPOConfig
-
-
-def _check(cond: bool, name: str, fix: str) -> None:
-    if not cond:
-        raise ConfigError(f"{name}: {fix}")
 
 
 @dataclass(frozen=True)
@@ -64,15 +59,15 @@ class TrainConfig:
     environment from itself; None: the registry's config for ``env`` with ``clips`` (see :func:`resolved`)."""
 
     def __post_init__(self) -> None:
-        _check(self.total_steps > 0, "total_steps", "must be positive")
-        _check(self.num_envs >= 1, "num_envs", "must be at least 1")
-        _check(self.rollout_steps >= 1, "rollout_steps", "must be at least 1")
-        _check(self.log_every >= 1 and self.checkpoint_every >= 1, "log_every/checkpoint_every", "must be >= 1")
-        _check(self.threads >= 1, "threads", "must be at least 1")
-        _check(self.keep_checkpoints >= 0, "keep_checkpoints", "must be >= 0 (0 keeps only checkpoint.pt)")
-        _check(self.eval_every >= 0, "eval_every", "must be >= 0 (0: never)")
-        _check(self.style_distance_every >= 0, "style_distance_every", "must be >= 0 (0: never)")
-        _check(
+        require(self.total_steps > 0, "total_steps", "must be positive")
+        require(self.num_envs >= 1, "num_envs", "must be at least 1")
+        require(self.rollout_steps >= 1, "rollout_steps", "must be at least 1")
+        require(self.log_every >= 1 and self.checkpoint_every >= 1, "log_every/checkpoint_every", "must be >= 1")
+        require(self.threads >= 1, "threads", "must be at least 1")
+        require(self.keep_checkpoints >= 0, "keep_checkpoints", "must be >= 0 (0 keeps only checkpoint.pt)")
+        require(self.eval_every >= 0, "eval_every", "must be >= 0 (0: never)")
+        require(self.style_distance_every >= 0, "style_distance_every", "must be >= 0 (0: never)")
+        require(
             (self.num_envs * self.rollout_steps) // self.ppo.minibatches >= 1,
             "ppo.minibatches",
             f"must not exceed num_envs * rollout_steps = {self.num_envs * self.rollout_steps}",

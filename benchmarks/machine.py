@@ -1,0 +1,16 @@
+"""What every benchmark records about the machine it ran on: the CPU model and the load."""
+
+from __future__ import annotations
+
+import subprocess
+
+
+def lscpu_model() -> str:
+    """The CPU model name from ``lscpu`` (``?`` if it has none)."""
+    out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+    return next((ln.split(":", 1)[1].strip() for ln in out.splitlines() if ln.startswith("Model name")), "?")
+
+
+def uptime() -> str:
+    """``uptime``'s line: the time and the 1, 5 and 15-minute load averages."""
+    return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
