@@ -52,12 +52,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     for n in (2, 1):
         key = " ".join(args[:n])
         if len(args) >= n and key in COMMANDS:
-            from ampkit.errors import ConfigError, MotionDataError
+            from ampkit.errors import ConfigError, MotionDataError, NonFiniteError
 
             fn = _resolve(COMMANDS[key])
             try:
                 result = tyro.cli(fn, args=args[n:], prog=f"ampkit {key}")
-            except (MotionDataError, ConfigError) as e:
+            except (MotionDataError, ConfigError, NonFiniteError) as e:
                 print(f"ampkit {key}: error: {e}", file=sys.stderr)
                 return 2
             return int(result) if isinstance(result, int) else 0

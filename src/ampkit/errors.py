@@ -1,4 +1,4 @@
-"""Errors that ampkit raises for bad user input."""
+"""Errors that ampkit raises for bad user input, and for training that diverges."""
 
 
 class MotionDataError(ValueError):
@@ -7,6 +7,10 @@ class MotionDataError(ValueError):
 
 class ConfigError(ValueError):
     """A configuration value is out of range; the message names the field and the fix."""
+
+
+class NonFiniteError(ArithmeticError):
+    """Training produced NaN or inf that it cannot repair; the message says where, and what to do."""
 
 
 def require(cond: bool, name: str, fix: str) -> None:

@@ -1,11 +1,12 @@
-"""Torch building blocks shared by the discriminators, the policy and the metrics: an MLP and a running normaliser.
+"""Torch building blocks shared by the discriminators, the policy and the metrics.
 
-The normaliser's statistics live in a module's buffers, so they are saved with it.
+An MLP, a running normaliser (its statistics live in a module's buffers, so they are saved with
+it), and the one optimiser step that refuses non-finite losses and gradients.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import torch
 from torch import nn
@@ -20,6 +21,45 @@ def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: type[nn.Mo
         d = h
     layers.append(nn.Linear(d, out_dim))
     return nn.Sequential(*layers)
+
+
+def guarded_step(
+    optimizer: torch.optim.Optimizer, loss: torch.Tensor, params: Iterable[nn.Parameter], max_grad_norm: float | None
+) -> bool:
+    """Backward ``loss`` and step ``optimizer``, unless the loss or the gradient norm is not finite.
+
+    A skipped step leaves the parameters and the optimiser's moments untouched and the gradients
+    cleared. With ``max_grad_norm`` the gradients are clipped to that total 2-norm first.
+
+    Args:
+        optimizer: the optimiser of ``params``.
+        loss: ``[]`` the scalar to minimise.
+        params: the parameters whose gradients are checked (and clipped).
+        max_grad_norm: clip threshold, or None for no clipping.
+
+    Returns:
+        True if the step was taken, False if it was skipped.
+    """
+    optimizer.zero_grad(set_to_none=True)
+    if not bool(torch.isfinite(loss)):
+        return False
+    loss.backward()
+    params = list(params)
+    if max_grad_norm is not None:
+        norm = nn.utils.clip_grad_norm_(params, max_grad_norm)
+    else:
+        grads = [p.grad for p in params if p.grad is not None]
+        norm = torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads])) if grads else loss
+    if not bool(torch.isfinite(norm)):
+        optimizer.zero_grad(set_to_none=True)
+        return False
+    optimizer.step()
+    return True
+
+
+def all_finite(tensors: Iterable[torch.Tensor]) -> bool:
+    """Whether every floating-point element of ``tensors`` is finite (integer tensors always are)."""
+    return all(bool(torch.isfinite(t).all()) for t in tensors if t.is_floating_point())
 
 
 class RunningNormalizer(nn.Module):
@@ -46,8 +86,9 @@ class RunningNormalizer(nn.Module):
 
     @torch.no_grad()
     def update(self, x: torch.Tensor) -> None:
-        """Merge a batch ``x`` of shape ``[B, dim]`` into the running statistics."""
+        """Merge a batch ``x`` ``[B, dim]`` into the running statistics; rows with a NaN or inf are left out."""
         x = x.detach().reshape(-1, self.mean.shape[0]).to(torch.float64)
+        x = x[torch.isfinite(x).all(dim=1)]
         n = x.shape[0]
         if n == 0:
             return

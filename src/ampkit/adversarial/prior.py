@@ -27,6 +27,7 @@ from ampkit.adversarial.objective import discriminator_objective
 from ampkit.adversarial.replay import FeatureReplayBuffer
 from ampkit.adversarial.rewards import style_reward
 from ampkit.errors import ConfigError
+from ampkit.nn import guarded_step
 
 RealSampler = Callable[[int], dict[int, torch.Tensor]]
 """``n -> {style: [n, D]}``: fresh reference windows of every style that has data."""
@@ -102,7 +103,9 @@ class StylePrior:
             generator: random source of fresh/replay draws (and WGAN-GP interpolation).
 
         Returns:
-            Means over the steps of the objective's statistics (:meth:`_key` names).
+            Means over the steps of the objective's statistics (:meth:`_key` names), and
+            ``disc/skipped_steps``: steps not taken because the loss or a gradient was not finite
+            (:func:`ampkit.nn.guarded_step`; present only when some were).
         """
         c = self.cfg
         pools = {s: fake[style_ids == s] if self.num_styles > 1 else fake for s in self.styles}
@@ -111,6 +114,7 @@ class StylePrior:
             for s in self.styles:
                 cast(Discriminator, self.discs[str(s)]).normalizer.update(torch.cat((real0[s], pools[s])))
         sums: dict[str, float] = {}
+        skipped: dict[str, float] = {}
         for _ in range(steps):
             real = sample_real(batch_size)
             for s in self.styles:
@@ -125,16 +129,16 @@ class StylePrior:
                 loss, stats = discriminator_objective(
                     disc, real[s], neg, c.loss, c.grad_penalty, c.logit_reg, c.weight_decay, generator=generator
                 )
-                opt = self.optimizers[str(s)]
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                opt.step()
+                if not guarded_step(self.optimizers[str(s)], loss, disc.parameters(), None):
+                    key = self._key(s, "disc/skipped_steps")
+                    skipped[key] = skipped.get(key, 0.0) + 1.0
+                    continue
                 for k, v in stats.items():
                     key = self._key(s, k)
                     sums[key] = sums.get(key, 0.0) + v
         for s in self.styles:
             self.replays[str(s)].add(pools[s])
-        return {k: v / steps for k, v in sums.items()}
+        return {**{k: v / steps for k, v in sums.items()}, **skipped}
 
     @torch.no_grad()
     def reward(self, amp_obs: torch.Tensor, style_ids: torch.Tensor) -> torch.Tensor:

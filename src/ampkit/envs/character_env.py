@@ -260,6 +260,13 @@ class CharacterEnv:
         self.state = self.sim.get_state()
         return self._obs(self.state, amp_features(self.state, self.spec))
 
+    def reset_envs(self, ids: torch.Tensor) -> torch.Tensor:
+        """Reset environments ``ids [n]`` now (as ``step`` resets finished ones); ``[n, obs_dim]`` observations."""
+        self._reset_ids(ids)
+        obs = torch.zeros(self.num_envs, self.obs_dim)
+        self._refresh(ids, obs)
+        return obs[ids]
+
     def reset_at(self, clips: torch.Tensor, times: torch.Tensor) -> torch.Tensor:
         """Reset every environment to reference clips ``[N]`` at times ``[N]``; ``[N, obs_dim]`` observations."""
         self.reset_to(torch.arange(self.num_envs), clips.long(), times.to(torch.float64))
@@ -294,6 +301,7 @@ class CharacterEnv:
             "time_outs": time_outs,
             "fallen": res.fallen,
             "terminated": terminated,
+            "sim_failed": res.failed,
             "com_vel": com_vel,
         }
         if self.cfg.safety is not None:

@@ -173,6 +173,11 @@ class ToyStyleEnv:
         self.steps = torch.randint(0, self.max_episode_length, (self.num_envs,), generator=self.gen)
         return self._obs()
 
+    def reset_envs(self, ids: torch.Tensor) -> torch.Tensor:
+        """Reset environments ``ids [n]`` now (as ``step`` resets finished ones); ``[n, obs_dim]`` observations."""
+        self._reset_ids(ids)
+        return self._obs()[ids]
+
     def step(self, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
         """Move, reward progress, replace reached goals, then reset finished episodes."""
         cfg = self.cfg

@@ -50,6 +50,13 @@ class VecEnv(Protocol):
         """Apply ``[N, action_dim]`` actions; returns ``(obs, task_rewards [N], dones [N], extras)``."""
         ...
 
+    def reset_envs(self, ids: torch.Tensor) -> torch.Tensor:
+        """Reset environments ``ids [n]`` now, as ``step`` resets finished ones; their ``[n, obs_dim]`` observations.
+
+        The trainer calls it for environments whose step returned NaN or inf (:mod:`ampkit.train.health`).
+        """
+        ...
+
     def sample_reference_amp_obs(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """``[n, amp_obs_dim]`` feature windows drawn from the reference motions.
 

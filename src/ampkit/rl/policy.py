@@ -52,7 +52,8 @@ class ActorCritic(nn.Module):
     def distribution(self, obs: torch.Tensor) -> torch.distributions.Normal:
         """The action distribution at ``[B, obs_dim]`` raw observations (normalised inside)."""
         mu = self.actor(self.obs_norm(obs))
-        return torch.distributions.Normal(mu, self.log_std.exp().expand_as(mu))
+        # no argument validation: a NaN input reaches the loss, whose step is then skipped (ampkit.nn.guarded_step)
+        return torch.distributions.Normal(mu, self.log_std.exp().expand_as(mu), validate_args=False)
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         """``[B, obs_dim]`` -> ``[B]`` state values."""

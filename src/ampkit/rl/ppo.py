@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ampkit.nn import guarded_step
 from ampkit.rl.config import PPOConfig
 from ampkit.rl.storage import RolloutStorage
 
@@ -82,11 +83,12 @@ def ppo_update(
 ) -> dict[str, float]:
     """Run the PPO epochs over a filled storage (advantages and returns already computed).
 
-    Advantages are normalised per minibatch. Returns the mean of each loss part and the final
-    learning rate.
+    Advantages are normalised per minibatch. A minibatch whose loss or gradient is not finite
+    takes no step (:func:`ampkit.nn.guarded_step`) and is left out of the means. Returns the
+    mean of each loss part, the final learning rate, ``ppo/steps`` taken and ``ppo/skipped_steps``.
     """
     sums: dict[str, float] = {}
-    count = 0
+    count = skipped = 0
     for _ in range(hp.epochs):
         for mb in storage.minibatches(hp.minibatches, generator=generator):
             adv = mb["advantages"]
@@ -96,10 +98,9 @@ def ppo_update(
                 log_probs, mb["log_probs"], adv, values, mb["values"], mb["returns"], entropy,
                 hp.clip, hp.value_clip, hp.value_coef, hp.entropy_coef,
             )  # fmt: skip
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            nn.utils.clip_grad_norm_(model.parameters(), hp.max_grad_norm)
-            optimizer.step()
+            if not guarded_step(optimizer, loss, model.parameters(), hp.max_grad_norm):
+                skipped += 1
+                continue
             if hp.target_kl is not None:
                 for group in optimizer.param_groups:
                     group["lr"] = adapt_learning_rate(group["lr"], float(parts["approx_kl"]), hp.target_kl)
@@ -108,4 +109,5 @@ def ppo_update(
             count += 1
     out = {f"ppo/{k}": v / max(count, 1) for k, v in sums.items()}
     out["ppo/lr"] = float(optimizer.param_groups[0]["lr"])
+    out["ppo/steps"], out["ppo/skipped_steps"] = float(count), float(skipped)
     return out

@@ -43,6 +43,9 @@ class TrainConfig:
     """Iterations between ``train/style_distance`` (policy vs reference windows of the training batch, a
     cheap trend beside the periodic evaluation); 0: never. It draws from its own random source, so it
     changes nothing in training."""
+    max_skipped_iterations: int = 3
+    """Iterations in a row whose every PPO step had a NaN or inf loss or gradient (each skipped) before the
+    run stops with :class:`ampkit.errors.NonFiniteError` (see :mod:`ampkit.train.health`)."""
     clips: tuple[str, ...] = ()
     """Reference clips (names or paths) replacing the environment's own; empty: the environment's default."""
     threads: int = 1
@@ -66,6 +69,7 @@ class TrainConfig:
         require(self.threads >= 1, "threads", "must be at least 1")
         require(self.keep_checkpoints >= 0, "keep_checkpoints", "must be >= 0 (0 keeps only checkpoint.pt)")
         require(self.eval_every >= 0, "eval_every", "must be >= 0 (0: never)")
+        require(self.max_skipped_iterations >= 1, "max_skipped_iterations", "must be >= 1")
         require(self.style_distance_every >= 0, "style_distance_every", "must be >= 0 (0: never)")
         require(
             (self.num_envs * self.rollout_steps) // self.ppo.minibatches >= 1,

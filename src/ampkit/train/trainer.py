@@ -35,6 +35,7 @@ from ampkit.train.checkpoint import (
     write_run_info,
 )
 from ampkit.train.config import TrainConfig, resolved
+from ampkit.train.health import HealthCounter, bad_rows, require_finite_state, reset_broken
 from ampkit.train.logging import RunLogger
 from ampkit.train.run_lock import RunLock
 
@@ -115,6 +116,7 @@ class Trainer:
         self.iteration = 0
         self._stop = False
         self._eval_env: Any = None  # the periodic evaluation's environment, built on first use
+        self.health = HealthCounter(cfg.max_skipped_iterations)  # NaN/inf repairs (ampkit.train.health)
 
     # --- phases ----------------------------------------------------------------------------
     @torch.no_grad()
@@ -128,14 +130,22 @@ class Trainer:
         for t in range(st.num_steps):
             actions, log_probs, values = self.policy.act(self.obs, generator=self.gen)
             next_obs, task_r, dones, extras = env.step(actions)
+            amp_obs, terminal_obs, time_outs = extras["amp_obs"], extras["terminal_obs"], extras["time_outs"]
+            bad = bad_rows(next_obs, task_r, amp_obs, terminal_obs)
+            if bad.any():
+                rows = reset_broken(env, bad, (next_obs, task_r, amp_obs, terminal_obs), self.health)
+                next_obs, task_r, amp_obs, terminal_obs = rows
+                dones, time_outs = dones | bad, time_outs & ~bad  # ended as a termination: no bootstrap
+            if "sim_failed" in extras:
+                self.health.add("sim_resets", int(extras["sim_failed"].sum()))
             if "style_ids" in extras:
                 self.style_ids[t] = extras["style_ids"]
             add_safety_terms(logged, extras)
-            next_values = self.policy.value(extras["terminal_obs"])
-            terminated = dones & ~extras["time_outs"]
+            next_values = self.policy.value(terminal_obs)
+            terminated = dones & ~time_outs
             st.add(
                 obs=self.obs, actions=actions, log_probs=log_probs, values=values, next_values=next_values,
-                task_rewards=task_r, terminated=terminated, dones=dones, amp_obs=extras["amp_obs"],
+                task_rewards=task_r, terminated=terminated, dones=dones, amp_obs=amp_obs,
             )  # fmt: skip
             self.ep_return += task_r
             self.ep_length += 1
@@ -190,6 +200,10 @@ class Trainer:
             st.rewards.copy_(st.task_rewards)
             return {}
         r_style = self.prior.reward(fake_all, self.style_ids.reshape(-1)).reshape(st.rewards.shape)
+        bad = ~torch.isfinite(r_style)
+        if bad.any():
+            self.health.add("nonfinite_style_rewards", int(bad.sum()))
+            r_style = r_style.masked_fill(bad, 0.0)
         st.rewards.copy_(combine_rewards(st.task_rewards, r_style, a.w_task, a.w_style))
         return {"reward/style": float(r_style.mean()), "reward/total": float(st.rewards.mean())}
 
@@ -201,6 +215,10 @@ class Trainer:
         )
         stats = ppo_update(self.policy, self.policy_opt, st, self.cfg.ppo, generator=self.gen)
         self.policy.obs_norm.update(st.obs.reshape(-1, st.obs.shape[-1]))
+        nets: dict[str, torch.nn.Module] = {"policy": self.policy}
+        if self.prior is not None:
+            nets["discriminator"] = self.prior.discs
+        self.health.check_update(self.iteration, stats, nets)
         return stats
 
     def iterate(self) -> dict[str, float]:
@@ -217,6 +235,7 @@ class Trainer:
         every = self.cfg.style_distance_every
         if every and self.iteration % every == 0:
             stats["train/style_distance"] = self.batch_style_distance(fake_all)
+        stats.update(self.health.take())
         stats["perf/steps_per_s"] = self.storage.num_steps * self.storage.num_envs / (time.perf_counter() - t0)
         stats.update(self.update_curriculum(stats))
         self.iteration += 1
@@ -410,6 +429,7 @@ class Trainer:
         if self.run_dir is None:
             raise ValueError("this trainer has no run directory")
         state = self.state_dict()
+        require_finite_state(state, str(self.run_dir / "checkpoint.pt"))  # a non-finite checkpoint is never written
         path = save_checkpoint(self.run_dir, self.cfg, state)
         if self.cfg.keep_checkpoints:
             light = {k: v for k, v in state.items() if k in ("policy", "iteration", "steps", "dims")}
