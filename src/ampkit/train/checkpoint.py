@@ -57,6 +57,20 @@ def _os_errno(e: BaseException) -> int | None:
     return None
 
 
+def write_failure(path: Path, num: int, action: str, kept: str) -> str:
+    """The message of a failed write: ``{path}: could not {action} ({code}: {strerror}): {why}; {kept}; {fix}``.
+
+    ``why`` and the fix (free space, then ``ampkit train --resume``) are given for a full disk,
+    a used-up quota and a file-size limit.
+    """
+    code = errno.errorcode.get(num, str(num))
+    why = _FULL.get(num, "")
+    msg = f"{path}: could not {action} ({code}: {os.strerror(num)})" + (f": {why}" if why else "") + f"; {kept}"
+    if why:
+        msg += "; free some space (or raise the limit), then continue the run with `ampkit train --resume`"
+    return msg
+
+
 def _torch_save(obj: Any, path: str) -> None:
     """``torch.save`` through a Python file, so that a failed write raises an OSError with its errno.
 
@@ -66,7 +80,7 @@ def _torch_save(obj: Any, path: str) -> None:
         torch.save(obj, f)
 
 
-def _atomic_write(path: Path, write: Any) -> None:
+def atomic_write(path: Path, write: Any) -> None:
     """Write through a temporary file in the same directory: fsync it, rename it over ``path``, fsync the directory.
 
     A crash at any moment leaves either the old file or the new one, whole, at ``path``. A failed
@@ -88,20 +102,13 @@ def _atomic_write(path: Path, write: Any) -> None:
         num = _os_errno(e)
         if num is None:
             raise
-        code = errno.errorcode.get(num, str(num))
-        why = _FULL.get(num, "")
         if replaced:
             kept = f"{path} was written, but its directory could not be synced"
         elif path.exists():
             kept = f"the previous {path.name} is intact, and the partial new one was removed"
         else:
             kept = "the partial file was removed"
-        msg = f"{path}: could not write it ({code}: {os.strerror(num)})"
-        if why:
-            msg += f": {why}"
-        msg += f"; {kept}"
-        if why:
-            msg += "; free some space (or raise the limit), then continue the run with `ampkit train --resume`"
+        msg = write_failure(path, num, "write it", kept)
         raise RunWriteError(msg) from e
     finally:
         if tmp is not None and os.path.exists(tmp):
@@ -130,9 +137,9 @@ def save_checkpoint(run_dir: str | Path, cfg: TrainConfig, state: dict[str, Any]
     """
     d = Path(run_dir)
     d.mkdir(parents=True, exist_ok=True)
-    _atomic_write(d / CONFIG_NAME, lambda p: save_config(cfg, p))
+    atomic_write(d / CONFIG_NAME, lambda p: save_config(cfg, p))
     path = d / CHECKPOINT_NAME
-    _atomic_write(path, lambda p: _torch_save({**state, "config": json.dumps(to_dict(cfg))}, p))
+    atomic_write(path, lambda p: _torch_save({**state, "config": json.dumps(to_dict(cfg))}, p))
     return path
 
 
@@ -172,7 +179,7 @@ def save_snapshot(run_dir: str | Path, state: dict[str, Any], steps: int, keep: 
     d = Path(run_dir) / SNAPSHOT_DIR
     d.mkdir(parents=True, exist_ok=True)
     path = d / f"step_{steps:012d}.pt"
-    _atomic_write(path, lambda p: _torch_save(state, p))
+    atomic_write(path, lambda p: _torch_save(state, p))
     for old in sorted(d.glob("step_*.pt"))[:-keep]:
         old.unlink()
     return path
@@ -200,7 +207,7 @@ def write_run_info(run_dir: str | Path, cfg: TrainConfig) -> Path:
 
     d = Path(run_dir)
     d.mkdir(parents=True, exist_ok=True)
-    _atomic_write(d / CONFIG_NAME, lambda p: save_config(cfg, p))
+    atomic_write(d / CONFIG_NAME, lambda p: save_config(cfg, p))
     info = {
         "git": git_revision(),
         "argv": sys.argv,
@@ -210,5 +217,5 @@ def write_run_info(run_dir: str | Path, cfg: TrainConfig) -> Path:
         "config": to_dict(cfg),
     }
     path = d / RUN_INFO_NAME
-    _atomic_write(path, lambda p: Path(p).write_text(json.dumps(info, indent=2) + "\n"))
+    atomic_write(path, lambda p: Path(p).write_text(json.dumps(info, indent=2) + "\n"))
     return path

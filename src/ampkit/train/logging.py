@@ -11,6 +11,32 @@ from rich.console import RenderableType
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskProgressColumn, TextColumn, TimeRemainingColumn
 from rich.text import Text
 
+from ampkit.eval.plots import METRICS_NAME
+
+
+def trim_metrics(path: Path, last_step: int) -> int:
+    """Make a resumed run's ``metrics.jsonl`` continue from its checkpoint; returns the lines dropped.
+
+    Lines logged after the checkpoint at ``last_step`` (the run repeats those steps) and a last line
+    cut short by a kill are dropped; the file is rewritten atomically, so a crash here loses nothing.
+    """
+    from ampkit.train.checkpoint import atomic_write
+
+    if not path.is_file():
+        return 0
+    lines = path.read_text(errors="replace").splitlines(keepends=True)
+    kept = []
+    for line in lines:
+        try:
+            rec = json.loads(line) if line.endswith("\n") else None
+        except json.JSONDecodeError:
+            rec = None
+        if isinstance(rec, dict) and isinstance(rec.get("step"), int) and rec["step"] <= last_step:
+            kept.append(line)
+    if len(kept) < len(lines):
+        atomic_write(path, lambda p: Path(p).write_text("".join(kept)))
+    return len(lines) - len(kept)
+
 
 def summary_line(stats: dict[str, float]) -> str:
     """The short live summary shown beside the progress bar."""
@@ -54,7 +80,8 @@ class RunLogger:
     ) -> None:
         """Open the writers (appending); ``run_dir=None`` logs nowhere but the progress bar.
 
-        A resumed run passes its ``start_step`` so that the bar starts where it stopped.
+        A resumed run passes its ``start_step``: the bar starts where it stopped, and what was logged
+        after that step (before a kill) is dropped from ``metrics.jsonl`` and TensorBoard.
         """
         self.run_dir = Path(run_dir) if run_dir is not None else None
         self.writer = None
@@ -63,8 +90,10 @@ class RunLogger:
             from torch.utils.tensorboard import SummaryWriter
 
             self.run_dir.mkdir(parents=True, exist_ok=True)
-            self.writer = SummaryWriter(str(self.run_dir / "tb"))
-            self.jsonl = (self.run_dir / "metrics.jsonl").open("a")
+            if start_step:
+                trim_metrics(self.run_dir / METRICS_NAME, start_step)
+            self.writer = SummaryWriter(str(self.run_dir / "tb"), purge_step=start_step + 1 if start_step else None)
+            self.jsonl = (self.run_dir / METRICS_NAME).open("a")
         self.progress: _SummaryProgress | None = None
         self._last: dict[str, float] = {}
         if progress:
@@ -90,12 +119,29 @@ class RunLogger:
             for k, v in stats.items():
                 self.writer.add_scalar(k, v, step)
         if self.jsonl is not None:
-            self.jsonl.write(json.dumps({"step": step, **stats}) + "\n")
-            self.jsonl.flush()
+            try:
+                self.jsonl.write(json.dumps({"step": step, **stats}) + "\n")
+                self.jsonl.flush()
+            except OSError as e:
+                self._write_failed(e)
         if self.progress is not None:
             self._last.update(stats)  # periodic evaluations stay on the live line until the next one
             self.progress.summary = summary_line(self._last)
             self.progress.update(self.task, completed=step)
+
+    def _write_failed(self, e: OSError) -> None:
+        from ampkit.train.checkpoint import RunWriteError, write_failure
+
+        assert self.run_dir is not None
+        path = self.run_dir / METRICS_NAME
+        jsonl, self.jsonl = self.jsonl, None
+        try:  # closing retries the buffered line and fails again, but closes the file
+            assert jsonl is not None
+            jsonl.close()
+        except OSError:
+            pass
+        kept = "the training log holds the lines before this one, and the last checkpoint is intact"
+        raise RunWriteError(write_failure(path, e.errno or 0, "append to the training log", kept)) from e
 
     def close(self) -> None:
         """Flush and close everything."""
