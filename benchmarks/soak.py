@@ -77,6 +77,7 @@ def main() -> None:
                 "os_threads": float(len(os.listdir("/proc/self/task"))),
                 "env_steps": float(steps),
                 "env_steps_per_s": (sb - sa) / (tb - ta) if tb > ta else float("nan"),
+                "load_1min": os.getloadavg()[0],
             }
             samples.append(row)
             changes = changes[-1:]
