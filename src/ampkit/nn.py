@@ -1,12 +1,14 @@
 """Torch building blocks shared by the discriminators, the policy and the metrics.
 
 An MLP, a running normaliser (its statistics live in a module's buffers, so they are saved with
-it), and the one optimiser step that refuses non-finite losses and gradients.
+it), and the one optimiser step that refuses non-finite losses and gradients. Where several
+processes train together (:mod:`ampkit.train.distributed`), both take a :class:`Sync`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from typing import Protocol
 
 import torch
 from torch import nn
@@ -23,28 +25,59 @@ def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: type[nn.Mo
     return nn.Sequential(*layers)
 
 
+class Sync(Protocol):
+    """The collectives of processes that train one model together (one per process; see ampkit.train.distributed)."""
+
+    world: int
+    """Number of processes."""
+
+    def sum(self, t: torch.Tensor) -> torch.Tensor:
+        """``t`` summed element-wise over the processes (a new tensor; every process gets it)."""
+        ...
+
+    def mean_grads(self, params: Sequence[nn.Parameter]) -> None:
+        """Replace each parameter's ``.grad`` by its mean over the processes (a missing one counts as zeros)."""
+        ...
+
+
 def guarded_step(
-    optimizer: torch.optim.Optimizer, loss: torch.Tensor, params: Iterable[nn.Parameter], max_grad_norm: float | None
+    optimizer: torch.optim.Optimizer,
+    loss: torch.Tensor,
+    params: Iterable[nn.Parameter],
+    max_grad_norm: float | None,
+    sync: Sync | None = None,
 ) -> bool:
     """Backward ``loss`` and step ``optimizer``, unless the loss or the gradient norm is not finite.
 
     A skipped step leaves the parameters and the optimiser's moments untouched and the gradients
-    cleared. With ``max_grad_norm`` the gradients are clipped to that total 2-norm first.
+    cleared. With ``max_grad_norm`` the gradients are clipped to that total 2-norm first. With
+    ``sync`` the gradients are first averaged over the processes (a process whose loss is not
+    finite contributes NaN), so that every process takes, or skips, the same step.
 
     Args:
         optimizer: the optimiser of ``params``.
         loss: ``[]`` the scalar to minimise.
         params: the parameters whose gradients are checked (and clipped).
         max_grad_norm: clip threshold, or None for no clipping.
+        sync: the processes' collectives, or None for one process.
 
     Returns:
         True if the step was taken, False if it was skipped.
     """
     optimizer.zero_grad(set_to_none=True)
-    if not bool(torch.isfinite(loss)):
-        return False
-    loss.backward()
     params = list(params)
+    finite = bool(torch.isfinite(loss))
+    if sync is None:
+        if not finite:
+            return False
+        loss.backward()
+    else:
+        if finite:
+            loss.backward()
+        else:  # still take part in the collective, so that no process waits for this one
+            for p in params:
+                p.grad = torch.full_like(p, float("nan"))
+        sync.mean_grads(params)
     if max_grad_norm is not None:
         norm = nn.utils.clip_grad_norm_(params, max_grad_norm)
     else:
@@ -85,15 +118,27 @@ class RunningNormalizer(nn.Module):
         self.register_buffer("var", torch.ones(dim, dtype=torch.float64))
 
     @torch.no_grad()
-    def update(self, x: torch.Tensor) -> None:
-        """Merge a batch ``x`` ``[B, dim]`` into the running statistics; rows with a NaN or inf are left out."""
+    def update(self, x: torch.Tensor, sync: Sync | None = None) -> None:
+        """Merge a batch ``x`` ``[B, dim]`` into the running statistics; rows with a NaN or inf are left out.
+
+        With ``sync`` the batch is the union of every process's ``x``: its mean and variance come
+        from sums over the processes (two passes), so all processes merge the same statistics.
+        """
         x = x.detach().reshape(-1, self.mean.shape[0]).to(torch.float64)
         x = x[torch.isfinite(x).all(dim=1)]
-        n = x.shape[0]
-        if n == 0:
-            return
-        b_mean = x.mean(dim=0)
-        b_var = x.var(dim=0, unbiased=False)
+        if sync is None:
+            n = x.shape[0]
+            if n == 0:
+                return
+            b_mean = x.mean(dim=0)
+            b_var = x.var(dim=0, unbiased=False)
+        else:
+            sums = sync.sum(torch.cat((torch.tensor([float(x.shape[0])], dtype=torch.float64), x.sum(dim=0))))
+            n = int(sums[0])
+            if n == 0:
+                return
+            b_mean = sums[1:] / n
+            b_var = sync.sum((x - b_mean).square().sum(dim=0)) / n
         total = self.count + n
         delta = b_mean - self.mean
         new_mean = self.mean + delta * (n / total)

@@ -27,7 +27,7 @@ from ampkit.adversarial.objective import discriminator_objective
 from ampkit.adversarial.replay import FeatureReplayBuffer
 from ampkit.adversarial.rewards import style_reward
 from ampkit.errors import ConfigError
-from ampkit.nn import guarded_step
+from ampkit.nn import Sync, guarded_step
 
 RealSampler = Callable[[int], dict[int, torch.Tensor]]
 """``n -> {style: [n, D]}``: fresh reference windows of every style that has data."""
@@ -87,6 +87,7 @@ class StylePrior:
         steps: int,
         batch_size: int,
         generator: torch.Generator | None = None,
+        sync: Sync | None = None,
     ) -> dict[str, float]:
         """One iteration of discriminator training on this iteration's policy windows.
 
@@ -101,6 +102,9 @@ class StylePrior:
             steps: optimiser steps per style.
             batch_size: ``B``, reference and policy windows per step each.
             generator: random source of fresh/replay draws (and WGAN-GP interpolation).
+            sync: several processes' collectives: each process draws its own batches, normalisers merge
+                every process's windows and gradients are averaged, so all discriminators stay equal. A
+                process that has no windows of a style others have contributes zero gradients.
 
         Returns:
             Means over the steps of the objective's statistics (:meth:`_key` names), and
@@ -112,24 +116,32 @@ class StylePrior:
         with torch.no_grad():
             real0 = sample_real(fake.shape[0])
             for s in self.styles:
-                cast(Discriminator, self.discs[str(s)]).normalizer.update(torch.cat((real0[s], pools[s])))
+                cast(Discriminator, self.discs[str(s)]).normalizer.update(torch.cat((real0[s], pools[s])), sync)
+        present = {s: pools[s].shape[0] > 0 for s in self.styles}
+        if sync is not None and self.num_styles > 1:  # a style any process has is trained by all of them
+            counts = sync.sum(torch.tensor([float(present[s]) for s in self.styles]))
+            present = {s: bool(counts[i] > 0) for i, s in enumerate(self.styles)}
         sums: dict[str, float] = {}
         skipped: dict[str, float] = {}
         for _ in range(steps):
             real = sample_real(batch_size)
             for s in self.styles:
                 pool, buf = pools[s], self.replays[str(s)]
-                if pool.shape[0] == 0:
+                disc = cast(Discriminator, self.discs[str(s)])
+                if not present[s]:
                     continue  # not commanded this iteration
+                if pool.shape[0] == 0:  # only other processes have this style: add zero gradients to theirs
+                    zero = sum((p.sum() * 0.0 for p in disc.parameters()), torch.zeros(()))
+                    guarded_step(self.optimizers[str(s)], zero, disc.parameters(), None, sync)
+                    continue
                 n_rep = int(round(batch_size * c.replay_fraction)) if len(buf) else 0
                 neg = pool[torch.randint(0, pool.shape[0], (batch_size - n_rep,), generator=generator)]
                 if n_rep:
                     neg = torch.cat((neg, buf.sample(n_rep, generator=generator)))
-                disc = cast(Discriminator, self.discs[str(s)])
                 loss, stats = discriminator_objective(
                     disc, real[s], neg, c.loss, c.grad_penalty, c.logit_reg, c.weight_decay, generator=generator
                 )
-                if not guarded_step(self.optimizers[str(s)], loss, disc.parameters(), None):
+                if not guarded_step(self.optimizers[str(s)], loss, disc.parameters(), None, sync):
                     key = self._key(s, "disc/skipped_steps")
                     skipped[key] = skipped.get(key, 0.0) + 1.0
                     continue

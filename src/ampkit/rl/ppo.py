@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from ampkit.nn import guarded_step
+from ampkit.nn import Sync, guarded_step
 from ampkit.rl.config import PPOConfig
 from ampkit.rl.storage import RolloutStorage
 
@@ -74,16 +74,30 @@ def adapt_learning_rate(
     return lr
 
 
+def normalize_advantages(adv: torch.Tensor, sync: Sync | None = None) -> torch.Tensor:
+    """``[B]`` -> ``(adv - mean) / (std + 1e-8)`` with the unbiased std; with ``sync``, over every process's ``adv``."""
+    if sync is None:
+        return (adv - adv.mean()) / (adv.std() + 1e-8)
+    s = sync.sum(torch.stack((torch.tensor(float(adv.numel())), adv.sum())))
+    mean = s[1] / s[0]
+    var = sync.sum((adv - mean).square().sum()) / (s[0] - 1.0)
+    return (adv - mean) / (var.sqrt() + 1e-8)
+
+
 def ppo_update(
     model: nn.Module,
     optimizer: torch.optim.Optimizer,
     storage: RolloutStorage,
     hp: PPOConfig,
     generator: torch.Generator | None = None,
+    sync: Sync | None = None,
 ) -> dict[str, float]:
     """Run the PPO epochs over a filled storage (advantages and returns already computed).
 
-    Advantages are normalised per minibatch. A minibatch whose loss or gradient is not finite
+    Advantages are normalised per minibatch. With ``sync`` (several processes, each with its own
+    storage), minibatch ``i`` is the union of every process's minibatch ``i``: advantages are
+    normalised over it, gradients averaged, and the KL that adapts the step size is the mean over
+    processes, so all processes take the same steps. A minibatch whose loss or gradient is not finite
     takes no step (:func:`ampkit.nn.guarded_step`) and is left out of the means. Returns the
     mean of each loss part, the final learning rate, ``ppo/steps`` taken and ``ppo/skipped_steps``.
     """
@@ -91,19 +105,19 @@ def ppo_update(
     count = skipped = 0
     for _ in range(hp.epochs):
         for mb in storage.minibatches(hp.minibatches, generator=generator):
-            adv = mb["advantages"]
-            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+            adv = normalize_advantages(mb["advantages"], sync)
             log_probs, entropy, values = model.evaluate(mb["obs"], mb["actions"])  # type: ignore[operator]
             loss, parts = ppo_loss(
                 log_probs, mb["log_probs"], adv, values, mb["values"], mb["returns"], entropy,
                 hp.clip, hp.value_clip, hp.value_coef, hp.entropy_coef,
             )  # fmt: skip
-            if not guarded_step(optimizer, loss, model.parameters(), hp.max_grad_norm):
+            if not guarded_step(optimizer, loss, model.parameters(), hp.max_grad_norm, sync):
                 skipped += 1
                 continue
             if hp.target_kl is not None:
+                kl = parts["approx_kl"] if sync is None else sync.sum(parts["approx_kl"].detach()) / sync.world
                 for group in optimizer.param_groups:
-                    group["lr"] = adapt_learning_rate(group["lr"], float(parts["approx_kl"]), hp.target_kl)
+                    group["lr"] = adapt_learning_rate(group["lr"], float(kl), hp.target_kl)
             for k, v in parts.items():
                 sums[k] = sums.get(k, 0.0) + float(v.detach())
             count += 1

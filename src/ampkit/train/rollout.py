@@ -13,11 +13,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from ampkit.envs import build_env
+from ampkit.envs import VecEnv, build_env
 from ampkit.envs.character_env import CharacterEnv, CharacterEnvConfig
 from ampkit.errors import ConfigError
 from ampkit.eval.character_eval import EvalConfig, evaluate_character
 from ampkit.eval.episodes import Episode, run_episodes
+from ampkit.eval.metrics import style_distance
 from ampkit.rl.policy import ActorCritic
 from ampkit.train.config import TrainConfig, resolved
 
@@ -69,6 +70,31 @@ def evaluate_run(
     return evaluate_character(policy, env, e)
 
 
+#: What the trainer's periodic evaluation logs under ``eval/``.
+TRAINING_EVAL_KEYS = (
+    "pose_error_dtw", "speed_ratio", "cadence_ratio", "foot_skate", "penetration", "jerk", "fall_rate",
+    "fell_from_clip_start", "style_distance", "style_distance_floor",
+)  # fmt: skip
+
+
+def training_eval(policy: ActorCritic, cfg: TrainConfig, env: CharacterEnv | None) -> tuple[dict[str, float], Any]:
+    """The trainer's periodic evaluation: ``({eval/...: value}, the environment to reuse next time)``.
+
+    Four episodes (two evenly spaced clip phases and two random ones per clip) of up to 10 s;
+    :data:`TRAINING_EVAL_KEYS` and the style distance per feature group. The classifier AUC is left
+    out (cost). ``env`` is the environment of the previous call, or None to build it (an MJCF
+    compile costs about 0.3 s).
+    """
+    seconds = min(10.0, character_config(cfg).max_episode_seconds)
+    ecfg = EvalConfig(seconds=seconds, phases=2, rsi=2, seed=cfg.seed + 1000, classifier=False)
+    if env is None:
+        env = eval_env_for(cfg, num_clips(cfg) * (ecfg.phases + ecfg.rsi), seconds, ecfg.seed)
+    res = evaluate_run(policy, cfg, ecfg, env)
+    out = {f"eval/{k}": float(res[k]) for k in TRAINING_EVAL_KEYS if k in res}
+    out.update({f"eval/style_distance/{k}": v for k, v in res.get("style_distance_groups", {}).items()})
+    return out, env
+
+
 def run_episode(policy: ActorCritic, cfg: TrainConfig, seconds: float, clip: int = 0, seed: int = 0) -> Episode:
     """One deterministic episode of ``seconds`` from the start of the run's clip number ``clip``."""
     env = eval_env_for(cfg, 1, seconds, seed)
@@ -116,3 +142,57 @@ def episode_arrays(ep: Episode, joint_names: list[str], body_names: list[str]) -
         joint_names=np.array(joint_names),
     )
     return arrays
+
+
+def add_safety_terms(sums: dict[str, float], extras: dict[str, Any]) -> None:
+    """Add one step's ``safety/*`` means from an env's ``extras`` into ``sums`` (in place)."""
+    for k, v in extras.items():
+        if k.startswith("safety/"):
+            sums[k] = sums.get(k, 0.0) + float(v)
+
+
+@torch.no_grad()
+def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = None) -> dict[str, float]:
+    """Run the deterministic policy; metrics over the episodes that started during the evaluation.
+
+    Returns ``style_distance`` (policy vs reference feature windows), ``task_return`` and
+    ``episode_length`` (means over complete episodes), ``fall_rate`` (the fraction of those that
+    ended by termination, a fall, rather than the time limit), ``task_reward_per_step`` and ``episodes``.
+    """
+    n = env.num_envs
+    num_steps = num_steps or 2 * env.max_episode_length
+    obs = env.reset()
+    fresh = torch.zeros(n, dtype=torch.bool)  # episode began inside the evaluation
+    ep_r, ep_l = torch.zeros(n), torch.zeros(n)
+    returns: list[torch.Tensor] = []
+    lengths: list[torch.Tensor] = []
+    ended_early: list[torch.Tensor] = []
+    amp: list[torch.Tensor] = []
+    safety: dict[str, float] = {}
+    total_r = 0.0
+    for _ in range(num_steps):
+        actions, _, _ = policy.act(obs, deterministic=True)
+        obs, r, dones, extras = env.step(actions)
+        amp.append(extras["amp_obs"])
+        add_safety_terms(safety, extras)
+        total_r += float(r.sum())
+        ep_r += r
+        ep_l += 1
+        done_fresh = dones & fresh
+        returns.append(ep_r[done_fresh])
+        lengths.append(ep_l[done_fresh])
+        ended_early.append((~extras["time_outs"])[done_fresh])
+        fresh |= dones
+        ep_r[dones] = 0.0
+        ep_l[dones] = 0.0
+    feats = torch.cat(amp)
+    ret, ln = torch.cat(returns), torch.cat(lengths)
+    return {
+        "style_distance": style_distance(feats, env.sample_reference_amp_obs(feats.shape[0])),
+        "task_return": float(ret.mean()) if ret.numel() else float("nan"),
+        "episode_length": float(ln.mean()) if ln.numel() else float("nan"),
+        "fall_rate": float(torch.cat(ended_early).float().mean()) if ln.numel() else float("nan"),
+        "task_reward_per_step": total_r / (num_steps * n),
+        "episodes": int(ret.numel()),
+        **{k: v / num_steps for k, v in safety.items()},
+    }

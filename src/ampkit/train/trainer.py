@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import signal
 import time
+from contextlib import ExitStack
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -35,8 +36,13 @@ from ampkit.train.checkpoint import (
     write_run_info,
 )
 from ampkit.train.config import TrainConfig, resolved
+from ampkit.train.distributed import Ranks, TorchSync, rank_seed, rank_state, split_state
 from ampkit.train.health import HealthCounter, bad_rows, require_finite_state, reset_broken
 from ampkit.train.logging import RunLogger
+from ampkit.train.rollout import (
+    add_safety_terms,
+    evaluate_policy,  # noqa: F401  (imported from here by commands, sweep, tests)
+)
 from ampkit.train.run_lock import RunLock
 
 
@@ -45,9 +51,9 @@ def build_policy(cfg: TrainConfig, env: VecEnv) -> ActorCritic:
     return ActorCritic.from_config(cfg.ppo, env.obs_dim, env.action_dim)
 
 
-def make_train_env(cfg: TrainConfig) -> VecEnv:
-    """The environment of a training config (its ``clips`` replace the environment's own, if given)."""
-    return make_eval_env(cfg, cfg.num_envs, cfg.seed)
+def make_train_env(cfg: TrainConfig, rank: int = 0) -> VecEnv:
+    """Rank ``rank``'s environment of a training config (its ``clips`` replace the environment's own, if given)."""
+    return make_eval_env(cfg, cfg.num_envs, rank_seed(cfg.seed, rank))
 
 
 def make_eval_env(cfg: TrainConfig, num_envs: int, seed: int) -> VecEnv:
@@ -72,26 +78,28 @@ def load_env_state(env: VecEnv, state: dict[str, Any]) -> None:
     env.load_state_dict(state)
 
 
-def add_safety_terms(sums: dict[str, float], extras: dict[str, Any]) -> None:
-    """Add one step's ``safety/*`` means from an env's ``extras`` into ``sums`` (in place)."""
-    for k, v in extras.items():
-        if k.startswith("safety/"):
-            sums[k] = sums.get(k, 0.0) + float(v)
-
-
 class Trainer:
     """AMP (or, with ``amp.enabled=False``, task-only) PPO on one registered environment."""
 
-    def __init__(self, cfg: TrainConfig, run_dir: str | Path | None = None, env: VecEnv | None = None) -> None:
-        """Seed everything, build the environment, the networks and their two separate optimisers."""
+    def __init__(
+        self, cfg: TrainConfig, run_dir: str | Path | None = None, env: VecEnv | None = None, ranks: Ranks | None = None
+    ) -> None:
+        """Seed everything, build the environment, the networks and their two separate optimisers.
+
+        ``ranks``: this process's rank among several trainer processes (:mod:`ampkit.train.distributed`,
+        whose process group must be initialised); each rank owns ``cfg.num_envs`` environments.
+        """
         cfg = resolved(cfg)  # the environment's whole config is saved with the run
         self.cfg = cfg
         self.run_dir = Path(run_dir) if run_dir is not None else None
+        self.ranks = ranks or Ranks()
+        self.sync = TorchSync(self.ranks.world) if self.ranks.world > 1 else None
+        seed = rank_seed(cfg.seed, self.ranks.rank)  # cfg.seed itself on rank 0
         torch.set_num_threads(cfg.threads)
         torch.set_flush_denormal(True)
-        torch.manual_seed(cfg.seed)
-        self.gen = torch.Generator().manual_seed(cfg.seed + 1)
-        self.env = env if env is not None else make_train_env(cfg)
+        torch.manual_seed(cfg.seed)  # the same networks on every rank (and rank 0's are broadcast below)
+        self.gen = torch.Generator().manual_seed(seed + 1)
+        self.env = env if env is not None else make_train_env(cfg, self.ranks.rank)
         e = self.env
         self.policy = build_policy(cfg, e)
         self.policy_opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.ppo.learning_rate)
@@ -101,8 +109,8 @@ class Trainer:
         if self.prior is not None and cfg.amp.reference_bank:
             a = cfg.amp
             self.bank = ReferenceBank(lambda n, g: reference_by_style(e, n, g), a.reference_bank,
-                                      a.reference_bank_slices, cfg.seed)  # fmt: skip
-        self.metric_gen = torch.Generator().manual_seed(cfg.seed + 2)  # metrics never touch training's draws
+                                      a.reference_bank_slices, seed)  # fmt: skip
+        self.metric_gen = torch.Generator().manual_seed(seed + 2)  # metrics never touch training's draws
         self.masked_features = 0
         if self.prior is not None and cfg.amp.mask_constant_features:
             self.masked_features = self.prior.mask_constant_features(reference_by_style(e, 4096))
@@ -117,6 +125,16 @@ class Trainer:
         self._stop = False
         self._eval_env: Any = None  # the periodic evaluation's environment, built on first use
         self.health = HealthCounter(cfg.max_skipped_iterations)  # NaN/inf repairs (ampkit.train.health)
+        if self.sync is not None:
+            torch.manual_seed(seed)  # each rank's own draws from here on
+            self.sync.broadcast_module(self.policy)
+            if self.prior is not None:
+                self.sync.broadcast_module(self.prior.discs)
+
+    @property
+    def iterations(self) -> int:
+        """PPO iterations to reach ``cfg.total_steps``, counted over all ranks (``cfg.iterations`` for one)."""
+        return max(1, -(-self.cfg.total_steps // (self.cfg.steps_per_iteration * self.ranks.world)))
 
     # --- phases ----------------------------------------------------------------------------
     @torch.no_grad()
@@ -154,7 +172,7 @@ class Trainer:
             self.ep_return[dones] = 0.0
             self.ep_length[dones] = 0.0
             self.obs = next_obs
-        self.steps += st.num_steps * st.num_envs
+        self.steps += st.num_steps * st.num_envs * self.ranks.world
         out = {"reward/task": float(st.task_rewards.mean()), **{k: v / st.num_steps for k, v in logged.items()}}
         r, ln = torch.cat(finished_r), torch.cat(finished_l)
         if r.numel():
@@ -175,7 +193,8 @@ class Trainer:
         steps, bs = self._disc_schedule(fake_all.shape[0])
         if self.bank is not None:
             self.bank.refresh()
-        return self.prior.update(self.reference_windows, fake_all, self.style_ids.reshape(-1), steps, bs, self.gen)
+        ids = self.style_ids.reshape(-1)
+        return self.prior.update(self.reference_windows, fake_all, ids, steps, bs, self.gen, self.sync)
 
     def reference_windows(self, n: int) -> dict[int, torch.Tensor]:
         """``{style: [n, D]}`` reference windows for the discriminator: from the bank if there is one."""
@@ -213,8 +232,8 @@ class Trainer:
         st.advantages, st.returns = compute_gae(
             st.rewards, st.values, st.next_values, st.terminated, st.dones, p.gamma, p.lam
         )
-        stats = ppo_update(self.policy, self.policy_opt, st, self.cfg.ppo, generator=self.gen)
-        self.policy.obs_norm.update(st.obs.reshape(-1, st.obs.shape[-1]))
+        stats = ppo_update(self.policy, self.policy_opt, st, self.cfg.ppo, self.gen, self.sync)
+        self.policy.obs_norm.update(st.obs.reshape(-1, st.obs.shape[-1]), self.sync)
         nets: dict[str, torch.nn.Module] = {"policy": self.policy}
         if self.prior is not None:
             nets["discriminator"] = self.prior.discs
@@ -236,7 +255,8 @@ class Trainer:
         if every and self.iteration % every == 0:
             stats["train/style_distance"] = self.batch_style_distance(fake_all)
         stats.update(self.health.take())
-        stats["perf/steps_per_s"] = self.storage.num_steps * self.storage.num_envs / (time.perf_counter() - t0)
+        n = self.storage.num_steps * self.storage.num_envs * self.ranks.world
+        stats["perf/steps_per_s"] = n / (time.perf_counter() - t0)
         stats.update(self.update_curriculum(stats))
         self.iteration += 1
         return stats
@@ -253,6 +273,8 @@ class Trainer:
         c = cur.cfg
         if stats is not None and c.metric in stats:
             cur.update(stats[c.metric])
+        if stats is not None and self.sync is not None:  # rank 0's statistics decide for every rank
+            cur.load_state_dict(self.sync.broadcast(cur.state_dict()))
         elif stats is not None and not c.metric.startswith("episode/"):
             raise ConfigError(
                 f"curriculum.metric {c.metric!r} is not a training statistic; choose from {sorted(stats)}"
@@ -265,37 +287,12 @@ class Trainer:
 
     # --- the loop --------------------------------------------------------------------------
     def periodic_eval(self) -> dict[str, float]:
-        """For character environments: the deterministic evaluation (:func:`ampkit.train.rollout.evaluate_run`).
+        """For character environments: :func:`ampkit.train.rollout.training_eval` (``eval/*``); else nothing."""
+        from ampkit.train.rollout import training_eval
 
-        Four episodes (two evenly spaced clip phases and two random ones per clip) of up to 10 s;
-        its headline numbers are logged under ``eval/``. The classifier AUC is left out (cost).
-        """
-        from ampkit.eval.character_eval import EvalConfig
-        from ampkit.train.rollout import eval_env_for, evaluate_run, num_clips
-
-        env_cfg = self.cfg.env_config
-        if not isinstance(env_cfg, CharacterEnvConfig):
+        if not isinstance(self.cfg.env_config, CharacterEnvConfig):
             return {}
-        seconds = min(10.0, env_cfg.max_episode_seconds)
-        ecfg = EvalConfig(seconds=seconds, phases=2, rsi=2, seed=self.cfg.seed + 1000, classifier=False)
-        if self._eval_env is None:  # built once: an MJCF compile costs about 0.3 s
-            n = num_clips(self.cfg) * (ecfg.phases + ecfg.rsi)
-            self._eval_env = eval_env_for(self.cfg, n, seconds, ecfg.seed)
-        res = evaluate_run(self.policy, self.cfg, ecfg, self._eval_env)
-        keys = (
-            "pose_error_dtw",
-            "speed_ratio",
-            "cadence_ratio",
-            "foot_skate",
-            "penetration",
-            "jerk",
-            "fall_rate",
-            "fell_from_clip_start",
-            "style_distance",
-            "style_distance_floor",
-        )
-        out = {f"eval/{k}": float(res[k]) for k in keys if k in res}
-        out.update({f"eval/style_distance/{k}": v for k, v in res.get("style_distance_groups", {}).items()})
+        out, self._eval_env = training_eval(self.policy, self.cfg, self._eval_env)
         return out
 
     def _on_sigint(self, signum: int, frame: FrameType | None) -> None:
@@ -304,15 +301,27 @@ class Trainer:
         self._stop = True
 
     def train(self, progress: bool = True) -> dict[str, float]:
-        """Run iterations up to ``cfg.iterations`` (from where a resumed run stopped), logging and checkpointing.
+        """Run iterations up to :attr:`iterations` (from where a resumed run stopped), logging and checkpointing.
 
         Ctrl-C or SIGTERM finishes the current iteration, writes a checkpoint and returns (a second one aborts).
+        With several ranks, rank 0 takes the run directory's lock first and tells the others whether it could.
         """
         if self.run_dir is None:
             return self._train(progress)
-        with RunLock(self.run_dir):  # before anything is written: a second trainer changes nothing
-            remove_stale_temporaries(self.run_dir)  # left by a trainer killed mid-write
-            write_run_info(self.run_dir, self.cfg)
+        with ExitStack() as stack:
+            if self.ranks.main:
+                try:
+                    stack.enter_context(RunLock(self.run_dir))  # before anything is written
+                except BaseException:
+                    if self.sync is not None:
+                        self.sync.broadcast(False)
+                    raise
+                if self.sync is not None:
+                    self.sync.broadcast(True)
+                remove_stale_temporaries(self.run_dir)  # left by a trainer killed mid-write
+                write_run_info(self.run_dir, self.cfg)
+            elif self.sync is not None and not self.sync.broadcast(None):
+                raise ConfigError(f"{self.run_dir}: rank 0 could not take the run directory (see its message)")
             return self._train(progress)
 
     def _train(self, progress: bool) -> dict[str, float]:
@@ -324,20 +333,26 @@ class Trainer:
                 old[sig] = signal.signal(sig, self._on_sigint)
         except ValueError:  # not the main thread
             pass
+        main, total = self.ranks.main, self.iterations
         try:
-            with RunLogger(self.run_dir, cfg.iterations * cfg.steps_per_iteration, progress, self.steps) as log:
-                while self.iteration < cfg.iterations and not self._stop:
+            log_dir = self.run_dir if main else None
+            with RunLogger(log_dir, total * cfg.steps_per_iteration * self.ranks.world, progress and main,
+                           self.steps) as log:  # fmt: skip
+                while self.iteration < total and not self._stop:
                     it = self.iteration
                     stats = self.iterate()
-                    if cfg.eval_every and (it + 1) % cfg.eval_every == 0:
+                    if main and cfg.eval_every and (it + 1) % cfg.eval_every == 0:
                         stats.update(self.periodic_eval())
-                    if it % cfg.log_every == 0 or self.iteration == cfg.iterations or self._stop:
+                    if self.sync is not None:  # Ctrl-C or SIGTERM on any rank stops them all after this iteration
+                        self._stop = self.sync.any(self._stop)
+                    if it % cfg.log_every == 0 or self.iteration == total or self._stop:
                         log.log(self.steps, stats)
                     if self.run_dir is not None and (it + 1) % cfg.checkpoint_every == 0:
                         self.save()
             if self.run_dir is not None:
                 self.save()
-                self._plot_curves()
+                if main:
+                    self._plot_curves()
         finally:
             for num, handler in old.items():
                 signal.signal(num, handler)
@@ -396,19 +411,21 @@ class Trainer:
             self.update_curriculum()
 
     @classmethod
-    def resume(cls, run_dir: str | Path, total_steps: int | None = None) -> Trainer:
+    def resume(cls, run_dir: str | Path, total_steps: int | None = None, ranks: Ranks | None = None) -> Trainer:
         """A trainer that continues the run in ``run_dir`` exactly where its last checkpoint stopped.
 
         Args:
             run_dir: a directory written by :meth:`train`.
             total_steps: a new step budget (default: the run's own).
+            ranks: this process's rank, for a run of several (as many as wrote the checkpoint).
         """
         cfg, state = load_checkpoint(run_dir)
         if total_steps is not None:
             from ampkit.train.config import with_overrides
 
             cfg = with_overrides(cfg, {"total_steps": total_steps})
-        trainer = cls(cfg, run_dir)
+        state = rank_state(state, ranks or Ranks(), f"{run_dir}")
+        trainer = cls(cfg, run_dir, ranks=ranks)
         dims = [trainer.env.obs_dim, trainer.env.action_dim, trainer.env.amp_obs_dim]
         if "dims" in state and state["dims"].tolist() != dims:
             raise ConfigError(
@@ -430,6 +447,12 @@ class Trainer:
             raise ValueError("this trainer has no run directory")
         state = self.state_dict()
         require_finite_state(state, str(self.run_dir / "checkpoint.pt"))  # a non-finite checkpoint is never written
+        if self.sync is not None:  # every rank's own state goes into rank 0's checkpoint
+            shared, local = split_state(state)
+            gathered = self.sync.gather(local, self.ranks)
+            if gathered is None:
+                return self.run_dir / "checkpoint.pt"  # written by rank 0
+            state = {**shared, "ranks": gathered}
         path = save_checkpoint(self.run_dir, self.cfg, state)
         if self.cfg.keep_checkpoints:
             light = {k: v for k, v in state.items() if k in ("policy", "iteration", "steps", "dims")}
@@ -437,50 +460,3 @@ class Trainer:
                 light["discs"] = self.prior.discs.state_dict()
             save_snapshot(self.run_dir, light, self.steps, self.cfg.keep_checkpoints)
         return path
-
-
-@torch.no_grad()
-def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = None) -> dict[str, float]:
-    """Run the deterministic policy; metrics over the episodes that started during the evaluation.
-
-    Returns ``style_distance`` (policy vs reference feature windows), ``task_return`` and
-    ``episode_length`` (means over complete episodes), ``fall_rate`` (the fraction of those that
-    ended by termination, a fall, rather than the time limit), ``task_reward_per_step`` and ``episodes``.
-    """
-    n = env.num_envs
-    num_steps = num_steps or 2 * env.max_episode_length
-    obs = env.reset()
-    fresh = torch.zeros(n, dtype=torch.bool)  # episode began inside the evaluation
-    ep_r, ep_l = torch.zeros(n), torch.zeros(n)
-    returns: list[torch.Tensor] = []
-    lengths: list[torch.Tensor] = []
-    ended_early: list[torch.Tensor] = []
-    amp: list[torch.Tensor] = []
-    safety: dict[str, float] = {}
-    total_r = 0.0
-    for _ in range(num_steps):
-        actions, _, _ = policy.act(obs, deterministic=True)
-        obs, r, dones, extras = env.step(actions)
-        amp.append(extras["amp_obs"])
-        add_safety_terms(safety, extras)
-        total_r += float(r.sum())
-        ep_r += r
-        ep_l += 1
-        done_fresh = dones & fresh
-        returns.append(ep_r[done_fresh])
-        lengths.append(ep_l[done_fresh])
-        ended_early.append((~extras["time_outs"])[done_fresh])
-        fresh |= dones
-        ep_r[dones] = 0.0
-        ep_l[dones] = 0.0
-    feats = torch.cat(amp)
-    ret, ln = torch.cat(returns), torch.cat(lengths)
-    return {
-        "style_distance": style_distance(feats, env.sample_reference_amp_obs(feats.shape[0])),
-        "task_return": float(ret.mean()) if ret.numel() else float("nan"),
-        "episode_length": float(ln.mean()) if ln.numel() else float("nan"),
-        "fall_rate": float(torch.cat(ended_early).float().mean()) if ln.numel() else float("nan"),
-        "task_reward_per_step": total_r / (num_steps * n),
-        "episodes": int(ret.numel()),
-        **{k: v / num_steps for k, v in safety.items()},
-    }
