@@ -1,6 +1,7 @@
 """The independent style classifier and the confusion matrix."""
 
 import torch
+from scipy.spatial import cKDTree
 
 from ampkit.envs.toy_multistyle import ToyMultiStyleEnv
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
@@ -23,7 +24,15 @@ def test_classifier_separates_the_toy_styles_on_held_out_reference_windows():
     recognised = clf.predict(torch.cat([test[s] for s in sorted(test)]))
     m = confusion_matrix(commanded, recognised, 2)
     assert m.diagonal().min() > 0.97
-    # Random motion (uniform velocities) is not confidently one of the styles: it splits.
+    # Random motion (uniform velocities in [-2, 2]^4) goes to the style whose reference windows lie
+    # nearest: the zig-zag (style 0, windows near (0, +-1, 0, -+1)) has two mirror-image modes, the glide
+    # (near (1.5, 0, 1.5, 0)) one, so most of the box is nearer the zig-zag. The expected share is that of
+    # the nearest reference window (standardised features, scipy's k-d tree): 0.80; the MLP gave 0.81
+    # (seeds 0-2: within 0.045 of it).
     noise = torch.rand(2000, 4) * 4 - 2
     share = (clf.predict(noise) == 0).double().mean().item()
-    assert 0.05 < share < 0.95
+    x = torch.cat([train[0], train[1]]).double().numpy()
+    mean, std = x.mean(0), x.std(0, ddof=1)
+    _, nearest = cKDTree((x - mean) / std).query((noise.double().numpy() - mean) / std)
+    expected = float((nearest < len(train[0])).mean())
+    assert abs(expected - 0.80) < 0.03 and abs(share - expected) < 0.05
