@@ -442,7 +442,11 @@ class Trainer:
         return trainer
 
     def save(self) -> Path:
-        """Write the checkpoint (atomically) and a snapshot, keeping the last ``keep_checkpoints`` snapshots."""
+        """Write a snapshot and the checkpoint (atomically), keeping the last ``keep_checkpoints`` snapshots.
+
+        The snapshot goes first: a kill between the two leaves the previous checkpoint, and the
+        resumed run repeats this iteration and rewrites the same snapshot, so no snapshot goes missing.
+        """
         if self.run_dir is None:
             raise ValueError("this trainer has no run directory")
         state = self.state_dict()
@@ -453,10 +457,9 @@ class Trainer:
             if gathered is None:
                 return self.run_dir / "checkpoint.pt"  # written by rank 0
             state = {**shared, "ranks": gathered}
-        path = save_checkpoint(self.run_dir, self.cfg, state)
         if self.cfg.keep_checkpoints:
             light = {k: v for k, v in state.items() if k in ("policy", "iteration", "steps", "dims")}
             if self.prior is not None:
                 light["discs"] = self.prior.discs.state_dict()
             save_snapshot(self.run_dir, light, self.steps, self.cfg.keep_checkpoints)
-        return path
+        return save_checkpoint(self.run_dir, self.cfg, state)
