@@ -5,6 +5,8 @@ import pytest
 from PIL import Image
 
 from ampkit.cli import main
+from ampkit.structured import lifting
+from ampkit.structured.lifting import PoseDemoConfig, run_pose_demo
 
 
 @pytest.mark.slow  # a 1-2 minute training of three lifters; the priors and AMPLoss have their own unit tests
@@ -16,13 +18,32 @@ def test_pose_demo_quick_json_and_plot(tmp_path, capsys):
     for m in out.values():
         assert set(m) >= {"mpjpe", "pa_mpjpe", "accel_error"}
         assert all(math.isfinite(v) and v > 0 for v in m.values())
-        # Metres: errors of a trained lifter are centimetres to decimetres, well below a body size,
-        # PA alignment can only reduce the error.
-        assert 0.01 < m["pa_mpjpe"] <= m["mpjpe"] < 0.6
+        assert m["pa_mpjpe"] <= m["mpjpe"]  # PA alignment can only reduce the error
+    sup, hol, pj = out["supervised"], out["holistic"], out["per_joint"]
+    # Seed 0 measured: per_joint accel error 0.80x the supervised one at 1.00x its PA-MPJPE; the holistic
+    # prior (no feature regulariser) pulls the poses towards the prior clips: PA-MPJPE 2.1x.
+    assert pj["accel_error"] < 0.9 * sup["accel_error"] and pj["pa_mpjpe"] <= 1.05 * sup["pa_mpjpe"]
+    assert hol["pa_mpjpe"] > 1.5 * pj["pa_mpjpe"]
     with Image.open(png) as img:
         assert img.size == (900, 380)
         # Not a blank image: bars and traces were drawn.
         assert len(img.getcolors(maxcolors=100000) or []) > 5
+
+
+#: A budget for the default suite (about 10 s): the pipeline of ``pose-demo`` with a narrower lifter and fewer steps.
+SMALL = {"train_windows": 1024, "prior_windows": 1024, "test_windows": 128, "pretrain_steps": 200,
+         "finetune_steps": 60, "prior_warmup_steps": 20, "width": 64}  # fmt: skip
+
+
+def test_per_joint_prior_smooths_the_lifter_at_the_same_pa_mpjpe(monkeypatch):
+    """The demo's claim (benchmarks/RESULTS.md): per-joint priors lower the acceleration error, PA-MPJPE at most +5%."""
+    monkeypatch.setattr(lifting, "VARIANTS", ("supervised", "per_joint"))  # the holistic prior: the slow test above
+    m = run_pose_demo(PoseDemoConfig(seed=0, **SMALL))["metrics"]
+    sup, pj = m["supervised"], m["per_joint"]
+    # Measured accel error per_joint / supervised: 0.85 (seeds 0-3: 0.84-0.87); PA-MPJPE 0.99 (0.99-1.00).
+    assert pj["accel_error"] < 0.92 * sup["accel_error"]
+    assert pj["pa_mpjpe"] <= 1.05 * sup["pa_mpjpe"]
+    assert sup["pa_mpjpe"] <= sup["mpjpe"] and pj["pa_mpjpe"] <= pj["mpjpe"]
 
 
 def test_pose_demo_bad_threads_is_a_clean_error(capsys):

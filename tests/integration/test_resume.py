@@ -5,6 +5,7 @@ import signal
 import subprocess
 
 import numpy as np
+import pytest
 import torch
 
 from ampkit import cli
@@ -69,21 +70,34 @@ def test_ctrl_c_checkpoints_and_snapshots_are_kept(tmp_path, monkeypatch):
 
 
 def test_humanoid_eval_json_and_record_as_reference(tmp_path, capsys):
+    from independent_metrics import episode_pose_error
+
+    from ampkit.characters import get_character
+    from ampkit.motion.library import MotionLibrary
+
     run = tmp_path / "h"
     args = ["--env", "humanoid-imitate", "--steps", "256", "--num-envs", "8", "--threads", "1", "--run-dir", str(run),
             "--no-progress"]  # fmt: skip
     assert cli.main(["train", *args]) == 0
     capsys.readouterr()
     rec = tmp_path / "rec.npz"
+    # One deterministic episode, from the clip's start: the one --record writes.
     assert cli.main(["eval", str(run), "--json", "--steps", "150", "--num-envs", "4", "--seconds", "1",
-                     "--record", str(rec)]) == 0  # fmt: skip
+                     "--phases", "1", "--rsi", "0", "--record", str(rec)]) == 0  # fmt: skip
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     for k in ("pose_error_dtw", "fall_rate", "task_return", "style_distance", "episode_length"):
         assert isinstance(out[k], float)
-    assert 0.0 < out["pose_error_dtw"] < 1.0 and 0.0 <= out["fall_rate"] <= 1.0
+    assert out["episodes"] == 1 and out["fall_rate"] in (0.0, 1.0) and out["fell_from_clip_start"] == out["fall_rate"]
     clip = load_clip(rec)
     assert clip.num_frames == 31 and clip.character.name == "humanoid" and abs(clip.fps - 30.0) < 1e-9
+    # The eval's pose error, recomputed in numpy from the recorded motion against the walk clip over the
+    # same 31 frame times (heading frames, DTW): the recording is the episode that was evaluated.
+    lib = MotionLibrary(["humanoid3d_walk"])
+    ref = lib.sample(torch.zeros(31, dtype=torch.long), torch.arange(31, dtype=torch.float64) * (1.0 / 30.0))
     with np.load(rec) as z:
         assert z["body_pos"].shape == (31, 15, 3)
+        policy = {k: z[k] for k in ("body_pos", "root_pos", "root_rot")}
+    want = episode_pose_error(policy, ref.as_dict(), get_character("humanoid").heading_offset)
+    assert out["pose_error_dtw"] == pytest.approx(want, rel=1e-9)
     env = make_env("humanoid-imitate", 2, 0, clips=(str(rec),), threads=1)  # a recording serves as reference data
     assert env.sample_reference_amp_obs(3).shape == (3, env.amp_obs_dim)

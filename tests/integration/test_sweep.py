@@ -15,9 +15,12 @@ def test_sweep_extremes_show_the_trade_off(tmp_path, capsys):
     rows = json.loads((out / "sweep.json").read_text())
     assert [r["w_style"] for r in rows] == [0.0, 1.0] and [r["w_task"] for r in rows] == [1.0, 0.0]
     task_only, style_only = rows
-    # All style: most faithful, but the goals are ignored; all task: the reverse.
-    assert style_only["style_distance"] < 0.5 * task_only["style_distance"]
-    assert task_only["task_return"] > 2 * style_only["task_return"]
+    # All style: most faithful, but the goals are ignored; all task: the reverse. Measured (seeds 0-3):
+    # style distance style-only / task-only 0.015, 0.010, 0.003, 0.004; the task-only policy earns the
+    # full task return of 100 (100 steps at the capped reward 1), style-only -20 to 26.
+    assert style_only["style_distance"] < 0.05 * task_only["style_distance"]
+    assert task_only["task_return"] == pytest.approx(100.0, abs=1.0)
+    assert style_only["task_return"] < 0.4 * task_only["task_return"]
     assert (out / "sweep.png").stat().st_size > 10_000 and "| w_style |" in (out / "sweep.md").read_text()
     assert (out / "w0.00" / "checkpoint.pt").is_file() and (out / "w1.00" / "checkpoint.pt").is_file()
     assert "sweep.png" in capsys.readouterr().out
@@ -31,15 +34,35 @@ def test_sweep_rejects_bad_values(tmp_path, capsys, values, msg):
     assert re.search(msg, capsys.readouterr().err)
 
 
-def test_sweep_on_a_robot_reports_pose_error_and_safety_terms(tmp_path):
-    import math
+def test_sweep_on_a_robot_reports_pose_error_and_safety_terms(tmp_path, monkeypatch):
+    from independent_metrics import episode_pose_error
 
+    from ampkit.characters import get_character
+    from ampkit.envs import get_env
+    from ampkit.eval import character_eval
     from ampkit.train.sweep import run_sweep, write_sweep
 
+    episodes = []  # the evaluation's deterministic episodes, kept to recompute its pose error
+    run_episodes = character_eval.run_episodes
+
+    def kept(*args):
+        episodes.extend(out := run_episodes(*args))
+        return out
+
+    monkeypatch.setattr(character_eval, "run_episodes", kept)
     rows = run_sweep("quadruped-robust", [0.45], steps=4096, seed=0, out_dir=tmp_path, progress=False)
     (row,) = rows
-    assert math.isfinite(row["pose_error_dtw"]) and 0.0 < row["pose_error_dtw"] < 2.0  # metres, untrained
-    assert row["safety/torque"] > 0.0 and row["safety/reward"] < 0.0
+    # 2 phases + 2 RSI starts of the one clip, 10 s each: the row's pose error is their mean, recomputed
+    # here from the episodes' body positions by plain numpy (heading frames, DTW).
+    assert len(episodes) == 4 and [len(ep.policy.root_pos) for ep in episodes] == [301] * 4
+    offset = get_character(episodes[0].character).heading_offset
+    errors = [episode_pose_error(ep.policy.as_dict(), ep.reference.as_dict(), offset) for ep in episodes]
+    assert row["pose_error_dtw"] == pytest.approx(sum(errors) / 4, rel=1e-9)
+    # The safety reward is minus the weighted sum of its terms, step by step, so also in the means.
+    w = get_env("quadruped-robust").env_config.safety
+    terms = ("torque", "action_rate", "foot_impact", "stumble", "foot_clearance")
+    assert row["safety/torque"] > 0.0
+    assert row["safety/reward"] == pytest.approx(-sum(getattr(w, k) * row[f"safety/{k}"] for k in terms), rel=1e-5)
     write_sweep(rows, tmp_path)
     head = (tmp_path / "sweep.md").read_text().splitlines()[0]
     assert "pose_error_dtw" in head and "safety/torque" in head and "safety/foot_impact" in head

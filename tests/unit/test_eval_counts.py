@@ -10,7 +10,7 @@ from ampkit.eval import character_eval
 from ampkit.eval.character_eval import EvalConfig, evaluate_character
 from ampkit.eval.episodes import Episode, heading_local_positions, pose_error
 from ampkit.state import BodyState
-from ampkit.train.trainer import evaluate_policy
+from ampkit.train.rollout import evaluate_policy
 
 
 class ScriptedEnv:
