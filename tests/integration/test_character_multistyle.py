@@ -6,10 +6,12 @@ import json
 import numpy as np
 import pytest
 import torch
+from scipy.stats import binomtest, kstest
 
 from ampkit import cli
 from ampkit.adversarial.config import AMPConfig
 from ampkit.adversarial.prior import StylePrior
+from ampkit.characters import get_character
 from ampkit.envs import get_env, make_env
 from ampkit.envs.character_multistyle import CharacterMultiStyleConfig, CharacterMultiStyleEnv, CharacterStyle
 from ampkit.errors import ConfigError
@@ -30,6 +32,22 @@ def clip_mean_speed(name):
     return float((speed * dt).sum() / dt.sum())
 
 
+def lerped_speed_quantiles(name, qs, n=200_000, seed=0):
+    """Quantiles of the root speed at uniform random times of a clip, from its raw frames in numpy.
+
+    Frame velocities are forward differences (the last frame repeats the last one), blended linearly
+    between frames, as a window's newest frame sees them.
+    """
+    c = load_clip(name)
+    dt = np.asarray(c.frame_dt, dtype=np.float64)[: c.num_frames - 1]
+    v = np.diff(np.asarray(c.root_pos, dtype=np.float64), axis=0) / dt[:, None]
+    v = np.concatenate((v, v[-1:]))
+    rng = np.random.default_rng(seed)
+    seg = rng.choice(len(dt), size=n, p=dt / dt.sum())  # uniform in time: segments by their length
+    a = rng.uniform(size=n)[:, None]
+    return np.quantile(np.linalg.norm((1 - a) * v[seg] + a * v[seg + 1], axis=1), qs)
+
+
 def root_speed(windows):
     """``[n]`` newest-frame root speed of ``[n, K * F]`` windows (features 7:10: root velocity, heading frame)."""
     return windows[:, 7:10].norm(dim=-1)
@@ -44,6 +62,8 @@ def test_observation_ends_with_the_one_hot_command_after_the_frame_and_goal():
     torch.testing.assert_close(obs[:, :f], amp_features(env.state, env.spec))  # frame first, then the goal
     speed = env.task.target_speed
     assert torch.equal(obs[:, f + 2], speed) and 0.5 <= float(speed.min()) and float(speed.max()) <= 3.5
+    # drawn uniformly over the task's speed range (0.5, 3.5) m/s (a draw from the default (0.5, 1.5) fails)
+    assert kstest(speed.double().numpy(), "uniform", args=(0.5, 3.0)).pvalue > 0.01
     assert torch.equal(obs[:, -3:], torch.nn.functional.one_hot(env.command.ids, 3).float())
     assert len(torch.unique(env.command.ids)) == 3
     before = env.command.ids.clone()
@@ -64,8 +84,14 @@ def test_reference_windows_of_each_style_come_from_its_own_clips():
     for s, name in ((WALK, "humanoid3d_walk"), (RUN, "humanoid3d_run"), (JUMP, "humanoid3d_jump")):
         assert abs(float(speed[s].mean()) - clip_mean_speed(name)) < 0.03 * clip_mean_speed(name)
     assert abs(float(speed[WALK].mean()) - 0.99) < 0.03 and abs(float(speed[RUN].mean()) - 3.63) < 0.1
-    # Not a mixture: the run's slow tail is faster than the walk's fast tail.
-    assert float(speed[RUN].quantile(0.05)) > 2.5 > 1.3 > float(speed[WALK].quantile(0.95))
+    # Not a mixture: the run's slow tail (5% quantile) and the walk's fast tail (95%) are those of their
+    # own clips, from the raw frames, and the run's slow tail is faster than the walk's fast tail.
+    run_q05, walk_q95 = float(speed[RUN].quantile(0.05)), float(speed[WALK].quantile(0.95))
+    want_run = lerped_speed_quantiles("humanoid3d_run", 0.05)
+    want_walk = lerped_speed_quantiles("humanoid3d_walk", 0.95)
+    # measured: run 2.786 m/s (frames 2.787), walk 1.225 (frames 1.225)
+    assert abs(run_q05 - want_run) < 0.01 * want_run and abs(walk_q95 - want_walk) < 0.01 * want_walk
+    assert run_q05 > 2 * walk_q95
 
 
 def test_data_free_style_has_no_reference_and_zero_style_reward():
@@ -105,7 +131,7 @@ def test_switching_probability_one_redraws_every_step_and_zero_never(p):
     if p == 0.0:
         assert changed == 0
     else:  # redrawn every step, uniformly over 3 styles: it changes with probability 2/3
-        assert total > 800 and abs(changed / total - 2 / 3) < 0.05
+        assert total > 800 and binomtest(changed, total, 2 / 3).pvalue > 0.01
 
 
 def test_resets_start_from_the_commanded_styles_clip():
@@ -116,9 +142,11 @@ def test_resets_start_from_the_commanded_styles_clip():
     # The history is the reference window of that clip at the start time ...
     want = library_windows(env.lib, env.spec, env.clip_ids, env.start_time, 2, env.dt)
     torch.testing.assert_close(env.history.buf, want)
-    # ... and the simulator state moves at that clip's speed (run ~3.6 m/s, walk ~1.0 m/s).
+    # ... and the simulator state moves as that clip does at that time (run ~3.6 m/s, walk ~1.0 m/s).
+    ref = env.lib.sample(env.clip_ids, env.start_time)
+    torch.testing.assert_close(env.state.root_lin_vel.float(), ref.root_lin_vel, atol=1e-4, rtol=0)
     v = env.state.root_lin_vel.norm(dim=-1)
-    assert float(v[s == RUN].mean()) > 3.0 and 0.8 < float(v[s == WALK].mean()) < 1.2
+    assert float(v[s == RUN].mean()) > 3 * float(v[s == WALK].mean())
     env.force_style(RUN)
     env.reset()
     assert torch.equal(env.command.ids, torch.full((256,), RUN)) and torch.equal(env.clip_ids, env.command.ids)
@@ -194,10 +222,12 @@ def test_trainer_smoke_logs_per_style_discriminator_stats(tiny_run):
     assert trainer.iteration == 3 and trainer.prior is not None and trainer.prior.num_styles == 3
     lines = [json.loads(x) for x in (run / "metrics.jsonl").read_text().splitlines()]
     assert len(lines) == 3
+    # One discriminator step per iteration (0.5 updates x 1 epoch x 2 minibatches) on 48 real and 48 policy
+    # windows (96 per rollout / 2 minibatches): each accuracy is a count of windows out of 48.
     for s in range(3):
         for stat in ("acc_real", "acc_fake"):
             vals = [x[f"disc/style{s}/{stat}"] for x in lines if f"disc/style{s}/{stat}" in x]
-            assert vals and all(0.0 <= v <= 1.0 for v in vals)
+            assert len(vals) == 3 and all(abs(48 * v - round(48 * v)) < 1e-6 and 0 <= v <= 1 for v in vals)
     assert all("reward/style" in x and "reward/task" in x for x in lines)
 
 
@@ -208,20 +238,46 @@ def test_reference_classifier_separates_the_humanoid_styles():
     m = confusion_matrix(
         torch.cat([torch.full((1000,), s) for s in test]), torch.cat([clf.predict(w) for w in test.values()]), 3
     )
-    assert float(m.diagonal().min()) > 0.95
+    assert float(m.diagonal().min()) > 0.99  # measured: 1.0, 1.0, 1.0
 
 
-def test_eval_json_reports_the_confusion_and_distance_matrices(tiny_run, capsys):
+def test_eval_json_reports_the_confusion_and_distance_matrices(tiny_run, capsys, monkeypatch):
+    from independent_metrics import episode_pose_error, frechet_distance
+
+    from ampkit.eval import character_eval, multistyle
+
     run, _ = tiny_run
+    episodes, pairs = [], []  # what the evaluation measured, kept to recompute its numbers
+    run_episodes, distance = character_eval.run_episodes, multistyle.style_distance
+
+    def kept_episodes(*args):
+        episodes.extend(out := run_episodes(*args))
+        return out
+
+    def kept_distance(w, ref):
+        pairs.append((w, ref))
+        return distance(w, ref)
+
+    monkeypatch.setattr(character_eval, "run_episodes", kept_episodes)
+    monkeypatch.setattr(multistyle, "style_distance", kept_distance)
     capsys.readouterr()
     assert cli.main(["eval", str(run), "--json", "--num-envs", "4", "--steps", "10", "--seconds", "0.5"]) == 0
     out = json.loads(capsys.readouterr().out)
     m = torch.tensor(out["style_confusion"], dtype=torch.float64)
     assert m.shape == (3, 3) and torch.allclose(m.sum(-1), torch.ones(3, dtype=torch.float64))
+    assert out["style_names"] == ["walk", "run", "jump"]
+    assert out["style_accuracy"] == pytest.approx(float(m.diagonal().mean()), abs=1e-12)  # every style has data
+    # Row i, column j: command i's windows against style j's reference, by the FID formula with scipy.
     dist = out["style_distance_matrix"]
-    assert len(dist) == 3 and all(len(row) == 3 and all(d > 0 for d in row) for row in dist)
-    assert out["style_names"] == ["walk", "run", "jump"] and 0.0 <= out["style_accuracy"] <= 1.0
-    assert out["pose_error_dtw"] > 0
+    assert len(pairs) == 9 and [len(row) for row in dist] == [3, 3, 3]
+    for k, (w, ref) in enumerate(pairs):
+        assert dist[k // 3][k % 3] == pytest.approx(frechet_distance(w, ref), rel=1e-6)
+    # The pose error: the mean over the 24 deterministic episodes (3 clips x (4 phases + 4 RSI), 16 frames
+    # each) of each one's DTW pose error, recomputed in numpy.
+    assert len(episodes) == 24 and all(len(ep.policy.root_pos) == 16 for ep in episodes)
+    offset = get_character(episodes[0].character).heading_offset
+    errors = [episode_pose_error(ep.policy.as_dict(), ep.reference.as_dict(), offset) for ep in episodes]
+    assert out["pose_error_dtw"] == pytest.approx(float(np.mean(errors)), rel=1e-9)
 
 
 def test_env_class_is_used_for_overridden_builds():
@@ -241,5 +297,11 @@ def test_trainer_on_the_quadruped_trains_only_the_walk_discriminator():
     torch.testing.assert_close(
         st.rewards.reshape(-1)[free], t.cfg.amp.w_task * st.task_rewards.reshape(-1)[free], rtol=1e-6, atol=1e-7
     )
+    # while the walk style also earns w_style * its discriminator's reward, 2 (-log(max(1 - sigmoid(d), 1e-4)))
+    # (the recipe's "gail" kind, scale 2) from the discriminator after this iteration's update, as rewarded
     walk = st.rewards.reshape(-1)[~free] - t.cfg.amp.w_task * st.task_rewards.reshape(-1)[~free]
-    assert float(walk.mean()) > 0.05  # while the walk style also earns w_style * its discriminator's reward
+    with torch.no_grad():
+        d = t.prior.disc(0)(st.amp_obs.reshape(-1, st.amp_obs.shape[-1])[~free]).double()
+    want = 2.0 * -torch.log(torch.clamp(1.0 - torch.sigmoid(d), min=1e-4))
+    assert (t.cfg.amp.reward_kind, t.cfg.amp.reward_scale) == ("gail", 2.0)
+    torch.testing.assert_close(walk.double(), t.cfg.amp.w_style * want, rtol=1e-5, atol=1e-6)

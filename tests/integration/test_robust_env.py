@@ -1,8 +1,9 @@
 """quadruped-robust: the robustness recipe (randomisation, safety, curriculum, style weight) wired end to end."""
 
-import math
-
+import numpy as np
+import pytest
 import torch
+from scipy.stats import kstest
 
 from ampkit.envs import get_env, make_env
 from ampkit.train.recipes import make_config
@@ -22,13 +23,42 @@ def test_quadruped_robust_trains_and_logs_safety_and_curriculum():
     cfg = make_config("quadruped-robust", num_envs=8, rollout_steps=8, threads=1,
                       **{"ppo.actor_hidden": (32,), "ppo.critic_hidden": (32,), "amp.hidden": (32,)})  # fmt: skip
     env = make_env("quadruped-robust", 8, 0, threads=1)
+    steps = []  # (actions, dones, extras) of every env step the trainer takes
+    step = env.step
+
+    def recorded(actions):
+        out = step(actions)
+        steps.append((actions.detach().clone(), out[2].clone(), {k: v for k, v in out[3].items() if "safety" in k}))
+        return out
+
+    env.step = recorded
     trainer = Trainer(cfg, env=env)
     stats = [trainer.iterate() for _ in range(2)][-1]
     assert stats["curriculum/level"] == 0.0  # 16 steps cannot pass a 150-step episode threshold
     assert (stats["curriculum/low"], stats["curriculum/high"]) == (0.1, 0.3)
-    for term in ("torque", "action_rate", "foot_impact", "stumble", "foot_clearance"):
-        assert math.isfinite(stats[f"safety/{term}"]) and stats[f"safety/{term}"] >= 0.0
-    assert stats["safety/torque"] > 0.0 and stats["safety/reward"] < 0.0
-    # the randomised frictions of the 8 envs differ and lie in the configured range
+    assert len(steps) == 16
+    terms = ("torque", "action_rate", "foot_impact", "stumble", "foot_clearance")
+    # Each logged term is the mean over the iteration's 8 steps of the step's mean over the envs ...
+    for term in (*terms, "reward"):
+        want = sum(float(x[f"safety/{term}"]) for _, _, x in steps[8:]) / 8
+        assert stats[f"safety/{term}"] == pytest.approx(want, rel=1e-6), term
+    # ... the safety reward is minus the terms' weighted sum (weights of the recipe) ...
+    w = get_env("quadruped-robust").env_config.safety
+    assert stats["safety/reward"] == pytest.approx(-sum(getattr(w, k) * stats[f"safety/{k}"] for k in terms), rel=1e-5)
+    assert stats["safety/torque"] > 0.0
+    # ... and the action rate, recomputed from the actions: sum of squared changes of the clipped action
+    # from the step before, which is 0 at the start and after a reset.
+    clip = get_env("quadruped-robust").env_config.action_clip
+    prev, rates = torch.zeros(8, env.action_dim), []
+    for a, dones, _ in steps:
+        a = a.clamp(-clip, clip)
+        rates.append(float((a - prev).square().sum(-1).mean()))
+        prev = torch.where(dones[:, None], torch.zeros_like(a), a)
+    assert stats["safety/action_rate"] == pytest.approx(sum(rates[8:]) / 8, rel=1e-5)
+    # the randomised frictions of the 8 envs differ, lie in the configured range, look uniform over it
+    # and are what the simulator uses, on every geom
     fr = env.rand.friction
     assert fr.min() >= 0.5 and fr.max() <= 1.25 and torch.unique(fr).numel() == 8
+    assert kstest(fr.double().numpy(), "uniform", args=(0.5, 0.75)).pvalue > 0.01
+    sim_fr = env.sim.batch.expanded("geom_friction")[:, :, 0]
+    np.testing.assert_allclose(sim_fr, np.broadcast_to(fr.double().numpy()[:, None], sim_fr.shape), rtol=1e-6)

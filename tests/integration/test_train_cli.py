@@ -15,7 +15,11 @@ from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
 
 
-def test_train_then_eval_json(tmp_path, capsys):
+def test_train_then_eval_json(tmp_path, capsys, monkeypatch):
+    from independent_metrics import frechet_distance
+
+    from ampkit.train import rollout
+
     run = tmp_path / "run"
     args = ["--env", "toy-style", "--steps", "4096", "--run-dir", str(run), "--seed", "1", "--no-progress"]
     rc = cli.main(["train", *args])
@@ -26,8 +30,8 @@ def test_train_then_eval_json(tmp_path, capsys):
     assert "learning_curves.png" in files  # issue 6: the learning-curve PNG is written at the end of training
     from PIL import Image
 
-    with Image.open(run / "learning_curves.png") as im:
-        assert im.size[0] >= 600 and im.size[1] >= 300
+    with Image.open(run / "learning_curves.png") as im:  # two 6-inch panel columns, 3.2-inch rows, 100 dpi
+        assert im.size[0] == 1200 and im.size[1] % 320 == 0 and im.size[1] >= 640
     assert any(p.name.startswith("events.out.tfevents") for p in (run / "tb").iterdir())
     cfg, state = load_checkpoint(run)  # weights_only=True
     assert cfg.env == "toy-style" and cfg.seed == 1 and cfg.total_steps == 4096
@@ -37,11 +41,27 @@ def test_train_then_eval_json(tmp_path, capsys):
         assert key in lines[-1]
     # the batch style distance every style_distance_every (10) iterations, from the first: 2 iterations here
     assert [("train/style_distance" in x) for x in lines] == [True, False]
+    pairs = []  # the windows the eval's style distance compares, kept to recompute it
+    distance = rollout.style_distance
+
+    def kept(policy, reference, *args, **kwargs):
+        pairs.append((policy, reference))
+        return distance(policy, reference, *args, **kwargs)
+
+    monkeypatch.setattr(rollout, "style_distance", kept)
     capsys.readouterr()
     assert cli.main(["eval", str(run), "--json", "--num-envs", "8"]) == 0
     out = json.loads(capsys.readouterr().out)  # exactly one JSON object on stdout
-    assert out["style_distance"] > 0 and out["episode_length"] > 0 and "task_return" in out
-    assert out["steps_trained"] == 4096
+    # 8 envs x 2 episode lengths (200 steps) of policy windows against as many reference windows, by scipy
+    ((pol, ref),) = pairs
+    assert pol.shape == ref.shape == (1600, 4)
+    assert out["style_distance"] == pytest.approx(frechet_distance(pol, ref), rel=1e-9)
+    # Episodes run to the 100-step time limit unless they terminate (stray 6 m from the goal) earlier. None
+    # terminates (measured): each env's first episode (its clock starts staggered) ends by step 100 and is
+    # left out, the next one, counted, 100 steps later, by step 200: 8 episodes of 100 steps.
+    assert out["episode_length"] <= 100 and (out["episode_length"] == 100) == (out["fall_rate"] == 0)
+    assert (out["fall_rate"], out["episode_length"], out["episodes"]) == (0.0, 100.0, 8)
+    assert "task_return" in out and out["steps_trained"] == 4096
 
 
 def test_eval_json_from_the_installed_command(tmp_path):

@@ -39,9 +39,11 @@ def test_each_command_produces_motion_closest_to_its_own_reference(trained):
         w, ret = rollout_under_command(trained.policy, s)
         dist[s] = (style_distance(w, ref[0]), style_distance(w, ref[1]))
         print(f"\ncommand {s}: distance to style 0 / 1 = {dist[s][0]:.1f} / {dist[s][1]:.1f}, task return {ret:.1f}")
-        assert ret > 60.0  # the task (max 100) is still solved under both commands
-    assert dist[0][0] < 0.5 * dist[0][1]
-    assert dist[1][1] < 0.5 * dist[1][0]
+        assert ret > 99.0  # the task is still solved under both commands: measured 100.0, its maximum
+    # measured (seed 0): command 0 at 9.3 from style 0 against 1616 from style 1 (0.006x); command 1 at
+    # 38.3 from style 1 against 778 from style 0 (0.049x)
+    assert dist[0][0] < 0.05 * dist[0][1]
+    assert dist[1][1] < 0.25 * dist[1][0]
 
 
 def test_an_independent_classifier_recognises_the_commanded_style(trained):
@@ -54,7 +56,9 @@ def test_an_independent_classifier_recognises_the_commanded_style(trained):
         recognised.append(clf.predict(w))
     m = confusion_matrix(torch.cat(commanded), torch.cat(recognised), 2)
     print(f"\nconfusion matrix (rows: commanded, columns: recognised)\n{m}")
-    assert m[0, 0] > 0.8 and m[1, 1] > 0.8
+    # fractions of the 50 steps x 64 envs of windows per command
+    assert torch.allclose(m * 3200, (m * 3200).round(), rtol=0, atol=1e-6)
+    assert m[0, 0] > 0.95 and m[1, 1] > 0.9  # measured 0.989, 0.953
 
 
 def test_multi_style_state_round_trips(trained):
@@ -73,8 +77,10 @@ def test_multi_style_metrics_agree_with_the_learned_styles(trained):
     env = ToyMultiStyleEnv(64, 5, ToyMultiStyleConfig())
     m = multi_style_metrics(trained.policy, env, steps=60)
     d = m["style_distance_matrix"]
-    assert d[0][0] < d[0][1] and d[1][1] < d[1][0]
-    assert m["style_accuracy"] > 0.8 and len(m["style_confusion"]) == 2
+    assert d[0][0] < 0.05 * d[0][1] and d[1][1] < 0.25 * d[1][0]  # measured 0.007x and 0.047x
+    conf = torch.tensor(m["style_confusion"], dtype=torch.float64)
+    assert conf.shape == (2, 2) and m["style_accuracy"] == pytest.approx(float(conf.diagonal().mean()), abs=1e-12)
+    assert m["style_accuracy"] > 0.93  # measured 0.969
     assert env.command.forced is None  # commands are free again afterwards
 
 
@@ -88,6 +94,9 @@ def test_eval_cli_reports_the_confusion_matrix(tmp_path, capsys):
     capsys.readouterr()
     assert main(["eval", str(run), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    conf = torch.tensor(out["style_confusion"])
+    conf = torch.tensor(out["style_confusion"], dtype=torch.float64)
     assert conf.shape == (2, 2) and torch.allclose(conf.sum(-1), torch.ones(2, dtype=conf.dtype))
-    assert len(out["style_distance_matrix"]) == 2 and 0.0 <= out["style_accuracy"] <= 1.0
+    # fractions of the 100 steps x 64 envs of windows per command
+    assert torch.allclose(conf * 6400, (conf * 6400).round(), rtol=0, atol=1e-6)
+    assert out["style_accuracy"] == pytest.approx(float(conf.diagonal().mean()), abs=1e-12)
+    assert len(out["style_distance_matrix"]) == 2 and all(len(row) == 2 for row in out["style_distance_matrix"])
