@@ -132,3 +132,29 @@ def test_every_style_mixes_round_b_f_replayed_windows_into_b_negatives(monkeypat
         assert f.shape[0] == 10 and (f[:7] == 5).all() and (f[7:] == -1).all()
     assert len(seen) == 2 * num_styles
     assert all(len(b) == 60 // num_styles for b in prior.replays.values())
+
+
+def test_statistics_are_means_over_the_steps_taken_when_some_are_skipped(monkeypatch):
+    """A step with a NaN loss is skipped and counted; the logged means are over the other steps only."""
+    import ampkit.adversarial.prior as prior_mod
+
+    returned: list[dict[str, float]] = []
+    real_objective = prior_mod.discriminator_objective
+
+    def every_other_nan(disc, real, fake, *a, **k):
+        loss, stats = real_objective(disc, real, fake, *a, **k)
+        if len(returned) % 2:
+            returned.append({})
+            return loss * float("nan"), stats
+        returned.append(stats)
+        return loss, stats
+
+    monkeypatch.setattr(prior_mod, "discriminator_objective", every_other_nan)
+    prior = prior_of(2, [True], hidden=(4,))
+    g = torch.Generator().manual_seed(0)
+    out = prior.update(lambda n: {0: torch.randn(n, 2, generator=g) + 2}, torch.randn(40, 2, generator=g),
+                       torch.zeros(40, dtype=torch.long), steps=4, batch_size=8, generator=g)  # fmt: skip
+    taken = [s for s in returned if s]
+    assert out["disc/skipped_steps"] == 2.0 and len(taken) == 2
+    for k in taken[0]:
+        assert out[k] == pytest.approx((taken[0][k] + taken[1][k]) / 2, rel=1e-12), k

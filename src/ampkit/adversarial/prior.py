@@ -107,7 +107,7 @@ class StylePrior:
                 process that has no windows of a style others have contributes zero gradients.
 
         Returns:
-            Means over the steps of the objective's statistics (:meth:`_key` names), and
+            Means over the steps taken of the objective's statistics (:meth:`_key` names), and
             ``disc/skipped_steps``: steps not taken because the loss or a gradient was not finite
             (:func:`ampkit.nn.guarded_step`; present only when some were).
         """
@@ -123,6 +123,8 @@ class StylePrior:
             present = {s: bool(counts[i] > 0) for i, s in enumerate(self.styles)}
         sums: dict[str, float] = {}
         skipped: dict[str, float] = {}
+        taken: dict[int, int] = {}  # steps taken per style: the means are over those
+        style_of: dict[str, int] = {}
         for _ in range(steps):
             real = sample_real(batch_size)
             for s in self.styles:
@@ -145,12 +147,14 @@ class StylePrior:
                     key = self._key(s, "disc/skipped_steps")
                     skipped[key] = skipped.get(key, 0.0) + 1.0
                     continue
+                taken[s] = taken.get(s, 0) + 1
                 for k, v in stats.items():
                     key = self._key(s, k)
                     sums[key] = sums.get(key, 0.0) + v
+                    style_of[key] = s
         for s in self.styles:
             self.replays[str(s)].add(pools[s])
-        return {**{k: v / steps for k, v in sums.items()}, **skipped}
+        return {**{k: v / taken[style_of[k]] for k, v in sums.items()}, **skipped}
 
     @torch.no_grad()
     def reward(self, amp_obs: torch.Tensor, style_ids: torch.Tensor) -> torch.Tensor:
