@@ -31,6 +31,10 @@ COMMANDS: dict[str, str] = {
 }
 
 
+#: The arguments of the command being run (``train --nproc`` passes them on to its ranks).
+current_argv: list[str] = []
+
+
 def _resolve(target: str) -> Callable[..., Any]:
     module, _, name = target.partition(":")
     return getattr(importlib.import_module(module), name)  # type: ignore[no-any-return]
@@ -49,6 +53,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import tyro
 
     args = list(sys.argv[1:] if argv is None else argv)
+    current_argv[:] = args
     for n in (2, 1):
         key = " ".join(args[:n])
         if len(args) >= n and key in COMMANDS:

@@ -93,6 +93,16 @@ def export_onnx(run_dir: str | Path, path: str | Path, opset: int = 17) -> dict[
     return info
 
 
+def onnx_opsets() -> tuple[int, int]:
+    """The ONNX opsets that torch's TorchScript exporter writes: ``(lowest, highest)``."""
+    try:
+        from torch.onnx import _constants
+
+        return int(_constants.ONNX_MIN_OPSET), int(_constants.ONNX_TORCHSCRIPT_EXPORTER_MAX_OPSET)
+    except (ImportError, AttributeError):  # a torch that moved them: torch's own error then says what is wrong
+        return 1, 10**6
+
+
 def export(
     run_dir: Annotated[Path, tyro.conf.Positional],
     output: Annotated[Path, tyro.conf.arg(aliases=["-o"])] = Path("policy.onnx"),
@@ -105,6 +115,12 @@ def export(
         output: the .onnx file to write (input "obs" [batch, obs_dim], output "action" [batch, action_dim]).
         opset: ONNX opset version.
     """
+    from ampkit.motion.commands import check_output
+
+    low, high = onnx_opsets()
+    if not low <= opset <= high:
+        raise ConfigError(f"--opset {opset}: torch {torch.__version__} exports ONNX opsets {low} to {high}")
+    check_output(output, "-o/--output")
     info = export_onnx(run_dir, output, opset)
     print(f"wrote {output}: obs [batch, {info['obs_dim']}] -> action [batch, {info['action_dim']}] ({info['env']})")
     return 0

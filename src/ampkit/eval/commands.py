@@ -9,6 +9,26 @@ import tyro
 
 from ampkit.errors import ConfigError
 
+#: Largest frame side a render accepts (8K is 7680 x 4320): bigger buffers exhaust memory, not the eye.
+MAX_RENDER_SIZE = 8192
+#: Longest rollout ``ampkit render`` runs and draws (an hour of video).
+MAX_RENDER_SECONDS = 3600.0
+
+
+def check_render_args(width: int, height: int, output: Path) -> None:
+    """ConfigError naming --width/--height past :data:`MAX_RENDER_SIZE` or -o that no video can be written to.
+
+    Checked before the work (RenderConfig checks the rest of the size), not after the rollout and the drawing.
+    """
+    from ampkit.eval.render import VIDEO_SUFFIXES
+    from ampkit.motion.commands import check_output
+
+    if max(width, height) > MAX_RENDER_SIZE:
+        raise ConfigError(f"--width {width} --height {height}: each must be at most {MAX_RENDER_SIZE} pixels")
+    if output.suffix.lower() not in VIDEO_SUFFIXES:
+        raise ConfigError(f"-o {output}: unsupported video type {output.suffix!r}; use one of {VIDEO_SUFFIXES}")
+    check_output(output, "-o/--output")
+
 
 def motion_render(
     clip: Annotated[str, tyro.conf.Positional],
@@ -34,21 +54,24 @@ def motion_render(
         num_png: how many leading frames to save as PNGs (with --png-dir).
         progress: show the progress bar.
     """
-    import numpy as np
     import torch
 
     from ampkit.eval.render import RenderConfig, render_video
     from ampkit.motion.clip import load_clip
+    from ampkit.motion.commands import check_output, frame_count
     from ampkit.motion.library import MotionLibrary
 
     if not fps > 0:
         raise ConfigError(f"--fps must be > 0, got {fps}")
     if seconds is not None and not seconds > 0:
         raise ConfigError(f"--seconds must be > 0, got {seconds}")
+    check_render_args(width, height, output)
     cfg = RenderConfig(width=width, height=height)
+    if png_dir is not None:
+        check_output(png_dir, "--png-dir", "dir")
     c = load_clip(clip)
     duration = c.duration if seconds is None else seconds
-    n = int(np.floor(duration * fps + 0.01)) + 1  # the slack keeps the end frame of whole-frame durations
+    n = frame_count(duration, fps, f"the video of {c.name}", least=1)
     lib = MotionLibrary([c], dtype=torch.float64)
     states = lib.sample(torch.zeros(n, dtype=torch.long), torch.arange(n, dtype=torch.float64) / fps)
     count = render_video(c.character, states, output, fps=fps, config=cfg, png_dir=png_dir,
@@ -85,8 +108,9 @@ def render(
     from ampkit.eval.render import RenderConfig, render_video
     from ampkit.train.rollout import rollout_states
 
-    if not seconds > 0:
-        raise ConfigError(f"--seconds must be > 0, got {seconds}")
+    if not 0 < seconds <= MAX_RENDER_SECONDS:
+        raise ConfigError(f"--seconds must be > 0 and at most {MAX_RENDER_SECONDS:g} (an hour), got {seconds}")
+    check_render_args(width, height, output)
     cfg = RenderConfig(width=width, height=height, layout=layout, anchor=anchor)  # validated before the rollout
     ep = rollout_states(run_dir, seconds)
     fps = ep.fps
@@ -107,7 +131,16 @@ def plot(
         run_dir: a directory written by `ampkit train`.
         output: the PNG to write (default RUN_DIR/learning_curves.png).
     """
-    from ampkit.eval.plots import plot_learning_curves
+    from matplotlib.backend_bases import FigureCanvasBase
 
+    from ampkit.eval.plots import plot_learning_curves
+    from ampkit.motion.commands import check_output
+
+    if output is not None:
+        check_output(output, "-o/--output")
+        kinds = FigureCanvasBase.get_supported_filetypes()
+        if output.suffix and output.suffix[1:].lower() not in kinds:
+            raise ConfigError(f"-o {output}: matplotlib cannot write {output.suffix!r} files; use .png (or one of "
+                              f"{', '.join('.' + k for k in sorted(kinds))})")  # fmt: skip
     print(f"wrote {plot_learning_curves(run_dir, output)}")
     return 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 import warnings
 from pathlib import Path
@@ -12,10 +13,55 @@ import numpy as np
 import torch
 import tyro
 
-from ampkit.errors import ConfigError
-from ampkit.motion.clip import MotionClip, load_clip, shipped_clips
+from ampkit.errors import ConfigError, MotionDataError
+from ampkit.motion.clip import MotionClip, check_clip, load_clip, shipped_clips
 from ampkit.motion.formats.npz import save_npz
 from ampkit.motion.library import MotionLibrary
+
+#: Most frames a command samples (export, import, render): 9.3 hours at 30 fps, about 3 GB while exporting.
+MAX_FRAMES = 1_000_000
+
+
+def check_output(path: Path, option: str, kind: Literal["file", "dir"] = "file") -> None:
+    """ConfigError naming ``option`` unless ``path`` can be written as a file (or made a directory) there.
+
+    Checked before the work, so that a bad path fails at once instead of after it (and not as a raw OSError).
+    """
+    try:
+        if kind == "file" and path.is_dir():
+            raise ConfigError(f"{option} {path}: is a directory; give a file name in it")
+        if kind == "dir" and path.exists() and not path.is_dir():
+            raise ConfigError(f"{option} {path}: is a file; give a directory (it is created if missing)")
+        above = path.parent if kind == "file" else path
+        for p in (above, *above.parents):  # the nearest existing folder above must be a folder
+            if p.exists():
+                if not p.is_dir():
+                    raise ConfigError(f"{option} {path}: {p} is a file, not a directory")
+                break
+    except OSError as e:  # a name the OS cannot even look up (too long, a loop of links)
+        raise ConfigError(f"{option} {path}: {e.strerror or e}") from None
+
+
+def frame_count(seconds: float, fps: float, what: str, least: int = 2) -> int:
+    """Frames at times ``k / fps`` from 0 to ``seconds`` (a hundredth of a frame of slack keeps the end frame).
+
+    Raises:
+        ConfigError: fewer than ``least`` or more than :data:`MAX_FRAMES` frames, naming ``what`` and ``--fps``.
+    """
+    n = seconds * fps
+    if not n < MAX_FRAMES:  # inf and NaN too
+        raise ConfigError(
+            f"--fps {fps:g}: {what} lasts {seconds:.6g} s, {n:.3g} frames at that rate; at most {MAX_FRAMES:,} "
+            "(lower --fps)"
+        )
+    count = int(math.floor(n + 0.01)) + 1
+    if count < least:
+        fix = f"raise --fps to at least {(least - 1) / seconds:.3g}" if seconds > 0 else "it has a single frame"
+        raise ConfigError(
+            f"--fps {fps:g}: {what} lasts {seconds:.6g} s, {count} frame(s) at that rate; it needs at least "
+            f"{least} ({fix})"
+        )
+    return count
 
 
 def motion_list() -> None:
@@ -68,9 +114,8 @@ def motion_info(
 
 def export_arrays(clip: MotionClip, fps: float) -> dict[str, np.ndarray]:
     """Sample ``clip`` through the library at times ``k / fps`` from 0 to its duration."""
+    n = frame_count(clip.duration, fps, f"clip {clip.name}")
     lib = MotionLibrary([clip], dtype=torch.float64)
-    # A hundredth of a frame of slack keeps the end frame of clips whose duration is a whole number of frames.
-    n = int(np.floor(clip.duration * fps + 0.01)) + 1
     times = torch.arange(n, dtype=torch.float64) / fps
     s = lib.sample(torch.zeros(n, dtype=torch.long), times)
     skel = lib.skeleton
@@ -109,6 +154,9 @@ def motion_export(
     kind = fmt or ("bvh" if output.suffix.lower() == ".bvh" else "npz")
     if kind == "npz" and (scale is not None or up is not None):
         raise ConfigError("--scale and --up apply to --format bvh only; an .npz is always z-up metres")
+    if scale is not None and not (scale > 0 and math.isfinite(scale)):
+        raise ConfigError(f"--scale must be a finite number > 0 of metres per file unit, got {scale}")
+    check_output(output, "-o/--output")
     c = load_clip(clip)
     arrays = export_arrays(c, fps)
     if kind == "bvh":
@@ -125,6 +173,15 @@ def motion_export(
             scale=0.01 if scale is None else scale,
             source=str(output),
         )
+        from ampkit.motion.formats.bvh import MAX_ABS_VALUE
+
+        lengths = [m.frames, *(j.offset for j in m.joints), *(e.offset for e in m.end_sites)]
+        big = float(max(np.abs(a).max() for a in lengths))
+        if not big <= MAX_ABS_VALUE:
+            raise ConfigError(
+                f"--scale {0.01 if scale is None else scale:g}: the file would hold lengths of {big:.3g} file units, "
+                f"beyond the BVH reader's +-{MAX_ABS_VALUE:g}; pass a larger --scale (metres per file unit)"
+            )
         write_bvh(output, m)
         print(
             f"wrote {output}: {m.num_frames} frames at {fps:g} fps, {len(m.joints)} bones, {up or 'y'}-up, "
@@ -165,7 +222,11 @@ def motion_import(
         raise ConfigError(f"--character {character!r} is unknown; known: {sorted(CHARACTERS)}")
     if not fps > 0:
         raise ConfigError(f"--fps must be > 0, got {fps}")
+    if not (scale > 0 and math.isfinite(scale)):
+        raise ConfigError(f"--scale must be a finite number > 0 of metres per file unit, got {scale}")
+    check_output(output, "-o/--output")
     m = read_bvh(file)
+    frame_count((m.num_frames - 1) * m.frame_time, fps, f"{file} ({m.num_frames} frames of {m.frame_time:g} s)")
     if character is None:
         fits = [c for c in CHARACTERS.values() if set(m.joint_names) <= set(c.skeleton().body_names)]
         character = fits[0].name if fits else "humanoid"
@@ -176,6 +237,10 @@ def motion_import(
         finally:
             for w in caught:
                 print(f"warning: {w.message}", file=sys.stderr)
+    try:
+        check_clip(clip)
+    except MotionDataError as e:
+        raise MotionDataError(f"{e}; or check --scale {scale:g} and --up {up}") from None
     arrays = export_arrays(clip, fps)
     save_npz(output, **arrays)
     print(

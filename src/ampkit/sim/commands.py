@@ -33,6 +33,13 @@ def sim_mjcf(
         raise ConfigError(str(e.args[0])) from None
     if not sim_hz > 0:
         raise ConfigError(f"--sim-hz must be > 0, got {sim_hz}")
+    if out is not None:  # checked before the compile (ampkit.motion.commands.check_output is a layer above)
+        try:
+            bad = out.is_dir() or any(p.exists() and not p.is_dir() for p in out.parents)
+        except OSError as e:  # a name too long to look up
+            raise ConfigError(f"--out {out}: {e.strerror or e}") from None
+        if bad:
+            raise ConfigError(f"--out {out}: is a directory, or lies under a file; give a file name")
     cfg = MJCFConfig(timestep=1.0 / sim_hz, ball_actuator=ball_actuator)
     model = load_model(spec, cfg)
     text = build_mjcf(spec, cfg, root_height=float(model.qpos0[2]))

@@ -100,9 +100,14 @@ def pose_demo(
         threads: torch CPU threads.
     """
     from ampkit.errors import ConfigError
+    from ampkit.motion.commands import check_output
+    from ampkit.train.commands import check_seed, check_threads
 
     if threads < 1:
         raise ConfigError(f"--threads must be >= 1, got {threads}")
+    check_threads(threads)
+    check_seed(seed)
+    check_output(plot, "--plot")
     torch.set_num_threads(threads)
     torch.set_flush_denormal(True)
     cfg = PoseDemoConfig(seed=seed, **(QUICK if quick else {}))  # type: ignore[arg-type]

@@ -4,16 +4,77 @@ from __future__ import annotations
 
 import json
 import math
+import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, TypeVar
 
 import torch
 import tyro
 
 from ampkit.envs import get_env, list_envs
 from ampkit.envs.vec_env import StyledEnv
-from ampkit.train.config import TrainConfig, parse_set
+from ampkit.errors import ConfigError
+from ampkit.train.config import TrainConfig, parse_set, resolved
 from ampkit.train.recipes import make_config
+
+#: Seeds are whole numbers in [0, MAX_SEED] (numpy's range; torch takes them, and derived seeds stay in 64 bits).
+MAX_SEED = 2**32 - 1
+#: Most torch threads a command sets: more only exhaust the machine's thread and memory limits.
+MAX_THREADS = max(256, os.cpu_count() or 1)
+#: Most environments stepped together (train, eval): past it the buffers alone outgrow a machine's memory.
+MAX_NUM_ENVS = 65_536
+
+_T = TypeVar("_T")
+
+
+def check_seed(seed: int, option: str = "--seed") -> None:
+    """ConfigError naming ``option`` unless ``seed`` is a whole number in [0, MAX_SEED]."""
+    if not 0 <= seed <= MAX_SEED:
+        raise ConfigError(f"{option} {seed}: a seed must be a whole number from 0 to {MAX_SEED}")
+
+
+def check_threads(threads: int, option: str = "--threads") -> None:
+    """ConfigError naming ``option`` unless ``threads`` is in [1, MAX_THREADS]."""
+    if not 1 <= threads <= MAX_THREADS:
+        raise ConfigError(
+            f"{option} {threads}: must be from 1 to {MAX_THREADS} torch threads (this machine has "
+            f"{os.cpu_count()} cores)"
+        )
+
+
+def check_num_envs(num_envs: int, option: str = "--num-envs") -> None:
+    """ConfigError naming ``option`` unless ``num_envs`` is in [1, MAX_NUM_ENVS]."""
+    if not 1 <= num_envs <= MAX_NUM_ENVS:
+        raise ConfigError(f"{option} {num_envs}: must be from 1 to {MAX_NUM_ENVS:,} environments")
+
+
+#: torch's words for a size that it cannot allocate, or not even represent in 64 bits.
+_TOO_BIG = ("can't allocate memory", "Storage size calculation overflowed", "Overflow when unpacking")
+
+
+def within_memory(build: Callable[[], _T], sizes: str) -> _T:
+    """``build()``; an allocation that the machine refuses, or whose size overflows: a ConfigError naming ``sizes``."""
+    try:
+        return build()
+    except (MemoryError, RuntimeError, TypeError, ValueError) as e:
+        if not isinstance(e, MemoryError) and not any(w in str(e) for w in _TOO_BIG):
+            raise
+        why = f"{type(e).__name__}: {str(e).splitlines()[0][:100]}" if str(e) else type(e).__name__
+        raise ConfigError(f"not enough memory for {sizes}; lower them ({why})") from None
+
+
+def check_int64(cfg: Any, name: str = "") -> None:
+    """ConfigError naming the first whole-number field of config ``cfg`` (nested too) that 64 bits cannot hold."""
+    import dataclasses
+
+    for f in dataclasses.fields(cfg):
+        v, field = getattr(cfg, f.name), f"{name}{f.name}"
+        if dataclasses.is_dataclass(v):
+            check_int64(v, f"{field}.")
+        for x in v if isinstance(v, tuple) else (v,):
+            if isinstance(x, int) and not -(2**63) <= x < 2**63:
+                raise ConfigError(f"{field}: {x} does not fit in a 64-bit integer; use a smaller value")
 
 
 def train(
@@ -29,8 +90,12 @@ def train(
     task_only: bool = False,
     set_: Annotated[tuple[str, ...], tyro.conf.arg(name="set"), tyro.conf.UseAppendAction] = (),
     progress: bool = True,
+    nproc: int = 1,
 ) -> int:
     """Train a policy with AMP (default: the humanoid imitating humanoid3d_walk), with checkpoints and logs.
+
+    Under `torchrun --nproc-per-node K -m ampkit train ...` it trains on K ranks (each with
+    num_envs environments; rank 0 logs and writes); --nproc K starts that torchrun itself.
 
     Args:
         env: registered environment (see `ampkit envs`).
@@ -47,15 +112,19 @@ def train(
         set_: any training-config field as FIELD=VALUE, repeatable, e.g. --set amp.w_style=0.3 --set
             ppo.gamma=0.95 (tuples as 512,256); applied last, validated by the field's own check.
         progress: show the progress bar.
+        nproc: trainer processes on this machine (torch.distributed ranks, gloo on CPU), started through torchrun.
     """
+    from ampkit.motion.commands import check_output
+    from ampkit.train import distributed
     from ampkit.train.trainer import Trainer
 
+    if nproc != 1:
+        return launch_ranks(nproc)
+    ranks = distributed.init()
     if resume is not None:
         if set_:
-            from ampkit.errors import ConfigError
-
             raise ConfigError(f"--set {' '.join(set_)}: a resumed run keeps its own config (--resume {resume})")
-        trainer = Trainer.resume(resume, total_steps=steps)
+        trainer = Trainer.resume(resume, total_steps=steps, ranks=ranks)
         out = resume
         env = trainer.cfg.env
     else:
@@ -67,13 +136,33 @@ def train(
         if clip:
             extra["clips"] = tuple(clip)
         extra.update(parse_set(TrainConfig, set_))
+        env, seed = extra.pop("env", env), extra.pop("seed", seed)  # --set env / seed: make_config's own arguments
         cfg = make_config(env, steps, seed, preset, **extra)
+        keys = set_keys(set_)
+        check_seed(cfg.seed, "--set seed" if "seed" in keys else "--seed")
+        check_threads(cfg.threads, "--set threads" if "threads" in keys else "--threads")
+        check_num_envs(cfg.num_envs, "--set num_envs" if "num_envs" in keys else "--num-envs")
+        check_int64(resolved(cfg))
         out = run_dir if run_dir is not None else Path("runs") / env
-        trainer = Trainer(cfg, out)
-    if trainer.masked_features:
+        check_output(out, "--run-dir", "dir")
+        sizes = (
+            f"num_envs={cfg.num_envs} x rollout_steps={cfg.rollout_steps} with networks ppo.actor_hidden="
+            f"{cfg.ppo.actor_hidden}, ppo.critic_hidden={cfg.ppo.critic_hidden} and amp.hidden={cfg.amp.hidden}"
+        ) + (f" and --set {' '.join(set_)}" if set_ else "")
+        trainer = within_memory(lambda: Trainer(cfg, out, ranks=ranks), sizes)
+    if trainer.masked_features and ranks.main:
         n = trainer.masked_features
         print(f"discriminator: {n} features that the reference never varies are left out (amp.mask_constant_features)")
-    stats = trainer.train(progress=progress)
+    try:
+        stats = trainer.train(progress=progress and ranks.main)
+    except torch.distributed.DistError as e:  # another rank died or hung: say so, and how to go on
+        raise ConfigError(
+            f"rank {ranks.rank} of {ranks.world} lost the other ranks ({type(e).__name__}: "
+            f"{str(e).splitlines()[0][:160]}); the last checkpoint in {out} is intact: continue with "
+            f"torchrun --nproc-per-node {ranks.world} -m ampkit train --resume {out}"
+        ) from None
+    if not ranks.main:
+        return 0
     line = f"trained {trainer.steps} steps on {env}: style distance {stats.get('eval/style_distance', math.nan):.3f}"
     if "episode/length" in stats:
         line += f", episode length {stats['episode/length']:.0f}"
@@ -81,6 +170,44 @@ def train(
         line += f", DTW pose error {stats['eval/pose_error_dtw']:.3f} m"
     print(f"{line}; checkpoint in {out} (resume with --resume {out})")
     return 0
+
+
+#: Most ranks ``--nproc`` starts on one machine.
+MAX_NPROC = 256
+
+
+def launch_ranks(nproc: int) -> int:
+    """Run this same ``ampkit train`` command line (without --nproc) on ``nproc`` ranks through torchrun."""
+    import subprocess
+    import sys
+
+    if not 1 <= nproc <= MAX_NPROC:
+        raise ConfigError(f"--nproc {nproc}: must be from 1 to {MAX_NPROC} processes")
+    if "WORLD_SIZE" in os.environ:
+        raise ConfigError("--nproc: already running under torchrun; give the ranks to torchrun (--nproc-per-node)")
+    from ampkit import cli
+
+    args, skip = [], False
+    for a in cli.current_argv or sys.argv[1:]:
+        if skip:
+            skip = False
+        elif a == "--nproc":
+            skip = True
+        elif not a.startswith("--nproc="):
+            args.append(a)
+    argv = [sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc-per-node={nproc}",
+            "-m", "ampkit", *args]  # fmt: skip
+    print(f"starting {nproc} ranks: {' '.join(argv)}", flush=True)
+    return subprocess.call(argv)
+
+
+#: Longest deterministic evaluation episode (``ampkit eval --seconds``), an hour.
+EVAL_MAX_SECONDS = 3600.0
+
+
+def set_keys(items: tuple[str, ...]) -> set[str]:
+    """The field names of ``--set FIELD=VALUE`` items."""
+    return {item.partition("=")[0].strip() for item in items}
 
 
 def eval(
@@ -116,16 +243,33 @@ def eval(
         classifier: also fit the held-out policy-vs-reference classifier (its AUC; a few seconds).
         record: write the episode from the first clip's start to this .npz (ampkit's clip format).
     """
-    from ampkit.errors import ConfigError
     from ampkit.eval.character_eval import EvalConfig
-    from ampkit.train.rollout import load_run_policy
+    from ampkit.motion.commands import check_output
+    from ampkit.train.rollout import character_config, load_run_policy, num_clips
     from ampkit.train.trainer import evaluate_policy, make_eval_env
 
+    if steps is not None and steps < 1:
+        raise ConfigError(f"--steps {steps}: must be at least 1 control step (leave it out for two episode lengths)")
+    if num_envs is not None:
+        check_num_envs(num_envs)
+    check_seed(seed)
+    if not 0 < seconds <= EVAL_MAX_SECONDS:
+        raise ConfigError(f"--seconds {seconds}: must be > 0 and at most {EVAL_MAX_SECONDS:g}")
+    if phases < 0 or rsi < 0 or phases + rsi < 1:
+        raise ConfigError(f"--phases {phases} --rsi {rsi}: both must be >= 0, with at least one episode per clip")
+    if record is not None:
+        check_output(record, "--record")
     cfg, policy, state = load_run_policy(run_dir)
     torch.set_num_threads(cfg.threads)
     character = get_env(cfg.env).is_character
     if record is not None and not character:
         raise ConfigError(f"--record: run env {cfg.env!r} is not a character environment; nothing to record")
+    if character:
+        hz = character_config(cfg).control_hz
+        if round(seconds * hz) < 3:  # motion metrics (jerk) need 4 frames
+            raise ConfigError(f"--seconds {seconds}: an episode needs at least 3 control steps ({3 / hz:.3g} s at "
+                              f"{hz:g} Hz)")  # fmt: skip
+        check_num_envs(num_clips(cfg) * (phases + rsi), f"--phases {phases} --rsi {rsi} (x {num_clips(cfg)} clips)")
     env = make_eval_env(cfg, num_envs or (16 if character else 64), seed)
     result: dict[str, Any] = {"env": cfg.env, "steps_trained": int(state["steps"]), "amp": cfg.amp.enabled}
     result.update(evaluate_policy(policy, env, steps))

@@ -104,6 +104,17 @@ def sweep_style_weight(
         raise ConfigError(f"--values {values!r}: expected comma-separated numbers, e.g. 0.1,0.5,0.9") from None
     if not ws:
         raise ConfigError("--values is empty: give at least one style weight, e.g. 0.5")
+    bad = [w for w in ws if not 0.0 <= w <= 1.0]
+    if bad:  # before any run trains, not after the good weights before it
+        raise ConfigError(f"--values: style weight {bad[0]} must lie in [0, 1] (w_task = 1 - w_style)")
+    if not 0 <= seed <= 2**32 - 1:  # ampkit.train.commands.MAX_SEED (a layer above this module)
+        raise ConfigError(f"--seed {seed}: a seed must be a whole number from 0 to {2**32 - 1}")
+    try:
+        blocked = any(p.exists() and not p.is_dir() for p in (out, *out.parents))
+    except OSError as e:  # a name too long to look up
+        raise ConfigError(f"-o/--out {out}: {e.strerror or e}") from None
+    if blocked:
+        raise ConfigError(f"-o/--out {out}: a file stands in its path; give a directory (created if missing)")
     rows = run_sweep(env, ws, steps, seed, out, progress)
     plot = write_sweep(rows, out)
     print((out / "sweep.md").read_text())

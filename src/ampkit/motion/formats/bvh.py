@@ -20,6 +20,7 @@ them, angles in degrees. The conventions are the de-facto ones (Blender's, Motio
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +35,13 @@ CHANNELS = {f"{a}{k}".lower(): f"{a}{k}" for k in ("position", "rotation") for a
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
 #: Deepest accepted nesting of joints (the reader recurses once per level).
 MAX_DEPTH = 200
+#: Largest magnitude of an OFFSET or channel value (file units or degrees); like the clip readers'
+#: bound, no capture comes near it, and it keeps the file's own forward kinematics finite.
+MAX_ABS_VALUE = 1e6
+#: Accepted ``Frame Time`` range in seconds: the clip readers' (1 MHz to one frame per 11.6 days).
+MIN_FRAME_TIME, MAX_FRAME_TIME = 1e-6, 1e6
+#: A count (``Frames``, ``CHANNELS``): ASCII digits only (``str.isdigit`` also takes '²', which ``int`` refuses).
+_COUNT = re.compile(r"[0-9]{1,9}")
 
 
 @dataclass(frozen=True)
@@ -268,6 +276,8 @@ class _Tokens:
             raise self.error(f"{what} needs {n} numbers, got {' '.join(vals)!r}", line) from None
         if not np.isfinite(arr).all():
             raise self.error(f"{what} is not finite ({' '.join(vals)})", line)
+        if (np.abs(arr) > MAX_ABS_VALUE).any():
+            raise self.error(f"{what} ({' '.join(vals)}) is beyond +-{MAX_ABS_VALUE:g} file units", line)
         return arr
 
 
@@ -288,8 +298,8 @@ def _parse_joint(tk: _Tokens, parent: int, joints: list[BVHJoint], ends: list[BV
     ch_line = tk.line
     tk.expect("CHANNELS", f"CHANNELS of joint {name!r}")
     count = tk.take(f"the channel count of joint {name!r}")
-    if not count.isdigit():
-        raise tk.error(f"CHANNELS of joint {name!r}: the count must be a whole number, got {count!r}", ch_line)
+    if not _COUNT.fullmatch(count):
+        raise tk.error(f"CHANNELS of joint {name!r}: the count must be a whole number, got {count!r:.40}", ch_line)
     channels: list[str] = []
     for _ in range(int(count)):
         tok = tk.peek()
@@ -325,7 +335,7 @@ def _parse_joint(tk: _Tokens, parent: int, joints: list[BVHJoint], ends: list[BV
 
 def parse_bvh(text: str, source: str = "<string>") -> BVHMotion:
     """Parse the text of a BVH file (see :func:`read_bvh`)."""
-    lines = text.splitlines()
+    lines = text.removeprefix("\ufeff").splitlines()  # a byte-order mark, as Windows editors write
     motion_at = next((n for n, ln in enumerate(lines) if ln.split()[:1] == ["MOTION"]), None)
     if motion_at is None:
         raise MotionDataError(f"{source}: no MOTION section (a BVH file is a HIERARCHY, then MOTION and its frames)")
@@ -339,9 +349,11 @@ def parse_bvh(text: str, source: str = "<string>") -> BVHMotion:
     if tk.peek() is not None:
         raise tk.error(f"unexpected {tk.peek()!r} after the root joint's block (one ROOT per file is supported)")
     body = [(n + 1, ln.split()) for n, ln in enumerate(lines) if n > motion_at and ln.strip()]
-    if not body or body[0][1][0].lower() != "frames:" or len(body[0][1]) != 2 or not body[0][1][1].isdigit():
+    if not body or body[0][1][0].lower() != "frames:" or len(body[0][1]) != 2 or not _COUNT.fullmatch(body[0][1][1]):
         ln, toks = body[0] if body else (motion_at + 1, ["end of file"])
-        raise MotionDataError(f"{source}: line {ln}: expected 'Frames: <count>' after MOTION, got {' '.join(toks)!r}")
+        raise MotionDataError(
+            f"{source}: line {ln}: expected 'Frames: <count>' after MOTION, got {' '.join(toks)!r:.80}"
+        )
     n_frames, frames_line = int(body[0][1][1]), body[0][0]
     head = body[1][1] if len(body) > 1 else []
     if len(body) < 2 or [t.lower() for t in head[:2]] != ["frame", "time:"] or len(head) != 3:
@@ -354,8 +366,11 @@ def parse_bvh(text: str, source: str = "<string>") -> BVHMotion:
         frame_time = float(head[2])
     except ValueError:
         frame_time = float("nan")
-    if not (np.isfinite(frame_time) and frame_time > 0):
-        raise MotionDataError(f"{source}: line {body[1][0]}: field 'Frame Time' is {head[2]!r}; it must be > 0 seconds")
+    if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:  # NaN fails too
+        raise MotionDataError(
+            f"{source}: line {body[1][0]}: field 'Frame Time' is {head[2]!r}; it must be > 0 seconds, "
+            f"from {MIN_FRAME_TIME:g} to {MAX_FRAME_TIME:g}"
+        )
     frames = _parse_frames(body[2:], n_frames, joints, source, frames_line)
     return BVHMotion(tuple(joints), tuple(ends), _snap(frame_time, head[2]), frames, source)
 
@@ -408,12 +423,13 @@ def _parse_frames(
                     raise MotionDataError(
                         f"{source}: line {ln}, frame {k}: {motion.channel_label(col)} is not a number ({t!r})"
                     ) from None
-        raise
-    bad = np.argwhere(~np.isfinite(data))
+        raise MotionDataError(f"{source}: line {rows[0][0]}: the frames are not numbers") from None
+    bad = np.argwhere(~np.isfinite(data) | (np.abs(data) > MAX_ABS_VALUE))
     if len(bad):
         k, col = (int(x) for x in bad[0])
+        what = "is not finite" if not np.isfinite(data[k, col]) else f"is beyond +-{MAX_ABS_VALUE:g}"
         raise MotionDataError(
-            f"{source}: line {rows[k][0]}, frame {k}: {motion.channel_label(col)} is not finite ({rows[k][1][col]})"
+            f"{source}: line {rows[k][0]}, frame {k}: {motion.channel_label(col)} {what} ({rows[k][1][col]:.40})"
         )
     return data
 
@@ -424,14 +440,16 @@ def read_bvh(path: str | Path) -> BVHMotion:
     Raises:
         MotionDataError: a missing file, a malformed hierarchy (unknown channel names, a wrong
             channel count, a block cut short), a missing ``Frames`` or ``Frame Time``, a
-            truncated MOTION block, a frame with the wrong number of values, or a value that is
-            not a finite number. The message names the file, the line (and frame) and the field.
+            truncated MOTION block, a frame with the wrong number of values, a value that is not a
+            finite number within +-:data:`MAX_ABS_VALUE`, or a ``Frame Time`` outside
+            [:data:`MIN_FRAME_TIME`, :data:`MAX_FRAME_TIME`]. The message names the file, the line
+            (and frame) and the field.
     """
     path = Path(path)
     if not path.is_file():
         raise MotionDataError(f"{path}: BVH file not found")
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")  # not the locale's: BVH files are ASCII
     except UnicodeDecodeError as e:
         raise MotionDataError(f"{path}: not a text file ({e}); a BVH file is text") from e
     return parse_bvh(text, str(path))
