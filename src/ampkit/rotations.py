@@ -341,3 +341,55 @@ def quat_angular_velocity(q0: Array, q1: Array, dt: Array | float, local: bool =
     dq = quat_mul(quat_conj(q0), q1) if local else quat_mul(q1, quat_conj(q0))
     dt_t = torch.as_tensor(dt, dtype=q0.dtype)
     return quat_to_exp_map(dq) / (dt_t[..., None] if dt_t.ndim else dt_t)
+
+
+#: Axis index of each Euler-angle letter.
+_EULER_AXIS = {"X": 0, "Y": 1, "Z": 2}
+
+
+def euler_to_quat(angles: np.ndarray, order: str) -> np.ndarray:
+    """Quaternions of intrinsic Euler angles, composed in ``order``.
+
+    Args:
+        angles: ``[..., n]`` angles in radians, one per axis of ``order``.
+        order: ``n`` axis letters (``"ZXY"``; any subset and order, ``""`` for none).
+
+    Returns:
+        ``[..., 4]`` (w, x, y, z) of ``R_order[0](a_0) R_order[1](a_1) ...``.
+    """
+    angles = np.asarray(angles, dtype=np.float64)
+    q = np.zeros((*angles.shape[:-1], 4))
+    q[..., 0] = 1.0
+    for k, axis in enumerate(order):
+        half = 0.5 * angles[..., k]
+        step = np.zeros_like(q)
+        step[..., 0] = np.cos(half)
+        step[..., 1 + _EULER_AXIS[axis]] = np.sin(half)
+        q = quat_mul(q, step)
+    return q
+
+
+def quat_to_euler(q: np.ndarray, order: str) -> np.ndarray:
+    """Intrinsic Euler angles of quaternions, the inverse of :func:`euler_to_quat` for 3 distinct axes.
+
+    The middle angle lies in ``[-pi/2, pi/2]``, the others in ``(-pi, pi]``. At gimbal lock
+    (middle angle at +-90 degrees) the last angle is set to 0.
+
+    Args:
+        q: ``[..., 4]`` unit quaternions.
+        order: a permutation of ``"XYZ"``.
+
+    Returns:
+        ``[..., 3]`` angles in radians.
+    """
+    if sorted(order) != ["X", "Y", "Z"]:
+        raise ValueError(f"order must be a permutation of XYZ, got {order!r}")
+    i, j, k = (_EULER_AXIS[a] for a in order)
+    e = 1.0 if (j - i) % 3 == 1 else -1.0  # +1 for the cyclic orders XYZ, YZX, ZXY
+    m = quat_to_matrix(quat_normalize(np.asarray(q, dtype=np.float64)))
+    cos_b = np.hypot(m[..., i, i], m[..., i, j])
+    b = np.arctan2(e * m[..., i, k], cos_b)
+    locked = cos_b < 1e-9
+    a = np.where(locked, np.arctan2(e * m[..., k, j], m[..., j, j]), np.arctan2(-e * m[..., j, k], m[..., k, k]))
+    c = np.where(locked, 0.0, np.arctan2(-e * m[..., i, j], m[..., i, i]))
+    return np.stack((a, b, c), axis=-1)

@@ -14,6 +14,7 @@ from ampkit import rotations as R
 from ampkit.errors import MotionDataError
 from ampkit.motion.formats import bvh
 from ampkit.motion.skeleton_map import resample
+from ampkit.rotations import euler_to_quat, quat_to_euler
 
 ORDERS = ["".join(p) for p in itertools.permutations("XYZ")]
 RNG = np.random.default_rng(0)
@@ -96,18 +97,18 @@ def test_every_rotation_order_against_scipy(tmp_path, order):
     assert same_rotation(bvh.local_rotations(m)[:, 0], wxyz(ref))
     # The writer's decomposition is scipy's (middle angle in [-90, 90]) and inverts the reader's.
     q = wxyz(ref)
-    np.testing.assert_allclose(bvh.quat_to_euler(q, order), ref.as_euler(order), atol=1e-9)
-    assert same_rotation(bvh.euler_to_quat(bvh.quat_to_euler(q, order), order), q)
+    np.testing.assert_allclose(quat_to_euler(q, order), ref.as_euler(order), atol=1e-9)
+    assert same_rotation(euler_to_quat(quat_to_euler(q, order), order), q)
 
 
 @pytest.mark.parametrize("order", ORDERS)
 def test_euler_round_trip_at_gimbal_lock(order):
     angles = np.array([[30.0, 90.0, 0.0], [-120.0, -90.0, 45.0], [10.0, 89.9999, 20.0], [0, 0, 0], [180, 0, 180]])
-    q = bvh.euler_to_quat(np.deg2rad(angles), order)
+    q = euler_to_quat(np.deg2rad(angles), order)
     assert same_rotation(q, wxyz(Rotation.from_euler(order, angles, degrees=True)))
-    back = bvh.quat_to_euler(q, order)
+    back = quat_to_euler(q, order)
     assert np.abs(back[:, 1]).max() <= np.pi / 2 + 1e-12
-    assert same_rotation(bvh.euler_to_quat(back, order), q, tol=1e-9)
+    assert same_rotation(euler_to_quat(back, order), q, tol=1e-9)
 
 
 def test_chain_positions_against_scipy_for_mixed_orders(tmp_path):

@@ -133,7 +133,7 @@ def clip_to_bvh(
         else:
             offset = R.quat_rotate(a[skel.parents[b]], skel.local_pos[b]) / scale
             channels = rot_ch
-        cols.append(np.rad2deg(bvh.quat_to_euler(local[:, b], order)))
+        cols.append(np.rad2deg(R.quat_to_euler(local[:, b], order)))
         joints.append(bvh.BVHJoint(skel.body_names[b], index.get(skel.parents[b], -1) if b else -1, offset, channels))
     sites = []
     for b, leaf in ends:
