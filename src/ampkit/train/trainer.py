@@ -273,12 +273,12 @@ class Trainer:
         c = cur.cfg
         if stats is not None and c.metric in stats:
             cur.update(stats[c.metric])
-        if stats is not None and self.sync is not None:  # rank 0's statistics decide for every rank
-            cur.load_state_dict(self.sync.broadcast(cur.state_dict()))
         elif stats is not None and not c.metric.startswith("episode/"):
             raise ConfigError(
                 f"curriculum.metric {c.metric!r} is not a training statistic; choose from {sorted(stats)}"
             )
+        if stats is not None and self.sync is not None:  # rank 0's statistics decide for every rank
+            cur.load_state_dict(self.sync.broadcast(cur.state_dict()))
         if not isinstance(self.env, CurriculumEnv):
             raise ConfigError(f"curriculum: env {self.cfg.env!r} has no ranges to widen (use a character environment)")
         r = cur.range
