@@ -12,6 +12,11 @@ $(STAMP): pyproject.toml
 	@$(BIN)/python -c "import torch, sys; sys.exit(torch.__version__.split('+')[0] != '2.13.0')" 2>/dev/null \
 		|| $(BIN)/pip install --disable-pip-version-check -q "torch==2.13.0"
 	$(BIN)/pip install --disable-pip-version-check -q -e ".[dev]"
+	@# motion_imitation's Laikago clips (dog_trot, ...): its source archive, read in place (no C++ build, no copy
+	@# in the repo). Optional: without the registry the install goes on and ampkit reports the clips missing.
+	@test -n "$$AMPKIT_MOTION_IMITATION" || test -s $(VENV)/share/ampkit/motion_imitation-0.0.6.tar.gz \
+		|| $(BIN)/pip download --disable-pip-version-check -q --no-deps --no-binary :all: -d $(VENV)/share/ampkit \
+			"motion-imitation==0.0.6" || echo "warning: motion-imitation==0.0.6 not downloaded; its dog clips are missing"
 	@touch $(STAMP)
 
 setup: $(STAMP)

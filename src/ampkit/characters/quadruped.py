@@ -26,7 +26,8 @@ LAIKAGO = CharacterSpec(
     # (and is the order pybullet's own laikago example passes to resetBasePositionAndOrientation).
     clip_quat_order="xyzw",
     clip_joints=LAIKAGO_CLIP_JOINTS,
-    # pybullet's laikago example: urdf_angle = direction * clip_angle + offset.
+    # pybullet's laikago example: urdf_angle = direction * clip_angle + offset. (motion_imitation's dog
+    # clips store URDF angles as they are: ampkit.motion.formats.dog_json reads them without these.)
     clip_hinge_sign=(-1.0, 1.0, 1.0, 1.0, 1.0, 1.0, -1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
     clip_hinge_offset=(0.0, -0.7, 0.7) * 4,
     # The chassis frame is y-up and faces +z with its right side on -x.

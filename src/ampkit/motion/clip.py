@@ -134,13 +134,20 @@ def resolve_clip(name_or_path: str | Path) -> Path:
     clips = shipped_clips()
     if str(name_or_path) in clips:
         return clips[str(name_or_path)]
+    from ampkit.motion.formats.dog_json import CLIP_NAMES
+
     raise MotionDataError(
-        f"{name_or_path}: no such file, and not a shipped clip name (shipped: {', '.join(sorted(clips))})"
+        f"{name_or_path}: no such file, and not a shipped clip name (shipped: {', '.join(sorted(clips))}; "
+        f"from motion_imitation: {', '.join(CLIP_NAMES)})"
     )
 
 
 def load_clip(name_or_path: str | Path, character: str | CharacterSpec | None = None) -> MotionClip:
     """Load a clip from a shipped name, a DeepMimic ``.txt``/``.json`` or an ampkit ``.npz``.
+
+    Shipped names are pybullet's clips (:func:`shipped_clips`) and motion_imitation's Laikago clips
+    (``dog_trot`` ...: :data:`ampkit.motion.formats.dog_json.CLIP_NAMES`, read from its source archive);
+    an existing file of the same name wins.
 
     Args:
         name_or_path: clip name or file path.
@@ -150,12 +157,15 @@ def load_clip(name_or_path: str | Path, character: str | CharacterSpec | None = 
         MotionDataError: the file is missing or malformed (the message names file, frame, field).
         ConfigError: ``character`` names no registered character.
     """
-    from ampkit.motion.formats import deepmimic, npz
+    from ampkit.motion.formats import deepmimic, dog_json, npz
 
-    path = resolve_clip(name_or_path)
+    dog = isinstance(name_or_path, str) and name_or_path in dog_json.CLIP_NAMES and not is_file(Path(name_or_path))
+    path = None if dog else resolve_clip(name_or_path)
     if isinstance(character, str) and character not in CHARACTERS:
         raise ConfigError(f"{name_or_path}: character {character!r} is unknown; pass one of {sorted(CHARACTERS)}")
     spec = get_character(character) if isinstance(character, str) else character
+    if path is None:
+        return dog_json.load_dog_clip(str(name_or_path), spec)
     if path.suffix == ".npz":
         return npz.load_npz(path, spec)
     return deepmimic.load_deepmimic(path, spec)

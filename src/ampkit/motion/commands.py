@@ -65,17 +65,22 @@ def frame_count(seconds: float, fps: float, what: str, least: int = 2) -> int:
 
 
 def motion_list() -> None:
-    """List the shipped clips: name, frames, duration, loop mode."""
+    """List the shipped clips (pybullet's and motion_imitation's): name, frames, duration, loop mode."""
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title="shipped clips (pybullet_data)")
+    from ampkit.motion.formats import dog_json
+
+    dogs, why_not = dog_json.available_clips()
+    table = Table(title="shipped clips (pybullet_data" + (", motion_imitation)" if dogs else ")"))
     for col in ("name", "character", "frames", "duration s", "loop"):
         table.add_column(col, justify="right" if col in ("frames", "duration s") else "left")
-    for name in shipped_clips():
+    for name in [*shipped_clips(), *dogs]:
         c = load_clip(name)
         table.add_row(name, c.character.name, str(c.num_frames), f"{c.duration:.3f}", "wrap" if c.loop else "none")
     Console().print(table)
+    if why_not:
+        print(f"not listed: {', '.join(dog_json.CLIP_NAMES)}: {why_not}")
 
 
 def clip_info(clip: MotionClip) -> dict[str, object]:
@@ -101,7 +106,7 @@ def motion_info(
     """Show a clip's frames, fps, duration, loop mode, DoF and joint names.
 
     Args:
-        clip: a shipped clip's name (e.g. humanoid3d_walk) or a path (.txt or .npz).
+        clip: a shipped clip's name (e.g. humanoid3d_walk, dog_trot) or a path (.txt or .npz).
         json_out: print one JSON object instead of text.
     """
     info = clip_info(load_clip(clip))
