@@ -18,3 +18,18 @@ def _one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(1)
+
+
+def registered_env_params(exclude: tuple[str, ...] = ()) -> list:
+    """Every registered environment as a pytest param; those needing motion_imitation's dog clips skip without them."""
+    from ampkit.envs import list_envs
+    from ampkit.motion.formats import dog_json
+
+    names, why = dog_json.available_clips()
+    out = []
+    for e in list_envs():
+        if e.name in exclude:
+            continue
+        needs = [c for c in getattr(e.env_config, "clips", ()) if c in dog_json.CLIP_NAMES and c not in names]
+        out.append(pytest.param(e.name, marks=pytest.mark.skipif(bool(needs), reason=why)))
+    return out

@@ -61,9 +61,12 @@ def test_observation_ends_with_the_one_hot_command_after_the_frame_and_goal():
     assert obs.shape == (32, f + 6)
     torch.testing.assert_close(obs[:, :f], amp_features(env.state, env.spec))  # frame first, then the goal
     speed = env.task.target_speed
-    assert torch.equal(obs[:, f + 2], speed) and 0.5 <= float(speed.min()) and float(speed.max()) <= 3.5
-    # drawn uniformly over the task's speed range (0.5, 3.5) m/s (a draw from the default (0.5, 1.5) fails)
-    assert kstest(speed.double().numpy(), "uniform", args=(0.5, 3.0)).pvalue > 0.01
+    assert torch.equal(obs[:, f + 2], speed)
+    # drawn uniformly over each commanded style's own range: walk (0.5, 1.5), run (2.5, 4.5), jump (0.3, 1.0)
+    lo_hi = torch.tensor([[0.5, 1.5], [2.5, 4.5], [0.3, 1.0]], dtype=torch.float64)[env.command.ids]
+    u = (speed.double() - lo_hi[:, 0]) / (lo_hi[:, 1] - lo_hi[:, 0])
+    assert float(u.min()) >= 0.0 and float(u.max()) <= 1.0
+    assert kstest(u.numpy(), "uniform").pvalue > 0.01  # a draw from the shared (0.5, 3.5) fails both checks
     assert torch.equal(obs[:, -3:], torch.nn.functional.one_hot(env.command.ids, 3).float())
     assert len(torch.unique(env.command.ids)) == 3
     before = env.command.ids.clone()
@@ -305,3 +308,41 @@ def test_trainer_on_the_quadruped_trains_only_the_walk_discriminator():
     want = 2.0 * -torch.log(torch.clamp(1.0 - torch.sigmoid(d), min=1e-4))
     assert (t.cfg.amp.reward_kind, t.cfg.amp.reward_scale) == ("gail", 2.0)
     torch.testing.assert_close(walk.double(), t.cfg.amp.w_style * want, rtol=1e-5, atol=1e-6)
+
+
+def test_a_switch_redraws_the_target_speed_from_the_new_styles_range_at_once():
+    env = make_env("humanoid-multistyle", 64, 3, threads=1)
+    f = amp_feature_dim(env.spec)
+    env.reset()
+    ranges = torch.tensor([[0.5, 1.5], [2.5, 4.5], [0.3, 1.0]])
+    switches = 0
+    for _ in range(60):
+        before = env.command.ids.clone()
+        obs, _, dones, _ = env.step(torch.zeros(64, env.action_dim))
+        switched = (env.command.ids != before) & ~dones
+        switches += int(switched.sum())
+        speed, r = env.task.target_speed, ranges[env.command.ids]
+        assert bool(((speed >= r[:, 0]) & (speed <= r[:, 1])).all())  # every env, switched or not, after resets
+        assert torch.equal(obs[:, f + 2], speed)  # the observation already holds the new speed
+    assert switches >= 5  # switch_prob 0.005 over 64 x 60 steps: about 13 expected, 2/3 to another style
+
+
+def test_quadruped_gaits_command_pace_trot_and_a_data_free_style():
+    from ampkit.motion.formats import dog_json
+
+    names, why = dog_json.available_clips()
+    if "dog_pace" not in names:
+        pytest.skip(why)
+    env = make_env("quadruped-gaits", 48, 1, threads=1)
+    assert env.style_names == ("pace", "trot", "free") and env.has_data == (True, True, False)
+    assert env.lib.clip_names == ["dog_pace", "dog_trot"]
+    ref = env.sample_reference_amp_obs_styles(2000)
+    assert sorted(ref) == [0, 1]  # no reference windows for the data-free style
+    # the trot's reference windows move faster than the pace's (1.76 against 1.09 m/s net, clip frames)
+    assert float(root_speed(ref[1]).mean()) > 1.3 * float(root_speed(ref[0]).mean())
+    env.reset()
+    speed, ids = env.task.target_speed, env.command.ids
+    r = torch.tensor([[0.8, 1.4], [1.4, 2.1], [0.3, 1.0]])[ids]
+    assert bool(((speed >= r[:, 0]) & (speed <= r[:, 1])).all()) and len(torch.unique(ids)) == 3
+    obs, _, _, extras = env.step(torch.zeros(48, env.action_dim))
+    assert torch.equal(extras["style_ids"], ids) and bool(torch.isfinite(obs).all())

@@ -3,9 +3,9 @@
 import pytest
 import torch
 
-from ampkit.envs import list_envs
 from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
+from conftest import registered_env_params
 
 SMALL = {"num_envs": 4, "rollout_steps": 8, "ppo.minibatches": 2, "ppo.epochs": 1, "threads": 1,
          "ppo.actor_hidden": (16,), "ppo.critic_hidden": (16,), "amp.hidden": (16,), "amp.replay_capacity": 128,
@@ -21,7 +21,7 @@ def _tensors(t: Trainer) -> list[torch.Tensor]:
 
 
 # toy-style is covered by test_resume.py::test_resume_equals_uninterrupted_toy (longer, with snapshots)
-@pytest.mark.parametrize("env", [e.name for e in list_envs() if e.name != "toy-style"])
+@pytest.mark.parametrize("env", registered_env_params(exclude=("toy-style",)))
 def test_resume_is_exact_for_every_registered_env(tmp_path, env):
     # toy episodes last up to 100 steps: 64-step rollouts make episodes end (and style commands redraw)
     # before the interruption, so state that only changes at resets is covered too

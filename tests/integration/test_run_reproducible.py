@@ -6,19 +6,19 @@ import json
 import pytest
 
 import ampkit.envs.registry as registry
-from ampkit.envs import list_envs
 from ampkit.train.checkpoint import load_checkpoint
 from ampkit.train.config import TrainConfig, from_dict, resolved, to_dict
 from ampkit.train.recipes import make_config
 from ampkit.train.rollout import character_config
 from ampkit.train.trainer import Trainer, make_eval_env
+from conftest import registered_env_params
 
 SMALL = {"num_envs": 4, "rollout_steps": 4, "ppo.minibatches": 2, "ppo.epochs": 1, "threads": 1,
          "ppo.actor_hidden": (16,), "ppo.critic_hidden": (16,), "amp.hidden": (16,), "amp.replay_capacity": 64,
          "keep_checkpoints": 0, "eval_every": 0, "total_steps": 32}  # fmt: skip
 
 
-@pytest.mark.parametrize("env", [e.name for e in list_envs()])
+@pytest.mark.parametrize("env", registered_env_params())
 def test_every_registered_env_config_round_trips_through_json(env):
     cfg = resolved(make_config(env))
     back = from_dict(TrainConfig, json.loads(json.dumps(to_dict(cfg))))

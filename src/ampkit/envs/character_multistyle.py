@@ -41,10 +41,15 @@ class CharacterStyle:
     early_termination: bool | None = None
     """End the episode when a non-foot body touches the ground while on this style's clips. None: on,
     unless a clip's name contains roll, getup or crawl. Must stay None for a data-free style."""
+    speed_range: tuple[float, float] | None = None
+    """Target speeds (m/s) of the task while this style is commanded, e.g. around its clip's own speed;
+    None: the task's ``speed_range``. A switch to this style redraws the target speed at once."""
 
     def __post_init__(self) -> None:
         if not self.name:
             raise ConfigError("CharacterStyle.name: give every style a non-empty name")
+        if self.speed_range is not None and not 0.0 <= self.speed_range[0] <= self.speed_range[1]:
+            raise ConfigError(f"style {self.name!r}: speed_range={self.speed_range}: need 0 <= low <= high")
         if not self.clips and self.early_termination is not None:
             raise ConfigError(
                 f"style {self.name!r}: early_termination is set, but the style has no clips (data-free); "
@@ -147,6 +152,10 @@ class CharacterMultiStyleEnv(CharacterEnv):
         """``[C]`` the first style owning each clip (the command given by :meth:`reset_at`)."""
         self.obs_dim = self.obs_dim + self.num_styles
         self.command = StyleCommand(self.num_envs, self.num_styles, cfg.switch_prob, self.gen)
+        self.style_speeds: torch.Tensor | None = None
+        """``[S, 2]`` each style's target-speed range, or None when no style sets its own."""
+        if any(s.speed_range is not None for s in cfg.styles):
+            self.style_speeds = torch.tensor([s.speed_range or cfg.task.speed_range for s in cfg.styles])
 
     # --- the multi-style contract ----------------------------------------------------------
     @property
@@ -175,6 +184,8 @@ class CharacterMultiStyleEnv(CharacterEnv):
         if ids.numel() == 0:
             return
         self.command.reset(ids)
+        if self.style_speeds is not None:  # before the task's reset draws the new goals
+            self.task.set_speed_bounds(ids, self.style_speeds[self.command.ids[ids]])
         super()._reset_ids(ids)  # randomisation, action delay, and a start drawn by weight over all clips
         # Keep the parent's draw where its clip belongs to the commanded style (given that, it has the
         # style's distribution, RSI included); redraw the others from the style's own clips.
@@ -205,8 +216,14 @@ class CharacterMultiStyleEnv(CharacterEnv):
         style_ids = self.command.ids.clone()
         obs, reward, dones, extras = super().step(actions)
         extras["style_ids"] = style_ids
-        if self.command.step().any():
+        switched = self.command.step()
+        if switched.any():
             obs[:, -self.num_styles :] = self.command.one_hot()
+            if self.style_speeds is not None:  # the new style's target speed at once (heading: in the obs too)
+                ids = torch.nonzero(switched).squeeze(-1)
+                self.task.set_speed_bounds(ids, self.style_speeds[self.command.ids[ids]], redraw=True)
+                if self.cfg.task.name == "heading":
+                    obs[ids, self.frame_dim + 2] = self.task.target_speed[ids]
         return obs, reward, dones, extras
 
     # --- exact resume ----------------------------------------------------------------------

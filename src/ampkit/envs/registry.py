@@ -181,13 +181,13 @@ def _register_multistyle() -> None:
     from ampkit.envs.character_multistyle import CharacterStyle
     from ampkit.envs.tasks import TaskConfig
 
-    # One heading task for all styles (as in Multi-AMP: the command picks the style, not the goal);
-    # target speeds span walk (1.0 m/s in the clip), jump (0.6) and run (3.6).
+    # One heading task; each style's target speeds lie around its clip's own net horizontal speed
+    # (walk 0.98 m/s, run 3.56, jump 0.60), so that no command asks for another style's pace.
     humanoid = CharacterMultiStyleConfig(
         styles=(
-            CharacterStyle("walk", ("humanoid3d_walk",)),
-            CharacterStyle("run", ("humanoid3d_run",)),
-            CharacterStyle("jump", ("humanoid3d_jump",)),
+            CharacterStyle("walk", ("humanoid3d_walk",), speed_range=(0.5, 1.5)),
+            CharacterStyle("run", ("humanoid3d_run",), speed_range=(2.5, 4.5)),
+            CharacterStyle("jump", ("humanoid3d_jump",), speed_range=(0.3, 1.0)),
         ),
         switch_prob=0.005,
         task=TaskConfig(name="heading", speed_range=(0.5, 3.5)),
@@ -205,6 +205,21 @@ def _register_multistyle() -> None:
     )
     desc = "Laikago with two commanded styles: walk (laikago_walk) and a data-free skill (task reward only)"
     register(_character_entry("quadruped-multistyle", "target heading", desc, quad))
+    # motion_imitation's dog mocap (ampkit.motion.formats.dog_json): pace at 1.09 m/s, trot at 1.76 m/s
+    # (net horizontal speed of each clip), and a data-free style that follows slower headings.
+    gaits = CharacterMultiStyleConfig(
+        character="laikago",
+        styles=(
+            CharacterStyle("pace", ("dog_pace",), speed_range=(0.8, 1.4)),
+            CharacterStyle("trot", ("dog_trot",), speed_range=(1.4, 2.1)),
+            CharacterStyle("free", speed_range=(0.3, 1.0)),
+        ),
+        switch_prob=0.005,
+        action_scale=0.5,
+        task=TaskConfig(name="heading", speed_range=(0.3, 2.1)),
+    )
+    desc = "Laikago with commanded gaits from dog mocap: pace, trot and a data-free style, following target headings"
+    register(_character_entry("quadruped-gaits", "target heading", desc, gaits))
 
 
 _register_characters()

@@ -108,19 +108,43 @@ class Task:
         self.target_dir[:, 0] = 1.0
         self.target_speed = torch.zeros(num_envs)
         self.target_pos = torch.zeros(num_envs, 2)
+        self.speed_bounds: torch.Tensor | None = None
+        """``[N, 2]`` per-environment ``(low, high)`` of target speeds (a multi-style env's per-style
+        ranges), or None: ``cfg.speed_range`` for all."""
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         """The goals (for exact resume)."""
-        return {"target_dir": self.target_dir, "target_speed": self.target_speed, "target_pos": self.target_pos}
+        out = {"target_dir": self.target_dir, "target_speed": self.target_speed, "target_pos": self.target_pos}
+        if self.speed_bounds is not None:
+            out["speed_bounds"] = self.speed_bounds
+        return out
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
         """Restore goals written by :meth:`state_dict`."""
         for k in ("target_dir", "target_speed", "target_pos"):
             getattr(self, k).copy_(state[k])
+        if "speed_bounds" in state:
+            self.speed_bounds = state["speed_bounds"].clone()
 
-    def _speeds(self, n: int) -> torch.Tensor:
-        lo, hi = self.cfg.speed_range
-        return lo + (hi - lo) * torch.rand(n, generator=self.gen)
+    def set_speed_bounds(self, ids: torch.Tensor, bounds: torch.Tensor, redraw: bool = False) -> None:
+        """Draw the target speeds of environments ``ids [n]`` from ``bounds [n, 2]`` from now on.
+
+        With ``redraw`` their current target speeds are drawn anew at once (a style switch).
+        """
+        if self.speed_bounds is None:
+            self.speed_bounds = torch.tensor(self.cfg.speed_range).repeat(self.target_speed.shape[0], 1)
+        self.speed_bounds[ids] = bounds.to(self.speed_bounds.dtype)
+        if redraw and ids.numel() and self.cfg.name != "imitate":
+            self.target_speed[ids] = self._speeds(ids)
+
+    def _speeds(self, ids: torch.Tensor) -> torch.Tensor:
+        """``[n]`` target speeds for environments ``ids [n]``, uniform in their ranges."""
+        u = torch.rand(ids.shape[0], generator=self.gen)
+        if self.speed_bounds is None:
+            lo, hi = self.cfg.speed_range
+            return lo + (hi - lo) * u
+        b = self.speed_bounds[ids]
+        return b[:, 0] + (b[:, 1] - b[:, 0]) * u
 
     def reset(self, ids: torch.Tensor, root_xy: torch.Tensor) -> None:
         """New goals for environments ``ids [n]`` whose roots are at ``root_xy [n, 2]``."""
@@ -129,7 +153,7 @@ class Task:
             return
         a = 2 * math.pi * torch.rand(n, generator=self.gen)
         unit = torch.stack((torch.cos(a), torch.sin(a)), dim=-1)
-        self.target_speed[ids] = self._speeds(n)
+        self.target_speed[ids] = self._speeds(ids)
         if self.cfg.name == "heading":
             self.target_dir[ids] = unit
         else:

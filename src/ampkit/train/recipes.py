@@ -88,7 +88,8 @@ _IMITATE = {**_BASE, "ppo.gamma": 0.99, "amp.w_task": 0.0, "amp.w_style": 1.0}
 _TASKS = {**_BASE, "ppo.gamma": 0.99, "amp.w_task": 0.5, "amp.w_style": 0.5}
 for _name in ("humanoid-imitate", "quadruped-imitate"):
     register_recipe(_name, _IMITATE)
-for _name in ("humanoid-heading", "humanoid-location", "humanoid-multistyle", "quadruped-multistyle"):
+for _name in ("humanoid-heading", "humanoid-location", "humanoid-multistyle", "quadruped-multistyle",
+              "quadruped-gaits"):  # fmt: skip
     register_recipe(_name, _TASKS)
 
 # quadruped-robust (issue 7; after Alvarez et al. 2025): a target-speed curriculum and a style weight of 0.45
