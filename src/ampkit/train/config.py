@@ -43,6 +43,11 @@ class TrainConfig:
     """Iterations between ``train/style_distance`` (policy vs reference windows of the training batch, a
     cheap trend beside the periodic evaluation); 0: never. It draws from its own random source, so it
     changes nothing in training."""
+    overlap_updates: bool = False
+    """Update the discriminator in a second thread while PPO updates the policy (both single-threaded, on
+    the cores the physics leaves idle then). The style rewards then come from the discriminator before this
+    iteration's update (one iteration older), and the discriminator draws from its own random source.
+    One process only (not with several torch.distributed ranks)."""
     max_skipped_iterations: int = 3
     """Iterations in a row whose every PPO step had a NaN or inf loss or gradient (each skipped) before the
     run stops with :class:`ampkit.errors.NonFiniteError` (see :mod:`ampkit.train.health`)."""

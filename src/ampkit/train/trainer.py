@@ -7,6 +7,7 @@ GAE and PPO update -> observation statistics -> log -> checkpoint.
 from __future__ import annotations
 
 import signal
+import threading
 import time
 from contextlib import ExitStack
 from pathlib import Path
@@ -73,11 +74,6 @@ def env_state(env: VecEnv) -> dict[str, Any]:
     return env.state_dict()
 
 
-def load_env_state(env: VecEnv, state: dict[str, Any]) -> None:
-    """Inverse of :func:`env_state`."""
-    env.load_state_dict(state)
-
-
 class Trainer:
     """AMP (or, with ``amp.enabled=False``, task-only) PPO on one registered environment."""
 
@@ -111,6 +107,10 @@ class Trainer:
             self.bank = ReferenceBank(lambda n, g: reference_by_style(e, n, g), a.reference_bank,
                                       a.reference_bank_slices, seed)  # fmt: skip
         self.metric_gen = torch.Generator().manual_seed(seed + 2)  # metrics never touch training's draws
+        self.disc_gen = torch.Generator().manual_seed(seed + 3)  # the discriminator's draws with overlap_updates
+        if cfg.overlap_updates and self.ranks.world > 1:
+            raise ConfigError("overlap_updates: one process only (its two threads would interleave the ranks' "
+                              "collectives); leave it False with torchrun")  # fmt: skip
         self.masked_features = 0
         if self.prior is not None and cfg.amp.mask_constant_features:
             self.masked_features = self.prior.mask_constant_features(reference_by_style(e, 4096))
@@ -187,19 +187,23 @@ class Trainer:
             1, n_fake // p.minibatches
         )
 
-    def update_discriminator(self, fake_all: torch.Tensor) -> dict[str, float]:
-        """The style prior's iteration on this rollout's windows ``[M, D]`` (see :meth:`StylePrior.update`)."""
+    def update_discriminator(self, fake_all: torch.Tensor, gen: torch.Generator | None = None) -> dict[str, float]:
+        """The style prior's iteration on this rollout's windows ``[M, D]`` (see :meth:`StylePrior.update`).
+
+        ``gen``: the random source of its draws (default: training's own).
+        """
         assert self.prior is not None
+        g = self.gen if gen is None else gen
         steps, bs = self._disc_schedule(fake_all.shape[0])
         if self.bank is not None:
             self.bank.refresh()
         ids = self.style_ids.reshape(-1)
-        return self.prior.update(self.reference_windows, fake_all, ids, steps, bs, self.gen, self.sync)
+        return self.prior.update(lambda n: self.reference_windows(n, g), fake_all, ids, steps, bs, g, self.sync)
 
-    def reference_windows(self, n: int) -> dict[int, torch.Tensor]:
+    def reference_windows(self, n: int, gen: torch.Generator | None = None) -> dict[int, torch.Tensor]:
         """``{style: [n, D]}`` reference windows for the discriminator: from the bank if there is one."""
         if self.bank is not None:
-            return self.bank.sample(n, self.gen)
+            return self.bank.sample(n, self.gen if gen is None else gen)
         return reference_by_style(self.env, n)
 
     def batch_style_distance(self, fake_all: torch.Tensor) -> float:
@@ -234,10 +238,28 @@ class Trainer:
         )
         stats = ppo_update(self.policy, self.policy_opt, st, self.cfg.ppo, self.gen, self.sync)
         self.policy.obs_norm.update(st.obs.reshape(-1, st.obs.shape[-1]), self.sync)
-        nets: dict[str, torch.nn.Module] = {"policy": self.policy}
-        if self.prior is not None:
-            nets["discriminator"] = self.prior.discs
-        self.health.check_update(self.iteration, stats, nets)
+        return stats
+
+    def _overlapped_updates(self, fake_all: torch.Tensor) -> dict[str, float]:
+        """Rewards from the current discriminator, then its update (a thread) beside PPO's (this thread)."""
+        stats = self.compute_rewards(fake_all)
+        out: dict[str, Any] = {}
+
+        def disc() -> None:
+            try:
+                out["stats"] = self.update_discriminator(fake_all, self.disc_gen)
+            except BaseException as e:  # raised again in the caller's thread
+                out["error"] = e
+
+        thread = threading.Thread(target=disc, name="ampkit-discriminator")
+        thread.start()
+        try:
+            stats.update(self.update_policy())
+        finally:
+            thread.join()
+        if "error" in out:
+            raise out["error"]
+        stats.update(out["stats"])
         return stats
 
     def iterate(self) -> dict[str, float]:
@@ -245,10 +267,17 @@ class Trainer:
         t0 = time.perf_counter()
         stats = self.collect()
         fake_all = self.storage.amp_obs.reshape(-1, self.storage.amp_obs.shape[-1])
+        if self.prior is not None and self.cfg.overlap_updates:
+            stats.update(self._overlapped_updates(fake_all))
+        else:
+            if self.prior is not None:
+                stats.update(self.update_discriminator(fake_all))
+            stats.update(self.compute_rewards(fake_all))
+            stats.update(self.update_policy())
+        nets: dict[str, torch.nn.Module] = {"policy": self.policy}
         if self.prior is not None:
-            stats.update(self.update_discriminator(fake_all))
-        stats.update(self.compute_rewards(fake_all))
-        stats.update(self.update_policy())
+            nets["discriminator"] = self.prior.discs
+        self.health.check_update(self.iteration, stats, nets)
         # on the stochastic training batch: a cheap trend only; the periodic evaluation's eval/style_distance
         # (character envs) is measured on deterministic episodes beside its noise floor
         every = self.cfg.style_distance_every
@@ -380,6 +409,7 @@ class Trainer:
             "gen": self.gen.get_state(),
             "torch_rng": torch.get_rng_state(),
             "metric_gen": self.metric_gen.get_state(),
+            "disc_gen": self.disc_gen.get_state(),
             "env": env_state(self.env),
         }
         if self.prior is not None:
@@ -399,13 +429,15 @@ class Trainer:
         self.ep_return, self.ep_length = state["ep_return"].clone(), state["ep_length"].clone()
         self.gen.set_state(state["gen"])
         torch.set_rng_state(state["torch_rng"])
-        load_env_state(self.env, state["env"])
+        self.env.load_state_dict(state["env"])
         if self.prior is not None:
             self.prior.load_state_dict(state["prior"])
         if self.bank is not None:
             self.bank.load_state_dict(state["reference_bank"])
         if "metric_gen" in state:
             self.metric_gen.set_state(state["metric_gen"])
+        if "disc_gen" in state:
+            self.disc_gen.set_state(state["disc_gen"])
         if self.curriculum is not None:
             self.curriculum.load_state_dict(state["curriculum"])
             self.update_curriculum()
