@@ -32,6 +32,7 @@ from machine import lscpu_model, uptime  # benchmarks/machine.py (the script's d
 VARIANTS: dict[str, dict[str, Any]] = {
     "before": {"amp.reference_bank": 0, "style_distance_every": 1},
     "recipe": {},
+    "overlap": {"overlap_updates": True},  # the discriminator's update in a thread beside PPO's
 }
 
 
