@@ -75,7 +75,7 @@ def main() -> None:
             for k in args.ranks:
                 r = run_variant(k, args.seconds, args.num_envs, Path(tmp))
                 rows[k].append(r)
-                print(f"repeat {rep} ranks {k}: {r['env_steps_per_s']:.0f} env-steps/s", flush=True)
+                print(f"repeat {rep} ranks {k}: {r['env_steps_per_s']:.0f} env-steps/s", file=sys.stderr, flush=True)
     lim.append(physics_limit())
     limit = mean_limit(lim).rsi.control_steps_per_s * cores
     out = {"date": datetime.datetime.now(datetime.UTC).isoformat(timespec="minutes"), "cpu": lscpu_model(),
