@@ -37,7 +37,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from fuzz_settings import FAST, FAST_EXAMPLES, SLOW, SLOW_EXAMPLES
+from hypothesis import event, given
 from hypothesis import strategies as st
 from hypothesis.configuration import set_hypothesis_home_dir
 
@@ -48,18 +49,7 @@ from ampkit.motion.commands import export_arrays
 from ampkit.motion.formats import bvh
 from ampkit.motion.skeleton_map import bvh_to_clip, clip_to_bvh
 
-FAST_EXAMPLES = 300
-SLOW_EXAMPLES = 10_000
 INPUT_CPU_S = 10.0
-_COMMON = dict(
-    deadline=None,
-    derandomize=True,
-    database=None,
-    print_blob=True,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much],
-)
-FAST = settings(max_examples=FAST_EXAMPLES, **_COMMON)
-SLOW = settings(max_examples=SLOW_EXAMPLES, **_COMMON)
 
 _WORKDIR = Path(tempfile.mkdtemp(prefix="ampkit-fuzz-bvh-"))
 atexit.register(shutil.rmtree, _WORKDIR, True)
@@ -447,7 +437,7 @@ def test_the_fuzzer_reaches_every_outcome():
     """The default run's inputs both load (and convert to clips) and fail: the mutations are neither too weak nor
     too strong. Runs after test_fuzz_bvh in file order; alone, it runs its own few inputs."""
     if _RUNS["inputs"] < FAST_EXAMPLES:
-        settings(max_examples=FAST_EXAMPLES, **_COMMON)(given(bvh_input())(_fuzz))()
+        FAST(given(bvh_input())(_fuzz))()
     assert _RUNS["loaded"] >= 30 and _RUNS["clip"] >= 10 and _RUNS["error"] >= 30, dict(_RUNS)
 
 

@@ -44,8 +44,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from hypothesis import HealthCheck, given, settings
+from fuzz_settings import FAST, SLOW, SLOW_EXAMPLES
 from hypothesis import event as _event
+from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.configuration import set_hypothesis_home_dir
 from hypothesis.errors import InvalidArgument
@@ -54,19 +55,8 @@ from ampkit import cli
 from ampkit.errors import ConfigError
 from ampkit.train.config import TrainConfig
 
-FAST_EXAMPLES = 300
-SLOW_EXAMPLES = 10_000
 INPUT_CPU_S = 20.0
 INPUT_MEMORY = 6 * 2**30  # bytes of address space an input may add
-_COMMON = dict(
-    deadline=None,
-    derandomize=True,
-    database=None,
-    print_blob=True,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much],
-)
-FAST = settings(max_examples=FAST_EXAMPLES, **_COMMON)
-SLOW = settings(max_examples=SLOW_EXAMPLES, **_COMMON)
 
 W = Path(tempfile.mkdtemp(prefix="ampkit-fuzz-cli-"))  # inputs name paths in here
 atexit.register(shutil.rmtree, W, True)

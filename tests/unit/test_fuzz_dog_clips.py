@@ -15,9 +15,10 @@ import re
 import time
 
 import pytest
+from fuzz_settings import FAST, SLOW, SLOW_EXAMPLES
 from hypothesis import event, given
 from hypothesis import strategies as st
-from test_fuzz_readers import FAST, SLOW, SLOW_EXAMPLES, assert_sound, mutate_bytes
+from test_fuzz_readers import assert_sound, mutate_bytes
 
 from ampkit.motion.formats import dog_json
 

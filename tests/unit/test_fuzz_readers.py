@@ -26,24 +26,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from fuzz_settings import FAST, SLOW, SLOW_EXAMPLES
+from hypothesis import event, given
 from hypothesis import strategies as st
 from hypothesis.configuration import set_hypothesis_home_dir
 
 from ampkit.motion.clip import MotionClip, load_clip, resolve_clip
 from ampkit.motion.formats.npz import load_npz, save_npz
-
-FAST_EXAMPLES = 300
-SLOW_EXAMPLES = 10_000
-_COMMON = dict(
-    deadline=None,
-    derandomize=True,
-    database=None,
-    print_blob=True,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much],
-)
-FAST = settings(max_examples=FAST_EXAMPLES, **_COMMON)
-SLOW = settings(max_examples=SLOW_EXAMPLES, **_COMMON)
 
 #: What an error message must name besides the file: a field or frame, or a whole-file problem.
 _NAMES_WHAT = re.compile(r"field|frame \d|JSON|UTF-8|\.npz|clip file not found|empty")
