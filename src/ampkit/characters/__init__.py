@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from ampkit.characters.humanoid import HUMANOID
-from ampkit.characters.quadruped import LAIKAGO
+from ampkit.characters.quadruped import A1, LAIKAGO
 from ampkit.characters.spec import CharacterSpec, pybullet_data_path
 
-CHARACTERS: dict[str, CharacterSpec] = {c.name: c for c in (HUMANOID, LAIKAGO)}
+CHARACTERS: dict[str, CharacterSpec] = {c.name: c for c in (HUMANOID, LAIKAGO, A1)}
 
 
 def get_character(name: str) -> CharacterSpec:
@@ -17,4 +17,4 @@ def get_character(name: str) -> CharacterSpec:
         raise KeyError(f"unknown character {name!r}; known: {sorted(CHARACTERS)}") from None
 
 
-__all__ = ["CHARACTERS", "HUMANOID", "LAIKAGO", "CharacterSpec", "get_character", "pybullet_data_path"]
+__all__ = ["A1", "CHARACTERS", "HUMANOID", "LAIKAGO", "CharacterSpec", "get_character", "pybullet_data_path"]

@@ -40,3 +40,26 @@ LAIKAGO = CharacterSpec(
     # The URDF's inertias are all zero (MuJoCo rejects them); computed from the collision shapes instead.
     pd_gains=LAIKAGO_PD,
 )
+
+
+_A1_JOINTS = tuple(f"{leg}_{j}_joint" for leg in _LEGS for j in ("hip", "upper", "lower"))
+# Unitree's own A1 servo settings as motion_imitation's A1 robot class uses them (kp 100, kd 1-2); the torque
+# limits are the URDF's efforts (20 N m at the hips, 55 at thighs and calves).
+A1_PD = tuple(JointPD(j, 100.0, 2.0, 20.0 if "_hip_" in j else 55.0) for j in _A1_JOINTS)
+
+A1 = CharacterSpec(
+    name="a1",
+    urdf="a1/a1.urdf",
+    root_link="trunk",
+    scale=1.0,
+    up_rotation=(1.0, 0.0, 0.0, 0.0),
+    clip_quat_order="xyzw",
+    clip_joints=_A1_JOINTS,
+    clip_hinge_sign=(1.0,) * 12,
+    clip_hinge_offset=(0.0,) * 12,
+    heading_offset=(1.0, 0.0, 0.0, 0.0),  # the trunk frame faces +x, z up
+    key_bodies=("FR_toe", "FL_toe", "RR_toe", "RL_toe"),
+    foot_bodies=("FR_toe", "FL_toe", "RR_toe", "RL_toe", "FR_lower", "FL_lower", "RR_lower", "RL_lower"),
+    pd_gains=A1_PD,
+)
+"""Unitree A1 (pybullet's ``a1/a1.urdf``): no clips of its own; it takes the Laikago's through retargeting."""

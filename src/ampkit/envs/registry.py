@@ -147,6 +147,10 @@ def _register_characters() -> None:
     quad = CharacterEnvConfig(character="laikago", clips=("laikago_walk",), action_scale=0.5)
     register(_character_entry("quadruped-imitate", "imitate", "Laikago quadruped imitating laikago_walk (style "
                               "reward only)", quad))  # fmt: skip
+    # The third character: Unitree A1, with the Laikago's clips retargeted onto it (ampkit.retarget).
+    a1 = CharacterEnvConfig(character="a1", clips=("a1_dog_trot",), action_scale=0.5)
+    register(_character_entry("a1-imitate", "imitate", "Unitree A1 imitating dog_trot retargeted from the Laikago "
+                              "(a1_dog_trot; style reward only)", a1))  # fmt: skip
     _register_multistyle()
     _register_robust()
 

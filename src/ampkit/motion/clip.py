@@ -121,7 +121,7 @@ def shipped_clips() -> dict[str, Path]:
     data = pybullet_data_path()
     out: dict[str, Path] = {}
     for spec in CHARACTERS.values():
-        for p in sorted(data.glob(spec.clip_glob)):
+        for p in sorted(data.glob(spec.clip_glob)) if spec.clip_glob else ():
             out[p.stem] = p
     return out
 
@@ -147,6 +147,7 @@ def load_clip(name_or_path: str | Path, character: str | CharacterSpec | None = 
 
     Shipped names are pybullet's clips (:func:`shipped_clips`) and motion_imitation's Laikago clips
     (``dog_trot`` ...: :data:`ampkit.motion.formats.dog_json.CLIP_NAMES`, read from its source archive);
+    derived names are another character's clip retargeted (``a1_dog_trot``: :mod:`ampkit.retarget.pipeline`);
     an existing file of the same name wins.
 
     Args:
@@ -158,12 +159,18 @@ def load_clip(name_or_path: str | Path, character: str | CharacterSpec | None = 
         ConfigError: ``character`` names no registered character.
     """
     from ampkit.motion.formats import deepmimic, dog_json, npz
+    from ampkit.retarget.pipeline import derived_clip, is_derived
 
-    dog = isinstance(name_or_path, str) and name_or_path in dog_json.CLIP_NAMES and not is_file(Path(name_or_path))
-    path = None if dog else resolve_clip(name_or_path)
     if isinstance(character, str) and character not in CHARACTERS:
         raise ConfigError(f"{name_or_path}: character {character!r} is unknown; pass one of {sorted(CHARACTERS)}")
     spec = get_character(character) if isinstance(character, str) else character
+    if isinstance(name_or_path, str) and is_derived(name_or_path) and not is_file(Path(name_or_path)):
+        clip = derived_clip(name_or_path)  # another character's clip, retargeted (ampkit.retarget)
+        if spec is not None and spec.name != clip.character.name:
+            raise ConfigError(f"{name_or_path} animates {clip.character.name!r}, not {spec.name!r}")
+        return clip
+    dog = isinstance(name_or_path, str) and name_or_path in dog_json.CLIP_NAMES and not is_file(Path(name_or_path))
+    path = None if dog else resolve_clip(name_or_path)
     if path is None:
         return dog_json.load_dog_clip(str(name_or_path), spec)
     if path.suffix == ".npz":

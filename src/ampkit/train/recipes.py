@@ -86,7 +86,7 @@ _BASE: dict[str, Any] = {
 }
 _IMITATE = {**_BASE, "ppo.gamma": 0.99, "amp.w_task": 0.0, "amp.w_style": 1.0}
 _TASKS = {**_BASE, "ppo.gamma": 0.99, "amp.w_task": 0.5, "amp.w_style": 0.5}
-for _name in ("humanoid-imitate", "quadruped-imitate"):
+for _name in ("humanoid-imitate", "quadruped-imitate", "a1-imitate"):
     register_recipe(_name, _IMITATE)
 for _name in ("humanoid-heading", "humanoid-location", "humanoid-multistyle", "quadruped-multistyle",
               "quadruped-gaits"):  # fmt: skip
