@@ -30,6 +30,7 @@ def registered_env_params(exclude: tuple[str, ...] = ()) -> list:
     for e in list_envs():
         if e.name in exclude:
             continue
-        needs = [c for c in getattr(e.env_config, "clips", ()) if c in dog_json.CLIP_NAMES and c not in names]
+        clips = [c.split("_", 1)[1] if c.startswith("a1_") else c for c in getattr(e.env_config, "clips", ())]
+        needs = [c for c in clips if c in dog_json.CLIP_NAMES and c not in names]  # a1_<clip> retargets a dog clip
         out.append(pytest.param(e.name, marks=pytest.mark.skipif(bool(needs), reason=why)))
     return out

@@ -21,6 +21,7 @@ COMMANDS: dict[str, str] = {
     "motion info": "ampkit.motion.commands:motion_info",
     "motion export": "ampkit.motion.commands:motion_export",
     "motion import": "ampkit.motion.commands:motion_import",
+    "motion retarget": "ampkit.retarget.commands:motion_retarget",
     "motion render": "ampkit.eval.commands:motion_render",
     "render": "ampkit.eval.commands:render",
     "export": "ampkit.export:export",

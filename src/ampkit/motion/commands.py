@@ -79,6 +79,11 @@ def motion_list() -> None:
         c = load_clip(name)
         table.add_row(name, c.character.name, str(c.num_frames), f"{c.duration:.3f}", "wrap" if c.loop else "none")
     Console().print(table)
+    from ampkit.retarget.pipeline import DERIVED
+
+    for prefix, (src_char, _) in DERIVED.items():
+        names = [f"{prefix}_{n}" for n in [*shipped_clips(), *dogs] if load_clip(n).character.name == src_char]
+        print(f"{prefix} (retargeted from {src_char} when first loaded; `ampkit motion info NAME`): {', '.join(names)}")
     if why_not:
         print(f"not listed: {', '.join(dog_json.CLIP_NAMES)}: {why_not}")
 
@@ -204,11 +209,14 @@ def motion_import(
     fps: float = 30.0,
     up: Literal["y", "z"] = "y",
     scale: float = 0.01,
+    map_file: Annotated[Path | None, tyro.conf.arg(name="map")] = None,
 ) -> None:
-    """Convert a BVH file of a character's own skeleton (bones named as its bodies) into an ampkit .npz.
+    """Convert a BVH file into an ampkit .npz of a character.
 
-    Rotations are copied bone by bone (hinges projected onto their axis, the residual reported);
-    other skeletons need retargeting, which is not yet available.
+    A file of the character's own skeleton (bones named as its bodies) has its rotations copied bone by
+    bone (hinges projected onto their axis, the residual reported). Another skeleton (fewer than half of
+    its bones named as the character's bodies: CMU, Mixamo, LAFAN1 names, or any with --map) is
+    retargeted: IK on the mapped bones' positions, then clean-up.
 
     Args:
         file: the .bvh file.
@@ -218,6 +226,8 @@ def motion_import(
         fps: frames per second of the output (the file's frames are resampled; slerp for rotations).
         up: the file's up axis: y (BVH's usual) or z.
         scale: metres per file unit: 0.01 for centimetres (BVH's usual), 1 for metres, 0.0254 for inches.
+        map_file: a TOML bone map ([bodies] body = "bone") for a skeleton without a built-in map; it
+            also forces retargeting.
     """
     from ampkit.characters import CHARACTERS
     from ampkit.motion.formats.bvh import read_bvh
@@ -232,9 +242,16 @@ def motion_import(
     check_output(output, "-o/--output")
     m = read_bvh(file)
     frame_count((m.num_frames - 1) * m.frame_time, fps, f"{file} ({m.num_frames} frames of {m.frame_time:g} s)")
+    fits = [c.name for c in CHARACTERS.values() if set(m.joint_names) <= set(c.skeleton().body_names)]
     if character is None:
-        fits = [c for c in CHARACTERS.values() if set(m.joint_names) <= set(c.skeleton().body_names)]
-        character = fits[0].name if fits else "humanoid"
+        character = fits[0] if fits else "humanoid"
+    own = set(CHARACTERS[character].skeleton().body_names)
+    mostly_own = len(own & set(m.joint_names)) >= len(m.joint_names) / 2  # a renamed bone: say which, below
+    if map_file is not None or (character not in fits and not mostly_own):  # another skeleton: retarget it
+        from ampkit.retarget.commands import import_retargeted
+
+        import_retargeted(m, file, output, character, fps, up, scale, map_file)
+        return
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:

@@ -151,6 +151,24 @@ def source_from_bvh(m: Any, up: str = "y", scale: float = 0.01) -> SourceMotion:
                         np.full(max(t_len - 1, 0), m.frame_time), False, rest_yaw=None)  # fmt: skip
 
 
+def resample_source(src: SourceMotion, fps: float) -> SourceMotion:
+    """``src`` at ``fps`` frames a second over its duration: positions linear, rotations slerped."""
+    from dataclasses import replace
+
+    times = np.concatenate(([0.0], np.cumsum(src.frame_dt)))
+    n = max(2, int(np.floor(times[-1] * fps + 1e-9)) + 1)
+    new = np.arange(n) / fps
+    new = new[new <= times[-1] + 1e-9] if len(times) > 1 else new[:1]
+    i = np.clip(np.searchsorted(times, new, side="right") - 1, 0, max(len(times) - 2, 0))
+    j = np.minimum(i + 1, len(times) - 1)
+    span = np.where(j > i, times[j] - times[i], 1.0)
+    u = np.clip((new - times[i]) / span, 0.0, 1.0)
+    pos = src.positions[i] + u[:, None, None] * (src.positions[j] - src.positions[i])
+    uu = np.broadcast_to(u[:, None], src.rotations[i].shape[:2])
+    rot = R.quat_slerp(src.rotations[i], src.rotations[j], uu)
+    return replace(src, positions=pos, rotations=rot, frame_dt=np.full(len(new) - 1, 1.0 / fps))
+
+
 def rest_facing(src: SourceMotion, target: CharacterSpec, body_map: BodyMap) -> float:
     """Yaw (rad) that best turns the source's mapped rest offsets onto the target's (2-D Procrustes on x, y)."""
     if src.rest_yaw is not None:

@@ -1,0 +1,188 @@
+"""Retargeting: IK in MuJoCo, source scaling, clean-up, bone maps; numbers by hand or from independent parsers."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from ampkit import rotations as R
+from ampkit.characters import get_character
+from ampkit.errors import ConfigError
+from ampkit.motion.clip import load_clip
+from ampkit.motion.formats import dog_json
+from ampkit.retarget.cleanup import CleanupConfig, contacts, horizontal_speed, pinned_targets, runs
+from ampkit.retarget.ik import IKTargets
+from ampkit.retarget.names import body_map, read_map_file
+from ampkit.retarget.pipeline import LAIKAGO_TO_A1, retarget_clip
+from ampkit.retarget.report import retarget_report
+from ampkit.retarget.source import (
+    BodyMap,
+    SourceMotion,
+    calibrate_scale,
+    clip_poses,
+    identity_map,
+    mapped_length,
+    rest_facing,
+    rest_positions,
+    resample_source,
+    source_from_clip,
+)
+
+needs_dogs = pytest.mark.skipif(not dog_json.available_clips()[0], reason=dog_json.available_clips()[1] or "no clips")
+HUMANOID = get_character("humanoid")
+
+
+def test_the_humanoid_walk_retargeted_onto_itself_is_unchanged():
+    clip = load_clip("humanoid3d_walk")
+    r = retarget_clip(clip, HUMANOID, identity_map(HUMANOID), cleanup=None)
+    p0, _ = clip_poses(clip)
+    p1, _ = clip_poses(r.clip)
+    assert r.scale == pytest.approx(1.0, abs=1e-12)
+    assert np.abs(p1 - p0).max() < 1e-3  # every body of every frame within 1 mm (0.69 mm measured)
+    assert np.median(np.linalg.norm(p1 - p0, axis=-1)) < 1e-4
+
+
+def test_mapped_length_and_scale_by_hand():
+    # a chain 0 -> 1 -> 2 -> 3 with 2 unmapped: lengths |p1 - p0| + |p3 - p1| = 1 + 5
+    rest = np.array([[0, 0, 0], [1, 0, 0], [1, 2, 0], [4, 4, 0]], dtype=float)
+    assert mapped_length([-1, 0, 1, 2], rest, [0, 1, 3]) == pytest.approx(1.0 + 5.0)
+    # the humanoid onto itself: scale 1; a source twice as large: scale 1/2
+    src = source_from_clip(load_clip("humanoid3d_walk"))
+    big = SourceMotion("big", "test", src.names, src.parents, 2 * src.rest, 2 * src.positions, src.rotations,
+                       src.frame_dt, src.loop)  # fmt: skip
+    m = identity_map(HUMANOID)
+    assert calibrate_scale(src, HUMANOID, m) == pytest.approx(1.0, abs=1e-12)
+    assert calibrate_scale(big, HUMANOID, m) == pytest.approx(0.5, abs=1e-12)
+
+
+def test_a_source_twice_as_large_lands_on_the_humanoid_at_its_own_size():
+    src = source_from_clip(load_clip("humanoid3d_walk"))
+    big = SourceMotion("big", "test", src.names, src.parents, 2 * src.rest, 2 * src.positions, src.rotations,
+                       src.frame_dt, src.loop)  # fmt: skip
+    a = retarget_clip(src, HUMANOID, identity_map(HUMANOID), cleanup=None)
+    b = retarget_clip(big, HUMANOID, identity_map(HUMANOID), cleanup=None)
+    assert b.scale == pytest.approx(0.5)
+    assert np.abs(b.targets.positions - a.targets.positions).max() < 1e-9  # segments take the target's lengths
+
+
+def test_rest_facing_finds_a_quarter_turn():
+    rest = rest_positions(HUMANOID)
+    q = R.quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.array(np.pi / 2))
+    turned = R.quat_rotate(np.broadcast_to(q, (len(rest), 4)), rest)  # the same pose facing +y
+    names = HUMANOID.skeleton().body_names
+    src = SourceMotion("t", "test", names, (-1,) * len(names), turned, turned[None], np.tile([1.0, 0, 0, 0], (1, len(names), 1)),
+                       np.zeros(0), False, rest_yaw=None)  # fmt: skip
+    assert rest_facing(src, HUMANOID, identity_map(HUMANOID)) == pytest.approx(np.pi / 2, abs=1e-9)
+
+
+def test_resample_source_interpolates_positions_and_slerps_rotations():
+    q1 = R.quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.array(1.0))
+    pos = np.array([[[0.0, 0, 0]], [[1.0, 2, 0]]])
+    rot = np.stack([np.array([[1.0, 0, 0, 0]]), q1[None]])
+    src = SourceMotion("t", "test", ("a",), (-1,), np.zeros((1, 3)), pos, rot, np.array([0.1]), False)
+    out = resample_source(src, 20.0)
+    assert out.positions.shape == (3, 1, 3)
+    np.testing.assert_allclose(out.positions[1, 0], [0.5, 1.0, 0.0], atol=1e-12)
+    half = R.quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.array(0.5))
+    np.testing.assert_allclose(out.rotations[1, 0], half, atol=1e-12)
+    np.testing.assert_allclose(out.frame_dt, [0.05, 0.05])
+
+
+def test_clean_up_pieces_by_hand():
+    assert runs(np.array([0, 1, 1, 0, 1, 0, 0, 1], dtype=bool)) == [(1, 3), (4, 5), (7, 8)]
+    h = np.array([[0.00], [0.01], [0.05], [0.00]])
+    sp = np.array([[0.1], [0.1], [0.1], [0.5]])
+    assert contacts(h, sp, CleanupConfig(contact_height=0.02, contact_speed=0.3)).ravel().tolist() == [
+        True, True, False, False]  # fmt: skip
+    pos = np.array([[[0.0, 0, 0]], [[0.3, 0.4, 0]], [[0.6, 0.8, 0]]])
+    np.testing.assert_allclose(horizontal_speed(pos, 0.1).ravel(), [5.0, 5.0, 5.0])
+    tg = IKTargets(("foot",), np.array([[[0.0, 0, 0.1]], [[0.2, 0, 0.12]], [[0.4, 0, 0.3]]]))
+    foot = tg.positions.copy()
+    height = np.array([[0.02], [0.04], [0.2]])
+    out = pinned_targets(tg, [0], foot, height, np.array([[True], [True], [False]]), 7.0)
+    # the first two frames pinned at their mean x = 0.1, origin height mean(0.1 - 0.02, 0.12 - 0.04) = 0.08
+    np.testing.assert_allclose(out.positions[:2, 0], [[0.1, 0, 0.08]] * 2, atol=1e-12)
+    np.testing.assert_allclose(out.positions[2, 0], [0.4, 0, 0.3])
+    np.testing.assert_allclose(out.weights, [[7.0], [7.0], [1.0]])
+
+
+def _urdf_limits(path) -> dict[str, tuple[float, float]]:
+    root = ET.parse(path).getroot()
+    out = {}
+    for j in root.iter("joint"):
+        lim = j.find("limit")
+        if j.get("type") == "revolute" and lim is not None:
+            out[j.get("name")] = (float(lim.get("lower")), float(lim.get("upper")))
+    return out
+
+
+@needs_dogs
+def test_dog_trot_onto_the_a1_stays_in_the_urdf_limits_and_cleans_up():
+    a1 = get_character("a1")
+    r = retarget_clip(load_clip("dog_trot"), a1, LAIKAGO_TO_A1)
+    limits = _urdf_limits(a1.urdf_path)  # read here with ElementTree, not through ampkit's URDF reader
+    assert len(limits) == 12
+    names = a1.skeleton().dof_joint_names
+    for k, n in enumerate(names):
+        lo, hi = limits[n]
+        assert (r.clip.dof_pos[:, k] >= lo - 1e-9).all() and (r.clip.dof_pos[:, k] <= hi + 1e-9).all(), n
+    rep = retarget_report(r)
+    toes = [i for i, b in enumerate(r.targets.bodies) if b.endswith("_toe")]
+    assert r.ik.position_error[:, toes].mean() < 3e-3  # toes within 3 mm of their targets after IK (1 mm measured)
+    assert rep["scale"] == pytest.approx(0.821, abs=1e-3)
+    assert rep["limit_violations"] == 0
+    assert rep["foot_skate_after"] < 0.1 * rep["foot_skate_before"]  # 194 -> 3 mm/s measured
+    assert rep["penetration_max_after"] < 1e-9
+
+
+@needs_dogs
+def test_a1_clips_load_by_name():
+    c = load_clip("a1_dog_pace")
+    assert c.character.name == "a1" and c.num_frames == load_clip("dog_pace").num_frames
+    with pytest.raises(ConfigError, match="animates 'a1'"):
+        load_clip("a1_dog_pace", "laikago")
+
+
+def _mixamo_bones() -> tuple[str, ...]:
+    sides = [f"mixamorig:{s}{b}" for s in ("Right", "Left") for b in ("UpLeg", "Leg", "Foot", "Arm", "ForeArm", "Hand")]
+    return ("mixamorig:Hips", "mixamorig:Spine", "mixamorig:Spine1", "mixamorig:Neck", *sides)
+
+
+def test_a_mixamo_skeleton_maps_by_its_names():
+    bm, label = body_map(_mixamo_bones(), HUMANOID)
+    assert label == "CMU/Mixamo/LAFAN1"
+    d = dict((t, s) for s, t in bm.pairs)
+    assert d["root"] == "mixamorig:Hips" and d["left_wrist"] == "mixamorig:LeftHand" and d["right_knee"] == "mixamorig:RightLeg"
+    assert len(bm.pairs) == 15 and bm.weight_array()[0] == 10.0
+
+
+def test_bone_map_errors_name_the_bone_and_the_fix(tmp_path):
+    bones = tuple(b for b in _mixamo_bones() if "LeftHand" not in b)
+    with pytest.raises(ConfigError, match=r"bones \['LeftHand'\] that the file lacks.*--map"):
+        body_map(bones, HUMANOID, source="walk.bvh")
+    f = tmp_path / "map.toml"
+    f.write_text('[bodies]\nroot = "Hips"\n')
+    with pytest.raises(ConfigError, match=r"bodies \['right_wrist', 'left_wrist', 'right_ankle', 'left_ankle', 'neck'\]"):
+        body_map(("Hips",), HUMANOID, f)
+    f.write_text('[bodies]\nroot = "Hips"\nelbow = "X"\n')
+    with pytest.raises(ConfigError, match=r"has no bodies \['elbow'\]"):
+        body_map(("Hips", "X"), HUMANOID, f)
+    f.write_text("[bodies]\nroot = 3\n")
+    with pytest.raises(ConfigError, match='root must be a bone name in quotes'):
+        read_map_file(f)
+    f.write_text("bodies = [")
+    with pytest.raises(ConfigError, match="not a readable TOML"):
+        read_map_file(f)
+    with pytest.raises(ConfigError, match="no such file"):
+        read_map_file(tmp_path / "none.toml")
+
+
+def test_ik_targets_check_their_shapes():
+    with pytest.raises(ConfigError, match="positions"):
+        IKTargets(("a", "b"), np.zeros((3, 1, 3)))
+    with pytest.raises(ConfigError, match="weights"):
+        IKTargets(("a",), np.zeros((3, 1, 3)), weights=np.ones(2))
+    with pytest.raises(ConfigError, match="root pair"):
+        BodyMap(())
