@@ -33,7 +33,7 @@ def test_retarget_dog_trot_onto_the_a1(tmp_path, capsys):
 
 
 def test_import_a_mixamo_bvh_retargets_it(tmp_path, capsys):
-    """Our walk exported as BVH, its bones renamed as Mixamo names them: imported through the built-in map and a map file."""
+    """Our walk exported as BVH, bones renamed as Mixamo names them: through the built-in map, then a map file."""
     bvh = tmp_path / "walk.bvh"
     assert main(["motion", "export", "humanoid3d_walk", "-o", str(bvh)]) == 0
     text = bvh.read_text()
@@ -46,7 +46,8 @@ def test_import_a_mixamo_bvh_retargets_it(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "names bones ['RightHand', 'LeftHand'] that the file lacks" in err and "mixamorig:Hips" in err
     mp = tmp_path / "map.toml"
-    lines = [f'{b} = "{n}"' for b, n in _BONES.items()] + ['right_wrist = "RightForeArm_end"', 'left_wrist = "LeftForeArm_end"']
+    ends = ['right_wrist = "RightForeArm_end"', 'left_wrist = "LeftForeArm_end"']
+    lines = [f'{b} = "{n}"' for b, n in _BONES.items()] + ends
     mp.write_text("[bodies]\n" + "\n".join(lines) + "\n")
     out = tmp_path / "walk.npz"
     assert main(["motion", "import", str(bvh), "-o", str(out), "--map", str(mp)]) == 0

@@ -16,7 +16,8 @@ LAYERS = {
     "ampkit.rotations": 0, "ampkit.state": 0, "ampkit.errors": 0, "ampkit.nn": 0,
     "ampkit.motion.skeleton": 1, "ampkit.motion.urdf": 1,
     "ampkit.characters": 2,
-    "ampkit.motion": 3, "ampkit.retarget": 3, "ampkit.retarget.report": 8, "ampkit.retarget.commands": 11, "ampkit.sim.state_map": 2,
+    "ampkit.sim.state_map": 2,  # depends on the skeleton alone; retargeting (layer 3) uses it
+    "ampkit.motion": 3, "ampkit.retarget": 3, "ampkit.retarget.report": 8, "ampkit.retarget.commands": 11,
     "ampkit.sim": 4,
     "ampkit.features": 5,
     "ampkit.envs": 6,

@@ -24,9 +24,9 @@ from ampkit.retarget.source import (
     clip_poses,
     identity_map,
     mapped_length,
+    resample_source,
     rest_facing,
     rest_positions,
-    resample_source,
     source_from_clip,
 )
 
@@ -72,8 +72,8 @@ def test_rest_facing_finds_a_quarter_turn():
     q = R.quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.array(np.pi / 2))
     turned = R.quat_rotate(np.broadcast_to(q, (len(rest), 4)), rest)  # the same pose facing +y
     names = HUMANOID.skeleton().body_names
-    src = SourceMotion("t", "test", names, (-1,) * len(names), turned, turned[None], np.tile([1.0, 0, 0, 0], (1, len(names), 1)),
-                       np.zeros(0), False, rest_yaw=None)  # fmt: skip
+    ident = np.tile([1.0, 0, 0, 0], (1, len(names), 1))
+    src = SourceMotion("t", "test", names, (-1,) * len(names), turned, turned[None], ident, np.zeros(0), False, None)
     assert rest_facing(src, HUMANOID, identity_map(HUMANOID)) == pytest.approx(np.pi / 2, abs=1e-9)
 
 
@@ -154,7 +154,8 @@ def test_a_mixamo_skeleton_maps_by_its_names():
     bm, label = body_map(_mixamo_bones(), HUMANOID)
     assert label == "CMU/Mixamo/LAFAN1"
     d = dict((t, s) for s, t in bm.pairs)
-    assert d["root"] == "mixamorig:Hips" and d["left_wrist"] == "mixamorig:LeftHand" and d["right_knee"] == "mixamorig:RightLeg"
+    assert d["root"] == "mixamorig:Hips" and d["left_wrist"] == "mixamorig:LeftHand"
+    assert d["right_knee"] == "mixamorig:RightLeg"
     assert len(bm.pairs) == 15 and bm.weight_array()[0] == 10.0
 
 
@@ -164,13 +165,14 @@ def test_bone_map_errors_name_the_bone_and_the_fix(tmp_path):
         body_map(bones, HUMANOID, source="walk.bvh")
     f = tmp_path / "map.toml"
     f.write_text('[bodies]\nroot = "Hips"\n')
-    with pytest.raises(ConfigError, match=r"bodies \['right_wrist', 'left_wrist', 'right_ankle', 'left_ankle', 'neck'\]"):
+    need = r"bodies \['right_wrist', 'left_wrist', 'right_ankle', 'left_ankle', 'neck'\]"
+    with pytest.raises(ConfigError, match=need):
         body_map(("Hips",), HUMANOID, f)
     f.write_text('[bodies]\nroot = "Hips"\nelbow = "X"\n')
     with pytest.raises(ConfigError, match=r"has no bodies \['elbow'\]"):
         body_map(("Hips", "X"), HUMANOID, f)
     f.write_text("[bodies]\nroot = 3\n")
-    with pytest.raises(ConfigError, match='root must be a bone name in quotes'):
+    with pytest.raises(ConfigError, match="root must be a bone name in quotes"):
         read_map_file(f)
     f.write_text("bodies = [")
     with pytest.raises(ConfigError, match="not a readable TOML"):

@@ -19,8 +19,10 @@ from ampkit.retarget.report import retarget_report
 from ampkit.retarget.source import BodyMap, SourceMotion, identity_map, resample_source, source_from_clip
 
 
-def map_for(src: SourceMotion, src_char: str | None, target: CharacterSpec, map_file: Path | None) -> tuple[BodyMap, str]:
-    """The body map: ``--map``'s, else the identity (same character), a derived character's, or a built-in bone map."""
+def map_for(
+    src: SourceMotion, src_char: str | None, target: CharacterSpec, map_file: Path | None
+) -> tuple[BodyMap, str]:
+    """The body map: ``--map``'s, else the identity (same character), a derived character's, or a built-in one."""
     if map_file is None and src_char == target.name:
         return identity_map(target), "identity"
     if map_file is None and target.name in DERIVED and DERIVED[target.name][0] == src_char:
@@ -100,7 +102,7 @@ def motion_retarget(
 
 def import_retargeted(m: Any, file: Path, output: Path, character: str, fps: float, up: str, scale: float,
                       map_file: Path | None) -> None:  # fmt: skip
-    """``ampkit motion import`` of a BVH whose bones are not the character's: retarget it (see :func:`motion_retarget`)."""
+    """``ampkit motion import`` of a BVH whose bones are not the character's: retarget it (as ``motion retarget``)."""
     from ampkit.retarget.source import source_from_bvh
 
     target = CHARACTERS[character]

@@ -19,8 +19,9 @@ names the map, the bone and the bones the file has.
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
+
+import tomllib
 
 from ampkit.characters import CharacterSpec
 from ampkit.errors import ConfigError
@@ -35,8 +36,14 @@ _BIPED = {
     **{
         f"{side}_{body}": f"{Side}{bone}"
         for side, Side in _SIDES
-        for body, bone in (("hip", "UpLeg"), ("knee", "Leg"), ("ankle", "Foot"), ("shoulder", "Arm"),
-                           ("elbow", "ForeArm"), ("wrist", "Hand"))  # fmt: skip
+        for body, bone in (
+            ("hip", "UpLeg"),
+            ("knee", "Leg"),
+            ("ankle", "Foot"),
+            ("shoulder", "Arm"),
+            ("elbow", "ForeArm"),
+            ("wrist", "Hand"),
+        )  # fmt: skip
     },
 }
 #: Built-in maps onto the humanoid, by the skeletons they fit: target body -> source bone.
