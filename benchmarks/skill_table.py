@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from rich.progress import Progress
 
@@ -64,14 +65,26 @@ HEADER = [
 ]
 
 
-def clip_name(bare: str) -> str:
-    """The shipped clip of a bare skill-table label (``run`` -> ``humanoid3d_run``)."""
-    return bare if bare.startswith("humanoid3d_") else f"humanoid3d_{bare}"
+def clip_name(bare: str, env: str = "humanoid-imitate") -> str:
+    """The shipped clip of a bare skill-table label (``run`` -> ``humanoid3d_run``; other envs' names as given)."""
+    if env != "humanoid-imitate" or bare.startswith("humanoid3d_"):
+        return bare
+    return f"humanoid3d_{bare}"
 
 
-def train_clip(bare: str, minutes: float, eval_minutes: float, seed: int, run_dir: Path) -> dict[str, Any]:
+def section(env: str) -> tuple[str, list[str]]:
+    """The RESULTS section title and header of ``env``'s rows (the skill table for the humanoid)."""
+    if env == "humanoid-imitate":
+        return SECTION, HEADER
+    title = f"## Imitation on {env} (issue 17: a character brought in by retargeting)"
+    return title, [title, *HEADER[1:]]
+
+
+def train_clip(
+    bare: str, minutes: float, eval_minutes: float, seed: int, run_dir: Path, env: str = "humanoid-imitate"
+) -> dict[str, Any]:
     """Train one clip for ``minutes`` of training time; the evaluation curve and the final trainer."""
-    cfg = make_config("humanoid-imitate", seed=seed, clips=(clip_name(bare),))
+    cfg = make_config(env, seed=seed, clips=(clip_name(bare, env),))
     torch.set_num_threads(cfg.threads)
     trainer = Trainer(cfg, run_dir)
     curve = [{"minutes": 0.0, "steps": 0, **evaluate(trainer)}]
@@ -87,8 +100,10 @@ def train_clip(bare: str, minutes: float, eval_minutes: float, seed: int, run_di
                        description=f"{bare}: ep len {stats.get('episode/length', 0):.0f}")  # fmt: skip
             if train_time >= next_eval or train_time >= budget:
                 curve.append({"minutes": train_time / 60, "steps": trainer.steps, **evaluate(trainer)})
-                bar.console.print(f"{bare} {train_time / 60:.0f} min: pose error {curve[-1]['pose_error_dtw']:.3f} m, "
-                                  f"fall rate {curve[-1]['fall_rate']:.2f}, speed ratio {curve[-1]['speed_ratio']:.2f}")
+                bar.console.print(
+                    f"{bare} {train_time / 60:.0f} min: pose error {curve[-1]['pose_error_dtw']:.3f} m, "
+                    f"fall rate {curve[-1]['fall_rate']:.2f}, speed ratio {curve[-1]['speed_ratio']:.2f}"
+                )
                 trainer.save()
                 next_eval += every
     return {"trainer": trainer, "curve": curve, "train_s": train_time}
@@ -105,12 +120,13 @@ def write_sheet(trainer: Trainer, path: Path) -> str:
     return f"`{path.relative_to(Path(__file__).resolve().parent.parent)}`"
 
 
-def upsert_rows(text: str, rows: dict[str, str]) -> str:
-    """``text`` with the skill-table section holding ``rows`` (key ``clip|seed``), older rows of those keys replaced."""
+def upsert_rows(text: str, rows: dict[str, str], env: str = "humanoid-imitate") -> str:
+    """``text`` with the env's section holding ``rows`` (key ``clip|seed``), older rows of those keys replaced."""
     lines = text.splitlines()
-    if SECTION not in lines:
-        lines += ["", *HEADER]
-    start = lines.index(SECTION)
+    title, header = section(env)
+    if title not in lines:
+        lines += ["", *header]
+    start = lines.index(title)
     end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
     body = lines[start:end]
     key = re.compile(r"^\| (\S+) \| (\d+) \|")
@@ -127,30 +143,34 @@ def main() -> None:
     ap.add_argument("--minutes", type=float, default=60.0, help="training-time budget per clip")
     ap.add_argument("--eval-minutes", type=float, default=10.0, help="minutes between evaluations")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--env", default="humanoid-imitate", help="an imitation env (a1-imitate: the A1's own table)")
     ap.add_argument("--run-root", default="runs/skill_table")
     ap.add_argument("--out", default="benchmarks/RESULTS.md")
     args = ap.parse_args()
     figs = Path(__file__).resolve().parent / "figures"
     for bare in args.clips:
-        run_dir = Path(args.run_root) / f"{bare}_s{args.seed}"
+        run_dir = Path(args.run_root) / f"{args.env}_{bare}_s{args.seed}"
         load_start = os.getloadavg()[0]
-        res = train_clip(bare, args.minutes, args.eval_minutes, args.seed, run_dir)
+        res = train_clip(bare, args.minutes, args.eval_minutes, args.seed, run_dir, args.env)
         trainer, final = res["trainer"], res["curve"][-1]
         stem = f"skill_{bare}_s{args.seed}"
         (figs / f"{stem}.json").write_text(json.dumps(res["curve"], indent=1, default=str))
         sheet = write_sheet(trainer, figs / f"{stem}_sheet.png")
         load = os.getloadavg()
-        amp, track = PAPER.get(bare, (float("nan"), float("nan")))
+        paper = args.env == "humanoid-imitate"
+        amp, track = PAPER.get(bare, (np.nan, np.nan)) if paper else (np.nan, np.nan)
+        env_arg = "" if paper else f" --env {args.env}"
         row = (
             f"| {bare} | {args.seed} | {final['pose_error_dtw']:.3f} ± {final['pose_error_dtw_std']:.3f} | "
             f"{final['fall_rate']:.2f} | {final['speed_ratio']:.2f} ± {final['speed_ratio_std']:.2f} | "
             f"{trainer.steps:,} | {res['train_s'] / 60:.1f} | {amp:.3f} / {track:.3f} | "
             f"{datetime.date.today()}, load {load_start:.2f} before, {load[0]:.2f} after ({lscpu_model()}) | "
-            f"`benchmarks/skill_table.py --clips {bare} --minutes {args.minutes:g} --seed {args.seed}`; sheet {sheet} |"
+            f"`benchmarks/skill_table.py{env_arg} --clips {bare} --minutes {args.minutes:g} --seed {args.seed}`; "
+            f"sheet {sheet} |"
         )
         print(row)
         out = Path(args.out)
-        out.write_text(upsert_rows(out.read_text() if out.exists() else "", {f"{bare}|{args.seed}": row}))
+        out.write_text(upsert_rows(out.read_text() if out.exists() else "", {f"{bare}|{args.seed}": row}, args.env))
         flags = "; ".join(final.get("flags", [])) or "-"
         subprocess.run(["uptime"], check=False)
         print(f"{bare}: flags {flags}")
