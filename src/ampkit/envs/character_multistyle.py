@@ -218,13 +218,27 @@ class CharacterMultiStyleEnv(CharacterEnv):
         extras["style_ids"] = style_ids
         switched = self.command.step()
         if switched.any():
-            obs[:, -self.num_styles :] = self.command.one_hot()
-            if self.style_speeds is not None:  # the new style's target speed at once (heading: in the obs too)
-                ids = torch.nonzero(switched).squeeze(-1)
-                self.task.set_speed_bounds(ids, self.style_speeds[self.command.ids[ids]], redraw=True)
-                if self.cfg.task.name == "heading":
-                    obs[ids, self.frame_dim + 2] = self.task.target_speed[ids]
+            obs = self._after_switch(switched, obs)
         return obs, reward, dones, extras
+
+    def _after_switch(self, switched: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        """``obs [N, D]`` with the new commands of the ``switched [N]`` envs and, per style, their new target speed."""
+        obs[:, -self.num_styles :] = self.command.one_hot()
+        if self.style_speeds is not None:  # the new style's target speed at once (heading: in the obs too)
+            ids = torch.nonzero(switched).squeeze(-1)
+            self.task.set_speed_bounds(ids, self.style_speeds[self.command.ids[ids]], redraw=True)
+            if self.cfg.task.name == "heading":
+                obs[ids, self.frame_dim + 2] = self.task.target_speed[ids]
+        return obs
+
+    def switch_style(self, style: int, obs: torch.Tensor) -> torch.Tensor:
+        """Command every environment to ``style`` now, mid-episode, and hold it from then on.
+
+        As a random switch does, the target speeds are redrawn from the new style's range. Returns the
+        last observation ``obs [N, D]`` with the new command.
+        """
+        self.command.force(style)
+        return self._after_switch(torch.ones(self.num_envs, dtype=torch.bool), obs.clone())
 
     # --- exact resume ----------------------------------------------------------------------
     def state_dict(self) -> dict[str, torch.Tensor]:

@@ -113,6 +113,11 @@ class ToyMultiStyleEnv(ToyStyleEnv):
     def _obs(self) -> torch.Tensor:
         return torch.cat((super()._obs(), self.command.one_hot()), dim=-1)
 
+    def switch_style(self, style: int, obs: torch.Tensor) -> torch.Tensor:
+        """Command every environment to ``style`` now, mid-episode (held from then on); the observation with it."""
+        self.command.force(style)
+        return self._obs()
+
     def step(self, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
         """Step as ``toy-style``; ``extras["style_ids"]`` is the command each window was made under."""
         style_ids = self.command.ids.clone()

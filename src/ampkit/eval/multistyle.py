@@ -60,3 +60,76 @@ def multi_style_metrics(policy: Any, env: Any, steps: int = 100, reference_windo
         out["style_confusion"] = m.tolist()
         out["style_accuracy"] = float(torch.stack([m[s, s] for s in refs]).mean())
     return out
+
+
+def switch_latency(recognised: torch.Tensor, new_style: int, dt: float, hold: int = 5) -> torch.Tensor:
+    """Seconds from a style switch until the classifier recognises the new style and keeps recognising it.
+
+    Args:
+        recognised: ``[T, N]`` the classifier's style per step after the switch (step 0: the first
+            window made under the new command) for ``N`` environments.
+        new_style: the style switched to.
+        dt: seconds per step.
+        hold: consecutive steps of ``new_style`` that count as recognised (a run shorter than that is noise).
+
+    Returns:
+        ``[N]`` latency ``k * dt``, ``k`` the first step of the first run of ``hold`` steps of ``new_style``;
+        ``inf`` where there is none within ``T`` steps.
+    """
+    hit = (recognised == new_style).to(torch.int64)  # [T, N]
+    t = hit.shape[0]
+    if t < hold:
+        return torch.full((hit.shape[1],), float("inf"))
+    # runs[k] = number of hits in steps k .. k + hold - 1
+    c = torch.cat((torch.zeros(1, hit.shape[1], dtype=torch.int64), hit.cumsum(0)))
+    runs = c[hold:] - c[:-hold]  # [T - hold + 1, N]
+    full = runs == hold
+    first = torch.where(full.any(0), full.to(torch.int64).argmax(0).to(torch.float64) * dt, float("inf"))
+    return first
+
+
+def switch_latencies(
+    policy: Any, env: Any, before: int = 60, after: int = 90, hold: int = 5, reference_windows: int = 2000
+) -> dict[str, Any]:
+    """Latency of every switch between two styles with data, mid-episode, under the deterministic policy.
+
+    For each ordered pair ``a -> b``: all environments reset under ``a``, run ``before`` steps, switch
+    to ``b`` (``env.switch_style``), and run ``after`` steps while the reference-trained classifier
+    (:mod:`ampkit.eval.style_classifier`) labels each window; :func:`switch_latency` per environment.
+
+    Returns:
+        ``switch_latency`` ``{"a->b": [N] seconds}`` (names from ``env.style_names`` where present;
+        ``inf``: not recognised within ``after`` steps), and over all switches ``latency_median``,
+        ``latency_p90`` and ``within_1s`` (the fraction recognised within a second).
+    """
+    refs: dict[int, torch.Tensor] = env.sample_reference_amp_obs_styles(reference_windows)
+    if len(refs) < 2:
+        raise ValueError("switch latencies need at least two styles with reference data")
+    clf = fit_style_classifier(refs)
+    names = list(getattr(env, "style_names", None) or [str(s) for s in range(env.num_styles)])
+    dt = float(getattr(env, "dt", 1.0 / 30.0))
+    out: dict[str, list[float]] = {}
+    for a in refs:
+        for b in refs:
+            if a == b:
+                continue
+            env.force_style(a)
+            obs = env.reset()
+            for _ in range(before):
+                with torch.no_grad():
+                    obs = env.step(policy.act(obs, deterministic=True)[0])[0]
+            obs = env.switch_style(b, obs)
+            labels = []
+            for _ in range(after):
+                with torch.no_grad():
+                    obs, _, _, extras = env.step(policy.act(obs, deterministic=True)[0])
+                labels.append(clf.predict(extras["amp_obs"]))
+            out[f"{names[a]}->{names[b]}"] = switch_latency(torch.stack(labels), b, dt, hold).tolist()
+    env.force_style(None)
+    every = torch.tensor([x for v in out.values() for x in v], dtype=torch.float64)
+    return {
+        "switch_latency": out,
+        "latency_median": float(every.median()),
+        "latency_p90": float(torch.quantile(every, 0.9)) if torch.isfinite(every).all() else float("inf"),
+        "within_1s": float((every <= 1.0).double().mean()),
+    }
