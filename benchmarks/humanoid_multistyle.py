@@ -38,7 +38,7 @@ import torch
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from ampkit.eval.character_eval import EvalConfig
-from ampkit.eval.multistyle import multi_style_metrics
+from ampkit.eval.multistyle import multi_style_metrics, switch_latencies
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
 from ampkit.train.recipes import make_config
 from ampkit.train.rollout import evaluate_run
@@ -84,6 +84,7 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
         per_style.append({**phase["per_clip"][env.lib.clip_names[clip]], "rsi": ev})
     env.force_style(None)
     out["per_style"] = per_style
+    out.update(switch_latencies(policy, env))  # 2 s under one style, then 3 s after a switch, per ordered pair
     return out
 
 
@@ -176,6 +177,17 @@ def main() -> None:
             f"{r['cadence_ratio']:.2f} | {r['fall_rate']:.2f} | {r['rsi']['episode_length']:.1f} | "
             f"{r['rsi']['fall_rate']:.2f} | {r['rsi']['task_return']:.2f} |"
         )
+    lat = {k: sorted(v) for k, v in ev["switch_latency"].items()}
+    lines += [
+        "\nSwitch latency (all envs under one style for 2 s, then switched mid-episode; seconds until the "
+        "reference-trained classifier recognises the new style for 5 steps in a row; inf: not within 3 s): "
+        f"median {ev['latency_median']:.2f} s, 90th percentile {ev['latency_p90']:.2f} s, "
+        f"{ev['within_1s']:.0%} within 1 s.\n",
+        "| switch | median s | 90th percentile s | within 1 s |",
+        "|---|---:|---:|---:|",
+        *(f"| {k} | {v[len(v) // 2]:.2f} | {v[int(0.9 * (len(v) - 1))]:.2f} | "
+          f"{sum(x <= 1.0 for x in v) / len(v):.0%} |" for k, v in lat.items()),
+    ]  # fmt: skip
     if args.sweep:
         from ampkit.train.sweep import run_sweep, write_sweep
 
