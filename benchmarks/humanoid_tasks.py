@@ -1,0 +1,155 @@
+"""Style with tasks (the AMP paper's Table 1) on 2 CPU cores: heading and location in the style of walk, or walk + run.
+
+Variants (``--variants``; each trains for ``--minutes`` of training time with the env's recipe):
+
+- ``heading-walk``: ``humanoid-heading`` on walk, target speeds 0.5-1.5 m/s;
+- ``heading-walkrun``: on walk + run, target speeds 1-4 m/s (the clips move at 1.0 and 3.6 m/s);
+- ``location-walkrun``: ``humanoid-location`` on walk + run, approach speeds 1-4 m/s;
+- ``heading-walkrun-taskonly``: as ``heading-walkrun`` without the style reward (the seed's claim (i):
+  a task-only policy solves the task in a clearly worse style).
+
+Evaluation, per commanded speed band (``--bands``): deterministic 10 s episodes from the clips' phases
+with every target speed drawn inside the band, early termination off. Per band: the normalised task
+return as the paper defines it (mean per-step task reward, 0-1), the fall rate, the speed ratio (speed
+along the commanded direction over the target) and the style distance of the motion to each clip's
+reference windows beside that clip's noise floor (two random halves of its own windows). The clip that
+matches the band is walk below 2 m/s and run above. Rows go to ``--out``. Usage::
+
+    .venv/bin/python benchmarks/humanoid_tasks.py --variants heading-walk --minutes 60
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from rich.progress import Progress
+
+from ampkit.eval.episodes import run_episodes, start_times
+from ampkit.eval.metrics import style_distance, style_distance_floor
+from ampkit.features import library_windows
+from ampkit.train.config import TrainConfig, resolved
+from ampkit.train.recipes import make_config
+from ampkit.train.rollout import character_config, eval_env_for
+from ampkit.train.trainer import Trainer
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import lscpu_model  # noqa: E402
+
+WALK, RUN = "humanoid3d_walk", "humanoid3d_run"
+#: name -> (env, clips, target speed range, style reward on)
+VARIANTS: dict[str, tuple[str, tuple[str, ...], tuple[float, float], bool]] = {
+    "heading-walk": ("humanoid-heading", (WALK,), (0.5, 1.5), True),
+    "heading-walkrun": ("humanoid-heading", (WALK, RUN), (1.0, 4.0), True),
+    "location-walkrun": ("humanoid-location", (WALK, RUN), (1.0, 4.0), True),
+    "heading-walkrun-taskonly": ("humanoid-heading", (WALK, RUN), (1.0, 4.0), False),
+}
+PAPER = {"heading-walk": 0.46, "heading-walkrun": 0.63, "location-walkrun": 0.63}  # the paper's returns (its sets)
+
+
+def variant_config(name: str, seed: int) -> TrainConfig:
+    """The training config of a variant: the env's recipe, its clips, speeds and style switch."""
+    env, clips, speeds, style = VARIANTS[name]
+    cfg = resolved(make_config(env, seed=seed, clips=clips, **{"amp.enabled": style}))
+    ec = character_config(cfg)
+    task = dataclasses.replace(ec.task, speed_range=speeds)
+    return dataclasses.replace(cfg, env_config=dataclasses.replace(ec, task=task))
+
+
+def band_eval(policy: Any, cfg: TrainConfig, band: tuple[float, float], per_clip: int = 8, seed: int = 4242) -> dict:
+    """Deterministic 10 s episodes with target speeds in ``band``; task return, falls, speed ratio, distances."""
+    n_clips = len(character_config(cfg).clips)
+    env = eval_env_for(cfg, n_clips * per_clip, 10.0, seed)
+    env.task.set_speed_bounds(torch.arange(env.num_envs), torch.tensor(band).repeat(env.num_envs, 1))
+    g = torch.Generator().manual_seed(seed)
+    clips, times = start_times(env.lib.clip_duration, per_clip // 2, per_clip - per_clip // 2, g)
+    eps = run_episodes(policy, env, clips, times, round(10.0 / env.dt))
+    feats = torch.cat([ep.amp_obs for ep in eps]).double()
+    out: dict[str, Any] = {
+        "band": list(band),
+        "task_return": float(np.mean([float(ep.task_rewards.mean()) for ep in eps])),
+        "fall_rate": float(np.mean([ep.fell for ep in eps])),
+        "speed_ratio": float(
+            torch.cat([ep.task_speed for ep in eps]).mean() / torch.cat([ep.target_speed for ep in eps]).mean()
+        ),
+    }
+    n = feats.shape[0]
+    for c, name in enumerate(env.lib.clip_names):
+        ids = torch.full((3 * n,), c)
+        ref = library_windows(env.lib, env.spec, ids, env.lib.sample_times(ids, g), env.cfg.history, env.dt)
+        ref = ref.reshape(3 * n, -1).double()
+        out[f"distance_{name}"] = style_distance(feats, ref[:n], floor=0.05, scale_from=ref[n:])
+        out[f"floor_{name}"] = style_distance_floor(ref[n:], n, g, floor=0.05)
+    return out
+
+
+def train_for(cfg: TrainConfig, label: str, minutes: float, run_dir: Path) -> tuple[Trainer, float]:
+    """Train ``cfg`` for ``minutes`` of training time (a progress bar); the trainer and the seconds spent."""
+    torch.set_num_threads(cfg.threads)
+    trainer = Trainer(cfg, run_dir)
+    budget, spent = 60.0 * minutes, 0.0
+    with Progress() as bar:
+        task = bar.add_task(label, total=budget)
+        while spent < budget:
+            t0 = time.perf_counter()
+            stats = trainer.iterate()
+            spent += time.perf_counter() - t0
+            bar.update(task, completed=min(spent, budget),
+                       description=f"{label}: task {stats.get('reward/task', float('nan')):.2f}")  # fmt: skip
+            if trainer.iteration % 100 == 0:
+                trainer.save()
+    trainer.save()
+    return trainer, spent
+
+
+def main() -> None:
+    """Train and evaluate each variant; append a table per variant to ``--out``."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    ap.add_argument("--minutes", type=float, default=60.0)
+    ap.add_argument("--bands", default="0.5-1.0,1.0-1.5,1.5-2.0,2.0-3.0,3.0-4.0")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--run-root", default="runs/humanoid_tasks")
+    ap.add_argument("--out", default="benchmarks/RESULTS.md")
+    args = ap.parse_args()
+    bands = [tuple(float(x) for x in b.split("-")) for b in args.bands.split(",")]
+    figs = Path(__file__).resolve().parent / "figures"
+    for name in args.variants:
+        load0 = os.getloadavg()[0]
+        cfg = variant_config(name, args.seed)
+        trainer, spent = train_for(cfg, name, args.minutes, Path(args.run_root) / f"{name}_s{args.seed}")
+        lo, hi = VARIANTS[name][2]
+        rows = [band_eval(trainer.policy, cfg, b) for b in bands if b[0] >= lo - 1e-9 and b[1] <= hi + 1e-9]
+        (figs / f"tasks_{name}_s{args.seed}.json").write_text(json.dumps(rows, indent=1))
+        clips = character_config(cfg).clips
+        lines = [
+            f"\n## Style with tasks: {name} ({datetime.date.today()}, issue 15)\n",
+            f"Command: `benchmarks/humanoid_tasks.py --variants {name} --minutes {args.minutes:g} --seed {args.seed}`; "
+            f"{trainer.steps:,} env steps in {spent / 60:.1f} min of training; load {load0:.2f} before, "
+            f"{os.getloadavg()[0]:.2f} after ({lscpu_model()}). Paper's normalised return: {PAPER.get(name, '-')}.\n",
+            "| target speed m/s | task return (0-1) | fall rate | speed ratio | "
+            + " | ".join(f"distance to {c.removeprefix('humanoid3d_')} (floor)" for c in clips)
+            + " |",
+            "|---|---:|---:|---:|" + "---:|" * len(clips),
+        ]
+        for r in rows:
+            dist = " | ".join(f"{r[f'distance_{c}']:.2f} ({r[f'floor_{c}']:.2f})" for c in clips)
+            lines.append(f"| {r['band'][0]:g}-{r['band'][1]:g} | {r['task_return']:.3f} | {r['fall_rate']:.2f} | "
+                         f"{r['speed_ratio']:.2f} | {dist} |")  # fmt: skip
+        text = "\n".join(lines) + "\n"
+        print(text)
+        with open(args.out, "a") as f:
+            f.write(text)
+
+
+if __name__ == "__main__":
+    main()
