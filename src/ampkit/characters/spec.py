@@ -16,14 +16,31 @@ import numpy as np
 from ampkit.errors import ConfigError
 from ampkit.motion.skeleton import Skeleton, skeleton_from_urdf
 
+#: Environment variable naming a copy of ``pybullet_data`` (where pybullet has no wheel, e.g. Python 3.12).
+DATA_ENV = "AMPKIT_PYBULLET_DATA"
+
 
 def pybullet_data_path() -> Path:
-    """The folder of data files that the installed ``pybullet`` wheel ships."""
-    import importlib.util
+    """The folder of clips and URDFs: ``$AMPKIT_PYBULLET_DATA`` if set, else the installed ``pybullet_data``.
 
+    Raises:
+        FileNotFoundError: the variable names no folder, or neither is there (the message says how to fix it).
+    """
+    import importlib.util
+    import os
+
+    override = os.environ.get(DATA_ENV, "")
+    if override:
+        p = Path(override)
+        if not p.is_dir():
+            raise FileNotFoundError(f"${DATA_ENV}={override}: no such folder (point it at a copy of pybullet_data)")
+        return p
     spec = importlib.util.find_spec("pybullet_data")
     if spec is None or spec.origin is None:
-        raise FileNotFoundError("pybullet_data is not installed: `pip install pybullet` ships the clips and URDFs")
+        raise FileNotFoundError(
+            "pybullet_data is not installed: `pip install pybullet` ships the clips and URDFs, or set "
+            f"${DATA_ENV} to a copy of its folder"
+        )
     return Path(spec.origin).parent
 
 
