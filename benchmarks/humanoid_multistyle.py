@@ -45,6 +45,7 @@ from ampkit.train.rollout import evaluate_run
 from ampkit.train.trainer import Trainer, evaluate_policy, make_eval_env
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import append_section  # noqa: E402
 from physics_limit import env_clips, limit_line, mean_limit, physics_limit  # noqa: E402
 
 ENV = "humanoid-multistyle"
@@ -203,10 +204,7 @@ def main() -> None:
             (sweep_dir / "sweep.md").read_text(),
             f"![style-weight sweep]({plot.name})",
         ]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    with open(args.out, "a") as f:
-        f.write(text)
+    append_section(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -43,7 +43,7 @@ from ampkit.train.rollout import character_config, eval_env_for
 from ampkit.train.trainer import Trainer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import lscpu_model  # noqa: E402
+from machine import append_section, lscpu_model  # noqa: E402
 
 WALK, RUN = "humanoid3d_walk", "humanoid3d_run"
 #: name -> (env, clips, target speed range, style reward on)
@@ -145,10 +145,7 @@ def main() -> None:
             dist = " | ".join(f"{r[f'distance_{c}']:.2f} ({r[f'floor_{c}']:.2f})" for c in clips)
             lines.append(f"| {r['band'][0]:g}-{r['band'][1]:g} | {r['task_return']:.3f} | {r['fall_rate']:.2f} | "
                          f"{r['speed_ratio']:.2f} | {dist} |")  # fmt: skip
-        text = "\n".join(lines) + "\n"
-        print(text)
-        with open(args.out, "a") as f:
-            f.write(text)
+        append_section(lines, args.out)
 
 
 if __name__ == "__main__":

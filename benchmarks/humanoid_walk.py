@@ -45,6 +45,7 @@ from ampkit.train.rollout import evaluate_run
 from ampkit.train.trainer import Trainer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import append_section  # noqa: E402
 from physics_limit import PhysicsLimit, env_clips, limit_line, mean_limit, physics_limit  # noqa: E402
 
 
@@ -170,10 +171,7 @@ def main() -> None:
             f"{'; '.join(r['flags']) or '-'} |"
         )
     lines += ["", *interval_table(run_dir / "bench_metrics.jsonl", every, budget)]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    with open(args.out, "a") as f:
-        f.write(text)
+    append_section(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ import ampkit.envs.character_env as character_env
 import ampkit.train.trainer as trainer_mod
 from ampkit.train.logging import RunLogger
 from ampkit.train.recipes import make_config
-from machine import lscpu_model, uptime  # benchmarks/machine.py (the script's directory)
+from machine import append_section, lscpu_model, uptime  # benchmarks/machine.py (the script's directory)
 
 SPENT: dict[str, float] = defaultdict(float)
 CALLS: dict[str, int] = defaultdict(int)
@@ -146,10 +146,7 @@ def main() -> None:
                      f"{CALLS[phase] / n:.2f} | {what} |")  # fmt: skip
     lines.append(f"| (not in any phase) | - | {1e3 * (wall - top) / n:.1f} | {(wall - top) / wall:.1%} | | "
                  "loop overhead, episode statistics, curriculum, run info and logger setup |")  # fmt: skip
-    text = "\n".join(lines) + "\n"
-    print(text)
-    with open(args.out, "a") as f:
-        f.write(text)
+    append_section(lines, args.out)
 
 
 if __name__ == "__main__":

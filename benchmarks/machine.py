@@ -14,3 +14,12 @@ def lscpu_model() -> str:
 def uptime() -> str:
     """``uptime``'s line: the time and the 1, 5 and 15-minute load averages."""
     return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+
+
+def append_section(lines: list[str], out: str) -> str:
+    """Print the markdown ``lines`` and append them to the results file ``out``; returns the text."""
+    text = "\n".join(lines) + "\n"
+    print(text)
+    with open(out, "a") as f:
+        f.write(text)
+    return text

@@ -38,7 +38,7 @@ from ampkit.retarget.report import retarget_report
 from ampkit.retarget.source import clip_poses, resample_source, source_from_bvh, source_from_clip
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import lscpu_model, uptime  # noqa: E402
+from machine import append_section, lscpu_model, uptime  # noqa: E402
 
 _SIDES = (("right", "Right"), ("left", "Left"))
 MIXAMO = {"root": "Hips", "chest": "Spine1", "neck": "Neck"} | {
@@ -124,10 +124,7 @@ def main() -> None:
                 row(name.removeprefix("humanoid3d_"), retarget_report(r), f" {d.mean():.1f} / {d.max():.1f} |")
             )
     lines.append(f"\nWall time {time.perf_counter() - t0:.0f} s; load after: {uptime()}.")
-    text = "\n".join(lines) + "\n"
-    print(text)
-    with open(args.out, "a") as f:
-        f.write(text)
+    append_section(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ from rich.progress import Progress
 
 from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
-from machine import lscpu_model, uptime  # benchmarks/machine.py (the script's directory)
+from machine import append_section, lscpu_model, uptime  # benchmarks/machine.py (the script's directory)
 
 #: name -> overrides on the recipe. "before" is the trainer of issue 14's profile: fresh reference
 #: windows for every discriminator batch and the batch style distance every iteration.
@@ -94,10 +94,7 @@ def main() -> None:
             f"| {v} | `{VARIANTS[v] or 'none'}` | {steps * len(times[v]) / total:.0f} | "
             f"{statistics.median(times[v]):.2f} | {sum(times[base]) / total:.3f} | {statistics.median(per_it):.3f} |"
         )
-    text = "\n".join(lines) + "\n"
-    print(text)
-    with open(args.out, "a") as f:
-        f.write(text)
+    append_section(lines, args.out)
 
 
 if __name__ == "__main__":
