@@ -12,7 +12,7 @@ def test_sweep_extremes_show_the_trade_off(tmp_path, capsys):
     assert (
         main(["sweep", "style-weight", "--values", "0.0,1.0", "--steps", "40000", "-o", str(out), "--no-progress"]) == 0
     )
-    rows = json.loads((out / "sweep.json").read_text())
+    rows = json.loads((out / "sweep.json").read_text())["rows"]  # one per weight (here one seed each)
     assert [r["w_style"] for r in rows] == [0.0, 1.0] and [r["w_task"] for r in rows] == [1.0, 0.0]
     task_only, style_only = rows
     # All style: most faithful, but the goals are ignored; all task: the reverse. Measured (seeds 0-3):

@@ -1,78 +1,264 @@
 """``ampkit sweep style-weight``: the trade-off between style fidelity and the task.
 
-Trains one short run per style weight ``w`` (with ``w_task = 1 - w``, ``w_style = w``), the
-same seed and budget for all, evaluates each deterministically (character environments: also the
-DTW pose error of a 10 s episode from each clip's start), and writes a table
-(``sweep.json``, ``sweep.md``) and a plot (``sweep.png``: style distance and task return
-against ``w``). Alvarez et al. (2025) report the best compromise near ``w = 0.4-0.5``.
-For environments with safety rewards (``CharacterEnvConfig.safety``) the table also has the
-evaluation's mean of each safety term (``safety/torque``, ..., ``safety/reward``).
+Trains one short run (a *trial*) per style weight ``w`` (with ``w_task = 1 - w``, ``w_style = w``)
+and seed, the same budget for all, evaluates each deterministically (character environments: also
+the DTW pose error of a 10 s episode from each clip's start), and writes a table (``sweep.json``,
+``sweep.md``: per weight, the mean and the standard deviation over seeds of each metric) and a plot
+(``sweep.png``: style distance and task return against ``w``, with error bars). Alvarez et al. (2025)
+report the best compromise near ``w = 0.4-0.5``. For environments with safety rewards
+(``CharacterEnvConfig.safety``) the table also has the evaluation's mean of each safety term
+(``safety/torque``, ..., ``safety/reward``).
+
+Trials are resumable: a finished trial writes ``trial.json`` (its row) in its directory and is
+reused by a re-run into the same ``-o``; an unfinished one continues from its last checkpoint
+(:meth:`~ampkit.train.trainer.Trainer.resume`, exact). Trials run here one after another
+(``--backend local``) or through Ray Tune (``--backend ray``, :mod:`ampkit.train.sweep_ray`).
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import tyro
 
 from ampkit.errors import ConfigError
 
+TRIAL_FILE = "trial.json"
+"""A finished trial's ``{"trial": its identity, "row": its metrics}``, in its directory."""
+DDOF = 1
+"""The standard deviation over seeds is the sample one (``numpy.std(ddof=1)``); ``None`` for one seed."""
+_NOT_METRICS = ("w_style", "w_task", "seed")  # a trial's identity: not averaged over seeds
 
-def run_sweep(
-    env: str, values: Sequence[float], steps: int | None, seed: int, out_dir: Path, progress: bool = True
-) -> list[dict[str, Any]]:
-    """Train and evaluate one run per style weight; returns one row of metrics per weight."""
+
+class SweepStopped(Exception):
+    """A trial stopped before its budget (Ctrl-C or SIGTERM); its checkpoint lets a re-run resume it."""
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One trial of a sweep: style weight ``w`` and ``seed``, ``steps`` environment steps, in ``run_dir``."""
+
+    env: str
+    w: float
+    seed: int
+    steps: int | None
+    run_dir: Path
+
+
+def trial_dir(out_dir: Path, w: float, seed: int, one_seed: bool) -> Path:
+    """``out_dir/w0.50_s1``; ``out_dir/w0.50`` when the sweep has one seed (as before seeds were swept)."""
+    return out_dir / (f"w{w:.2f}" if one_seed else f"w{w:.2f}_s{seed}")
+
+
+def plan_trials(
+    env: str, values: Sequence[float], seeds: Sequence[int], steps: int | None, out_dir: Path
+) -> list[TrialSpec]:
+    """Every (weight, seed) pair, weight by weight; ConfigError if two would share a directory."""
+    specs = [TrialSpec(env, w, s, steps, trial_dir(out_dir, w, s, len(seeds) == 1)) for w in values for s in seeds]
+    seen: dict[Path, TrialSpec] = {}
+    for sp in specs:
+        if sp.run_dir in seen:
+            o = seen[sp.run_dir]
+            what = f"--values {o.w} and {sp.w}" if o.w != sp.w else f"--seeds {sp.seed} (given twice)"
+            raise ConfigError(f"{what}: both would train in {sp.run_dir}; give weights that differ in the first two "
+                              "decimals and each seed once")  # fmt: skip
+        seen[sp.run_dir] = sp
+    return specs
+
+
+def trial_config(spec: TrialSpec) -> Any:
+    """The trial's :class:`~ampkit.train.config.TrainConfig`: the environment's recipe, the seed and the weights."""
+    from ampkit.train.recipes import make_config
+
+    weights: dict[str, Any] = {"amp.w_style": spec.w, "amp.w_task": 1.0 - spec.w}
+    return make_config(spec.env, steps=spec.steps, seed=spec.seed, **weights)
+
+
+def _identity(spec: TrialSpec, total_steps: int) -> dict[str, Any]:
+    return {"env": spec.env, "w_style": spec.w, "seed": spec.seed, "total_steps": total_steps}
+
+
+def finished_row(spec: TrialSpec) -> dict[str, Any] | None:
+    """The row of ``spec``'s ``trial.json`` if the trial finished; ConfigError if another trial wrote it."""
+    path = spec.run_dir / TRIAL_FILE
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+        found, row = data["trial"], data["row"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ConfigError(f"{path}: not a readable trial record ({e}); delete it to run the trial again") from None
+    want = _identity(spec, trial_config(spec).total_steps)
+    if found != want:
+        diff = ", ".join(f"{k} {found.get(k)!r} (now {v!r})" for k, v in want.items() if found.get(k) != v)
+        raise ConfigError(f"-o/--out: {spec.run_dir} holds a trial finished with {diff}; give another -o, or "
+                          f"delete {spec.run_dir} to train it again")  # fmt: skip
+    return dict(row)
+
+
+def run_trial(
+    env: str,
+    w: float,
+    seed: int,
+    steps: int | None,
+    run_dir: Path,
+    progress: bool = True,
+    say: Callable[[str], Any] = print,
+) -> dict[str, Any]:
+    """Train and evaluate one trial in ``run_dir``; returns its row of metrics (also written to ``trial.json``).
+
+    A finished trial (``trial.json``) is reused as it is; an unfinished one (``checkpoint.pt``) resumes
+    from its checkpoint, exactly: its row is the one an uninterrupted trial would have given.
+
+    Args:
+        env: registered environment.
+        w: style weight (``w_task = 1 - w``).
+        seed: the training seed (the evaluation uses ``seed + 999``).
+        steps: environment steps (``None``: the environment's own budget).
+        run_dir: the trial's directory (absolute under Ray, whose workers run elsewhere).
+        progress: show the trainer's progress bar.
+        say: where the "reusing" and "resumed" lines go.
+    """
     from ampkit.envs import get_env, make_env
     from ampkit.eval.character_eval import EvalConfig
-    from ampkit.train.recipes import make_config
+    from ampkit.train.checkpoint import CHECKPOINT_NAME, atomic_write
     from ampkit.train.rollout import evaluate_run
     from ampkit.train.trainer import Trainer, evaluate_policy
 
+    spec = TrialSpec(env, w, seed, steps, Path(run_dir))
+    done = finished_row(spec)
+    if done is not None:
+        say(f"reusing finished trial {spec.run_dir} ({TRIAL_FILE})")
+        return done
+    cfg = trial_config(spec)
+    if (spec.run_dir / CHECKPOINT_NAME).is_file():
+        trainer = Trainer.resume(spec.run_dir, total_steps=cfg.total_steps)
+        got, want = (trainer.cfg.env, trainer.cfg.seed, trainer.cfg.amp.w_style), (cfg.env, seed, w)
+        if got != want or trainer.iteration > trainer.iterations:
+            raise ConfigError(f"-o/--out: {spec.run_dir} holds a checkpoint of (env, seed, w_style) {got} at step "
+                              f"{trainer.steps}, not of {want} within {cfg.total_steps} steps; give another -o, or "
+                              f"delete {spec.run_dir}")  # fmt: skip
+        say(f"resumed {spec.run_dir} at step {trainer.steps}")
+    else:
+        trainer = Trainer(cfg, spec.run_dir)
+    trainer.train(progress=progress)
+    if trainer.iteration < trainer.iterations:
+        raise SweepStopped(f"{spec.run_dir}: stopped at step {trainer.steps} (checkpointed); run the same sweep "
+                           "again to resume it")  # fmt: skip
+    ev = evaluate_policy(trainer.policy, make_env(cfg.env, min(cfg.num_envs, 64), seed + 999))
+    if get_env(env).is_character:  # characters: the deterministic phase episodes' numbers
+        ev["reset_fall_rate"] = ev.pop("fall_rate")
+        ev.update(evaluate_run(trainer.policy, cfg, EvalConfig(phases=2, rsi=2, seed=seed + 999)))
+    row = {"w_style": w, "w_task": 1.0 - w, "seed": seed, "steps": trainer.steps, **ev}
+    text = json.dumps({"trial": _identity(spec, cfg.total_steps), "row": row}, indent=2)
+    atomic_write(spec.run_dir / TRIAL_FILE, lambda p: Path(p).write_text(text))
+    return row
+
+
+def run_sweep(
+    env: str,
+    values: Sequence[float],
+    steps: int | None,
+    seed: int,
+    out_dir: Path,
+    progress: bool = True,
+    seeds: Sequence[int] | None = None,
+    backend: Literal["local", "ray"] = "local",
+) -> list[dict[str, Any]]:
+    """Run every trial (each weight with each of ``seeds``, default ``[seed]``); returns their rows in order.
+
+    Finished trials are reused here, before any backend starts; the others run one after another in this
+    process (``local``) or as Ray Tune trials (``ray``).
+    """
+    bad = [w for w in values if not 0.0 <= w <= 1.0]
+    if bad:  # before any run trains, not after the good weights before it
+        raise ConfigError(f"--values: style weight {bad[0]} must lie in [0, 1] (w_task = 1 - w_style)")
+    specs = plan_trials(env, values, list(seeds) if seeds else [seed], steps, out_dir.absolute())
+    rows: dict[Path, dict[str, Any]] = {}
+    for sp in specs:
+        done = finished_row(sp)
+        if done is not None:
+            print(f"reusing finished trial {sp.run_dir.name} ({sp.run_dir / TRIAL_FILE})")
+            rows[sp.run_dir] = done
+    todo = [sp for sp in specs if sp.run_dir not in rows]
+    if todo and backend == "ray":
+        from ampkit.train.sweep_ray import run_trials_ray
+
+        rows.update(zip([sp.run_dir for sp in todo], run_trials_ray(todo, progress), strict=True))
+    elif todo:
+        for i, sp in enumerate(todo, 1):
+            print(f"[{i}/{len(todo)}] trial {sp.run_dir.name}: w_style {sp.w}, seed {sp.seed}")
+            rows[sp.run_dir] = run_trial(sp.env, sp.w, sp.seed, sp.steps, sp.run_dir, progress)
+    return [rows[sp.run_dir] for sp in specs]
+
+
+def aggregate(trials: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per style weight: ``seeds``, each metric's mean (``k``) and std over seeds (``k_std``, :data:`DDOF`)."""
+    import numpy as np
+
+    groups: dict[float, list[dict[str, Any]]] = {}
+    for r in trials:
+        groups.setdefault(r["w_style"], []).append(r)
     rows = []
-    for w in values:
-        if not 0.0 <= w <= 1.0:
-            raise ConfigError(f"--values: style weight {w} must lie in [0, 1] (w_task = 1 - w_style)")
-        weights: dict[str, Any] = {"amp.w_style": w, "amp.w_task": 1.0 - w}
-        cfg = make_config(env, steps=steps, seed=seed, **weights)
-        trainer = Trainer(cfg, out_dir / f"w{w:.2f}")
-        trainer.train(progress=progress)
-        ev = evaluate_policy(trainer.policy, make_env(cfg.env, min(cfg.num_envs, 64), seed + 999))
-        if get_env(env).is_character:  # characters: the deterministic phase episodes' numbers
-            ev["reset_fall_rate"] = ev.pop("fall_rate")
-            ev.update(evaluate_run(trainer.policy, cfg, EvalConfig(phases=2, rsi=2, seed=seed + 999)))
-        rows.append({"w_style": w, "w_task": 1.0 - w, "steps": trainer.steps, **ev})
+    for w, group in groups.items():
+        row: dict[str, Any] = {"w_style": w, "w_task": 1.0 - w, "seeds": [r.get("seed") for r in group]}
+        for k in group[0]:
+            if k in _NOT_METRICS or not all(isinstance(r.get(k), (int, float)) for r in group):
+                continue
+            vals = np.array([float(r[k]) for r in group])
+            row[k] = float(vals.mean())
+            row[f"{k}_std"] = float(vals.std(ddof=DDOF)) if len(vals) > DDOF else None
+        rows.append(row)
     return rows
 
 
+def _cell(row: dict[str, Any], k: str) -> str:
+    std = row.get(f"{k}_std")
+    return f"{row[k]:.3g}" if std is None else f"{row[k]:.3g} ± {std:.2g}"
+
+
 def write_sweep(rows: list[dict[str, Any]], out_dir: Path) -> Path:
-    """Write ``sweep.json``, ``sweep.md`` and ``sweep.png`` into ``out_dir``; returns the plot's path."""
+    """Write ``sweep.json``, ``sweep.md`` and ``sweep.png`` from the trials' ``rows``; returns the plot's path.
+
+    ``sweep.json``: ``{"ddof": 1, "rows": one per weight (:func:`aggregate`), "trials": rows}``;
+    ``sweep.md``: per weight, "mean ± std" over seeds (the mean alone for one seed).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    agg = aggregate(rows)
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "sweep.json").write_text(json.dumps(rows, indent=2))
-    cols = ["w_style", "pose_error_dtw", "speed_ratio", "cadence_ratio", "style_distance", "style_distance_floor",
+    (out_dir / "sweep.json").write_text(json.dumps({"ddof": DDOF, "rows": agg, "trials": rows}, indent=2))
+    cols = ["pose_error_dtw", "speed_ratio", "cadence_ratio", "style_distance", "style_distance_floor",
             "task_return", "episode_length", "fall_rate"]  # fmt: skip
     cols += sorted({k for r in rows for k in r if k.startswith("safety/")})  # envs with safety rewards
-    cols = [c for c in cols if all(c in r for r in rows)]
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    lines += ["| " + " | ".join(f"{r[c]:.3g}" for c in cols) + " |" for r in rows]
+    cols = [c for c in cols if all(c in r for r in agg)]
+    lines = ["| w_style | seeds | " + " | ".join(cols) + " |", "|" + "---|" * (len(cols) + 2)]
+    lines += [f"| {r['w_style']:.3g} | {len(r['seeds'])} | " + " | ".join(_cell(r, c) for c in cols) + " |"
+              for r in agg]  # fmt: skip
     (out_dir / "sweep.md").write_text("\n".join(lines) + "\n")
-    w = [r["w_style"] for r in rows]
+    w = [r["w_style"] for r in agg]
+
+    def err(k: str) -> list[float]:
+        return [r.get(f"{k}_std") or 0.0 for r in agg]
+
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(w, [r["style_distance"] for r in rows], "o-", color="tab:blue")
+    ax.errorbar(w, [r["style_distance"] for r in agg], yerr=err("style_distance"), fmt="o-", color="tab:blue",
+                capsize=3)  # fmt: skip
     ax.set_xlabel("style weight w_style (w_task = 1 - w_style)")
     ax.set_ylabel("style distance to the reference (lower: more faithful)", color="tab:blue")
     ax.set_yscale("log")
     ax2 = ax.twinx()
-    ax2.plot(w, [r["task_return"] for r in rows], "s--", color="tab:orange")
+    ax2.errorbar(w, [r["task_return"] for r in agg], yerr=err("task_return"), fmt="s--", color="tab:orange", capsize=3)
     ax2.set_ylabel("task return", color="tab:orange")
-    ax.set_title("style-weight trade-off")
+    seeds = sorted({len(r["seeds"]) for r in agg})
+    ax.set_title("style-weight trade-off" + (f" (error bars: std over {seeds[-1]} seeds)" if seeds[-1] > 1 else ""))
     fig.tight_layout()
     path = out_dir / "sweep.png"
     fig.savefig(path, dpi=100)
@@ -80,12 +266,25 @@ def write_sweep(rows: list[dict[str, Any]], out_dir: Path) -> Path:
     return path
 
 
+def _parse_numbers(text: str, option: str, kind: type, example: str) -> list[Any]:
+    try:
+        out = [kind(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        what = "numbers" if kind is float else "whole numbers"
+        raise ConfigError(f"{option} {text!r}: expected comma-separated {what}, e.g. {example}") from None
+    if not out:
+        raise ConfigError(f"{option} is empty: give at least one value, e.g. {example}")
+    return out
+
+
 def sweep_style_weight(
     values: str = "0.1,0.3,0.5,0.7,0.9",
     env: str = "toy-style",
     steps: int | None = None,
     seed: int = 0,
+    seeds: str | None = None,
     out: Annotated[Path, tyro.conf.arg(aliases=["-o"])] = Path("runs/sweep-style-weight"),
+    backend: Literal["local", "ray"] = "local",
     progress: bool = True,
 ) -> int:
     """Train short runs at several style weights; write a table and a plot of style fidelity against the task.
@@ -94,28 +293,32 @@ def sweep_style_weight(
         values: comma-separated style weights in [0, 1] (w_task = 1 - w_style).
         env: registered environment (see `ampkit envs`).
         steps: environment steps per run (default: the environment's own budget).
-        seed: the same seed for every run.
-        out: directory for the runs, sweep.json, sweep.md and sweep.png.
-        progress: show each run's progress bar.
+        seed: the seed of every run (when --seeds is not given).
+        seeds: comma-separated seeds, e.g. 0,1,2: one run per weight and seed; the table and the plot's
+            error bars give the mean and the sample standard deviation over them.
+        out: directory for the runs, sweep.json, sweep.md and sweep.png; re-running into it reuses
+            finished runs and resumes unfinished ones from their checkpoints.
+        backend: where the runs train: local (one after another in this process) or ray (Ray Tune
+            trials; connects to the cluster at RAY_ADDRESS if set; needs pip install 'ampkit[ray]').
+        progress: show each run's progress (with ray: Tune's progress reporter and the trials' output).
     """
-    try:
-        ws = [float(v) for v in values.split(",") if v.strip()]
-    except ValueError:
-        raise ConfigError(f"--values {values!r}: expected comma-separated numbers, e.g. 0.1,0.5,0.9") from None
-    if not ws:
-        raise ConfigError("--values is empty: give at least one style weight, e.g. 0.5")
-    bad = [w for w in ws if not 0.0 <= w <= 1.0]
-    if bad:  # before any run trains, not after the good weights before it
-        raise ConfigError(f"--values: style weight {bad[0]} must lie in [0, 1] (w_task = 1 - w_style)")
-    if not 0 <= seed <= 2**32 - 1:  # ampkit.train.commands.MAX_SEED (a layer above this module)
-        raise ConfigError(f"--seed {seed}: a seed must be a whole number from 0 to {2**32 - 1}")
+    ws = _parse_numbers(values, "--values", float, "0.1,0.5,0.9")  # in [0, 1]: run_sweep checks, before any run
+    seed_list = _parse_numbers(seeds, "--seeds", int, "0,1,2") if seeds is not None else [seed]
+    opt = "--seeds" if seeds is not None else "--seed"
+    for s in seed_list:
+        if not 0 <= s <= 2**32 - 1:  # ampkit.train.commands.MAX_SEED (a layer above this module)
+            raise ConfigError(f"{opt} {s}: a seed must be a whole number from 0 to {2**32 - 1}")
     try:
         blocked = any(p.exists() and not p.is_dir() for p in (out, *out.parents))
     except OSError as e:  # a name too long to look up
         raise ConfigError(f"-o/--out {out}: {e.strerror or e}") from None
     if blocked:
         raise ConfigError(f"-o/--out {out}: a file stands in its path; give a directory (created if missing)")
-    rows = run_sweep(env, ws, steps, seed, out, progress)
+    try:
+        rows = run_sweep(env, ws, steps, seed, out, progress, seed_list, backend)
+    except SweepStopped as e:
+        print(f"ampkit sweep style-weight: {e}")
+        return 130
     plot = write_sweep(rows, out)
     print((out / "sweep.md").read_text())
     print(f"wrote {out / 'sweep.json'}, {out / 'sweep.md'} and {plot}")
