@@ -78,23 +78,26 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
     phase = evaluate_run(policy, cfg, EvalConfig(phases=2, rsi=2, seed=seed, classifier=False))
     out["task_speed_ratio"] = phase.get("task_speed_ratio", float("nan"))
     per_style = []
+    nan = float("nan")
     for s in range(env.num_styles):
-        clip = int((env.clip_style == s).nonzero()[0])  # the style's first clip (a reset there commands its style)
+        clips = (env.clip_style == s).nonzero()  # the style's first clip (a reset there commands its style)
         env.force_style(s)
         ev = evaluate_policy(policy, env, steps)
-        per_style.append({**phase["per_clip"][env.lib.clip_names[clip]], "rsi": ev})
+        own = phase["per_clip"][env.lib.clip_names[int(clips[0])]] if len(clips) else {}  # none: data-free
+        keys = ("pose_error_dtw", "pose_error_dtw_std", "speed_ratio", "cadence_ratio", "fall_rate")
+        per_style.append({**{k: own.get(k, nan) for k in keys}, "rsi": ev})
     env.force_style(None)
     out["per_style"] = per_style
     out.update(switch_latencies(policy, env))  # 2 s under one style, then 3 s after a switch, per ordered pair
     return out
 
 
-def train_for(trainer: Trainer, minutes: float, log: Path) -> float:
+def train_for(trainer: Trainer, minutes: float, log: Path, label: str = ENV) -> float:
     """Iterate until ``minutes`` of training time have passed; returns the training seconds."""
     budget, spent = 60.0 * minutes, 0.0
     cols = (TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), TextColumn("{task.fields[info]}"))
     with Progress(*cols) as bar:
-        task = bar.add_task(ENV, total=budget, info="")
+        task = bar.add_task(label, total=budget, info="")
         while spent < budget:
             t0 = time.perf_counter()
             stats = trainer.iterate()
@@ -107,9 +110,10 @@ def train_for(trainer: Trainer, minutes: float, log: Path) -> float:
     return spent
 
 
-def main() -> None:
-    """Train, evaluate, optionally sweep, and append a section to ``--out``."""
+def main(env: str = ENV) -> None:
+    """Train, evaluate, optionally sweep, and append a section to ``--out`` (``--env``: another multi-style env)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--env", default=env, help="a multi-style env (quadruped-gaits: benchmarks/quadruped_gaits.py)")
     ap.add_argument("--minutes", type=float, default=15.0, help="wall-clock training budget")
     ap.add_argument("--run-dir", default="runs/bench_humanoid_multistyle")
     ap.add_argument("--out", default="benchmarks/results_multistyle.md")
@@ -121,16 +125,17 @@ def main() -> None:
     ap.add_argument("--sweep-steps", type=int, default=200_000, help="environment steps per sweep run")
     ap.add_argument("--label", default="", help="extra words for the section title (e.g. 'smoke run')")
     args = ap.parse_args()
-    cfg = make_config(ENV, seed=args.seed)
+    env = args.env
+    cfg = make_config(env, seed=args.seed)
     torch.set_num_threads(cfg.threads)
     run_dir = Path(args.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     trainer = Trainer(cfg, run_dir)
-    clips = env_clips(ENV)  # all three styles' clips, drawn by the pooled weights
-    limit_before = physics_limit(clips, ENV, seed=args.seed)  # immediately before and after training
+    clips = env_clips(env)  # all styles' clips, drawn by the pooled weights
+    limit_before = physics_limit(clips, env, seed=args.seed)  # immediately before and after training
     start = time.perf_counter()
-    train_s = train_for(trainer, args.minutes, run_dir / "bench_metrics.jsonl")
-    limit_after = physics_limit(clips, ENV, seed=args.seed)
+    train_s = train_for(trainer, args.minutes, run_dir / "bench_metrics.jsonl", env)
+    limit_after = physics_limit(clips, env, seed=args.seed)
     limit = mean_limit([limit_before, limit_after])
     cores = os.cpu_count() or 1  # the simulator steps on every core
     rate, raw, raw_old = trainer.steps / train_s, limit.rsi.control_steps_per_s, limit.standing.control_steps_per_s
@@ -146,7 +151,7 @@ def main() -> None:
         + (f' --label "{args.label}"' if args.label else "")
         + "`  ",
         f"Machine: 2-core CPU, shared with other jobs; `uptime` after training and evaluation: {load}  ",
-        f"Env {ENV}: styles {names}, heading task; num_envs {cfg.num_envs}, rollout {cfg.rollout_steps}, "
+        f"Env {env}: styles {names}, heading task; num_envs {cfg.num_envs}, rollout {cfg.rollout_steps}, "
         f"actor/critic {cfg.ppo.actor_hidden}, disc {cfg.amp.hidden} per style, w_task/w_style "
         f"{cfg.amp.w_task}/{cfg.amp.w_style}, torch threads {cfg.threads}.  ",
         f"Trained {trainer.steps} env steps in {train_s / 60:.1f} min ({trainer.steps / train_s:.0f} env-steps/s); "
@@ -195,11 +200,11 @@ def main() -> None:
         values = [float(v) for v in args.sweep_values.split(",")]
         sweep_dir = run_dir / "sweep"
         t0 = time.perf_counter()
-        rows = run_sweep(ENV, values, args.sweep_steps, args.seed, sweep_dir)
+        rows = run_sweep(env, values, args.sweep_steps, args.seed, sweep_dir)
         plot = Path(args.out).parent / "sweep_style_weight_multistyle.png"
         shutil.copyfile(write_sweep(rows, sweep_dir), plot)
         lines += [
-            f"\nStyle-weight sweep (`ampkit sweep style-weight` logic on {ENV}, {args.sweep_steps} env steps per "
+            f"\nStyle-weight sweep (`ampkit sweep style-weight` logic on {env}, {args.sweep_steps} env steps per "
             f"weight, {(time.perf_counter() - t0) / 60:.1f} min in all); plot: `{plot}`\n",
             (sweep_dir / "sweep.md").read_text(),
             f"![style-weight sweep]({plot.name})",
