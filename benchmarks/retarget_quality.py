@@ -29,7 +29,7 @@ from rich.progress import track
 
 from ampkit.characters import get_character
 from ampkit.motion.clip import load_clip, shipped_clips
-from ampkit.motion.commands import motion_export
+from ampkit.motion.commands import export_arrays, motion_export
 from ampkit.motion.formats import dog_json
 from ampkit.motion.formats.bvh import read_bvh
 from ampkit.retarget.names import body_map
@@ -106,7 +106,7 @@ def main() -> None:
         "**Humanoid → humanoid through a Mixamo-named BVH** (joint positions only; last column: body positions "
         "against the clip itself before clean-up, mean / max over bodies and frames but the last, which the "
         "export wraps):\n",
-        head[:-1] + " vs clip mm |",
+        head + " vs clip mm |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     humans = [n for n in shipped_clips() if load_clip(n).character.name == "humanoid"]
@@ -117,7 +117,8 @@ def main() -> None:
             bm, _ = body_map(tuple(src.names), hum, mp)
             r = retarget_clip(src, hum, bm)
             ik_clip = retarget_clip(src, hum, bm, cleanup=None).clip
-            p0, p1 = clip_poses(load_clip(name))[0], clip_poses(ik_clip)[0]
+            p0 = export_arrays(load_clip(name), 30.0)["body_pos"]  # the clip at the same 30 fps times
+            p1 = clip_poses(ik_clip)[0]
             n = min(len(p0), len(p1)) - 1
             d = 1e3 * np.linalg.norm(p1[:n] - p0[:n], axis=-1)
             lines.append(

@@ -1,7 +1,7 @@
 """Property-based fuzzing of the command line's options (issue 18).
 
 Each input is an argument list for one command (``train``, ``eval``, ``envs``, ``motion list /
-info / export / import / render``, ``render``, ``export``, ``plot``, ``sim mjcf``, ``pose-demo``,
+info / export / import / retarget / render``, ``render``, ``export``, ``plot``, ``sim mjcf``, ``pose-demo``,
 ``sweep style-weight``, or none), built from the real option names around a base that would
 run, with 0-3 values mutated: wrong types (``--steps many``), negative, zero, huge and
 non-finite numbers, unknown options, unknown environment and clip names, missing files,
@@ -14,8 +14,8 @@ printed as ``ampkit CMD: error: ...`` with return code 2) or it is accepted; nev
 exception from outside ``ampkit.errors``, never a traceback on stderr, and never a long run:
 each command's work (training, rollouts, rendering, the pose demo, the ONNX export, compiling
 MuJoCo, plotting, starting torchrun) is replaced by a stub that checks the values that reach it
-and stops there (:class:`Started`); the cheap commands (motion export / import / info) really run, on small
-budgets. Each input also runs with a CPU-time limit (``INPUT_CPU_S``; a hang fails it) and an
+and stops there (:class:`Started`); the cheap commands (motion export / import / retarget / info) really run, on small
+budgets (retarget too). Each input also runs with a CPU-time limit (``INPUT_CPU_S``; a hang fails it) and an
 address-space limit (``INPUT_MEMORY``; an option that allocates without bound fails as a raw
 MemoryError instead of exhausting the machine), in a scratch working directory.
 
@@ -64,6 +64,7 @@ set_hypothesis_home_dir(W / "hypothesis")
 OUT = W / "out"  # outputs go here (it exists: a directory where a file is expected, too)
 TOY_RUN, CHAR_RUN = W / "toy_run", W / "char_run"
 WALK_BVH, LAIKAGO_BVH, WALK_NPZ, NOTES = W / "walk.bvh", W / "laikago.bvh", W / "walk.npz", W / "notes.txt"
+MAP_TOML = W / "bones.toml"  # a bone map naming the humanoid's own bodies (valid for the walk BVH)
 _RUNS: Counter[str] = Counter()
 
 
@@ -163,6 +164,10 @@ def stubbed():
 
     OUT.mkdir(parents=True, exist_ok=True)
     NOTES.write_text("not a clip\n")
+    names = ("root", "chest", "neck", "right_hip", "right_knee", "right_ankle", "left_hip", "left_knee", "left_ankle",
+             "right_shoulder", "right_elbow", "left_shoulder", "left_elbow")  # fmt: skip
+    ends = 'right_wrist = "right_elbow_end"\nleft_wrist = "left_elbow_end"\n'
+    MAP_TOML.write_text("[bodies]\n" + "".join(f'{n} = "{n}"\n' for n in names) + ends)
     Trainer(make_config("toy-style", num_envs=2), TOY_RUN).save()
     (TOY_RUN / "metrics.jsonl").write_text('{"step": 0}\n')
     Trainer(make_config("quadruped-imitate", num_envs=2, rollout_steps=4), CHAR_RUN).save()
@@ -279,6 +284,7 @@ RUNS = [str(TOY_RUN), str(CHAR_RUN), str(OUT / "missing"), str(OUT), str(NOTES),
 CLIPS = ["humanoid3d_walk", "laikago_walk", "nope", str(WALK_NPZ), str(WALK_BVH), str(NOTES), str(OUT), "",
          "x" * 300, "humanoid3d_walk.txt"]  # fmt: skip
 BVH_FILES = [str(WALK_BVH), str(LAIKAGO_BVH), str(WALK_NPZ), str(NOTES), str(OUT), str(OUT / "missing.bvh"), ""]
+MAPS = [str(MAP_TOML), str(NOTES), str(OUT / "missing.toml"), str(OUT), ""]
 ENVS = ["toy-style"] * 6 + ["toy-multistyle", "quadruped-imitate", "nope", "", "TOY-STYLE", "toy style"]
 
 
@@ -337,8 +343,14 @@ SPECS: dict[str, tuple[list[list[str]], dict[str, str | None], dict[str, list[st
     "motion import": (
         [BVH_FILES],
         {"-o": str(OUT / "i.npz")},
-        {"-o": OUT_FILES, "--character": ["humanoid", "laikago", "nope", ""], "--fps": FLOATS,
-         "--up": ["y", "z", "x", ""], "--scale": FLOATS},
+        {"-o": OUT_FILES, "--character": ["humanoid", "laikago", "a1", "nope", ""], "--fps": FLOATS,
+         "--up": ["y", "z", "x", ""], "--scale": FLOATS, "--map": MAPS},
+    ),
+    "motion retarget": (
+        [CLIPS],
+        {"-o": str(OUT / "rt.npz"), "--character": "humanoid", "--fps": "10"},
+        {"-o": OUT_FILES, "--character": ["humanoid", "laikago", "a1", "nope", ""], "--fps": FLOATS,
+         "--map": MAPS, "--no-cleanup": [None], "--report": OUT_FILES},
     ),
     "motion render": (
         [CLIPS],
@@ -369,7 +381,9 @@ SPECS: dict[str, tuple[list[list[str]], dict[str, str | None], dict[str, list[st
         [],
         {"--values": "0.5", "--env": "toy-style", "--steps": "64", "-o": str(OUT / "sw"), "--no-progress": None},
         {"--values": ["0.5", "0.1,0.9", "x", "", ",", "2", "-0.1", "nan", "inf", "0.5,,0.7", "1e-300", "0.5;0.6"],
-         "--env": ENVS, "--steps": INTS, "--seed": INTS, "-o": OUT_DIRS},
+         "--env": ENVS, "--steps": INTS, "--seed": INTS, "-o": OUT_DIRS,
+         "--seeds": ["0", "0,1", "x", "", "0,0", "-1", "4294967296", "1,,2"],
+         "--backend": ["local", "spark", "", "LOCAL"]},
     ),
 }  # fmt: skip
 #: Options that keep a run short: never dropped (a mutation may still give them a bad value).

@@ -82,7 +82,7 @@ def motion_retarget(
         cleanup: run the clean-up (--no-cleanup: the IK solution as it is).
         report: also write the report (errors, skate, penetration, limits) to this JSON file.
     """
-    from ampkit.motion.commands import check_output
+    from ampkit.motion.commands import check_output, frame_count
 
     if character not in CHARACTERS:
         raise ConfigError(f"--character {character!r} is unknown; known: {sorted(CHARACTERS)}")
@@ -92,11 +92,12 @@ def motion_retarget(
     if report is not None:
         check_output(report, "--report")
     c = load_clip(clip)
+    frame_count(c.duration, fps, f"clip {clip}")  # a clear error before resampling to a huge rate
     target = CHARACTERS[character]
     src = resample_source(source_from_clip(c), fps)
     bm, label = map_for(src, c.character.name, target, map_file)
     print(f"{clip}: {c.character.name} -> {character} through the {label} map ({len(bm.pairs)} bodies)")
-    r = retarget_clip(src, target, bm, cleanup=CleanupConfig() if cleanup else None, name=output.stem)
+    r = retarget_clip(src, target, bm, cleanup=CleanupConfig() if cleanup else None, name=output.stem, progress=True)
     write_retargeted(r, output, fps, report)
 
 
@@ -109,5 +110,5 @@ def import_retargeted(m: Any, file: Path, output: Path, character: str, fps: flo
     src = resample_source(source_from_bvh(m, up, scale), fps)
     bm, label = map_for(src, None, target, map_file)
     print(f"{file}: {len(m.joints)} bones onto {character} through the {label} map ({len(bm.pairs)} bodies)")
-    r = retarget_clip(src, target, bm, name=output.stem)
+    r = retarget_clip(src, target, bm, name=output.stem, progress=True)
     write_retargeted(r, output, fps, None)

@@ -35,8 +35,9 @@ class IKConfig:
     """Weight of an orientation error in rad^2 against a position error in m^2 (0.1: 1 rad ~ 0.32 m)."""
     smooth: float = 1e-3
     """Pull towards the previous frame's solution (temporal smoothing); 0: none."""
-    tolerance: float = 1e-7
-    """Stop a frame's iterations once the step's norm is below this."""
+    tolerance: float = 1e-4
+    """Stop a frame's iterations once the step's norm is below this (rad or m; 1e-7 changed the humanoid
+    walk's self-retargeting by under 0.01 mm and took twice as long)."""
 
     def __post_init__(self) -> None:
         if self.iterations < 1 or self.damping <= 0 or self.rotation_weight < 0 or self.smooth < 0:
@@ -102,15 +103,15 @@ def limited_hinges(model: Any) -> list[tuple[str, int, float, float]]:
 
 
 def rotation_error(target: np.ndarray, current: np.ndarray) -> np.ndarray:
-    """World-frame axis-angle ``[3]`` that turns ``current [4]`` into ``target [4]`` (shortest way)."""
+    """World-frame axis-angle ``[..., 3]`` that turns ``current [..., 4]`` into ``target [..., 4]`` (shortest way)."""
     d = R.quat_canonical(R.quat_mul(target, R.quat_conj(current)))
     axis, angle = R.quat_to_axis_angle(d)
-    return np.asarray(axis * angle, dtype=np.float64)
+    return np.asarray(axis * np.asarray(angle)[..., None], dtype=np.float64)
 
 
 def solve_ik(
     spec: CharacterSpec, targets: IKTargets, config: IKConfig | None = None, model: Any = None,
-    init_qpos: np.ndarray | None = None,
+    init_qpos: np.ndarray | None = None, progress: bool = False,
 ) -> IKResult:  # fmt: skip
     """Joint trajectory of ``spec`` meeting ``targets`` frame by frame (see the module docstring).
 
@@ -121,6 +122,7 @@ def solve_ik(
         model: the character's ``MjModel`` (default: :func:`ampkit.characters.mjcf.load_model`).
         init_qpos: ``[nq]`` start of the first frame (default: the model's rest pose with its root at
             the first frame's first target).
+        progress: show a progress bar over the frames.
 
     Returns:
         The ``[T, nq]`` solution, the remaining position errors and the frames clamped at each limit.
@@ -142,36 +144,46 @@ def solve_ik(
     q = np.array(m.qpos0, dtype=np.float64) if init_qpos is None else np.array(init_qpos, dtype=np.float64)
     if init_qpos is None and m.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE:
         q[:3] = targets.positions[0, 0]
-    jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
     out, err = np.zeros((t_len, m.nq)), np.zeros((t_len, k))
     prev = q.copy()
     d_prev = np.zeros(m.nv)
-    for t in range(t_len):
+    frames: Any = range(t_len)
+    if progress:
+        from rich.progress import track
+
+        frames = track(frames, description=f"IK on {spec.name}", total=t_len)
+    lo_hi = np.array([(h[2], h[3]) for h in hinges]).reshape(-1, 2)
+    adrs = np.array([h[1] for h in hinges], dtype=np.int64)
+    jac = np.zeros((len(ids), 6, m.nv))  # rows 0-2 position, 3-5 rotation, per body
+    for t in frames:
         w = w_all[t]
+        live = [i for i in range(k) if w[i] > 0]
+        has_rot = [i for i in live if rots is not None and np.isfinite(rots[t, i]).all()]
+        wp = np.repeat(w[live], 3)  # [3L] per position row
+        wr = np.repeat(cfg.rotation_weight * w[has_rot], 3)
         for _ in range(cfg.iterations * (5 if t == 0 else 1)):
             d.qpos[:] = q
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
-            h = (cfg.damping + (cfg.smooth if t else 0.0)) * np.eye(m.nv)
-            g = np.zeros(m.nv)
+            for i in live:
+                mujoco.mj_jacBody(m, d, jac[i, :3], jac[i, 3:], ids[i])
+            jp = jac[live, :3].reshape(-1, m.nv)  # [3L, nv]
+            e = (targets.positions[t, live] - d.xpos[[ids[i] for i in live]]).reshape(-1)
+            h = jp.T @ (wp[:, None] * jp) + (cfg.damping + (cfg.smooth if t else 0.0)) * np.eye(m.nv)
+            g = jp.T @ (wp * e)
+            if has_rot:
+                assert rots is not None
+                jr = jac[has_rot, 3:].reshape(-1, m.nv)
+                er = rotation_error(rots[t, has_rot], d.xquat[[ids[i] for i in has_rot]]).reshape(-1)
+                h += jr.T @ (wr[:, None] * jr)
+                g += jr.T @ (wr * er)
             if t:
                 mujoco.mj_differentiatePos(m, d_prev, 1.0, q, prev)
                 g += cfg.smooth * d_prev
-            for i, b in enumerate(ids):
-                if w[i] == 0:
-                    continue
-                mujoco.mj_jacBody(m, d, jp, jr, b)
-                e = targets.positions[t, i] - d.xpos[b]
-                h += w[i] * jp.T @ jp
-                g += w[i] * jp.T @ e
-                if rots is not None and np.isfinite(rots[t, i]).all():
-                    er = rotation_error(rots[t, i], np.array(d.xquat[b]))
-                    h += cfg.rotation_weight * w[i] * jr.T @ jr
-                    g += cfg.rotation_weight * w[i] * jr.T @ er
             dv = np.linalg.solve(h, g)
             mujoco.mj_integratePos(m, q, dv, 1.0)
-            for _name, adr, lo, hi in hinges:
-                q[adr] = min(max(q[adr], lo), hi)
+            if len(adrs):
+                q[adrs] = np.clip(q[adrs], lo_hi[:, 0], lo_hi[:, 1])
             if np.linalg.norm(dv) < cfg.tolerance:
                 break
         for name, adr, lo, hi in hinges:

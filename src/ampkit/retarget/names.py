@@ -14,7 +14,9 @@ overrides them::
     root = 10.0
 
 Every key body of the character and its root must be mapped; an unmatched bone is an error that
-names the map, the bone and the bones the file has.
+names the map, the bone and the bones the file has. The feet (foot bodies that are key bodies) follow
+their bone's orientation as well as its position, relative to the rest pose (a flat foot at rest on
+both skeletons, as in a T-pose); positions alone would leave a foot free to pitch into the floor.
 """
 
 from __future__ import annotations
@@ -126,4 +128,6 @@ def body_map(
     pairs = tuple((plain[table[n]], n) for n in order)
     default = BodyMap(pairs).weight_array()
     w = tuple(weights.get(n, float(default[i])) for i, n in enumerate(order))
-    return BodyMap(pairs, w), label
+    # the feet keep their orientation too: positions alone leave a foot free to pitch into the floor
+    feet = [b for b in target.foot_bodies if b in target.key_bodies and b in table]
+    return BodyMap(pairs, w, rotations=tuple(plain[table[b]] for b in feet)), label

@@ -60,11 +60,12 @@ def feet_of(spec: CharacterSpec) -> tuple[str, ...]:
 def retarget_clip(
     clip: MotionClip | SourceMotion, target: CharacterSpec, body_map: BodyMap, scale: float | None = None,
     ik: IKConfig | None = None, cleanup: CleanupConfig | None = _CLEANUP, name: str | None = None,
+    progress: bool = False,
 ) -> Retargeted:  # fmt: skip
     """``clip`` (a character's clip or any :class:`SourceMotion`) onto ``target``.
 
     Scaled targets, IK frame by frame, then clean-up (None: none). The result keeps the source's frame
-    times and loop flag.
+    times and loop flag. ``progress`` shows the IK's progress bars.
     """
     from ampkit.characters.mjcf import load_model
 
@@ -72,11 +73,11 @@ def retarget_clip(
     model = load_model(target)
     s = calibrate_scale(src, target, body_map) if scale is None else scale
     tg = clip_targets(src, target, body_map, s)
-    res = solve_ik(target, tg, ik, model=model)
+    res = solve_ik(target, tg, ik, model=model, progress=progress)
     q, done = res.qpos, None
     if cleanup is not None:
         dt = float(np.mean(src.frame_dt)) if len(src.frame_dt) else 1.0 / 30.0
-        done = clean_up((target, model), tg, q, dt, feet_of(target), cleanup, ik)
+        done = clean_up((target, model), tg, q, dt, feet_of(target), cleanup, ik, progress)
         q = done.qpos
     out = qpos_to_clip(target, model, q, src.frame_dt, name or f"{target.name}_{src.name}",
                        f"{src.source} (retargeted)", src.loop)  # fmt: skip
