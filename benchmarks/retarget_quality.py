@@ -4,8 +4,9 @@
    onto the Unitree A1 with the built-in body map, at 30 fps.
 2. **Humanoid through Mixamo names**: each shipped humanoid clip exported as BVH (``ampkit motion export``),
    its bones renamed as Mixamo names them, then retargeted back onto the humanoid from the BVH's joint
-   positions and its feet's orientations (no other rotation copied; wrists from the End Sites through a map file), so the result can be
-   compared with the clip itself: the body-position error against the clip before clean-up measures the IK.
+   positions and its feet's orientations (no other rotation copied; wrists from the End Sites through a
+   map file), so the result can be compared with the clip itself: the body-position error against the
+   clip before clean-up measures the IK.
 
 Per clip: key-body error against the IK targets after IK and after clean-up (mm, mean / max), foot skate
 (mm/s) and penetration (mean and deepest, mm) before and after clean-up, joint-limit violations, and for
@@ -103,8 +104,8 @@ def main() -> None:
         lines.append(row(name, retarget_report(r)))
     lines += [
         "",
-        "**Humanoid → humanoid through a Mixamo-named BVH** (joint positions and the feet's orientations; last column: body positions "
-        "against the clip itself before clean-up, mean / max over bodies and frames but the last, which the "
+        "**Humanoid → humanoid through a Mixamo-named BVH** (joint positions and the feet's orientations; last "
+        "column: body positions against the clip itself before clean-up, mean / max over bodies and frames but the last, which the "
         "export wraps):\n",
         head + " vs clip mm |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
