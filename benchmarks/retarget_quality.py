@@ -104,9 +104,9 @@ def main() -> None:
         lines.append(row(name, retarget_report(r)))
     lines += [
         "",
-        "**Humanoid → humanoid through a Mixamo-named BVH** (joint positions and the feet's orientations; last "
-        "column: body positions against the clip itself before clean-up, mean / max over bodies and frames but the last, which the "
-        "export wraps):\n",
+        "**Humanoid → humanoid through a Mixamo-named BVH** (joint positions and the feet's orientations; "
+        "last column: body positions against the clip itself before clean-up, mean / max over bodies and "
+        "frames but the last, which the export wraps):\n",
         head + " vs clip mm |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
