@@ -393,7 +393,7 @@ def laikago_npz(tmp_path, clip, **edits):
         (dict(loop=np.asarray(2)), f"field 'loop' is 2; expected a single boolean; {FIX}"),
         (
             dict(character=np.asarray("robot")),
-            "field 'character' is 'robot'; known characters: ['humanoid', 'laikago'] "
+            "field 'character' is 'robot'; known characters: ['a1', 'humanoid', 'laikago'] "
             "(fix the field or pass the character)",
         ),
         (
@@ -452,7 +452,7 @@ def test_npz_flipped_data_byte_fails_the_crc(tmp_path, laikago):
 
 def test_unknown_character_argument(tmp_path):
     assert ampkit_error(lambda: load_clip("laikago_walk", "robot")).endswith(
-        "laikago_walk: character 'robot' is unknown; pass one of ['humanoid', 'laikago']"
+        "laikago_walk: character 'robot' is unknown; pass one of ['a1', 'humanoid', 'laikago']"
     )
 
 

@@ -10,6 +10,7 @@ to ``out/ray``. Ray is imported only here, only for ``--backend ray``.
 from __future__ import annotations
 
 import os
+import signal
 import time
 from typing import Any
 
@@ -77,6 +78,7 @@ def run_trials_ray(specs: list[TrialSpec], progress: bool = True) -> list[dict[s
     ray, tune = import_tune()
     by_name = {sp.run_dir.name: sp for sp in specs}
     storage = specs[0].run_dir.parent.absolute() / "ray"
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}  # ray.init installs its own
     started = start_ray(ray, progress)
     try:
         cpus = os.cpu_count() or 1
@@ -96,6 +98,8 @@ def run_trials_ray(specs: list[TrialSpec], progress: bool = True) -> list[dict[s
     finally:
         if started:
             ray.shutdown()
+        for sig, handler in handlers.items():  # ... and ray.shutdown leaves them: give the caller's back
+            signal.signal(sig, handler)
     rows: dict[str, dict[str, Any]] = {}
     for res in results:
         name = res.config["trial"]
