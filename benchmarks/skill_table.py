@@ -1,7 +1,8 @@
 """The AMP paper's skill table (its Table 3) on 2 CPU cores: ``humanoid-imitate`` on each clip for a wall-clock budget.
 
 For each clip (bare names: ``walk``, ``run``, ``spinkick`` ... = pybullet's ``humanoid3d_<name>``) the
-environment's default config (with the clip's own defaults, :data:`ampkit.train.recipes.CLIP_RECIPES`)
+environment's default config (the clip's own contacts decide what counts as a fall, and rolls, get-ups
+and crawls train without early termination: :class:`ampkit.envs.character_env.CharacterEnvConfig`)
 trains for ``--minutes`` of training time, evaluated every ``--eval-minutes`` with the full evaluation
 (8 deterministic 10 s episodes from 4 even and 4 random clip phases, early termination off: DTW pose
 error, speed ratio, fall rate). Each clip's row goes into the "Skill table" section of ``--out``
@@ -54,8 +55,9 @@ HEADER = [
     "`humanoid-imitate` trained on one clip for a wall-clock budget on 2 CPU cores, then the full evaluation: "
     "8 deterministic 10 s episodes (clip phases 0, 1/4, 1/2, 3/4 and 4 random), early termination off. "
     "Pose error: mean ± spread (std) over those episodes, after DTW, as the paper measures it. Fall rate: "
-    "share of episodes in which a non-foot body touched the ground (on clips that touch it themselves, roll, "
-    "crawl, cartwheel, get-ups, see the row's note). "
+    "share of episodes in which a body touched the ground that the clip keeps off it (the feet, and every "
+    "body that some clip frame brings within 3 cm of the floor, may touch it: a cartwheel's wrists, a roll's back; "
+    "the run's shins too, at 0-2 cm in its clip; the run row was measured when every non-foot contact counted). "
     "Paper: AMP / motion tracking pose error from its Table 3 (100-300M samples). Each row names its command, "
     "date, machine load and contact sheet (`benchmarks/figures/skill_<clip>_s<seed>_sheet.png`, one frame a second).",
     "",

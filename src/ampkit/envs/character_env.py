@@ -4,12 +4,13 @@ Per control step: PD targets ``offset + action_scale * a`` (exp map per ball joi
 hinge) go to :class:`ampkit.sim.BatchSim`; the new state gives the AMP frame
 (:func:`ampkit.features.amp_features`, pushed into a K-frame history), the policy observation
 (the same local frame features plus the task's goal features in the heading frame) and the
-task reward (a pure kernel of :mod:`ampkit.envs.tasks`). Episodes end when a body other than
-the feet touches the ground (per clip, off for rolls and get-ups), when the simulation blows
-up, or at the time limit. Finished environments are re-initialised inside ``step`` *after*
-the terminal AMP window and observation are taken: with probability ``rsi_prob`` from a random
-time of a random clip (reference-state initialisation), otherwise from the clip's start, and
-their AMP history is refilled from the reference at that time. No Python loop over envs.
+task reward (a pure kernel of :mod:`ampkit.envs.tasks`). Episodes end at a fall, a
+contact with the ground of a body that the clip itself keeps off it (:func:`clip_ground_bodies`; per
+clip, off for rolls and get-ups), when the simulation blows up, or at the time limit. Finished
+environments are re-initialised inside ``step`` *after* the terminal AMP window and observation
+are taken: with probability ``rsi_prob`` from a random time of a random clip (reference-state
+initialisation), otherwise from the clip's start, and their AMP history is refilled from the
+reference at that time. No Python loop over envs.
 
 With ``safety`` set, the simulator reports torques and foot contacts (``BatchSim(readouts=True)``)
 and the weighted safety penalties of :mod:`ampkit.envs.safety` are added to the task reward (so
@@ -54,10 +55,26 @@ from ampkit.features import FeatureHistory, amp_feature_dim, amp_features, libra
 from ampkit.motion.library import MotionLibrary
 from ampkit.sim import BatchSim
 from ampkit.sim.batch_sim import SimReadouts
+from ampkit.sim.ground import body_floor_distance, ground_bodies
 from ampkit.sim.randomize import apply_randomization
 from ampkit.state import BodyState
 
 _NO_TERMINATION_WORDS = ("roll", "getup", "get_up", "crawl")
+
+
+def clip_ground_bodies(sim: BatchSim, clips: list[Any], margin: float) -> torch.Tensor:
+    """``[C, B]`` bool, skeleton body order: the bodies each clip may touch the ground with.
+
+    Those are the character's feet and every body that one of the clip's frames brings within ``margin``
+    (m) of the floor (:func:`ampkit.sim.ground.body_floor_distance`).
+    """
+    feet = np.zeros(sim.skeleton.num_bodies, dtype=bool)
+    feet[[sim.skeleton.body_index(n) for n in sim.spec.foot_bodies]] = True
+    rows = []
+    for clip in clips:
+        qpos = sim.map.qpos(clip.root_pos, clip.root_rot, clip.dof_pos)
+        rows.append(ground_bodies(body_floor_distance(sim.model, qpos, sim.map.body_ids), margin) | feet)
+    return torch.as_tensor(np.stack(rows))
 
 
 @dataclass(frozen=True)
@@ -79,8 +96,12 @@ class CharacterEnvConfig:
     rsi_prob: float = 0.85
     """Probability that a reset starts at a random clip time (else at the clip's start)."""
     early_termination: tuple[bool, ...] | None = None
-    """Per clip: end the episode when a non-foot body touches the ground. None: on, except for clips
-    whose names contain roll, getup or crawl."""
+    """Per clip: end the episode at a fall (see ``ground_margin``). None: on, except for clips whose
+    names contain roll, getup or crawl."""
+    ground_margin: float = 0.03
+    """A body that the reference clip brings within this distance (m) of the floor in some frame may touch
+    the ground in that clip (a cartwheel's wrists, a roll's back); the feet always may. A fall is a contact
+    of any other body: it ends the episode where ``early_termination`` holds and counts in the evaluation."""
     max_episode_seconds: float = 10.0
     """Time limit of an episode."""
     history: int = 2
@@ -115,6 +136,8 @@ class CharacterEnvConfig:
             raise ConfigError(f"history={self.history}: use 1 to 32 frames (2 by default)")
         if self.action_scale <= 0 or self.action_clip <= 0:
             raise ConfigError("action_scale and action_clip must be positive")
+        if not 0.0 <= self.ground_margin <= 1.0:
+            raise ConfigError(f"ground_margin={self.ground_margin}: use 0 to 1 m (0.03 by default)")
         if self.action_offset not in ("reference_mean", "zero"):
             raise ConfigError(f"action_offset={self.action_offset!r}: use reference_mean or zero")
 
@@ -154,6 +177,7 @@ class CharacterEnv:
             self.lib.dof_pos.mean(dim=0) if c.action_offset == "reference_mean" else torch.zeros(self.action_dim)
         )
         self.clip_terminates = torch.tensor(c.termination_flags())
+        self.ground_ok = clip_ground_bodies(self.sim, self.lib.clips, c.ground_margin)
         self._heading_offset = torch.tensor(self.spec.heading_offset, dtype=torch.float32)
         self._com = self.sim.batch.bind("subtree_com")
         self._root_body = int(self.sim.map.body_ids[0])
@@ -290,7 +314,8 @@ class CharacterEnv:
         reward = self.task.reward(root_xy, com_vel[:, :2])
         self.task.update(root_xy)
         self.steps += 1
-        fell = res.fallen & self.clip_terminates[self.clip_ids]
+        fallen = (res.body_contact & ~self.ground_ok[self.clip_ids]).any(dim=1)
+        fell = fallen & self.clip_terminates[self.clip_ids]
         terminated = fell | res.failed
         time_outs = (self.steps >= self.max_episode_length) & ~terminated
         dones = terminated | time_outs
@@ -299,7 +324,7 @@ class CharacterEnv:
             "amp_obs": self.history.window(),
             "terminal_obs": obs.clone(),
             "time_outs": time_outs,
-            "fallen": res.fallen,
+            "fallen": fallen,
             "terminated": terminated,
             "sim_failed": res.failed,
             "com_vel": com_vel,

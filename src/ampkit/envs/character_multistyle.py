@@ -39,7 +39,7 @@ class CharacterStyle:
     clips: tuple[str, ...] = ()
     """Reference clips of this style (shipped names or .txt/.npz paths); empty: a data-free skill."""
     early_termination: bool | None = None
-    """End the episode when a non-foot body touches the ground while on this style's clips. None: on,
+    """End the episode at a fall (a contact the clip itself does not make) while on this style's clips. None: on,
     unless a clip's name contains roll, getup or crawl. Must stay None for a data-free style."""
     speed_range: tuple[float, float] | None = None
     """Target speeds (m/s) of the task while this style is commanded, e.g. around its clip's own speed;

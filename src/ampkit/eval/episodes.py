@@ -30,7 +30,7 @@ class Episode:
     reference: BodyState
     """``[T]`` reference states of the clip at the same times."""
     fallen: torch.Tensor
-    """``[T]`` bool: a non-foot body touched the ground at that frame (frame 0 is False)."""
+    """``[T]`` bool: a body that the clip keeps off the ground touched it at that frame (frame 0 is False)."""
     task_rewards: torch.Tensor
     """``[T - 1]`` task rewards of the steps."""
     amp_obs: torch.Tensor

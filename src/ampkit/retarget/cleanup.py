@@ -22,6 +22,7 @@ import numpy as np
 
 from ampkit.errors import ConfigError
 from ampkit.retarget.ik import IKConfig, IKTargets, body_ids, solve_ik
+from ampkit.sim.ground import body_floor_distance
 
 
 @dataclass(frozen=True)
@@ -52,20 +53,15 @@ def foot_geometry(model: Any, qpos: np.ndarray, feet: list[int]) -> tuple[np.nda
     """``(position [T, F, 3], height [T, F])``: each foot body's origin and its geoms' distance to the floor."""
     import mujoco
 
-    floor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-    if floor < 0:
-        raise ConfigError("clean-up needs the character model with its floor (ampkit.characters.mjcf.load_model)")
-    geoms = [np.flatnonzero(np.asarray(model.geom_bodyid) == b) for b in feet]
-    if any(len(g) == 0 for g in geoms):
+    height = body_floor_distance(model, qpos, feet)
+    if np.isinf(height).any():
         raise ConfigError("clean-up: a foot body has no collision geom")
     d = mujoco.MjData(model)
-    pos, height = np.zeros((len(qpos), len(feet), 3)), np.zeros((len(qpos), len(feet)))
+    pos = np.zeros((len(qpos), len(feet), 3))
     for t, q in enumerate(qpos):
         d.qpos[:] = q
         mujoco.mj_kinematics(model, d)
         pos[t] = d.xpos[feet]
-        for f, gs in enumerate(geoms):
-            height[t, f] = min(mujoco.mj_geomDistance(model, d, floor, int(g), 10.0, None) for g in gs)
     return pos, height
 
 
