@@ -35,7 +35,6 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from ampkit.eval.character_eval import EvalConfig
 from ampkit.eval.multistyle import multi_style_metrics, switch_latencies
@@ -47,6 +46,7 @@ from ampkit.train.trainer import Trainer, evaluate_policy, make_eval_env
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section  # noqa: E402
 from physics_limit import env_clips, limit_line, mean_limit, physics_limit  # noqa: E402
+from timed import train_for_minutes  # noqa: E402
 
 ENV = "humanoid-multistyle"
 
@@ -94,20 +94,7 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
 
 def train_for(trainer: Trainer, minutes: float, log: Path, label: str = ENV) -> float:
     """Iterate until ``minutes`` of training time have passed; returns the training seconds."""
-    budget, spent = 60.0 * minutes, 0.0
-    cols = (TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), TextColumn("{task.fields[info]}"))
-    with Progress(*cols) as bar:
-        task = bar.add_task(label, total=budget, info="")
-        while spent < budget:
-            t0 = time.perf_counter()
-            stats = trainer.iterate()
-            spent += time.perf_counter() - t0
-            info = f"{trainer.steps} steps, ep len {stats.get('episode/length', float('nan')):.1f}"
-            bar.update(task, completed=min(spent, budget), info=info)
-            with log.open("a") as f:
-                f.write(json.dumps({"step": trainer.steps, "train_s": spent, **stats}) + "\n")
-    trainer.save()
-    return spent
+    return train_for_minutes(trainer, minutes, label, log=log)
 
 
 def main(env: str = ENV) -> None:

@@ -26,14 +26,13 @@ import datetime
 import json
 import os
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from rich.progress import Progress
 
+from ampkit.eval.character_eval import STD_FLOOR
 from ampkit.eval.episodes import run_episodes, start_times
 from ampkit.eval.metrics import style_distance, style_distance_floor
 from ampkit.features import library_windows
@@ -44,6 +43,7 @@ from ampkit.train.trainer import Trainer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, lscpu_model  # noqa: E402
+from timed import train_for_minutes  # noqa: E402
 
 WALK, RUN = "humanoid3d_walk", "humanoid3d_run"
 #: name -> (env, clips, target speed range, style reward on)
@@ -87,8 +87,8 @@ def band_eval(policy: Any, cfg: TrainConfig, band: tuple[float, float], per_clip
         ids = torch.full((3 * n,), c)
         ref = library_windows(env.lib, env.spec, ids, env.lib.sample_times(ids, g), env.cfg.history, env.dt)
         ref = ref.reshape(3 * n, -1).double()
-        out[f"distance_{name}"] = style_distance(feats, ref[:n], floor=0.05, scale_from=ref[n:])
-        out[f"floor_{name}"] = style_distance_floor(ref[n:], n, g, floor=0.05)
+        out[f"distance_{name}"] = style_distance(feats, ref[:n], floor=STD_FLOOR, scale_from=ref[n:])
+        out[f"floor_{name}"] = style_distance_floor(ref[n:], n, g, floor=STD_FLOOR)
     return out
 
 
@@ -96,18 +96,7 @@ def train_for(cfg: TrainConfig, label: str, minutes: float, run_dir: Path) -> tu
     """Train ``cfg`` for ``minutes`` of training time (a progress bar); the trainer and the seconds spent."""
     torch.set_num_threads(cfg.threads)
     trainer = Trainer(cfg, run_dir)
-    budget, spent = 60.0 * minutes, 0.0
-    with Progress() as bar:
-        task = bar.add_task(label, total=budget)
-        while spent < budget:
-            t0 = time.perf_counter()
-            stats = trainer.iterate()
-            spent += time.perf_counter() - t0
-            bar.update(task, completed=min(spent, budget),
-                       description=f"{label}: task {stats.get('reward/task', float('nan')):.2f}")  # fmt: skip
-            if trainer.iteration % 100 == 0:
-                trainer.save()
-    trainer.save()
+    spent = train_for_minutes(trainer, minutes, label, every_minutes=10.0, at_every=lambda _s: trainer.save())
     return trainer, spent
 
 

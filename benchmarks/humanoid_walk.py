@@ -33,7 +33,6 @@ from typing import Any
 
 import numpy as np
 import torch
-from rich.progress import Progress
 
 from ampkit.eval.character_eval import EvalConfig
 from ampkit.eval.commands import render
@@ -47,6 +46,7 @@ from ampkit.train.trainer import Trainer
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section  # noqa: E402
 from physics_limit import PhysicsLimit, env_clips, limit_line, mean_limit, physics_limit  # noqa: E402
+from timed import train_for_minutes  # noqa: E402
 
 
 def raw_control_rate(cfg: TrainConfig, seconds: float = 3.0) -> PhysicsLimit:
@@ -106,29 +106,22 @@ def main() -> None:
     Path(args.run_dir).mkdir(parents=True, exist_ok=True)
     (Path(args.run_dir) / "bench_metrics.jsonl").unlink(missing_ok=True)  # this run's curve only
     rows = [{"minutes": 0.0, "steps": 0, **evaluate(trainer)}]
-    budget, every = 60 * args.minutes, 60 * args.eval_minutes
-    train_time, start, next_eval = 0.0, time.perf_counter(), every
-    with Progress() as bar:
-        task = bar.add_task("humanoid walk", total=budget)
-        while train_time < budget:
-            t0 = time.perf_counter()
-            stats = trainer.iterate()
-            train_time += time.perf_counter() - t0
-            bar.update(task, completed=train_time, description=f"ep len {stats.get('episode/length', 0):.0f}")
-            with (Path(args.run_dir) / "bench_metrics.jsonl").open("a") as f:
-                f.write(json.dumps({"step": trainer.steps, "train_s": train_time, **stats}) + "\n")
-            if train_time >= next_eval or train_time >= budget:
-                rows.append({"minutes": train_time / 60, "steps": trainer.steps, **evaluate(trainer)})
-                (Path(args.run_dir) / "bench_evals.json").write_text(json.dumps(rows, indent=1))
-                limits.append(raw_control_rate(cfg))
-                next_eval += every
-                trainer.save()
+    run_dir = Path(args.run_dir)
+
+    def at_eval(train_s: float) -> None:
+        rows.append({"minutes": train_s / 60, "steps": trainer.steps, **evaluate(trainer)})
+        (run_dir / "bench_evals.json").write_text(json.dumps(rows, indent=1))
+        limits.append(raw_control_rate(cfg))
+        trainer.save()
+
+    start = time.perf_counter()
+    train_time = train_for_minutes(trainer, args.minutes, "humanoid walk", args.eval_minutes, at_eval,
+                                   log=run_dir / "bench_metrics.jsonl")  # fmt: skip
     limit_after = raw_control_rate(cfg)
     wall = time.perf_counter() - start
     rate = trainer.steps / train_time
     limit = mean_limit([*limits, limit_after])
     raw, raw_old = limit.rsi.control_steps_per_s, limit.standing.control_steps_per_s
-    run_dir = Path(args.run_dir)
     curves = learning_curve_figure(read_metrics(run_dir / "bench_metrics.jsonl"), title="humanoid walk benchmark")
     curves.savefig(run_dir / "learning_curves.png", dpi=100)
     try:  # the policy beside the reference; its first frames as PNGs in run_dir/frames
@@ -170,7 +163,7 @@ def main() -> None:
             f"({r['style_distance_floor']:.2f}) | {r['classifier_auc']:.2f} | {r['fall_rate']:.2f} | "
             f"{'; '.join(r['flags']) or '-'} |"
         )
-    lines += ["", *interval_table(run_dir / "bench_metrics.jsonl", every, budget)]
+    lines += ["", *interval_table(run_dir / "bench_metrics.jsonl", 60 * args.eval_minutes, 60 * args.minutes)]
     append_section(lines, args.out)
 
 

@@ -23,13 +23,11 @@ import os
 import re
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from rich.progress import Progress
 
 from ampkit.characters import get_character
 from ampkit.eval.contact_sheet import contact_sheet
@@ -41,6 +39,7 @@ from ampkit.train.trainer import Trainer
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from humanoid_walk import evaluate  # noqa: E402
 from machine import lscpu_model  # noqa: E402
+from timed import train_for_minutes  # noqa: E402
 
 #: The paper's Table 3: pose error (m, after DTW), AMP / motion tracking.
 PAPER = {
@@ -90,24 +89,15 @@ def train_clip(
     torch.set_num_threads(cfg.threads)
     trainer = Trainer(cfg, run_dir)
     curve = [{"minutes": 0.0, "steps": 0, **evaluate(trainer)}]
-    budget, every = 60 * minutes, 60 * eval_minutes
-    train_time, next_eval = 0.0, every
-    with Progress() as bar:
-        task = bar.add_task(bare, total=budget)
-        while train_time < budget:
-            t0 = time.perf_counter()
-            stats = trainer.iterate()
-            train_time += time.perf_counter() - t0
-            bar.update(task, completed=train_time,
-                       description=f"{bare}: ep len {stats.get('episode/length', 0):.0f}")  # fmt: skip
-            if train_time >= next_eval or train_time >= budget:
-                curve.append({"minutes": train_time / 60, "steps": trainer.steps, **evaluate(trainer)})
-                bar.console.print(
-                    f"{bare} {train_time / 60:.0f} min: pose error {curve[-1]['pose_error_dtw']:.3f} m, "
-                    f"fall rate {curve[-1]['fall_rate']:.2f}, speed ratio {curve[-1]['speed_ratio']:.2f}"
-                )
-                trainer.save()
-                next_eval += every
+
+    def at_eval(train_s: float) -> None:
+        curve.append({"minutes": train_s / 60, "steps": trainer.steps, **evaluate(trainer)})
+        last = curve[-1]
+        print(f"{bare} {train_s / 60:.0f} min: pose error {last['pose_error_dtw']:.3f} m, fall rate "
+              f"{last['fall_rate']:.2f}, speed ratio {last['speed_ratio']:.2f}", flush=True)  # fmt: skip
+        trainer.save()
+
+    train_time = train_for_minutes(trainer, minutes, bare, eval_minutes, at_eval)
     return {"trainer": trainer, "curve": curve, "train_s": train_time}
 
 

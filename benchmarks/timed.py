@@ -1,0 +1,59 @@
+"""The learning benchmarks' one training loop: a trainer iterated for a budget of training time, with a progress bar."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from ampkit.train.trainer import Trainer
+
+
+def train_for_minutes(
+    trainer: Trainer,
+    minutes: float,
+    label: str,
+    every_minutes: float | None = None,
+    at_every: Callable[[float], None] | None = None,
+    log: Path | None = None,
+    clock: Callable[[], float] = time.perf_counter,
+) -> float:
+    """Iterate ``trainer`` until ``minutes`` of training time (iterations only) have passed; the seconds spent.
+
+    Args:
+        trainer: the trainer, at any iteration.
+        minutes: the budget of training time; the loop stops at the first iteration boundary past it.
+        label: the progress bar's name.
+        every_minutes: call ``at_every(train_seconds)`` each time this much more training time has passed,
+            and once at the end (its time is not training time: evaluations and checkpoints go there).
+        at_every: the periodic callback (None: nothing is called).
+        log: append each iteration's statistics (with ``step`` and ``train_s``) to this JSON-lines file.
+        clock: the seconds counter that times each iteration.
+
+    The trainer's own checkpoint is written at the end.
+    """
+    budget, spent = 60.0 * minutes, 0.0
+    every = 60.0 * every_minutes if every_minutes else None
+    due = every if every else float("inf")
+    cols = (TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), TextColumn("{task.fields[info]}"))
+    with Progress(*cols) as bar:
+        task = bar.add_task(label, total=budget, info="")
+        while spent < budget:
+            t0 = clock()
+            stats: dict[str, Any] = trainer.iterate()
+            spent += clock() - t0
+            info = (f"{trainer.steps:,} steps, ep len {stats.get('episode/length', float('nan')):.1f}, "
+                    f"task {stats.get('reward/task', float('nan')):.2f}")  # fmt: skip
+            bar.update(task, completed=min(spent, budget), info=info)
+            if log is not None:
+                with log.open("a") as f:
+                    f.write(json.dumps({"step": trainer.steps, "train_s": spent, **stats}, default=float) + "\n")
+            if every and at_every is not None and (spent >= due or spent >= budget):
+                at_every(spent)
+                due += every
+    trainer.save()
+    return spent

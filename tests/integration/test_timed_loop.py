@@ -1,0 +1,37 @@
+"""The learning benchmarks' timed loop (benchmarks/timed.py) on a real toy trainer, with a scripted clock."""
+
+import importlib.util
+import itertools
+import json
+import sys
+from pathlib import Path
+
+from ampkit.train.recipes import make_config
+from ampkit.train.trainer import Trainer
+
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
+
+
+def _timed():
+    sys.path.insert(0, str(BENCH))
+    spec = importlib.util.spec_from_file_location("timed", BENCH / "timed.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_budget_callbacks_and_log(tmp_path):
+    timed = _timed()
+    ticks = itertools.count(0.0, 5.0)  # each reading is 5 s after the last: 5 s per iteration
+    trainer = Trainer(make_config("toy-style", seed=0), tmp_path / "run")
+    calls: list[float] = []
+    log = tmp_path / "metrics.jsonl"
+    spent = timed.train_for_minutes(trainer, 1.0, "toy", every_minutes=0.25, at_every=calls.append, log=log,
+                                     clock=lambda: next(ticks))
+    assert spent == 60.0 and trainer.iteration == 12  # 12 iterations of 5 s reach the 60 s budget
+    assert calls == [15.0, 30.0, 45.0, 60.0]  # every 15 s of training time, the last at the end
+    lines = [json.loads(ln) for ln in log.read_text().splitlines()]
+    assert [r["train_s"] for r in lines] == [5.0 * k for k in range(1, 13)]
+    assert lines[-1]["step"] == trainer.steps == 12 * 64 * 32
+    assert any((tmp_path / "run").glob("**/*.pt"))  # the trainer's checkpoint at the end
