@@ -26,6 +26,7 @@ train: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
 	$(BIN)/mypy
 
 # one pytest worker per core (pytest-xdist); each test file stays on one worker, so its fixtures are built once

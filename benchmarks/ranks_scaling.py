@@ -36,8 +36,11 @@ def run_variant(ranks: int, seconds: float, num_envs: int, root: Path) -> dict[s
     threads = (os.cpu_count() or 1) if ranks == 1 else 1
     args = ["train", "--env", "humanoid-imitate", "--run-dir", str(run), "--no-progress", "--steps", str(10**9),
             "--set", f"num_envs={num_envs}", "--set", f"env_config.threads={threads}"]  # fmt: skip
-    launch = ["-m", "ampkit", *args] if ranks == 1 else [
-        "-m", "torch.distributed.run", "--standalone", f"--nproc-per-node={ranks}", "-m", "ampkit", *args]
+    launch = (
+        ["-m", "ampkit", *args]
+        if ranks == 1
+        else ["-m", "torch.distributed.run", "--standalone", f"--nproc-per-node={ranks}", "-m", "ampkit", *args]
+    )
     proc = subprocess.Popen([sys.executable, *launch], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             start_new_session=True, env={**os.environ, "OMP_NUM_THREADS": "1"})  # fmt: skip
     seen: list[tuple[float, int]] = []  # (wall time, steps) each time rank 0 logs an iteration
@@ -92,8 +95,10 @@ def main() -> None:
     else:
         print(f"physics limit {limit:.0f} env-steps/s ({cores} cores); {out['load_before']} -> {out['load_after']}")
         for k, v in out["variants"].items():
-            print(f"ranks {k}: {v['env_steps_per_s']:.0f} env-steps/s ({v['fraction_of_limit']:.2f} of the limit, "
-                  f"{v['speedup_vs_first']:.2f}x)")
+            print(
+                f"ranks {k}: {v['env_steps_per_s']:.0f} env-steps/s ({v['fraction_of_limit']:.2f} of the limit, "
+                f"{v['speedup_vs_first']:.2f}x)"
+            )
 
 
 if __name__ == "__main__":

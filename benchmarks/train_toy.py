@@ -30,8 +30,11 @@ def main() -> None:
             wall = time.perf_counter() - t0
             ev = evaluate_policy(trainer.policy, get_env("toy-style").make(64, 999))
             name = "AMP" if enabled else "task-only"
-            print(f"| {seed} | {name} | {wall:.1f} | {trainer.steps / wall:.0f} | {ev['style_distance']:.1f} | "
-                  f"{ev['task_return']:.1f} | {ev['episode_length']:.0f} |", flush=True)
+            print(
+                f"| {seed} | {name} | {wall:.1f} | {trainer.steps / wall:.0f} | {ev['style_distance']:.1f} | "
+                f"{ev['task_return']:.1f} | {ev['episode_length']:.0f} |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

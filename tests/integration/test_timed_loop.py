@@ -27,8 +27,9 @@ def test_budget_callbacks_and_log(tmp_path):
     trainer = Trainer(make_config("toy-style", seed=0), tmp_path / "run")
     calls: list[float] = []
     log = tmp_path / "metrics.jsonl"
-    spent = timed.train_for_minutes(trainer, 1.0, "toy", every_minutes=0.25, at_every=calls.append, log=log,
-                                     clock=lambda: next(ticks))
+    spent = timed.train_for_minutes(
+        trainer, 1.0, "toy", every_minutes=0.25, at_every=calls.append, log=log, clock=lambda: next(ticks)
+    )
     assert spent == 60.0 and trainer.iteration == 12  # 12 iterations of 5 s reach the 60 s budget
     assert calls == [15.0, 30.0, 45.0, 60.0]  # every 15 s of training time, the last at the end
     lines = [json.loads(ln) for ln in log.read_text().splitlines()]

@@ -68,8 +68,12 @@ def test_eval_json_from_the_installed_command(tmp_path):
     run = tmp_path / "run"
     Trainer(make_config("toy-style", steps=2048, seed=0), run).train(progress=False)
     exe = [sys.executable, "-m", "ampkit.cli"]
-    res = subprocess.run([*exe, "eval", str(run), "--json", "--num-envs", "4", "--steps", "20"],
-                         capture_output=True, text=True, timeout=120)
+    res = subprocess.run(
+        [*exe, "eval", str(run), "--json", "--num-envs", "4", "--steps", "20"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert set(out) >= {"style_distance", "task_return", "episode_length"}
@@ -183,4 +187,3 @@ def test_set_overrides_any_config_field_with_its_type(tmp_path, capsys):
     assert saved.ppo.gamma == 0.9 and saved.amp.w_style == 0.25 and saved.amp.w_task == 0.5
     assert cli.main(["train", "--resume", str(run), "--set", "ppo.gamma=0.5"]) == 2  # a clear error, nothing written
     assert load_checkpoint(run)[0].ppo.gamma == 0.9
-

@@ -41,8 +41,10 @@ def task_only():
     torch.set_num_threads(1)
     ev = _train_and_eval(**{"amp.enabled": False})
     torch.set_num_threads(n)
-    print(f"\ntask-only  steps={ev['steps']} style_distance={ev['style_distance']:.3f} "
-          f"task_return={ev['task_return']:.2f} zigzag={ev['zigzag']:.2f}")
+    print(
+        f"\ntask-only  steps={ev['steps']} style_distance={ev['style_distance']:.3f} "
+        f"task_return={ev['task_return']:.2f} zigzag={ev['zigzag']:.2f}"
+    )
     assert ev["task_return"] > 60.0  # the baseline really solves the task (max 100)
     assert ev["zigzag"] < 0.2  # and, left to itself, does not zig-zag
     return ev
@@ -58,9 +60,11 @@ def task_only():
 )
 def test_amp_matches_reference_style_while_solving_the_task(task_only, name, overrides):
     amp = _train_and_eval(**overrides)
-    print(f"\nAMP {name} steps={amp['steps']} style_distance={amp['style_distance']:.3f} "
-          f"task_return={amp['task_return']:.2f} zigzag={amp['zigzag']:.2f} "
-          f"(task-only style_distance={task_only['style_distance']:.3f}, task_return={task_only['task_return']:.2f})")
+    print(
+        f"\nAMP {name} steps={amp['steps']} style_distance={amp['style_distance']:.3f} "
+        f"task_return={amp['task_return']:.2f} zigzag={amp['zigzag']:.2f} "
+        f"(task-only style_distance={task_only['style_distance']:.3f}, task_return={task_only['task_return']:.2f})"
+    )
     # measured 12.7 against 1231 (0.010x, README); 0.05x leaves a 5x margin for seeds (was 0.5x)
     assert amp["style_distance"] <= 0.05 * task_only["style_distance"]
     assert amp["task_return"] >= 0.8 * task_only["task_return"]

@@ -88,8 +88,16 @@ def test_heading_frame_for_a_hand_built_state():
     root_pos = torch.tensor([[1.0, 2.0, 0.9]])
     dof = torch.zeros(1, skel.num_dof)
     body_pos, body_rot = skel.forward_kinematics(root_pos, root_rot, dof)
-    s = BodyState(root_pos, root_rot, torch.tensor([[0.0, 1.0, 0.0]]), torch.tensor([[0.0, 0.0, 0.5]]),
-                  dof, torch.zeros(1, skel.num_dof), body_pos, body_rot)
+    s = BodyState(
+        root_pos,
+        root_rot,
+        torch.tensor([[0.0, 1.0, 0.0]]),
+        torch.tensor([[0.0, 0.0, 0.5]]),
+        dof,
+        torch.zeros(1, skel.num_dof),
+        body_pos,
+        body_rot,
+    )
     f = amp_features(s, HUMANOID)[0]
     assert torch.allclose(f[1:7], torch.tensor([1.0, 0, 0, 0, 0, 1.0]), atol=1e-6)  # upright, facing +x
     assert torch.allclose(f[7:10], torch.tensor([1.0, 0.0, 0.0]), atol=1e-6)  # forward in heading frame

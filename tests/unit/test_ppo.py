@@ -49,8 +49,18 @@ def test_value_clipping():
 
 def test_entropy_bonus_and_total():
     z = torch.zeros(2)
-    total, parts = ppo_loss(z, z, z, torch.tensor([1.0, 1.0]), z, z, torch.tensor([2.0, 4.0]),
-                            value_clip=None, value_coef=0.5, entropy_coef=0.1)
+    total, parts = ppo_loss(
+        z,
+        z,
+        z,
+        torch.tensor([1.0, 1.0]),
+        z,
+        z,
+        torch.tensor([2.0, 4.0]),
+        value_clip=None,
+        value_coef=0.5,
+        entropy_coef=0.1,
+    )
     assert abs(parts["entropy"].item() - 3.0) < 1e-6
     assert abs(total.item() - (0.0 + 0.5 * 1.0 - 0.1 * 3.0)) < 1e-6
 
@@ -76,9 +86,18 @@ def _filled_storage(model, T=8, N=16, seed=0):
         obs = torch.randn(N, 3, generator=g)
         with torch.no_grad():
             a, lp, v = model.act(obs, generator=g)
-        st.add(obs=obs, actions=a, log_probs=lp, values=v, next_values=v, task_rewards=torch.zeros(N),
-               rewards=torch.zeros(N), terminated=torch.zeros(N, dtype=torch.bool),
-               dones=torch.zeros(N, dtype=torch.bool), amp_obs=torch.zeros(N, 4))
+        st.add(
+            obs=obs,
+            actions=a,
+            log_probs=lp,
+            values=v,
+            next_values=v,
+            task_rewards=torch.zeros(N),
+            rewards=torch.zeros(N),
+            terminated=torch.zeros(N, dtype=torch.bool),
+            dones=torch.zeros(N, dtype=torch.bool),
+            amp_obs=torch.zeros(N, 4),
+        )
     # advantage = +1 for actions with a[:, 0] > mean: PPO should make such actions more likely.
     st.advantages = torch.where(st.actions[..., 0] > 0, 1.0, -1.0)
     st.returns = st.values + 1.0
@@ -89,8 +108,16 @@ def test_ppo_update_starts_at_ratio_one_and_improves_surrogate():
     torch.manual_seed(0)
     model = ActorCritic(3, 2, (16,), (16,), init_log_std=0.0)
     st = _filled_storage(model)
-    hp = PPOConfig(epochs=1, minibatches=1, clip=0.2, value_clip=0.2, value_coef=1.0, entropy_coef=0.0,
-                   max_grad_norm=1.0, target_kl=None)
+    hp = PPOConfig(
+        epochs=1,
+        minibatches=1,
+        clip=0.2,
+        value_clip=0.2,
+        value_coef=1.0,
+        entropy_coef=0.0,
+        max_grad_norm=1.0,
+        target_kl=None,
+    )
     with torch.no_grad():
         lp, _, _ = model.evaluate(st.obs.reshape(-1, 3), st.actions.reshape(-1, 2))
     assert torch.allclose(lp, st.log_probs.reshape(-1), atol=1e-6)
@@ -120,7 +147,15 @@ def test_ppo_update_with_target_kl_adapts_lr():
     model = ActorCritic(3, 2, (16,), (16,), init_log_std=0.0)
     st = _filled_storage(model)
     opt = torch.optim.Adam(model.parameters(), lr=1e-2)
-    hp = PPOConfig(epochs=2, minibatches=2, clip=0.2, value_clip=0.2, value_coef=1.0, entropy_coef=0.0,
-                   max_grad_norm=1.0, target_kl=1e-8)  # any step overshoots this KL
+    hp = PPOConfig(
+        epochs=2,
+        minibatches=2,
+        clip=0.2,
+        value_clip=0.2,
+        value_coef=1.0,
+        entropy_coef=0.0,
+        max_grad_norm=1.0,
+        target_kl=1e-8,
+    )  # any step overshoots this KL
     stats = ppo_update(model, opt, st, hp)
     assert stats["ppo/lr"] < 1e-2

@@ -135,10 +135,17 @@ def run_episodes(
         Episode(
             policy=BodyState(**{n: v[:, i] for n, v in stacked.items()}),
             reference=BodyState(**{n: v[:, i] for n, v in ref_d.items()}),
-            fallen=fall[:, i], task_rewards=rew[:, i], amp_obs=feats[:, i], task_speed=speed[:, i],
-            target_speed=tspeed[:, i], fps=1.0 / env.dt,
-            character=env.spec.name, clip=env.lib.clip_names[int(clips[i])], clip_id=int(clips[i]),
-            start_time=float(times[i]), clip_period=periods[int(clips[i])],
+            fallen=fall[:, i],
+            task_rewards=rew[:, i],
+            amp_obs=feats[:, i],
+            task_speed=speed[:, i],
+            target_speed=tspeed[:, i],
+            fps=1.0 / env.dt,
+            character=env.spec.name,
+            clip=env.lib.clip_names[int(clips[i])],
+            clip_id=int(clips[i]),
+            start_time=float(times[i]),
+            clip_period=periods[int(clips[i])],
         )  # fmt: skip
         for i in range(e)
     ]
