@@ -33,17 +33,24 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "before": {"amp.reference_bank": 0, "style_distance_every": 1},
     "recipe": {},
     "overlap": {"overlap_updates": True},  # the discriminator's update in a thread beside PPO's
+    "rollout": {"overlap_rollout": True},  # the next rollout simulates in a thread during the updates
+    "rollout+overlap": {"overlap_rollout": True, "overlap_updates": True},
 }
 
 
 def one_iteration(tr: Trainer) -> None:
-    """What ``Trainer.train`` does per iteration: iterate, then the periodic evaluation and checkpoint."""
+    """What ``Trainer.train`` does per iteration: iterate, then the periodic evaluation and checkpoint.
+
+    A rollout that overlaps the update (``overlap_rollout``) is waited for at the end, so its time counts
+    in this iteration and no thread of one variant runs while another is timed.
+    """
     it = tr.iteration
     stats = tr.iterate()
     if tr.cfg.eval_every and (it + 1) % tr.cfg.eval_every == 0:
         stats.update(tr.periodic_eval())
     if (it + 1) % tr.cfg.checkpoint_every == 0:
         tr.save()
+    tr.drain()
 
 
 def main() -> None:

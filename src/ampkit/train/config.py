@@ -48,6 +48,12 @@ class TrainConfig:
     the cores the physics leaves idle then). The style rewards then come from the discriminator before this
     iteration's update (one iteration older), and the discriminator draws from its own random source.
     One process only (not with several torch.distributed ranks)."""
+    overlap_rollout: bool = False
+    """Collect the next rollout in a background thread while the discriminator and PPO update on this one,
+    acting with a copy of the policy from before the update: one iteration of policy lag (PPO's ratios are
+    taken against the copy that acted, its values bootstrap the returns) and a curriculum level applies one
+    rollout later. Actions draw from their own random source. No rollout overlaps the update before a
+    scheduled checkpoint, so checkpoints resume exactly. One process only."""
     max_skipped_iterations: int = 3
     """Iterations in a row whose every PPO step had a NaN or inf loss or gradient (each skipped) before the
     run stops with :class:`ampkit.errors.NonFiniteError` (see :mod:`ampkit.train.health`)."""

@@ -31,8 +31,8 @@ from ampkit.errors import ConfigError
 TIMEOUT = datetime.timedelta(minutes=10)
 
 #: Checkpoint entries that each rank owns; the rest (networks, optimisers, counters) are the same on every rank.
-LOCAL_KEYS = ("obs", "ep_return", "ep_length", "gen", "torch_rng", "metric_gen", "disc_gen", "env", "reference_bank",
-              "replays")  # fmt: skip
+LOCAL_KEYS = ("obs", "ep_return", "ep_length", "gen", "torch_rng", "metric_gen", "disc_gen", "act_gen", "env",
+              "reference_bank", "replays")  # fmt: skip
 
 
 @dataclass(frozen=True)

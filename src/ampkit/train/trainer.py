@@ -7,7 +7,6 @@ GAE and PPO update -> observation statistics -> log -> checkpoint.
 from __future__ import annotations
 
 import signal
-import threading
 import time
 from contextlib import ExitStack
 from pathlib import Path
@@ -36,14 +35,12 @@ from ampkit.train.checkpoint import (
     save_snapshot,
     write_run_info,
 )
+from ampkit.train.collector import Background, Episodes, collect_rollout
 from ampkit.train.config import TrainConfig, resolved
 from ampkit.train.distributed import Ranks, TorchSync, rank_seed, rank_state, split_state
-from ampkit.train.health import HealthCounter, bad_rows, require_finite_state, reset_broken
+from ampkit.train.health import HealthCounter, require_finite_state
 from ampkit.train.logging import RunLogger
-from ampkit.train.rollout import (
-    add_safety_terms,
-    evaluate_policy,  # noqa: F401  (imported from here by commands, sweep, tests)
-)
+from ampkit.train.rollout import evaluate_policy  # noqa: F401  (imported from here by commands, sweep, tests)
 from ampkit.train.run_lock import RunLock
 
 
@@ -108,9 +105,10 @@ class Trainer:
                                       a.reference_bank_slices, seed)  # fmt: skip
         self.metric_gen = torch.Generator().manual_seed(seed + 2)  # metrics never touch training's draws
         self.disc_gen = torch.Generator().manual_seed(seed + 3)  # the discriminator's draws with overlap_updates
-        if cfg.overlap_updates and self.ranks.world > 1:
-            raise ConfigError("overlap_updates: one process only (its two threads would interleave the ranks' "
-                              "collectives); leave it False with torchrun")  # fmt: skip
+        for name in ("overlap_updates", "overlap_rollout"):
+            if getattr(cfg, name) and self.ranks.world > 1:
+                raise ConfigError(f"{name}: one process only (its threads would interleave the ranks' "
+                                  "collectives); leave it False with torchrun")  # fmt: skip
         self.masked_features = 0
         if self.prior is not None and cfg.amp.mask_constant_features:
             self.masked_features = self.prior.mask_constant_features(reference_by_style(e, 4096))
@@ -118,8 +116,17 @@ class Trainer:
         self.curriculum = ThresholdCurriculum(cfg.curriculum) if cfg.curriculum is not None else None
         self.update_curriculum()  # the first episodes already draw from the level-0 range
         self.obs = e.reset()
-        self.ep_return = torch.zeros(e.num_envs)
-        self.ep_length = torch.zeros(e.num_envs)
+        self.episodes = Episodes(torch.zeros(e.num_envs), torch.zeros(e.num_envs))
+        # overlap_rollout: a second storage for the rollout collecting in the background, the policy copy that
+        # collects it, and its own random source (PPO's minibatches draw from self.gen at the same time)
+        self.act_gen = torch.Generator().manual_seed(seed + 4)
+        self._spare, self._actor = (self.storage, self.style_ids), self.policy
+        if cfg.overlap_rollout:
+            spare = RolloutStorage(cfg.rollout_steps, e.num_envs, e.obs_dim, e.action_dim, e.amp_obs_dim)
+            self._spare, self._actor = (spare, torch.zeros_like(self.style_ids)), build_policy(cfg, e)
+        self._pending: Background[tuple[torch.Tensor, dict[str, float], HealthCounter]] | None = None
+        self._ready: dict[str, float] | None = None  # statistics of a drained rollout not yet trained on
+        self._range: tuple[str, Any] | None = None  # a curriculum range waiting for the background rollout
         self.steps = 0
         self.iteration = 0
         self._stop = False
@@ -137,48 +144,57 @@ class Trainer:
         return max(1, -(-self.cfg.total_steps // (self.cfg.steps_per_iteration * self.ranks.world)))
 
     # --- phases ----------------------------------------------------------------------------
-    @torch.no_grad()
     def collect(self) -> dict[str, float]:
-        """Step the environments ``rollout_steps`` times with the current policy into the storage."""
-        st, env = self.storage, self.env
-        st.clear()
-        finished_r: list[torch.Tensor] = []
-        finished_l: list[torch.Tensor] = []
-        logged: dict[str, float] = {}  # per-step means the env reports (safety terms), summed over the rollout
-        for t in range(st.num_steps):
-            actions, log_probs, values = self.policy.act(self.obs, generator=self.gen)
-            next_obs, task_r, dones, extras = env.step(actions)
-            amp_obs, terminal_obs, time_outs = extras["amp_obs"], extras["terminal_obs"], extras["time_outs"]
-            bad = bad_rows(next_obs, task_r, amp_obs, terminal_obs)
-            if bad.any():
-                rows = reset_broken(env, bad, (next_obs, task_r, amp_obs, terminal_obs), self.health)
-                next_obs, task_r, amp_obs, terminal_obs = rows
-                dones, time_outs = dones | bad, time_outs & ~bad  # ended as a termination: no bootstrap
-            if "sim_failed" in extras:
-                self.health.add("sim_resets", int(extras["sim_failed"].sum()))
-            if "style_ids" in extras:
-                self.style_ids[t] = extras["style_ids"]
-            add_safety_terms(logged, extras)
-            next_values = self.policy.value(terminal_obs)
-            terminated = dones & ~time_outs
-            st.add(
-                obs=self.obs, actions=actions, log_probs=log_probs, values=values, next_values=next_values,
-                task_rewards=task_r, terminated=terminated, dones=dones, amp_obs=amp_obs,
-            )  # fmt: skip
-            self.ep_return += task_r
-            self.ep_length += 1
-            finished_r.append(self.ep_return[dones])
-            finished_l.append(self.ep_length[dones])
-            self.ep_return[dones] = 0.0
-            self.ep_length[dones] = 0.0
-            self.obs = next_obs
-        self.steps += st.num_steps * st.num_envs * self.ranks.world
-        out = {"reward/task": float(st.task_rewards.mean()), **{k: v / st.num_steps for k, v in logged.items()}}
-        r, ln = torch.cat(finished_r), torch.cat(finished_l)
-        if r.numel():
-            out["episode/task_return"] = float(r.mean())
-            out["episode/length"] = float(ln.mean())
+        """Step the environments ``rollout_steps`` times with the current policy into the storage.
+
+        With ``overlap_rollout``, the rollout that the last iteration started in the background instead
+        (collected by the policy from before that iteration's update).
+        """
+        if self._pending is not None:
+            self.drain()
+        if self._ready is not None:
+            out, self._ready = self._ready, None
+            return out
+        gen = self.act_gen if self.cfg.overlap_rollout else self.gen
+        self.obs, out = collect_rollout(self.policy, self.env, self.obs, self.storage, self.style_ids, self.episodes,
+                                        gen, self.health)  # fmt: skip
+        self.steps += self.storage.num_steps * self.storage.num_envs * self.ranks.world
         return out
+
+    def _prefetch(self) -> None:
+        """Start collecting the next rollout in the background, with a copy of the policy as it is now."""
+        self._actor.load_state_dict(self.policy.state_dict())
+        health = HealthCounter(self.cfg.max_skipped_iterations)
+        storage, ids = self._spare
+
+        def job() -> tuple[torch.Tensor, dict[str, float], HealthCounter]:
+            obs, out = collect_rollout(self._actor, self.env, self.obs, storage, ids, self.episodes, self.act_gen,
+                                       health)  # fmt: skip
+            return obs, out, health
+
+        self._pending = Background(job, "ampkit-rollout")
+
+    def drain(self) -> None:
+        """Wait for the rollout collecting in the background (if any); the next iteration trains on it."""
+        if self._pending is None:
+            return
+        pending, self._pending = self._pending, None
+        self.obs, out, health = pending.join()
+        self._spare, (self.storage, self.style_ids) = (self.storage, self.style_ids), self._spare
+        for k, v in health.take().items():
+            self.health.add(k.removeprefix("health/"), v)
+        self.steps += self.storage.num_steps * self.storage.num_envs * self.ranks.world
+        self._ready = out
+        if self._range is not None:  # a curriculum level reached while it ran applies from now on
+            target, r = self._range
+            self._range = None
+            assert isinstance(self.env, CurriculumEnv)
+            self.env.set_curriculum_range(target, r)
+
+    def _should_prefetch(self) -> bool:
+        """Overlap the next rollout with this update, unless a checkpoint or the end comes after it."""
+        c, nxt = self.cfg, self.iteration + 1
+        return c.overlap_rollout and not self._stop and nxt % c.checkpoint_every != 0 and nxt < self.iterations
 
     def _disc_schedule(self, n_fake: int) -> tuple[int, int]:
         """``(discriminator steps per iteration, batch size)`` for ``n_fake`` fresh policy windows."""
@@ -202,9 +218,10 @@ class Trainer:
 
     def reference_windows(self, n: int, gen: torch.Generator | None = None) -> dict[int, torch.Tensor]:
         """``{style: [n, D]}`` reference windows for the discriminator: from the bank if there is one."""
+        g = self.gen if gen is None else gen  # never the env's own source: it draws the resets
         if self.bank is not None:
-            return self.bank.sample(n, self.gen if gen is None else gen)
-        return reference_by_style(self.env, n)
+            return self.bank.sample(n, g)
+        return reference_by_style(self.env, n, g)
 
     def batch_style_distance(self, fake_all: torch.Tensor) -> float:
         """Style distance of this rollout's windows ``[M, D]`` to as many reference windows (pooled over styles)."""
@@ -243,23 +260,12 @@ class Trainer:
     def _overlapped_updates(self, fake_all: torch.Tensor) -> dict[str, float]:
         """Rewards from the current discriminator, then its update (a thread) beside PPO's (this thread)."""
         stats = self.compute_rewards(fake_all)
-        out: dict[str, Any] = {}
-
-        def disc() -> None:
-            try:
-                out["stats"] = self.update_discriminator(fake_all, self.disc_gen)
-            except BaseException as e:  # raised again in the caller's thread
-                out["error"] = e
-
-        thread = threading.Thread(target=disc, name="ampkit-discriminator")
-        thread.start()
+        disc = Background(lambda: self.update_discriminator(fake_all, self.disc_gen), "ampkit-discriminator")
         try:
             stats.update(self.update_policy())
         finally:
-            thread.join()
-        if "error" in out:
-            raise out["error"]
-        stats.update(out["stats"])
+            disc_stats = disc.join()
+        stats.update(disc_stats)
         return stats
 
     def iterate(self) -> dict[str, float]:
@@ -267,17 +273,14 @@ class Trainer:
         t0 = time.perf_counter()
         stats = self.collect()
         fake_all = self.storage.amp_obs.reshape(-1, self.storage.amp_obs.shape[-1])
-        if self.prior is not None and self.cfg.overlap_updates:
-            stats.update(self._overlapped_updates(fake_all))
-        else:
-            if self.prior is not None:
-                stats.update(self.update_discriminator(fake_all))
-            stats.update(self.compute_rewards(fake_all))
-            stats.update(self.update_policy())
-        nets: dict[str, torch.nn.Module] = {"policy": self.policy}
-        if self.prior is not None:
-            nets["discriminator"] = self.prior.discs
-        self.health.check_update(self.iteration, stats, nets)
+        if self._should_prefetch():
+            self._prefetch()
+        try:
+            self._update(stats, fake_all)
+        except BaseException:
+            if self._pending is not None:  # no thread keeps stepping the environment after an error
+                self.drain()
+            raise
         # on the stochastic training batch: a cheap trend only; the periodic evaluation's eval/style_distance
         # (character envs) is measured on deterministic episodes beside its noise floor
         every = self.cfg.style_distance_every
@@ -289,6 +292,20 @@ class Trainer:
         stats.update(self.update_curriculum(stats))
         self.iteration += 1
         return stats
+
+    def _update(self, stats: dict[str, float], fake_all: torch.Tensor) -> None:
+        """The discriminator and PPO updates on this rollout (their statistics into ``stats``), then health checks."""
+        if self.prior is not None and self.cfg.overlap_updates:
+            stats.update(self._overlapped_updates(fake_all))
+        else:
+            if self.prior is not None:
+                stats.update(self.update_discriminator(fake_all))
+            stats.update(self.compute_rewards(fake_all))
+            stats.update(self.update_policy())
+        nets: dict[str, torch.nn.Module] = {"policy": self.policy}
+        if self.prior is not None:
+            nets["discriminator"] = self.prior.discs
+        self.health.check_update(self.iteration, stats, nets)
 
     def update_curriculum(self, stats: dict[str, float] | None = None) -> dict[str, float]:
         """Feed ``stats[metric]`` (if given) to the curriculum and set the env's range to its level.
@@ -311,7 +328,10 @@ class Trainer:
         if not isinstance(self.env, CurriculumEnv):
             raise ConfigError(f"curriculum: env {self.cfg.env!r} has no ranges to widen (use a character environment)")
         r = cur.range
-        self.env.set_curriculum_range(c.target, r)
+        if self._pending is not None:  # the background rollout keeps the range it started with
+            self._range = (c.target, r)
+        else:
+            self.env.set_curriculum_range(c.target, r)
         return {"curriculum/level": cur.level, "curriculum/low": r.low, "curriculum/high": r.high}
 
     # --- the loop --------------------------------------------------------------------------
@@ -396,7 +416,13 @@ class Trainer:
             plot_learning_curves(self.run_dir)
 
     def state_dict(self) -> dict[str, Any]:
-        """Everything a checkpoint holds for an exact resume (tensors and plain numbers only)."""
+        """Everything a checkpoint holds for an exact resume (tensors and plain numbers only).
+
+        A rollout still collecting in the background (``overlap_rollout``) is waited for first; it is not
+        saved, so a run resumed from a checkpoint taken then (an interrupt, or a ``save`` between the
+        scheduled checkpoints) collects a new one. The loop starts none before its scheduled checkpoints.
+        """
+        self.drain()
         state: dict[str, Any] = {
             "policy": self.policy.state_dict(),
             "policy_opt": self.policy_opt.state_dict(),
@@ -404,12 +430,13 @@ class Trainer:
             "steps": self.steps,
             "dims": torch.tensor([self.env.obs_dim, self.env.action_dim, self.env.amp_obs_dim]),
             "obs": self.obs.clone(),
-            "ep_return": self.ep_return.clone(),
-            "ep_length": self.ep_length.clone(),
+            "ep_return": self.episodes.ret.clone(),
+            "ep_length": self.episodes.length.clone(),
             "gen": self.gen.get_state(),
             "torch_rng": torch.get_rng_state(),
             "metric_gen": self.metric_gen.get_state(),
             "disc_gen": self.disc_gen.get_state(),
+            "act_gen": self.act_gen.get_state(),
             "env": env_state(self.env),
         }
         if self.prior is not None:
@@ -426,7 +453,8 @@ class Trainer:
         self.policy_opt.load_state_dict(state["policy_opt"])
         self.iteration, self.steps = int(state["iteration"]), int(state["steps"])
         self.obs = state["obs"].clone()
-        self.ep_return, self.ep_length = state["ep_return"].clone(), state["ep_length"].clone()
+        self.episodes = Episodes(state["ep_return"].clone(), state["ep_length"].clone())
+        self._ready = None
         self.gen.set_state(state["gen"])
         torch.set_rng_state(state["torch_rng"])
         self.env.load_state_dict(state["env"])
@@ -438,6 +466,8 @@ class Trainer:
             self.metric_gen.set_state(state["metric_gen"])
         if "disc_gen" in state:
             self.disc_gen.set_state(state["disc_gen"])
+        if "act_gen" in state:
+            self.act_gen.set_state(state["act_gen"])
         if self.curriculum is not None:
             self.curriculum.load_state_dict(state["curriculum"])
             self.update_curriculum()

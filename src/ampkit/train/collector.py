@@ -1,0 +1,120 @@
+"""Rollout collection, and the background thread that lets the next rollout simulate during an update.
+
+:func:`collect_rollout` steps the environments ``rollout_steps`` times with a policy and writes the
+transitions into a :class:`~ampkit.rl.storage.RolloutStorage`; the trainer calls it in its own thread,
+or (``TrainConfig.overlap_rollout``) in a :class:`Background` thread with a copy of the policy taken
+before the update, while the discriminator and PPO update on the previous rollout.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Generic, TypeVar
+
+import torch
+
+from ampkit.envs import VecEnv
+from ampkit.rl.policy import ActorCritic
+from ampkit.rl.storage import RolloutStorage
+from ampkit.train.health import HealthCounter, bad_rows, reset_broken
+from ampkit.train.rollout import add_safety_terms
+
+T = TypeVar("T")
+
+
+@dataclass
+class Episodes:
+    """The running task return and length of every environment's current episode."""
+
+    ret: torch.Tensor
+    """``[N]`` task reward summed since the episode began."""
+    length: torch.Tensor
+    """``[N]`` steps since the episode began."""
+
+
+@torch.no_grad()
+def collect_rollout(
+    policy: ActorCritic,
+    env: VecEnv,
+    obs: torch.Tensor,
+    storage: RolloutStorage,
+    style_ids: torch.Tensor,
+    episodes: Episodes,
+    gen: torch.Generator,
+    health: HealthCounter,
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """Step ``env`` ``storage.num_steps`` times from observations ``obs [N, O]`` with ``policy``'s sampled actions.
+
+    Fills ``storage`` (cleared first) and ``style_ids [S, N]`` (where the env reports them), updates
+    ``episodes`` in place, repairs non-finite rows (counted in ``health``) and draws actions from ``gen``.
+
+    Returns:
+        ``(observations after the last step [N, O], statistics)``: ``reward/task``, the env's per-step
+        means (safety terms) and, where an episode ended, ``episode/task_return`` and ``episode/length``.
+    """
+    st = storage
+    st.clear()
+    finished_r: list[torch.Tensor] = []
+    finished_l: list[torch.Tensor] = []
+    logged: dict[str, float] = {}  # per-step means the env reports (safety terms), summed over the rollout
+    for t in range(st.num_steps):
+        actions, log_probs, values = policy.act(obs, generator=gen)
+        next_obs, task_r, dones, extras = env.step(actions)
+        amp_obs, terminal_obs, time_outs = extras["amp_obs"], extras["terminal_obs"], extras["time_outs"]
+        bad = bad_rows(next_obs, task_r, amp_obs, terminal_obs)
+        if bad.any():
+            next_obs, task_r, amp_obs, terminal_obs = reset_broken(
+                env, bad, (next_obs, task_r, amp_obs, terminal_obs), health
+            )
+            dones, time_outs = dones | bad, time_outs & ~bad  # ended as a termination: no bootstrap
+        if "sim_failed" in extras:
+            health.add("sim_resets", int(extras["sim_failed"].sum()))
+        if "style_ids" in extras:
+            style_ids[t] = extras["style_ids"]
+        add_safety_terms(logged, extras)
+        next_values = policy.value(terminal_obs)
+        terminated = dones & ~time_outs
+        st.add(
+            obs=obs, actions=actions, log_probs=log_probs, values=values, next_values=next_values,
+            task_rewards=task_r, terminated=terminated, dones=dones, amp_obs=amp_obs,
+        )  # fmt: skip
+        episodes.ret += task_r
+        episodes.length += 1
+        finished_r.append(episodes.ret[dones])
+        finished_l.append(episodes.length[dones])
+        episodes.ret[dones] = 0.0
+        episodes.length[dones] = 0.0
+        obs = next_obs
+    out = {"reward/task": float(st.task_rewards.mean()), **{k: v / st.num_steps for k, v in logged.items()}}
+    r, ln = torch.cat(finished_r), torch.cat(finished_l)
+    if r.numel():
+        out["episode/task_return"] = float(r.mean())
+        out["episode/length"] = float(ln.mean())
+    return obs, out
+
+
+class Background(Generic[T]):
+    """``fn()`` running in a thread of its own from construction; :meth:`join` gives its result or its error."""
+
+    def __init__(self, fn: Callable[[], T], name: str) -> None:
+        """Start ``fn`` in a daemon thread called ``name``."""
+        self._out: dict[str, Any] = {}
+
+        def run() -> None:
+            try:
+                self._out["result"] = fn()
+            except BaseException as e:  # raised again in the joining thread
+                self._out["error"] = e
+
+        self._thread = threading.Thread(target=run, name=name, daemon=True)
+        self._thread.start()
+
+    def join(self) -> T:
+        """Wait for ``fn``; its result, or its exception raised here."""
+        self._thread.join()
+        if "error" in self._out:
+            raise self._out["error"]
+        result: T = self._out["result"]
+        return result

@@ -1,0 +1,77 @@
+"""``overlap_rollout``: the next rollout simulates in a thread while the updates run (issue 14).
+
+The rollout trained on at iteration k + 1 was collected by the policy of before iteration k's update
+(one iteration of lag), the run stays deterministic, scheduled checkpoints resume exactly, and the
+default order is unchanged.
+"""
+
+import copy
+
+import pytest
+import torch
+
+from ampkit.errors import ConfigError
+from ampkit.train.distributed import Ranks
+from ampkit.train.recipes import make_config
+from ampkit.train.trainer import Trainer
+
+SMALL = {"num_envs": 32, "rollout_steps": 16, "ppo.epochs": 2, "ppo.minibatches": 2}
+
+
+def _params(t: Trainer) -> list[torch.Tensor]:
+    return [p.detach().clone() for p in (*t.policy.parameters(), *t.prior.discs.parameters())]
+
+
+def _log_probs(policy, st) -> torch.Tensor:
+    with torch.no_grad():
+        return policy.evaluate(st.obs.reshape(-1, st.obs.shape[-1]), st.actions.reshape(-1, st.actions.shape[-1]))[0]
+
+
+def test_the_next_rollout_is_collected_by_the_policy_before_the_update():
+    t = Trainer(make_config("toy-style", steps=32 * 16 * 8, seed=2, overlap_rollout=True, **SMALL))
+    t.iterate()  # collects in this thread, then starts rollout 2 with the policy as it was then
+    before = copy.deepcopy(t.policy)  # the policy after iteration 1's update
+    t.iterate()  # trains on rollout 2; rollout 3 starts with `before`
+    t.drain()
+    st = t.storage  # rollout 3
+    assert t.steps == 3 * 32 * 16 and t.iteration == 2
+    stored = st.log_probs.reshape(-1)
+    torch.testing.assert_close(_log_probs(before, st), stored, rtol=1e-5, atol=1e-5)  # behaviour policy: `before`
+    assert (_log_probs(t.policy, st) - stored).abs().max() > 1e-3  # not the policy updated since
+
+
+def test_overlapped_runs_are_deterministic_and_resume_exactly(tmp_path):
+    kw = {**SMALL, "overlap_rollout": True, "checkpoint_every": 3}
+    cfg = make_config("toy-style", steps=32 * 16 * 6, seed=4, **kw)
+    straight = Trainer(cfg)
+    straight.train(progress=False)
+    again = Trainer(cfg)
+    again.train(progress=False)
+    Trainer(make_config("toy-style", steps=32 * 16 * 3, seed=4, **kw), tmp_path / "run").train(progress=False)
+    resumed = Trainer.resume(tmp_path / "run", total_steps=32 * 16 * 6)
+    resumed.train(progress=False)
+    plain = Trainer(make_config("toy-style", steps=32 * 16 * 6, seed=4, **SMALL, checkpoint_every=3))
+    plain.train(progress=False)
+    for x, y, z in zip(_params(straight), _params(again), _params(resumed), strict=True):
+        assert torch.equal(x, y) and torch.equal(x, z)
+    assert straight.steps == plain.steps == 6 * 32 * 16
+    assert any(not torch.equal(x, w) for x, w in zip(_params(straight), _params(plain), strict=True))  # lagged
+
+
+def test_a_failing_update_stops_the_background_rollout(monkeypatch):
+    t = Trainer(make_config("toy-style", steps=32 * 16 * 8, seed=0, overlap_rollout=True, **SMALL))
+    t.iterate()
+
+    def boom() -> dict[str, float]:
+        raise RuntimeError("update failed")
+
+    monkeypatch.setattr(t, "update_policy", boom)
+    with pytest.raises(RuntimeError, match="update failed"):
+        t.iterate()
+    assert t._pending is None  # joined: no thread is left stepping the environment
+
+
+def test_overlap_rollout_refuses_several_ranks():
+    cfg = make_config("toy-style", steps=32 * 16, seed=0, overlap_rollout=True, **SMALL)
+    with pytest.raises(ConfigError, match="overlap_rollout: one process only"):
+        Trainer(cfg, ranks=Ranks(0, 2))
