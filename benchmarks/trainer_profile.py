@@ -1,0 +1,219 @@
+"""Where a training iteration's time goes, phase by phase, and the trainer against the physics limit (issue 14).
+
+For each of ``--variants`` (overrides on the recipe, :data:`trainer_speed.VARIANTS`; "before and
+after"), runs ``Trainer.train`` on ``--env``'s recipe for ``--iterations`` iterations with a run
+directory (so periodic evaluations, checkpoints, snapshots and logging all happen as in ``ampkit
+train``), with a timer wrapped around each phase. Nested phases are reported inside their parent
+(``env.step`` holds ``physics`` and ``features``). Periodic work (evaluation every ``eval_every``,
+checkpoints every ``checkpoint_every`` iterations) is amortised per iteration. With
+``overlap_rollout`` the rollout runs in a second thread beside the updates, so the phases' shares of
+the wall time add up to more than 100%; ``collect`` is then the main thread's wait for it.
+
+The physics limit is measured before the first variant and after the last, on the states the run
+simulates (:func:`physics_limit.physics_limit`: RSI states of its clips, one thread, times the cores);
+the trainer's wall-clock env-steps/s (everything included) is reported as a fraction of it.
+
+    .venv/bin/python benchmarks/trainer_profile.py --iterations 50 --variants recipe rollout
+    .venv/bin/python benchmarks/trainer_profile.py --iterations 20 --json   # env_steps_per_s, limit_steps_per_s,
+                                                                          # fraction_of_limit (of the last variant)
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import functools
+import json
+import os
+import tempfile
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from contextlib import ExitStack
+from pathlib import Path
+from typing import Any
+from unittest import mock
+
+import torch
+
+import ampkit.envs.character_env as character_env
+import ampkit.train.trainer as trainer_mod
+from ampkit.rl.storage import RolloutStorage
+from ampkit.train.logging import RunLogger
+from ampkit.train.recipes import make_config
+from machine import append_section, lscpu_model, uptime  # benchmarks/machine.py (the script's directory)
+from physics_limit import env_clips, limit_line, mean_limit, physics_limit
+from trainer_speed import VARIANTS
+
+SPENT: dict[str, float] = defaultdict(float)
+CALLS: dict[str, int] = defaultdict(int)
+IN_TRAINING_STEP = [False]  # features are counted only inside the training env's step, not in evaluations
+
+
+def timed(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``fn`` with its wall time added to ``SPENT[name]``."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            SPENT[name] += time.perf_counter() - t0
+            CALLS[name] += 1
+
+    return wrapper
+
+
+#: (phase, parent phase or "", what it covers)
+PHASES = (
+    ("collect", "", "Trainer.collect: the rollout, or (overlap_rollout) the wait for the one in the background"),
+    ("collect_rollout", "-", "the rollout's own time, in whichever thread ran it"),
+    ("env.step", "collect", "CharacterEnv.step: PD targets, physics, features, task reward, resets"),
+    ("physics", "env.step", "BatchSim.step: MuJoCo substeps of all environments (2 threads)"),
+    ("features", "env.step", "amp_features of the new states (and of reset states)"),
+    ("policy.act", "collect", "actor forward pass and sampling"),
+    ("policy.value", "collect", "critic on the terminal observations"),
+    ("storage.add", "collect", "writing the transition into the rollout storage"),
+    ("update_discriminator", "", "discriminator normaliser update and steps (reference sampling included)"),
+    ("reference_windows", "-", "env.sample_reference_amp_obs (in the discriminator update and the batch distance)"),
+    ("compute_rewards", "", "style reward of every window and the reward mix"),
+    ("gae", "", "generalised advantage estimation"),
+    ("ppo_update", "", "PPO epochs and minibatches"),
+    ("obs_norm.update", "", "running observation normaliser"),
+    ("train/style_distance", "", "Fréchet distance on the training batch (per iteration)"),
+    ("periodic_eval", "", "deterministic evaluation episodes (every eval_every iterations)"),
+    ("save", "", "checkpoint and snapshot writing (every checkpoint_every iterations)"),
+    ("log", "", "metrics.jsonl, TensorBoard and the progress line"),
+    ("plot", "", "learning_curves.png at the end of training"),
+)
+
+
+def instrument(tr: trainer_mod.Trainer, stack: ExitStack) -> None:
+    """Wrap the trainer's, environment's and modules' phase functions with timers (undone when ``stack`` closes)."""
+    env: Any = tr.env
+
+    def patch(owner: Any, attr: str, name: str) -> None:
+        stack.enter_context(mock.patch.object(owner, attr, timed(name, getattr(owner, attr))))
+
+    patch(tr, "collect", "collect")
+    patch(trainer_mod, "collect_rollout", "collect_rollout")
+    step = timed("env.step", env.step)
+
+    def flagged_step(actions: torch.Tensor) -> Any:
+        IN_TRAINING_STEP[0] = True
+        try:
+            return step(actions)
+        finally:
+            IN_TRAINING_STEP[0] = False
+
+    env.step = flagged_step
+    patch(env.sim, "step", "physics")
+    features, timed_features = character_env.amp_features, timed("features", character_env.amp_features)
+    stack.enter_context(mock.patch.object(
+        character_env, "amp_features",
+        lambda *a, **k: (timed_features if IN_TRAINING_STEP[0] else features)(*a, **k),
+    ))  # fmt: skip
+    patch(env, "sample_reference_amp_obs", "reference_windows")
+    for policy in {id(tr.policy): tr.policy, id(tr._actor): tr._actor}.values():  # the acting copy too
+        patch(policy, "act", "policy.act")
+        patch(policy, "value", "policy.value")
+    patch(RolloutStorage, "add", "storage.add")
+    patch(tr, "update_discriminator", "update_discriminator")
+    patch(tr, "compute_rewards", "compute_rewards")
+    patch(trainer_mod, "compute_gae", "gae")
+    patch(trainer_mod, "ppo_update", "ppo_update")
+    patch(tr.policy.obs_norm, "update", "obs_norm.update")
+    patch(trainer_mod, "style_distance", "train/style_distance")
+    patch(tr, "periodic_eval", "periodic_eval")
+    patch(tr, "save", "save")
+    patch(RunLogger, "log", "log")
+    patch(tr, "_plot_curves", "plot")
+
+
+def profile(env: str, variant: str, iterations: int) -> dict[str, Any]:
+    """One variant's profile: phase times (s), calls, wall time, env steps and checkpoint size."""
+    SPENT.clear()
+    CALLS.clear()
+    probe = make_config(env)
+    cfg = make_config(env, steps=iterations * probe.steps_per_iteration, seed=0, **VARIANTS[variant])
+    torch.set_num_threads(cfg.threads)
+    with tempfile.TemporaryDirectory() as d, ExitStack() as stack:
+        tr = trainer_mod.Trainer(cfg, Path(d) / "run")
+        instrument(tr, stack)
+        t0 = time.perf_counter()
+        tr.train(progress=False)
+        wall = time.perf_counter() - t0
+        ckpt_mb = (Path(d) / "run" / "checkpoint.pt").stat().st_size / 1e6
+    return {"cfg": cfg, "spent": dict(SPENT), "calls": dict(CALLS), "wall": wall, "steps": tr.steps,
+            "iterations": tr.iteration, "checkpoint_mb": ckpt_mb}  # fmt: skip
+
+
+def table(res: dict[str, Any], variant: str, limit: float) -> list[str]:
+    """The markdown lines of one variant's profile."""
+    cfg, spent, calls, n, wall = res["cfg"], res["spent"], res["calls"], res["iterations"], res["wall"]
+    rate = res["steps"] / wall
+    lines = [
+        f"**{variant}** (`{VARIANTS[variant] or 'the recipe'}`): num_envs {cfg.num_envs}, rollout "
+        f"{cfg.rollout_steps}, actor/critic {cfg.ppo.actor_hidden}, disc {cfg.amp.hidden}, eval every "
+        f"{cfg.eval_every}, checkpoint every {cfg.checkpoint_every}, torch threads {cfg.threads}. {n} iterations, "
+        f"{res['steps']} env steps in {wall:.1f} s: **{rate:.0f} env-steps/s** including everything below, "
+        f"**{rate / limit:.2f} of the physics limit**; checkpoint {res['checkpoint_mb']:.1f} MB.\n",
+        "| phase | inside | ms per iteration | share of the wall time | calls per iteration | what |",
+        "|---|---|---:|---:|---:|---|",
+    ]
+    for phase, parent, what in PHASES:
+        t = spent.get(phase, 0.0)
+        lines.append(f"| {phase} | {parent or ''} | {1e3 * t / n:.1f} | {t / wall:.1%} | "
+                     f"{calls.get(phase, 0) / n:.2f} | {what} |")  # fmt: skip
+    top = sum(spent.get(p, 0.0) for p, parent, _ in PHASES if not parent)  # "-": inside other phases already
+    lines.append(f"| (not in any phase) | - | {1e3 * (wall - top) / n:.1f} | {(wall - top) / wall:.1%} | | "
+                 "loop overhead, episode statistics, curriculum, run info and logger setup (negative: phases "
+                 "overlapped in two threads) |")  # fmt: skip
+    return [*lines, ""]
+
+
+def main() -> None:
+    """Measure the limit, profile each variant, measure the limit again; print the tables (or ``--json``)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--env", default="humanoid-imitate")
+    ap.add_argument("--iterations", type=int, default=50)
+    ap.add_argument("--variants", nargs="+", default=["recipe", "rollout"], choices=list(VARIANTS))
+    ap.add_argument("--limit-seconds", type=float, default=5.0, help="mj_step seconds of each limit measurement")
+    ap.add_argument("--json", action="store_true", help="print the numbers as JSON instead of appending to --out")
+    ap.add_argument("--out", default="benchmarks/RESULTS.md")
+    args = ap.parse_args()
+    load_before = uptime()
+    cores = os.cpu_count() or 1  # the trainer's simulator steps on every core
+    clips = env_clips(args.env)
+    before = physics_limit(clips, args.env, args.limit_seconds)
+    results = {v: profile(args.env, v, args.iterations) for v in args.variants}
+    after = physics_limit(clips, args.env, args.limit_seconds)
+    lim = mean_limit([before, after])
+    limit = cores * lim.rsi.control_steps_per_s
+    summary = {
+        v: {"env_steps_per_s": r["steps"] / r["wall"], "limit_steps_per_s": limit,
+            "fraction_of_limit": r["steps"] / r["wall"] / limit, "wall_s": r["wall"], "env_steps": r["steps"],
+            "ms_per_iteration": {k: 1e3 * t / r["iterations"] for k, t in r["spent"].items()}}
+        for v, r in results.items()
+    }  # fmt: skip
+    if args.json:
+        print(json.dumps({**summary[args.variants[-1]], "variant": args.variants[-1], "variants": summary}, indent=1))
+        return
+    load = uptime()
+    lines = [
+        f"\n## Where a training iteration's time goes, against the physics limit ({args.env}, "
+        f"{datetime.date.today()})\n",
+        f"Command: `.venv/bin/python benchmarks/trainer_profile.py --env {args.env} --iterations {args.iterations} "
+        f"--variants {' '.join(args.variants)}`  ",
+        f"Machine: {lscpu_model()}, {cores} cores; `uptime` before: {load_before}; after: {load}  ",
+        f"Physics limit: {cores} x the single-thread RSI control rate = **{limit:.0f} env-steps/s** (mean of before "
+        f"and after; {limit_line('before', before)}; {limit_line('after', after)}).\n",
+    ]
+    for v, r in results.items():
+        lines += table(r, v, limit)
+    append_section(lines, args.out)
+
+
+if __name__ == "__main__":
+    main()
