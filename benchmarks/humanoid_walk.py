@@ -38,7 +38,7 @@ from ampkit.eval.character_eval import EvalConfig
 from ampkit.eval.commands import render
 from ampkit.eval.plots import learning_curve_figure, read_metrics
 from ampkit.eval.render import RenderError
-from ampkit.train.config import TrainConfig
+from ampkit.train.config import TrainConfig, parse_set
 from ampkit.train.recipes import make_config
 from ampkit.train.rollout import evaluate_run
 from ampkit.train.trainer import Trainer
@@ -96,8 +96,10 @@ def main() -> None:
     ap.add_argument("--run-dir", default="runs/bench_humanoid_walk")
     ap.add_argument("--out", default="benchmarks/results_humanoid.md")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a training-config override, as `ampkit train --set` (repeatable)")  # fmt: skip
     args = ap.parse_args()
-    cfg = make_config("humanoid-imitate", seed=args.seed)
+    cfg = make_config("humanoid-imitate", seed=args.seed, **parse_set(TrainConfig, args.set))
     torch.set_num_threads(cfg.threads)
     limit_before = raw_control_rate(cfg)  # immediately before training, at each evaluation and right after it
     limits = [limit_before]
@@ -133,7 +135,7 @@ def main() -> None:
     lines = [
         f"\n## humanoid walk, {args.minutes:g} min budget ({datetime.date.today()})\n",
         f"Command: `.venv/bin/python benchmarks/humanoid_walk.py --minutes {args.minutes:g} "
-        f"--eval-minutes {args.eval_minutes:g}`  ",
+        f"--eval-minutes {args.eval_minutes:g}{''.join(f' --set {x}' for x in args.set)}`  ",
         f"Machine: 2-core CPU, shared with other jobs; `uptime` at the end: {load}  ",
         f"Config: num_envs {cfg.num_envs}, rollout {cfg.rollout_steps}, actor/critic {cfg.ppo.actor_hidden}, "
         f"disc {cfg.amp.hidden}, torch threads {cfg.threads}; wall time {wall / 60:.1f} min incl. evaluations.\n",
