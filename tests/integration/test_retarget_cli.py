@@ -11,7 +11,8 @@ import pytest
 from ampkit.cli import main
 from ampkit.motion.clip import load_clip
 from ampkit.motion.formats import dog_json
-from ampkit.retarget.source import clip_poses
+from ampkit.motion.formats.bvh import read_bvh
+from ampkit.retarget.source import clip_poses, source_from_bvh
 
 _SIDES = (("right", "Right"), ("left", "Left"))
 _BONES = {"root": "Hips", "chest": "Spine1", "neck": "Neck"} | {
@@ -42,6 +43,7 @@ def test_import_a_mixamo_bvh_retargets_it(tmp_path, capsys):
     bvh.write_text(text)
     capsys.readouterr()
     # the export ends the arms in End Sites (the wrists are fixed bodies): the built-in map asks for Hand bones
+    assert source_from_bvh(read_bvh(bvh)).name == "walk"  # the file's stem, not its path
     assert main(["motion", "import", str(bvh), "-o", str(tmp_path / "x.npz")]) == 2
     err = capsys.readouterr().err
     assert "names bones ['RightHand', 'LeftHand'] that the file lacks" in err and "mixamorig:Hips" in err

@@ -75,14 +75,16 @@ def motion_list() -> None:
     table = Table(title="shipped clips (pybullet_data" + (", motion_imitation)" if dogs else ")"))
     for col in ("name", "character", "frames", "duration s", "loop"):
         table.add_column(col, justify="right" if col in ("frames", "duration s") else "left")
+    character: dict[str, str] = {}  # each clip loaded once
     for name in [*shipped_clips(), *dogs]:
         c = load_clip(name)
+        character[name] = c.character.name
         table.add_row(name, c.character.name, str(c.num_frames), f"{c.duration:.3f}", "wrap" if c.loop else "none")
     Console().print(table)
     from ampkit.retarget.pipeline import DERIVED
 
     for prefix, (src_char, _) in DERIVED.items():
-        names = [f"{prefix}_{n}" for n in [*shipped_clips(), *dogs] if load_clip(n).character.name == src_char]
+        names = [f"{prefix}_{n}" for n, ch in character.items() if ch == src_char]
         print(f"{prefix} (retargeted from {src_char} when first loaded; `ampkit motion info NAME`): {', '.join(names)}")
     if why_not:
         print(f"not listed: {', '.join(dog_json.CLIP_NAMES)}: {why_not}")

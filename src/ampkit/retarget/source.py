@@ -13,6 +13,7 @@ rotation, ``F`` the source rest pose's facing (a yaw) and ``Qt`` the target body
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -146,7 +147,9 @@ def source_from_bvh(m: Any, up: str = "y", scale: float = 0.01) -> SourceMotion:
     rot_e = rot_j[:, [e.parent for e in ends]]  # an end site turns with its joint
     rest = world(bvh.rest_positions(m))
     rest = rest - rest[0]
-    return SourceMotion(m.source if hasattr(m, "source") else "bvh", str(getattr(m, "source", "bvh")), names,
+    source = str(getattr(m, "source", "<memory>"))
+    name = "bvh" if source.startswith("<") else Path(source).stem  # the file's stem, not its whole path
+    return SourceMotion(name, source, names,
                         parents, rest, pos, R.quat_normalize(np.concatenate((rot_j, rot_e), axis=1)),
                         np.full(max(t_len - 1, 0), m.frame_time), False, rest_yaw=None)  # fmt: skip
 
