@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -37,6 +38,7 @@ from typing import Any
 import torch
 
 from ampkit.eval.character_eval import EvalConfig
+from ampkit.eval.matrix_plot import save_matrix_image
 from ampkit.eval.multistyle import multi_style_metrics, switch_latencies
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
 from ampkit.train.recipes import make_config
@@ -95,6 +97,34 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
 def train_for(trainer: Trainer, minutes: float, log: Path, label: str = ENV) -> float:
     """Iterate until ``minutes`` of training time have passed; returns the training seconds."""
     return train_for_minutes(trainer, minutes, label, log=log)
+
+
+def media(run_dir: Path, env: str, names: list[str], ev: dict[str, Any]) -> list[str]:
+    """Confusion and distance matrices as images (benchmarks/figures), a video per style and of each switch."""
+    from ampkit.eval.commands import render
+    from ampkit.eval.render import RenderError
+
+    figs = Path(__file__).resolve().parent / "figures"
+    conf = save_matrix_image(figs / f"{env}_confusion.png", ev["style_confusion"], names, names,
+                             f"{env}: commanded vs recognised")  # fmt: skip
+    dist = save_matrix_image(figs / f"{env}_distance.png", ev["style_distance_matrix"], names, names,
+                             f"{env}: style distance", xlabel="reference", fmt=".3g")  # fmt: skip
+    out = [f"Images: `benchmarks/figures/{conf.name}`, `benchmarks/figures/{dist.name}`.  "]
+    # an episode starts at a clip of its style: data-free styles are shown after a switch into them
+    data = [n for n, row in zip(names, ev["per_style"], strict=True) if math.isfinite(row["pose_error_dtw"])]
+    videos = []
+    try:
+        for n in data:
+            videos.append(run_dir / f"style_{n}.mp4")
+            render(run_dir, videos[-1], seconds=10.0, num_png=0, progress=False, style=n)
+        for i, a in enumerate(names):
+            b = names[(i + 1) % len(names)]
+            if a in data and b != a:
+                videos.append(run_dir / f"switch_{a}_to_{b}.mp4")
+                render(run_dir, videos[-1], seconds=10.0, num_png=0, progress=False, style=a, switch_to=b)
+    except RenderError as e:
+        return [*out, f"Videos: not rendered ({e})."]
+    return [*out, f"Videos (10 s, switches at 5 s): {', '.join(f'`{v}`' for v in videos)}."]
 
 
 def main(env: str = ENV) -> None:
@@ -181,6 +211,7 @@ def main(env: str = ENV) -> None:
         *(f"| {k} | {v[len(v) // 2]:.2f} | {v[int(0.9 * (len(v) - 1))]:.2f} | "
           f"{sum(x <= 1.0 for x in v) / len(v):.0%} |" for k, v in lat.items()),
     ]  # fmt: skip
+    lines += ["", *media(run_dir, env, names, ev)]
     if args.sweep:
         from ampkit.train.sweep import run_sweep, write_sweep
 

@@ -90,8 +90,14 @@ def render(
     anchor: str = "loop",
     num_png: int = 4,
     progress: bool = True,
+    style: str | None = None,
+    switch_to: str | None = None,
+    switch_at: float = 5.0,
 ) -> int:
     """Render a trained policy (orange) beside its reference motion (blue) to an .mp4 or .gif.
+
+    For a multi-style run, ``--style NAME`` renders the policy alone under that commanded style (from its
+    first clip's start), and ``--switch-to OTHER --switch-at S`` switches the command mid-episode.
 
     Args:
         run_dir: a directory written by `ampkit train`.
@@ -103,15 +109,28 @@ def render(
         anchor: loop (the reference is put beside the policy at each clip cycle), continuous (every frame), none.
         num_png: the first frames also go to RUN_DIR/frames/frame_000.png, ... (0: none).
         progress: show the progress bar.
+        style: (multi-style runs) the commanded style to render, by name.
+        switch_to: (with --style) the style commanded from --switch-at on.
+        switch_at: seconds into the episode of the switch.
     """
     from ampkit.characters import get_character
     from ampkit.eval.render import RenderConfig, render_video
-    from ampkit.train.rollout import rollout_states
+    from ampkit.train.rollout import character_config, load_run_policy, rollout_states, style_episode
 
     if not 0 < seconds <= MAX_RENDER_SECONDS:
         raise ConfigError(f"--seconds must be > 0 and at most {MAX_RENDER_SECONDS:g} (an hour), got {seconds}")
     check_render_args(width, height, output)
     cfg = RenderConfig(width=width, height=height, layout=layout, anchor=anchor)  # validated before the rollout
+    if switch_to is not None and style is None:
+        raise ConfigError("--switch-to needs --style (the style commanded before the switch)")
+    if style is not None:
+        run_cfg, policy, _ = load_run_policy(run_dir)
+        states, commanded, fps = style_episode(policy, run_cfg, seconds, style, switch_to, switch_at)
+        count = render_video(get_character(character_config(run_cfg).character), states, output, fps=fps, config=cfg,
+                             png_dir=Path(run_dir) / "frames", num_png=num_png, progress=progress)  # fmt: skip
+        switched = f", {switch_to} from {switch_at:g} s" if switch_to is not None else ""
+        print(f"wrote {output}: {count} frames at {fps:g} fps (the policy under {style}{switched})")
+        return 0
     ep = rollout_states(run_dir, seconds)
     fps = ep.fps
     count = render_video(get_character(ep.character), ep.policy, output, reference=ep.reference, fps=fps, config=cfg,

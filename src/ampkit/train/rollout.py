@@ -20,6 +20,7 @@ from ampkit.eval.character_eval import EvalConfig, evaluate_character
 from ampkit.eval.episodes import Episode, run_episodes
 from ampkit.eval.metrics import style_distance
 from ampkit.rl.policy import ActorCritic
+from ampkit.state import BodyState
 from ampkit.train.config import TrainConfig, resolved
 
 
@@ -102,6 +103,51 @@ def run_episode(policy: ActorCritic, cfg: TrainConfig, seconds: float, clip: int
         raise ConfigError(f"clip index {clip} out of range: the run has {env.lib.num_clips} clips")
     steps = max(1, round(seconds / env.dt))
     return run_episodes(policy, env, torch.tensor([clip]), torch.zeros(1, dtype=torch.float64), steps)[0]
+
+
+@torch.no_grad()
+def style_episode(
+    policy: ActorCritic,
+    cfg: TrainConfig,
+    seconds: float,
+    style: str,
+    switch_to: str | None = None,
+    switch_at: float = 5.0,
+    seed: int = 0,
+) -> tuple[BodyState, list[int], float]:
+    """A multi-style run's deterministic episode under a commanded style, switching once if asked.
+
+    The episode starts at the start of ``style``'s first clip with that style commanded; with
+    ``switch_to``, that style is commanded from ``switch_at`` seconds on (``env.switch_style``).
+
+    Returns:
+        ``(states [T], commanded style index per frame [T], frames per second)``, ``T = round(seconds * fps) + 1``.
+    """
+    env: Any = eval_env_for(cfg, 1, seconds, seed)
+    names = list(getattr(env, "style_names", ()))
+    for label, name in (("--style", style), ("--switch-to", switch_to)):
+        if name is not None and name not in names:
+            known = f"its styles are {names}" if names else f"{cfg.env!r} is not a multi-style environment"
+            raise ConfigError(f"{label} {name!r}: {known}")
+    a = names.index(style)
+    clips = [i for i in range(env.lib.num_clips) if int(env.clip_style[i]) == a]
+    if not clips:
+        raise ConfigError(f"--style {style!r} has no clips (a data-free style): start from a style with data")
+    steps = max(1, round(seconds / env.dt))
+    at = round(switch_at / env.dt) if switch_to is not None else steps + 1
+    if switch_to is not None and not 0 < at < steps:
+        raise ConfigError(f"--switch-at {switch_at}: must lie inside the episode (0 to {seconds} s)")
+    env.force_style(a)
+    obs = env.reset_at(torch.tensor([clips[0]]), torch.zeros(1, dtype=torch.float64))
+    states, commanded = [env.state.index(slice(0, 1))], [a]
+    for k in range(steps):
+        if k == at and switch_to is not None:
+            obs = env.switch_style(names.index(switch_to), obs)
+        obs = env.step(policy.act(obs, deterministic=True)[0])[0]
+        states.append(env.state.index(slice(0, 1)))
+        commanded.append(int(env.command.ids[0]))
+    stacked = {n: torch.cat([s.as_dict()[n] for s in states]) for n in states[0].as_dict()}
+    return BodyState(**stacked), commanded, 1.0 / env.dt
 
 
 def load_run_policy(run_dir: str | Path) -> tuple[TrainConfig, ActorCritic, dict[str, Any]]:
