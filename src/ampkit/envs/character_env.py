@@ -297,6 +297,20 @@ class CharacterEnv:
         self.state = self.sim.get_state()
         return self._obs(self.state, amp_features(self.state, self.spec))
 
+    def set_heading_goal(self, direction: torch.Tensor, speed: torch.Tensor) -> torch.Tensor:
+        """Give every environment the heading goal ``direction [N, 2]`` (unit, world plane) at ``speed [N]`` m/s now.
+
+        Returns the observations ``[N, obs_dim]`` with the new goal (the current state's). ConfigError
+        unless the task is ``heading``.
+        """
+        if self.cfg.task.name != "heading":
+            raise ConfigError(
+                f"a heading goal needs task.name='heading'; this environment's task is {self.cfg.task.name!r}"
+            )
+        self.task.target_dir.copy_(direction)
+        self.task.target_speed.copy_(speed)
+        return self._obs(self.state, amp_features(self.state, self.spec))
+
     def step(self, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
         """PD step, AMP frame, task reward, termination; finished environments are reset last."""
         targets = self.targets(actions)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import tyro
 
@@ -93,11 +93,15 @@ def render(
     style: str | None = None,
     switch_to: str | None = None,
     switch_at: float = 5.0,
+    targets: str | None = None,
 ) -> int:
     """Render a trained policy (orange) beside its reference motion (blue) to an .mp4 or .gif.
 
     For a multi-style run, ``--style NAME`` renders the policy alone under that commanded style (from its
     first clip's start), and ``--switch-to OTHER --switch-at S`` switches the command mid-episode.
+    For a heading run, ``--targets 0:0:1,4:90:1`` sets the goal (from SECONDS on, DEGREES about z,
+    SPEED m/s): the goal is drawn as a green arrow, a plot of commanded against achieved velocity
+    stands beside the character (also written as OUTPUT.png), and each goal's speed ratio is printed.
 
     Args:
         run_dir: a directory written by `ampkit train`.
@@ -112,6 +116,7 @@ def render(
         style: (multi-style runs) the commanded style to render, by name.
         switch_to: (with --style) the style commanded from --switch-at on.
         switch_at: seconds into the episode of the switch.
+        targets: (heading runs) the goal schedule, SECONDS:DEGREES:SPEED,... starting at 0.
     """
     from ampkit.characters import get_character
     from ampkit.eval.render import RenderConfig, render_video
@@ -123,6 +128,10 @@ def render(
     cfg = RenderConfig(width=width, height=height, layout=layout, anchor=anchor)  # validated before the rollout
     if switch_to is not None and style is None:
         raise ConfigError("--switch-to needs --style (the style commanded before the switch)")
+    if targets is not None:
+        if style is not None:
+            raise ConfigError("--targets and --style: choose one (a heading schedule or a commanded style)")
+        return _render_heading(run_dir, output, seconds, cfg, targets, progress)
     if style is not None:
         run_cfg, policy, _ = load_run_policy(run_dir)
         states, commanded, fps = style_episode(policy, run_cfg, seconds, style, switch_to, switch_at)
@@ -137,6 +146,23 @@ def render(
                          png_dir=Path(run_dir) / "frames", num_png=num_png, progress=progress,
                          period=ep.clip_period)  # fmt: skip
     print(f"wrote {output}: {count} frames at {fps:g} fps (policy orange, reference blue)")
+    return 0
+
+
+def _render_heading(run_dir: Path, output: Path, seconds: float, cfg: Any, targets: str, progress: bool) -> int:
+    """``render --targets``: the scripted heading episode, its video with arrow and plot, a line per goal."""
+    from ampkit.train.rollout import character_config, load_run_policy
+    from ampkit.train.task_episode import heading_episode, parse_targets, segment_summary, write_heading_video
+
+    goals = parse_targets(targets)
+    run_cfg, policy, _ = load_run_policy(run_dir)
+    ep = heading_episode(policy, run_cfg, seconds, goals)
+    count, plot_path = write_heading_video(ep, character_config(run_cfg).character, output, cfg, progress,
+                                           title=f"{run_cfg.env}: {targets}")  # fmt: skip
+    print(f"wrote {output} ({count} frames at {ep.fps:g} fps, the goal as a green arrow) and {plot_path}")
+    for g in segment_summary(ep, goals):
+        print(f"  from {g['at']:g} s, {g['direction']:g} deg at {g['speed']:g} m/s: {g['speed_along']:.2f} m/s along "
+              f"the goal (ratio {g['speed_ratio']:.2f}), direction error {g['direction_error']:.0f} deg")  # fmt: skip
     return 0
 
 

@@ -40,6 +40,8 @@ LAYOUTS = ("overlay", "split")
 VIDEO_SUFFIXES = (".mp4", ".gif")
 _LIBRARIES = {"egl": "EGL", "osmesa": "OSMesa"}
 _PACKAGES = {"egl": "apt-get install libegl1", "osmesa": "apt-get install libosmesa6"}
+ARROW_RGBA = np.array([0.15, 0.75, 0.25, 1.0], dtype=np.float32)
+"""Colour of a goal arrow (``MotionRenderer.frames(arrows=...)``)."""
 
 
 class RenderError(ConfigError):
@@ -261,7 +263,12 @@ class MotionRenderer:
         return d
 
     def _draw(
-        self, lookat: np.ndarray, distance: float, azimuth: float, poses: list[tuple[np.ndarray, tuple[float, ...]]]
+        self,
+        lookat: np.ndarray,
+        distance: float,
+        azimuth: float,
+        poses: list[tuple[np.ndarray, tuple[float, ...]]],
+        arrow: np.ndarray | None = None,
     ) -> np.ndarray:
         mj, m = self._mj, self.model
         self.camera.lookat[:] = lookat
@@ -276,6 +283,11 @@ class MotionRenderer:
             else:
                 mj.mjv_addGeoms(m, d, self.option, self._pert, mj.mjtCatBit.mjCAT_DYNAMIC, self.scene)
         m.geom_rgba[self._body_geoms] = saved
+        if arrow is not None and self.scene.ngeom < self.scene.maxgeom:  # a goal marker: [2, 3] from, to
+            g = self.scene.geoms[self.scene.ngeom]
+            mj.mjv_initGeom(g, mj.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.zeros(9), ARROW_RGBA)
+            mj.mjv_connector(g, mj.mjtGeom.mjGEOM_ARROW, 0.05, arrow[0], arrow[1])
+            self.scene.ngeom += 1
         rect = mj.MjrRect(0, 0, self.panel_width, self.cfg.height)
         mj.mjr_render(rect, self.scene, self._ctx)
         mj.mjr_readPixels(self._rgb, None, rect, self._ctx)
@@ -287,8 +299,11 @@ class MotionRenderer:
         reference: np.ndarray | None = None,
         fps: float = 30.0,
         period: float | None = None,
+        arrows: np.ndarray | None = None,
     ) -> Iterator[np.ndarray]:
         """Yield ``[H, W, 3]`` uint8 frames of ``qpos [T, nq]`` (and ``reference [T', nq]``, cut to the shorter).
+
+        ``arrows [T, 2, 3]`` (from, to; world metres) draws one green arrow per frame: a task's goal.
 
         A camera follows the first character (in the split layout, each panel's its own): it looks at
         the moving average of the root over ``track_seconds``, at the highest mean root height, and
@@ -308,6 +323,8 @@ class MotionRenderer:
         for s in seqs:
             if s.ndim != 2 or s.shape[1] != self.model.nq:
                 raise ConfigError(f"render: qpos must be [T, {self.model.nq}] for {self.character.name}, got {s.shape}")
+        if arrows is not None and (arrows.ndim != 3 or arrows.shape[1:] != (2, 3) or len(arrows) < n):
+            raise ConfigError(f"render: arrows must be [T, 2, 3] with T >= {n} frames, got {arrows.shape}")
         size = self._size(seqs[0][0])
         window = max(1, int(round(cfg.track_seconds * fps)))
         overlay = cfg.layout == "overlay"
@@ -334,9 +351,8 @@ class MotionRenderer:
         colours = [cfg.rgba, cfg.reference_rgba]
         for i in range(n):
             if overlay:
-                yield self._draw(
-                    targets[0][i], dist[i], azimuths[0][i], [(s[i], colours[k]) for k, s in enumerate(seqs)]
-                )
+                poses = [(s[i], colours[k]) for k, s in enumerate(seqs)]
+                yield self._draw(targets[0][i], dist[i], azimuths[0][i], poses, None if arrows is None else arrows[i])
             else:
                 panels = [
                     self._draw(targets[k][i], dist[i], azimuths[k][i], [(s[i], colours[k])]) for k, s in enumerate(seqs)
