@@ -8,6 +8,9 @@ Variants (``--variants``; each trains for ``--minutes`` of training time with th
 - ``heading-walkrun-taskonly``: as ``heading-walkrun`` without the style reward (the seed's claim (i):
   a task-only policy solves the task in a clearly worse style).
 
+Heading variants also get a video of a scripted 12 s episode in which the goal turns twice (the goal as a
+green arrow, commanded against achieved velocity plotted beside the view) and that plot as a figure.
+
 Evaluation, per commanded speed band (``--bands``): deterministic 10 s episodes from the clips' phases
 with every target speed drawn inside the band, early termination off. Per band: the normalised task
 return as the paper defines it (mean per-step task reward, 0-1), the fall rate, the speed ratio (speed
@@ -100,6 +103,39 @@ def train_for(cfg: TrainConfig, label: str, minutes: float, run_dir: Path) -> tu
     return trainer, spent
 
 
+#: The heading video's goals per variant (SECONDS:DEGREES:SPEED), inside the variant's speeds.
+VIDEO_TARGETS = {"heading-walk": "0:0:1.0,4:90:1.0,8:-45:1.4", "heading-walkrun": "0:0:1.5,4:90:3.5,8:-45:1.5"}
+
+
+def heading_media(trainer: Trainer, name: str, seed: int, figs: Path, run_dir: Path) -> list[str]:
+    """The heading video (goal arrow, velocity plot beside it) and the plot as a figure; lines for RESULTS."""
+    from ampkit.eval.render import RenderError
+    from ampkit.train.task_episode import heading_episode, parse_targets, segment_summary, write_heading_video
+
+    targets = VIDEO_TARGETS.get(name.removesuffix("-taskonly"))
+    if targets is None:
+        return []
+    goals = parse_targets(targets)
+    ep = heading_episode(trainer.policy, trainer.cfg, 12.0, goals)
+    video = run_dir / "heading.mp4"
+    try:
+        _, plot = write_heading_video(ep, "humanoid", video, progress=False, title=f"{name}: {targets}")
+    except RenderError as e:
+        return [f"No video ({e})."]
+    figure = figs / f"tasks_{name}_s{seed}_velocity.png"
+    figure.write_bytes(plot.read_bytes())
+    lines = [
+        f"\nScripted goals `{targets}` (s:deg:m/s), 12 s from the walk clip's start: video `{video}`, "
+        f"plot `benchmarks/figures/{figure.name}`. Per goal, from 1.5 s after it is set:\n",
+        "| goal | speed along it (m/s) | speed ratio | direction error (deg) |",
+        "|---|---:|---:|---:|",
+    ]
+    for g in segment_summary(ep, goals):
+        lines.append(f"| {g['at']:g} s: {g['direction']:g} deg at {g['speed']:g} m/s | {g['speed_along']:.2f} | "
+                     f"{g['speed_ratio']:.2f} | {g['direction_error']:.0f} |")  # fmt: skip
+    return lines
+
+
 def main() -> None:
     """Train and evaluate each variant; append a table per variant to ``--out``."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -115,7 +151,8 @@ def main() -> None:
     for name in args.variants:
         load0 = os.getloadavg()[0]
         cfg = variant_config(name, args.seed)
-        trainer, spent = train_for(cfg, name, args.minutes, Path(args.run_root) / f"{name}_s{args.seed}")
+        run_dir = Path(args.run_root) / f"{name}_s{args.seed}"
+        trainer, spent = train_for(cfg, name, args.minutes, run_dir)
         lo, hi = VARIANTS[name][2]
         rows = [band_eval(trainer.policy, cfg, b) for b in bands if b[0] >= lo - 1e-9 and b[1] <= hi + 1e-9]
         (figs / f"tasks_{name}_s{args.seed}.json").write_text(json.dumps(rows, indent=1))
@@ -134,6 +171,7 @@ def main() -> None:
             dist = " | ".join(f"{r[f'distance_{c}']:.2f} ({r[f'floor_{c}']:.2f})" for c in clips)
             lines.append(f"| {r['band'][0]:g}-{r['band'][1]:g} | {r['task_return']:.3f} | {r['fall_rate']:.2f} | "
                          f"{r['speed_ratio']:.2f} | {dist} |")  # fmt: skip
+        lines += heading_media(trainer, name, args.seed, figs, run_dir)
         append_section(lines, args.out)
 
 
