@@ -35,6 +35,10 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "overlap": {"overlap_updates": True},  # the discriminator's update in a thread beside PPO's
     "rollout": {"overlap_rollout": True},  # the next rollout simulates in a thread during the updates
     "rollout+overlap": {"overlap_rollout": True, "overlap_updates": True},
+    "threads2": {"update_threads": 2},  # the updates on both cores while the physics threads are idle
+    "hz300": {"env_config.sim_hz": 300.0},  # half the physics substeps (10 per control step, not 20)
+    "hz300+threads2": {"env_config.sim_hz": 300.0, "update_threads": 2},
+    "hz300+rollout": {"env_config.sim_hz": 300.0, "overlap_rollout": True},
 }
 
 

@@ -75,3 +75,38 @@ def test_overlap_rollout_refuses_several_ranks():
     cfg = make_config("toy-style", steps=32 * 16, seed=0, overlap_rollout=True, **SMALL)
     with pytest.raises(ConfigError, match="overlap_rollout: one process only"):
         Trainer(cfg, ranks=Ranks(0, 2))
+
+
+def test_update_threads_apply_to_the_updates_alone():
+    """``update_threads``: the updates run on 2 torch threads, the rollout on ``threads``; still deterministic."""
+    seen: dict[str, set[int]] = {"rollout": set(), "update": set()}
+
+    def watched(cfg):
+        t = Trainer(cfg)
+        step, update = t.env.step, t.update_policy
+
+        def env_step(actions):
+            seen["rollout"].add(torch.get_num_threads())
+            return step(actions)
+
+        def update_policy():
+            seen["update"].add(torch.get_num_threads())
+            return update()
+
+        t.env.step, t.update_policy = env_step, update_policy
+        return t
+
+    cfg = make_config("toy-style", steps=32 * 16 * 3, seed=5, update_threads=2, **SMALL)
+    a, b = watched(cfg), watched(cfg)
+    a.train(progress=False)
+    b.train(progress=False)
+    assert seen == {"rollout": {1}, "update": {2}} and torch.get_num_threads() == 1
+    for x, y in zip(_params(a), _params(b), strict=True):
+        assert torch.equal(x, y)
+    # beside a background rollout the updates keep one thread (the rollout's physics needs the other core)
+    seen.update(rollout=set(), update=set())
+    watched(make_config("toy-style", steps=32 * 16 * 3, seed=5, update_threads=2, overlap_rollout=True,
+                        checkpoint_every=10, **SMALL)).train(progress=False)  # fmt: skip
+    assert seen["update"] == {1, 2}  # 1 while rollout 2 simulates beside it, 2 on the last iteration (none)
+    with pytest.raises(ConfigError, match="update_threads"):
+        make_config("toy-style", update_threads=0)

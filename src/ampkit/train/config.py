@@ -61,6 +61,10 @@ class TrainConfig:
     """Reference clips (names or paths) replacing the environment's own; empty: the environment's default."""
     threads: int = 1
     """torch CPU threads (while the environments step: MuJoCo's own threads need the other cores)."""
+    update_threads: int | None = None
+    """torch CPU threads for the discriminator and PPO updates while no rollout simulates beside them (the
+    physics threads are idle then); None: ``threads``. With ``overlap_rollout`` the updates that a
+    background rollout runs beside keep ``threads``."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """Policy optimisation."""
     amp: AMPConfig = field(default_factory=AMPConfig)
@@ -78,6 +82,7 @@ class TrainConfig:
         require(self.rollout_steps >= 1, "rollout_steps", "must be at least 1")
         require(self.log_every >= 1 and self.checkpoint_every >= 1, "log_every/checkpoint_every", "must be >= 1")
         require(self.threads >= 1, "threads", "must be at least 1")
+        require(self.update_threads is None or self.update_threads >= 1, "update_threads", "must be at least 1")
         require(self.keep_checkpoints >= 0, "keep_checkpoints", "must be >= 0 (0 keeps only checkpoint.pt)")
         require(self.eval_every >= 0, "eval_every", "must be >= 0 (0: never)")
         require(self.max_skipped_iterations >= 1, "max_skipped_iterations", "must be >= 1")

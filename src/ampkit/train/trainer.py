@@ -295,6 +295,16 @@ class Trainer:
 
     def _update(self, stats: dict[str, float], fake_all: torch.Tensor) -> None:
         """The discriminator and PPO updates on this rollout (their statistics into ``stats``), then health checks."""
+        threads = self.cfg.update_threads if self._pending is None else None  # physics idle till the next rollout
+        if threads is not None:
+            torch.set_num_threads(threads)
+        try:
+            self._updates(stats, fake_all)
+        finally:
+            if threads is not None:
+                torch.set_num_threads(self.cfg.threads)
+
+    def _updates(self, stats: dict[str, float], fake_all: torch.Tensor) -> None:
         if self.prior is not None and self.cfg.overlap_updates:
             stats.update(self._overlapped_updates(fake_all))
         else:
