@@ -68,7 +68,7 @@ def test_a_failing_update_stops_the_background_rollout(monkeypatch):
     monkeypatch.setattr(t, "update_policy", boom)
     with pytest.raises(RuntimeError, match="update failed"):
         t.iterate()
-    assert t._pending is None  # joined: no thread is left stepping the environment
+    assert not t.prefetching  # joined: no thread is left stepping the environment
 
 
 def test_overlap_rollout_refuses_several_ranks():

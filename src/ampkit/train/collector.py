@@ -118,3 +118,54 @@ class Background(Generic[T]):
             raise self._out["error"]
         result: T = self._out["result"]
         return result
+
+
+class Prefetch:
+    """The next rollout, collected in a :class:`Background` thread by a copy of the policy (``overlap_rollout``).
+
+    It owns a second rollout storage (and style-id buffer) for the background rollout to write; at
+    :meth:`join` the filled one is handed over and the caller's becomes the next one to write.
+    """
+
+    def __init__(self, storage: RolloutStorage, style_ids: torch.Tensor, actor: ActorCritic, max_skipped: int) -> None:
+        """A prefetcher writing first into ``storage`` and ``style_ids [S, N]``.
+
+        ``actor`` is a policy of the trainer's sizes, given the trainer's weights at each :meth:`start`.
+        """
+        self.spare = (storage, style_ids)
+        self.actor = actor
+        self.max_skipped = max_skipped
+        self._job: Background[tuple[torch.Tensor, dict[str, float], HealthCounter]] | None = None
+
+    @property
+    def running(self) -> bool:
+        """Whether a background rollout is under way (started and not joined)."""
+        return self._job is not None
+
+    def start(
+        self, policy: ActorCritic, env: VecEnv, obs: torch.Tensor, episodes: Episodes, gen: torch.Generator
+    ) -> None:
+        """Collect the next rollout from ``obs`` in the background, acting with a copy of ``policy`` as it is now."""
+        self.actor.load_state_dict(policy.state_dict())
+        health = HealthCounter(self.max_skipped)
+        storage, ids = self.spare
+
+        def job() -> tuple[torch.Tensor, dict[str, float], HealthCounter]:
+            next_obs, out = collect_rollout(self.actor, env, obs, storage, ids, episodes, gen, health)
+            return next_obs, out, health
+
+        self._job = Background(job, "ampkit-rollout")
+
+    def join(
+        self, current: tuple[RolloutStorage, torch.Tensor]
+    ) -> tuple[torch.Tensor, dict[str, float], HealthCounter, tuple[RolloutStorage, torch.Tensor]]:
+        """Wait for the rollout: ``(observations after it, its statistics, its repairs, (storage, style ids))``.
+
+        ``current`` (the storage trained on so far) becomes the one the next background rollout writes.
+        The rollout's own error, if any, is raised here.
+        """
+        assert self._job is not None, "join() without start()"
+        job, self._job = self._job, None
+        obs, out, health = job.join()
+        filled, self.spare = self.spare, current
+        return obs, out, health, filled

@@ -35,7 +35,7 @@ from ampkit.train.checkpoint import (
     save_snapshot,
     write_run_info,
 )
-from ampkit.train.collector import Background, Episodes, collect_rollout
+from ampkit.train.collector import Background, Episodes, Prefetch, collect_rollout
 from ampkit.train.config import TrainConfig, resolved
 from ampkit.train.distributed import Ranks, TorchSync, rank_seed, rank_state, split_state
 from ampkit.train.health import HealthCounter, require_finite_state
@@ -113,20 +113,20 @@ class Trainer:
         if self.prior is not None and cfg.amp.mask_constant_features:
             self.masked_features = self.prior.mask_constant_features(reference_by_style(e, 4096))
         self.storage = RolloutStorage(cfg.rollout_steps, e.num_envs, e.obs_dim, e.action_dim, e.amp_obs_dim)
+        # overlap_rollout: a second storage for the rollout collecting in the background, the policy copy that
+        # collects it, and its own random source (PPO's minibatches draw from self.gen at the same time)
+        self.act_gen = torch.Generator().manual_seed(seed + 4)
+        self.prefetch: Prefetch | None = None
+        if cfg.overlap_rollout:
+            spare = RolloutStorage(cfg.rollout_steps, e.num_envs, e.obs_dim, e.action_dim, e.amp_obs_dim)
+            self.prefetch = Prefetch(spare, torch.zeros_like(self.style_ids), build_policy(cfg, e),
+                                     cfg.max_skipped_iterations)  # fmt: skip
+        self._ready: dict[str, float] | None = None  # statistics of a drained rollout not yet trained on
+        self._range: tuple[str, Any] | None = None  # a curriculum range waiting for the background rollout
         self.curriculum = ThresholdCurriculum(cfg.curriculum) if cfg.curriculum is not None else None
         self.update_curriculum()  # the first episodes already draw from the level-0 range
         self.obs = e.reset()
         self.episodes = Episodes(torch.zeros(e.num_envs), torch.zeros(e.num_envs))
-        # overlap_rollout: a second storage for the rollout collecting in the background, the policy copy that
-        # collects it, and its own random source (PPO's minibatches draw from self.gen at the same time)
-        self.act_gen = torch.Generator().manual_seed(seed + 4)
-        self._spare, self._actor = (self.storage, self.style_ids), self.policy
-        if cfg.overlap_rollout:
-            spare = RolloutStorage(cfg.rollout_steps, e.num_envs, e.obs_dim, e.action_dim, e.amp_obs_dim)
-            self._spare, self._actor = (spare, torch.zeros_like(self.style_ids)), build_policy(cfg, e)
-        self._pending: Background[tuple[torch.Tensor, dict[str, float], HealthCounter]] | None = None
-        self._ready: dict[str, float] | None = None  # statistics of a drained rollout not yet trained on
-        self._range: tuple[str, Any] | None = None  # a curriculum range waiting for the background rollout
         self.steps = 0
         self.iteration = 0
         self._stop = False
@@ -150,8 +150,7 @@ class Trainer:
         With ``overlap_rollout``, the rollout that the last iteration started in the background instead
         (collected by the policy from before that iteration's update).
         """
-        if self._pending is not None:
-            self.drain()
+        self.drain()
         if self._ready is not None:
             out, self._ready = self._ready, None
             return out
@@ -161,26 +160,12 @@ class Trainer:
         self.steps += self.storage.num_steps * self.storage.num_envs * self.ranks.world
         return out
 
-    def _prefetch(self) -> None:
-        """Start collecting the next rollout in the background, with a copy of the policy as it is now."""
-        self._actor.load_state_dict(self.policy.state_dict())
-        health = HealthCounter(self.cfg.max_skipped_iterations)
-        storage, ids = self._spare
-
-        def job() -> tuple[torch.Tensor, dict[str, float], HealthCounter]:
-            obs, out = collect_rollout(self._actor, self.env, self.obs, storage, ids, self.episodes, self.act_gen,
-                                       health)  # fmt: skip
-            return obs, out, health
-
-        self._pending = Background(job, "ampkit-rollout")
-
     def drain(self) -> None:
         """Wait for the rollout collecting in the background (if any); the next iteration trains on it."""
-        if self._pending is None:
+        if not self.prefetching:
             return
-        pending, self._pending = self._pending, None
-        self.obs, out, health = pending.join()
-        self._spare, (self.storage, self.style_ids) = (self.storage, self.style_ids), self._spare
+        assert self.prefetch is not None
+        self.obs, out, health, (self.storage, self.style_ids) = self.prefetch.join((self.storage, self.style_ids))
         for k, v in health.take().items():
             self.health.add(k.removeprefix("health/"), v)
         self.steps += self.storage.num_steps * self.storage.num_envs * self.ranks.world
@@ -190,6 +175,11 @@ class Trainer:
             self._range = None
             assert isinstance(self.env, CurriculumEnv)
             self.env.set_curriculum_range(target, r)
+
+    @property
+    def prefetching(self) -> bool:
+        """Whether the next rollout is being collected in the background (``overlap_rollout``)."""
+        return self.prefetch is not None and self.prefetch.running
 
     def _should_prefetch(self) -> bool:
         """Overlap the next rollout with this update, unless a checkpoint or the end comes after it."""
@@ -274,12 +264,12 @@ class Trainer:
         stats = self.collect()
         fake_all = self.storage.amp_obs.reshape(-1, self.storage.amp_obs.shape[-1])
         if self._should_prefetch():
-            self._prefetch()
+            assert self.prefetch is not None
+            self.prefetch.start(self.policy, self.env, self.obs, self.episodes, self.act_gen)
         try:
             self._update(stats, fake_all)
         except BaseException:
-            if self._pending is not None:  # no thread keeps stepping the environment after an error
-                self.drain()
+            self.drain()  # no thread keeps stepping the environment after an error
             raise
         # on the stochastic training batch: a cheap trend only; the periodic evaluation's eval/style_distance
         # (character envs) is measured on deterministic episodes beside its noise floor
@@ -295,7 +285,7 @@ class Trainer:
 
     def _update(self, stats: dict[str, float], fake_all: torch.Tensor) -> None:
         """The discriminator and PPO updates on this rollout (their statistics into ``stats``), then health checks."""
-        threads = self.cfg.update_threads if self._pending is None else None  # physics idle till the next rollout
+        threads = None if self.prefetching else self.cfg.update_threads  # physics idle till the next rollout
         if threads is not None:
             torch.set_num_threads(threads)
         try:
@@ -338,7 +328,7 @@ class Trainer:
         if not isinstance(self.env, CurriculumEnv):
             raise ConfigError(f"curriculum: env {self.cfg.env!r} has no ranges to widen (use a character environment)")
         r = cur.range
-        if self._pending is not None:  # the background rollout keeps the range it started with
+        if self.prefetching:  # the background rollout keeps the range it started with
             self._range = (c.target, r)
         else:
             self.env.set_curriculum_range(c.target, r)
