@@ -124,7 +124,7 @@ class RunningNormalizer(nn.Module):
         With ``sync`` the batch is the union of every process's ``x``: its mean and variance come
         from sums over the processes (two passes), so all processes merge the same statistics.
         """
-        x = x.detach().reshape(-1, self.mean.shape[0]).to(torch.float64)
+        x = x.detach().reshape(-1, self.mean.shape[0]).to(self.mean.device, torch.float64)
         x = x[torch.isfinite(x).all(dim=1)]
         if sync is None:
             n = x.shape[0]
@@ -133,7 +133,8 @@ class RunningNormalizer(nn.Module):
             b_mean = x.mean(dim=0)
             b_var = x.var(dim=0, unbiased=False)
         else:
-            sums = sync.sum(torch.cat((torch.tensor([float(x.shape[0])], dtype=torch.float64), x.sum(dim=0))))
+            n_x = torch.tensor([float(x.shape[0])], dtype=torch.float64, device=x.device)
+            sums = sync.sum(torch.cat((n_x, x.sum(dim=0))))
             n = int(sums[0])
             if n == 0:
                 return

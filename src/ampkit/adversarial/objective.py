@@ -52,7 +52,7 @@ def discriminator_objective(
     main = loss_fn(d_real, d_fake)
     if loss == "wasserstein":
         n = min(z_real.shape[0], z_fake.shape[0])
-        alpha = torch.rand(n, generator=generator, dtype=z_real.dtype)
+        alpha = torch.rand(n, generator=generator, dtype=z_real.dtype).to(z_real.device)  # drawn on the CPU
         z_mix = interpolate(z_real[:n], z_fake[:n], alpha).requires_grad_(True)
         gp = wgan_gradient_penalty(disc.logits_from_normalized(z_mix), z_mix)
     else:

@@ -91,4 +91,4 @@ def weight_decay_penalty(weights: Iterable[torch.Tensor]) -> torch.Tensor:
     for w in weights:
         s = w.square().sum()
         total = s if total is None else total + s
-    return torch.zeros(()) if total is None else total
+    return torch.zeros(()) if total is None else total  # (an empty set has no device to follow)

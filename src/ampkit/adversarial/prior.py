@@ -59,6 +59,11 @@ class StylePrior:
         return len(self.has_data)
 
     @property
+    def device(self) -> torch.device:
+        """Where the discriminators live; windows from elsewhere (the CPU simulation, the replay) are moved here."""
+        return next(self.discs.parameters()).device
+
+    @property
     def styles(self) -> list[int]:
         """The styles that have a discriminator, in order."""
         return [int(k) for k in self.discs]
@@ -112,6 +117,7 @@ class StylePrior:
             (:func:`ampkit.nn.guarded_step`; present only when some were).
         """
         c = self.cfg
+        dev = self.device
         pools = {s: fake[style_ids == s] if self.num_styles > 1 else fake for s in self.styles}
         with torch.no_grad():
             real0 = sample_real(fake.shape[0])
@@ -133,7 +139,7 @@ class StylePrior:
                 if not present[s]:
                     continue  # not commanded this iteration
                 if pool.shape[0] == 0:  # only other processes have this style: add zero gradients to theirs
-                    zero = sum((p.sum() * 0.0 for p in disc.parameters()), torch.zeros(()))
+                    zero = sum((p.sum() * 0.0 for p in disc.parameters()), torch.zeros((), device=dev))
                     guarded_step(self.optimizers[str(s)], zero, disc.parameters(), None, sync)
                     continue
                 n_rep = int(round(batch_size * c.replay_fraction)) if len(buf) else 0
@@ -141,8 +147,9 @@ class StylePrior:
                 if n_rep:
                     neg = torch.cat((neg, buf.sample(n_rep, generator=generator)))
                 loss, stats = discriminator_objective(
-                    disc, real[s], neg, c.loss, c.grad_penalty, c.logit_reg, c.weight_decay, generator=generator
-                )
+                    disc, real[s].to(dev), neg.to(dev), c.loss, c.grad_penalty, c.logit_reg, c.weight_decay,
+                    generator=generator,
+                )  # fmt: skip
                 if not guarded_step(self.optimizers[str(s)], loss, disc.parameters(), None, sync):
                     key = self._key(s, "disc/skipped_steps")
                     skipped[key] = skipped.get(key, 0.0) + 1.0
@@ -168,15 +175,17 @@ class StylePrior:
             ``[N]`` rewards; 0 for data-free styles.
         """
         c = self.cfg
+        x = amp_obs.to(self.device)
         if self.num_styles == 1:
-            return style_reward(cast(Discriminator, self.discs["0"])(amp_obs), c.reward_kind, c.reward_scale)
+            r = style_reward(cast(Discriminator, self.discs["0"])(x), c.reward_kind, c.reward_scale)
+            return r.to(amp_obs.device)
         out = torch.zeros(amp_obs.shape[0], dtype=amp_obs.dtype)
         for s in self.styles:
             mask = style_ids == s
             if mask.any():
                 d = cast(Discriminator, self.discs[str(s)])
-                out[mask] = style_reward(d(amp_obs[mask]), c.reward_kind, c.reward_scale).to(out.dtype)
-        return out
+                out[mask] = style_reward(d(x[mask.to(x.device)]), c.reward_kind, c.reward_scale).to(out)
+        return out.to(amp_obs.device)
 
     def state_dict(self) -> dict[str, Any]:
         """Discriminators (with normalisers), optimisers and replay buffers, for checkpoints."""

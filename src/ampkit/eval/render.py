@@ -351,7 +351,7 @@ class MotionRenderer:
         colours = [cfg.rgba, cfg.reference_rgba]
         for i in range(n):
             if overlay:
-                poses = [(s[i], colours[k]) for k, s in enumerate(seqs)]
+                poses: list[tuple[np.ndarray, tuple[float, ...]]] = [(s[i], colours[k]) for k, s in enumerate(seqs)]
                 yield self._draw(targets[0][i], dist[i], azimuths[0][i], poses, None if arrows is None else arrows[i])
             else:
                 panels = [

@@ -49,26 +49,41 @@ class ActorCritic(nn.Module):
         """The actor-critic that a PPO config describes (widths, initial log-std, learned or fixed)."""
         return cls(obs_dim, action_dim, cfg.actor_hidden, cfg.critic_hidden, cfg.init_log_std, cfg.learn_std)
 
+    @property
+    def device(self) -> torch.device:
+        """Where the parameters live.
+
+        Inputs from elsewhere are moved here, and :meth:`act` and :meth:`value` answer on the input's
+        device, so a CPU simulation can drive a policy on a GPU.
+        """
+        return self.log_std.device
+
     def distribution(self, obs: torch.Tensor) -> torch.distributions.Normal:
-        """The action distribution at ``[B, obs_dim]`` raw observations (normalised inside)."""
-        mu = self.actor(self.obs_norm(obs))
+        """The action distribution at ``[B, obs_dim]`` raw observations (normalised inside), on :attr:`device`."""
+        mu = self.actor(self.obs_norm(obs.to(self.log_std.device)))
         # no argument validation: a NaN input reaches the loss, whose step is then skipped (ampkit.nn.guarded_step)
         return torch.distributions.Normal(mu, self.log_std.exp().expand_as(mu), validate_args=False)
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
-        """``[B, obs_dim]`` -> ``[B]`` state values."""
-        return self.critic(self.obs_norm(obs)).squeeze(-1)
+        """``[B, obs_dim]`` -> ``[B]`` state values (on ``obs``'s device)."""
+        return self.critic(self.obs_norm(obs.to(self.log_std.device))).squeeze(-1).to(obs.device)
 
     def act(
         self, obs: torch.Tensor, deterministic: bool = False, generator: torch.Generator | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Sample actions (from ``generator``): returns ``(actions [B, A], log_probs [B], values [B])``."""
+        """Sample actions (from ``generator``): returns ``(actions [B, A], log_probs [B], values [B])``.
+
+        The noise is drawn on the CPU (``generator`` is a CPU generator) whatever :attr:`device` is, so
+        a seeded run draws the same actions' noise on a GPU; the results are on ``obs``'s device.
+        """
         dist = self.distribution(obs)
         if deterministic:
             a = dist.mean
         else:
-            a = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=generator, dtype=dist.mean.dtype)
-        return a, dist.log_prob(a).sum(-1), self.value(obs)
+            noise = torch.randn(dist.mean.shape, generator=generator, dtype=dist.mean.dtype)
+            a = dist.mean + dist.stddev * noise.to(dist.mean.device)
+        out = obs.device
+        return a.to(out), dist.log_prob(a).sum(-1).to(out), self.value(obs)
 
     def evaluate(self, obs: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``(log_probs [B], entropy [B], values [B])`` of given actions."""

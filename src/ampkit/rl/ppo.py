@@ -78,7 +78,7 @@ def normalize_advantages(adv: torch.Tensor, sync: Sync | None = None) -> torch.T
     """``[B]`` -> ``(adv - mean) / (std + 1e-8)`` with the unbiased std; with ``sync``, over every process's ``adv``."""
     if sync is None:
         return (adv - adv.mean()) / (adv.std() + 1e-8)
-    s = sync.sum(torch.stack((torch.tensor(float(adv.numel())), adv.sum())))
+    s = sync.sum(torch.stack((torch.tensor(float(adv.numel()), device=adv.device), adv.sum())))
     mean = s[1] / s[0]
     var = sync.sum((adv - mean).square().sum()) / (s[0] - 1.0)
     return (adv - mean) / (var.sqrt() + 1e-8)
@@ -103,8 +103,10 @@ def ppo_update(
     """
     sums: dict[str, float] = {}
     count = skipped = 0
+    device = next(model.parameters()).device  # the storage stays where the rollout wrote it (the CPU)
     for _ in range(hp.epochs):
-        for mb in storage.minibatches(hp.minibatches, generator=generator):
+        for batch in storage.minibatches(hp.minibatches, generator=generator):
+            mb = {k: v.to(device) for k, v in batch.items()}
             adv = normalize_advantages(mb["advantages"], sync)
             log_probs, entropy, values = model.evaluate(mb["obs"], mb["actions"])  # type: ignore[operator]
             loss, parts = ppo_loss(

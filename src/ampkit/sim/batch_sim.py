@@ -380,7 +380,7 @@ class BatchSim:
         tgt = np.where(np.isfinite(tgt), tgt, 0.0)
         self._ctrl[:] = self.map.ctrl(tgt)
         warn0 = self.batch.warning[:, self._bad_warnings, 1].sum(axis=1)
-        failed = bad_input.copy()
+        failed = np.array(bad_input, dtype=bool)
         try:
             self.batch.step(nstep=nstep, stage=self._stage_step)
         except mujoco.batch.SimulationError as e:

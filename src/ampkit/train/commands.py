@@ -91,6 +91,7 @@ def train(
     set_: Annotated[tuple[str, ...], tyro.conf.arg(name="set"), tyro.conf.UseAppendAction] = (),
     progress: bool = True,
     nproc: int = 1,
+    device: str | None = None,
 ) -> int:
     """Train a policy with AMP (default: the humanoid imitating humanoid3d_walk), with checkpoints and logs.
 
@@ -113,6 +114,8 @@ def train(
             ppo.gamma=0.95 (tuples as 512,256); applied last, validated by the field's own check.
         progress: show the progress bar.
         nproc: trainer processes on this machine (torch.distributed ranks, gloo on CPU), started through torchrun.
+        device: where the networks and updates run: cpu, cuda (each rank its own GPU) or cuda:N; the
+            simulation stays on the CPU (default: the environment's own, cpu).
     """
     from ampkit.motion.commands import check_output
     from ampkit.train import distributed
@@ -120,7 +123,7 @@ def train(
 
     if nproc != 1:
         return launch_ranks(nproc)
-    ranks = distributed.init()
+    ranks = distributed.init(device or "cpu")  # nccl for CUDA ranks with a GPU each, else gloo
     if resume is not None:
         if set_:
             raise ConfigError(f"--set {' '.join(set_)}: a resumed run keeps its own config (--resume {resume})")
@@ -133,6 +136,8 @@ def train(
             extra["num_envs"] = num_envs
         if threads is not None:
             extra["threads"] = threads
+        if device is not None:
+            extra["device"] = device
         if clip:
             extra["clips"] = tuple(clip)
         extra.update(parse_set(TrainConfig, set_))

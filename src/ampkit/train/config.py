@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -61,6 +62,10 @@ class TrainConfig:
     """Reference clips (names or paths) replacing the environment's own; empty: the environment's default."""
     threads: int = 1
     """torch CPU threads (while the environments step: MuJoCo's own threads need the other cores)."""
+    device: str = "cpu"
+    """Where the networks and their updates run: ``cpu``, ``cuda`` (this rank's GPU, ``LOCAL_RANK``
+    modulo the GPUs) or ``cuda:N``. The simulation, the rollout storage and the replay buffers stay on
+    the CPU; minibatches, discriminator batches and the acting policy's inputs move to the device."""
     update_threads: int | None = None
     """torch CPU threads for the discriminator and PPO updates while no rollout simulates beside them (the
     physics threads are idle then); None: ``threads``. With ``overlap_rollout`` the updates that a
@@ -82,6 +87,7 @@ class TrainConfig:
         require(self.rollout_steps >= 1, "rollout_steps", "must be at least 1")
         require(self.log_every >= 1 and self.checkpoint_every >= 1, "log_every/checkpoint_every", "must be >= 1")
         require(self.threads >= 1, "threads", "must be at least 1")
+        require(re.fullmatch(r"cpu|cuda(:\d+)?", self.device) is not None, "device", "must be cpu, cuda or cuda:N")
         require(self.update_threads is None or self.update_threads >= 1, "update_threads", "must be at least 1")
         require(self.keep_checkpoints >= 0, "keep_checkpoints", "must be >= 0 (0 keeps only checkpoint.pt)")
         require(self.eval_every >= 0, "eval_every", "must be >= 0 (0: never)")

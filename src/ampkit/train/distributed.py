@@ -71,6 +71,33 @@ def backend_for(device: str, world: int, gpus: int) -> str:
     return "nccl" if device.startswith("cuda") and gpus >= world else "gloo"
 
 
+def local_rank() -> int:
+    """This process's index on its machine (torchrun's ``LOCAL_RANK``; 0 for one process)."""
+    try:
+        return int(os.environ.get("LOCAL_RANK", "0") or 0)
+    except ValueError:
+        value = os.environ["LOCAL_RANK"]
+        raise ConfigError(f"LOCAL_RANK={value!r}: not a whole number; start ranks with torchrun") from None
+
+
+def learner_device(name: str, local_rank: int = 0) -> torch.device:
+    """The torch device of ``TrainConfig.device``: ``cpu``, ``cuda`` (GPU ``local_rank`` modulo the GPUs) or ``cuda:N``.
+
+    Raises:
+        ConfigError: a CUDA device is asked for where torch sees none, or ``cuda:N`` names a missing GPU.
+    """
+    if name == "cpu":
+        return torch.device("cpu")
+    if not torch.cuda.is_available():
+        raise ConfigError(f"device={name!r}: torch {torch.__version__} sees no CUDA GPU here "
+                          "(torch.cuda.is_available() is False); train with device=cpu")  # fmt: skip
+    count = torch.cuda.device_count()
+    index = local_rank % count if name == "cuda" else int(name.split(":", 1)[1])
+    if index >= count:
+        raise ConfigError(f"device={name!r}: this machine has {count} GPU(s) (cuda:0 to cuda:{count - 1})")
+    return torch.device("cuda", index)
+
+
 def init(device: str = "cpu") -> Ranks:
     """Join the process group torchrun set up (nothing for one process); returns this rank."""
     ranks = env_ranks()
@@ -83,15 +110,19 @@ def init(device: str = "cpu") -> Ranks:
 class TorchSync:
     """:class:`ampkit.nn.Sync` over the default torch.distributed process group."""
 
-    def __init__(self, world: int) -> None:
-        """``world``: the number of ranks in the group."""
+    def __init__(self, world: int, device: torch.device | None = None) -> None:
+        """Collectives among ``world`` ranks.
+
+        ``device``: where they run (a rank's GPU for nccl); None: where each tensor already is.
+        """
         self.world = world
+        self.device = device
 
     def sum(self, t: torch.Tensor) -> torch.Tensor:
-        """``t`` summed over the ranks (a new tensor)."""
-        out = t.detach().clone()
+        """``t`` summed over the ranks (a new tensor, on ``t``'s device)."""
+        out = t.detach().clone() if self.device is None else t.detach().to(self.device, copy=True)
         dist.all_reduce(out, op=dist.ReduceOp.SUM)
-        return out
+        return out.to(t.device)
 
     def mean_grads(self, params: Sequence[nn.Parameter]) -> None:
         """Average every parameter's gradient over the ranks in one flat all-reduce (missing ones count as zeros)."""

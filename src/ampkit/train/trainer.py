@@ -37,16 +37,16 @@ from ampkit.train.checkpoint import (
 )
 from ampkit.train.collector import Background, Episodes, Prefetch, collect_rollout
 from ampkit.train.config import TrainConfig, resolved
-from ampkit.train.distributed import Ranks, TorchSync, rank_seed, rank_state, split_state
+from ampkit.train.distributed import Ranks, TorchSync, learner_device, local_rank, rank_seed, rank_state, split_state
 from ampkit.train.health import HealthCounter, require_finite_state
 from ampkit.train.logging import RunLogger
 from ampkit.train.rollout import evaluate_policy  # noqa: F401  (imported from here by commands, sweep, tests)
 from ampkit.train.run_lock import RunLock
 
 
-def build_policy(cfg: TrainConfig, env: VecEnv) -> ActorCritic:
-    """The actor-critic that ``cfg`` describes for ``env``."""
-    return ActorCritic.from_config(cfg.ppo, env.obs_dim, env.action_dim)
+def build_policy(cfg: TrainConfig, env: VecEnv, device: torch.device | None = None) -> ActorCritic:
+    """The actor-critic that ``cfg`` describes for ``env`` (initialised on the CPU, then moved to ``device``)."""
+    return ActorCritic.from_config(cfg.ppo, env.obs_dim, env.action_dim).to(device or torch.device("cpu"))
 
 
 def make_train_env(cfg: TrainConfig, rank: int = 0) -> VecEnv:
@@ -86,7 +86,8 @@ class Trainer:
         self.cfg = cfg
         self.run_dir = Path(run_dir) if run_dir is not None else None
         self.ranks = ranks or Ranks()
-        self.sync = TorchSync(self.ranks.world) if self.ranks.world > 1 else None
+        self.device = learner_device(cfg.device, local_rank())
+        self.sync = TorchSync(self.ranks.world, self.device) if self.ranks.world > 1 else None
         seed = rank_seed(cfg.seed, self.ranks.rank)  # cfg.seed itself on rank 0
         torch.set_num_threads(cfg.threads)
         torch.set_flush_denormal(True)
@@ -94,10 +95,12 @@ class Trainer:
         self.gen = torch.Generator().manual_seed(seed + 1)
         self.env = env if env is not None else make_train_env(cfg, self.ranks.rank)
         e = self.env
-        self.policy = build_policy(cfg, e)
+        self.policy = build_policy(cfg, e, self.device)
         self.policy_opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.ppo.learning_rate)
         self.style_ids = torch.zeros(cfg.rollout_steps, e.num_envs, dtype=torch.long)
         self.prior = StylePrior(e.amp_obs_dim, cfg.amp, style_data(e)) if cfg.amp.enabled else None
+        if self.prior is not None:
+            self.prior.discs.to(self.device)  # in place: the optimisers keep their parameters
         self.bank: ReferenceBank | None = None
         if self.prior is not None and cfg.amp.reference_bank:
             a = cfg.amp
@@ -119,7 +122,7 @@ class Trainer:
         self.prefetch: Prefetch | None = None
         if cfg.overlap_rollout:
             spare = RolloutStorage(cfg.rollout_steps, e.num_envs, e.obs_dim, e.action_dim, e.amp_obs_dim)
-            self.prefetch = Prefetch(spare, torch.zeros_like(self.style_ids), build_policy(cfg, e),
+            self.prefetch = Prefetch(spare, torch.zeros_like(self.style_ids), build_policy(cfg, e, self.device),
                                      cfg.max_skipped_iterations)  # fmt: skip
         self._ready: dict[str, float] | None = None  # statistics of a drained rollout not yet trained on
         self._range: tuple[str, Any] | None = None  # a curriculum range waiting for the background rollout
