@@ -59,8 +59,12 @@ def collect_rollout(
     finished_r: list[torch.Tensor] = []
     finished_l: list[torch.Tensor] = []
     logged: dict[str, float] = {}  # per-step means the env reports (safety terms), summed over the rollout
+    last = st.num_steps - 1
+    ended, ended_values = torch.zeros(st.num_envs, dtype=torch.bool), torch.zeros(st.num_envs)
     for t in range(st.num_steps):
         actions, log_probs, values = policy.act(obs, generator=gen)
+        if t > 0:  # V(s_t+1) of the previous step is this step's value where no episode ended between
+            st.next_values[t - 1] = torch.where(ended, ended_values, values)
         next_obs, task_r, dones, extras = env.step(actions)
         amp_obs, terminal_obs, time_outs = extras["amp_obs"], extras["terminal_obs"], extras["time_outs"]
         bad = bad_rows(next_obs, task_r, amp_obs, terminal_obs)
@@ -74,10 +78,16 @@ def collect_rollout(
         if "style_ids" in extras:
             style_ids[t] = extras["style_ids"]
         add_safety_terms(logged, extras)
-        next_values = policy.value(terminal_obs)
+        # V of the state each step ended in: the critic runs on the ended episodes' terminal observations now,
+        # on the others' next observations at the next step's act (and on every one after the last step)
+        ended, ended_values = dones, torch.zeros_like(values)
+        if t == last:
+            ended_values = policy.value(terminal_obs)
+        elif bool(dones.any()):
+            ended_values[dones] = policy.value(terminal_obs[dones])
         terminated = dones & ~time_outs
         st.add(
-            obs=obs, actions=actions, log_probs=log_probs, values=values, next_values=next_values,
+            obs=obs, actions=actions, log_probs=log_probs, values=values, next_values=ended_values,
             task_rewards=task_r, terminated=terminated, dones=dones, amp_obs=amp_obs,
         )  # fmt: skip
         episodes.ret += task_r
