@@ -39,6 +39,21 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "hz300": {"env_config.sim_hz": 300.0},  # half the physics substeps (10 per control step, not 20)
     "hz300+threads2": {"env_config.sim_hz": 300.0, "update_threads": 2},
     "hz300+rollout": {"env_config.sim_hz": 300.0, "overlap_rollout": True},
+    # the learner on a GPU (issue 19; benchmarks/device_run.sh), at the recipe's sizes and at the paper's
+    "cuda": {"device": "cuda"},
+    "paper-size": {
+        "num_envs": 4096,
+        "ppo.actor_hidden": (1024, 512),
+        "ppo.critic_hidden": (1024, 512),
+        "amp.hidden": (1024, 512),
+    },  # fmt: skip
+    "paper-size+cuda": {
+        "num_envs": 4096,
+        "ppo.actor_hidden": (1024, 512),
+        "ppo.critic_hidden": (1024, 512),
+        "amp.hidden": (1024, 512),
+        "device": "cuda",
+    },  # fmt: skip
 }
 
 

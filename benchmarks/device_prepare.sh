@@ -1,0 +1,24 @@
+#!/bin/bash
+# Prepare, on this machine, what the GPU machine lacks (issue 19): it has Python 3.12 and torch with CUDA,
+# but no mujoco, tyro, gymnasium or pybullet, and no registry. Writes (both ignored by git, ~20 MB):
+#   .whl/   cp312 manylinux wheels of the packages missing there (no dependencies resolved: named one by one)
+#   .data/  the pybullet_data files ampkit reads (humanoid URDF, laikago, a1, the DeepMimic clips)
+# Then, with a device lent:  run(command="bash benchmarks/device_run.sh", carry=[".whl", ".data"])
+set -euo pipefail
+cd "$(dirname "$0")/.."
+grep -qx '/.whl/' .git/info/exclude 2>/dev/null || echo /.whl/ >> .git/info/exclude
+grep -qx '/.data/' .git/info/exclude 2>/dev/null || echo /.data/ >> .git/info/exclude
+PY=.venv/bin/python
+plat=(--platform manylinux_2_28_x86_64 --platform manylinux_2_27_x86_64 --platform manylinux_2_17_x86_64
+      --platform manylinux2014_x86_64 --platform manylinux1_x86_64)
+ver() { $PY -c "import importlib.metadata as m; print(m.version('$1'))"; }
+rm -rf .whl && mkdir -p .whl
+for pkg in mujoco mujoco-core mujoco-studio glfw pyopengl tyro docstring-parser typeguard gymnasium farama-notifications; do
+  $PY -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp "${plat[@]}" \
+      -d .whl "$pkg==$(ver "$pkg")"
+done
+src=$($PY -c "import pybullet_data; print(pybullet_data.getDataPath())")
+rm -rf .data && mkdir -p .data/data/motions
+cp -r "$src/humanoid" "$src/laikago" "$src/a1" .data/
+cp "$src"/data/motions/humanoid3d_*.txt "$src"/data/motions/laikago_*.txt .data/data/motions/
+du -sh .whl .data
