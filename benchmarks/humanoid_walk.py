@@ -34,11 +34,12 @@ from typing import Any
 import numpy as np
 import torch
 
+from ampkit.envs.character_env import CharacterEnvConfig
 from ampkit.eval.character_eval import EvalConfig
 from ampkit.eval.commands import render
 from ampkit.eval.plots import learning_curve_figure, read_metrics
 from ampkit.eval.render import RenderError
-from ampkit.train.config import TrainConfig, parse_set
+from ampkit.train.config import TrainConfig, parse_set, resolved
 from ampkit.train.recipes import make_config
 from ampkit.train.rollout import evaluate_run
 from ampkit.train.trainer import Trainer
@@ -51,7 +52,9 @@ from timed import train_for_minutes  # noqa: E402
 
 def raw_control_rate(cfg: TrainConfig, seconds: float = 3.0) -> PhysicsLimit:
     """Single-thread control steps/s of the run's model: on RSI states of its clips, and (old) standing."""
-    return physics_limit(cfg.clips or env_clips(cfg.env), cfg.env, seconds, seed=cfg.seed)
+    env_cfg = resolved(cfg).env_config
+    assert isinstance(env_cfg, CharacterEnvConfig)
+    return physics_limit(cfg.clips or env_clips(cfg.env), cfg.env, seconds, seed=cfg.seed, sim_hz=env_cfg.sim_hz)
 
 
 def evaluate(trainer: Trainer, seed: int = 4242) -> dict[str, Any]:

@@ -24,6 +24,7 @@ import datetime
 import subprocess
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from ampkit.envs import get_env, make_env
 from ampkit.sim.limit import ControlRate, compare_control_rates
@@ -48,7 +49,11 @@ def env_clips(env: str) -> tuple[str, ...]:
 
 
 def physics_limit(
-    clips: Sequence[str] | None = None, env: str = "humanoid-imitate", seconds: float = 3.0, seed: int = 0
+    clips: Sequence[str] | None = None,
+    env: str = "humanoid-imitate",
+    seconds: float = 3.0,
+    seed: int = 0,
+    **env_overrides: Any,
 ) -> PhysicsLimit:
     """Standing-pose and RSI single-thread control rates of ``env``'s model on ``clips`` (default: its own).
 
@@ -57,9 +62,11 @@ def physics_limit(
         env: registered environment whose model, rates and early-termination flags are used.
         seconds: ``mj_step`` seconds for each of the two rates (so about twice that in wall time).
         seed: seed of the RSI draws.
+        env_overrides: the run's own environment-config fields that change the physics (``sim_hz``, ...):
+            a run at 300 Hz has twice the control rate of the registry's 600 Hz.
     """
     over = {"clips": tuple(clips)} if clips else {}
-    e = make_env(env, 1, seed, threads=1, **over)
+    e = make_env(env, 1, seed, threads=1, **over, **env_overrides)
     sim, lib = e.sim, e.lib  # type: ignore[attr-defined]
     flags = [bool(f) for f in e.clip_terminates]  # type: ignore[attr-defined]
     standing, rsi = compare_control_rates(sim, lib, seconds, seed=seed, end_on_fall=flags)
