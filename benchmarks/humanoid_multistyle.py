@@ -41,9 +41,10 @@ from ampkit.eval.character_eval import EvalConfig
 from ampkit.eval.matrix_plot import save_matrix_image
 from ampkit.eval.multistyle import multi_style_metrics, switch_latencies
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
+from ampkit.train.builders import make_eval_env
 from ampkit.train.recipes import make_config
-from ampkit.train.rollout import evaluate_run
-from ampkit.train.trainer import Trainer, evaluate_policy, make_eval_env
+from ampkit.train.rollout import evaluate_policy, evaluate_run
+from ampkit.train.trainer import Trainer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section  # noqa: E402

@@ -10,7 +10,8 @@ import torch
 
 from ampkit.envs import get_env
 from ampkit.train.recipes import make_config
-from ampkit.train.trainer import Trainer, evaluate_policy
+from ampkit.train.rollout import evaluate_policy
+from ampkit.train.trainer import Trainer
 
 
 def main() -> None:

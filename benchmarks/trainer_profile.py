@@ -37,6 +37,8 @@ from unittest import mock
 import torch
 
 import ampkit.envs.character_env as character_env
+import ampkit.eval.plots as plots_mod
+import ampkit.train.collector as collector_mod
 import ampkit.train.trainer as trainer_mod
 from ampkit.rl.storage import RolloutStorage
 from ampkit.train.logging import RunLogger
@@ -97,7 +99,8 @@ def instrument(tr: trainer_mod.Trainer, stack: ExitStack) -> None:
         stack.enter_context(mock.patch.object(owner, attr, timed(name, getattr(owner, attr))))
 
     patch(tr, "collect", "collect")
-    patch(trainer_mod, "collect_rollout", "collect_rollout")
+    patch(trainer_mod, "collect_rollout", "collect_rollout")  # in the trainer's thread
+    patch(collector_mod, "collect_rollout", "collect_rollout")  # in the background (overlap_rollout's Prefetch)
     step = timed("env.step", env.step)
 
     def flagged_step(actions: torch.Tensor) -> Any:
@@ -115,7 +118,8 @@ def instrument(tr: trainer_mod.Trainer, stack: ExitStack) -> None:
         lambda *a, **k: (timed_features if IN_TRAINING_STEP[0] else features)(*a, **k),
     ))  # fmt: skip
     patch(env, "sample_reference_amp_obs", "reference_windows")
-    for policy in {id(tr.policy): tr.policy, id(tr._actor): tr._actor}.values():  # the acting copy too
+    actor = tr.prefetch.actor if tr.prefetch is not None else tr.policy
+    for policy in {id(tr.policy): tr.policy, id(actor): actor}.values():  # the acting copy too
         patch(policy, "act", "policy.act")
         patch(policy, "value", "policy.value")
     patch(RolloutStorage, "add", "storage.add")
@@ -128,7 +132,7 @@ def instrument(tr: trainer_mod.Trainer, stack: ExitStack) -> None:
     patch(tr, "periodic_eval", "periodic_eval")
     patch(tr, "save", "save")
     patch(RunLogger, "log", "log")
-    patch(tr, "_plot_curves", "plot")
+    patch(plots_mod, "plot_logged_curves", "plot")
 
 
 def profile(env: str, variant: str, iterations: int) -> dict[str, Any]:

@@ -103,7 +103,8 @@ def test_curriculum_range_setter():
 
 def test_trainer_and_evaluation_log_every_safety_term():
     from ampkit.train.recipes import make_config
-    from ampkit.train.trainer import Trainer, evaluate_policy
+    from ampkit.train.rollout import evaluate_policy
+    from ampkit.train.trainer import Trainer
 
     small = {"num_envs": 8, "rollout_steps": 4, "threads": 1, "eval_every": 0, "ppo.minibatches": 2,
              "ppo.epochs": 1, "ppo.actor_hidden": (32,), "ppo.critic_hidden": (32,), "amp.hidden": (32,)}  # fmt: skip

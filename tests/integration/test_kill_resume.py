@@ -96,7 +96,7 @@ for line in sys.stdin:
                 os.dup2(fd, 2)
                 sys.argv = ["ampkit", *cmd["argv"]]
                 if not cmd["plot"]:  # the learning-curve plot after the last checkpoint: ~2 s of matplotlib
-                    ampkit.train.trainer.Trainer._plot_curves = lambda self: None
+                    ampkit.eval.plots.plot_logged_curves = lambda run_dir: None
                 rc = cli.main(cmd["argv"])
             except BaseException:
                 traceback.print_exc()

@@ -83,7 +83,7 @@ def test_physics_pushed_to_blow_up_is_reset_in_the_simulator_and_counted():
     # one 33 ms physics step per control step: the PD servos are unstable and MuJoCo resets many environments
     cfg = make_config("humanoid-imitate", num_envs=8, rollout_steps=16, total_steps=8 * 16 * 2, seed=0,
                       eval_every=0, **{"env_config.sim_hz": 30.0, "env_config.threads": 1})  # fmt: skip
-    from ampkit.train.trainer import make_train_env
+    from ampkit.train.builders import make_train_env
 
     env = _FailRecorder(make_train_env(cfg), [])
     env.failed = []

@@ -6,11 +6,12 @@ import json
 import pytest
 
 import ampkit.envs.registry as registry
+from ampkit.train.builders import make_eval_env
 from ampkit.train.checkpoint import load_checkpoint
 from ampkit.train.config import TrainConfig, from_dict, resolved, to_dict
 from ampkit.train.recipes import make_config
 from ampkit.train.rollout import character_config
-from ampkit.train.trainer import Trainer, make_eval_env
+from ampkit.train.trainer import Trainer
 from conftest import registered_env_params
 
 SMALL = {"num_envs": 4, "rollout_steps": 4, "ppo.minibatches": 2, "ppo.epochs": 1, "threads": 1,

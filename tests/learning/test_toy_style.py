@@ -6,7 +6,8 @@ import torch
 from ampkit.envs import get_env
 from ampkit.envs.toy_style import ToyStyleEnv
 from ampkit.train.recipes import make_config
-from ampkit.train.trainer import Trainer, evaluate_policy
+from ampkit.train.rollout import evaluate_policy
+from ampkit.train.trainer import Trainer
 
 
 def _zigzag_fraction(policy, seed=321):

@@ -143,7 +143,7 @@ def _stubs(real_plot: typing.Callable[..., Path]) -> dict[str, object]:
 
     return {
         "ampkit.train.trainer.Trainer.train": _fake_train,
-        "ampkit.train.trainer.evaluate_policy": _fake_evaluate_policy,
+        "ampkit.train.rollout.evaluate_policy": _fake_evaluate_policy,
         "ampkit.train.commands.character_metrics": _fake_character_metrics,
         "ampkit.eval.render.render_video": _fake_render_video,
         "ampkit.train.rollout.run_episode": _fake_run_episode,

@@ -140,3 +140,9 @@ def plot_learning_curves(run_dir: str | Path, output: str | Path | None = None) 
     fig.savefig(out, dpi=100)
     plt.close(fig)
     return out
+
+
+def plot_logged_curves(run_dir: str | Path) -> Path | None:
+    """:func:`plot_learning_curves` where the run has logged metrics; None (nothing written) where none are yet."""
+    metrics = Path(run_dir) / METRICS_NAME
+    return plot_learning_curves(run_dir) if metrics.is_file() and metrics.stat().st_size else None

@@ -250,8 +250,8 @@ def eval(
     """
     from ampkit.eval.character_eval import EvalConfig
     from ampkit.motion.commands import check_output
-    from ampkit.train.rollout import character_config, load_run_policy, num_clips
-    from ampkit.train.trainer import evaluate_policy, make_eval_env
+    from ampkit.train.builders import make_eval_env
+    from ampkit.train.rollout import character_config, evaluate_policy, load_run_policy, num_clips
 
     if steps is not None and steps < 1:
         raise ConfigError(f"--steps {steps}: must be at least 1 control step (leave it out for two episode lengths)")

@@ -63,6 +63,8 @@ _BASE: dict[str, Any] = {
     "num_envs": 256,
     "rollout_steps": 16,
     "threads": 1,
+    # the updates on both cores while the physics threads wait: 1.10x env-steps/s (trainer_speed, 2026-12-20)
+    "update_threads": 2,
     "checkpoint_every": 25,
     "eval_every": 25,
     "ppo.actor_hidden": (256, 128),

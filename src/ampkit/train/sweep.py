@@ -126,8 +126,8 @@ def run_trial(
     from ampkit.envs import get_env, make_env
     from ampkit.eval.character_eval import EvalConfig
     from ampkit.train.checkpoint import CHECKPOINT_NAME, atomic_write
-    from ampkit.train.rollout import evaluate_run
-    from ampkit.train.trainer import Trainer, evaluate_policy
+    from ampkit.train.rollout import evaluate_policy, evaluate_run
+    from ampkit.train.trainer import Trainer
 
     spec = TrialSpec(env, w, seed, steps, Path(run_dir))
     done = finished_row(spec)

@@ -18,16 +18,16 @@ import torch
 from ampkit.adversarial.prior import StylePrior
 from ampkit.adversarial.reference_bank import ReferenceBank
 from ampkit.adversarial.rewards import combine_rewards
-from ampkit.envs import VecEnv, build_env
+from ampkit.envs import VecEnv
 from ampkit.envs.character_env import CharacterEnvConfig
 from ampkit.envs.curriculum import ThresholdCurriculum
 from ampkit.envs.vec_env import CurriculumEnv, reference_by_style, style_data
 from ampkit.errors import ConfigError
 from ampkit.eval.metrics import style_distance
 from ampkit.rl.gae import compute_gae
-from ampkit.rl.policy import ActorCritic
 from ampkit.rl.ppo import ppo_update
 from ampkit.rl.storage import RolloutStorage
+from ampkit.train.builders import build_policy, env_state, make_train_env
 from ampkit.train.checkpoint import (
     load_checkpoint,
     remove_stale_temporaries,
@@ -40,35 +40,7 @@ from ampkit.train.config import TrainConfig, resolved
 from ampkit.train.distributed import Ranks, TorchSync, learner_device, local_rank, rank_seed, rank_state, split_state
 from ampkit.train.health import HealthCounter, require_finite_state
 from ampkit.train.logging import RunLogger
-from ampkit.train.rollout import evaluate_policy  # noqa: F401  (imported from here by commands, sweep, tests)
 from ampkit.train.run_lock import RunLock
-
-
-def build_policy(cfg: TrainConfig, env: VecEnv, device: torch.device | None = None) -> ActorCritic:
-    """The actor-critic that ``cfg`` describes for ``env`` (initialised on the CPU, then moved to ``device``)."""
-    return ActorCritic.from_config(cfg.ppo, env.obs_dim, env.action_dim).to(device or torch.device("cpu"))
-
-
-def make_train_env(cfg: TrainConfig, rank: int = 0) -> VecEnv:
-    """Rank ``rank``'s environment of a training config (its ``clips`` replace the environment's own, if given)."""
-    return make_eval_env(cfg, cfg.num_envs, rank_seed(cfg.seed, rank))
-
-
-def make_eval_env(cfg: TrainConfig, num_envs: int, seed: int) -> VecEnv:
-    """A run's environment (from its saved environment config) at another size and seed."""
-    env_cfg = resolved(cfg).env_config
-    assert env_cfg is not None
-    return build_env(env_cfg, num_envs, seed)
-
-
-def env_state(env: VecEnv) -> dict[str, Any]:
-    """An environment's full state for exact resume: its own ``state_dict()`` (the VecEnv contract)."""
-    if not isinstance(env, VecEnv):
-        raise ConfigError(
-            f"{type(env).__name__} has no state_dict()/load_state_dict(): the VecEnv contract needs both for "
-            "checkpoints (see ampkit.envs.vec_env)"
-        )
-    return env.state_dict()
 
 
 class Trainer:
@@ -323,9 +295,8 @@ class Trainer:
         if stats is not None and c.metric in stats:
             cur.update(stats[c.metric])
         elif stats is not None and not c.metric.startswith("episode/"):
-            raise ConfigError(
-                f"curriculum.metric {c.metric!r} is not a training statistic; choose from {sorted(stats)}"
-            )
+            known = sorted(stats)
+            raise ConfigError(f"curriculum.metric {c.metric!r} is not a training statistic; choose from {known}")
         if stats is not None and self.sync is not None:  # rank 0's statistics decide for every rank
             cur.load_state_dict(self.sync.broadcast(cur.state_dict()))
         if not isinstance(self.env, CurriculumEnv):
@@ -403,20 +374,14 @@ class Trainer:
                         self.save()
             if self.run_dir is not None:
                 self.save()
-                if main:
-                    self._plot_curves()
+                if main:  # learning_curves.png, once some metrics are logged
+                    from ampkit.eval.plots import plot_logged_curves
+
+                    plot_logged_curves(self.run_dir)
         finally:
             for num, handler in old.items():
                 signal.signal(num, handler)
         return stats
-
-    def _plot_curves(self) -> None:
-        """Write ``run_dir/learning_curves.png`` from the run's metrics (nothing if none were logged yet)."""
-        from ampkit.eval.plots import METRICS_NAME, plot_learning_curves
-
-        assert self.run_dir is not None
-        if (self.run_dir / METRICS_NAME).is_file() and (self.run_dir / METRICS_NAME).stat().st_size:
-            plot_learning_curves(self.run_dir)
 
     def state_dict(self) -> dict[str, Any]:
         """Everything a checkpoint holds for an exact resume (tensors and plain numbers only).
