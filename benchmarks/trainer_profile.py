@@ -10,7 +10,8 @@ checkpoints every ``checkpoint_every`` iterations) is amortised per iteration. W
 the wall time add up to more than 100%; ``collect`` is then the main thread's wait for it.
 
 The physics limit is measured before the first variant and after the last, on the states the run
-simulates (:func:`physics_limit.physics_limit`: RSI states of its clips, one thread, times the cores);
+simulates (:func:`physics_limit.physics_limit`: RSI states of its clips, one thread, times the cores),
+once per physics setting among the variants (a ``sim_hz=300`` variant against its own 300 Hz limit);
 the trainer's wall-clock env-steps/s (everything included) is reported as a fraction of it.
 
     .venv/bin/python benchmarks/trainer_profile.py --iterations 50 --variants recipe rollout
@@ -153,6 +154,12 @@ def profile(env: str, variant: str, iterations: int) -> dict[str, Any]:
             "iterations": tr.iteration, "checkpoint_mb": ckpt_mb}  # fmt: skip
 
 
+def physics_key(variant: str) -> tuple[tuple[str, Any], ...]:
+    """A variant's environment-config overrides (``env_config.sim_hz`` -> ``sim_hz``): what its limit is measured at."""
+    pre = "env_config."
+    return tuple(sorted((k[len(pre) :], v) for k, v in VARIANTS[variant].items() if k.startswith(pre)))
+
+
 def table(res: dict[str, Any], variant: str, limit: float) -> list[str]:
     """The markdown lines of one variant's profile."""
     cfg, spent, calls, n, wall = res["cfg"], res["spent"], res["calls"], res["iterations"], res["wall"]
@@ -190,14 +197,15 @@ def main() -> None:
     load_before = uptime()
     cores = os.cpu_count() or 1  # the trainer's simulator steps on every core
     clips = env_clips(args.env)
-    before = physics_limit(clips, args.env, args.limit_seconds)
+    physics = {physics_key(v) for v in args.variants}  # one limit per physics setting (a 300 Hz run has its own)
+    before = {k: physics_limit(clips, args.env, args.limit_seconds, **dict(k)) for k in sorted(physics)}
     results = {v: profile(args.env, v, args.iterations) for v in args.variants}
-    after = physics_limit(clips, args.env, args.limit_seconds)
-    lim = mean_limit([before, after])
-    limit = cores * lim.rsi.control_steps_per_s
+    after = {k: physics_limit(clips, args.env, args.limit_seconds, **dict(k)) for k in sorted(physics)}
+    limits = {k: cores * mean_limit([before[k], after[k]]).rsi.control_steps_per_s for k in physics}
     summary = {
-        v: {"env_steps_per_s": r["steps"] / r["wall"], "limit_steps_per_s": limit,
-            "fraction_of_limit": r["steps"] / r["wall"] / limit, "wall_s": r["wall"], "env_steps": r["steps"],
+        v: {"env_steps_per_s": r["steps"] / r["wall"], "limit_steps_per_s": limits[physics_key(v)],
+            "fraction_of_limit": r["steps"] / r["wall"] / limits[physics_key(v)], "wall_s": r["wall"],
+            "env_steps": r["steps"],
             "ms_per_iteration": {k: 1e3 * t / r["iterations"] for k, t in r["spent"].items()}}
         for v, r in results.items()
     }  # fmt: skip
@@ -211,11 +219,15 @@ def main() -> None:
         f"Command: `.venv/bin/python benchmarks/trainer_profile.py --env {args.env} --iterations {args.iterations} "
         f"--variants {' '.join(args.variants)}`  ",
         f"Machine: {lscpu_model()}, {cores} cores; `uptime` before: {load_before}; after: {load}  ",
-        f"Physics limit: {cores} x the single-thread RSI control rate = **{limit:.0f} env-steps/s** (mean of before "
-        f"and after; {limit_line('before', before)}; {limit_line('after', after)}).\n",
     ]
+    for k in sorted(physics):
+        lines.append(
+            f"Physics limit{' at ' + str(dict(k)) if k else ''}: {cores} x the single-thread RSI control rate = "
+            f"**{limits[k]:.0f} env-steps/s** (mean of before and after; {limit_line('before', before[k])}; "
+            f"{limit_line('after', after[k])}).\n"
+        )
     for v, r in results.items():
-        lines += table(r, v, limit)
+        lines += table(r, v, limits[physics_key(v)])
     append_section(lines, args.out)
 
 
