@@ -26,6 +26,14 @@ def test_shapes_and_registry():
     assert torch.equal(r, torch.zeros(4))  # imitate: no task reward
     heading = make_env("humanoid-heading", 2, 0, threads=1)
     assert heading.obs_dim == f + 3 and get_env("humanoid-location").env_config.task.name == "location"
+    heading.reset()
+    goal, com0 = heading.task.target_dir.clone(), heading.com()[:, :2].clone()
+    _, r_h, d_h, xh = heading.step(torch.zeros(2, 28))
+    assert not bool(d_h.any()) and torch.equal(heading.task.target_dir, goal)  # seed 0: no reset, no new goal
+    vel = (heading.com()[:, :2] - com0) / heading.dt
+    torch.testing.assert_close(xh["task/speed_along"], (goal * vel).sum(-1).mean())
+    torch.testing.assert_close(r_h, torch.exp(-0.25 * (heading.task.target_speed - (goal * vel).sum(-1)).square()))
+    assert "task/speed_along" not in x
     quad = make_env("quadruped-imitate", 2, 0, threads=1)
     o, _, _, xq = quad.step(torch.zeros(2, quad.action_dim))
     assert o.shape == (2, quad.obs_dim) and xq["amp_obs"].shape == (2, quad.amp_obs_dim)

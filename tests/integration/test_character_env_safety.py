@@ -1,5 +1,7 @@
 """Safety rewards in the character environment: reward = task reward + hand-computed weighted terms; exact resume."""
 
+import math
+
 import pytest
 import torch
 
@@ -84,9 +86,14 @@ def test_safety_state_resumes_exactly():
 def test_curriculum_range_setter():
     env = _env(None, n=64)
     env.set_curriculum_range("task.speed_range", Range(2.0, 3.0))
-    env.task.reset(torch.arange(64), torch.zeros(64, 2))
+    env.task.reset(torch.arange(64), torch.zeros(64, 2), torch.zeros(64))
     assert float(env.task.target_speed.min()) >= 2.0 and float(env.task.target_speed.max()) <= 3.0
     assert env.cfg.task.speed_range == (2.0, 3.0)
+    env.set_curriculum_range("task.goal_angle", Range(-0.25, 0.25))  # goals around the facing from now on
+    facing = torch.linspace(-3.0, 3.0, 64)
+    env.task.reset(torch.arange(64), torch.zeros(64, 2), facing)
+    ahead = (env.task.target_dir * torch.stack((facing.cos(), facing.sin()), dim=-1)).sum(-1)
+    assert float(ahead.min()) >= math.cos(0.25) - 1e-6 and env.cfg.task.goal_angle == (-0.25, 0.25)
     with pytest.raises(ConfigError, match="does not randomise friction"):
         env.set_curriculum_range("randomization.friction", Range(0.5, 1.0))
     with pytest.raises(ConfigError, match="choose one of"):

@@ -31,7 +31,7 @@ def _curriculum(threshold: float, step: float = 0.5) -> CurriculumConfig:
 def _drawn_speeds(trainer: Trainer) -> torch.Tensor:
     """New heading goals for every env, drawn through the task's own sampler."""
     env = trainer.env
-    env.task.reset(torch.arange(env.num_envs), env.state.root_pos[:, :2])
+    env.task.reset(torch.arange(env.num_envs), env.state.root_pos[:, :2], env.heading(env.state))
     return env.task.target_speed.clone()
 
 

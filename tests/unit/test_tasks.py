@@ -46,11 +46,11 @@ def test_to_heading_frame_rotates_by_minus_heading():
 def test_heading_task_goals_and_resampling():
     g = torch.Generator().manual_seed(0)
     task = Task(TaskConfig(name="heading", speed_range=(1.0, 2.0), change_seconds=1.0), 2000, 0.1, g)
-    task.reset(torch.arange(2000), torch.zeros(2000, 2))
+    task.reset(torch.arange(2000), torch.zeros(2000, 2), torch.zeros(2000))
     torch.testing.assert_close(task.target_dir.norm(dim=-1), torch.ones(2000))
     assert 1.0 <= float(task.target_speed.min()) and float(task.target_speed.max()) <= 2.0
     before = task.target_dir.clone()
-    task.update(torch.zeros(2000, 2))
+    task.update(torch.zeros(2000, 2), torch.zeros(2000))
     changed = (task.target_dir != before).any(dim=-1).float().mean()
     assert abs(float(changed) - 0.1) < 0.03  # dt / change_seconds per step
     obs = task.observation(torch.zeros(2000, 2), torch.zeros(2000))
@@ -61,15 +61,27 @@ def test_heading_task_goals_and_resampling():
 def test_location_task_replaces_reached_targets():
     g = torch.Generator().manual_seed(1)
     task = Task(TaskConfig(name="location", location_radius=(2.0, 3.0), reach_radius=0.5), 3, 0.1, g)
-    task.reset(torch.arange(3), torch.zeros(3, 2))
+    task.reset(torch.arange(3), torch.zeros(3, 2), torch.zeros(3))
     d = task.target_pos.norm(dim=-1)
     assert bool(((d >= 2.0) & (d <= 3.0)).all())
     root = task.target_pos.clone()
     root[1:] = 0.0  # env 0 stands on its target
     old = task.target_pos.clone()
-    task.update(root)
+    task.update(root, torch.zeros(3))
     assert not torch.equal(task.target_pos[0], old[0]) and torch.equal(task.target_pos[1:], old[1:])
     assert task.observation(root, torch.zeros(3)).shape == (3, 2)
+
+
+def test_speed_along_is_the_velocity_component_towards_the_goal():
+    heading = Task(TaskConfig(name="heading"), 2, 0.1, torch.Generator())
+    heading.target_dir.copy_(torch.tensor([[1.0, 0.0], [0.6, 0.8]]))
+    v = torch.tensor([[2.0, 5.0], [1.0, 1.0]])
+    torch.testing.assert_close(heading.speed_along(torch.zeros(2, 2), v), torch.tensor([2.0, 1.4]))
+    location = Task(TaskConfig(name="location"), 2, 0.1, torch.Generator())
+    location.target_pos.copy_(torch.tensor([[3.0, 4.0], [0.0, -2.0]]))
+    root = torch.tensor([[0.0, 0.0], [0.0, 0.0]])  # directions (0.6, 0.8) and (0, -1)
+    torch.testing.assert_close(location.speed_along(root, v), torch.tensor([0.6 * 2 + 0.8 * 5, -1.0]))
+    assert torch.equal(Task(TaskConfig(), 2, 0.1, torch.Generator()).speed_along(root, v), torch.zeros(2))
 
 
 def test_imitate_has_no_goal_and_zero_reward():
@@ -78,9 +90,54 @@ def test_imitate_has_no_goal_and_zero_reward():
     assert torch.equal(task.reward(torch.zeros(4, 2), torch.ones(4, 2)), torch.zeros(4))
 
 
+def test_goal_angle_draws_goals_around_each_characters_facing():
+    """Headings and location directions uniform in facing + [lo, hi]: checked against the facings by hand."""
+    n = 4000
+    facing = torch.linspace(-3.0, 3.0, n)  # radians, every direction
+    for name in ("heading", "location"):
+        task = Task(TaskConfig(name=name, goal_angle=(-0.5, 0.25), location_radius=(2.0, 2.0)), n, 0.1,
+                    torch.Generator().manual_seed(3))  # fmt: skip
+        task.reset(torch.arange(n), torch.zeros(n, 2), facing)
+        vec = task.target_dir if name == "heading" else task.target_pos / 2.0
+        torch.testing.assert_close(vec.norm(dim=-1), torch.ones(n))
+        # the goal's angle from the facing, wrapped to (-pi, pi]
+        rel = torch.atan2(vec[:, 1], vec[:, 0]) - facing
+        rel = torch.atan2(torch.sin(rel), torch.cos(rel))
+        assert float(rel.min()) >= -0.5 - 1e-5 and float(rel.max()) <= 0.25 + 1e-5
+        assert abs(float(rel.mean()) - (-0.125)) < 0.01  # uniform on [-0.5, 0.25]: mean -0.125, std 0.2165
+        assert abs(float(rel.std()) - 0.75 / math.sqrt(12)) < 0.01
+    # seen from the character (heading frame), the goal lies ahead: x = cos(rel) >= cos(0.5)
+    task = Task(TaskConfig(name="heading", goal_angle=(-0.5, 0.5)), n, 0.1, torch.Generator().manual_seed(4))
+    task.reset(torch.arange(n), torch.zeros(n, 2), facing)
+    assert float(task.observation(torch.zeros(n, 2), facing)[:, 0].min()) >= math.cos(0.5) - 1e-5
+    # mid-episode changes (dt / change_seconds = 2% of goals a step) draw around the facing of that step
+    before = task.target_dir.clone()
+    task.update(torch.zeros(n, 2), facing + 1.0)
+    changed = (task.target_dir != before).any(dim=-1)
+    assert 40 <= int(changed.sum()) <= 130  # binomial(4000, 0.02): 80 +- 9
+    ahead = task.observation(torch.zeros(n, 2), facing + 1.0)[:, 0] >= math.cos(0.5) - 1e-5
+    assert torch.equal(ahead[changed], torch.ones(int(changed.sum()), dtype=torch.bool))
+    assert float(ahead[~changed].float().mean()) < 0.1  # the others still point 1 rad away from the new facing
+
+
+def test_goal_angle_none_keeps_the_world_frame_draw():
+    """Without goal_angle a goal ignores the facing: the same seed gives the same headings for any facing."""
+    a = Task(TaskConfig(name="heading"), 50, 0.1, torch.Generator().manual_seed(5))
+    b = Task(TaskConfig(name="heading"), 50, 0.1, torch.Generator().manual_seed(5))
+    a.reset(torch.arange(50), torch.zeros(50, 2), torch.zeros(50))
+    b.reset(torch.arange(50), torch.zeros(50, 2), torch.full((50,), 2.0))
+    assert torch.equal(a.target_dir, b.target_dir)
+
+
 @pytest.mark.parametrize(
     ("kw", "field"),
-    [({"name": "dance"}, "task.name"), ({"speed_range": (2.0, 1.0)}, "speed_range"), ({"reach_radius": 0.0}, "reach")],
+    [
+        ({"name": "dance"}, "task.name"),
+        ({"speed_range": (2.0, 1.0)}, "speed_range"),
+        ({"reach_radius": 0.0}, "reach"),
+        ({"goal_angle": (0.5, -0.5)}, "goal_angle"),
+        ({"goal_angle": (-4.0, 0.0)}, "goal_angle"),
+    ],
 )
 def test_task_config_validation(kw, field):
     with pytest.raises(ConfigError, match=field):

@@ -15,7 +15,8 @@ reference at that time. No Python loop over envs.
 With ``safety`` set, the simulator reports torques and foot contacts (``BatchSim(readouts=True)``)
 and the weighted safety penalties of :mod:`ampkit.envs.safety` are added to the task reward (so
 the trainer's ``w_task`` scales them too); every term's mean over the envs is in ``extras`` as
-``safety/<term>`` (the raw penalty) and ``safety/reward`` (their weighted, negative sum).
+``safety/<term>`` (the raw penalty) and ``safety/reward`` (their weighted, negative sum). With a
+heading or location task, ``extras["task/speed_along"]`` is the mean speed towards the goals (m/s).
 :meth:`CharacterEnv.set_curriculum_range` lets a curriculum widen the task's speed or location
 range, or a randomisation range, for the draws that follow.
 """
@@ -246,7 +247,7 @@ class CharacterEnv:
         self.clip_ids[ids] = clips
         self.start_time[ids] = times.to(torch.float64)
         self.com_prev[ids] = self.com()[ids]
-        self.task.reset(ids, ref.root_pos[:, :2])
+        self.task.reset(ids, ref.root_pos[:, :2], self.heading(ref))
         if self.cfg.safety is not None:  # no previous action yet; the contact force at the reset state
             self.prev_actions[ids] = 0.0
             self.prev_foot_force[ids] = self.sim.readouts(ids).foot_normal_force
@@ -326,7 +327,8 @@ class CharacterEnv:
         self.history.push(frame)
         root_xy = state.root_pos[:, :2]
         reward = self.task.reward(root_xy, com_vel[:, :2])
-        self.task.update(root_xy)
+        along = self.task.speed_along(root_xy, com_vel[:, :2]).mean() if self.cfg.task.name != "imitate" else None
+        self.task.update(root_xy, self.heading(state))
         self.steps += 1
         fallen = (res.body_contact & ~self.ground_ok[self.clip_ids]).any(dim=1)
         fell = fallen & self.clip_terminates[self.clip_ids]
@@ -343,6 +345,8 @@ class CharacterEnv:
             "sim_failed": res.failed,
             "com_vel": com_vel,
         }
+        if along is not None:  # logged per step: how fast the character moves towards its goals
+            extras["task/speed_along"] = along
         if self.cfg.safety is not None:
             reward = reward + self._safety(actions, res.readouts, extras)
         self.state = state

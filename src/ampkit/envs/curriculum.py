@@ -22,6 +22,7 @@ from ampkit.errors import ConfigError
 CURRICULUM_TARGETS = (
     "task.speed_range",
     "task.location_radius",
+    "task.goal_angle",
     "randomization.friction",
     "randomization.mass_scale",
     "randomization.pd_gain_scale",

@@ -15,6 +15,8 @@ import torch
 from ampkit.errors import ConfigError
 
 TASKS = ("imitate", "heading", "location")
+PI = math.pi + 1e-9
+"""The bound of ``TaskConfig.goal_angle``: pi, with room for a curriculum's interpolated end point."""
 
 
 def heading_reward(target_dir: torch.Tensor, target_speed: torch.Tensor, com_vel: torch.Tensor) -> torch.Tensor:
@@ -76,6 +78,11 @@ class TaskConfig:
     """Location: new targets appear this far (m) from the root, in a uniformly random direction."""
     reach_radius: float = 0.5
     """Location: a target closer than this is replaced by a new one."""
+    goal_angle: tuple[float, float] | None = None
+    """The direction of each new goal (heading, or the way to a new location) relative to the character's
+    facing at that moment, uniform in this range (radians, within ``[-pi, pi]``), e.g. ``(-0.5, 0.5)`` for
+    goals roughly ahead; a curriculum can widen it (``task.goal_angle``). None: uniform over the circle in
+    the world frame, as the paper draws them."""
 
     def __post_init__(self) -> None:
         if self.name not in TASKS:
@@ -89,6 +96,8 @@ class TaskConfig:
             raise ConfigError(f"task.location_radius={self.location_radius}: need 0 < low <= high")
         if self.reach_radius <= 0:
             raise ConfigError(f"task.reach_radius={self.reach_radius}: must be positive")
+        if self.goal_angle is not None and not -PI <= self.goal_angle[0] <= self.goal_angle[1] <= PI:
+            raise ConfigError(f"task.goal_angle={self.goal_angle}: need -pi <= low <= high <= pi (radians), or None")
 
     @property
     def obs_dim(self) -> int:
@@ -146,12 +155,20 @@ class Task:
         b = self.speed_bounds[ids]
         return b[:, 0] + (b[:, 1] - b[:, 0]) * u
 
-    def reset(self, ids: torch.Tensor, root_xy: torch.Tensor) -> None:
-        """New goals for environments ``ids [n]`` whose roots are at ``root_xy [n, 2]``."""
+    def reset(self, ids: torch.Tensor, root_xy: torch.Tensor, facing: torch.Tensor) -> None:
+        """New goals for environments ``ids [n]`` at ``root_xy [n, 2]``, facing ``facing [n]`` radians about z.
+
+        The facing is used where ``cfg.goal_angle`` is set.
+        """
         n = ids.shape[0]
         if n == 0 or self.cfg.name == "imitate":
             return
-        a = 2 * math.pi * torch.rand(n, generator=self.gen)
+        u = torch.rand(n, generator=self.gen)
+        if self.cfg.goal_angle is None:
+            a = 2 * math.pi * u
+        else:
+            lo, hi = self.cfg.goal_angle
+            a = facing.to(u.dtype) + lo + (hi - lo) * u
         unit = torch.stack((torch.cos(a), torch.sin(a)), dim=-1)
         self.target_speed[ids] = self._speeds(ids)
         if self.cfg.name == "heading":
@@ -161,8 +178,11 @@ class Task:
             r = lo + (hi - lo) * torch.rand(n, generator=self.gen)
             self.target_pos[ids] = root_xy + r[:, None] * unit
 
-    def update(self, root_xy: torch.Tensor) -> None:
-        """Resample during the episode: headings at random times, locations once reached."""
+    def update(self, root_xy: torch.Tensor, facing: torch.Tensor) -> None:
+        """Resample during the episode: headings at random times, locations once reached.
+
+        ``root_xy [N, 2]`` and ``facing [N]`` (radians) are every environment's root position and facing.
+        """
         if self.cfg.name == "heading":
             change = torch.rand(root_xy.shape[0], generator=self.gen) < self.dt / self.cfg.change_seconds
         elif self.cfg.name == "location":
@@ -170,7 +190,7 @@ class Task:
         else:
             return
         ids = torch.nonzero(change).squeeze(-1)
-        self.reset(ids, root_xy[ids])
+        self.reset(ids, root_xy[ids], facing[ids])
 
     def reward(self, root_xy: torch.Tensor, com_vel: torch.Tensor) -> torch.Tensor:
         """``[N]`` task rewards (zeros for ``imitate``)."""
@@ -178,6 +198,23 @@ class Task:
             return heading_reward(self.target_dir, self.target_speed, com_vel)
         if self.cfg.name == "location":
             return location_reward(self.target_pos, root_xy, self.target_speed, com_vel)
+        return torch.zeros(root_xy.shape[0])
+
+    def speed_along(self, root_xy: torch.Tensor, com_vel: torch.Tensor) -> torch.Tensor:
+        """``[N]`` centre-of-mass speed towards the goal, m/s: ``d* . v_com``.
+
+        ``d*`` is the target heading, or the unit direction from the root to the target location (zeros
+        for ``imitate``).
+
+        Args:
+            root_xy: ``[N, 2]`` root positions on the ground plane.
+            com_vel: ``[N, 2]`` horizontal centre-of-mass velocities.
+        """
+        if self.cfg.name == "heading":
+            return (self.target_dir * com_vel).sum(-1)
+        if self.cfg.name == "location":
+            delta = self.target_pos - root_xy
+            return (delta * com_vel).sum(-1) / delta.norm(dim=-1).clamp(min=1e-6)
         return torch.zeros(root_xy.shape[0])
 
     def observation(self, root_xy: torch.Tensor, heading: torch.Tensor) -> torch.Tensor:

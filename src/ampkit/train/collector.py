@@ -19,7 +19,7 @@ from ampkit.envs import VecEnv
 from ampkit.rl.policy import ActorCritic
 from ampkit.rl.storage import RolloutStorage
 from ampkit.train.health import HealthCounter, bad_rows, reset_broken
-from ampkit.train.rollout import add_safety_terms
+from ampkit.train.rollout import add_step_means
 
 T = TypeVar("T")
 
@@ -52,13 +52,14 @@ def collect_rollout(
 
     Returns:
         ``(observations after the last step [N, O], statistics)``: ``reward/task``, the env's per-step
-        means (safety terms) and, where an episode ended, ``episode/task_return`` and ``episode/length``.
+        means (``safety/*``, ``task/speed_along``) and, where an episode ended, ``episode/task_return`` and
+        ``episode/length``.
     """
     st = storage
     st.clear()
     finished_r: list[torch.Tensor] = []
     finished_l: list[torch.Tensor] = []
-    logged: dict[str, float] = {}  # per-step means the env reports (safety terms), summed over the rollout
+    logged: dict[str, float] = {}  # per-step means the env reports (safety/*, task/*), summed over the rollout
     last = st.num_steps - 1
     ended, ended_values = torch.zeros(st.num_envs, dtype=torch.bool), torch.zeros(st.num_envs)
     for t in range(st.num_steps):
@@ -77,7 +78,7 @@ def collect_rollout(
             health.add("sim_resets", int(extras["sim_failed"].sum()))
         if "style_ids" in extras:
             style_ids[t] = extras["style_ids"]
-        add_safety_terms(logged, extras)
+        add_step_means(logged, extras)
         # V of the state each step ended in: the critic runs on the ended episodes' terminal observations now,
         # on the others' next observations at the next step's act (and on every one after the last step)
         ended, ended_values = dones, torch.zeros_like(values)

@@ -190,10 +190,10 @@ def episode_arrays(ep: Episode, joint_names: list[str], body_names: list[str]) -
     return arrays
 
 
-def add_safety_terms(sums: dict[str, float], extras: dict[str, Any]) -> None:
-    """Add one step's ``safety/*`` means from an env's ``extras`` into ``sums`` (in place)."""
+def add_step_means(sums: dict[str, float], extras: dict[str, Any]) -> None:
+    """Add one step's ``safety/*`` and ``task/*`` means from an env's ``extras`` into ``sums`` (in place)."""
     for k, v in extras.items():
-        if k.startswith("safety/"):
+        if k.startswith(("safety/", "task/")):
             sums[k] = sums.get(k, 0.0) + float(v)
 
 
@@ -203,7 +203,8 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
 
     Returns ``style_distance`` (policy vs reference feature windows), ``task_return`` and
     ``episode_length`` (means over complete episodes), ``fall_rate`` (the fraction of those that
-    ended by termination, a fall, rather than the time limit), ``task_reward_per_step`` and ``episodes``.
+    ended by termination, a fall, rather than the time limit), ``task_reward_per_step``, ``episodes`` and the
+    env's ``safety/*`` and ``task/*`` per-step means (e.g. ``task/speed_along``).
     """
     n = env.num_envs
     num_steps = num_steps or 2 * env.max_episode_length
@@ -214,13 +215,13 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
     lengths: list[torch.Tensor] = []
     ended_early: list[torch.Tensor] = []
     amp: list[torch.Tensor] = []
-    safety: dict[str, float] = {}
+    step_means: dict[str, float] = {}  # safety/* and task/* per-step means, summed
     total_r = 0.0
     for _ in range(num_steps):
         actions, _, _ = policy.act(obs, deterministic=True)
         obs, r, dones, extras = env.step(actions)
         amp.append(extras["amp_obs"])
-        add_safety_terms(safety, extras)
+        add_step_means(step_means, extras)
         total_r += float(r.sum())
         ep_r += r
         ep_l += 1
@@ -240,5 +241,5 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
         "fall_rate": float(torch.cat(ended_early).float().mean()) if ln.numel() else float("nan"),
         "task_reward_per_step": total_r / (num_steps * n),
         "episodes": int(ret.numel()),
-        **{k: v / num_steps for k, v in safety.items()},
+        **{k: v / num_steps for k, v in step_means.items()},
     }
