@@ -17,7 +17,10 @@ SECONDS = 2.0
 
 
 def _track(sim: BatchSim, lib: MotionLibrary, seconds: float) -> np.ndarray:
-    """``[T, n]`` root-relative body position error (mean over bodies) at every physics step."""
+    """``[T, n]`` root-relative body position error (mean over bodies) at every physics step.
+
+    ``sim``: a BatchSim, or anything with its interface (WarpSim, in test_warp_sim.py).
+    """
     n = lib.num_clips
     ids = torch.arange(n)
     dt = 1.0 / sim.sim_hz
@@ -37,8 +40,8 @@ def _track(sim: BatchSim, lib: MotionLibrary, seconds: float) -> np.ndarray:
         s = sim.step(targets, substeps=1).state
         r = at(k + 1)
         rel_sim = s.body_pos - s.root_pos[:, None]
-        rel_ref = (r.body_pos - r.root_pos[:, None]).to(s.body_pos.dtype)
-        errs.append((rel_sim - rel_ref).norm(dim=-1).mean(dim=1).numpy())
+        rel_ref = (r.body_pos - r.root_pos[:, None]).to(s.body_pos)  # the simulator's dtype and device
+        errs.append((rel_sim - rel_ref).norm(dim=-1).mean(dim=1).cpu().numpy())
     return np.stack(errs)
 
 

@@ -78,6 +78,16 @@ def clip_ground_bodies(sim: BatchSim, clips: list[Any], margin: float) -> torch.
     return torch.as_tensor(np.stack(rows))
 
 
+def make_sim(c: CharacterEnvConfig, num_envs: int) -> Any:
+    """The physics of ``num_envs`` environments: a BatchSim, or a WarpSim whose results come to the CPU."""
+    if c.physics == "cpu":
+        return BatchSim(c.character, num_envs, c.control_hz, c.sim_hz, c.threads, readouts=c.safety is not None)
+    from ampkit.sim.warp_sim import WarpSim
+
+    device = c.physics.partition(":")[2] or "cuda"
+    return WarpSim(c.character, num_envs, c.control_hz, c.sim_hz, device=device, out_device="cpu")
+
+
 @dataclass(frozen=True)
 class CharacterEnvConfig:
     """A character imitating clips, optionally while solving a task."""
@@ -94,6 +104,11 @@ class CharacterEnvConfig:
     """Physics rate (a whole multiple of ``control_hz``)."""
     threads: int = 0
     """Physics threads; 0: all CPU cores."""
+    physics: str = "cpu"
+    """Physics backend: ``cpu`` (MuJoCo on ``threads`` CPU threads, :class:`~ampkit.sim.BatchSim`), or ``warp``
+    / ``warp:DEVICE`` (MuJoCo Warp, :class:`~ampkit.sim.warp_sim.WarpSim`, on ``cuda`` or the Warp device
+    named: ``warp:cuda:1``, ``warp:cpu``). MuJoCo Warp drives ball joints with ``position3`` servos, and
+    has no randomisation or safety read-outs here."""
     rsi_prob: float = 0.85
     """Probability that a reset starts at a random clip time (else at the clip's start)."""
     early_termination: tuple[bool, ...] | None = None
@@ -141,6 +156,13 @@ class CharacterEnvConfig:
             raise ConfigError(f"ground_margin={self.ground_margin}: use 0 to 1 m (0.03 by default)")
         if self.action_offset not in ("reference_mean", "zero"):
             raise ConfigError(f"action_offset={self.action_offset!r}: use reference_mean or zero")
+        if self.physics != "cpu" and self.physics.partition(":")[0] != "warp":
+            raise ConfigError(f"physics={self.physics!r}: use cpu, warp or warp:DEVICE (e.g. warp:cuda:0)")
+        if self.physics != "cpu" and (self.randomization is not None or self.safety is not None):
+            raise ConfigError(
+                f"physics={self.physics!r} has no per-environment models or safety read-outs: set randomization "
+                "and safety to None, or use physics='cpu'"
+            )
 
     def termination_flags(self) -> tuple[bool, ...]:
         """The per-clip early-termination switches, defaults resolved."""
@@ -162,9 +184,7 @@ class CharacterEnv:
             raise ConfigError(
                 f"clips {list(c.clips)} animate {self.lib.character.name!r}, not character {c.character!r}"
             )
-        self.sim = BatchSim(
-            c.character, self.num_envs, c.control_hz, c.sim_hz, c.threads, readouts=c.safety is not None
-        )
+        self.sim = make_sim(c, self.num_envs)
         self.spec = self.sim.spec
         self.dt = 1.0 / c.control_hz
         self.max_episode_length = max(1, round(c.max_episode_seconds * c.control_hz))
@@ -180,8 +200,6 @@ class CharacterEnv:
         self.clip_terminates = torch.tensor(c.termination_flags())
         self.ground_ok = clip_ground_bodies(self.sim, self.lib.clips, c.ground_margin)
         self._heading_offset = torch.tensor(self.spec.heading_offset, dtype=torch.float32)
-        self._com = self.sim.batch.bind("subtree_com")
-        self._root_body = int(self.sim.map.body_ids[0])
         n = self.num_envs
         self.history = FeatureHistory(n, c.history, self.frame_dim)
         self.steps = torch.zeros(n, dtype=torch.long)
@@ -214,7 +232,7 @@ class CharacterEnv:
     # --- helpers ---------------------------------------------------------------------------
     def com(self) -> torch.Tensor:
         """``[N, 3]`` whole-body centre of mass (MuJoCo's subtree COM of the root)."""
-        return torch.from_numpy(np.array(self._com[:, self._root_body], dtype=np.float32))
+        return self.sim.com()
 
     def heading(self, state: BodyState) -> torch.Tensor:
         """``[N]`` facing angle about z (radians) of the character's canonical root frame."""

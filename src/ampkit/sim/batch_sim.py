@@ -84,6 +84,20 @@ class SimStep:
     """Torques, foot forces, heights and speeds; only with ``BatchSim(readouts=True)``."""
 
 
+def check_rates(who: str, num_envs: int, control_hz: float, sim_hz: float, max_speed: float) -> int:
+    """Physics substeps per control step; ConfigError (naming ``who`` and the value) for a bad size or rate."""
+    if num_envs < 1:
+        raise ConfigError(f"{who} num_envs must be >= 1, got {num_envs}")
+    if not (control_hz > 0 and sim_hz > 0):
+        raise ConfigError(f"{who} control_hz and sim_hz must be > 0, got {control_hz}, {sim_hz}")
+    ratio = sim_hz / control_hz
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ConfigError(f"{who} sim_hz ({sim_hz}) must be a whole multiple of control_hz ({control_hz})")
+    if not max_speed > 0:
+        raise ConfigError(f"{who} max_speed must be > 0, got {max_speed}")
+    return int(round(ratio))
+
+
 class BatchSim:
     """``num_envs`` simulations of one character with PD targets as actions."""
 
@@ -119,20 +133,11 @@ class BatchSim:
         import mujoco.batch
 
         self.spec = get_character(character) if isinstance(character, str) else character
-        if num_envs < 1:
-            raise ConfigError(f"BatchSim num_envs must be >= 1, got {num_envs}")
-        if not (control_hz > 0 and sim_hz > 0):
-            raise ConfigError(f"BatchSim control_hz and sim_hz must be > 0, got {control_hz}, {sim_hz}")
-        ratio = sim_hz / control_hz
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ConfigError(f"BatchSim sim_hz ({sim_hz}) must be a whole multiple of control_hz ({control_hz})")
+        self.substeps = check_rates("BatchSim", num_envs, control_hz, sim_hz, max_speed)
         if threads < 0:
             raise ConfigError(f"BatchSim threads must be >= 0 (0: all cores), got {threads}")
-        if not max_speed > 0:
-            raise ConfigError(f"BatchSim max_speed must be > 0, got {max_speed}")
         self.num_envs = int(num_envs)
         self.control_hz, self.sim_hz = float(control_hz), float(sim_hz)
-        self.substeps = int(round(ratio))
         self.threads = int(threads) or (os.cpu_count() or 1)
         self.max_speed = float(max_speed)
         self.dtype = dtype
@@ -158,6 +163,7 @@ class BatchSim:
         self._time = self.batch.bind("time")
         self._xpos = self.batch.bind("xpos")
         self._xquat = self.batch.bind("xquat")
+        self._subtree_com = self.batch.bind("subtree_com")
         self._sensordata: np.ndarray | None = self.batch.bind("sensordata") if self.model.nsensor else None
         self._sensor = (
             self._sensordata[:, : self.skeleton.num_bodies]
@@ -297,6 +303,10 @@ class BatchSim:
         """
         return np.array(self._ctrl[self._ids(ids)], dtype=np.float64)
 
+    def com(self) -> torch.Tensor:
+        """``[N, 3]`` whole-body centre of mass of every environment (MuJoCo's subtree COM of the root body)."""
+        return torch.from_numpy(np.array(self._subtree_com[:, self.map.body_ids[0]])).to(self.dtype)
+
     def body_contact(self, ids: Ids = None) -> torch.Tensor:
         """``[n, nbody]`` bool: body in contact with the floor at the current state (one contact sensor per body)."""
         idx = self._ids(ids)
@@ -328,7 +338,6 @@ class BatchSim:
         self._qfrc_act = self.batch.bind("qfrc_actuator")
         self._geom_xpos = self.batch.bind("geom_xpos")
         self._cvel = self.batch.bind("cvel")
-        self._subtree_com = self.batch.bind("subtree_com")
 
     def readouts(self, ids: Ids = None) -> SimReadouts:
         """:class:`SimReadouts` of environments ``ids`` (default all); needs ``BatchSim(readouts=True)``.
