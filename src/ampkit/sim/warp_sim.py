@@ -47,7 +47,7 @@ def import_warp() -> tuple[Any, Any]:
             f"the MuJoCo Warp backend needs mujoco-warp and warp-lang ({e}); install them with "
             "pip install 'ampkit[warp]' (or choose the CPU backend, BatchSim)"
         ) from e
-    warp.config.quiet = True  # no line per kernel module loaded (dozens each run)
+    warp.config.log_level = warp.LOG_WARNING  # no line per kernel module loaded (dozens each run)
     return warp, mujoco_warp
 
 
