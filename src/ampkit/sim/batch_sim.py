@@ -98,6 +98,30 @@ def check_rates(who: str, num_envs: int, control_hz: float, sim_hz: float, max_s
     return int(round(ratio))
 
 
+def env_ids(ids: Ids, num_envs: int) -> np.ndarray:
+    """Environment indices ``[n]`` int64 of ``ids`` (None: all; a bool mask; indices), checked in range and distinct."""
+    if ids is None:
+        return np.arange(num_envs)
+    out = np.asarray(ids.cpu() if isinstance(ids, torch.Tensor) else ids)
+    if out.dtype == bool:
+        out = np.flatnonzero(out)
+    out = out.astype(np.int64).ravel()
+    if out.size and (out.min() < 0 or out.max() >= num_envs):
+        raise ConfigError(f"env ids must lie in [0, {num_envs}), got {out.min()}..{out.max()}")
+    if np.unique(out).size != out.size:
+        raise ConfigError(f"env ids must be distinct, got {out.tolist()}")
+    return out
+
+
+def non_foot_mask(spec: CharacterSpec) -> torch.Tensor:
+    """``[nbody]`` bool: the bodies of ``spec``'s skeleton that are not feet (their floor contact is a fall)."""
+    skeleton = spec.skeleton()
+    foot = np.zeros(skeleton.num_bodies, dtype=bool)
+    for name in spec.foot_bodies:
+        foot[skeleton.body_index(name)] = True
+    return torch.as_tensor(~foot)
+
+
 class BatchSim:
     """``num_envs`` simulations of one character with PD targets as actions."""
 
@@ -172,10 +196,7 @@ class BatchSim:
         )
         if readouts:
             self._init_readouts()
-        foot = np.zeros(self.skeleton.num_bodies, dtype=bool)
-        for name in self.spec.foot_bodies:
-            foot[self.skeleton.body_index(name)] = True
-        self._non_foot = torch.as_tensor(~foot)
+        self._non_foot = non_foot_mask(self.spec)
         self.default_qpos = np.asarray(self.model.qpos0, dtype=np.float64).copy()
         self.reset()
 
@@ -194,17 +215,7 @@ class BatchSim:
     # ------------------------------------------------------------------ state get/set
 
     def _ids(self, ids: Ids) -> np.ndarray:
-        if ids is None:
-            return np.arange(self.num_envs)
-        out = np.asarray(ids.cpu() if isinstance(ids, torch.Tensor) else ids)
-        if out.dtype == bool:
-            out = np.flatnonzero(out)
-        out = out.astype(np.int64).ravel()
-        if out.size and (out.min() < 0 or out.max() >= self.num_envs):
-            raise ConfigError(f"env ids must lie in [0, {self.num_envs}), got {out.min()}..{out.max()}")
-        if np.unique(out).size != out.size:
-            raise ConfigError(f"env ids must be distinct, got {out.tolist()}")
-        return out
+        return env_ids(ids, self.num_envs)
 
     def reset(self, ids: Ids = None) -> None:
         """Put environments in the standing pose at rest, PD targets holding it."""

@@ -32,7 +32,7 @@ import torch
 from ampkit.characters import CharacterSpec, get_character
 from ampkit.characters.mjcf import MJCFConfig, load_model
 from ampkit.errors import ConfigError
-from ampkit.sim.batch_sim import Ids, SimStep, check_rates
+from ampkit.sim.batch_sim import Ids, SimStep, check_rates, env_ids, non_foot_mask
 from ampkit.sim.state_map import StateMap
 from ampkit.state import BodyState
 
@@ -118,10 +118,7 @@ class WarpSim:
         nb = self.skeleton.num_bodies
         self._sensor = view(self.d.sensordata)[:, :nb] if self.model.nsensor and self.mjcf.contact_sensors else None
         self._body = torch.as_tensor(self.map.body_ids, device=self.device)
-        foot = torch.zeros(nb, dtype=torch.bool)
-        for name in self.spec.foot_bodies:
-            foot[self.skeleton.body_index(name)] = True
-        self._non_foot = foot.logical_not().to(self.device)
+        self._non_foot = non_foot_mask(self.spec).to(self.device)
         self._qpos0 = torch.as_tensor(np.asarray(self.model.qpos0), dtype=self._qpos.dtype, device=self.device)
         self._graph: Any = None
         self._use_graph = bool(graph) and self.wp_device.is_cuda
@@ -142,17 +139,7 @@ class WarpSim:
     # ------------------------------------------------------------------ state get/set
 
     def _ids(self, ids: Ids) -> torch.Tensor:
-        if ids is None:
-            return torch.arange(self.num_envs, device=self.device)
-        out = torch.as_tensor(np.asarray(ids.cpu() if isinstance(ids, torch.Tensor) else ids))
-        if out.dtype == torch.bool:
-            out = torch.nonzero(out).squeeze(-1)
-        out = out.to(torch.int64).ravel()
-        if out.numel() and (int(out.min()) < 0 or int(out.max()) >= self.num_envs):
-            raise ConfigError(f"env ids must lie in [0, {self.num_envs}), got {int(out.min())}..{int(out.max())}")
-        if torch.unique(out).numel() != out.numel():
-            raise ConfigError(f"env ids must be distinct, got {out.tolist()}")
-        return out.to(self.device)
+        return torch.as_tensor(env_ids(ids, self.num_envs), device=self.device)
 
     def _put(self, dst: torch.Tensor, idx: torch.Tensor, rows: np.ndarray) -> None:
         """Write float64 numpy ``rows`` into Warp's array ``dst`` at environments ``idx`` (in place)."""
