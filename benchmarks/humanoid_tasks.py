@@ -148,6 +148,7 @@ def main() -> None:
     args = ap.parse_args()
     bands = [tuple(float(x) for x in b.split("-")) for b in args.bands.split(",")]
     figs = Path(__file__).resolve().parent / "figures"
+    bands_arg = "" if args.bands == ap.get_default("bands") else f" --bands {args.bands}"
     for name in args.variants:
         load0 = os.getloadavg()[0]
         cfg = variant_config(name, args.seed)
@@ -159,7 +160,8 @@ def main() -> None:
         clips = character_config(cfg).clips
         lines = [
             f"\n## Style with tasks: {name} ({datetime.date.today()}, issue 15)\n",
-            f"Command: `benchmarks/humanoid_tasks.py --variants {name} --minutes {args.minutes:g} --seed {args.seed}`; "
+            f"Command: `benchmarks/humanoid_tasks.py --variants {name} --minutes {args.minutes:g} --seed {args.seed}"
+            f"{bands_arg}`; "
             f"{trainer.steps:,} env steps in {spent / 60:.1f} min of training; load {load0:.2f} before, "
             f"{os.getloadavg()[0]:.2f} after ({lscpu_model()}). Paper's normalised return: {PAPER.get(name, '-')}.\n",
             "| target speed m/s | task return (0-1) | fall rate | speed ratio | "
