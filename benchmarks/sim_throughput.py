@@ -23,6 +23,7 @@ import argparse
 import json
 import os
 import time
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -36,7 +37,7 @@ from ampkit.sim import BatchSim
 CLIPS = ["humanoid3d_walk", "humanoid3d_run", "humanoid3d_spinkick"]
 
 
-def _workload(sim: BatchSim, steps: int, seed: int) -> np.ndarray:
+def workload(sim: Any, steps: int, seed: int) -> np.ndarray:
     """RSI into ``sim``; returns ``[steps, N, ndof]`` PD targets: the initial pose plus noise."""
     lib = MotionLibrary(CLIPS, dtype=torch.float64)
     g = torch.Generator().manual_seed(seed)
@@ -59,7 +60,7 @@ def measure(
     sim = BatchSim("humanoid", num_envs, control_hz=30, sim_hz=600, threads=threads)
     chunk = max(1, int(0.2 * 50_000 * sim.threads / (num_envs * sim.substeps)))
     cap = chunk * int(max(2, seconds * 200_000 / (num_envs * sim.substeps * chunk) + 1))
-    targets = _workload(sim, cap, seed=num_envs)
+    targets = workload(sim, cap, seed=num_envs)
     ctrls = sim.map.ctrl(targets.reshape(-1, sim.num_dof)).reshape(cap, num_envs, -1)
     model = sim.model
     datas = []

@@ -24,22 +24,10 @@ import torch
 from rich.progress import Progress
 
 from ampkit.characters.mjcf import MJCFConfig
-from ampkit.motion.library import MotionLibrary
 from ampkit.sim import BatchSim
 from ampkit.sim.warp_sim import WarpSim, import_warp
 from machine import append_section, lscpu_model, uptime  # benchmarks/machine.py (the script's directory)
-
-CLIPS = ["humanoid3d_walk", "humanoid3d_run", "humanoid3d_spinkick"]
-
-
-def workload(num_envs: int, steps: int, num_dof: int, seed: int) -> tuple[Any, np.ndarray]:
-    """Initial states ``[N]`` drawn from the clips and PD targets ``[steps, N, ndof]`` around them."""
-    lib = MotionLibrary(CLIPS, dtype=torch.float64)
-    g = torch.Generator().manual_seed(seed)
-    ids = lib.sample_clips(num_envs, g)
-    state = lib.sample(ids, lib.sample_times(ids, g))
-    noise = np.random.default_rng(seed).uniform(-0.3, 0.3, (steps, num_envs, num_dof))
-    return state, state.dof_pos.numpy()[None] + noise
+from sim_throughput import workload  # the same RSI states and PD targets as the BatchSim benchmark
 
 
 def time_steps(sim: Any, targets: np.ndarray, warmup: int, sync: Any) -> tuple[float, int]:
@@ -62,15 +50,14 @@ def measure(n: int, device: str, steps: int, warmup: int, cpu_baseline: bool) ->
     """One number of worlds: WarpSim's rates and, with ``cpu_baseline``, BatchSim's on the same workload."""
     wp, _ = import_warp()
     sim = WarpSim("humanoid", n, 30, 600, device=device)
-    state, targets = workload(n, warmup + steps, sim.num_dof, seed=n)
-    sim.set_state(state)
+    targets = workload(sim, warmup + steps, seed=n)  # sets the RSI states, returns the targets
     seconds, failed = time_steps(sim, targets, warmup, lambda: wp.synchronize_device(sim.wp_device))
     row: dict[str, Any] = {"worlds": n, "substeps": sim.substeps, "warp_s": seconds, "warp_failed": failed}
     row["warp_env_steps_per_s"] = n * steps / seconds
     row["warp_physics_steps_per_s"] = row["warp_env_steps_per_s"] * sim.substeps
     if cpu_baseline:
         cpu = BatchSim("humanoid", n, 30, 600, threads=0, mjcf=MJCFConfig(ball_actuator="position3"))
-        cpu.set_state(state)
+        workload(cpu, warmup + steps, seed=n)  # the same states (same seed); the same targets
         cpu_s, cpu_failed = time_steps(cpu, targets, warmup, lambda: None)
         row.update(cpu_s=cpu_s, cpu_failed=cpu_failed, cpu_threads=cpu.threads)
         row["cpu_env_steps_per_s"] = n * steps / cpu_s

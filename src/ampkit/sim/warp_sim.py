@@ -118,7 +118,10 @@ class WarpSim:
         nb = self.skeleton.num_bodies
         self._sensor = view(self.d.sensordata)[:, :nb] if self.model.nsensor and self.mjcf.contact_sensors else None
         self._body = torch.as_tensor(self.map.body_ids, device=self.device)
-        self._non_foot = non_foot_mask(self.spec).to(self.device)
+        self._non_foot = non_foot_mask(self.spec).to(self.out_device)
+        cols = torch.as_tensor(self.map.dof_ctrl, device=self.device)
+        self._dof_has_ctrl = cols >= 0  # [ndof]: DoFs with an actuator, and their ctrl columns
+        self._ctrl_cols = cols[self._dof_has_ctrl]
         self._qpos0 = torch.as_tensor(np.asarray(self.model.qpos0), dtype=self._qpos.dtype, device=self.device)
         self._graph: Any = None
         self._use_graph = bool(graph) and self.wp_device.is_cuda
@@ -262,9 +265,7 @@ class WarpSim:
         bad_input = ~torch.isfinite(tgt).all(dim=1)
         tgt = torch.where(torch.isfinite(tgt), tgt, 0.0)
         ctrl = torch.zeros(self.num_envs, self._ctrl.shape[1], dtype=torch.float64, device=self.device)
-        cols = torch.as_tensor(self.map.dof_ctrl, device=self.device)
-        has = cols >= 0
-        ctrl[:, cols[has]] = tgt[:, has]
+        ctrl[:, self._ctrl_cols] = tgt[:, self._dof_has_ctrl]
         self._ctrl.copy_(ctrl)
         self._substeps(nstep)
         with self._wp.ScopedDevice(self.wp_device):  # as BatchSim's stage=mjSTAGE_POS: poses after the step
@@ -279,5 +280,5 @@ class WarpSim:
             if self._sensor is not None
             else torch.zeros(self.num_envs, self.skeleton.num_bodies, dtype=torch.bool, device=self.out_device)
         )
-        fallen = (contact & self._non_foot.to(self.out_device)).any(dim=1)
+        fallen = (contact & self._non_foot).any(dim=1)
         return SimStep(state=self.get_state(), body_contact=contact, fallen=fallen, failed=failed.to(self.out_device))
