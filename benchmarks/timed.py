@@ -10,6 +10,7 @@ from typing import Any
 
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+from ampkit.log_lines import LogLines
 from ampkit.train.trainer import Trainer
 
 
@@ -40,6 +41,7 @@ def train_for_minutes(
     every = 60.0 * every_minutes if every_minutes else None
     due = every if every else float("inf")
     cols = (TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), TextColumn("{task.fields[info]}"))
+    lines = LogLines(label, budget, "s of training")  # a line a minute where no terminal shows the bar
     with Progress(*cols) as bar:
         task = bar.add_task(label, total=budget, info="")
         while spent < budget:
@@ -49,6 +51,7 @@ def train_for_minutes(
             info = (f"{trainer.steps:,} steps, ep len {stats.get('episode/length', float('nan')):.1f}, "
                     f"task {stats.get('reward/task', float('nan')):.2f}")  # fmt: skip
             bar.update(task, completed=min(spent, budget), info=info)
+            lines.update(min(spent, budget), info)
             if log is not None:
                 with log.open("a") as f:
                     f.write(json.dumps({"step": trainer.steps, "train_s": spent, **stats}, default=float) + "\n")

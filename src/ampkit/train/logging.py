@@ -12,6 +12,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskProgressC
 from rich.text import Text
 
 from ampkit.eval.plots import METRICS_NAME
+from ampkit.log_lines import LogLines
 
 
 def trim_metrics(path: Path, last_step: int) -> int:
@@ -96,7 +97,10 @@ class RunLogger:
             self.jsonl = (self.run_dir / METRICS_NAME).open("a")
         self.progress: _SummaryProgress | None = None
         self._last: dict[str, float] = {}
+        self.lines: LogLines | None = None
         if progress:
+            # a minute's line in a log file or a batch job's output, where the live bar shows nothing
+            self.lines = LogLines("train", total_steps, "steps", begin=start_step)
             self.progress = _SummaryProgress(
                 TextColumn("[bold]train"), BarColumn(), TaskProgressColumn(), MofNCompleteColumn(), TextColumn("steps"),
                 TimeRemainingColumn(),
@@ -128,6 +132,8 @@ class RunLogger:
             self._last.update(stats)  # periodic evaluations stay on the live line until the next one
             self.progress.summary = summary_line(self._last)
             self.progress.update(self.task, completed=step)
+        if self.lines is not None:
+            self.lines.update(step, self.progress.summary if self.progress is not None else "")
 
     def _write_failed(self, e: OSError) -> None:
         from ampkit.train.checkpoint import RunWriteError, write_failure

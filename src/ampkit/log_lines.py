@@ -1,0 +1,70 @@
+"""Progress as plain lines where no terminal shows a live bar (a log file, a batch job, ``nohup``).
+
+A rich progress bar redraws in place on a terminal; written to a file it shows nothing until the job
+ends. :class:`LogLines` prints one line every ``interval`` seconds instead, only when the output is not
+a terminal, so a job's log shows how far it is while it runs.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from typing import TextIO
+
+
+def _clock_text(seconds: float) -> str:
+    s = int(max(seconds, 0.0))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
+
+
+class LogLines:
+    """One progress line per ``interval`` seconds on a non-terminal stream (nothing on a terminal)."""
+
+    def __init__(
+        self,
+        label: str,
+        total: float,
+        unit: str = "",
+        begin: float = 0.0,
+        interval: float = 60.0,
+        stream: TextIO | None = None,
+        enabled: bool | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        """Start the clock.
+
+        ``label`` names the job, ``total`` is the amount at 100% (in ``unit``), ``begin`` the amount
+        already done when it starts (a resumed run: the rate counts from there); ``enabled`` None: on
+        exactly when ``stream`` (default stdout) is not a terminal; ``clock`` gives seconds.
+        """
+        self.label, self.total, self.unit, self.begin, self.interval = label, total, unit, begin, interval
+        self.stream = stream if stream is not None else sys.stdout
+        isatty = getattr(self.stream, "isatty", lambda: False)
+        self.enabled = (not isatty()) if enabled is None else enabled
+        self.clock = clock
+        self.start = clock()
+        self.last = self.start
+
+    def line(self, done: float, info: str = "") -> str:
+        """The text of the line at ``done`` (of ``total``): share, amounts, elapsed and remaining time."""
+        elapsed = self.clock() - self.start
+        frac = done / self.total if self.total > 0 else 0.0
+        rate = (done - self.begin) / elapsed if elapsed > 0 else 0.0
+        eta = _clock_text((self.total - done) / rate) if rate > 0 else "?"
+        unit = f" {self.unit}" if self.unit else ""
+        text = (f"{self.label}: {100.0 * frac:5.1f}% ({done:,.0f}/{self.total:,.0f}{unit}), "
+                f"{_clock_text(elapsed)} elapsed, {eta} left")  # fmt: skip
+        return f"{text} | {info}" if info else text
+
+    def update(self, done: float, info: str = "", force: bool = False) -> bool:
+        """Print a line if ``interval`` seconds passed since the last one (or ``force``); True if printed."""
+        if not self.enabled:
+            return False
+        now = self.clock()
+        if not force and now - self.last < self.interval:
+            return False
+        self.last = now
+        self.stream.write(self.line(done, info) + "\n")
+        self.stream.flush()
+        return True

@@ -1,0 +1,49 @@
+"""Plain progress lines for logs: printed on the interval, only off a terminal, with hand-worked numbers."""
+
+import io
+
+from ampkit.log_lines import LogLines
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.t = 1000.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class _Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_lines_on_the_interval_with_share_elapsed_and_remaining():
+    clock, out = _Clock(), io.StringIO()
+    lines = LogLines("train", 1000, "steps", interval=60.0, stream=out, clock=clock)
+    clock.t += 30.0
+    assert not lines.update(100)  # 30 s < 60 s: nothing yet
+    clock.t += 45.0  # 75 s in, a quarter done: 225 s left at that rate
+    assert lines.update(250, "ep len 40")
+    assert out.getvalue() == "train:  25.0% (250/1,000 steps), 0:01:15 elapsed, 0:03:45 left | ep len 40\n"
+    clock.t += 59.0
+    assert not lines.update(300)  # 59 s after the last line
+    assert lines.update(300, force=True)
+    assert out.getvalue().count("\n") == 2
+
+
+def test_resumed_rate_counts_from_begin():
+    clock, out = _Clock(), io.StringIO()
+    lines = LogLines("train", 1000, begin=500, interval=0.0, stream=out, clock=clock)
+    clock.t += 3600.0 + 61.0  # 1:01:01 for 100 steps past the resume point: 400 left take 4:04:04
+    lines.update(600)
+    assert out.getvalue() == "train:  60.0% (600/1,000), 1:01:01 elapsed, 4:04:04 left\n"
+
+
+def test_silent_on_a_terminal_and_unknown_eta_before_progress():
+    tty = _Tty()
+    assert not LogLines("x", 10, stream=tty, interval=0.0).update(5, force=True)
+    assert tty.getvalue() == ""
+    clock, out = _Clock(), io.StringIO()
+    LogLines("x", 10, interval=0.0, stream=out, clock=clock).update(0)
+    assert out.getvalue() == "x:   0.0% (0/10), 0:00:00 elapsed, ? left\n"
