@@ -31,3 +31,17 @@ def test_each_file_is_fsynced_then_renamed_then_its_directory_fsynced(tmp_path, 
     assert not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]
     cfg_back, state = ckpt.load_checkpoint(tmp_path)
     assert cfg_back == TrainConfig() and torch.equal(state["x"], torch.ones(3))
+
+
+def test_stale_temporaries_of_every_atomic_write_are_removed(tmp_path):
+    """A kill mid-write leaves ``.NAME.XXXX.tmp``: the checkpoint, config, run info, snapshots, and the training
+    log that a resume trims (once left behind by a kill during that trim); other files stay."""
+    snaps = tmp_path / ckpt.SNAPSHOT_DIR
+    snaps.mkdir()
+    stale = [tmp_path / f".{n}.ab12.tmp" for n in ("checkpoint.pt", "config.json", "run_info.json", "metrics.jsonl")]
+    stale.append(snaps / ".step_000000004096.pt.cd34.tmp")
+    kept = [tmp_path / "metrics.jsonl", tmp_path / ".notes.txt.ab12.tmp", snaps / "step_000000004096.pt"]
+    for p in stale + kept:
+        p.write_text("x")
+    assert sorted(ckpt.remove_stale_temporaries(tmp_path)) == sorted(stale)
+    assert [p.exists() for p in stale] == [False] * 5 and all(p.exists() for p in kept)

@@ -121,8 +121,11 @@ def remove_stale_temporaries(run_dir: str | Path) -> list[Path]:
     For the trainer that holds the run directory's lock: no other process writes these names there.
     Returns the files removed.
     """
+    from ampkit.eval.plots import METRICS_NAME  # the training log: a resume trims it atomically
+
     d = Path(run_dir)
-    stale = [p for name in (CHECKPOINT_NAME, CONFIG_NAME, RUN_INFO_NAME) for p in d.glob(f".{name}.*.tmp")]
+    names = (CHECKPOINT_NAME, CONFIG_NAME, RUN_INFO_NAME, METRICS_NAME)
+    stale = [p for name in names for p in d.glob(f".{name}.*.tmp")]
     stale += (d / SNAPSHOT_DIR).glob(".step_*.pt.*.tmp")
     for p in stale:
         p.unlink(missing_ok=True)
