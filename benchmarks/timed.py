@@ -10,7 +10,7 @@ from typing import Any
 
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from ampkit.log_lines import LogLines
+from ampkit.log_lines import LogLines, bar_is_live
 from ampkit.train.trainer import Trainer
 
 
@@ -41,8 +41,8 @@ def train_for_minutes(
     every = 60.0 * every_minutes if every_minutes else None
     due = every if every else float("inf")
     cols = (TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), TextColumn("{task.fields[info]}"))
-    lines = LogLines(label, budget, "s of training")  # a line a minute where no terminal shows the bar
     with Progress(*cols) as bar:
+        lines = LogLines(label, budget, "s of training", enabled=not bar_is_live(bar.console))  # a line a minute
         task = bar.add_task(label, total=budget, info="")
         while spent < budget:
             t0 = clock()

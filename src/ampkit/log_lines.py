@@ -1,8 +1,8 @@
 """Progress as plain lines where no terminal shows a live bar (a log file, a batch job, ``nohup``).
 
-A rich progress bar redraws in place on a terminal; written to a file it shows nothing until the job
-ends. :class:`LogLines` prints one line every ``interval`` seconds instead, only when the output is not
-a terminal, so a job's log shows how far it is while it runs.
+A rich progress bar redraws in place on a terminal (or in Jupyter); written to a file it shows nothing
+until the job ends. :class:`LogLines` prints one line every ``interval`` seconds instead, exactly where
+rich's bar is not live, so a job's log shows how far it is while it runs.
 """
 
 from __future__ import annotations
@@ -11,6 +11,17 @@ import sys
 import time
 from collections.abc import Callable
 from typing import TextIO
+
+from rich.console import Console
+
+
+def bar_is_live(console: Console) -> bool:
+    """Whether a rich bar on ``console`` redraws while it runs.
+
+    rich's own rule: in Jupyter, or on a terminal that is not dumb; elsewhere (a file, a pipe) it prints
+    only when it stops.
+    """
+    return console.is_jupyter or (console.is_terminal and not console.is_dumb_terminal)
 
 
 def _clock_text(seconds: float) -> str:
@@ -36,12 +47,12 @@ class LogLines:
 
         ``label`` names the job, ``total`` is the amount at 100% (in ``unit``), ``begin`` the amount
         already done when it starts (a resumed run: the rate counts from there); ``enabled`` None: on
-        exactly when ``stream`` (default stdout) is not a terminal; ``clock`` gives seconds.
+        exactly when a rich bar on ``stream`` (default stdout) would not be live (a caller with a bar
+        passes ``not bar_is_live(bar.console)``); ``clock`` gives seconds.
         """
         self.label, self.total, self.unit, self.begin, self.interval = label, total, unit, begin, interval
         self.stream = stream if stream is not None else sys.stdout
-        isatty = getattr(self.stream, "isatty", lambda: False)
-        self.enabled = (not isatty()) if enabled is None else enabled
+        self.enabled = not bar_is_live(Console(file=self.stream)) if enabled is None else enabled
         self.clock = clock
         self.start = clock()
         self.last = self.start

@@ -2,7 +2,9 @@
 
 import io
 
-from ampkit.log_lines import LogLines
+from rich.console import Console
+
+from ampkit.log_lines import LogLines, bar_is_live
 
 
 class _Clock:
@@ -40,9 +42,25 @@ def test_resumed_rate_counts_from_begin():
     assert out.getvalue() == "train:  60.0% (600/1,000), 1:01:01 elapsed, 4:04:04 left\n"
 
 
-def test_silent_on_a_terminal_and_unknown_eta_before_progress():
+def test_lines_exactly_where_rich_bar_is_not_live(monkeypatch):
+    """rich's rule: a bar redraws on a terminal that is not dumb, and in Jupyter; in a file it does not."""
+    xterm, dumb = {"TERM": "xterm"}, {"TERM": "dumb"}
+    assert bar_is_live(Console(file=_Tty(), _environ=xterm))
+    assert not bar_is_live(Console(file=io.StringIO(), _environ=xterm))  # a file or a pipe
+    assert not bar_is_live(Console(file=_Tty(), _environ=dumb))
+    assert not bar_is_live(Console(file=io.StringIO(), force_terminal=False, _environ=xterm))
+    assert bar_is_live(Console(file=io.StringIO(), force_jupyter=True, _environ=xterm))
+    for var in ("FORCE_COLOR", "TTY_COMPATIBLE", "TTY_INTERACTIVE"):  # each would make rich call it a terminal
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("TERM", "xterm")
+    assert LogLines("x", 10, stream=io.StringIO()).enabled  # the default: a StringIO is no terminal
+    assert not LogLines("x", 10, stream=_Tty()).enabled
+
+
+def test_silent_where_the_bar_is_live_and_unknown_eta_before_progress():
     tty = _Tty()
-    assert not LogLines("x", 10, stream=tty, interval=0.0).update(5, force=True)
+    live = bar_is_live(Console(file=tty, _environ={"TERM": "xterm"}))
+    assert not LogLines("x", 10, stream=tty, interval=0.0, enabled=not live).update(5, force=True)
     assert tty.getvalue() == ""
     clock, out = _Clock(), io.StringIO()
     LogLines("x", 10, interval=0.0, stream=out, clock=clock).update(0)

@@ -14,6 +14,7 @@ from typing import Any
 import torch
 
 from ampkit.errors import ConfigError
+from ampkit.eval.plots import METRICS_NAME
 from ampkit.train.config import TrainConfig, from_dict, load_config, save_config, to_dict
 
 CHECKPOINT_NAME = "checkpoint.pt"
@@ -121,10 +122,8 @@ def remove_stale_temporaries(run_dir: str | Path) -> list[Path]:
     For the trainer that holds the run directory's lock: no other process writes these names there.
     Returns the files removed.
     """
-    from ampkit.eval.plots import METRICS_NAME  # the training log: a resume trims it atomically
-
     d = Path(run_dir)
-    names = (CHECKPOINT_NAME, CONFIG_NAME, RUN_INFO_NAME, METRICS_NAME)
+    names = (CHECKPOINT_NAME, CONFIG_NAME, RUN_INFO_NAME, METRICS_NAME)  # (a resume trims the log atomically)
     stale = [p for name in names for p in d.glob(f".{name}.*.tmp")]
     stale += (d / SNAPSHOT_DIR).glob(".step_*.pt.*.tmp")
     for p in stale:

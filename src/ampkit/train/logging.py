@@ -12,7 +12,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskProgressC
 from rich.text import Text
 
 from ampkit.eval.plots import METRICS_NAME
-from ampkit.log_lines import LogLines
+from ampkit.log_lines import LogLines, bar_is_live
 
 
 def trim_metrics(path: Path, last_step: int) -> int:
@@ -99,12 +99,13 @@ class RunLogger:
         self._last: dict[str, float] = {}
         self.lines: LogLines | None = None
         if progress:
-            # a minute's line in a log file or a batch job's output, where the live bar shows nothing
-            self.lines = LogLines("train", total_steps, "steps", begin=start_step)
             self.progress = _SummaryProgress(
                 TextColumn("[bold]train"), BarColumn(), TaskProgressColumn(), MofNCompleteColumn(), TextColumn("steps"),
                 TimeRemainingColumn(),
             )  # fmt: skip
+            # a minute's line in a log file or a batch job's output, where the bar is not live
+            live = bar_is_live(self.progress.console)
+            self.lines = LogLines("train", total_steps, "steps", begin=start_step, enabled=not live)
             self.task = self.progress.add_task("train", total=total_steps, completed=start_step)
 
     def __enter__(self) -> RunLogger:
