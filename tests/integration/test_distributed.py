@@ -25,7 +25,7 @@ from ampkit.rl.config import PPOConfig
 from ampkit.rl.policy import ActorCritic
 from ampkit.rl.ppo import ppo_update
 from ampkit.rl.storage import RolloutStorage
-from ampkit.train.distributed import TorchSync, backend_for, rank_seed
+from ampkit.train.distributed import TorchSync, backend_for, rank_seed, shutdown
 
 pytestmark = pytest.mark.skipif(not dist.is_available() or not dist.is_gloo_available(), reason="needs gloo")
 
@@ -91,8 +91,9 @@ def _worker(rank: int, port: int, out: str) -> None:
     loss = (w * torch.tensor([1.0, 2.0]) * (rank + 1)).sum()  # gradients (1, 2) and (2, 4): mean (1.5, 3)
     guarded_step(sgd, loss, [w], None, sync)
     results["mean_step_w"] = w.detach().clone()
+    shutdown()  # what `ampkit train` does after a finished run
+    results["left_group"] = torch.tensor(float(not dist.is_initialized()))
     torch.save(results, f"{out}.{rank}")
-    dist.destroy_process_group()
 
 
 @pytest.fixture(scope="module")
@@ -135,6 +136,12 @@ def test_a_nan_loss_on_one_rank_skips_the_step_on_both_and_gradients_are_average
         assert float(two_ranks[r]["nan_step_taken"]) == 0.0
         assert torch.equal(two_ranks[r]["nan_step_w"], torch.ones(2))
         torch.testing.assert_close(two_ranks[r]["mean_step_w"], torch.tensor([1 - 0.75, 1 - 1.5]))
+
+
+def test_a_finished_rank_leaves_the_process_group(two_ranks):
+    # without it gloo's threads outlive the interpreter and a rank can abort (SIGABRT) at exit
+    assert [float(two_ranks[r]["left_group"]) for r in (0, 1)] == [1.0, 1.0]
+    shutdown()  # no group in this process: nothing to do
 
 
 def test_rank_seeds_differ_and_backends_follow_the_device():

@@ -166,6 +166,7 @@ def train(
             f"{str(e).splitlines()[0][:160]}); the last checkpoint in {out} is intact: continue with "
             f"torchrun --nproc-per-node {ranks.world} -m ampkit train --resume {out}"
         ) from None
+    distributed.shutdown()  # every rank finished: leave the group before the interpreter tears gloo down
     if not ranks.main:
         return 0
     line = f"trained {trainer.steps} steps on {env}: style distance {stats.get('eval/style_distance', math.nan):.3f}"

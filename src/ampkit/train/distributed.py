@@ -107,6 +107,18 @@ def init(device: str = "cpu") -> Ranks:
     return ranks
 
 
+def shutdown() -> None:
+    """Leave the process group after a run that every rank finished: all ranks meet once, then destroy it.
+
+    Without it, gloo's worker threads outlive the interpreter and a rank can abort at exit
+    (SIGABRT, "terminate called without an active exception") after training succeeded. Not for
+    a run that failed: the other ranks may be inside a collective and would wait for this one.
+    """
+    if dist.is_initialized():
+        dist.barrier()
+        dist.destroy_process_group()
+
+
 class TorchSync:
     """:class:`ampkit.nn.Sync` over the default torch.distributed process group."""
 
