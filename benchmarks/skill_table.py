@@ -78,7 +78,15 @@ def section(env: str) -> tuple[str, list[str]]:
     if env == "humanoid-imitate":
         return SECTION, HEADER
     title = f"## Imitation on {env} (issue 17: a character brought in by retargeting)"
-    return title, [title, *HEADER[1:]]
+    text = (
+        f"`{env}` trained on one clip for a wall-clock budget on 2 CPU cores, then the full evaluation: 8 "
+        "deterministic 10 s episodes (clip phases 0, 1/4, 1/2, 3/4 and 4 random), early termination off. Pose "
+        "error: mean ± spread (std) over those episodes, after DTW. Fall rate: share of episodes in which a body "
+        "that the clip keeps off the ground touched it (the feet always may). The paper has no numbers for this "
+        "character (nan). Each row names its command, date, machine load and contact sheet "
+        "(`benchmarks/figures/skill_<clip>_s<seed>_sheet.png`, one frame a second)."
+    )
+    return title, [title, "", text, *HEADER[3:]]
 
 
 def train_clip(

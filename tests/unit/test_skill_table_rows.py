@@ -1,0 +1,41 @@
+"""The skill-table benchmark's RESULTS writer (benchmarks/skill_table.py): rows replaced by clip and seed."""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
+
+
+def _skill_table():
+    sys.path.insert(0, str(BENCH))
+    spec = importlib.util.spec_from_file_location("skill_table", BENCH / "skill_table.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_rows_go_into_their_section_and_replace_the_same_clip_and_seed():
+    st = _skill_table()
+    text = "# Results\n\n## Other\n\nkeep me\n"
+    text = st.upsert_rows(text, {"walk|0": "| walk | 0 | old |", "run|0": "| run | 0 | r |"})
+    text = st.upsert_rows(text, {"walk|0": "| walk | 0 | new |", "walk|1": "| walk | 1 | w1 |"})
+    lines = text.splitlines()
+    rows = [ln for ln in lines if ln.startswith("| walk") or ln.startswith("| run")]
+    assert rows == ["| run | 0 | r |", "| walk | 0 | new |", "| walk | 1 | w1 |"]
+    assert lines.count(st.SECTION) == 1 and "keep me" in lines
+    assert lines.index("keep me") < lines.index(st.SECTION) < lines.index("| run | 0 | r |")
+
+
+def test_another_character_gets_its_own_section_that_names_it():
+    st = _skill_table()
+    text = st.upsert_rows("", {"walk|0": "| walk | 0 | h |"})
+    text = st.upsert_rows(text, {"a1_dog_trot|0": "| a1_dog_trot | 0 | a |"}, "a1-imitate")
+    title, header = st.section("a1-imitate")
+    lines = text.splitlines()
+    start = lines.index(title)
+    assert lines[start + 2].startswith("`a1-imitate` trained") and "humanoid" not in lines[start + 2]
+    assert lines[start + 4] == st.HEADER[4] and lines[start + 6] == "| a1_dog_trot | 0 | a |"
+    assert lines.index("| walk | 0 | h |") < start  # the humanoid's row stays in the skill table
+    assert st.clip_name("run") == "humanoid3d_run" and st.clip_name("a1_dog_trot", "a1-imitate") == "a1_dog_trot"
