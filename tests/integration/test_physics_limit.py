@@ -4,10 +4,6 @@ Asserts what the measurement simulates, never how fast it runs. Numbers measured
 (humanoid3d_walk, 2026-12-16): mean ncon 1.56 on RSI states with tracking targets, 8.00 standing.
 """
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 import torch
@@ -15,6 +11,7 @@ import torch
 from ampkit.motion.library import MotionLibrary
 from ampkit.sim import BatchSim
 from ampkit.sim.limit import compare_control_rates, rsi_control_rate, rsi_starts, standing_control_rate
+from bench_modules import benchmark_module
 
 WALK = ["humanoid3d_walk"]
 
@@ -25,13 +22,7 @@ def sim_lib() -> tuple[BatchSim, MotionLibrary]:
 
 
 def _bench_module():
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "physics_limit.py"
-    spec = importlib.util.spec_from_file_location("physics_limit", path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses look their module up there
-    spec.loader.exec_module(mod)
-    return mod
+    return benchmark_module("physics_limit")
 
 
 def test_public_accessors_read_the_state_just_set_and_are_copies(sim_lib) -> None:

@@ -1,24 +1,15 @@
 """The learning benchmarks' timed loop (benchmarks/timed.py) on a real toy trainer, with a scripted clock."""
 
-import importlib.util
 import itertools
 import json
-import sys
-from pathlib import Path
 
 from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
-
-BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
+from bench_modules import benchmark_module
 
 
 def _timed():
-    sys.path.insert(0, str(BENCH))
-    spec = importlib.util.spec_from_file_location("timed", BENCH / "timed.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return benchmark_module("timed")
 
 
 def test_budget_callbacks_and_log(tmp_path):

@@ -1,19 +1,10 @@
 """The skill-table benchmark's RESULTS writer (benchmarks/skill_table.py): rows replaced by clip and seed."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
-BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
+from bench_modules import benchmark_module
 
 
 def _skill_table():
-    sys.path.insert(0, str(BENCH))
-    spec = importlib.util.spec_from_file_location("skill_table", BENCH / "skill_table.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return benchmark_module("skill_table")
 
 
 def test_rows_go_into_their_section_and_replace_the_same_clip_and_seed():
