@@ -48,21 +48,31 @@ PAPER = {
     "spinkick": (0.058, 0.042), "walk": (0.030, 0.018),
 }  # fmt: skip
 SECTION = "## Skill table (issue 15)"
-HEADER = [
-    SECTION,
-    "",
-    "`humanoid-imitate` trained on one clip for a wall-clock budget on 2 CPU cores, then the full evaluation: "
-    "8 deterministic 10 s episodes (clip phases 0, 1/4, 1/2, 3/4 and 4 random), early termination off. "
-    "Pose error: mean ± spread (std) over those episodes, after DTW, as the paper measures it. Fall rate: "
-    "share of episodes in which a body touched the ground that the clip keeps off it (the feet, and every "
-    "body that some clip frame brings within 3 cm of the floor, may touch it: a cartwheel's wrists, a roll's back; "
-    "the run's shins too, at 0-2 cm in its clip; the run row was measured when every non-foot contact counted). "
-    "Paper: AMP / motion tracking pose error from its Table 3 (100-300M samples). Each row names its command, "
-    "date, machine load and contact sheet (`benchmarks/figures/skill_<clip>_s<seed>_sheet.png`, one frame a second).",
-    "",
+#: What every imitation section's rows measure (after the env's name), and what each row names.
+EVALUATION = (
+    "trained on one clip for a wall-clock budget on 2 CPU cores, then the full evaluation: 8 deterministic 10 s "
+    "episodes (clip phases 0, 1/4, 1/2, 3/4 and 4 random), early termination off. Pose error: mean ± spread (std) "
+    "over those episodes, after DTW"
+)
+ROW_NAMES = (
+    "Each row names its command, date, machine load and contact sheet "
+    "(`benchmarks/figures/skill_<clip>_s<seed>_sheet.png`, one frame a second)."
+)
+TABLE = [
     "| clip | seed | pose error (m) | fall rate | speed ratio | env steps | train min | paper AMP / tracking | "
     "date, load | command |",
     "|---|---:|---:|---:|---:|---:|---:|---|---|---|",
+]
+HEADER = [
+    SECTION,
+    "",
+    f"`humanoid-imitate` {EVALUATION}, as the paper measures it. Fall rate: "
+    "share of episodes in which a body touched the ground that the clip keeps off it (the feet, and every "
+    "body that some clip frame brings within 3 cm of the floor, may touch it: a cartwheel's wrists, a roll's back; "
+    "the run's shins too, at 0-2 cm in its clip; the run row was measured when every non-foot contact counted). "
+    f"Paper: AMP / motion tracking pose error from its Table 3 (100-300M samples). {ROW_NAMES}",
+    "",
+    *TABLE,
 ]
 
 
@@ -79,14 +89,10 @@ def section(env: str) -> tuple[str, list[str]]:
         return SECTION, HEADER
     title = f"## Imitation on {env} (issue 17: a character brought in by retargeting)"
     text = (
-        f"`{env}` trained on one clip for a wall-clock budget on 2 CPU cores, then the full evaluation: 8 "
-        "deterministic 10 s episodes (clip phases 0, 1/4, 1/2, 3/4 and 4 random), early termination off. Pose "
-        "error: mean ± spread (std) over those episodes, after DTW. Fall rate: share of episodes in which a body "
-        "that the clip keeps off the ground touched it (the feet always may). The paper has no numbers for this "
-        "character (nan). Each row names its command, date, machine load and contact sheet "
-        "(`benchmarks/figures/skill_<clip>_s<seed>_sheet.png`, one frame a second)."
+        f"`{env}` {EVALUATION}. Fall rate: share of episodes in which a body that the clip keeps off the ground "
+        f"touched it (the feet always may). The paper has no numbers for this character (nan). {ROW_NAMES}"
     )
-    return title, [title, "", text, *HEADER[3:]]
+    return title, [title, "", text, "", *TABLE]
 
 
 def train_clip(
