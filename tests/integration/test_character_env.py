@@ -144,3 +144,32 @@ def test_trainer_masks_the_constant_neck_of_walk_and_run_only():
     assert masked == [20, 20, 2]  # walk, run, jump
     off = with_overrides(cfg, {"amp.mask_constant_features": False})
     assert Trainer(off).prior.disc(0).feature_mask.min() == 1.0  # type: ignore[union-attr]
+
+
+def test_adaptive_starts_learn_where_episodes_fall_and_resume_exactly():
+    from ampkit.envs.adaptive_starts import AdaptiveStartConfig
+
+    cfg = AdaptiveStartConfig(bin_seconds=0.25, decay=0.5, uniform=0.0, lookback_bins=0)
+    a, b = _env(4, seed=0, adaptive_starts=cfg), _env(4, seed=99, adaptive_starts=cfg)
+    a.reset()
+    b.reset()
+    start = float(a.start_time[0])
+    a.sim.set_state(_lying(a, [0]), [0])
+    _, _, d, x = a.step(torch.zeros(4, 28))
+    assert bool(d[0]) and bool(x["fallen"][0]) and not bool(d[1:].any())
+    bin0 = int(start // 0.25)
+    want = torch.zeros_like(a.starts.rates)
+    want[0, bin0] = 0.5  # one ended episode, fell: 0.5 * 0 + 0.5 * 1
+    torch.testing.assert_close(a.starts.rates, want)
+    # with uniform 0 and one bin with falls, every later random start lies in that bin
+    t = a.starts.sample_times(torch.zeros(64, dtype=torch.long), torch.Generator().manual_seed(1))
+    assert bool(((t >= bin0 * 0.25) & (t < (bin0 + 1) * 0.25)).all())
+    b.load_state_dict(a.state_dict())
+    torch.testing.assert_close(b.starts.rates, a.starts.rates)
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(8):
+        act = 0.3 * torch.randn(4, 28, generator=gen)
+        oa, _, da, _ = a.step(act)
+        ob, _, db, _ = b.step(act)
+        assert torch.equal(oa, ob) and torch.equal(da, db)
+    assert torch.equal(a.start_time, b.start_time) and torch.equal(a.starts.rates, b.starts.rates)

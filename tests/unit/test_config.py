@@ -65,3 +65,21 @@ def test_every_registered_env_has_a_validated_recipe():
     with pytest.raises(ConfigError, match="no field 'gama'"):
         register_recipe("my-env", {"ppo.gama": 0.9})  # a typo fails at registration, not at the first run
     assert "my-env" not in RECIPES
+
+
+def test_fields_of_an_optional_section_that_is_off_start_from_its_defaults():
+    from ampkit.envs.adaptive_starts import AdaptiveStartConfig
+    from ampkit.train.config import parse_set
+
+    over = parse_set(TrainConfig, ["env_config.adaptive_starts.uniform=0.25"])
+    full = make_config("humanoid-imitate", **over)
+    cfg = full.env_config
+    assert cfg.adaptive_starts == AdaptiveStartConfig(uniform=0.25)  # the rest: the section's defaults
+    assert from_dict(TrainConfig, to_dict(full)) == full  # a run's config.json brings it back on resume
+    on = parse_set(TrainConfig, ["env_config.adaptive_starts=default"])["env_config.adaptive_starts"]
+    assert on == AdaptiveStartConfig()
+    assert parse_set(TrainConfig, ["env_config.adaptive_starts=none"]) == {"env_config.adaptive_starts": None}
+    with pytest.raises(ConfigError, match=r"config section .*adaptive_starts=default .*adaptive_starts\.bin_seconds"):
+        parse_set(TrainConfig, ["env_config.adaptive_starts=yes"])
+    with pytest.raises(ConfigError, match="adaptive_starts.uniform"):
+        make_config("humanoid-imitate", **parse_set(TrainConfig, ["env_config.adaptive_starts.uniform=2"]))

@@ -31,6 +31,7 @@ import numpy as np
 import torch
 
 from ampkit import rotations as R
+from ampkit.envs.adaptive_starts import AdaptiveStartConfig, AdaptiveStarts
 from ampkit.envs.curriculum import CURRICULUM_TARGETS
 from ampkit.envs.randomization import (
     ActionDelay,
@@ -111,6 +112,9 @@ class CharacterEnvConfig:
     has no randomisation or safety read-outs here."""
     rsi_prob: float = 0.85
     """Probability that a reset starts at a random clip time (else at the clip's start)."""
+    adaptive_starts: AdaptiveStartConfig | None = None
+    """Draw those random times more often where episodes started recently fell (per clip phase bin,
+    :mod:`ampkit.envs.adaptive_starts`); None: uniform over the clip."""
     early_termination: tuple[bool, ...] | None = None
     """Per clip: end the episode at a fall (see ``ground_margin``). None: on, except for clips whose
     names contain roll, getup or crawl."""
@@ -198,6 +202,9 @@ class CharacterEnv:
             self.lib.dof_pos.mean(dim=0) if c.action_offset == "reference_mean" else torch.zeros(self.action_dim)
         )
         self.clip_terminates = torch.tensor(c.termination_flags())
+        self.starts = None if c.adaptive_starts is None else AdaptiveStarts(
+            self.lib.clip_duration, self.lib.clip_loop, c.adaptive_starts
+        )  # fmt: skip
         self.ground_ok = clip_ground_bodies(self.sim, self.lib.clips, c.ground_margin)
         self._heading_offset = torch.tensor(self.spec.heading_offset, dtype=torch.float32)
         n = self.num_envs
@@ -275,7 +282,9 @@ class CharacterEnv:
         if n == 0:
             return
         clips = self.lib.sample_clips(n, self.gen)
-        times = self.lib.sample_times(clips, self.gen)
+        times = (
+            self.lib.sample_times(clips, self.gen) if self.starts is None else self.starts.sample_times(clips, self.gen)
+        )
         rsi = torch.rand(n, generator=self.gen) < self.cfg.rsi_prob
         if self.rand is not None and self.cfg.randomization is not None:
             resample(self.rand, self.cfg.randomization, ids, self.rand_gen)
@@ -369,6 +378,8 @@ class CharacterEnv:
             reward = reward + self._safety(actions, res.readouts, extras)
         self.state = state
         ids = torch.nonzero(dones).squeeze(-1)
+        if self.starts is not None:
+            self.starts.record(self.clip_ids[ids], self.start_time[ids], fell[ids])
         self._reset_ids(ids)
         self._refresh(ids, obs)
         return obs, reward, dones, extras
@@ -455,6 +466,8 @@ class CharacterEnv:
         if self.rand is not None:
             out["rand_gen"] = self.rand_gen.get_state()
             out.update({f"rand_{k}": v.clone() for k, v in vars(self.rand).items() if v is not None})
+        if self.starts is not None:
+            out["starts_rates"] = self.starts.rates.clone()
         if self.delay is not None:
             out["delay_buffer"], out["delay_head"] = self.delay.buffer.clone(), torch.tensor(self.delay.head)
         if self.cfg.safety is not None:
@@ -480,6 +493,8 @@ class CharacterEnv:
                 if f"rand_{k}" in state:
                     setattr(self.rand, k, state[f"rand_{k}"].clone())
             apply_randomization(self.sim, self.rand)
+        if self.starts is not None:
+            self.starts.load_state_dict({"rates": state["starts_rates"]})
         if self.delay is not None:
             self.delay.buffer, self.delay.head = state["delay_buffer"].clone(), int(state["delay_head"])
         if self.cfg.safety is not None:

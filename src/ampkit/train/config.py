@@ -144,8 +144,19 @@ def with_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
         else:
             direct[head] = value
     for head, sub in nested.items():
-        direct[head] = with_overrides(direct.get(head, getattr(cfg, head)), sub)
+        base = direct.get(head, getattr(cfg, head))
+        if base is None:  # an optional section that is off: its fields start from the section's defaults
+            base = _section_type(type(cfg), head)()
+        direct[head] = with_overrides(base, sub)
     return dataclasses.replace(cfg, **direct)
+
+
+def _section_type(cls: type[Any], head: str) -> Any:
+    """The one dataclass type that optional field ``head`` of ``cls`` may hold; ConfigError if there is none."""
+    sections = [a for a in typing.get_args(typing.get_type_hints(cls)[head]) if dataclasses.is_dataclass(a)]
+    if len(sections) != 1:
+        raise ConfigError(f"{cls.__name__}.{head} is None: give the whole section, not some of its fields")
+    return sections[0]
 
 
 def _field_type(cls: type[Any], key: str) -> Any:
@@ -183,6 +194,14 @@ def _parse_value(tp: Any, text: str, key: str) -> Any:
         parts = [p.strip() for p in text.strip("()[] ").split(",") if p.strip()]
         elem = args[0] if args else str
         return tuple(_parse_value(elem, p, key) for p in parts)
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
+        if text.lower() == "default":
+            return tp()
+        first = dataclasses.fields(tp)[0].name
+        raise ConfigError(
+            f"--set {key}={text}: {key} is a config section ({_type_name(tp)}); write {key}=default for its "
+            f"defaults, {key}=none to turn it off, or set its fields, e.g. --set {key}.{first}=..."
+        )
     try:
         if tp is bool:
             if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
