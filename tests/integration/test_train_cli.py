@@ -174,8 +174,10 @@ def test_set_overrides_any_config_field_with_its_type(tmp_path, capsys):
                     "num_envs": 8}  # fmt: skip
     cfg = make_config("toy-style", **over)
     assert cfg.amp.w_style == 0.3 and cfg.ppo.gamma == 0.95 and cfg.amp.hidden == (512, 256) and cfg.num_envs == 8
-    with pytest.raises(ConfigError, match="has no field 'gama'"):
+    with pytest.raises(ConfigError, match=r"--set ppo\.gama: PPOConfig has no field 'gama'"):
         parse_set(TrainConfig, ["ppo.gama=0.9"])
+    with pytest.raises(ConfigError, match=r"--set env_config\.randomization\.push_interval: .* 'push_interval_s'"):
+        parse_set(TrainConfig, ["env_config.randomization.push_interval=2"])  # the whole key, the real name
     with pytest.raises(ConfigError, match="expected float"):
         parse_set(TrainConfig, ["ppo.gamma=high"])
     with pytest.raises(ConfigError, match="FIELD=VALUE"):

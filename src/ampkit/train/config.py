@@ -159,27 +159,31 @@ def _section_type(cls: type[Any], head: str) -> Any:
     return sections[0]
 
 
-def _field_type(cls: type[Any], key: str) -> Any:
-    """The type hint of dotted field ``key`` of dataclass ``cls``; ConfigError naming the valid fields."""
+def _field_type(cls: type[Any], key: str, full: str | None = None) -> Any:
+    """The type hint of dotted field ``key`` of dataclass ``cls``; ConfigError naming the valid fields.
+
+    ``full`` is the whole dotted key that the user wrote (for the messages of nested sections).
+    """
+    full = full or key
     head, _, rest = key.partition(".")
     hints = typing.get_type_hints(cls)
     if head not in hints:
-        raise ConfigError(f"--set {key}: {cls.__name__} has no field {head!r}; its fields are {sorted(hints)}")
+        raise ConfigError(f"--set {full}: {cls.__name__} has no field {head!r}; its fields are {sorted(hints)}")
     tp = hints[head]
     if not rest:
         return tp
     if dataclasses.is_dataclass(tp):
-        return _field_type(tp, rest)  # type: ignore[arg-type]
+        return _field_type(tp, rest, full)  # type: ignore[arg-type]
     sections: list[Any] = [a for a in typing.get_args(tp) if dataclasses.is_dataclass(a)]
     if not sections:
-        raise ConfigError(f"--set {key}: {cls.__name__}.{head} is not a config section")
+        raise ConfigError(f"--set {full}: {cls.__name__}.{head} is not a config section")
     fields = set()
     for section in sections:  # env_config: the first environment config type with the field
         names = {f.name for f in dataclasses.fields(section)}
         if rest.partition(".")[0] in names:
-            return _field_type(section, rest)
+            return _field_type(section, rest, full)
         fields |= names
-    raise ConfigError(f"--set {key}: no {head} section has a field {rest!r}; they have {sorted(fields)}")
+    raise ConfigError(f"--set {full}: no {head} section has a field {rest!r}; they have {sorted(fields)}")
 
 
 def _parse_value(tp: Any, text: str, key: str) -> Any:
