@@ -182,7 +182,8 @@ def test_a_two_rank_run_resumes_exactly(tmp_path, monkeypatch):
     args = ["train", "--nproc", "2", "--env", "toy-style", "--run-dir", str(whole), "--seed", "3", *SMALL,
             "--steps", str(total), "--no-progress"]  # fmt: skip
     assert cli.main(args) == 0
-    assert _torchrun(parts, total // 2).returncode == 0
+    r = _torchrun(parts, total // 2)
+    assert r.returncode == 0, r.stderr[-3000:]
     r = _torchrun(parts, total, resume=True)
     assert r.returncode == 0, r.stderr[-3000:]
     cfg, state = load_checkpoint(whole)

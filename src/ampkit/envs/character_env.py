@@ -5,8 +5,9 @@ hinge) go to :class:`ampkit.sim.BatchSim`; the new state gives the AMP frame
 (:func:`ampkit.features.amp_features`, pushed into a K-frame history), the policy observation
 (the same local frame features plus the task's goal features in the heading frame) and the
 task reward (a pure kernel of :mod:`ampkit.envs.tasks`). Episodes end at a fall, a
-contact with the ground of a body that the clip itself keeps off it (:func:`clip_ground_bodies`; per
-clip, off for rolls and get-ups), when the simulation blows up, or at the time limit. Finished
+contact with the ground of a body that the clip itself keeps off it
+(:func:`ampkit.sim.ground.clip_ground_bodies`; per clip, off for rolls and get-ups), when the
+simulation blows up, or at the time limit. Finished
 environments are re-initialised inside ``step`` *after* the terminal AMP window and observation
 are taken: with probability ``rsi_prob`` from a random time of a random clip (reference-state
 initialisation), otherwise from the clip's start, and their AMP history is refilled from the
@@ -27,7 +28,6 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
 import torch
 
 from ampkit import rotations as R
@@ -57,26 +57,11 @@ from ampkit.features import FeatureHistory, amp_feature_dim, amp_features, libra
 from ampkit.motion.library import MotionLibrary
 from ampkit.sim import BatchSim
 from ampkit.sim.batch_sim import SimReadouts
-from ampkit.sim.ground import body_floor_distance, ground_bodies
+from ampkit.sim.ground import clip_ground_bodies
 from ampkit.sim.randomize import apply_randomization
 from ampkit.state import BodyState
 
 _NO_TERMINATION_WORDS = ("roll", "getup", "get_up", "crawl")
-
-
-def clip_ground_bodies(sim: BatchSim, clips: list[Any], margin: float) -> torch.Tensor:
-    """``[C, B]`` bool, skeleton body order: the bodies each clip may touch the ground with.
-
-    Those are the character's feet and every body that one of the clip's frames brings within ``margin``
-    (m) of the floor (:func:`ampkit.sim.ground.body_floor_distance`).
-    """
-    feet = np.zeros(sim.skeleton.num_bodies, dtype=bool)
-    feet[[sim.skeleton.body_index(n) for n in sim.spec.foot_bodies]] = True
-    rows = []
-    for clip in clips:
-        qpos = sim.map.qpos(clip.root_pos, clip.root_rot, clip.dof_pos)
-        rows.append(ground_bodies(body_floor_distance(sim.model, qpos, sim.map.body_ids), margin) | feet)
-    return torch.as_tensor(np.stack(rows))
 
 
 def make_sim(c: CharacterEnvConfig, num_envs: int) -> Any:

@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import torch
 
 from ampkit.errors import ConfigError
 
@@ -53,3 +54,18 @@ def body_floor_distance(model: Any, qpos: np.ndarray, bodies: np.ndarray | list[
 def ground_bodies(distance: np.ndarray, margin: float) -> np.ndarray:
     """``[B]`` bool: the bodies that some frame of ``distance [T, B]`` brings within ``margin`` (m) of the floor."""
     return np.asarray(distance).min(axis=0) < margin
+
+
+def clip_ground_bodies(sim: Any, clips: list[Any], margin: float) -> torch.Tensor:
+    """``[C, B]`` bool, skeleton body order: the bodies each clip may touch the ground with.
+
+    Those are the character's feet and every body that one of the clip's frames brings within ``margin``
+    (m) of the floor (:func:`body_floor_distance`); ``sim`` is a :class:`~ampkit.sim.BatchSim` or a WarpSim.
+    """
+    feet = np.zeros(sim.skeleton.num_bodies, dtype=bool)
+    feet[[sim.skeleton.body_index(n) for n in sim.spec.foot_bodies]] = True
+    rows = []  # clips: MotionClip-like (root_pos, root_rot, dof_pos)
+    for clip in clips:
+        qpos = sim.map.qpos(clip.root_pos, clip.root_rot, clip.dof_pos)
+        rows.append(ground_bodies(body_floor_distance(sim.model, qpos, sim.map.body_ids), margin) | feet)
+    return torch.as_tensor(np.stack(rows))

@@ -167,14 +167,17 @@ def train(
             f"torchrun --nproc-per-node {ranks.world} -m ampkit train --resume {out}"
         ) from None
     distributed.shutdown()  # every rank finished: leave the group before the interpreter tears gloo down
-    if not ranks.main:
-        return 0
-    line = f"trained {trainer.steps} steps on {env}: style distance {stats.get('eval/style_distance', math.nan):.3f}"
-    if "episode/length" in stats:
-        line += f", episode length {stats['episode/length']:.0f}"
-    if "eval/pose_error_dtw" in stats:
-        line += f", DTW pose error {stats['eval/pose_error_dtw']:.3f} m"
-    print(f"{line}; checkpoint in {out} (resume with --resume {out})")
+    if ranks.main:
+        line = (
+            f"trained {trainer.steps} steps on {env}: style distance {stats.get('eval/style_distance', math.nan):.3f}"
+        )
+        if "episode/length" in stats:
+            line += f", episode length {stats['episode/length']:.0f}"
+        if "eval/pose_error_dtw" in stats:
+            line += f", DTW pose error {stats['eval/pose_error_dtw']:.3f} m"
+        print(f"{line}; checkpoint in {out} (resume with --resume {out})")
+    if ranks.world > 1:
+        distributed.exit_rank(0)  # a finished rank skips the interpreter's teardown (see exit_rank)
     return 0
 
 

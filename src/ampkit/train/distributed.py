@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import datetime
 import os
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NoReturn
 
 import torch
 import torch.distributed as dist
@@ -117,6 +118,19 @@ def shutdown() -> None:
     if dist.is_initialized():
         dist.barrier()
         dist.destroy_process_group()
+
+
+def exit_rank(code: int = 0) -> NoReturn:
+    """End a rank's process now, once its run has finished and :func:`shutdown` returned: flush, then ``os._exit``.
+
+    Interpreter teardown is where a rank that succeeded can still abort (SIGABRT, "terminate called
+    without an active exception"): gloo's C++ threads and objects die with the interpreter's static
+    state (pytorch/pytorch#179291 describes one such path). Seen here as a rare failure of a finished
+    two-rank run under load. Every file a run writes is closed before this is called.
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 class TorchSync:
