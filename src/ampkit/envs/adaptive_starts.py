@@ -88,6 +88,10 @@ class AdaptiveStarts:
         self.num_bins = torch.tensor([max(1, math.ceil(float(d) / cfg.bin_seconds - 1e-6)) for d in self.durations])
         self.valid = torch.arange(int(self.num_bins.max()))[None, :] < self.num_bins[:, None]  # [C, B]
         self.rates = torch.zeros(self.valid.shape, dtype=torch.float64)
+        # a bin's share of the uniform part is its share of the clip's time (the last bin may be partial)
+        left = self.durations[:, None] - torch.arange(self.valid.shape[1])[None, :] * cfg.bin_seconds
+        width = left.clamp(min=0.0, max=cfg.bin_seconds) * self.valid
+        self.uniform = width / width.sum(dim=1, keepdim=True)  # [C, B]
 
     def bins(self, clips: torch.Tensor, times: torch.Tensor) -> torch.Tensor:
         """``[n]`` bin index of start ``times [n]`` (s) in ``clips [n]``."""
@@ -114,14 +118,10 @@ class AdaptiveStarts:
     def probabilities(self) -> torch.Tensor:
         """``[C, B]`` start probability per bin of each clip (each valid row sums to 1)."""
         c = self.cfg
-        # a bin's share of the uniform part is its share of the clip's time (the last bin may be partial)
-        left = self.durations[:, None] - torch.arange(self.valid.shape[1])[None, :] * c.bin_seconds
-        width = left.clamp(min=0.0, max=c.bin_seconds) * self.valid
-        uniform = width / width.sum(dim=1, keepdim=True)
         w = smoothed_weights(self.rates, self.valid, self.loop, c.lookback, c.lookback_bins)
         total = w.sum(dim=1, keepdim=True)
-        by_fall = torch.where(total > 0, w / total.clamp_min(1e-300), uniform)  # no falls yet: uniform
-        return c.uniform * uniform + (1.0 - c.uniform) * by_fall
+        by_fall = torch.where(total > 0, w / total.clamp_min(1e-300), self.uniform)  # no falls yet: uniform
+        return c.uniform * self.uniform + (1.0 - c.uniform) * by_fall
 
     def sample_times(self, clips: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
         """``[n]`` start times (s, float64) for ``clips [n]``: a bin by :meth:`probabilities`, uniform inside it."""

@@ -187,9 +187,9 @@ class CharacterEnv:
             self.lib.dof_pos.mean(dim=0) if c.action_offset == "reference_mean" else torch.zeros(self.action_dim)
         )
         self.clip_terminates = torch.tensor(c.termination_flags())
-        self.starts = None if c.adaptive_starts is None else AdaptiveStarts(
-            self.lib.clip_duration, self.lib.clip_loop, c.adaptive_starts
-        )  # fmt: skip
+        self.starts = None
+        if c.adaptive_starts is not None:
+            self.starts = AdaptiveStarts(self.lib.clip_duration, self.lib.clip_loop, c.adaptive_starts)
         self.ground_ok = clip_ground_bodies(self.sim, self.lib.clips, c.ground_margin)
         self._heading_offset = torch.tensor(self.spec.heading_offset, dtype=torch.float32)
         n = self.num_envs
@@ -452,7 +452,7 @@ class CharacterEnv:
             out["rand_gen"] = self.rand_gen.get_state()
             out.update({f"rand_{k}": v.clone() for k, v in vars(self.rand).items() if v is not None})
         if self.starts is not None:
-            out["starts_rates"] = self.starts.rates.clone()
+            out.update({f"starts_{k}": v for k, v in self.starts.state_dict().items()})
         if self.delay is not None:
             out["delay_buffer"], out["delay_head"] = self.delay.buffer.clone(), torch.tensor(self.delay.head)
         if self.cfg.safety is not None:
@@ -479,7 +479,7 @@ class CharacterEnv:
                     setattr(self.rand, k, state[f"rand_{k}"].clone())
             apply_randomization(self.sim, self.rand)
         if self.starts is not None:
-            self.starts.load_state_dict({"rates": state["starts_rates"]})
+            self.starts.load_state_dict({k[7:]: v for k, v in state.items() if k.startswith("starts_")})
         if self.delay is not None:
             self.delay.buffer, self.delay.head = state["delay_buffer"].clone(), int(state["delay_head"])
         if self.cfg.safety is not None:

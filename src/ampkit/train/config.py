@@ -151,9 +151,14 @@ def with_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
     return dataclasses.replace(cfg, **direct)
 
 
+def _sections(tp: Any) -> list[Any]:
+    """The dataclass types that a field of type hint ``tp`` (``A | None``, ``A | B``) may hold."""
+    return [a for a in typing.get_args(tp) if dataclasses.is_dataclass(a)]
+
+
 def _section_type(cls: type[Any], head: str) -> Any:
     """The one dataclass type that optional field ``head`` of ``cls`` may hold; ConfigError if there is none."""
-    sections = [a for a in typing.get_args(typing.get_type_hints(cls)[head]) if dataclasses.is_dataclass(a)]
+    sections = _sections(typing.get_type_hints(cls)[head])
     if len(sections) != 1:
         raise ConfigError(f"{cls.__name__}.{head} is None: give the whole section, not some of its fields")
     return sections[0]
@@ -174,7 +179,7 @@ def _field_type(cls: type[Any], key: str, full: str | None = None) -> Any:
         return tp
     if dataclasses.is_dataclass(tp):
         return _field_type(tp, rest, full)  # type: ignore[arg-type]
-    sections: list[Any] = [a for a in typing.get_args(tp) if dataclasses.is_dataclass(a)]
+    sections = _sections(tp)
     if not sections:
         raise ConfigError(f"--set {full}: {cls.__name__}.{head} is not a config section")
     fields = set()
