@@ -19,6 +19,8 @@ reference windows beside that clip's noise floor (two random halves of its own w
 matches the band is walk below 2 m/s and run above. Rows go to ``--out``. Usage::
 
     .venv/bin/python benchmarks/humanoid_tasks.py --variants heading-walk --minutes 60
+    .venv/bin/python benchmarks/humanoid_tasks.py --variants heading-walkrun \
+        --set env_config.task.start_speed_spread=0.5 --tag startspeed   # a changed recipe, its own rows
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from ampkit.eval.character_eval import STD_FLOOR
 from ampkit.eval.episodes import run_episodes, start_times
 from ampkit.eval.metrics import style_distance, style_distance_floor
 from ampkit.features import library_windows
-from ampkit.train.config import TrainConfig, resolved
+from ampkit.train.config import TrainConfig, parse_set, resolved
 from ampkit.train.recipes import make_config
 from ampkit.train.rollout import character_config, eval_env_for
 from ampkit.train.trainer import Trainer
@@ -59,10 +61,13 @@ VARIANTS: dict[str, tuple[str, tuple[str, ...], tuple[float, float], bool]] = {
 PAPER = {"heading-walk": 0.46, "heading-walkrun": 0.63, "location-walkrun": 0.63}  # the paper's returns (its sets)
 
 
-def variant_config(name: str, seed: int) -> TrainConfig:
-    """The training config of a variant: the env's recipe, its clips, speeds and style switch."""
+def variant_config(name: str, seed: int, extra: dict[str, Any] | None = None) -> TrainConfig:
+    """The training config of a variant: the env's recipe, its clips, speeds and style switch.
+
+    ``extra``: dotted overrides (as ``ampkit train --set``) applied before the variant's speed range.
+    """
     env, clips, speeds, style = VARIANTS[name]
-    cfg = resolved(make_config(env, seed=seed, clips=clips, **{"amp.enabled": style}))
+    cfg = resolved(make_config(env, seed=seed, clips=clips, **{"amp.enabled": style, **(extra or {})}))
     ec = character_config(cfg)
     task = dataclasses.replace(ec.task, speed_range=speeds)
     return dataclasses.replace(cfg, env_config=dataclasses.replace(ec, task=task))
@@ -107,8 +112,11 @@ def train_for(cfg: TrainConfig, label: str, minutes: float, run_dir: Path) -> tu
 VIDEO_TARGETS = {"heading-walk": "0:0:1.0,4:90:1.0,8:-45:1.4", "heading-walkrun": "0:0:1.5,4:90:3.5,8:-45:1.5"}
 
 
-def heading_media(trainer: Trainer, name: str, seed: int, figs: Path, run_dir: Path) -> list[str]:
-    """The heading video (goal arrow, velocity plot beside it) and the plot as a figure; lines for RESULTS."""
+def heading_media(trainer: Trainer, name: str, seed: int, figs: Path, run_dir: Path, label: str) -> list[str]:
+    """The heading video (goal arrow, velocity plot beside it) and the plot as a figure; lines for RESULTS.
+
+    ``label`` names the figure and titles the video (the variant's name, with its ``--tag``).
+    """
     from ampkit.eval.render import RenderError
     from ampkit.train.task_episode import heading_episode, parse_targets, segment_summary, write_heading_video
 
@@ -119,10 +127,10 @@ def heading_media(trainer: Trainer, name: str, seed: int, figs: Path, run_dir: P
     ep = heading_episode(trainer.policy, trainer.cfg, 12.0, goals)
     video = run_dir / "heading.mp4"
     try:
-        _, plot = write_heading_video(ep, "humanoid", video, progress=False, title=f"{name}: {targets}")
+        _, plot = write_heading_video(ep, "humanoid", video, progress=False, title=f"{label}: {targets}")
     except RenderError as e:
         return [f"No video ({e})."]
-    figure = figs / f"tasks_{name}_s{seed}_velocity.png"
+    figure = figs / f"tasks_{label}_s{seed}_velocity.png"
     figure.write_bytes(plot.read_bytes())
     lines = [
         f"\nScripted goals `{targets}` (s:deg:m/s), 12 s from the walk clip's start: video `{video}`, "
@@ -145,23 +153,31 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--run-root", default="runs/humanoid_tasks")
     ap.add_argument("--out", default="benchmarks/RESULTS.md")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a training-config override on every variant, as ampkit train --set (needs --tag)")
+    ap.add_argument("--tag", default="", help="appended to the variant's name in files and RESULTS (with --set)")
     args = ap.parse_args()
+    if bool(args.set) != bool(args.tag):
+        ap.error("--set and --tag go together: --tag names the changed variant (e.g. --tag startspeed)")
+    extra = parse_set(TrainConfig, args.set)
+    set_arg = "".join(f" --set {s}" for s in args.set) + (f" --tag {args.tag}" if args.tag else "")
     bands = [tuple(float(x) for x in b.split("-")) for b in args.bands.split(",")]
     figs = Path(__file__).resolve().parent / "figures"
     bands_arg = "" if args.bands == ap.get_default("bands") else f" --bands {args.bands}"
     for name in args.variants:
         load0 = os.getloadavg()[0]
-        cfg = variant_config(name, args.seed)
-        run_dir = Path(args.run_root) / f"{name}_s{args.seed}"
-        trainer, spent = train_for(cfg, name, args.minutes, run_dir)
+        cfg = variant_config(name, args.seed, extra)
+        label = f"{name}+{args.tag}" if args.tag else name
+        run_dir = Path(args.run_root) / f"{label}_s{args.seed}"
+        trainer, spent = train_for(cfg, label, args.minutes, run_dir)
         lo, hi = VARIANTS[name][2]
         rows = [band_eval(trainer.policy, cfg, b) for b in bands if b[0] >= lo - 1e-9 and b[1] <= hi + 1e-9]
-        (figs / f"tasks_{name}_s{args.seed}.json").write_text(json.dumps(rows, indent=1))
+        (figs / f"tasks_{label}_s{args.seed}.json").write_text(json.dumps(rows, indent=1))
         clips = character_config(cfg).clips
         lines = [
-            f"\n## Style with tasks: {name} ({datetime.date.today()}, issue 15)\n",
+            f"\n## Style with tasks: {label} ({datetime.date.today()}, issue 15)\n",
             f"Command: `benchmarks/humanoid_tasks.py --variants {name} --minutes {args.minutes:g} --seed {args.seed}"
-            f"{bands_arg}`; "
+            f"{bands_arg}{set_arg}`; "
             f"{trainer.steps:,} env steps in {spent / 60:.1f} min of training; load {load0:.2f} before, "
             f"{os.getloadavg()[0]:.2f} after ({lscpu_model()}). Paper's normalised return: {PAPER.get(name, '-')}.\n",
             "| target speed m/s | task return (0-1) | fall rate | speed ratio | "
@@ -173,7 +189,7 @@ def main() -> None:
             dist = " | ".join(f"{r[f'distance_{c}']:.2f} ({r[f'floor_{c}']:.2f})" for c in clips)
             lines.append(f"| {r['band'][0]:g}-{r['band'][1]:g} | {r['task_return']:.3f} | {r['fall_rate']:.2f} | "
                          f"{r['speed_ratio']:.2f} | {dist} |")  # fmt: skip
-        lines += heading_media(trainer, name, args.seed, figs, run_dir)
+        lines += heading_media(trainer, name, args.seed, figs, run_dir, label)
         append_section(lines, args.out)
 
 

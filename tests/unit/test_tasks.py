@@ -129,6 +129,36 @@ def test_goal_angle_none_keeps_the_world_frame_draw():
     assert torch.equal(a.target_dir, b.target_dir)
 
 
+def test_start_speed_spread_zero_asks_for_the_start_speed_clipped_to_the_range():
+    task = Task(TaskConfig(name="heading", speed_range=(1.0, 4.0), start_speed_spread=0.0), 3, 0.1,
+                torch.Generator().manual_seed(0))  # fmt: skip
+    task.reset(torch.arange(3), torch.zeros(3, 2), torch.zeros(3), torch.tensor([0.5, 2.2, 5.0]))
+    torch.testing.assert_close(task.target_speed, torch.tensor([1.0, 2.2, 4.0]))
+
+
+def test_start_speed_spread_draws_the_first_goal_around_the_start_speed_and_later_ones_from_the_range():
+    n = 4000
+    cfg = TaskConfig(name="heading", speed_range=(1.0, 4.0), start_speed_spread=0.5, change_seconds=0.1)
+    task = Task(cfg, n, 0.1, torch.Generator().manual_seed(1))
+    start = torch.where(torch.arange(n) % 2 == 0, 3.6, 1.2)  # run starts, walk starts
+    task.reset(torch.arange(n), torch.zeros(n, 2), torch.zeros(n), start)
+    run, walk = task.target_speed[::2], task.target_speed[1::2]
+    assert 3.1 <= float(run.min()) < 3.15 and 4.0 >= float(run.max()) > 3.95  # 3.6 +- 0.5, clipped at 4
+    assert float(walk.min()) == 1.0 and 1.65 < float(walk.max()) <= 1.7  # 1.2 +- 0.5, clipped at 1
+    assert abs(float((run == 4.0).float().mean()) - 0.1) < 0.03  # 3.6 + 0.5 u > 4 for u > 0.8: 10%
+    assert abs(float((walk == 1.0).float().mean()) - 0.3) < 0.03  # 1.2 - 0.5 + u < 1 for u < 0.6: 30%
+    task.update(torch.zeros(n, 2), torch.zeros(n))  # dt / change_seconds = 1: every goal redrawn
+    assert abs(float(task.target_speed.mean()) - 2.5) < 0.05 and float(task.target_speed.min()) < 1.05
+
+
+def test_start_speed_is_ignored_without_a_spread():
+    a = Task(TaskConfig(name="heading"), 50, 0.1, torch.Generator().manual_seed(5))
+    b = Task(TaskConfig(name="heading"), 50, 0.1, torch.Generator().manual_seed(5))
+    a.reset(torch.arange(50), torch.zeros(50, 2), torch.zeros(50))
+    b.reset(torch.arange(50), torch.zeros(50, 2), torch.zeros(50), torch.full((50,), 9.0))
+    assert torch.equal(a.target_speed, b.target_speed) and torch.equal(a.target_dir, b.target_dir)
+
+
 @pytest.mark.parametrize(
     ("kw", "field"),
     [
@@ -137,6 +167,7 @@ def test_goal_angle_none_keeps_the_world_frame_draw():
         ({"reach_radius": 0.0}, "reach"),
         ({"goal_angle": (0.5, -0.5)}, "goal_angle"),
         ({"goal_angle": (-4.0, 0.0)}, "goal_angle"),
+        ({"start_speed_spread": -0.1}, "start_speed_spread"),
     ],
 )
 def test_task_config_validation(kw, field):

@@ -257,7 +257,7 @@ class CharacterEnv:
         self.clip_ids[ids] = clips
         self.start_time[ids] = times.to(torch.float64)
         self.com_prev[ids] = self.com()[ids]
-        self.task.reset(ids, ref.root_pos[:, :2], self.heading(ref))
+        self.task.reset(ids, ref.root_pos[:, :2], self.heading(ref), ref.root_lin_vel[:, :2].norm(dim=-1))
         if self.cfg.safety is not None:  # no previous action yet; the contact force at the reset state
             self.prev_actions[ids] = 0.0
             self.prev_foot_force[ids] = self.sim.readouts(ids).foot_normal_force

@@ -78,6 +78,11 @@ class TaskConfig:
     """Location: new targets appear this far (m) from the root, in a uniformly random direction."""
     reach_radius: float = 0.5
     """Location: a target closer than this is replaced by a new one."""
+    start_speed_spread: float | None = None
+    """The first goal of each episode asks for the start state's own horizontal root speed, plus uniform
+    noise of +- this (m/s), clipped to the target speed range, so that a character started mid-clip is
+    first asked for the pace it already has (with walk + run: a run start gets a run-speed goal); every
+    later goal is drawn from ``speed_range``. None: the first goal is drawn like the later ones."""
     goal_angle: tuple[float, float] | None = None
     """The direction of each new goal (heading, or the way to a new location) relative to the character's
     facing at that moment, uniform in this range (radians, within ``[-pi, pi]``), e.g. ``(-0.5, 0.5)`` for
@@ -94,6 +99,8 @@ class TaskConfig:
             raise ConfigError(f"task.change_seconds={self.change_seconds}: must be positive")
         if not 0 < self.location_radius[0] <= self.location_radius[1]:
             raise ConfigError(f"task.location_radius={self.location_radius}: need 0 < low <= high")
+        if self.start_speed_spread is not None and not self.start_speed_spread >= 0:
+            raise ConfigError(f"task.start_speed_spread={self.start_speed_spread}: must be >= 0 (m/s), or None")
         if self.reach_radius <= 0:
             raise ConfigError(f"task.reach_radius={self.reach_radius}: must be positive")
         if self.goal_angle is not None and not -PI <= self.goal_angle[0] <= self.goal_angle[1] <= PI:
@@ -146,19 +153,29 @@ class Task:
         if redraw and ids.numel() and self.cfg.name != "imitate":
             self.target_speed[ids] = self._speeds(ids)
 
-    def _speeds(self, ids: torch.Tensor) -> torch.Tensor:
-        """``[n]`` target speeds for environments ``ids [n]``, uniform in their ranges."""
+    def _speeds(self, ids: torch.Tensor, start_speed: torch.Tensor | None = None) -> torch.Tensor:
+        """``[n]`` target speeds for environments ``ids [n]``, uniform in their ranges.
+
+        Given ``start_speed [n]`` and ``cfg.start_speed_spread``: uniform within the spread of the start
+        speed, clipped to the ranges.
+        """
         u = torch.rand(ids.shape[0], generator=self.gen)
         if self.speed_bounds is None:
-            lo, hi = self.cfg.speed_range
+            lo, hi = (torch.full(u.shape, float(v)) for v in self.cfg.speed_range)
+        else:
+            lo, hi = self.speed_bounds[ids, 0], self.speed_bounds[ids, 1]
+        w = self.cfg.start_speed_spread
+        if start_speed is None or w is None:
             return lo + (hi - lo) * u
-        b = self.speed_bounds[ids]
-        return b[:, 0] + (b[:, 1] - b[:, 0]) * u
+        return torch.minimum(torch.maximum(start_speed.to(u.dtype) + w * (2 * u - 1), lo), hi)
 
-    def reset(self, ids: torch.Tensor, root_xy: torch.Tensor, facing: torch.Tensor) -> None:
+    def reset(
+        self, ids: torch.Tensor, root_xy: torch.Tensor, facing: torch.Tensor, start_speed: torch.Tensor | None = None
+    ) -> None:
         """New goals for environments ``ids [n]`` at ``root_xy [n, 2]``, facing ``facing [n]`` radians about z.
 
-        The facing is used where ``cfg.goal_angle`` is set.
+        The facing is used where ``cfg.goal_angle`` is set; ``start_speed [n]`` (m/s, an episode's start
+        state) where ``cfg.start_speed_spread`` is.
         """
         n = ids.shape[0]
         if n == 0 or self.cfg.name == "imitate":
@@ -170,7 +187,7 @@ class Task:
             lo, hi = self.cfg.goal_angle
             a = facing.to(u.dtype) + lo + (hi - lo) * u
         unit = torch.stack((torch.cos(a), torch.sin(a)), dim=-1)
-        self.target_speed[ids] = self._speeds(ids)
+        self.target_speed[ids] = self._speeds(ids, start_speed)
         if self.cfg.name == "heading":
             self.target_dir[ids] = unit
         else:
