@@ -20,7 +20,7 @@ matches the band is walk below 2 m/s and run above. Rows go to ``--out``. Usage:
 
     .venv/bin/python benchmarks/humanoid_tasks.py --variants heading-walk --minutes 60
     .venv/bin/python benchmarks/humanoid_tasks.py --variants heading-walkrun \
-        --set env_config.task.start_speed_spread=0.5 --tag startspeed   # a changed recipe, its own rows
+        --set env_config.task.start_goal_spread=0.5 --tag startspeed   # a changed recipe, its own rows
 """
 
 from __future__ import annotations
@@ -153,8 +153,13 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--run-root", default="runs/humanoid_tasks")
     ap.add_argument("--out", default="benchmarks/RESULTS.md")
-    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                    help="a training-config override on every variant, as ampkit train --set (needs --tag)")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="a training-config override on every variant, as ampkit train --set (needs --tag)",
+    )
     ap.add_argument("--tag", default="", help="appended to the variant's name in files and RESULTS (with --set)")
     args = ap.parse_args()
     if bool(args.set) != bool(args.tag):

@@ -39,22 +39,24 @@ def test_shapes_and_registry():
     assert o.shape == (2, quad.obs_dim) and xq["amp_obs"].shape == (2, quad.amp_obs_dim)
 
 
-def test_start_speed_spread_asks_each_start_for_its_reference_speed_and_evaluation_does_not():
+def test_start_goal_spread_asks_each_start_for_its_reference_speed_and_evaluation_does_not():
     from ampkit.envs.tasks import TaskConfig
     from ampkit.train.recipes import make_config
     from ampkit.train.rollout import eval_env_for
 
-    task = TaskConfig(name="heading", speed_range=(1.0, 4.0), start_speed_spread=0.0)
+    task = TaskConfig(name="heading", speed_range=(1.0, 4.0), start_goal_spread=0.0)
     env = make_env("humanoid-heading", 64, 3, threads=1, clips=("humanoid3d_walk", "humanoid3d_run"), task=task)
     env.reset()
     ref = env.lib.sample(env.clip_ids, env.start_time)  # the reference state each environment started from
     want = ref.root_lin_vel[:, :2].norm(dim=-1).clamp(1.0, 4.0).to(env.task.target_speed.dtype)
     torch.testing.assert_close(env.task.target_speed, want)
+    h = env.heading(ref).to(env.task.target_dir.dtype)  # ahead of the start: along its facing
+    torch.testing.assert_close(env.task.target_dir, torch.stack((h.cos(), h.sin()), dim=-1))
     run = env.clip_ids == 1
     assert 0 < int(run.sum()) < 64 and float(env.task.target_speed[run].min()) > 2.5  # run starts: run goals
     assert float(env.task.target_speed[~run].max()) < 2.0  # walk starts: walk goals
     cfg = make_config("humanoid-heading", **{"clips": ("humanoid3d_walk",), "env_config.task": task})
-    assert eval_env_for(cfg, 2, 1.0, 0).cfg.task.start_speed_spread is None
+    assert eval_env_for(cfg, 2, 1.0, 0).cfg.task.start_goal_spread is None
 
 
 def test_rsi_probability_and_history_parity_with_library():

@@ -129,16 +129,20 @@ def test_goal_angle_none_keeps_the_world_frame_draw():
     assert torch.equal(a.target_dir, b.target_dir)
 
 
-def test_start_speed_spread_zero_asks_for_the_start_speed_clipped_to_the_range():
-    task = Task(TaskConfig(name="heading", speed_range=(1.0, 4.0), start_speed_spread=0.0), 3, 0.1,
+def test_start_goal_spread_zero_asks_for_the_start_speed_clipped_to_the_range():
+    task = Task(TaskConfig(name="heading", speed_range=(1.0, 4.0), start_goal_spread=0.0), 3, 0.1,
                 torch.Generator().manual_seed(0))  # fmt: skip
-    task.reset(torch.arange(3), torch.zeros(3, 2), torch.zeros(3), torch.tensor([0.5, 2.2, 5.0]))
+    facing = torch.tensor([0.0, math.pi / 2, -3.0])
+    task.reset(torch.arange(3), torch.zeros(3, 2), facing, torch.tensor([0.5, 2.2, 5.0]))
     torch.testing.assert_close(task.target_speed, torch.tensor([1.0, 2.2, 4.0]))
+    torch.testing.assert_close(task.target_dir, torch.tensor([[1.0, 0.0], [0.0, 1.0], [-0.989992, -0.141120]]))
+    task.reset(torch.arange(3), torch.zeros(3, 2), facing)  # a later goal (no start speed): any direction
+    assert float((task.target_dir - torch.stack((facing.cos(), facing.sin()), -1)).norm(dim=-1).min()) > 1e-3
 
 
-def test_start_speed_spread_draws_the_first_goal_around_the_start_speed_and_later_ones_from_the_range():
+def test_start_goal_spread_draws_the_first_goal_around_the_start_speed_and_later_ones_from_the_range():
     n = 4000
-    cfg = TaskConfig(name="heading", speed_range=(1.0, 4.0), start_speed_spread=0.5, change_seconds=0.1)
+    cfg = TaskConfig(name="heading", speed_range=(1.0, 4.0), start_goal_spread=0.5, change_seconds=0.1)
     task = Task(cfg, n, 0.1, torch.Generator().manual_seed(1))
     start = torch.where(torch.arange(n) % 2 == 0, 3.6, 1.2)  # run starts, walk starts
     task.reset(torch.arange(n), torch.zeros(n, 2), torch.zeros(n), start)
@@ -149,6 +153,16 @@ def test_start_speed_spread_draws_the_first_goal_around_the_start_speed_and_late
     assert abs(float((walk == 1.0).float().mean()) - 0.3) < 0.03  # 1.2 - 0.5 + u < 1 for u < 0.6: 30%
     task.update(torch.zeros(n, 2), torch.zeros(n))  # dt / change_seconds = 1: every goal redrawn
     assert abs(float(task.target_speed.mean()) - 2.5) < 0.05 and float(task.target_speed.min()) < 1.05
+    assert abs(float(task.target_dir[:, 0].mean())) < 0.05  # no longer along the facing (0 rad)
+
+
+def test_start_goal_spread_with_goal_angle_draws_the_first_direction_around_the_facing():
+    cfg = TaskConfig(name="heading", start_goal_spread=0.0, goal_angle=(-0.5, 0.5))
+    task = Task(cfg, 2000, 0.1, torch.Generator().manual_seed(2))
+    facing = torch.full((2000,), 1.0)
+    task.reset(torch.arange(2000), torch.zeros(2000, 2), facing, torch.ones(2000))
+    angle = torch.atan2(task.target_dir[:, 1], task.target_dir[:, 0])
+    assert 0.5 <= float(angle.min()) < 0.51 and 1.49 < float(angle.max()) <= 1.5
 
 
 def test_start_speed_is_ignored_without_a_spread():
@@ -167,7 +181,7 @@ def test_start_speed_is_ignored_without_a_spread():
         ({"reach_radius": 0.0}, "reach"),
         ({"goal_angle": (0.5, -0.5)}, "goal_angle"),
         ({"goal_angle": (-4.0, 0.0)}, "goal_angle"),
-        ({"start_speed_spread": -0.1}, "start_speed_spread"),
+        ({"start_goal_spread": -0.1}, "start_goal_spread"),
     ],
 )
 def test_task_config_validation(kw, field):

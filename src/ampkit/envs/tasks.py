@@ -78,11 +78,12 @@ class TaskConfig:
     """Location: new targets appear this far (m) from the root, in a uniformly random direction."""
     reach_radius: float = 0.5
     """Location: a target closer than this is replaced by a new one."""
-    start_speed_spread: float | None = None
-    """The first goal of each episode asks for the start state's own horizontal root speed, plus uniform
-    noise of +- this (m/s), clipped to the target speed range, so that a character started mid-clip is
-    first asked for the pace it already has (with walk + run: a run start gets a run-speed goal); every
-    later goal is drawn from ``speed_range``. None: the first goal is drawn like the later ones."""
+    start_goal_spread: float | None = None
+    """The first goal of each episode continues the start state's own motion: it points along the start
+    facing (plus the ``goal_angle`` draw where that is set) and asks for the start state's horizontal root
+    speed plus uniform noise of +- this (m/s), clipped to the target speed range. A character started
+    mid-clip is thus first asked for what it is already doing (with walk + run: a run start gets a run
+    goal ahead); every later goal is drawn as usual. None: the first goal is drawn like the later ones."""
     goal_angle: tuple[float, float] | None = None
     """The direction of each new goal (heading, or the way to a new location) relative to the character's
     facing at that moment, uniform in this range (radians, within ``[-pi, pi]``), e.g. ``(-0.5, 0.5)`` for
@@ -99,8 +100,8 @@ class TaskConfig:
             raise ConfigError(f"task.change_seconds={self.change_seconds}: must be positive")
         if not 0 < self.location_radius[0] <= self.location_radius[1]:
             raise ConfigError(f"task.location_radius={self.location_radius}: need 0 < low <= high")
-        if self.start_speed_spread is not None and not self.start_speed_spread >= 0:
-            raise ConfigError(f"task.start_speed_spread={self.start_speed_spread}: must be >= 0 (m/s), or None")
+        if self.start_goal_spread is not None and not self.start_goal_spread >= 0:
+            raise ConfigError(f"task.start_goal_spread={self.start_goal_spread}: must be >= 0 (m/s), or None")
         if self.reach_radius <= 0:
             raise ConfigError(f"task.reach_radius={self.reach_radius}: must be positive")
         if self.goal_angle is not None and not -PI <= self.goal_angle[0] <= self.goal_angle[1] <= PI:
@@ -156,7 +157,7 @@ class Task:
     def _speeds(self, ids: torch.Tensor, start_speed: torch.Tensor | None = None) -> torch.Tensor:
         """``[n]`` target speeds for environments ``ids [n]``, uniform in their ranges.
 
-        Given ``start_speed [n]`` and ``cfg.start_speed_spread``: uniform within the spread of the start
+        Given ``start_speed [n]`` and ``cfg.start_goal_spread``: uniform within the spread of the start
         speed, clipped to the ranges.
         """
         u = torch.rand(ids.shape[0], generator=self.gen)
@@ -164,7 +165,7 @@ class Task:
             lo, hi = (torch.full(u.shape, float(v)) for v in self.cfg.speed_range)
         else:
             lo, hi = self.speed_bounds[ids, 0], self.speed_bounds[ids, 1]
-        w = self.cfg.start_speed_spread
+        w = self.cfg.start_goal_spread
         if start_speed is None or w is None:
             return lo + (hi - lo) * u
         return torch.minimum(torch.maximum(start_speed.to(u.dtype) + w * (2 * u - 1), lo), hi)
@@ -175,13 +176,15 @@ class Task:
         """New goals for environments ``ids [n]`` at ``root_xy [n, 2]``, facing ``facing [n]`` radians about z.
 
         The facing is used where ``cfg.goal_angle`` is set; ``start_speed [n]`` (m/s, an episode's start
-        state) where ``cfg.start_speed_spread`` is.
+        state) marks the first goal of an episode, which follows the start where ``cfg.start_goal_spread`` is set.
         """
         n = ids.shape[0]
         if n == 0 or self.cfg.name == "imitate":
             return
         u = torch.rand(n, generator=self.gen)
-        if self.cfg.goal_angle is None:
+        if start_speed is not None and self.cfg.start_goal_spread is not None and self.cfg.goal_angle is None:
+            a = facing.to(u.dtype)  # ahead of the start
+        elif self.cfg.goal_angle is None:
             a = 2 * math.pi * u
         else:
             lo, hi = self.cfg.goal_angle

@@ -49,14 +49,14 @@ def eval_env_for(cfg: TrainConfig, num_envs: int, seconds: float, seed: int) -> 
 
     Early termination is off (a fall stays in the motion) and the episode limit lies past
     ``seconds``, so no environment resets during an evaluation. The simulator uses the run's
-    physics threads. Every goal is drawn from the task's speeds (no ``task.start_speed_spread``), so
+    physics threads. Every goal is drawn from the task's speeds (no ``task.start_goal_spread``), so
     that an evaluation's target speeds do not depend on the clip it starts from.
     """
     ec = character_config(cfg)
     return character_env_for(
         cfg, num_envs, seed, rsi_prob=0.0, early_termination=(False,) * len(ec.clips),
         max_episode_seconds=seconds + 1.0, threads=ec.threads,
-        task=dataclasses.replace(ec.task, start_speed_spread=None),
+        task=dataclasses.replace(ec.task, start_goal_spread=None),
     )  # fmt: skip
 
 
