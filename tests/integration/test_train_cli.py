@@ -189,3 +189,14 @@ def test_set_overrides_any_config_field_with_its_type(tmp_path, capsys):
     assert saved.ppo.gamma == 0.9 and saved.amp.w_style == 0.25 and saved.amp.w_task == 0.5
     assert cli.main(["train", "--resume", str(run), "--set", "ppo.gamma=0.5"]) == 2  # a clear error, nothing written
     assert load_checkpoint(run)[0].ppo.gamma == 0.9
+
+
+def test_train_names_the_clips_that_train_without_early_termination():
+    roll = make_config("humanoid-imitate", clips=("humanoid3d_walk", "humanoid3d_roll"))
+    note = commands.termination_note(roll)
+    assert note is not None and note.startswith("early termination off for humanoid3d_roll:")
+    assert "humanoid3d_walk" not in note
+    assert commands.termination_note(make_config("humanoid-imitate")) is None  # walk terminates on a fall
+    explicit = make_config("humanoid-imitate", clips=("humanoid3d_roll",), **{"env_config.early_termination": (True,)})
+    assert commands.termination_note(explicit) is None  # the run's own choice: nothing to announce
+    assert commands.termination_note(make_config("toy-style")) is None

@@ -28,6 +28,26 @@ MAX_NUM_ENVS = 65_536
 _T = TypeVar("_T")
 
 
+def termination_note(cfg: TrainConfig) -> str | None:
+    """The line that names the run's clips trained without early termination by the per-clip default, or None.
+
+    Clips that lie on the ground (rolls, get-ups, crawls) train without it unless the run sets
+    ``env_config.early_termination`` itself (:meth:`CharacterEnvConfig.termination_flags`).
+    """
+    from ampkit.envs.character_env import CharacterEnvConfig
+
+    ec = resolved(cfg).env_config
+    if not isinstance(ec, CharacterEnvConfig) or ec.early_termination is not None:
+        return None
+    off = [c for c, on in zip(ec.clips, ec.termination_flags(), strict=True) if not on]
+    if not off:
+        return None
+    return (
+        f"early termination off for {', '.join(map(str, off))}: the per-clip default for rolls, get-ups and crawls, "
+        "which lie on the ground (set it with --set env_config.early_termination=true,...; one value per clip)"
+    )
+
+
 def check_seed(seed: int, option: str = "--seed") -> None:
     """ConfigError naming ``option`` unless ``seed`` is a whole number in [0, MAX_SEED]."""
     if not 0 <= seed <= MAX_SEED:
@@ -155,6 +175,9 @@ def train(
             f"{cfg.ppo.actor_hidden}, ppo.critic_hidden={cfg.ppo.critic_hidden} and amp.hidden={cfg.amp.hidden}"
         ) + (f" and --set {' '.join(set_)}" if set_ else "")
         trainer = within_memory(lambda: Trainer(cfg, out, ranks=ranks), sizes)
+    note = termination_note(trainer.cfg)
+    if note is not None and ranks.main:
+        print(note)
     if trainer.masked_features and ranks.main:
         n = trainer.masked_features
         print(f"discriminator: {n} features that the reference never varies are left out (amp.mask_constant_features)")
