@@ -16,7 +16,9 @@ with every target speed drawn inside the band, early termination off. Per band: 
 return as the paper defines it (mean per-step task reward, 0-1), the fall rate, the speed ratio (speed
 along the commanded direction over the target) and the style distance of the motion to each clip's
 reference windows beside that clip's noise floor (two random halves of its own windows). The clip that
-matches the band is walk below 2 m/s and run above. Rows go to ``--out``. Usage::
+matches the band is walk below 2 m/s and run above. The settled speed ratio, per start clip, is the
+speed ratio over the last 3 s of the episodes started from that clip (does a run start keep running?).
+Rows go to ``--out``; ``--evaluate`` re-reads the variants' existing runs and prints them instead. Usage::
 
     .venv/bin/python benchmarks/humanoid_tasks.py --variants heading-walk --minutes 60
     .venv/bin/python benchmarks/humanoid_tasks.py --variants heading-walkrun \
@@ -29,6 +31,7 @@ import argparse
 import dataclasses
 import datetime
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -61,6 +64,11 @@ VARIANTS: dict[str, tuple[str, tuple[str, ...], tuple[float, float], bool]] = {
 PAPER = {"heading-walk": 0.46, "heading-walkrun": 0.63, "location-walkrun": 0.63}  # the paper's returns (its sets)
 
 
+def short(clip: str) -> str:
+    """A clip's name without the character prefix (``humanoid3d_walk`` -> ``walk``)."""
+    return clip.removeprefix("humanoid3d_")
+
+
 def variant_config(name: str, seed: int, extra: dict[str, Any] | None = None) -> TrainConfig:
     """The training config of a variant: the env's recipe, its clips, speeds and style switch.
 
@@ -73,8 +81,16 @@ def variant_config(name: str, seed: int, extra: dict[str, Any] | None = None) ->
     return dataclasses.replace(cfg, env_config=dataclasses.replace(ec, task=task))
 
 
+#: The settled speed ratio is measured over each episode's last SETTLED_SECONDS.
+SETTLED_SECONDS = 3.0
+
+
 def band_eval(policy: Any, cfg: TrainConfig, band: tuple[float, float], per_clip: int = 8, seed: int = 4242) -> dict:
-    """Deterministic 10 s episodes with target speeds in ``band``; task return, falls, speed ratio, distances."""
+    """Deterministic 10 s episodes with target speeds in ``band``; task return, falls, speed ratio, distances.
+
+    ``settled_speed_ratio_from_<clip>``: the speed ratio over the last SETTLED_SECONDS of the episodes that
+    started from that clip (does a run start keep running?).
+    """
     n_clips = len(character_config(cfg).clips)
     env = eval_env_for(cfg, n_clips * per_clip, 10.0, seed)
     env.task.set_speed_bounds(torch.arange(env.num_envs), torch.tensor(band).repeat(env.num_envs, 1))
@@ -90,6 +106,13 @@ def band_eval(policy: Any, cfg: TrainConfig, band: tuple[float, float], per_clip
             torch.cat([ep.task_speed for ep in eps]).mean() / torch.cat([ep.target_speed for ep in eps]).mean()
         ),
     }
+    last = round(SETTLED_SECONDS / env.dt)
+    for c, name in enumerate(env.lib.clip_names):  # the pace it settles at, by the clip it started from
+        sel = [ep for ep, k in zip(eps, clips.tolist(), strict=True) if k == c]
+        along = torch.cat([ep.task_speed[-last:] for ep in sel]).mean()
+        out[f"settled_speed_ratio_from_{name}"] = float(
+            along / torch.cat([ep.target_speed[-last:] for ep in sel]).mean()
+        )
     n = feats.shape[0]
     for c, name in enumerate(env.lib.clip_names):
         ids = torch.full((3 * n,), c)
@@ -161,6 +184,9 @@ def main() -> None:
         help="a training-config override on every variant, as ampkit train --set (needs --tag)",
     )
     ap.add_argument("--tag", default="", help="appended to the variant's name in files and RESULTS (with --set)")
+    ap.add_argument(
+        "--evaluate", action="store_true", help="no training: evaluate the variants' runs in --run-root, print the rows"
+    )
     args = ap.parse_args()
     if bool(args.set) != bool(args.tag):
         ap.error("--set and --tag go together: --tag names the changed variant (e.g. --tag startspeed)")
@@ -174,10 +200,15 @@ def main() -> None:
         cfg = variant_config(name, args.seed, extra)
         label = f"{name}+{args.tag}" if args.tag else name
         run_dir = Path(args.run_root) / f"{label}_s{args.seed}"
-        trainer, spent = train_for(cfg, label, args.minutes, run_dir)
+        if args.evaluate:
+            trainer, spent = Trainer.resume(run_dir), math.nan
+            cfg = trainer.cfg
+        else:
+            trainer, spent = train_for(cfg, label, args.minutes, run_dir)
         lo, hi = VARIANTS[name][2]
         rows = [band_eval(trainer.policy, cfg, b) for b in bands if b[0] >= lo - 1e-9 and b[1] <= hi + 1e-9]
-        (figs / f"tasks_{label}_s{args.seed}.json").write_text(json.dumps(rows, indent=1))
+        if not args.evaluate:
+            (figs / f"tasks_{label}_s{args.seed}.json").write_text(json.dumps(rows, indent=1))
         clips = character_config(cfg).clips
         lines = [
             f"\n## Style with tasks: {label} ({datetime.date.today()}, issue 15)\n",
@@ -185,15 +216,20 @@ def main() -> None:
             f"{bands_arg}{set_arg}`; "
             f"{trainer.steps:,} env steps in {spent / 60:.1f} min of training; load {load0:.2f} before, "
             f"{os.getloadavg()[0]:.2f} after ({lscpu_model()}). Paper's normalised return: {PAPER.get(name, '-')}.\n",
-            "| target speed m/s | task return (0-1) | fall rate | speed ratio | "
-            + " | ".join(f"distance to {c.removeprefix('humanoid3d_')} (floor)" for c in clips)
+            "| target speed m/s | task return (0-1) | fall rate | speed ratio | settled speed ratio from "
+            + " / ".join(short(c) for c in clips) + f" starts (last {SETTLED_SECONDS:g} s) | "
+            + " | ".join(f"distance to {short(c)} (floor)" for c in clips)
             + " |",
-            "|---|---:|---:|---:|" + "---:|" * len(clips),
-        ]
+            "|---|---:|---:|---:|---:|" + "---:|" * len(clips),
+        ]  # fmt: skip
         for r in rows:
             dist = " | ".join(f"{r[f'distance_{c}']:.2f} ({r[f'floor_{c}']:.2f})" for c in clips)
+            settled = " / ".join(f"{r[f'settled_speed_ratio_from_{c}']:.2f}" for c in clips)
             lines.append(f"| {r['band'][0]:g}-{r['band'][1]:g} | {r['task_return']:.3f} | {r['fall_rate']:.2f} | "
-                         f"{r['speed_ratio']:.2f} | {dist} |")  # fmt: skip
+                         f"{r['speed_ratio']:.2f} | {settled} | {dist} |")  # fmt: skip
+        if args.evaluate:  # a re-reading of an existing run: printed, nothing appended
+            print("\n".join(lines[2:]))
+            continue
         lines += heading_media(trainer, name, args.seed, figs, run_dir, label)
         append_section(lines, args.out)
 
