@@ -137,7 +137,14 @@ def upsert_rows(text: str, rows: dict[str, str], env: str = "humanoid-imitate") 
     body = lines[start:end]
     key = re.compile(r"^\| (\S+) \| (\d+) \|")
     kept = [ln for ln in body if not ((m := key.match(ln)) and f"{m[1]}|{m[2]}" in rows)]
-    last_row = max((i for i, ln in enumerate(kept) if ln.startswith("|")), default=len(kept) - 1)
+    # after the last row of the table under the section's own header (notes and other tables may follow it)
+    head = kept.index(TABLE[0]) if TABLE[0] in kept else None
+    if head is None:
+        kept += ["", *TABLE]
+        head = len(kept) - 2
+    last_row = head + 1
+    while last_row + 1 < len(kept) and kept[last_row + 1].startswith("|"):
+        last_row += 1
     kept[last_row + 1 : last_row + 1] = list(rows.values())
     return "\n".join([*lines[:start], *kept, *lines[end:]]) + "\n"
 

@@ -30,3 +30,13 @@ def test_another_character_gets_its_own_section_that_names_it():
     assert lines[start + 4] == st.HEADER[4] and lines[start + 6] == "| a1_dog_trot | 0 | a |"
     assert lines.index("| walk | 0 | h |") < start  # the humanoid's row stays in the skill table
     assert st.clip_name("run") == "humanoid3d_run" and st.clip_name("a1_dog_trot", "a1-imitate") == "a1_dog_trot"
+
+
+def test_rows_go_into_the_skill_table_not_a_later_table_of_the_section():
+    st = _skill_table()
+    text = st.upsert_rows("", {"walk|0": "| walk | 0 | w |"})
+    text += "\nA pilot of jump:\n\n| start (s) | 0.0 |\n|---|---:|\n| fall rate | 0.03 |\n\nSo it goes.\n"
+    text = st.upsert_rows(text, {"backflip|0": "| backflip | 0 | b |"})
+    lines = text.splitlines()
+    assert lines.index("| backflip | 0 | b |") == lines.index("| walk | 0 | w |") + 1
+    assert lines[lines.index("| start (s) | 0.0 |") + 2] == "| fall rate | 0.03 |" and lines[-1] == "So it goes."
