@@ -85,6 +85,16 @@ def variant_config(name: str, seed: int, extra: dict[str, Any] | None = None) ->
 SETTLED_SECONDS = 3.0
 
 
+def speed_ratio(eps: list[Any], last: int | None = None) -> float:
+    """Mean speed along the commanded direction over the mean target speed of episodes ``eps``.
+
+    With ``last``: over each episode's last ``last`` steps only.
+    """
+    frames = slice(-last, None) if last else slice(None)
+    along = torch.cat([ep.task_speed[frames] for ep in eps]).mean()
+    return float(along / torch.cat([ep.target_speed[frames] for ep in eps]).mean())
+
+
 def band_eval(policy: Any, cfg: TrainConfig, band: tuple[float, float], per_clip: int = 8, seed: int = 4242) -> dict:
     """Deterministic 10 s episodes with target speeds in ``band``; task return, falls, speed ratio, distances.
 
@@ -102,19 +112,12 @@ def band_eval(policy: Any, cfg: TrainConfig, band: tuple[float, float], per_clip
         "band": list(band),
         "task_return": float(np.mean([float(ep.task_rewards.mean()) for ep in eps])),
         "fall_rate": float(np.mean([ep.fell for ep in eps])),
-        "speed_ratio": float(
-            torch.cat([ep.task_speed for ep in eps]).mean() / torch.cat([ep.target_speed for ep in eps]).mean()
-        ),
+        "speed_ratio": speed_ratio(eps),
     }
-    last = round(SETTLED_SECONDS / env.dt)
-    for c, name in enumerate(env.lib.clip_names):  # the pace it settles at, by the clip it started from
-        sel = [ep for ep, k in zip(eps, clips.tolist(), strict=True) if k == c]
-        along = torch.cat([ep.task_speed[-last:] for ep in sel]).mean()
-        out[f"settled_speed_ratio_from_{name}"] = float(
-            along / torch.cat([ep.target_speed[-last:] for ep in sel]).mean()
-        )
-    n = feats.shape[0]
+    n, last = feats.shape[0], round(SETTLED_SECONDS / env.dt)
     for c, name in enumerate(env.lib.clip_names):
+        started_here = [ep for ep, k in zip(eps, clips.tolist(), strict=True) if k == c]
+        out[f"settled_speed_ratio_from_{name}"] = speed_ratio(started_here, last)
         ids = torch.full((3 * n,), c)
         ref = library_windows(env.lib, env.spec, ids, env.lib.sample_times(ids, g), env.cfg.history, env.dt)
         ref = ref.reshape(3 * n, -1).double()
