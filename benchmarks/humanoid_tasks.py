@@ -4,7 +4,9 @@ Variants (``--variants``; each trains for ``--minutes`` of training time with th
 
 - ``heading-walk``: ``humanoid-heading`` on walk, target speeds 0.5-1.5 m/s;
 - ``heading-walkrun``: on walk + run, target speeds 1-4 m/s (the clips move at 1.0 and 3.6 m/s);
-- ``location-walkrun``: ``humanoid-location`` on walk + run, approach speeds 1-4 m/s;
+- ``location-walkrun``: ``humanoid-location`` on walk + run, one minimum approach speed ``v*`` of 1 m/s
+  (the policy observes the target's position only, so a speed drawn per goal would be noise in its
+  reward it cannot see; the 2026-12-21 hour with 1-4 m/s learned nothing of the task);
 - ``heading-walkrun-taskonly``: as ``heading-walkrun`` without the style reward (the seed's claim (i):
   a task-only policy solves the task in a clearly worse style).
 
@@ -12,12 +14,13 @@ Heading variants also get a video of a scripted 12 s episode in which the goal t
 green arrow, commanded against achieved velocity plotted beside the view) and that plot as a figure.
 
 Evaluation, per commanded speed band (``--bands``): deterministic 10 s episodes from the clips' phases
-with every target speed drawn inside the band, early termination off. Per band: the normalised task
-return as the paper defines it (mean per-step task reward, 0-1), the fall rate, the speed ratio (speed
-along the commanded direction over the target) and the style distance of the motion to each clip's
-reference windows beside that clip's noise floor (two random halves of its own windows). The clip that
-matches the band is walk below 2 m/s and run above. The settled speed ratio, per start clip, is the
-speed ratio over the last 3 s of the episodes started from that clip (does a run start keep running?).
+with every target speed drawn inside the band (a variant with one fixed speed has that one band), early
+termination off. Per band: the normalised task return as the paper defines it (mean per-step task reward,
+0-1), the fall rate, the speed ratio (speed along the commanded direction over the target) and the style
+distance of the motion to each clip's reference windows beside that clip's noise floor (two random halves
+of its own windows). The clip that matches the band is walk below 2 m/s and run above. The settled speed
+ratio, per start clip, is the speed ratio over the last 3 s of the episodes started from that clip (does
+a run start keep running?).
 Rows go to ``--out``; ``--evaluate`` re-reads the variants' existing runs and prints them instead. Usage::
 
     .venv/bin/python benchmarks/humanoid_tasks.py --variants heading-walk --minutes 60
@@ -58,7 +61,7 @@ WALK, RUN = "humanoid3d_walk", "humanoid3d_run"
 VARIANTS: dict[str, tuple[str, tuple[str, ...], tuple[float, float], bool]] = {
     "heading-walk": ("humanoid-heading", (WALK,), (0.5, 1.5), True),
     "heading-walkrun": ("humanoid-heading", (WALK, RUN), (1.0, 4.0), True),
-    "location-walkrun": ("humanoid-location", (WALK, RUN), (1.0, 4.0), True),
+    "location-walkrun": ("humanoid-location", (WALK, RUN), (1.0, 1.0), True),
     "heading-walkrun-taskonly": ("humanoid-heading", (WALK, RUN), (1.0, 4.0), False),
 }
 PAPER = {"heading-walk": 0.46, "heading-walkrun": 0.63, "location-walkrun": 0.63}  # the paper's returns (its sets)
@@ -209,7 +212,8 @@ def main() -> None:
         else:
             trainer, spent = train_for(cfg, label, args.minutes, run_dir)
         lo, hi = VARIANTS[name][2]
-        rows = [band_eval(trainer.policy, cfg, b) for b in bands if b[0] >= lo - 1e-9 and b[1] <= hi + 1e-9]
+        inside = [b for b in bands if b[0] >= lo - 1e-9 and b[1] <= hi + 1e-9] if lo < hi else [(lo, hi)]
+        rows = [band_eval(trainer.policy, cfg, b) for b in inside]
         if not args.evaluate:
             (figs / f"tasks_{label}_s{args.seed}.json").write_text(json.dumps(rows, indent=1))
         clips = character_config(cfg).clips
