@@ -4,9 +4,9 @@ Variants (``--variants``; each trains for ``--minutes`` of training time with th
 
 - ``heading-walk``: ``humanoid-heading`` on walk, target speeds 0.5-1.5 m/s;
 - ``heading-walkrun``: on walk + run, target speeds 1-4 m/s (the clips move at 1.0 and 3.6 m/s);
-- ``location-walkrun``: ``humanoid-location`` on walk + run, one minimum approach speed ``v*`` of 1 m/s
-  (the policy observes the target's position only, so a speed drawn per goal would be noise in its
-  reward it cannot see; the 2026-12-21 hour with 1-4 m/s learned nothing of the task);
+- ``location-walkrun``: ``humanoid-location`` on walk + run with the env's one minimum approach speed
+  ``v*`` of 1 m/s (the policy observes the target's position only, so a speed drawn per goal would be
+  a term of its reward it cannot see; the 2026-12-21 hour with 1-4 m/s learned nothing of the task);
 - ``heading-walkrun-taskonly``: as ``heading-walkrun`` without the style reward (the seed's claim (i):
   a task-only policy solves the task in a clearly worse style).
 
