@@ -19,8 +19,9 @@ task-free baseline, and the environment's recipe (``amp.w_task 0.5``, ``amp.w_st
   floor the walker had when the task was switched on (the prefix's last TAIL iterations).
 
 Measured (seed 0, 2026-12-21, AMD EPYC, 2 cores; by a pilot script outside the repo that ran
-these functions and also evaluated every 50 iterations, the random state restored around each): the prefix ends with a style reward of 0.550, a speed
-along the goal of -0.077 m/s (it walks without regard to the goal) and no falls. After the branches:
+these functions and also evaluated every 50 iterations, the random state restored around each):
+the prefix ends with a style reward of 0.550, a speed along the goal of -0.077 m/s (it walks
+without regard to the goal) and no falls. After the branches:
 
 ==========================  =========  =====
 reading                     task-free  task
@@ -108,6 +109,7 @@ def branch_from(state: dict[str, Any], overrides: dict[str, float]) -> Trainer:
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(3600)  # about 42 minutes; pyproject's default limit is 10
 def test_heading_reward_teaches_a_walker_to_steer_and_keeps_its_style():
     n_threads = torch.get_num_threads()
     try:
