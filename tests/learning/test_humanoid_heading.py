@@ -1,6 +1,6 @@
 """End to end: the heading task's reward teaches a walking humanoid to follow a heading, style kept.
 
-Slow (PREFIX + 2 x BRANCH = 1300 iterations, 5.3M env steps, about 42 minutes on 2 idle cores):
+Slow (PREFIX + 2 x BRANCH = 1300 iterations, 5.3M env steps, 35 minutes on 2 idle cores):
 ``pytest -m slow -s tests/learning/test_humanoid_heading.py``.
 
 Design. From scratch the humanoid needs about 2M env steps to stay up at all, and until then the
@@ -109,7 +109,7 @@ def branch_from(state: dict[str, Any], overrides: dict[str, float]) -> Trainer:
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(3600)  # about 42 minutes; pyproject's default limit is 10
+@pytest.mark.timeout(3600)  # 35 minutes; pyproject's default limit is 10
 def test_heading_reward_teaches_a_walker_to_steer_and_keeps_its_style():
     n_threads = torch.get_num_threads()
     try:
