@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 import pytest
 import torch
+from iteration_stats import mean_of
 
 from ampkit.eval.episodes import run_episodes, start_times
 from ampkit.train.recipes import make_config
@@ -63,13 +64,6 @@ TASK_FREE = {"amp.w_task": 0.0, "amp.w_style": 1.0}
 TASK_MARGIN = 0.04  # measured gap 0.074; the baseline's own drift over its branch was 0.05
 SPEED_MARGIN = 0.05  # m/s; measured gap 0.129, the baseline's evaluation-to-evaluation sd 0.05
 MAX_FALLS = 2 / EPISODES  # measured 0
-
-
-def mean_of(key: str, rows: list[dict[str, float]]) -> float:
-    """Mean of ``key`` over the iteration statistics ``rows`` that have it."""
-    vals = [r[key] for r in rows if key in r]
-    assert vals, f"no {key} in {len(rows)} iterations"
-    return float(np.mean(vals))
 
 
 def heading_eval(trainer: Trainer) -> dict[str, float]:
@@ -91,7 +85,7 @@ def heading_eval(trainer: Trainer) -> dict[str, float]:
         "task_return_se": float(ret.std(ddof=1) / n**0.5),
         "speed_along": float(along.mean()),
         "speed_along_se": float(along.std(ddof=1) / n**0.5),
-        "fall_rate": float(np.mean([bool(ep.fallen.any()) for ep in eps])),
+        "fall_rate": float(np.mean([ep.fell for ep in eps])),
     }
 
 
@@ -115,7 +109,7 @@ def test_heading_reward_teaches_a_walker_to_steer_and_keeps_its_style():
     try:
         prefix, rows = walk_prefix()
         style_floor = mean_of("reward/style", rows[-TAIL:])
-        state = copy.deepcopy(prefix.state_dict())
+        state = prefix.state_dict()  # each branch loads a deep copy of it
         del prefix
         results = {}
         for name, overrides in (("task-free", TASK_FREE), ("task", {})):

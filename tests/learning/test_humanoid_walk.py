@@ -12,17 +12,12 @@ test measured 21.9 -> 25.7 steps.
 
 import pytest
 import torch
+from iteration_stats import mean_of
 
 from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
 
 ITERATIONS = 120
-
-
-def _mean(key: str, rows: list[dict[str, float]]) -> float:
-    vals = [r[key] for r in rows if key in r]
-    assert vals, f"no {key} in {len(rows)} iterations"
-    return sum(vals) / len(vals)
 
 
 @pytest.mark.slow
@@ -31,10 +26,10 @@ def test_humanoid_walk_learns_to_stay_up():
     torch.set_num_threads(cfg.threads)  # one: the simulator steps on both cores
     trainer = Trainer(cfg)
     history = [trainer.iterate() for _ in range(ITERATIONS)]
-    start_len, end_len = _mean("episode/length", history[:10]), _mean("episode/length", history[-10:])
+    start_len, end_len = mean_of("episode/length", history[:10]), mean_of("episode/length", history[-10:])
     # The style reward's start is taken after the discriminator's warm-up (iterations 20-39): before
     # that it scores an untrained discriminator, whose reward says nothing about the motion.
-    start_style, end_style = _mean("reward/style", history[20:40]), _mean("reward/style", history[-10:])
+    start_style, end_style = mean_of("reward/style", history[20:40]), mean_of("reward/style", history[-10:])
     print(f"\nepisode length {start_len:.2f} -> {end_len:.2f}; style reward {start_style:.3f} -> {end_style:.3f}")
     # Noise: a mean over 10 iterations of ~150 finished episodes each moves by ~0.2 steps.
     assert end_len >= start_len + 10.0
