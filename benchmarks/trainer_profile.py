@@ -14,6 +14,9 @@ simulates (:func:`physics_limit.physics_limit`: RSI states of its clips, one thr
 once per physics setting among the variants (a ``sim_hz=300`` variant against its own 300 Hz limit);
 the trainer's wall-clock env-steps/s (everything included) is reported as a fraction of it.
 
+Each phase also gets the process's CPU time over it (every thread), and the run's total CPU time sets a
+ceiling on the fraction of the limit that no overlap of phases can pass (:func:`core_ceiling`).
+
     .venv/bin/python benchmarks/trainer_profile.py --iterations 50 --variants recipe rollout
     .venv/bin/python benchmarks/trainer_profile.py --iterations 20 --json   # env_steps_per_s, limit_steps_per_s,
                                                                           # fraction_of_limit (of the last variant)
@@ -49,20 +52,27 @@ from physics_limit import env_clips, limit_line, mean_limit, physics_limit
 from trainer_speed import VARIANTS
 
 SPENT: dict[str, float] = defaultdict(float)
+CPU: dict[str, float] = defaultdict(float)
+"""Process CPU seconds (every thread of the process: physics threads, torch threads) per phase."""
 CALLS: dict[str, int] = defaultdict(int)
 IN_TRAINING_STEP = [False]  # features are counted only inside the training env's step, not in evaluations
 
 
 def timed(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
-    """``fn`` with its wall time added to ``SPENT[name]``."""
+    """``fn`` with its wall time added to ``SPENT[name]`` and the process's CPU time over it to ``CPU[name]``.
+
+    The CPU time counts every thread of the process while ``fn`` runs, so with a second thread busy beside
+    it (``overlap_rollout``) it holds that thread's work too.
+    """
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             return fn(*args, **kwargs)
         finally:
             SPENT[name] += time.perf_counter() - t0
+            CPU[name] += time.process_time() - c0
             CALLS[name] += 1
 
     return wrapper
@@ -139,6 +149,7 @@ def instrument(tr: trainer_mod.Trainer, stack: ExitStack) -> None:
 def profile(env: str, variant: str, iterations: int) -> dict[str, Any]:
     """One variant's profile: phase times (s), calls, wall time, env steps and checkpoint size."""
     SPENT.clear()
+    CPU.clear()
     CALLS.clear()
     probe = make_config(env)
     cfg = make_config(env, steps=iterations * probe.steps_per_iteration, seed=0, **VARIANTS[variant])
@@ -146,12 +157,24 @@ def profile(env: str, variant: str, iterations: int) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as d, ExitStack() as stack:
         tr = trainer_mod.Trainer(cfg, Path(d) / "run")
         instrument(tr, stack)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         tr.train(progress=False)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         ckpt_mb = (Path(d) / "run" / "checkpoint.pt").stat().st_size / 1e6
-    return {"cfg": cfg, "spent": dict(SPENT), "calls": dict(CALLS), "wall": wall, "steps": tr.steps,
-            "iterations": tr.iteration, "checkpoint_mb": ckpt_mb}  # fmt: skip
+    return {"cfg": cfg, "spent": dict(SPENT), "cpu_spent": dict(CPU), "calls": dict(CALLS), "wall": wall,
+            "cpu": cpu, "steps": tr.steps, "iterations": tr.iteration, "checkpoint_mb": ckpt_mb}  # fmt: skip
+
+
+def core_ceiling(steps: int, cpu_s: float, limit: float, cores: int) -> tuple[float, float]:
+    """``(ideal physics core-seconds, ceiling)``: the most of the physics limit this much work allows on ``cores``.
+
+    At the limit (``cores`` x the one-thread rate) the physics of ``steps`` env steps takes
+    ``steps * cores / limit`` core-seconds. However the work is scheduled or overlapped, the wall time is at
+    least ``cpu_s / cores``, so the fraction of the limit is at most ``(steps * cores / limit) / cpu_s``.
+    A ceiling under a goal means the goal needs less work per step (or faster code), not more overlap.
+    """
+    ideal = steps * cores / limit
+    return ideal, ideal / cpu_s
 
 
 def physics_key(variant: str) -> tuple[tuple[str, Any], ...]:
@@ -160,27 +183,35 @@ def physics_key(variant: str) -> tuple[tuple[str, Any], ...]:
     return tuple(sorted((k[len(pre) :], v) for k, v in VARIANTS[variant].items() if k.startswith(pre)))
 
 
-def table(res: dict[str, Any], variant: str, limit: float) -> list[str]:
+def table(res: dict[str, Any], variant: str, limit: float, cores: int) -> list[str]:
     """The markdown lines of one variant's profile."""
     cfg, spent, calls, n, wall = res["cfg"], res["spent"], res["calls"], res["iterations"], res["wall"]
+    cpu_spent, cpu = res["cpu_spent"], res["cpu"]
     rate = res["steps"] / wall
+    ideal, ceiling = core_ceiling(res["steps"], cpu, limit, cores)
     lines = [
         f"**{variant}** (`{VARIANTS[variant] or 'the recipe'}`): num_envs {cfg.num_envs}, rollout "
         f"{cfg.rollout_steps}, actor/critic {cfg.ppo.actor_hidden}, disc {cfg.amp.hidden}, eval every "
         f"{cfg.eval_every}, checkpoint every {cfg.checkpoint_every}, torch threads {cfg.threads}. {n} iterations, "
         f"{res['steps']} env steps in {wall:.1f} s: **{rate:.0f} env-steps/s** including everything below, "
         f"**{rate / limit:.2f} of the physics limit**; checkpoint {res['checkpoint_mb']:.1f} MB.\n",
-        "| phase | inside | ms per iteration | share of the wall time | calls per iteration | what |",
-        "|---|---|---:|---:|---:|---|",
+        f"CPU: {1e3 * cpu / n:.0f} core-ms per iteration over {cores} cores ({cpu / wall:.2f} cores busy on "
+        f"average); physics at the limit would need {1e3 * ideal / n:.0f} of them, so however the phases were "
+        f"overlapped this work allows at most **{ceiling:.2f} of the physics limit** (0.7 needs at most "
+        f"{1e3 * ideal / 0.7 / n:.0f} core-ms per iteration). Idle threads that spin while waiting count as busy.\n",
+        "| phase | inside | ms per iteration | CPU core-ms per iteration | share of the wall time | calls per "
+        "iteration | what |",
+        "|---|---|---:|---:|---:|---:|---|",
     ]
     for phase, parent, what in PHASES:
-        t = spent.get(phase, 0.0)
-        lines.append(f"| {phase} | {parent or ''} | {1e3 * t / n:.1f} | {t / wall:.1%} | "
+        t, c = spent.get(phase, 0.0), cpu_spent.get(phase, 0.0)
+        lines.append(f"| {phase} | {parent or ''} | {1e3 * t / n:.1f} | {1e3 * c / n:.1f} | {t / wall:.1%} | "
                      f"{calls.get(phase, 0) / n:.2f} | {what} |")  # fmt: skip
     top = sum(spent.get(p, 0.0) for p, parent, _ in PHASES if not parent)  # "-": inside other phases already
-    lines.append(f"| (not in any phase) | - | {1e3 * (wall - top) / n:.1f} | {(wall - top) / wall:.1%} | | "
-                 "loop overhead, episode statistics, curriculum, run info and logger setup (negative: phases "
-                 "overlapped in two threads) |")  # fmt: skip
+    top_cpu = sum(cpu_spent.get(p, 0.0) for p, parent, _ in PHASES if not parent)
+    lines.append(f"| (not in any phase) | - | {1e3 * (wall - top) / n:.1f} | {1e3 * (cpu - top_cpu) / n:.1f} | "
+                 f"{(wall - top) / wall:.1%} | | loop overhead, episode statistics, curriculum, run info and logger "
+                 "setup (negative: phases overlapped in two threads) |")  # fmt: skip
     return [*lines, ""]
 
 
@@ -205,7 +236,8 @@ def main() -> None:
     summary = {
         v: {"env_steps_per_s": r["steps"] / r["wall"], "limit_steps_per_s": limits[physics_key(v)],
             "fraction_of_limit": r["steps"] / r["wall"] / limits[physics_key(v)], "wall_s": r["wall"],
-            "env_steps": r["steps"],
+            "env_steps": r["steps"], "cpu_s": r["cpu"],
+            "ceiling_fraction": core_ceiling(r["steps"], r["cpu"], limits[physics_key(v)], cores)[1],
             "ms_per_iteration": {k: 1e3 * t / r["iterations"] for k, t in r["spent"].items()}}
         for v, r in results.items()
     }  # fmt: skip
@@ -227,7 +259,7 @@ def main() -> None:
             f"{limit_line('after', after[k])}).\n"
         )
     for v, r in results.items():
-        lines += table(r, v, limits[physics_key(v)])
+        lines += table(r, v, limits[physics_key(v)], cores)
     append_section(lines, args.out)
 
 
