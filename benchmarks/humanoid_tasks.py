@@ -16,7 +16,9 @@ green arrow, commanded against achieved velocity plotted beside the view) and th
 Evaluation, per commanded speed band (``--bands``): deterministic 10 s episodes from the clips' phases
 with every target speed drawn inside the band (a variant with one fixed speed has that one band), early
 termination off. Per band: the normalised task return as the paper defines it (mean per-step task reward,
-0-1), the fall rate, the speed ratio (speed along the commanded direction over the target) and the style
+0-1) beside what scripted point movers score on the same goals (standing still, and obeying: moving
+straight at the commanded speed, :mod:`ampkit.eval.task_bounds`) and the share of the way between them,
+the fall rate, the speed ratio (speed along the commanded direction over the target) and the style
 distance of the motion to each clip's reference windows beside that clip's noise floor (two random halves
 of its own windows). The clip that matches the band is walk below 2 m/s and run above. The settled speed
 ratio, per start clip, is the speed ratio over the last 3 s of the episodes started from that clip (does
@@ -46,6 +48,7 @@ import torch
 from ampkit.eval.character_eval import STD_FLOOR
 from ampkit.eval.episodes import run_episodes, start_times
 from ampkit.eval.metrics import style_distance, style_distance_floor
+from ampkit.eval.task_bounds import task_bounds
 from ampkit.features import library_windows
 from ampkit.train.config import TrainConfig, parse_set, resolved
 from ampkit.train.recipes import make_config
@@ -214,6 +217,9 @@ def main() -> None:
         lo, hi = VARIANTS[name][2]
         inside = [b for b in bands if b[0] >= lo - 1e-9 and b[1] <= hi + 1e-9] if lo < hi else [(lo, hi)]
         rows = [band_eval(trainer.policy, cfg, b) for b in inside]
+        for r in rows:  # what standing still and obeying score on this task and band (scripted point movers)
+            b = task_bounds(dataclasses.replace(character_config(cfg).task, speed_range=tuple(r["band"])), 4096)
+            r.update(standing=b.standing, obeying=b.obeying, progress=b.progress(r["task_return"]))
         if not args.evaluate:
             (figs / f"tasks_{label}_s{args.seed}.json").write_text(json.dumps(rows, indent=1))
         clips = character_config(cfg).clips
@@ -223,16 +229,18 @@ def main() -> None:
             f"{bands_arg}{set_arg}`; "
             f"{trainer.steps:,} env steps in {spent / 60:.1f} min of training; load {load0:.2f} before, "
             f"{os.getloadavg()[0]:.2f} after ({lscpu_model()}). Paper's normalised return: {PAPER.get(name, '-')}.\n",
-            "| target speed m/s | task return (0-1) | fall rate | speed ratio | settled speed ratio from "
+            "| target speed m/s | task return (0-1) | standing / obeying | from standing to obeying | fall rate | "
+            "speed ratio | settled speed ratio from "
             + " / ".join(short(c) for c in clips) + f" starts (last {SETTLED_SECONDS:g} s) | "
             + " | ".join(f"distance to {short(c)} (floor)" for c in clips)
             + " |",
-            "|---|---:|---:|---:|---:|" + "---:|" * len(clips),
+            "|---|---:|---:|---:|---:|---:|---:|" + "---:|" * len(clips),
         ]  # fmt: skip
         for r in rows:
             dist = " | ".join(f"{r[f'distance_{c}']:.2f} ({r[f'floor_{c}']:.2f})" for c in clips)
             settled = " / ".join(f"{r[f'settled_speed_ratio_from_{c}']:.2f}" for c in clips)
-            lines.append(f"| {r['band'][0]:g}-{r['band'][1]:g} | {r['task_return']:.3f} | {r['fall_rate']:.2f} | "
+            lines.append(f"| {r['band'][0]:g}-{r['band'][1]:g} | {r['task_return']:.3f} | {r['standing']:.3f} / "
+                         f"{r['obeying']:.3f} | {r['progress']:+.2f} | {r['fall_rate']:.2f} | "
                          f"{r['speed_ratio']:.2f} | {settled} | {dist} |")  # fmt: skip
         if args.evaluate:  # a re-reading of an existing run: printed, nothing appended
             print("\n".join(lines[2:]))

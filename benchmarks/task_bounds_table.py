@@ -3,8 +3,10 @@
 Reads the per-band rows that ``benchmarks/humanoid_tasks.py`` wrote (``benchmarks/figures/tasks_*.json``,
 or the files given) and puts beside each band's normalised task return the returns of the two scripted
 point movers of :mod:`ampkit.eval.task_bounds` on the same task and band, and the share of the way from
-standing to obeying that the policy covers, ``(R - standing) / (obeying - standing)``: 0 is no better
-than standing still, 1 is as good as a mover that turns at once and keeps the commanded speed. Usage::
+standing to obeying that the policy covers (:meth:`~ampkit.eval.task_bounds.TaskBounds.progress`): 0 is
+no better than standing still, 1 is as good as a mover that turns at once and keeps the commanded speed.
+The tasks are the default :class:`~ampkit.envs.tasks.TaskConfig` at each band's speeds (as the variants'
+are, but for ``start_goal_spread``, which only moves each episode's first goal). Usage::
 
     .venv/bin/python benchmarks/task_bounds_table.py                     # every tasks_*.json
     .venv/bin/python benchmarks/task_bounds_table.py benchmarks/figures/tasks_heading-walk_s0.json
@@ -17,7 +19,7 @@ import json
 from pathlib import Path
 
 from ampkit.envs.tasks import TaskConfig
-from ampkit.eval.task_bounds import TaskBounds, task_bounds
+from ampkit.eval.task_bounds import task_bounds
 
 FIGURES = Path(__file__).resolve().parent / "figures"
 
@@ -31,11 +33,6 @@ def task_name(path: Path) -> str:
     raise ValueError(f"{path}: the file name names no task (expected tasks_heading-... or tasks_location-...)")
 
 
-def progress(ret: float, b: TaskBounds) -> float:
-    """``(ret - standing) / (obeying - standing)``: 0 at standing still, 1 at obeying."""
-    return (ret - b.standing) / (b.obeying - b.standing)
-
-
 def rows_for(path: Path, num_envs: int) -> list[str]:
     """The markdown rows of one file's bands."""
     name, out = task_name(path), []
@@ -44,7 +41,7 @@ def rows_for(path: Path, num_envs: int) -> list[str]:
         b = task_bounds(TaskConfig(name=name, speed_range=(lo, hi)), num_envs=num_envs)
         label = path.stem.removeprefix("tasks_")
         out.append(f"| {label} | {lo:g}-{hi:g} | {r['task_return']:.3f} | {b.standing:.3f} | {b.obeying:.3f} | "
-                   f"{progress(r['task_return'], b):+.2f} |")  # fmt: skip
+                   f"{b.progress(r['task_return']):+.2f} |")  # fmt: skip
     return out
 
 

@@ -46,15 +46,15 @@ def test_bounds_order_and_imitate_refused() -> None:
         scripted_return(TaskConfig(), 1.0)
 
 
-def test_bounds_table_progress_and_task_from_file_name() -> None:
+def test_progress_and_the_table_s_task_from_file_name() -> None:
     from pathlib import Path
 
     from ampkit.eval.task_bounds import TaskBounds
     from bench_modules import benchmark_module
 
     table = benchmark_module("task_bounds_table")
-    assert table.progress(0.5, TaskBounds(standing=0.2, obeying=0.8)) == pytest.approx(0.5)
-    assert table.progress(0.1, TaskBounds(standing=0.2, obeying=0.8)) == pytest.approx(-1 / 6)
+    assert TaskBounds(standing=0.2, obeying=0.8).progress(0.5) == pytest.approx(0.5)
+    assert TaskBounds(standing=0.2, obeying=0.8).progress(0.1) == pytest.approx(-1 / 6)
     assert table.task_name(Path("tasks_location-walkrun_s0.json")) == "location"
     assert table.task_name(Path("tasks_heading-walkrun+startgoal_s0.json")) == "heading"
     with pytest.raises(ValueError, match="names no task"):

@@ -28,6 +28,10 @@ class TaskBounds:
     obeying: float
     """The mover at the commanded speed along the commanded direction (heading) or towards the target."""
 
+    def progress(self, ret: float) -> float:
+        """``(ret - standing) / (obeying - standing)``: 0 is no better than standing still, 1 obeys."""
+        return (ret - self.standing) / (self.obeying - self.standing)
+
 
 def scripted_return(
     cfg: TaskConfig, speed_factor: float, num_envs: int = 512, steps: int = 300, dt: float = 1.0 / 30.0, seed: int = 0
