@@ -93,7 +93,7 @@ import torch
 from rich.progress import Progress
 from torch import nn
 
-from ampkit.train.config import TrainConfig, resolved
+from ampkit.train.config import TrainConfig
 
 ENV = "humanoid-imitate"
 SKRL_VERSION = "2.1.1"
@@ -106,6 +106,8 @@ def load1() -> float:
 
 def physics_threads(cfg: TrainConfig) -> int:
     """MuJoCo stepping threads of the run's environment (its config's ``threads``; 0 means every core)."""
+    from ampkit.train.config import resolved  # here: an older ampkit run as the baseline has no resolved()
+
     return getattr(resolved(cfg).env_config, "threads", 0) or os.cpu_count() or 1
 
 

@@ -9,7 +9,7 @@ from bench_modules import benchmark_module
 sc = benchmark_module("skrl_compare")
 
 
-def test_schedule_alternates_the_order_of_each_pair():
+def test_schedule_reverses_every_other_round():
     assert sc.schedule(["ampkit", "skrl"], 3) == [
         (0, "ampkit"),
         (0, "skrl"),
@@ -19,6 +19,9 @@ def test_schedule_alternates_the_order_of_each_pair():
         (2, "skrl"),
     ]
     assert sc.schedule(["skrl"], 2) == [(0, "skrl"), (1, "skrl")]
+    assert [n for _, n in sc.schedule(["ampkit", "skrl", "baseline"], 2)] == [
+        "ampkit", "skrl", "baseline", "baseline", "skrl", "ampkit",
+    ]  # fmt: skip
 
 
 def run(trainer: str, position: int, rate: float) -> dict:
@@ -32,11 +35,38 @@ def test_summary_means_spread_ratio_and_positions():
     assert s["trainers"]["skrl"]["mean"] == pytest.approx(1800)
     # sample sd of {2000, 1600}: |2000 - 1600| / sqrt(2)
     assert s["trainers"]["ampkit"]["sd"] == pytest.approx(400 / math.sqrt(2))
-    assert s["ratio"] == pytest.approx(1.0)
+    assert s["ratios"] == {"ampkit/skrl": pytest.approx(1.0)}
     assert s["by_position"] == {"ampkit|0": 2000, "ampkit|1": 1600, "skrl|1": 1500, "skrl|0": 2100}
+
+
+def test_summary_three_trainers_ratios_against_ampkit():
+    runs = [run("ampkit", 0, 2000), run("skrl", 1, 1600), run("baseline", 2, 800)]
+    runs += [run("baseline", 0, 1000), run("skrl", 1, 1400), run("ampkit", 2, 2200)]
+    s = sc.summarise(runs)
+    assert s["ratios"] == {"ampkit/skrl": pytest.approx(2100 / 1500), "ampkit/baseline": pytest.approx(2100 / 900)}
+    assert s["by_position"]["skrl|1"] == pytest.approx(1500)
+    assert s["by_position"]["baseline|0"] == 1000 and s["by_position"]["baseline|2"] == 800
 
 
 def test_summary_single_trainer_has_no_ratio():
     s = sc.summarise([run("ampkit", 0, 900)])
     assert s["trainers"]["ampkit"] == {"runs": 1, "mean": 900, "sd": 0.0}
-    assert s["ratio"] is None
+    assert s["ratios"] == {}
+
+
+def test_report_lists_every_run_and_the_ratios():
+    import argparse
+
+    args = argparse.Namespace(minutes=4.0, repeats=2, trainers=["ampkit", "baseline"], baseline_rev="55dada0")
+    settings = dict(num_envs=256, rollout_steps=16, hidden=[256, 128], epochs=4, minibatches=4, lr=1e-4)
+    meta = {"date": "d", "command": "c", "cpu": "cpu", "uptime_before": "u0", "uptime_after": "u1"}
+    meta["settings"] = {**settings, "threads": 1, "physics_threads": 2}
+    stats = dict(setup_s=1.0, train_s=240.0, iterations=100, env_steps=409_600, load1_before=0.5, load1_after=1.5)
+    stats.update(episode_length_last_iteration=None, episode_length_last_10_iterations=50.0)
+    runs = [{"round": k // 2, "trainer": n, **run(n, p, r), **stats} for k, (n, p, r) in enumerate(
+        [("ampkit", 0, 2000), ("baseline", 1, 1000), ("baseline", 0, 1000), ("ampkit", 1, 2000)]
+    )]  # fmt: skip
+    text = sc.report(args, meta, runs, sc.summarise(runs))
+    assert text.count("| ampkit Trainer at 55dada0 |") == 3  # two runs and the summary row
+    assert "ampkit Trainer / ampkit Trainer at 55dada0: **2.00**" in text
+    assert "| 4 | 2 | ampkit Trainer | 1.0 | 240.0 | 100 | 409,600 | 2000 | - | 50.0 | 0.50 -> 1.50 |" in text
