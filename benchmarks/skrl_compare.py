@@ -33,7 +33,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from machine import lscpu_model, uptime  # benchmarks/machine.py (the script's directory)
+from machine import append_section, lscpu_model, uptime  # benchmarks/machine.py (the script's directory)
 
 TRAINERS = ("ampkit", "skrl", "baseline")
 REPO = Path(__file__).resolve().parent.parent
@@ -78,8 +78,10 @@ def label(name: str, baseline_rev: str | None) -> str:
     return f"ampkit Trainer at {baseline_rev}" if name == "baseline" else NAMES[name]
 
 
-def report(args: argparse.Namespace, meta: dict[str, Any], runs: list[dict[str, Any]], summary: dict[str, Any]) -> str:
-    """The markdown section appended to ``--out``."""
+def report(
+    args: argparse.Namespace, meta: dict[str, Any], runs: list[dict[str, Any]], summary: dict[str, Any]
+) -> list[str]:
+    """The lines of the markdown section appended to ``--out``."""
     from compare_runners import ENV, SKRL_VERSION
 
     s, rev = meta["settings"], args.baseline_rev
@@ -119,7 +121,7 @@ def report(args: argparse.Namespace, meta: dict[str, Any], runs: list[dict[str, 
     for key, ratio in summary["ratios"].items():
         other = label(key.split("/", 1)[1], rev)
         lines.append(f"\nRatio of the mean env-steps/s, ampkit Trainer / {other}: **{ratio:.2f}**")
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def worker(args: argparse.Namespace) -> None:
@@ -215,10 +217,7 @@ def main() -> None:
                 subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(src.parent)], check=False)
     meta["uptime_after"] = uptime()
     summary = summarise(runs)
-    text = report(args, meta, runs, summary)
-    print(text)
-    with open(args.out, "a") as f:
-        f.write(text)
+    append_section(report(args, meta, runs, summary), args.out)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps({**meta, "runs": runs, "summary": summary}, indent=2) + "\n")

@@ -66,7 +66,7 @@ def test_report_lists_every_run_and_the_ratios():
     runs = [{"round": k // 2, "trainer": n, **run(n, p, r), **stats} for k, (n, p, r) in enumerate(
         [("ampkit", 0, 2000), ("baseline", 1, 1000), ("baseline", 0, 1000), ("ampkit", 1, 2000)]
     )]  # fmt: skip
-    text = sc.report(args, meta, runs, sc.summarise(runs))
+    text = "\n".join(sc.report(args, meta, runs, sc.summarise(runs)))
     assert text.count("| ampkit Trainer at 55dada0 |") == 3  # two runs and the summary row
     assert "ampkit Trainer / ampkit Trainer at 55dada0: **2.00**" in text
     assert "| 4 | 2 | ampkit Trainer | 1.0 | 240.0 | 100 | 409,600 | 2000 | - | 50.0 | 0.50 -> 1.50 |" in text
