@@ -66,3 +66,35 @@ def test_sweep_on_a_robot_reports_pose_error_and_safety_terms(tmp_path, monkeypa
     write_sweep(rows, tmp_path)
     head = (tmp_path / "sweep.md").read_text().splitlines()[0]
     assert "pose_error_dtw" in head and "safety/torque" in head and "safety/foot_impact" in head
+
+
+def test_sweep_set_changes_every_trial_and_its_evaluation(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    base = ["sweep", "style-weight", "--values", "0.0", "--steps", "2048", "-o", str(out), "--no-progress"]
+    # A 40-step time limit (the toy's own is 100) and goals that can never be strayed from: every
+    # evaluation episode lasts exactly 40 steps, if the evaluation uses the changed environment.
+    sets = ["env_config.max_episode_length=40", "env_config.max_goal_distance=1000"]
+    assert main([*base, *(a for s in sets for a in ("--set", s))]) == 0
+    (row,) = json.loads((out / "sweep.json").read_text())["trials"]
+    assert row["episode_length"] == 40.0 and row["fall_rate"] == 0.0 and row["set"] == sets
+    assert (
+        "`--set env_config.max_episode_length=40` `--set env_config.max_goal_distance=1000`"
+        in (out / "sweep.md").read_text()
+    )
+    capsys.readouterr()
+    # Another --set into the same -o: neither the finished trial nor (once its trial.json is gone)
+    # its checkpoint is taken for the new one.
+    other = ["--set", "env_config.max_episode_length=50", "--set", sets[1]]
+    assert main([*base, *other]) == 2
+    assert "holds a trial finished with set" in capsys.readouterr().err
+    (out / "w0.00" / "trial.json").unlink()
+    assert main([*base, *other]) == 2
+    assert "env_config.max_episode_length 40 (now 50)" in capsys.readouterr().err
+
+
+def test_sweep_set_may_not_name_what_the_sweep_sets(tmp_path, capsys):
+    args = ["sweep", "style-weight", "--values", "0.5", "-o", str(tmp_path), "--no-progress"]
+    args += ["--set", "amp.w_style=0.3"]
+    assert main(args) == 2
+    assert "the sweep sets amp.w_style per trial" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())  # nothing trained

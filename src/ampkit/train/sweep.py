@@ -7,7 +7,9 @@ the DTW pose error of a 10 s episode from each clip's start), and writes a table
 (``sweep.png``: style distance and task return against ``w``, with error bars). Alvarez et al. (2025)
 report the best compromise near ``w = 0.4-0.5``. For environments with safety rewards
 (``CharacterEnvConfig.safety``) the table also has the evaluation's mean of each safety term
-(``safety/torque``, ..., ``safety/reward``).
+(``safety/torque``, ..., ``safety/reward``). ``--set FIELD=VALUE`` (as in ``ampkit train``) changes every
+trial's config, e.g. faster target speeds so that the task binds; the evaluation uses the changed
+environment too.
 
 Trials are resumable: a finished trial writes ``trial.json`` (its row) in its directory and is
 reused by a re-run into the same ``-o``; an unfinished one continues from its last checkpoint
@@ -32,6 +34,8 @@ TRIAL_FILE = "trial.json"
 DDOF = 1
 """The standard deviation over seeds is the sample one (``numpy.std(ddof=1)``); ``None`` for one seed."""
 _NOT_METRICS = ("w_style", "w_task", "seed")  # a trial's identity: not averaged over seeds
+SWEPT = ("env", "seed", "total_steps", "amp.w_style", "amp.w_task")
+"""Fields that the sweep sets itself, per trial (``--env``, ``--seed(s)``, ``--steps``, ``--values``): not ``--set``."""
 
 
 class SweepStopped(Exception):
@@ -47,6 +51,8 @@ class TrialSpec:
     seed: int
     steps: int | None
     run_dir: Path
+    sets: tuple[str, ...] = ()
+    """``FIELD=VALUE`` training-config overrides of every trial (``--set``)."""
 
 
 def trial_dir(out_dir: Path, w: float, seed: int, one_seed: bool) -> Path:
@@ -55,10 +61,16 @@ def trial_dir(out_dir: Path, w: float, seed: int, one_seed: bool) -> Path:
 
 
 def plan_trials(
-    env: str, values: Sequence[float], seeds: Sequence[int], steps: int | None, out_dir: Path
+    env: str,
+    values: Sequence[float],
+    seeds: Sequence[int],
+    steps: int | None,
+    out_dir: Path,
+    sets: Sequence[str] = (),
 ) -> list[TrialSpec]:
     """Every (weight, seed) pair, weight by weight; ConfigError if two would share a directory."""
-    specs = [TrialSpec(env, w, s, steps, trial_dir(out_dir, w, s, len(seeds) == 1)) for w in values for s in seeds]
+    one = len(seeds) == 1
+    specs = [TrialSpec(env, w, s, steps, trial_dir(out_dir, w, s, one), tuple(sets)) for w in values for s in seeds]
     seen: dict[Path, TrialSpec] = {}
     for sp in specs:
         if sp.run_dir in seen:
@@ -71,15 +83,33 @@ def plan_trials(
 
 
 def trial_config(spec: TrialSpec) -> Any:
-    """The trial's :class:`~ampkit.train.config.TrainConfig`: the environment's recipe, the seed and the weights."""
+    """The trial's :class:`~ampkit.train.config.TrainConfig`: the environment's recipe, ``--set``, the seed and weights.
+
+    ConfigError if a ``--set`` names a field that the sweep sets per trial (:data:`SWEPT`).
+    """
+    from ampkit.train.config import TrainConfig, parse_set
     from ampkit.train.recipes import make_config
 
+    extra = parse_set(TrainConfig, spec.sets)
+    clash = [k for k in extra if k in SWEPT]
+    if clash:
+        raise ConfigError(f"--set {clash[0]}=...: the sweep sets {clash[0]} per trial (--values, --seeds, --steps, "
+                          "--env); leave it out of --set")  # fmt: skip
     weights: dict[str, Any] = {"amp.w_style": spec.w, "amp.w_task": 1.0 - spec.w}
-    return make_config(spec.env, steps=spec.steps, seed=spec.seed, **weights)
+    return make_config(spec.env, steps=spec.steps, seed=spec.seed, **extra, **weights)
 
 
 def _identity(spec: TrialSpec, total_steps: int) -> dict[str, Any]:
-    return {"env": spec.env, "w_style": spec.w, "seed": spec.seed, "total_steps": total_steps}
+    out: dict[str, Any] = {"env": spec.env, "w_style": spec.w, "seed": spec.seed, "total_steps": total_steps}
+    if spec.sets:  # absent without --set, so that trials finished before --set existed are still reused
+        out["set"] = list(spec.sets)
+    return out
+
+
+def _dotted(cfg: Any, key: str) -> Any:
+    for part in key.split("."):
+        cfg = getattr(cfg, part)
+    return cfg
 
 
 def finished_row(spec: TrialSpec) -> dict[str, Any] | None:
@@ -108,6 +138,7 @@ def run_trial(
     run_dir: Path,
     progress: bool = True,
     say: Callable[[str], Any] = print,
+    sets: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Train and evaluate one trial in ``run_dir``; returns its row of metrics (also written to ``trial.json``).
 
@@ -122,14 +153,17 @@ def run_trial(
         run_dir: the trial's directory (absolute under Ray, whose workers run elsewhere).
         progress: show the trainer's progress bar.
         say: where the "reusing" and "resumed" lines go.
+        sets: ``FIELD=VALUE`` training-config overrides (``--set``); the evaluation uses the changed environment.
     """
-    from ampkit.envs import get_env, make_env
+    from ampkit.envs import get_env
     from ampkit.eval.character_eval import EvalConfig
+    from ampkit.train.builders import make_eval_env
     from ampkit.train.checkpoint import CHECKPOINT_NAME, atomic_write
+    from ampkit.train.config import TrainConfig, parse_set, resolved
     from ampkit.train.rollout import evaluate_policy, evaluate_run
     from ampkit.train.trainer import Trainer
 
-    spec = TrialSpec(env, w, seed, steps, Path(run_dir))
+    spec = TrialSpec(env, w, seed, steps, Path(run_dir), tuple(sets))
     done = finished_row(spec)
     if done is not None:
         say(f"reusing finished trial {spec.run_dir} ({TRIAL_FILE})")
@@ -137,11 +171,14 @@ def run_trial(
     cfg = trial_config(spec)
     if (spec.run_dir / CHECKPOINT_NAME).is_file():
         trainer = Trainer.resume(spec.run_dir, total_steps=cfg.total_steps)
-        got, want = (trainer.cfg.env, trainer.cfg.seed, trainer.cfg.amp.w_style), (cfg.env, seed, w)
+        keys = ["env", "seed", "amp.w_style", *parse_set(TrainConfig, spec.sets)]
+        old, new = resolved(trainer.cfg), resolved(cfg)
+        got, want = ([_dotted(c, k) for k in keys] for c in (old, new))
         if got != want or trainer.iteration > trainer.iterations:
-            raise ConfigError(f"-o/--out: {spec.run_dir} holds a checkpoint of (env, seed, w_style) {got} at step "
-                              f"{trainer.steps}, not of {want} within {cfg.total_steps} steps; give another -o, or "
-                              f"delete {spec.run_dir}")  # fmt: skip
+            diff = ", ".join(f"{k} {g!r} (now {n!r})" for k, g, n in zip(keys, got, want, strict=True) if g != n)
+            raise ConfigError(f"-o/--out: {spec.run_dir} holds a checkpoint at step {trainer.steps} of another trial ("
+                              f"{diff or f'past the {cfg.total_steps} steps asked for'}); give another -o, or delete "
+                              f"{spec.run_dir}")  # fmt: skip
         say(f"resumed {spec.run_dir} at step {trainer.steps}")
     else:
         trainer = Trainer(cfg, spec.run_dir)
@@ -149,11 +186,13 @@ def run_trial(
     if trainer.iteration < trainer.iterations:
         raise SweepStopped(f"{spec.run_dir}: stopped at step {trainer.steps} (checkpointed); run the same sweep "
                            "again to resume it")  # fmt: skip
-    ev = evaluate_policy(trainer.policy, make_env(cfg.env, min(cfg.num_envs, 64), seed + 999))
+    ev = evaluate_policy(trainer.policy, make_eval_env(cfg, min(cfg.num_envs, 64), seed + 999))
     if get_env(env).is_character:  # characters: the deterministic phase episodes' numbers
         ev["reset_fall_rate"] = ev.pop("fall_rate")
         ev.update(evaluate_run(trainer.policy, cfg, EvalConfig(phases=2, rsi=2, seed=seed + 999)))
-    row = {"w_style": w, "w_task": 1.0 - w, "seed": seed, "steps": trainer.steps, **ev}
+    row: dict[str, Any] = {"w_style": w, "w_task": 1.0 - w, "seed": seed, "steps": trainer.steps, **ev}
+    if spec.sets:
+        row["set"] = list(spec.sets)
     text = json.dumps({"trial": _identity(spec, cfg.total_steps), "row": row}, indent=2)
     atomic_write(spec.run_dir / TRIAL_FILE, lambda p: Path(p).write_text(text))
     return row
@@ -168,6 +207,7 @@ def run_sweep(
     progress: bool = True,
     seeds: Sequence[int] | None = None,
     backend: Literal["local", "ray"] = "local",
+    sets: Sequence[str] = (),
 ) -> list[dict[str, Any]]:
     """Run every trial (each weight with each of ``seeds``, default ``[seed]``); returns their rows in order.
 
@@ -177,7 +217,8 @@ def run_sweep(
     bad = [w for w in values if not 0.0 <= w <= 1.0]
     if bad:  # before any run trains, not after the good weights before it
         raise ConfigError(f"--values: style weight {bad[0]} must lie in [0, 1] (w_task = 1 - w_style)")
-    specs = plan_trials(env, values, list(seeds) if seeds else [seed], steps, out_dir.absolute())
+    specs = plan_trials(env, values, list(seeds) if seeds else [seed], steps, out_dir.absolute(), sets)
+    trial_config(specs[0])  # a bad --set fails here, before any trial trains
     rows: dict[Path, dict[str, Any]] = {}
     for sp in specs:
         done = finished_row(sp)
@@ -192,7 +233,7 @@ def run_sweep(
     elif todo:
         for i, sp in enumerate(todo, 1):
             print(f"[{i}/{len(todo)}] trial {sp.run_dir.name}: w_style {sp.w}, seed {sp.seed}")
-            rows[sp.run_dir] = run_trial(sp.env, sp.w, sp.seed, sp.steps, sp.run_dir, progress)
+            rows[sp.run_dir] = run_trial(sp.env, sp.w, sp.seed, sp.steps, sp.run_dir, progress, sets=sp.sets)
     return [rows[sp.run_dir] for sp in specs]
 
 
@@ -242,6 +283,9 @@ def write_sweep(rows: list[dict[str, Any]], out_dir: Path) -> Path:
     lines = ["| w_style | seeds | " + " | ".join(cols) + " |", "|" + "---|" * (len(cols) + 2)]
     lines += [f"| {r['w_style']:.3g} | {len(r['seeds'])} | " + " | ".join(_cell(r, c) for c in cols) + " |"
               for r in agg]  # fmt: skip
+    sets = rows[0].get("set") if rows else None
+    if sets:
+        lines += ["", "Every trial with " + " ".join(f"`--set {s}`" for s in sets) + "."]
     (out_dir / "sweep.md").write_text("\n".join(lines) + "\n")
     w = [r["w_style"] for r in agg]
 
@@ -285,6 +329,7 @@ def sweep_style_weight(
     seeds: str | None = None,
     out: Annotated[Path, tyro.conf.arg(aliases=["-o"])] = Path("runs/sweep-style-weight"),
     backend: Literal["local", "ray"] = "local",
+    set_: Annotated[tuple[str, ...], tyro.conf.arg(name="set"), tyro.conf.UseAppendAction] = (),
     progress: bool = True,
 ) -> int:
     """Train short runs at several style weights; write a table and a plot of style fidelity against the task.
@@ -300,6 +345,9 @@ def sweep_style_weight(
             finished runs and resumes unfinished ones from their checkpoints.
         backend: where the runs train: local (one after another in this process) or ray (Ray Tune
             trials; connects to the cluster at RAY_ADDRESS if set; needs pip install 'ampkit[ray]').
+        set_: a training-config field of every trial as FIELD=VALUE, repeatable, as in `ampkit train`, e.g.
+            --set curriculum=none --set env_config.task.speed_range=1.0,1.6 (target speeds that make the
+            task bind); the evaluation uses the changed environment too.
         progress: show each run's progress (with ray: Tune's progress reporter and the trials' output).
     """
     ws = _parse_numbers(values, "--values", float, "0.1,0.5,0.9")  # in [0, 1]: run_sweep checks, before any run
@@ -315,7 +363,7 @@ def sweep_style_weight(
     if blocked:
         raise ConfigError(f"-o/--out {out}: a file stands in its path; give a directory (created if missing)")
     try:
-        rows = run_sweep(env, ws, steps, seed, out, progress, seed_list, backend)
+        rows = run_sweep(env, ws, steps, seed, out, progress, seed_list, backend, set_)
     except SweepStopped as e:
         print(f"ampkit sweep style-weight: {e}")
         return 130
