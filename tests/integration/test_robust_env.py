@@ -17,6 +17,9 @@ def test_quadruped_robust_is_the_documented_recipe():
     env_cfg = get_env("quadruped-robust").env_config
     assert env_cfg.randomization is not None and env_cfg.randomization.friction.low == 0.5
     assert env_cfg.safety is not None and env_cfg.safety.torque == 1e-5
+    # the robot trackers' heading kernel: standing still at the curriculum's top speed of 0.8 m/s earns
+    # exp(-4 * 0.64) = 0.077 of the full reward (the paper's 0.25 would pay exp(-0.16) = 0.85)
+    assert env_cfg.task.speed_kernel == 4.0 and cfg.curriculum.end.high == 0.8
 
 
 def test_quadruped_robust_trains_and_logs_safety_and_curriculum():

@@ -16,6 +16,19 @@ def test_heading_reward_hand_values():
     # along d*: 1.0, 1.0, -0.5 -> errors 0, 1, 2 -> exp(0), exp(-0.25), exp(-1)
     r = heading_reward(d, v_star, v)
     torch.testing.assert_close(r, torch.tensor([1.0, math.exp(-0.25), math.exp(-1.0)]))
+    # a sharper kernel (legged-robot trackers: exp(-e^2 / 0.25)): errors 0, 1, 2 -> exp(0), exp(-4), exp(-16)
+    r = heading_reward(d, v_star, v, kernel=4.0)
+    torch.testing.assert_close(r, torch.tensor([1.0, math.exp(-4.0), math.exp(-16.0)]))
+
+
+def test_task_reward_uses_the_configured_kernel():
+    # one env, target speed 0.8 m/s ahead, the body at rest: exp(-k 0.64)
+    for k, want in ((0.25, math.exp(-0.16)), (4.0, math.exp(-2.56))):
+        task = Task(TaskConfig(name="heading", speed_range=(0.8, 0.8), speed_kernel=k), 1, 0.1, torch.Generator())
+        task.reset(torch.tensor([0]), torch.zeros(1, 2), torch.zeros(1))
+        torch.testing.assert_close(task.reward(torch.zeros(1, 2), torch.zeros(1, 2)), torch.tensor([want]))
+    with pytest.raises(ConfigError, match="task.speed_kernel=0.0: must be positive"):
+        TaskConfig(name="heading", speed_kernel=0.0)
 
 
 def test_location_reward_hand_values():

@@ -171,9 +171,13 @@ def _register_robust() -> None:
     )  # fmt: skip
     # Typical legged-robot weights: each term costs ~0.01-0.1 per step against a task reward <= 1.
     safety = SafetyRewardConfig(torque=1e-5, action_rate=0.01, foot_impact=1e-3, stumble=0.5, foot_clearance=1.0)
+    # The heading kernel of legged-robot trackers, exp(-4 e^2): with the paper's exp(-0.25 e^2) a Laikago that
+    # stands still earned 0.98 of the full reward at the level-0 speeds and 0.85 at the curriculum's 0.8 m/s
+    # (RESULTS, 2026-12-14), so the task never bound; with 4 it earns exp(-2.56) = 0.08 at 0.8 m/s.
     cfg = CharacterEnvConfig(
         character="laikago", clips=("laikago_walk",), action_scale=0.5,
-        task=TaskConfig(name="heading", speed_range=(0.1, 0.3)), randomization=rand, safety=safety,
+        task=TaskConfig(name="heading", speed_range=(0.1, 0.3), speed_kernel=4.0), randomization=rand,
+        safety=safety,
     )  # fmt: skip
     desc = ("Laikago walking to target headings in the style of laikago_walk, with domain randomisation, "
             "safety rewards and a speed curriculum")  # fmt: skip

@@ -19,19 +19,22 @@ PI = math.pi + 1e-9
 """The bound of ``TaskConfig.goal_angle``: pi, with room for a curriculum's interpolated end point."""
 
 
-def heading_reward(target_dir: torch.Tensor, target_speed: torch.Tensor, com_vel: torch.Tensor) -> torch.Tensor:
-    """Target heading: ``r = exp(-0.25 (v* - d* . v_com)^2)``.
+def heading_reward(
+    target_dir: torch.Tensor, target_speed: torch.Tensor, com_vel: torch.Tensor, kernel: float = 0.25
+) -> torch.Tensor:
+    """Target heading: ``r = exp(-k (v* - d* . v_com)^2)``, ``k = 0.25`` in the AMP paper.
 
     Args:
         target_dir: ``[N, 2]`` unit target direction ``d*`` on the ground plane.
         target_speed: ``[N]`` target speed ``v*`` in m/s.
         com_vel: ``[N, 2]`` horizontal centre-of-mass velocity in m/s.
+        kernel: ``k`` in 1/(m/s)^2.
 
     Returns:
         ``[N]`` rewards in ``(0, 1]``.
     """
     along = (target_dir * com_vel).sum(-1)
-    return torch.exp(-0.25 * (target_speed - along).square())
+    return torch.exp(-kernel * (target_speed - along).square())
 
 
 def location_reward(
@@ -89,6 +92,10 @@ class TaskConfig:
     facing at that moment, uniform in this range (radians, within ``[-pi, pi]``), e.g. ``(-0.5, 0.5)`` for
     goals roughly ahead; a curriculum can widen it (``task.goal_angle``). None: uniform over the circle in
     the world frame, as the paper draws them."""
+    speed_kernel: float = 0.25
+    """Heading: ``k`` of the reward ``exp(-k (v* - d* . v)^2)`` (1/(m/s)^2). The paper's 0.25 suits a humanoid
+    at 1-5 m/s; at a robot's 0.1-1 m/s it pays a robot that stands still 0.85 or more of the full reward.
+    Legged-robot velocity trackers use ``exp(-e^2 / 0.25)``, i.e. 4: standing then earns exp(-4 v*^2)."""
 
     def __post_init__(self) -> None:
         if self.name not in TASKS:
@@ -102,6 +109,8 @@ class TaskConfig:
             raise ConfigError(f"task.location_radius={self.location_radius}: need 0 < low <= high")
         if self.start_goal_spread is not None and not self.start_goal_spread >= 0:
             raise ConfigError(f"task.start_goal_spread={self.start_goal_spread}: must be >= 0 (m/s), or None")
+        if not self.speed_kernel > 0:
+            raise ConfigError(f"task.speed_kernel={self.speed_kernel}: must be positive (1/(m/s)^2; the paper's 0.25)")
         if self.reach_radius <= 0:
             raise ConfigError(f"task.reach_radius={self.reach_radius}: must be positive")
         if self.goal_angle is not None and not -PI <= self.goal_angle[0] <= self.goal_angle[1] <= PI:
@@ -215,7 +224,7 @@ class Task:
     def reward(self, root_xy: torch.Tensor, com_vel: torch.Tensor) -> torch.Tensor:
         """``[N]`` task rewards (zeros for ``imitate``)."""
         if self.cfg.name == "heading":
-            return heading_reward(self.target_dir, self.target_speed, com_vel)
+            return heading_reward(self.target_dir, self.target_speed, com_vel, self.cfg.speed_kernel)
         if self.cfg.name == "location":
             return location_reward(self.target_pos, root_xy, self.target_speed, com_vel)
         return torch.zeros(root_xy.shape[0])
