@@ -24,10 +24,12 @@ on humanoid-multistyle with short runs and embeds its plot. Results are appended
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import json
 import math
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -42,6 +44,7 @@ from ampkit.eval.matrix_plot import save_matrix_image
 from ampkit.eval.multistyle import multi_style_metrics, switch_latencies
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
 from ampkit.train.builders import make_eval_env
+from ampkit.train.config import TrainConfig, resolved
 from ampkit.train.recipes import make_config
 from ampkit.train.rollout import evaluate_policy, evaluate_run
 from ampkit.train.trainer import Trainer
@@ -52,6 +55,21 @@ from physics_limit import env_clips, limit_line, mean_limit, physics_limit  # no
 from timed import train_for_minutes  # noqa: E402
 
 ENV = "humanoid-multistyle"
+
+
+def without_style(cfg: TrainConfig, name: str) -> TrainConfig:
+    """``cfg`` with style ``name`` left out of its multi-style environment (e.g. the ablation of a data-free skill).
+
+    SystemExit naming the environment's styles if it has no style ``name``, or it would leave none with clips.
+    """
+    ec: Any = resolved(cfg).env_config
+    names = [st.name for st in getattr(ec, "styles", ())]
+    if name not in names:
+        raise SystemExit(f"--without {name}: {cfg.env} has the styles {names}; name one of them")
+    styles = tuple(st for st in ec.styles if st.name != name)
+    if not any(st.clips for st in styles):
+        raise SystemExit(f"--without {name}: no style with clips would be left in {cfg.env}")
+    return dataclasses.replace(cfg, env_config=dataclasses.replace(ec, styles=styles, clips=()))
 
 
 def matrix_md(m: list[list[Any]], names: list[str], corner: str) -> list[str]:
@@ -142,9 +160,16 @@ def main(env: str = ENV) -> None:
     ap.add_argument("--sweep-values", default="0.1,0.3,0.5,0.7,0.9")
     ap.add_argument("--sweep-steps", type=int, default=200_000, help="environment steps per sweep run")
     ap.add_argument("--label", default="", help="extra words for the section title (e.g. 'smoke run')")
+    ap.add_argument("--without", default=None, metavar="STYLE",
+                    help="leave this style out (quadruped-gaits --without free: do the other gaits lose by the "
+                         "data-free skill?)")  # fmt: skip
     args = ap.parse_args()
     env = args.env
     cfg = make_config(env, seed=args.seed)
+    if args.without is not None:
+        if args.sweep:
+            raise SystemExit("--without and --sweep: the sweep trains the registered environment; run them apart")
+        cfg = without_style(cfg, args.without)
     torch.set_num_threads(cfg.threads)
     run_dir = Path(args.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -161,13 +186,11 @@ def main(env: str = ENV) -> None:
     (run_dir / "bench_eval.json").write_text(json.dumps(ev, indent=2))
     names = ev["style_names"]
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
-    title = f"humanoid multi-style, {args.minutes:g} min budget{', ' + args.label if args.label else ''}"
+    title = f"{env}, {args.minutes:g} min budget{', ' + args.label if args.label else ''}"
+    command = " ".join([".venv/bin/python", f"benchmarks/{Path(sys.argv[0]).name}", *map(shlex.quote, sys.argv[1:])])
     lines = [
         f"\n## {title} ({datetime.date.today()})\n",
-        f"Command: `.venv/bin/python benchmarks/humanoid_multistyle.py --minutes {args.minutes:g}"
-        + (f" --sweep --sweep-values {args.sweep_values} --sweep-steps {args.sweep_steps}" if args.sweep else "")
-        + (f' --label "{args.label}"' if args.label else "")
-        + "`  ",
+        f"Command: `{command}`  ",
         f"Machine: 2-core CPU, shared with other jobs; `uptime` after training and evaluation: {load}  ",
         f"Env {env}: styles {names}, heading task; num_envs {cfg.num_envs}, rollout {cfg.rollout_steps}, "
         f"actor/critic {cfg.ppo.actor_hidden}, disc {cfg.amp.hidden} per style, w_task/w_style "

@@ -1,0 +1,27 @@
+"""benchmarks/humanoid_multistyle.py's --without: the registered multi-style env with one style left out."""
+
+import pytest
+
+from ampkit.train.builders import make_eval_env
+from ampkit.train.recipes import make_config
+from bench_modules import benchmark_module
+
+bench = benchmark_module("humanoid_multistyle")
+
+
+def test_without_leaves_one_style_out_of_the_env_and_its_command():
+    cfg = make_config("humanoid-multistyle")
+    cut = bench.without_style(cfg, "jump")
+    ec = cut.env_config
+    assert [s.name for s in ec.styles] == ["walk", "run"] and ec.clips == ("humanoid3d_walk", "humanoid3d_run")
+    assert [s.speed_range for s in ec.styles] == [(0.5, 1.5), (2.5, 4.5)]  # the others keep their own speeds
+    full, two = make_eval_env(cfg, 2, 0), make_eval_env(cut, 2, 0)
+    assert (full.num_styles, two.num_styles) == (3, 2)
+    assert two.obs_dim == full.obs_dim - 1  # one entry fewer in the one-hot command
+    assert cut.amp == cfg.amp and cut.ppo == cfg.ppo  # nothing else changes
+
+
+def test_without_names_the_styles_it_has():
+    cfg = make_config("humanoid-multistyle")
+    with pytest.raises(SystemExit, match=r"has the styles \['walk', 'run', 'jump'\]"):
+        bench.without_style(cfg, "free")
