@@ -266,12 +266,10 @@ def write_sweep(rows: list[dict[str, Any]], out_dir: Path) -> Path:
     """Write ``sweep.json``, ``sweep.md`` and ``sweep.png`` from the trials' ``rows``; returns the plot's path.
 
     ``sweep.json``: ``{"ddof": 1, "rows": one per weight (:func:`aggregate`), "trials": rows}``;
-    ``sweep.md``: per weight, "mean ± std" over seeds (the mean alone for one seed).
+    ``sweep.md``: per weight, "mean ± std" over seeds (the mean alone for one seed); ``sweep.png``: each
+    metric against the weight (:mod:`ampkit.train.sweep_plot`).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ampkit.train.sweep_plot import save_sweep_figure
 
     agg = aggregate(rows)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -287,27 +285,7 @@ def write_sweep(rows: list[dict[str, Any]], out_dir: Path) -> Path:
     if sets:
         lines += ["", "Every trial with " + " ".join(f"`--set {s}`" for s in sets) + "."]
     (out_dir / "sweep.md").write_text("\n".join(lines) + "\n")
-    w = [r["w_style"] for r in agg]
-
-    def err(k: str) -> list[float]:
-        return [r.get(f"{k}_std") or 0.0 for r in agg]
-
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.errorbar(w, [r["style_distance"] for r in agg], yerr=err("style_distance"), fmt="o-", color="tab:blue",
-                capsize=3)  # fmt: skip
-    ax.set_xlabel("style weight w_style (w_task = 1 - w_style)")
-    ax.set_ylabel("style distance to the reference (lower: more faithful)", color="tab:blue")
-    ax.set_yscale("log")
-    ax2 = ax.twinx()
-    ax2.errorbar(w, [r["task_return"] for r in agg], yerr=err("task_return"), fmt="s--", color="tab:orange", capsize=3)
-    ax2.set_ylabel("task return", color="tab:orange")
-    seeds = sorted({len(r["seeds"]) for r in agg})
-    ax.set_title("style-weight trade-off" + (f" (error bars: std over {seeds[-1]} seeds)" if seeds[-1] > 1 else ""))
-    fig.tight_layout()
-    path = out_dir / "sweep.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_sweep_figure(agg, out_dir / "sweep.png")
 
 
 def _parse_numbers(text: str, option: str, kind: type, example: str) -> list[Any]:

@@ -1,0 +1,72 @@
+"""The style-weight sweep's plot: every metric of its table against the style weight, with error bars.
+
+One panel per metric that every weight's row has: style fidelity (style distance, log scale; DTW pose
+error), the task (task return), falls (fall rate) and each safety term (``safety/*``), so that a
+trade-off, and what more style costs in safety, can be read off one figure (``sweep.png``).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+PANELS = (
+    ("style_distance", "style distance to the reference\n(lower: more faithful)", True),
+    ("pose_error_dtw", "DTW pose error (m)", False),
+    ("speed_ratio", "speed ratio (policy / clip)", False),
+    ("task_return", "task return", False),
+    ("fall_rate", "fall rate", False),
+)
+"""(metric, axis label, log scale) of the panels drawn where the rows have them; ``safety/*`` follow."""
+
+
+def panel_keys(rows: list[dict[str, Any]]) -> list[str]:
+    """The metrics that get a panel: those of :data:`PANELS`, then the ``safety/*`` terms, that every row has."""
+    safety = {k for r in rows for k in r if k.startswith("safety/") and not k.endswith("_std")}
+    keys = [k for k, _, _ in PANELS] + sorted(safety)
+    return [k for k in keys if rows and all(isinstance(r.get(k), (int, float)) for r in rows)]
+
+
+def sweep_figure(rows: list[dict[str, Any]]) -> Any:
+    """A matplotlib figure, one panel per :func:`panel_keys` metric: its mean per weight, error bars ``k_std``.
+
+    ``rows``: one per style weight, as :func:`ampkit.train.sweep.aggregate` makes them (``w_style``,
+    ``seeds``, ``k`` and ``k_std``, the latter None for one seed).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = panel_keys(rows)
+    labels = {k: (label, log) for k, label, log in PANELS}
+    ncols = min(3, len(keys)) or 1
+    nrows = max(1, math.ceil(len(keys) / ncols))
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.2 * nrows), squeeze=False)
+    w = [r["w_style"] for r in rows]
+    for ax, k in zip(axes.flat, keys, strict=False):
+        label, log = labels.get(k, (f"{k} (mean per step)", False))
+        y = [r[k] for r in rows]
+        ax.errorbar(w, y, yerr=[r.get(f"{k}_std") or 0.0 for r in rows], fmt="o-", capsize=3)
+        ax.set_title(k, fontsize=9)
+        ax.set_ylabel(label, fontsize=8)
+        ax.set_xlabel("w_style (w_task = 1 - w_style)", fontsize=8)
+        if log and all(v > 0 for v in y):
+            ax.set_yscale("log")
+    for ax in list(axes.flat)[len(keys) :]:
+        ax.set_visible(False)
+    seeds = max((len(r.get("seeds") or [None]) for r in rows), default=1)
+    fig.suptitle("style-weight trade-off" + (f" (error bars: std over {seeds} seeds)" if seeds > 1 else ""))
+    fig.tight_layout()
+    return fig
+
+
+def save_sweep_figure(rows: list[dict[str, Any]], path: Path) -> Path:
+    """Draw :func:`sweep_figure` of ``rows`` into ``path`` (PNG); returns ``path``."""
+    import matplotlib.pyplot as plt
+
+    fig = sweep_figure(rows)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

@@ -1,0 +1,43 @@
+"""The sweep's plot: a panel per metric (style, task, falls, each safety term), means and error bars of the rows."""
+
+import numpy as np
+import pytest
+
+from ampkit.train.sweep import aggregate
+from ampkit.train.sweep_plot import panel_keys, save_sweep_figure, sweep_figure
+
+
+def trials():
+    # two seeds per weight; hand numbers: task_return 10 and 14 at w 0.2 -> mean 12, sample std 2*sqrt(2)
+    out = []
+    for w, task, torque in ((0.2, (10.0, 14.0), (1.0, 3.0)), (0.8, (4.0, 6.0), (5.0, 5.0))):
+        for seed in (0, 1):
+            out.append({"w_style": w, "w_task": 1 - w, "seed": seed, "style_distance": 5.0 - 4 * w,
+                        "task_return": task[seed], "fall_rate": 0.0, "safety/torque": torque[seed],
+                        "safety/reward": -0.1 * torque[seed], "label": "not a number"})  # fmt: skip
+    return out
+
+
+def test_one_panel_per_metric_with_the_means_and_sample_stds():
+    rows = aggregate(trials())
+    assert panel_keys(rows) == ["style_distance", "task_return", "fall_rate", "safety/reward", "safety/torque"]
+    fig = sweep_figure(rows)
+    axes = [ax for ax in fig.axes if ax.get_visible()]
+    assert [ax.get_title() for ax in axes] == panel_keys(rows)
+    by = {ax.get_title(): ax for ax in axes}
+    x, y = (np.asarray(a, dtype=float) for a in by["task_return"].lines[0].get_data())
+    np.testing.assert_allclose(x, [0.2, 0.8])
+    np.testing.assert_allclose(y, [12.0, 5.0])
+    # the error bar of w 0.2 spans mean +- 2 sqrt(2) (numpy.std(ddof=1) of 10 and 14)
+    segs = by["task_return"].collections[0].get_segments()
+    assert segs[0][:, 1] == pytest.approx([12 - 2 * 2**0.5, 12 + 2 * 2**0.5])
+    torque = np.asarray(by["safety/torque"].lines[0].get_ydata(), dtype=float)
+    np.testing.assert_allclose(torque, [2.0, 5.0])
+    assert by["style_distance"].get_yscale() == "log" and by["task_return"].get_yscale() == "linear"
+    assert len(fig.axes) == 6 and not fig.axes[5].get_visible()  # 5 panels on a 2 x 3 grid
+    assert "std over 2 seeds" in fig._suptitle.get_text()
+
+
+def test_saved_figure_is_a_png(tmp_path):
+    path = save_sweep_figure(aggregate(trials()), tmp_path / "sweep.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 20_000
