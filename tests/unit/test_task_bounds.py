@@ -17,6 +17,13 @@ def test_heading_standing_is_the_mean_of_exp_quarter_v2_over_the_speed_range() -
     assert got == pytest.approx(expected, abs=0.004)
 
 
+def test_heading_standing_with_the_robot_kernel() -> None:
+    # quadruped-robust's k = 4 over the curriculum's top range U[0, 0.8]: (1/0.8) * sqrt(pi)/4 * erf(1.6)
+    expected = math.sqrt(math.pi) / 4 * math.erf(1.6) / 0.8  # 0.5407 (k = 0.25 would give 0.948)
+    cfg = TaskConfig(name="heading", speed_range=(0.0, 0.8), speed_kernel=4.0)
+    assert scripted_return(cfg, 0.0, num_envs=20000, steps=3) == pytest.approx(expected, abs=0.004)
+
+
 def test_heading_obeying_scores_one() -> None:
     cfg = TaskConfig(name="heading", speed_range=(1.0, 4.0), change_seconds=0.5)  # many redraws
     assert scripted_return(cfg, 1.0, num_envs=64, steps=60) == pytest.approx(1.0, abs=1e-6)
