@@ -1,4 +1,4 @@
-"""What every benchmark records about the machine it ran on: the CPU model and the load."""
+"""What every benchmark records about the machine it ran on: the CPU model, the load and the stolen CPU time."""
 
 from __future__ import annotations
 
@@ -14,6 +14,30 @@ def lscpu_model() -> str:
 def uptime() -> str:
     """``uptime``'s line: the time and the 1, 5 and 15-minute load averages."""
     return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+
+
+def cpu_times() -> list[int]:
+    """The machine's CPU time counters in clock ticks; ``[]`` where there is no ``/proc/stat``.
+
+    ``/proc/stat``'s first line: user, nice, system, idle, iowait, irq, softirq, steal, ...
+    """
+    try:
+        with open("/proc/stat") as f:
+            return [int(v) for v in f.readline().split()[1:]]
+    except OSError:
+        return []
+
+
+def stolen_share(before: list[int], after: list[int]) -> float:
+    """The share of CPU time that the hypervisor took (``steal``, the 8th counter) between two :func:`cpu_times`.
+
+    A virtual machine's cores are shared with other guests: at 30% steal a benchmark gets about 70% of the
+    cores it would get alone, whatever this machine's own load. NaN when the counters are missing.
+    """
+    if len(before) < 8 or len(after) < 8:
+        return float("nan")
+    total = sum(after[:8]) - sum(before[:8])
+    return (after[7] - before[7]) / total if total > 0 else float("nan")
 
 
 def append_section(lines: list[str], out: str) -> str:

@@ -1,0 +1,136 @@
+"""The style-weight trade-off on ``quadruped-robust`` at target speeds that make the task bind (issue 16).
+
+``laikago_walk`` travels 0.27 m/s; the trials ask for 0.5-1.0 m/s (``--speeds``), with the curriculum off so
+that training and evaluation see the same speeds, and the robot trackers' heading kernel ``exp(-4 e^2)``
+(standing still then earns 0.02-0.37 of the full task reward, not 0.78-0.94 as under the paper's 0.25). The
+task thus pulls the gait away from the clip: more style weight should buy fidelity with task return, and,
+as Alvarez et al. (2025) claim, cost safety. The trials are ``ampkit sweep style-weight`` trials (resumable:
+run the same command again to continue; finished ones are reused). The section appended to ``--results``
+has the sweep's table, its plot (``benchmarks/figures``) and a reading of it:
+
+- the weight with the best task return, the one with the best style fidelity, and the balanced one (largest
+  sum of task return and style fidelity, each scaled to 0-1 over the sweep's weights);
+- for each safety term and the fall rate, Spearman's rank correlation with the weight over every trial (a
+  positive rho for a cost: more style, more of it; ``scipy.stats.spearmanr``, with its p-value).
+
+Usage (about 10 trials of 30-60 minutes: run alone)::
+
+    .venv/bin/python benchmarks/quadruped_tradeoff.py --values 0.1,0.3,0.5,0.7,0.9 --seeds 0,1 --steps 4000000
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import math
+import os
+import shlex
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from ampkit.train.sweep import SweepStopped, aggregate, run_sweep, write_sweep
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import append_section, cpu_times, lscpu_model, stolen_share, uptime  # noqa: E402
+
+ENV = "quadruped-robust"
+COSTS = ("fall_rate", "safety/torque", "safety/action_rate", "safety/foot_impact", "safety/stumble",
+         "safety/foot_clearance")  # fmt: skip
+"""Per-step costs (higher: less safe) whose rank correlation with the style weight the reading reports."""
+
+
+def balanced_weight(rows: list[dict[str, Any]]) -> float:
+    """The weight of ``rows`` (one per weight) with the largest sum of task return and style fidelity.
+
+    Each is scaled to 0-1 over the rows (fidelity: the style distance reversed, 1 for the smallest).
+    """
+
+    def scaled(vals: list[float]) -> list[float]:
+        lo, hi = min(vals), max(vals)
+        return [(v - lo) / (hi - lo) if hi > lo else 1.0 for v in vals]
+
+    task = scaled([r["task_return"] for r in rows])
+    fidelity = scaled([-r["style_distance"] for r in rows])
+    score = [a + b for a, b in zip(task, fidelity, strict=True)]
+    return float(rows[score.index(max(score))]["w_style"])
+
+
+def cost_trends(trials: list[dict[str, Any]]) -> dict[str, tuple[float, float]]:
+    """For each of :data:`COSTS` that every trial has and that varies: (Spearman's rho with w_style, p-value)."""
+    from scipy.stats import spearmanr
+
+    out: dict[str, tuple[float, float]] = {}
+    w = [t["w_style"] for t in trials]
+    for k in COSTS:
+        vals = [t.get(k) for t in trials]
+        if all(isinstance(v, (int, float)) for v in vals) and len(set(vals)) > 1 and len(set(w)) > 1:
+            res = spearmanr(w, vals)
+            out[k] = (float(res.statistic), float(res.pvalue))
+    return out
+
+
+def reading(rows: list[dict[str, Any]], trials: list[dict[str, Any]]) -> list[str]:
+    """The markdown lines that say where the optimum lies and whether more style costs safety."""
+    best_task = max(rows, key=lambda r: r["task_return"])["w_style"]
+    best_style = min(rows, key=lambda r: r["style_distance"])["w_style"]
+    lines = [
+        f"- Best task return at w_style {best_task:g}; most faithful style (smallest style distance) at "
+        f"{best_style:g}; balanced (task return + style fidelity, each scaled 0-1 over the weights) at "
+        f"**{balanced_weight(rows):g}** (the seed: 0.4-0.5).",
+    ]
+    for k, (rho, p) in cost_trends(trials).items():
+        verdict = "rises" if rho > 0 else "falls"
+        sig = "too few trials for a p-value" if math.isnan(p) else "p < 0.05" if p < 0.05 else f"p = {p:.2f}"
+        n = len(trials)
+        lines.append(f"- {k} {verdict} with the style weight: Spearman rho {rho:+.2f} over {n} trials ({sig}).")
+    return lines
+
+
+def main() -> None:
+    """Run (or resume) the sweep, then append its table, plot and reading to ``--results``."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--values", default="0.1,0.3,0.5,0.7,0.9", help="style weights")
+    ap.add_argument("--seeds", default="0,1", help="seeds of every weight")
+    ap.add_argument("--steps", type=int, default=4_000_000, help="env steps per trial (choose them converged)")
+    ap.add_argument("--speeds", default="0.5,1.0", help="target speed range LOW,HIGH in m/s")
+    ap.add_argument("--out", default="runs/sweep_quadruped_tradeoff", help="the sweep's -o (resumable)")
+    ap.add_argument("--results", default="benchmarks/RESULTS.md")
+    args = ap.parse_args()
+    values = [float(v) for v in args.values.split(",")]
+    seeds = [int(v) for v in args.seeds.split(",")]
+    sets = ("curriculum=none", f"env_config.task.speed_range={args.speeds}")
+    load_before, ticks, t0 = uptime(), cpu_times(), time.perf_counter()
+    try:
+        trials = run_sweep(ENV, values, args.steps, seeds[0], Path(args.out), True, seeds, "local", sets)
+    except SweepStopped as e:
+        raise SystemExit(f"{e}; run the same command again to go on") from None
+    stolen = stolen_share(ticks, cpu_times())
+    plot = write_sweep(trials, Path(args.out))
+    figs = Path(args.results).parent / "figures"  # benchmarks/figures beside RESULTS.md
+    figs.mkdir(exist_ok=True)
+    fig = figs / f"quadruped_tradeoff_{datetime.date.today()}.png"
+    shutil.copyfile(plot, fig)
+    shown = fig.absolute().relative_to(Path.cwd()) if fig.absolute().is_relative_to(Path.cwd()) else fig
+    command = " ".join([".venv/bin/python", "benchmarks/quadruped_tradeoff.py", *map(shlex.quote, sys.argv[1:])])
+    steal = "?" if math.isnan(stolen) else f"{stolen:.0%}"
+    lines = [
+        f"\n## Style-weight trade-off on {ENV} at binding target speeds ({datetime.date.today()})\n",
+        f"Command: `{command}`  ",
+        f"Machine: {lscpu_model()}, {os.cpu_count()} cores; `uptime` before: {load_before}; after: {uptime()}; "
+        f"CPU time stolen by the hypervisor over the run: {steal}. Wall time of this call "
+        f"{(time.perf_counter() - t0) / 60:.1f} min (finished trials reused from `{args.out}`).  ",
+        f"Every trial: {' '.join(f'`--set {s}`' for s in sets)} (laikago_walk travels 0.27 m/s), heading "
+        f"kernel exp(-4 e^2), {args.steps} env steps; evaluated on the same speeds (deterministic policy, 64 "
+        "envs) and in 4 deterministic 10 s episodes from the clip.\n",
+        (Path(args.out) / "sweep.md").read_text(),
+        f"Plot: `{shown}`.\n",
+        *reading(aggregate(trials), trials),
+    ]
+    append_section(lines, args.results)
+
+
+if __name__ == "__main__":
+    main()

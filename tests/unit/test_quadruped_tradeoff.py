@@ -1,0 +1,45 @@
+"""benchmarks/quadruped_tradeoff.py's reading of a sweep, and machine.stolen_share, on hand numbers."""
+
+import math
+
+import pytest
+
+from bench_modules import benchmark_module
+
+trade = benchmark_module("quadruped_tradeoff")
+machine = benchmark_module("machine")
+
+ROWS = [  # one per weight: the task falls and the style distance shrinks as w grows
+    {"w_style": 0.1, "task_return": 10.0, "style_distance": 100.0},
+    {"w_style": 0.5, "task_return": 8.0, "style_distance": 20.0},
+    {"w_style": 0.9, "task_return": 2.0, "style_distance": 10.0},
+]
+
+
+def test_balanced_weight_sums_the_scaled_task_and_fidelity():
+    # task scaled (10, 8, 2) -> (1, 0.75, 0); fidelity -(100, 20, 10) -> (0, 8/9, 1); sums 1, 1.639, 1
+    assert trade.balanced_weight(ROWS) == 0.5
+    # a task that barely moves: fidelity decides
+    flat = [{**r, "task_return": 5.0} for r in ROWS]
+    assert trade.balanced_weight(flat) == 0.9
+
+
+def test_cost_trends_are_spearman_rank_correlations():
+    trials = [{"w_style": w, "safety/torque": float(t), "fall_rate": 0.0}
+              for w, t in zip((0.1, 0.1, 0.5, 0.5, 0.9, 0.9), range(1, 7), strict=True)]  # fmt: skip
+    trends = trade.cost_trends(trials)
+    # ranks of w (1.5, 1.5, 3.5, 3.5, 5.5, 5.5) against 1..6: 16 / sqrt(16 * 17.5); a constant fall rate is left out
+    assert set(trends) == {"safety/torque"}
+    assert trends["safety/torque"][0] == pytest.approx(16 / math.sqrt(16 * 17.5), abs=1e-12)
+    lines = trade.reading(ROWS, trials)
+    assert "balanced (task return + style fidelity, each scaled 0-1 over the weights) at **0.5**" in lines[0]
+    assert "Best task return at w_style 0.1; most faithful style (smallest style distance) at 0.9" in lines[0]
+    assert lines[1].startswith("- safety/torque rises with the style weight: Spearman rho +0.96 over 6 trials")
+
+
+def test_stolen_share_is_the_steal_counter_over_all_time():
+    before = [10, 0, 10, 70, 0, 0, 0, 10, 0, 0]
+    after = [20, 0, 20, 100, 0, 0, 0, 60, 0, 0]  # 100 ticks in all, 50 of them stolen
+    assert machine.stolen_share(before, after) == 0.5
+    assert math.isnan(machine.stolen_share([], after))
+    assert len(machine.cpu_times()) >= 8  # Linux: user ... steal
