@@ -2,6 +2,7 @@
 data-free skills, mid-episode switching, exact resume, a Trainer smoke run and the eval confusion matrix."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -344,5 +345,44 @@ def test_quadruped_gaits_command_pace_trot_and_a_data_free_style():
     speed, ids = env.task.target_speed, env.command.ids
     r = torch.tensor([[0.8, 1.4], [1.4, 2.1], [0.3, 1.0]])[ids]
     assert bool(((speed >= r[:, 0]) & (speed <= r[:, 1])).all()) and len(torch.unique(ids)) == 3
+    torch.testing.assert_close(env.task.kernels, torch.tensor([0.25, 0.25, 4.0])[ids])  # free: exp(-4 e^2)
     obs, _, _, extras = env.step(torch.zeros(48, env.action_dim))
     assert torch.equal(extras["style_ids"], ids) and bool(torch.isfinite(obs).all())
+
+
+def test_episodes_started_at_a_clip_get_its_styles_target_speeds():
+    # evaluation starts episodes at chosen clips (reset_at): each env is commanded its clip's style, and
+    # its target speed must come from that style's range, not from the task's shared 0.5-3.5
+    env = make_env("humanoid-multistyle", 60, 5, threads=1)
+    env.reset()
+    clips = torch.arange(60) % 3  # walk, run, jump clips in turn
+    for _ in range(2):  # twice: the second time each env held another style before
+        env.reset_at(clips, torch.zeros(60, dtype=torch.float64))
+        ranges = torch.tensor([[0.5, 1.5], [2.5, 4.5], [0.3, 1.0]])[env.command.ids]
+        speed = env.task.target_speed
+        assert torch.equal(env.command.ids, clips)
+        assert bool(((speed >= ranges[:, 0]) & (speed <= ranges[:, 1])).all())
+        clips = (clips + 1) % 3
+
+
+def test_a_style_can_reward_its_heading_with_its_own_kernel():
+    walk = CharacterStyle("walk", ("humanoid3d_walk",), speed_range=(1.0, 1.0))
+    free = CharacterStyle("free", speed_range=(0.5, 0.5), speed_kernel=4.0)
+    task = get_env("humanoid-multistyle").env_config.task
+    cfg = CharacterMultiStyleConfig(styles=(walk, free), task=task, threads=1)
+    env = CharacterMultiStyleEnv(2, 0, cfg)
+    env.reset()
+    env.switch_style(0, torch.zeros(2, env.obs_dim))
+    env.command.force(None)
+    env.command.ids[:] = torch.tensor([0, 1])
+    env._after_switch(torch.tensor([False, True]), torch.zeros(2, env.obs_dim))  # env 1 now free
+    torch.testing.assert_close(env.task.kernels, torch.tensor([0.25, 4.0]))  # the task's own 0.25 for walk
+    # at rest: walk asks 1.0 m/s -> exp(-0.25), free asks 0.5 m/s -> exp(-4 * 0.25)
+    r = env.task.reward(torch.zeros(2, 2), torch.zeros(2, 2))
+    torch.testing.assert_close(r, torch.tensor([math.exp(-0.25), math.exp(-1.0)]))
+    state = env.state_dict()
+    other = CharacterMultiStyleEnv(2, 1, cfg)
+    other.load_state_dict(state)
+    torch.testing.assert_close(other.task.kernels, env.task.kernels)  # exact resume keeps them
+    with pytest.raises(ConfigError, match="speed_kernel=0.0: must be positive"):
+        CharacterStyle("free", speed_kernel=0.0)

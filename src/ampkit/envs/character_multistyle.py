@@ -44,12 +44,17 @@ class CharacterStyle:
     speed_range: tuple[float, float] | None = None
     """Target speeds (m/s) of the task while this style is commanded, e.g. around its clip's own speed;
     None: the task's ``speed_range``. A switch to this style redraws the target speed at once."""
+    speed_kernel: float | None = None
+    """The heading reward's ``k`` (``exp(-k e^2)``) while this style is commanded, e.g. a sharper one for a
+    slow data-free style, which the paper's 0.25 pays 0.8-0.98 for standing still; None: the task's."""
 
     def __post_init__(self) -> None:
         if not self.name:
             raise ConfigError("CharacterStyle.name: give every style a non-empty name")
         if self.speed_range is not None and not 0.0 <= self.speed_range[0] <= self.speed_range[1]:
             raise ConfigError(f"style {self.name!r}: speed_range={self.speed_range}: need 0 <= low <= high")
+        if self.speed_kernel is not None and not self.speed_kernel > 0:
+            raise ConfigError(f"style {self.name!r}: speed_kernel={self.speed_kernel}: must be positive, or None")
         if not self.clips and self.early_termination is not None:
             raise ConfigError(
                 f"style {self.name!r}: early_termination is set, but the style has no clips (data-free); "
@@ -156,6 +161,10 @@ class CharacterMultiStyleEnv(CharacterEnv):
         """``[S, 2]`` each style's target-speed range, or None when no style sets its own."""
         if any(s.speed_range is not None for s in cfg.styles):
             self.style_speeds = torch.tensor([s.speed_range or cfg.task.speed_range for s in cfg.styles])
+        self.style_kernels: torch.Tensor | None = None
+        """``[S]`` each style's heading kernel, or None when no style sets its own."""
+        if any(s.speed_kernel is not None for s in cfg.styles):
+            self.style_kernels = torch.tensor([s.speed_kernel or cfg.task.speed_kernel for s in cfg.styles])
 
     # --- the multi-style contract ----------------------------------------------------------
     @property
@@ -184,8 +193,7 @@ class CharacterMultiStyleEnv(CharacterEnv):
         if ids.numel() == 0:
             return
         self.command.reset(ids)
-        if self.style_speeds is not None:  # before the task's reset draws the new goals
-            self.task.set_speed_bounds(ids, self.style_speeds[self.command.ids[ids]])
+        self._style_task(ids)  # before the task's reset draws the new goals
         super()._reset_ids(ids)  # randomisation, action delay, and a start drawn by weight over all clips
         # Keep the parent's draw where its clip belongs to the commanded style (given that, it has the
         # style's distribution, RSI included); redraw the others from the style's own clips.
@@ -202,6 +210,7 @@ class CharacterMultiStyleEnv(CharacterEnv):
         """As :meth:`CharacterEnv.reset_at`; each env is commanded the style that owns its clip (unless forced)."""
         if self.command.forced is None:
             self.command.ids[:] = self.clip_style[clips.long()]
+        self._style_task(torch.arange(self.num_envs))  # the commanded styles' speeds for the goals drawn next
         return super().reset_at(clips, times)
 
     def _obs(self, state: BodyState, frame: torch.Tensor) -> torch.Tensor:
@@ -224,12 +233,22 @@ class CharacterMultiStyleEnv(CharacterEnv):
     def _after_switch(self, switched: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
         """``obs [N, D]`` with the new commands of the ``switched [N]`` envs and, per style, their new target speed."""
         obs[:, -self.num_styles :] = self.command.one_hot()
-        if self.style_speeds is not None:  # the new style's target speed at once (heading: in the obs too)
-            ids = torch.nonzero(switched).squeeze(-1)
-            self.task.set_speed_bounds(ids, self.style_speeds[self.command.ids[ids]], redraw=True)
-            if self.cfg.task.name == "heading":
-                obs[ids, self.frame_dim + 2] = self.task.target_speed[ids]
+        ids = torch.nonzero(switched).squeeze(-1)
+        self._style_task(ids, redraw=True)
+        if self.style_speeds is not None and self.cfg.task.name == "heading":  # the new target speed in the obs
+            obs[ids, self.frame_dim + 2] = self.task.target_speed[ids]
         return obs
+
+    def _style_task(self, ids: torch.Tensor, redraw: bool = False) -> None:
+        """The task's speed range and heading kernel of environments ``ids [n]`` from their commanded styles.
+
+        ``redraw``: their target speeds are drawn anew at once (a switch).
+        """
+        styles = self.command.ids[ids]
+        if self.style_speeds is not None:
+            self.task.set_speed_bounds(ids, self.style_speeds[styles], redraw=redraw)
+        if self.style_kernels is not None:
+            self.task.set_kernels(ids, self.style_kernels[styles])
 
     def switch_style(self, style: int, obs: torch.Tensor) -> torch.Tensor:
         """Command every environment to ``style`` now, mid-episode, and hold it from then on.

@@ -220,7 +220,9 @@ def _register_multistyle() -> None:
         styles=(
             CharacterStyle("pace", ("dog_pace",), speed_range=(0.8, 1.4)),
             CharacterStyle("trot", ("dog_trot",), speed_range=(1.4, 2.1)),
-            CharacterStyle("free", speed_range=(0.3, 1.0)),
+            # the robot trackers' exp(-4 e^2) for the data-free style: under the paper's exp(-0.25 e^2) standing
+            # still would earn 0.78-0.98 of its full task reward at these speeds, and nothing else pays it to move
+            CharacterStyle("free", speed_range=(0.3, 1.0), speed_kernel=4.0),
         ),
         switch_prob=0.005,
         action_scale=0.5,

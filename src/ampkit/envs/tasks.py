@@ -20,7 +20,7 @@ PI = math.pi + 1e-9
 
 
 def heading_reward(
-    target_dir: torch.Tensor, target_speed: torch.Tensor, com_vel: torch.Tensor, kernel: float = 0.25
+    target_dir: torch.Tensor, target_speed: torch.Tensor, com_vel: torch.Tensor, kernel: float | torch.Tensor = 0.25
 ) -> torch.Tensor:
     """Target heading: ``r = exp(-k (v* - d* . v_com)^2)``, ``k = 0.25`` in the AMP paper.
 
@@ -28,7 +28,7 @@ def heading_reward(
         target_dir: ``[N, 2]`` unit target direction ``d*`` on the ground plane.
         target_speed: ``[N]`` target speed ``v*`` in m/s.
         com_vel: ``[N, 2]`` horizontal centre-of-mass velocity in m/s.
-        kernel: ``k`` in 1/(m/s)^2.
+        kernel: ``k`` in 1/(m/s)^2, one for all or ``[N]`` per environment.
 
     Returns:
         ``[N]`` rewards in ``(0, 1]``.
@@ -137,12 +137,17 @@ class Task:
         self.speed_bounds: torch.Tensor | None = None
         """``[N, 2]`` per-environment ``(low, high)`` of target speeds (a multi-style env's per-style
         ranges), or None: ``cfg.speed_range`` for all."""
+        self.kernels: torch.Tensor | None = None
+        """``[N]`` per-environment heading kernels (a multi-style env's per-style ones), or None:
+        ``cfg.speed_kernel`` for all."""
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         """The goals (for exact resume)."""
         out = {"target_dir": self.target_dir, "target_speed": self.target_speed, "target_pos": self.target_pos}
         if self.speed_bounds is not None:
             out["speed_bounds"] = self.speed_bounds
+        if self.kernels is not None:
+            out["kernels"] = self.kernels
         return out
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
@@ -151,6 +156,8 @@ class Task:
             getattr(self, k).copy_(state[k])
         if "speed_bounds" in state:
             self.speed_bounds = state["speed_bounds"].clone()
+        if "kernels" in state:
+            self.kernels = state["kernels"].clone()
 
     def set_speed_bounds(self, ids: torch.Tensor, bounds: torch.Tensor, redraw: bool = False) -> None:
         """Draw the target speeds of environments ``ids [n]`` from ``bounds [n, 2]`` from now on.
@@ -162,6 +169,12 @@ class Task:
         self.speed_bounds[ids] = bounds.to(self.speed_bounds.dtype)
         if redraw and ids.numel() and self.cfg.name != "imitate":
             self.target_speed[ids] = self._speeds(ids)
+
+    def set_kernels(self, ids: torch.Tensor, kernels: torch.Tensor) -> None:
+        """Reward the heading of environments ``ids [n]`` with ``kernels [n]`` (``k`` of ``exp(-k e^2)``) from now."""
+        if self.kernels is None:
+            self.kernels = torch.full(self.target_speed.shape, self.cfg.speed_kernel)
+        self.kernels[ids] = kernels.to(self.kernels.dtype)
 
     def _speeds(self, ids: torch.Tensor, start_speed: torch.Tensor | None = None) -> torch.Tensor:
         """``[n]`` target speeds for environments ``ids [n]``, uniform in their ranges.
@@ -224,7 +237,8 @@ class Task:
     def reward(self, root_xy: torch.Tensor, com_vel: torch.Tensor) -> torch.Tensor:
         """``[N]`` task rewards (zeros for ``imitate``)."""
         if self.cfg.name == "heading":
-            return heading_reward(self.target_dir, self.target_speed, com_vel, self.cfg.speed_kernel)
+            k = self.cfg.speed_kernel if self.kernels is None else self.kernels
+            return heading_reward(self.target_dir, self.target_speed, com_vel, k)
         if self.cfg.name == "location":
             return location_reward(self.target_pos, root_xy, self.target_speed, com_vel)
         return torch.zeros(root_xy.shape[0])
