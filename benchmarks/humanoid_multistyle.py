@@ -118,6 +118,40 @@ def train_for(trainer: Trainer, minutes: float, log: Path, label: str = ENV) -> 
     return train_for_minutes(trainer, minutes, label, log=log)
 
 
+def train_and_time(trainer: Trainer, env: str, minutes: float, seed: int, run_dir: Path) -> list[str]:
+    """Train for ``minutes`` between two physics-limit measurements; the section's lines on speed."""
+    clips = env_clips(env)  # all styles' clips, drawn by the pooled weights
+    limit_before = physics_limit(clips, env, seed=seed)  # immediately before and after training
+    train_s = train_for(trainer, minutes, run_dir / "bench_metrics.jsonl", env)
+    limit_after = physics_limit(clips, env, seed=seed)
+    limit = mean_limit([limit_before, limit_after])
+    cores = os.cpu_count() or 1  # the simulator steps on every core
+    rate, raw, raw_old = trainer.steps / train_s, limit.rsi.control_steps_per_s, limit.standing.control_steps_per_s
+    return [
+        f"Trained {trainer.steps} env steps in {train_s / 60:.1f} min ({rate:.0f} env-steps/s).  ",
+        f"Raw physics (one thread, same model, RSI states of {list(clips)}, mean of before and after training): "
+        f"{raw:.0f} control steps/s; limit on {cores} cores {cores * raw:.0f}/s; trainer "
+        f"**{rate / (cores * raw):.2f}** of it. Old method (standing default pose, ncon "
+        f"{limit.standing.mean_ncon:.1f} against {limit.rsi.mean_ncon:.1f}): {raw_old:.0f}/s, "
+        f"{rate / (cores * raw_old):.2f} of that understated limit.  ",
+        limit_line("Before training", limit_before) + "  ",
+        limit_line("After training", limit_after) + "  ",
+    ]
+
+
+def evaluated_again(run_dir: Path, sweep: bool) -> tuple[Trainer, list[str]]:
+    """The run in ``run_dir`` at its last checkpoint (``--eval-only``), and the section's line on its training."""
+    if sweep:
+        raise SystemExit("--eval-only and --sweep: the sweep trains; run it without --eval-only")
+    if not (run_dir / "checkpoint.pt").is_file():
+        raise SystemExit(f"--eval-only: {run_dir} has no checkpoint.pt; give the --run-dir of a finished benchmark")
+    trainer = Trainer.resume(run_dir)
+    log = run_dir / "bench_metrics.jsonl"
+    rows = [json.loads(ln) for ln in log.read_text().splitlines() if ln.strip()] if log.is_file() else []
+    trained = f"{rows[-1]['train_s'] / 60:.1f} min of training" if rows else "training time not logged"
+    return trainer, [f"Evaluated again (`--eval-only`): the run in `{run_dir}` at step {trainer.steps} ({trained}).  "]
+
+
 def media(run_dir: Path, env: str, names: list[str], ev: dict[str, Any]) -> list[str]:
     """Confusion and distance matrices as images (benchmarks/figures), a video per style and of each switch."""
     from ampkit.eval.commands import render
@@ -163,6 +197,8 @@ def main(env: str = ENV) -> None:
     ap.add_argument("--without", default=None, metavar="STYLE",
                     help="leave this style out (quadruped-gaits --without free: do the other gaits lose by the "
                          "data-free skill?)")  # fmt: skip
+    ap.add_argument("--eval-only", action="store_true",
+                    help="evaluate the run in --run-dir (its last checkpoint) again, without training")  # fmt: skip
     args = ap.parse_args()
     env = args.env
     cfg = make_config(env, seed=args.seed)
@@ -172,21 +208,21 @@ def main(env: str = ENV) -> None:
         cfg = without_style(cfg, args.without)
     torch.set_num_threads(cfg.threads)
     run_dir = Path(args.run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    trainer = Trainer(cfg, run_dir)
-    clips = env_clips(env)  # all styles' clips, drawn by the pooled weights
-    limit_before = physics_limit(clips, env, seed=args.seed)  # immediately before and after training
     start = time.perf_counter()
-    train_s = train_for(trainer, args.minutes, run_dir / "bench_metrics.jsonl", env)
-    limit_after = physics_limit(clips, env, seed=args.seed)
-    limit = mean_limit([limit_before, limit_after])
-    cores = os.cpu_count() or 1  # the simulator steps on every core
-    rate, raw, raw_old = trainer.steps / train_s, limit.rsi.control_steps_per_s, limit.standing.control_steps_per_s
+    if args.eval_only:
+        trainer, trained = evaluated_again(run_dir, args.sweep)
+        cfg = trainer.cfg
+    else:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        trainer = Trainer(cfg, run_dir)
+        trained = train_and_time(trainer, env, args.minutes, args.seed, run_dir)
     ev = evaluate(trainer, args.seed + 4242, args.eval_envs, args.eval_steps)
-    (run_dir / "bench_eval.json").write_text(json.dumps(ev, indent=2))
+    # --eval-only keeps the first evaluation's file
+    (run_dir / ("bench_eval_again.json" if args.eval_only else "bench_eval.json")).write_text(json.dumps(ev, indent=2))
     names = ev["style_names"]
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
-    title = f"{env}, {args.minutes:g} min budget{', ' + args.label if args.label else ''}"
+    title = f"{env}, " + ("evaluated again" if args.eval_only else f"{args.minutes:g} min budget")
+    title += f", {args.label}" if args.label else ""
     command = " ".join([".venv/bin/python", f"benchmarks/{Path(sys.argv[0]).name}", *map(shlex.quote, sys.argv[1:])])
     lines = [
         f"\n## {title} ({datetime.date.today()})\n",
@@ -195,15 +231,8 @@ def main(env: str = ENV) -> None:
         f"Env {env}: styles {names}, heading task; num_envs {cfg.num_envs}, rollout {cfg.rollout_steps}, "
         f"actor/critic {cfg.ppo.actor_hidden}, disc {cfg.amp.hidden} per style, w_task/w_style "
         f"{cfg.amp.w_task}/{cfg.amp.w_style}, torch threads {cfg.threads}.  ",
-        f"Trained {trainer.steps} env steps in {train_s / 60:.1f} min ({trainer.steps / train_s:.0f} env-steps/s); "
-        f"wall time incl. evaluation {(time.perf_counter() - start) / 60:.1f} min.  ",
-        f"Raw physics (one thread, same model, RSI states of {list(clips)}, mean of before and after training): "
-        f"{raw:.0f} control steps/s; limit on {cores} cores {cores * raw:.0f}/s; trainer "
-        f"**{rate / (cores * raw):.2f}** of it. Old method (standing default pose, ncon "
-        f"{limit.standing.mean_ncon:.1f} against {limit.rsi.mean_ncon:.1f}): {raw_old:.0f}/s, "
-        f"{rate / (cores * raw_old):.2f} of that understated limit.  ",
-        limit_line("Before training", limit_before) + "  ",
-        limit_line("After training", limit_after) + "\n",
+        *trained,
+        f"Wall time of this call incl. evaluation {(time.perf_counter() - start) / 60:.1f} min.\n",
         f"Confusion matrix (rows: commanded, columns: recognised by a classifier trained on the reference clips "
         f"only; {args.eval_envs} envs x {args.eval_steps} steps per command). Style accuracy "
         f"**{ev.get('style_accuracy', float('nan')):.2f}**; the judge's own accuracy on held-out reference "
