@@ -116,7 +116,7 @@ def test_a_rerun_reuses_finished_trials(sweeps, backend, capsys):
     assert json.loads((out / "sweep.json").read_text()) == sweeps[backend]["data"]
     # The trial function itself (what a Ray worker runs) reuses a finished trial the same way.
     lines = []
-    row = run_trial("toy-style", 0.2, 0, STEPS, out / "w0.20_s0", progress=False, say=lines.append)
+    row = run_trial(TrialSpec("toy-style", 0.2, 0, STEPS, out / "w0.20_s0"), progress=False, say=lines.append)
     assert row == sweeps[backend]["trials"]["w0.20_s0"] and lines == [f"reusing finished trial {out / 'w0.20_s0'} "
                                                                        "(trial.json)"]  # fmt: skip
 

@@ -130,30 +130,18 @@ def finished_row(spec: TrialSpec) -> dict[str, Any] | None:
     return dict(row)
 
 
-def run_trial(
-    env: str,
-    w: float,
-    seed: int,
-    steps: int | None,
-    run_dir: Path,
-    progress: bool = True,
-    say: Callable[[str], Any] = print,
-    sets: Sequence[str] = (),
-) -> dict[str, Any]:
-    """Train and evaluate one trial in ``run_dir``; returns its row of metrics (also written to ``trial.json``).
+def run_trial(spec: TrialSpec, progress: bool = True, say: Callable[[str], Any] = print) -> dict[str, Any]:
+    """Train and evaluate trial ``spec`` in its ``run_dir``; returns its row of metrics (also in ``trial.json``).
 
     A finished trial (``trial.json``) is reused as it is; an unfinished one (``checkpoint.pt``) resumes
-    from its checkpoint, exactly: its row is the one an uninterrupted trial would have given.
+    from its checkpoint, exactly: its row is the one an uninterrupted trial would have given. The
+    evaluation (seed ``spec.seed + 999``) uses the environment as ``spec.sets`` changed it; ``run_dir``
+    is absolute under Ray, whose workers run elsewhere.
 
     Args:
-        env: registered environment.
-        w: style weight (``w_task = 1 - w``).
-        seed: the training seed (the evaluation uses ``seed + 999``).
-        steps: environment steps (``None``: the environment's own budget).
-        run_dir: the trial's directory (absolute under Ray, whose workers run elsewhere).
+        spec: the trial.
         progress: show the trainer's progress bar.
         say: where the "reusing" and "resumed" lines go.
-        sets: ``FIELD=VALUE`` training-config overrides (``--set``); the evaluation uses the changed environment.
     """
     from ampkit.envs import get_env
     from ampkit.eval.character_eval import EvalConfig
@@ -163,7 +151,7 @@ def run_trial(
     from ampkit.train.rollout import evaluate_policy, evaluate_run
     from ampkit.train.trainer import Trainer
 
-    spec = TrialSpec(env, w, seed, steps, Path(run_dir), tuple(sets))
+    env, w, seed = spec.env, spec.w, spec.seed
     done = finished_row(spec)
     if done is not None:
         say(f"reusing finished trial {spec.run_dir} ({TRIAL_FILE})")
@@ -233,7 +221,7 @@ def run_sweep(
     elif todo:
         for i, sp in enumerate(todo, 1):
             print(f"[{i}/{len(todo)}] trial {sp.run_dir.name}: w_style {sp.w}, seed {sp.seed}")
-            rows[sp.run_dir] = run_trial(sp.env, sp.w, sp.seed, sp.steps, sp.run_dir, progress, sets=sp.sets)
+            rows[sp.run_dir] = run_trial(sp, progress)
     return [rows[sp.run_dir] for sp in specs]
 
 

@@ -58,7 +58,7 @@ def ray_trial(config: dict[str, Any], specs: dict[str, TrialSpec]) -> None:
         print(line)
         notes.append(line)
 
-    row = run_trial(spec.env, spec.w, spec.seed, spec.steps, spec.run_dir, progress=False, say=say, sets=spec.sets)
+    row = run_trial(spec, progress=False, say=say)
     shown: dict[str, Any] = {k: row[k] for k in ("style_distance", "task_return") if k in row}  # Tune's columns
     tune.report({**shown, "row": row, "notes": notes})
 
