@@ -29,7 +29,6 @@ import datetime
 import json
 import math
 import os
-import shlex
 import shutil
 import subprocess
 import sys
@@ -50,7 +49,7 @@ from ampkit.train.rollout import evaluate_policy, evaluate_run
 from ampkit.train.trainer import Trainer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import append_section  # noqa: E402
+from machine import append_section, command_line  # noqa: E402
 from physics_limit import env_clips, limit_line, mean_limit, physics_limit  # noqa: E402
 from timed import train_for_minutes  # noqa: E402
 
@@ -223,10 +222,9 @@ def main(env: str = ENV) -> None:
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     title = f"{env}, " + ("evaluated again" if args.eval_only else f"{args.minutes:g} min budget")
     title += f", {args.label}" if args.label else ""
-    command = " ".join([".venv/bin/python", f"benchmarks/{Path(sys.argv[0]).name}", *map(shlex.quote, sys.argv[1:])])
     lines = [
         f"\n## {title} ({datetime.date.today()})\n",
-        f"Command: `{command}`  ",
+        f"Command: `{command_line()}`  ",
         f"Machine: 2-core CPU, shared with other jobs; `uptime` after training and evaluation: {load}  ",
         f"Env {env}: styles {names}, heading task; num_envs {cfg.num_envs}, rollout {cfg.rollout_steps}, "
         f"actor/critic {cfg.ppo.actor_hidden}, disc {cfg.amp.hidden} per style, w_task/w_style "

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import shlex
 import subprocess
+import sys
+from pathlib import Path
 
 
 def lscpu_model() -> str:
@@ -14,6 +17,11 @@ def lscpu_model() -> str:
 def uptime() -> str:
     """``uptime``'s line: the time and the 1, 5 and 15-minute load averages."""
     return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+
+
+def command_line() -> str:
+    """How this benchmark was started, to paste into a shell: ``.venv/bin/python benchmarks/NAME.py ARGS``."""
+    return shlex.join([".venv/bin/python", f"benchmarks/{Path(sys.argv[0]).name}", *sys.argv[1:]])
 
 
 def cpu_times() -> list[int]:

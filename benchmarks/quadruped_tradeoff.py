@@ -24,7 +24,6 @@ import argparse
 import datetime
 import math
 import os
-import shlex
 import shutil
 import sys
 import time
@@ -34,7 +33,7 @@ from typing import Any
 from ampkit.train.sweep import SweepStopped, aggregate, run_sweep, write_sweep
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import append_section, cpu_times, lscpu_model, stolen_share, uptime  # noqa: E402
+from machine import append_section, command_line, cpu_times, lscpu_model, stolen_share, uptime  # noqa: E402
 
 ENV = "quadruped-robust"
 COSTS = ("fall_rate", "safety/torque", "safety/action_rate", "safety/foot_impact", "safety/stumble",
@@ -114,11 +113,10 @@ def main() -> None:
     fig = figs / f"quadruped_tradeoff_{datetime.date.today()}.png"
     shutil.copyfile(plot, fig)
     shown = fig.absolute().relative_to(Path.cwd()) if fig.absolute().is_relative_to(Path.cwd()) else fig
-    command = " ".join([".venv/bin/python", "benchmarks/quadruped_tradeoff.py", *map(shlex.quote, sys.argv[1:])])
     steal = "?" if math.isnan(stolen) else f"{stolen:.0%}"
     lines = [
         f"\n## Style-weight trade-off on {ENV} at binding target speeds ({datetime.date.today()})\n",
-        f"Command: `{command}`  ",
+        f"Command: `{command_line()}`  ",
         f"Machine: {lscpu_model()}, {os.cpu_count()} cores; `uptime` before: {load_before}; after: {uptime()}; "
         f"CPU time stolen by the hypervisor over the run: {steal}. Wall time of this call "
         f"{(time.perf_counter() - t0) / 60:.1f} min (finished trials reused from `{args.out}`).  ",

@@ -25,7 +25,6 @@ import argparse
 import datetime
 import json
 import os
-import shlex
 import statistics
 import subprocess
 import sys
@@ -33,7 +32,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from machine import append_section, lscpu_model, uptime  # benchmarks/machine.py (the script's directory)
+from machine import append_section, command_line, lscpu_model, uptime  # benchmarks/machine.py (the script's directory)
 
 TRAINERS = ("ampkit", "skrl", "baseline")
 REPO = Path(__file__).resolve().parent.parent
@@ -195,7 +194,7 @@ def main() -> None:
     if ("baseline" in args.trainers) != (args.baseline_rev is not None):
         ap.error("--trainers baseline and --baseline-rev REV go together (e.g. --baseline-rev 55dada0)")
     meta: dict[str, Any] = {
-        "command": shlex.join([".venv/bin/python", "benchmarks/skrl_compare.py", *sys.argv[1:]]),
+        "command": command_line(),
         "cpu": lscpu_model(),
         "date": datetime.datetime.now().isoformat(timespec="seconds"),
         "uptime_before": uptime(),

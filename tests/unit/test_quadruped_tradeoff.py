@@ -43,3 +43,11 @@ def test_stolen_share_is_the_steal_counter_over_all_time():
     assert machine.stolen_share(before, after) == 0.5
     assert math.isnan(machine.stolen_share([], after))
     assert len(machine.cpu_times()) >= 8  # Linux: user ... steal
+
+
+def test_command_line_is_the_argv_to_paste_into_a_shell(monkeypatch):
+    argv = ["/abs/path/benchmarks/humanoid_multistyle.py", "--minutes", "120", "--label", "2 h budget"]
+    monkeypatch.setattr(machine.sys, "argv", argv)
+    assert machine.command_line() == (
+        ".venv/bin/python benchmarks/humanoid_multistyle.py --minutes 120 --label '2 h budget'"
+    )
