@@ -5,8 +5,12 @@ that training and evaluation see the same speeds, and the robot trackers' headin
 (standing still then earns 0.02-0.37 of the full task reward, not 0.78-0.94 as under the paper's 0.25). The
 task thus pulls the gait away from the clip: more style weight should buy fidelity with task return, and,
 as Alvarez et al. (2025) claim, cost safety. The trials are ``ampkit sweep style-weight`` trials (resumable:
-run the same command again to continue; finished ones are reused). The section appended to ``--results``
-has the sweep's table, its plot (``benchmarks/figures``) and a reading of it:
+run the same command again to continue; finished ones are reused). They run seed by seed (every weight of
+the first seed, then of the next) in the order ``--values`` gives, so that a sweep cut short has the
+curve's shape. Each finished trial's ``trial.json`` is also copied under ``--keep`` (committed with the
+repository) and copied back into ``--out`` on the next call: a sweep longer than one session goes on in a
+fresh checkout. The section appended to ``--results`` has the sweep's table, its plot
+(``benchmarks/figures``) and a reading of it:
 
 - the weight with the best task return, the one with the best style fidelity, and the balanced one (largest
   sum of task return and style fidelity, each scaled to 0-1 over the sweep's weights);
@@ -15,7 +19,7 @@ has the sweep's table, its plot (``benchmarks/figures``) and a reading of it:
 
 Usage (about 10 trials of 30-60 minutes: run alone)::
 
-    .venv/bin/python benchmarks/quadruped_tradeoff.py --values 0.1,0.3,0.5,0.7,0.9 --seeds 0,1 --steps 4000000
+    .venv/bin/python benchmarks/quadruped_tradeoff.py --values 0.1,0.9,0.5,0.3,0.7 --seeds 0,1 --steps 4000000
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ampkit.train.sweep import SweepStopped, aggregate, run_sweep, write_sweep
+from ampkit.train.sweep import TRIAL_FILE, SweepStopped, TrialSpec, aggregate, plan_trials, run_trial, write_sweep
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line, cpu_times, lscpu_model, stolen_share, uptime  # noqa: E402
@@ -39,6 +43,36 @@ ENV = "quadruped-robust"
 COSTS = ("fall_rate", "safety/torque", "safety/action_rate", "safety/foot_impact", "safety/stumble",
          "safety/foot_clearance")  # fmt: skip
 """Per-step costs (higher: less safe) whose rank correlation with the style weight the reading reports."""
+
+
+def restore_kept(specs: list[TrialSpec], keep: Path) -> list[str]:
+    """Copy each kept ``keep/<trial>/trial.json`` into its trial directory where that has none; returns the names.
+
+    The sweep's own identity check (:func:`ampkit.train.sweep.finished_row`) then refuses a kept trial that
+    another sweep (weights, seed, steps, ``--set``) wrote.
+    """
+    done = []
+    for sp in specs:
+        src, dst = keep / sp.run_dir.name / TRIAL_FILE, sp.run_dir / TRIAL_FILE
+        if src.is_file() and not dst.is_file():
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, dst)
+            done.append(sp.run_dir.name)
+    return done
+
+
+def keep_trial(spec: TrialSpec, keep: Path) -> Path:
+    """Copy the finished trial's ``trial.json`` to ``keep/<trial>/``; returns the copy's path."""
+    dst = keep / spec.run_dir.name / TRIAL_FILE
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(spec.run_dir / TRIAL_FILE, dst)
+    return dst
+
+
+def seed_major(specs: list[TrialSpec]) -> list[TrialSpec]:
+    """``specs`` (weight by weight) reordered seed by seed, the weights of each seed in their given order."""
+    seeds = list(dict.fromkeys(sp.seed for sp in specs))
+    return sorted(specs, key=lambda sp: seeds.index(sp.seed))
 
 
 def balanced_weight(rows: list[dict[str, Any]]) -> float:
@@ -96,16 +130,28 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=4_000_000, help="env steps per trial (choose them converged)")
     ap.add_argument("--speeds", default="0.5,1.0", help="target speed range LOW,HIGH in m/s")
     ap.add_argument("--out", default="runs/sweep_quadruped_tradeoff", help="the sweep's -o (resumable)")
+    ap.add_argument("--keep", default="benchmarks/data/quadruped_tradeoff", help="where finished trials are kept")
     ap.add_argument("--results", default="benchmarks/RESULTS.md")
     args = ap.parse_args()
     values = [float(v) for v in args.values.split(",")]
     seeds = [int(v) for v in args.seeds.split(",")]
     sets = ("curriculum=none", f"env_config.task.speed_range={args.speeds}")
     load_before, ticks, t0 = uptime(), cpu_times(), time.perf_counter()
+    if not all(0.0 <= w <= 1.0 for w in values):
+        raise SystemExit(f"--values {args.values}: every style weight must lie in [0, 1] (w_task = 1 - w_style)")
+    specs = plan_trials(ENV, values, seeds, args.steps, Path(args.out).absolute(), sets)
+    keep = Path(args.keep)
+    for name in restore_kept(specs, keep):
+        print(f"restored finished trial {name} from {keep}")
+    rows: dict[Path, dict[str, Any]] = {}
     try:
-        trials = run_sweep(ENV, values, args.steps, seeds[0], Path(args.out), True, seeds, "local", sets)
+        for i, sp in enumerate(seed_major(specs), 1):
+            print(f"[{i}/{len(specs)}] trial {sp.run_dir.name}: w_style {sp.w}, seed {sp.seed}", flush=True)
+            rows[sp.run_dir] = run_trial(sp)
+            keep_trial(sp, keep)
     except SweepStopped as e:
         raise SystemExit(f"{e}; run the same command again to go on") from None
+    trials = sorted((rows[sp.run_dir] for sp in specs), key=lambda r: (r["w_style"], r["seed"]))
     stolen = stolen_share(ticks, cpu_times())
     plot = write_sweep(trials, Path(args.out))
     figs = Path(args.results).parent / "figures"  # benchmarks/figures beside RESULTS.md

@@ -51,3 +51,29 @@ def test_command_line_is_the_argv_to_paste_into_a_shell(monkeypatch):
     assert machine.command_line() == (
         ".venv/bin/python benchmarks/humanoid_multistyle.py --minutes 120 --label '2 h budget'"
     )
+
+
+def test_trials_run_seed_by_seed_in_the_given_order(tmp_path):
+    from ampkit.train.sweep import plan_trials
+
+    specs = plan_trials("quadruped-robust", [0.1, 0.9, 0.5], [0, 1], 4096, tmp_path)  # weight by weight
+    order = [sp.run_dir.name for sp in trade.seed_major(specs)]
+    assert order == ["w0.10_s0", "w0.90_s0", "w0.50_s0", "w0.10_s1", "w0.90_s1", "w0.50_s1"]
+
+
+def test_kept_trials_go_back_into_a_fresh_out_dir_and_are_not_overwritten(tmp_path):
+    from ampkit.train.sweep import TRIAL_FILE, plan_trials
+
+    out, keep = tmp_path / "runs", tmp_path / "keep"
+    a, b = plan_trials("quadruped-robust", [0.1, 0.9], [0, 1], 4096, out)[:2]  # w0.10_s0, w0.10_s1
+    a.run_dir.mkdir(parents=True)
+    (a.run_dir / TRIAL_FILE).write_text('{"row": "a"}')
+    assert trade.keep_trial(a, keep) == keep / "w0.10_s0" / TRIAL_FILE
+    (b.run_dir).mkdir()
+    (b.run_dir / TRIAL_FILE).write_text('{"row": "b, run here"}')
+    (keep / "w0.10_s1").mkdir()
+    (keep / "w0.10_s1" / TRIAL_FILE).write_text('{"row": "b, kept"}')
+    (a.run_dir / TRIAL_FILE).unlink()  # a fresh checkout: the run is gone, the kept copy is not
+    assert trade.restore_kept([a, b], keep) == ["w0.10_s0"]
+    assert (a.run_dir / TRIAL_FILE).read_text() == '{"row": "a"}'
+    assert (b.run_dir / TRIAL_FILE).read_text() == '{"row": "b, run here"}'  # the run dir's own record wins
