@@ -16,7 +16,9 @@ measured immediately before and after training (``benchmarks/physics_limit.py``;
 the old standing-pose figure beside it for one release.
 
 ``--sweep`` then runs the ``ampkit sweep style-weight`` logic (:func:`ampkit.train.sweep.run_sweep`)
-on humanoid-multistyle with short runs and embeds its plot. Results are appended to ``--out``::
+on humanoid-multistyle with short runs and embeds its plot. ``--set FIELD=VALUE`` (repeatable, as in
+``ampkit train``) changes the trained config, e.g. ``--set env_config.task.start_goal_spread=0.3``; the
+section names every override. Results are appended to ``--out``::
 
     .venv/bin/python benchmarks/humanoid_multistyle.py --minutes 15 --sweep --sweep-steps 200000
 """
@@ -43,7 +45,7 @@ from ampkit.eval.matrix_plot import save_matrix_image
 from ampkit.eval.multistyle import multi_style_metrics, switch_latencies
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
 from ampkit.train.builders import make_eval_env
-from ampkit.train.config import TrainConfig, resolved
+from ampkit.train.config import TrainConfig, parse_set, resolved
 from ampkit.train.recipes import make_config
 from ampkit.train.rollout import evaluate_policy, evaluate_run
 from ampkit.train.trainer import Trainer
@@ -69,6 +71,16 @@ def without_style(cfg: TrainConfig, name: str) -> TrainConfig:
     if not any(st.clips for st in styles):
         raise SystemExit(f"--without {name}: no style with clips would be left in {cfg.env}")
     return dataclasses.replace(cfg, env_config=dataclasses.replace(ec, styles=styles, clips=()))
+
+
+def bench_config(args: argparse.Namespace) -> TrainConfig:
+    """The config the benchmark trains: ``--env``'s recipe with ``--seed``, ``--set`` and ``--without``."""
+    if (args.without is not None or args.set) and args.sweep:
+        raise SystemExit("--without/--set and --sweep: the sweep trains the registered environment; run them apart")
+    if args.set and args.eval_only:
+        raise SystemExit("--set and --eval-only: the run is evaluated with the config it trained with; leave out --set")
+    cfg = make_config(args.env, seed=args.seed, **parse_set(TrainConfig, args.set))
+    return cfg if args.without is None else without_style(cfg, args.without)
 
 
 def matrix_md(m: list[list[Any]], names: list[str], corner: str) -> list[str]:
@@ -198,13 +210,11 @@ def main(env: str = ENV) -> None:
                          "data-free skill?)")  # fmt: skip
     ap.add_argument("--eval-only", action="store_true",
                     help="evaluate the run in --run-dir (its last checkpoint) again, without training")  # fmt: skip
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="override a config field, as in ampkit train (repeatable)")  # fmt: skip
     args = ap.parse_args()
     env = args.env
-    cfg = make_config(env, seed=args.seed)
-    if args.without is not None:
-        if args.sweep:
-            raise SystemExit("--without and --sweep: the sweep trains the registered environment; run them apart")
-        cfg = without_style(cfg, args.without)
+    cfg = bench_config(args)
     torch.set_num_threads(cfg.threads)
     run_dir = Path(args.run_dir)
     start = time.perf_counter()
@@ -222,13 +232,14 @@ def main(env: str = ENV) -> None:
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     title = f"{env}, " + ("evaluated again" if args.eval_only else f"{args.minutes:g} min budget")
     title += f", {args.label}" if args.label else ""
+    overrides = f"; overrides {' '.join(f'`--set {x}`' for x in args.set)}" if args.set else ""
     lines = [
         f"\n## {title} ({datetime.date.today()})\n",
         f"Command: `{command_line()}`  ",
         f"Machine: 2-core CPU, shared with other jobs; `uptime` after training and evaluation: {load}  ",
         f"Env {env}: styles {names}, heading task; num_envs {cfg.num_envs}, rollout {cfg.rollout_steps}, "
         f"actor/critic {cfg.ppo.actor_hidden}, disc {cfg.amp.hidden} per style, w_task/w_style "
-        f"{cfg.amp.w_task}/{cfg.amp.w_style}, torch threads {cfg.threads}.  ",
+        f"{cfg.amp.w_task}/{cfg.amp.w_style}, torch threads {cfg.threads}{overrides}.  ",
         *trained,
         f"Wall time of this call incl. evaluation {(time.perf_counter() - start) / 60:.1f} min.\n",
         f"Confusion matrix (rows: commanded, columns: recognised by a classifier trained on the reference clips "

@@ -25,3 +25,32 @@ def test_without_names_the_styles_it_has():
     cfg = make_config("humanoid-multistyle")
     with pytest.raises(SystemExit, match=r"has the styles \['walk', 'run', 'jump'\]"):
         bench.without_style(cfg, "free")
+
+
+def _args(*extra: str):
+    import argparse
+
+    ns = argparse.Namespace(env="humanoid-multistyle", seed=3, set=[], without=None, sweep=False, eval_only=False)
+    for item in extra:
+        key, _, val = item.partition("=")
+        setattr(ns, key, [*ns.set, val] if key == "set" else val if key != "sweep" else True)
+    return ns
+
+
+def test_set_changes_the_trained_config_and_nothing_else():
+    from ampkit.train.config import resolved
+
+    base = resolved(bench.bench_config(_args()))
+    cfg = bench.bench_config(_args("set=env_config.task.speed_kernel=4.0", "set=env_config.task.start_goal_spread=0.3"))
+    assert (cfg.env_config.task.speed_kernel, cfg.env_config.task.start_goal_spread) == (4.0, 0.3)
+    assert (base.env_config.task.speed_kernel, base.env_config.task.start_goal_spread) == (0.25, None)
+    assert cfg.seed == 3 and cfg.env_config.styles == base.env_config.styles and cfg.amp == base.amp
+    cut = bench.bench_config(_args("set=env_config.task.speed_kernel=4.0", "without=jump"))
+    assert [s.name for s in cut.env_config.styles] == ["walk", "run"] and cut.env_config.task.speed_kernel == 4.0
+
+
+def test_set_is_refused_where_it_would_be_ignored():
+    with pytest.raises(SystemExit, match="--set and --eval-only"):
+        bench.bench_config(_args("set=ppo.gamma=0.9", "eval_only=1"))
+    with pytest.raises(SystemExit, match="--without/--set and --sweep"):
+        bench.bench_config(_args("set=ppo.gamma=0.9", "sweep"))
