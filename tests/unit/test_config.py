@@ -83,3 +83,23 @@ def test_fields_of_an_optional_section_that_is_off_start_from_its_defaults():
         parse_set(TrainConfig, ["env_config.adaptive_starts=yes"])
     with pytest.raises(ConfigError, match="adaptive_starts.uniform"):
         make_config("humanoid-imitate", **parse_set(TrainConfig, ["env_config.adaptive_starts.uniform=2"]))
+
+
+def test_one_named_style_of_a_multi_style_env_is_set_by_its_name():
+    from ampkit.train.config import parse_set
+
+    items = ["env_config.styles.walk.speed_kernel=4", "env_config.styles.jump.speed_range=0.4,0.9"]
+    over = parse_set(TrainConfig, items)
+    assert over == {"env_config.styles.walk.speed_kernel": 4.0, "env_config.styles.jump.speed_range": (0.4, 0.9)}
+    full = make_config("humanoid-multistyle", **over)
+    got = [(s.name, s.speed_kernel, s.speed_range) for s in full.env_config.styles]
+    assert got == [("walk", 4.0, (0.5, 1.5)), ("run", None, (2.5, 4.5)), ("jump", None, (0.4, 0.9))]
+    assert from_dict(TrainConfig, to_dict(full)) == full  # kept for resume
+    with pytest.raises(ConfigError, match=r"no element named 'trot'.*\['walk', 'run', 'jump'\]"):
+        make_config("humanoid-multistyle", **parse_set(TrainConfig, ["env_config.styles.trot.speed_kernel=4"]))
+    with pytest.raises(ConfigError, match=r"CharacterStyle has no field 'kernel'"):
+        parse_set(TrainConfig, ["env_config.styles.walk.kernel=4"])
+    with pytest.raises(ConfigError, match=r"env_config\.styles\.walk\.FIELD=VALUE"):
+        parse_set(TrainConfig, ["env_config.styles.walk=4"])
+    with pytest.raises(ConfigError, match="speed_kernel=-1.0: must be positive"):
+        make_config("humanoid-multistyle", **parse_set(TrainConfig, ["env_config.styles.run.speed_kernel=-1"]))

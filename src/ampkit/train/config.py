@@ -147,8 +147,24 @@ def with_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
         base = direct.get(head, getattr(cfg, head))
         if base is None:  # an optional section that is off: its fields start from the section's defaults
             base = _section_type(type(cfg), head)()
-        direct[head] = with_overrides(base, sub)
+        direct[head] = _named_overrides(base, sub, head) if isinstance(base, tuple) else with_overrides(base, sub)
     return dataclasses.replace(cfg, **direct)
+
+
+def _named_overrides(items: tuple[Any, ...], overrides: dict[str, Any], head: str) -> tuple[Any, ...]:
+    """``items`` (named configs, e.g. a multi-style env's ``styles``) with ``{"walk.speed_kernel": 4.0}`` applied.
+
+    Each key starts with the ``name`` of the element it changes; ConfigError naming the names if none has it.
+    """
+    names = [getattr(x, "name", None) for x in items]
+    per: dict[str, dict[str, Any]] = {}
+    for key, value in overrides.items():
+        name, _, rest = key.partition(".")
+        if name not in names or not rest:
+            raise ConfigError(f"override {head}.{key}: {head} has no element named {name!r} (write "
+                              f"{head}.NAME.FIELD=VALUE with NAME one of {names})")  # fmt: skip
+        per.setdefault(name, {})[rest] = value
+    return tuple(with_overrides(x, per[x.name]) if x.name in per else x for x in items)
 
 
 def _sections(tp: Any) -> list[Any]:
@@ -179,6 +195,13 @@ def _field_type(cls: type[Any], key: str, full: str | None = None) -> Any:
         return tp
     if dataclasses.is_dataclass(tp):
         return _field_type(tp, rest, full)  # type: ignore[arg-type]
+    args = typing.get_args(tp)
+    if typing.get_origin(tp) is tuple and args and isinstance(args[0], type) and dataclasses.is_dataclass(args[0]):
+        item: type[Any] = args[0]  # a tuple of named configs: NAME.FIELD
+        field = rest.partition(".")[2]
+        if not field:
+            raise ConfigError(f"--set {full}: name a field of that {item.__name__}, e.g. {full}.FIELD=VALUE")
+        return _field_type(item, field, full)
     sections = _sections(tp)
     if not sections:
         raise ConfigError(f"--set {full}: {cls.__name__}.{head} is not a config section")
