@@ -9,8 +9,10 @@ run the same command again to continue; finished ones are reused). They run seed
 the first seed, then of the next) in the order ``--values`` gives, so that a sweep cut short has the
 curve's shape. Each finished trial's ``trial.json`` is also copied under ``--keep`` (committed with the
 repository) and copied back into ``--out`` on the next call: a sweep longer than one session goes on in a
-fresh checkout. The section appended to ``--results`` has the sweep's table, its plot
-(``benchmarks/figures``) and a reading of it:
+fresh checkout. Beside it goes ``curve.json``, the means of the training log's task and style reward,
+episode length, speed and torque over 40-50%, 80-90% and 90-100% of training; the reading says which
+trials had converged (no mean moving by more than 5% over the last tenth). The section appended to
+``--results`` has the sweep's table, its plot (``benchmarks/figures``) and a reading of it:
 
 - the weight with the best task return, the one with the best style fidelity, and the balanced one (largest
   sum of task return and style fidelity, each scaled to 0-1 over the sweep's weights);
@@ -26,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import math
 import os
 import shutil
@@ -67,6 +70,67 @@ def keep_trial(spec: TrialSpec, keep: Path) -> Path:
     dst.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(spec.run_dir / TRIAL_FILE, dst)
     return dst
+
+
+CURVE_KEYS = ("reward/task", "reward/style", "episode/length", "task/speed_along", "safety/torque")
+"""Training-log columns whose course shows whether a trial has converged (:func:`curve_summary`)."""
+CURVE_FILE = "curve.json"
+
+
+def curve_summary(metrics: Path, windows: tuple[tuple[float, float], ...] = ((0.4, 0.5), (0.8, 0.9), (0.9, 1.0))
+                  ) -> dict[str, Any]:  # fmt: skip
+    """Means of :data:`CURVE_KEYS` over ``windows`` (fractions of the log's iterations) of a ``metrics.jsonl``.
+
+    Returns ``{"iterations": n, "windows": [[lo, hi], ...], "means": {key: [one mean per window]},
+    "steps_per_s": mean}``; a key a line lacks is left out of that line's mean.
+    """
+    rows = [json.loads(ln) for ln in metrics.read_text().splitlines() if ln.strip()]
+    n = len(rows)
+    means: dict[str, list[float]] = {}
+    for k in CURVE_KEYS:
+        out = []
+        for lo, hi in windows:
+            vals = [r[k] for r in rows[int(lo * n) : max(int(hi * n), int(lo * n) + 1)] if k in r]
+            out.append(sum(vals) / len(vals) if vals else math.nan)
+        means[k] = out
+    rate = [r["perf/steps_per_s"] for r in rows if "perf/steps_per_s" in r]
+    return {"iterations": n, "windows": [list(w) for w in windows], "means": means,
+            "steps_per_s": sum(rate) / len(rate) if rate else math.nan}  # fmt: skip
+
+
+def keep_curve(run_dir: Path, keep: Path) -> Path | None:
+    """Write :func:`curve_summary` of ``run_dir``'s training log to ``keep/<trial>/curve.json`` (None: no log)."""
+    log = run_dir / "metrics.jsonl"
+    if not log.is_file():
+        return None
+    dst = keep / run_dir.name / CURVE_FILE
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    dst.write_text(json.dumps(curve_summary(log), indent=2))
+    return dst
+
+
+def plateau_lines(keep: Path, names: list[str], tol: float = 0.05) -> list[str]:
+    """Whether each trial had converged: the change of each :data:`CURVE_KEYS` mean from 80-90% to 90-100% of training.
+
+    A trial is flat where every change is within ``tol`` (relative); trials without a kept curve are named.
+    """
+    flat, moving, missing = [], [], []
+    for name in names:
+        path = keep / name / CURVE_FILE
+        if not path.is_file():
+            missing.append(name)
+            continue
+        means = json.loads(path.read_text())["means"]
+        change = {k: (v[2] - v[1]) / abs(v[1]) for k, v in means.items() if v[1] and math.isfinite(v[1] + v[2])}
+        worst = max(change, key=lambda k: abs(change[k]))
+        (flat if abs(change[worst]) <= tol else moving).append(f"{name} ({worst} {change[worst]:+.0%})")
+    lines = [f"- Converged (every logged mean of {', '.join(CURVE_KEYS)} within {tol:.0%} from 80-90% to 90-100% "
+             f"of training; largest change named): {', '.join(flat) or 'none'}."]  # fmt: skip
+    if moving:
+        lines.append(f"- Still moving: {', '.join(moving)}.")
+    if missing:
+        lines.append(f"- No kept training curve: {', '.join(missing)}.")
+    return lines
 
 
 def seed_major(specs: list[TrialSpec]) -> list[TrialSpec]:
@@ -149,6 +213,7 @@ def main() -> None:
             print(f"[{i}/{len(specs)}] trial {sp.run_dir.name}: w_style {sp.w}, seed {sp.seed}", flush=True)
             rows[sp.run_dir] = run_trial(sp)
             keep_trial(sp, keep)
+            keep_curve(sp.run_dir, keep)
     except SweepStopped as e:
         raise SystemExit(f"{e}; run the same command again to go on") from None
     trials = sorted((rows[sp.run_dir] for sp in specs), key=lambda r: (r["w_style"], r["seed"]))
@@ -172,6 +237,7 @@ def main() -> None:
         (Path(args.out) / "sweep.md").read_text(),
         f"Plot: `{shown}`.\n",
         *reading(aggregate(trials), trials),
+        *plateau_lines(keep, [sp.run_dir.name for sp in specs]),
     ]
     append_section(lines, args.results)
 

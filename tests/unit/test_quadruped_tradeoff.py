@@ -77,3 +77,35 @@ def test_kept_trials_go_back_into_a_fresh_out_dir_and_are_not_overwritten(tmp_pa
     assert trade.restore_kept([a, b], keep) == ["w0.10_s0"]
     assert (a.run_dir / TRIAL_FILE).read_text() == '{"row": "a"}'
     assert (b.run_dir / TRIAL_FILE).read_text() == '{"row": "b, run here"}'  # the run dir's own record wins
+
+
+def test_curve_summary_means_each_window_of_the_training_log(tmp_path):
+    import json
+
+    log = tmp_path / "metrics.jsonl"  # 10 iterations: reward/task = i, torque only on even ones
+    rows = [{"step": i, "reward/task": float(i), "perf/steps_per_s": 100.0 * (i + 1),
+             **({"safety/torque": 2.0 * i} if i % 2 == 0 else {})} for i in range(10)]  # fmt: skip
+    log.write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    got = trade.curve_summary(log, windows=((0.0, 0.5), (0.5, 0.8), (0.8, 1.0)))
+    assert got["iterations"] == 10
+    assert got["means"]["reward/task"] == [2.0, 6.0, 8.5]  # mean(0..4), mean(5..7), mean(8, 9)
+    assert got["means"]["safety/torque"] == [4.0, 12.0, 16.0]  # mean(0, 4, 8), mean(12), mean(16)
+    assert math.isnan(got["means"]["reward/style"][0])
+    assert got["steps_per_s"] == 550.0
+    assert trade.keep_curve(tmp_path / "no_run", tmp_path / "keep") is None
+
+
+def test_plateau_lines_name_the_trials_still_moving(tmp_path):
+    import json
+
+    def curve(name, task):
+        (tmp_path / name).mkdir()
+        means = {"reward/task": task, "episode/length": [100.0, 200.0, 201.0]}
+        (tmp_path / name / trade.CURVE_FILE).write_text(json.dumps({"means": means}))
+
+    curve("w0.10_s0", [0.1, 0.50, 0.52])  # +4%: flat
+    curve("w0.90_s0", [0.1, 0.40, 0.30])  # -25%: still moving
+    lines = trade.plateau_lines(tmp_path, ["w0.10_s0", "w0.90_s0", "w0.50_s0"])
+    assert "w0.10_s0 (reward/task +4%)" in lines[0] and "w0.90" not in lines[0]
+    assert lines[1] == "- Still moving: w0.90_s0 (reward/task -25%)."
+    assert lines[2] == "- No kept training curve: w0.50_s0."
