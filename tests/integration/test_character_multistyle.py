@@ -345,7 +345,9 @@ def test_quadruped_gaits_command_pace_trot_and_a_data_free_style():
     speed, ids = env.task.target_speed, env.command.ids
     r = torch.tensor([[0.8, 1.4], [1.4, 2.1], [0.3, 1.0]])[ids]
     assert bool(((speed >= r[:, 0]) & (speed <= r[:, 1])).all()) and len(torch.unique(ids)) == 3
-    torch.testing.assert_close(env.task.kernels, torch.tensor([0.25, 0.25, 4.0])[ids])  # free: exp(-4 e^2)
+    # every gait's heading on the robot trackers' exp(-4 e^2): at rest the reward is exp(-4 v*^2)
+    at_rest = env.task.reward(torch.zeros(48, 2), torch.zeros(48, 2))
+    torch.testing.assert_close(at_rest, torch.exp(-4.0 * speed**2))
     obs, _, _, extras = env.step(torch.zeros(48, env.action_dim))
     assert torch.equal(extras["style_ids"], ids) and bool(torch.isfinite(obs).all())
 

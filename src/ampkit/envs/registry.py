@@ -214,19 +214,20 @@ def _register_multistyle() -> None:
     desc = "Laikago with two commanded styles: walk (laikago_walk) and a data-free skill (task reward only)"
     register(_character_entry("quadruped-multistyle", "target heading", desc, quad))
     # motion_imitation's dog mocap (ampkit.motion.formats.dog_json): pace at 1.09 m/s, trot at 1.76 m/s
-    # (net horizontal speed of each clip), and a data-free style that follows slower headings.
+    # (net horizontal speed of each clip), and a data-free style that follows slower headings. Headings are
+    # rewarded with the robot trackers' exp(-4 e^2), as in quadruped-robust: under the paper's exp(-0.25 e^2)
+    # standing still would earn on average 0.74 (pace), 0.47 (trot) and 0.89 (free) of the full task reward at
+    # their speeds (humanoid-multistyle, on 0.25, learnt to stand), under exp(-4 e^2) 0.02, 0.00 and 0.25.
     gaits = CharacterMultiStyleConfig(
         character="laikago",
         styles=(
             CharacterStyle("pace", ("dog_pace",), speed_range=(0.8, 1.4)),
             CharacterStyle("trot", ("dog_trot",), speed_range=(1.4, 2.1)),
-            # the robot trackers' exp(-4 e^2) for the data-free style: under the paper's exp(-0.25 e^2) standing
-            # still would earn 0.78-0.98 of its full task reward at these speeds, and nothing else pays it to move
-            CharacterStyle("free", speed_range=(0.3, 1.0), speed_kernel=4.0),
+            CharacterStyle("free", speed_range=(0.3, 1.0)),
         ),
         switch_prob=0.005,
         action_scale=0.5,
-        task=TaskConfig(name="heading", speed_range=(0.3, 2.1)),
+        task=TaskConfig(name="heading", speed_range=(0.3, 2.1), speed_kernel=4.0),
     )
     desc = "Laikago with commanded gaits from dog mocap: pace, trot and a data-free style, following target headings"
     register(_character_entry("quadruped-gaits", "target heading", desc, gaits))
