@@ -9,9 +9,11 @@ run the same command again to continue; finished ones are reused). They run seed
 the first seed, then of the next) in the order ``--values`` gives, so that a sweep cut short has the
 curve's shape. Each finished trial's ``trial.json`` is also copied under ``--keep`` (committed with the
 repository) and copied back into ``--out`` on the next call: a sweep longer than one session goes on in a
-fresh checkout. Beside it goes ``curve.json``, the means of the training log's task and style reward,
-episode length, speed and torque over 40-50%, 80-90% and 90-100% of training; the reading says which
-trials had converged (no mean moving by more than 5% over the last tenth). The section appended to
+fresh checkout. Beside it goes ``curve.json``, the means of the training log's task reward, episode
+length, speed, torque, batch style distance and style reward over 40-50%, 80-90% and 90-100% of
+training; the reading says which trials had converged (none of the first four moving by more than 5%
+over the last tenth; the batch style distance is too noisy for that, and the style reward is the
+discriminator's own moving judgement). The section appended to
 ``--results`` has the sweep's table, its plot (``benchmarks/figures``) and a reading of it:
 
 - the weight with the best task return, the one with the best style fidelity, and the balanced one (largest
@@ -72,8 +74,13 @@ def keep_trial(spec: TrialSpec, keep: Path) -> Path:
     return dst
 
 
-CURVE_KEYS = ("reward/task", "reward/style", "episode/length", "task/speed_along", "safety/torque")
-"""Training-log columns whose course shows whether a trial has converged (:func:`curve_summary`)."""
+CURVE_KEYS = ("reward/task", "episode/length", "task/speed_along", "safety/torque", "train/style_distance",
+              "reward/style")  # fmt: skip
+"""Training-log columns kept per trial (:func:`curve_summary`)."""
+PLATEAU_KEYS = CURVE_KEYS[:4]
+"""Those that judge convergence: not ``reward/style``, the discriminator's own moving judgement, nor the
+batch style distance, which swings 2-3x between logged iterations (52,596 and 144,071 over two tenths of
+one trial)."""
 CURVE_FILE = "curve.json"
 
 
@@ -110,7 +117,7 @@ def keep_curve(run_dir: Path, keep: Path) -> Path | None:
 
 
 def plateau_lines(keep: Path, names: list[str], tol: float = 0.05) -> list[str]:
-    """Whether each trial had converged: the change of each :data:`CURVE_KEYS` mean from 80-90% to 90-100% of training.
+    """Whether each trial had converged: the change of each :data:`PLATEAU_KEYS` mean from 80-90% to 90-100%.
 
     A trial is flat where every change is within ``tol`` (relative); trials without a kept curve are named.
     """
@@ -121,10 +128,11 @@ def plateau_lines(keep: Path, names: list[str], tol: float = 0.05) -> list[str]:
             missing.append(name)
             continue
         means = json.loads(path.read_text())["means"]
-        change = {k: (v[2] - v[1]) / abs(v[1]) for k, v in means.items() if v[1] and math.isfinite(v[1] + v[2])}
+        change = {k: (v[2] - v[1]) / abs(v[1]) for k, v in means.items()
+                  if k in PLATEAU_KEYS and v[1] and math.isfinite(v[1] + v[2])}  # fmt: skip
         worst = max(change, key=lambda k: abs(change[k]))
         (flat if abs(change[worst]) <= tol else moving).append(f"{name} ({worst} {change[worst]:+.0%})")
-    lines = [f"- Converged (every logged mean of {', '.join(CURVE_KEYS)} within {tol:.0%} from 80-90% to 90-100% "
+    lines = [f"- Converged (every logged mean of {', '.join(PLATEAU_KEYS)} within {tol:.0%} from 80-90% to 90-100% "
              f"of training; largest change named): {', '.join(flat) or 'none'}."]  # fmt: skip
     if moving:
         lines.append(f"- Still moving: {', '.join(moving)}.")

@@ -100,7 +100,8 @@ def test_plateau_lines_name_the_trials_still_moving(tmp_path):
 
     def curve(name, task):
         (tmp_path / name).mkdir()
-        means = {"reward/task": task, "episode/length": [100.0, 200.0, 201.0]}
+        # the style reward (the discriminator's judgement, +100% here) does not judge convergence
+        means = {"reward/task": task, "episode/length": [100.0, 200.0, 201.0], "reward/style": [0.1, 0.2, 0.4]}
         (tmp_path / name / trade.CURVE_FILE).write_text(json.dumps({"means": means}))
 
     curve("w0.10_s0", [0.1, 0.50, 0.52])  # +4%: flat
