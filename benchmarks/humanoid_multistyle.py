@@ -92,13 +92,13 @@ def matrix_md(m: list[list[Any]], names: list[str], corner: str) -> list[str]:
     return lines
 
 
-def judge_accuracy(env: Any, n: int = 1000) -> list[float]:
-    """Per style, the reference classifier's accuracy on held-out reference windows."""
+def judge_accuracy(env: Any, n: int = 1000) -> list[float | None]:
+    """Per style, the reference classifier's accuracy on held-out reference windows (None: a data-free style)."""
     clf = fit_style_classifier(env.sample_reference_amp_obs_styles(2000))
     test = env.sample_reference_amp_obs_styles(n)
     cmd = torch.cat([torch.full((n,), s) for s in test])
     m = confusion_matrix(cmd, torch.cat([clf.predict(w) for w in test.values()]), env.num_styles)
-    return [float(m[s, s]) for s in range(env.num_styles)]
+    return [float(m[s, s]) if s in test else None for s in range(env.num_styles)]
 
 
 def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, Any]:
@@ -117,7 +117,9 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
         ev = evaluate_policy(policy, env, steps)
         own = phase["per_clip"][env.lib.clip_names[int(clips[0])]] if len(clips) else {}  # none: data-free
         keys = ("pose_error_dtw", "pose_error_dtw_std", "speed_ratio", "cadence_ratio", "fall_rate")
-        per_style.append({**{k: own.get(k, nan) for k in keys}, "rsi": ev})
+        forced = {"falls_per_minute": ev["terminations_per_step"] * 60.0 / env.dt,
+                  "task_speed_ratio": ev.get("task/speed_along", nan) / ev.get("task/target_speed", nan)}  # fmt: skip
+        per_style.append({**{k: own.get(k, nan) for k in keys}, **forced, "rsi": ev})
     env.force_style(None)
     out["per_style"] = per_style
     out.update(switch_latencies(policy, env))  # 2 s under one style, then 3 s after a switch, per ordered pair
@@ -163,17 +165,16 @@ def evaluated_again(run_dir: Path, sweep: bool) -> tuple[Trainer, list[str]]:
     return trainer, [f"Evaluated again (`--eval-only`): the run in `{run_dir}` at step {trainer.steps} ({trained}).  "]
 
 
-def media(run_dir: Path, env: str, names: list[str], ev: dict[str, Any]) -> list[str]:
-    """Confusion and distance matrices as images (benchmarks/figures), a video per style and of each switch."""
+def media(run_dir: Path, figs: Path, tag: str, names: list[str], ev: dict[str, Any]) -> list[str]:
+    """Confusion and distance matrices as images (``figs/<tag>_*.png``), a video per style and of each switch."""
     from ampkit.eval.commands import render
     from ampkit.eval.render import RenderError
 
-    figs = Path(__file__).resolve().parent / "figures"
-    conf = save_matrix_image(figs / f"{env}_confusion.png", ev["style_confusion"], names, names,
-                             f"{env}: commanded vs recognised")  # fmt: skip
-    dist = save_matrix_image(figs / f"{env}_distance.png", ev["style_distance_matrix"], names, names,
-                             f"{env}: style distance", xlabel="reference", fmt=".3g")  # fmt: skip
-    out = [f"Images: `benchmarks/figures/{conf.name}`, `benchmarks/figures/{dist.name}`.  "]
+    conf = save_matrix_image(figs / f"{tag}_confusion.png", ev["style_confusion"], names, names,
+                             f"{tag}: commanded vs recognised")  # fmt: skip
+    dist = save_matrix_image(figs / f"{tag}_distance.png", ev["style_distance_matrix"], names, names,
+                             f"{tag}: style distance", xlabel="reference", fmt=".3g")  # fmt: skip
+    out = [f"Images: `{conf}`, `{dist}`.  "]
     # an episode starts at a clip of its style: data-free styles are shown after a switch into them
     data = [n for n, row in zip(names, ev["per_style"], strict=True) if math.isfinite(row["pose_error_dtw"])]
     videos = []
@@ -232,6 +233,7 @@ def main(env: str = ENV) -> None:
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     title = f"{env}, " + ("evaluated again" if args.eval_only else f"{args.minutes:g} min budget")
     title += f", {args.label}" if args.label else ""
+    judged = ", ".join(f"{n} {a:.2f}" for n, a in zip(names, ev["judge_accuracy"], strict=True) if a is not None)
     overrides = f"; overrides {' '.join(f'`--set {x}`' for x in args.set)}" if args.set else ""
     lines = [
         f"\n## {title} ({datetime.date.today()})\n",
@@ -245,21 +247,26 @@ def main(env: str = ENV) -> None:
         f"Confusion matrix (rows: commanded, columns: recognised by a classifier trained on the reference clips "
         f"only; {args.eval_envs} envs x {args.eval_steps} steps per command). Style accuracy "
         f"**{ev.get('style_accuracy', float('nan')):.2f}**; the judge's own accuracy on held-out reference "
-        f"windows: {', '.join(f'{n} {a:.2f}' for n, a in zip(names, ev['judge_accuracy'], strict=True))}.\n",
+        f"windows: {judged}.\n",
         *matrix_md(ev["style_confusion"], names, "commanded \\ recognised"),
         "\nStyle-distance matrix (Fréchet distance of command i's motion to style j's reference; lower is closer):\n",
         *matrix_md(ev["style_distance_matrix"], names, "commanded \\ reference"),
         "\nPer style (commanded): 4 deterministic 10 s episodes from its first clip's phases (0, 1/2 and 2 random; "
-        "early termination off; mean ± spread), and RSI episodes under the forced command. Speed along the "
-        f"commanded heading over the target, all styles: {ev['task_speed_ratio']:.2f}.\n",
-        "| style | DTW pose error (m) | speed ratio | cadence ratio | fall rate | RSI episode length | RSI fall rate "
-        "| task return |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        "early termination off; mean ± spread; none for a data-free style), and RSI episodes under the forced "
+        f"command ({args.eval_envs} envs x {args.eval_steps} steps: falls per minute count every fall, the episode "
+        "columns only episodes begun and ended inside it). Speed along the commanded heading over the target, "
+        f"all styles, from the clip episodes: {ev['task_speed_ratio']:.2f}.\n",
+        "| style | DTW pose error (m) | speed ratio | cadence ratio | fall rate | RSI: falls per minute | RSI: speed "
+        "along heading / target | RSI episode length | RSI fall rate | task return |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for n, r in zip(names, ev["per_style"], strict=True):
+        clip = "| - | - | - | -" if math.isnan(r["pose_error_dtw"]) else (
+            f"| {r['pose_error_dtw']:.3f} ± {r['pose_error_dtw_std']:.3f} | {r['speed_ratio']:.2f} | "
+            f"{r['cadence_ratio']:.2f} | {r['fall_rate']:.2f}")  # fmt: skip
         lines.append(
-            f"| {n} | {r['pose_error_dtw']:.3f} ± {r['pose_error_dtw_std']:.3f} | {r['speed_ratio']:.2f} | "
-            f"{r['cadence_ratio']:.2f} | {r['fall_rate']:.2f} | {r['rsi']['episode_length']:.1f} | "
+            f"| {n} {clip} | {r['falls_per_minute']:.2f} | "
+            f"{r['task_speed_ratio']:.2f} | {r['rsi']['episode_length']:.1f} | "
             f"{r['rsi']['fall_rate']:.2f} | {r['rsi']['task_return']:.2f} |"
         )
     lat = {k: sorted(v) for k, v in ev["switch_latency"].items()}
@@ -273,7 +280,8 @@ def main(env: str = ENV) -> None:
         *(f"| {k} | {v[len(v) // 2]:.2f} | {v[int(0.9 * (len(v) - 1))]:.2f} | "
           f"{sum(x <= 1.0 for x in v) / len(v):.0%} |" for k, v in lat.items()),
     ]  # fmt: skip
-    lines += ["", *media(run_dir, env, names, ev)]
+    tag = env + (f"_without_{args.without}" if args.without else "")  # the full env's images stay
+    lines += ["", *media(run_dir, Path(args.out).parent / "figures", tag, names, ev)]
     if args.sweep:
         from ampkit.train.sweep import run_sweep, write_sweep
 

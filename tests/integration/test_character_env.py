@@ -32,8 +32,9 @@ def test_shapes_and_registry():
     assert not bool(d_h.any()) and torch.equal(heading.task.target_dir, goal)  # seed 0: no reset, no new goal
     vel = (heading.com()[:, :2] - com0) / heading.dt
     torch.testing.assert_close(xh["task/speed_along"], (goal * vel).sum(-1).mean())
+    torch.testing.assert_close(xh["task/target_speed"], heading.task.target_speed.mean())  # the same step's goals
     torch.testing.assert_close(r_h, torch.exp(-0.25 * (heading.task.target_speed - (goal * vel).sum(-1)).square()))
-    assert "task/speed_along" not in x
+    assert "task/speed_along" not in x and "task/target_speed" not in x
     quad = make_env("quadruped-imitate", 2, 0, threads=1)
     o, _, _, xq = quad.step(torch.zeros(2, quad.action_dim))
     assert o.shape == (2, quad.obs_dim) and xq["amp_obs"].shape == (2, quad.amp_obs_dim)

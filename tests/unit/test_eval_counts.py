@@ -57,9 +57,12 @@ def test_reset_based_fall_rate_counts_only_episodes_begun_in_the_evaluation():
     assert ev["task_return"] == pytest.approx(3.0, rel=1e-6)
     assert ev["task_reward_per_step"] == pytest.approx((10 * 1.0 + 10 * 0.5) / 20, abs=1e-12)
     assert ev["safety/torque"] == pytest.approx(2.0, abs=1e-12)  # the per-step mean of a constant 2
+    # every termination counts here, begun inside the evaluation or not: the falls at 2, 5 and 8 over 2 x 10 steps
+    assert ev["terminations_per_step"] == 3 / 20
     # No episode begun and ended inside the evaluation: no fall rate rather than 0.
     quiet = evaluate_policy(StillPolicy(), ScriptedEnv([{3: True}, {}]), num_steps=6)
     assert quiet["episodes"] == 0 and math.isnan(quiet["fall_rate"])
+    assert quiet["terminations_per_step"] == 1 / 12  # ... but the fall at step 3 is seen
 
 
 @pytest.fixture(scope="module")

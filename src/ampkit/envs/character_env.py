@@ -17,7 +17,8 @@ With ``safety`` set, the simulator reports torques and foot contacts (``BatchSim
 and the weighted safety penalties of :mod:`ampkit.envs.safety` are added to the task reward (so
 the trainer's ``w_task`` scales them too); every term's mean over the envs is in ``extras`` as
 ``safety/<term>`` (the raw penalty) and ``safety/reward`` (their weighted, negative sum). With a
-heading or location task, ``extras["task/speed_along"]`` is the mean speed towards the goals (m/s).
+heading or location task, ``extras["task/speed_along"]`` is the mean speed towards the goals and
+``extras["task/target_speed"]`` the mean target speed of the same step (m/s).
 :meth:`CharacterEnv.set_curriculum_range` lets a curriculum widen the task's speed or location
 range, or a randomisation range, for the draws that follow.
 """
@@ -357,8 +358,9 @@ class CharacterEnv:
             "sim_failed": res.failed,
             "com_vel": com_vel,
         }
-        if along is not None:  # logged per step: how fast the character moves towards its goals
+        if along is not None:  # logged per step: how fast the character moves towards its goals, and is asked to
             extras["task/speed_along"] = along
+            extras["task/target_speed"] = self.task.target_speed.mean()
         if self.cfg.safety is not None:
             reward = reward + self._safety(actions, res.readouts, extras)
         self.state = state

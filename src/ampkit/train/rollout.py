@@ -206,8 +206,10 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
 
     Returns ``style_distance`` (policy vs reference feature windows), ``task_return`` and
     ``episode_length`` (means over complete episodes), ``fall_rate`` (the fraction of those that
-    ended by termination, a fall, rather than the time limit), ``task_reward_per_step``, ``episodes`` and the
-    env's ``safety/*`` and ``task/*`` per-step means (e.g. ``task/speed_along``).
+    ended by termination, a fall, rather than the time limit), ``terminations_per_step`` (terminations,
+    in any episode, per env step: defined where no episode ends inside the evaluation),
+    ``task_reward_per_step``, ``episodes`` and the env's ``safety/*`` and ``task/*`` per-step means
+    (e.g. ``task/speed_along``).
     """
     n = env.num_envs
     num_steps = num_steps or 2 * env.max_episode_length
@@ -219,7 +221,7 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
     ended_early: list[torch.Tensor] = []
     amp: list[torch.Tensor] = []
     step_means: dict[str, float] = {}  # safety/* and task/* per-step means, summed
-    total_r = 0.0
+    total_r, terminations = 0.0, 0
     for _ in range(num_steps):
         actions, _, _ = policy.act(obs, deterministic=True)
         obs, r, dones, extras = env.step(actions)
@@ -232,6 +234,7 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
         returns.append(ep_r[done_fresh])
         lengths.append(ep_l[done_fresh])
         ended_early.append((~extras["time_outs"])[done_fresh])
+        terminations += int((dones & ~extras["time_outs"]).sum())
         fresh |= dones
         ep_r[dones] = 0.0
         ep_l[dones] = 0.0
@@ -243,6 +246,7 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
         "episode_length": float(ln.mean()) if ln.numel() else float("nan"),
         "fall_rate": float(torch.cat(ended_early).float().mean()) if ln.numel() else float("nan"),
         "task_reward_per_step": total_r / (num_steps * n),
+        "terminations_per_step": terminations / (num_steps * n),
         "episodes": int(ret.numel()),
         **{k: v / num_steps for k, v in step_means.items()},
     }
