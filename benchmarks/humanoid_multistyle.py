@@ -272,13 +272,16 @@ def main(env: str = ENV) -> None:
     lat = {k: sorted(v) for k, v in ev["switch_latency"].items()}
     lines += [
         "\nSwitch latency (all envs under one style for 2 s, then switched mid-episode; seconds until the "
-        "reference-trained classifier recognises the new style for 5 steps in a row; inf: not within 3 s): "
+        "reference-trained classifier recognises the new style for 5 steps in a row; inf: not within 3 s; none "
+        "into a data-free style): "
         f"median {ev['latency_median']:.2f} s, 90th percentile {ev['latency_p90']:.2f} s, "
-        f"{ev['within_1s']:.0%} within 1 s.\n",
-        "| switch | median s | 90th percentile s | within 1 s |",
-        "|---|---:|---:|---:|",
-        *(f"| {k} | {v[len(v) // 2]:.2f} | {v[int(0.9 * (len(v) - 1))]:.2f} | "
-          f"{sum(x <= 1.0 for x in v) / len(v):.0%} |" for k, v in lat.items()),
+        f"{ev['within_1s']:.0%} within 1 s. Falls: the share of envs that fell within 3 s of the switch, "
+        f"{ev['switch_falls']:.0%} over all switches.\n",
+        "| switch | median s | 90th percentile s | within 1 s | fell within 3 s |",
+        "|---|---:|---:|---:|---:|",
+        *(f"| {k} | " + (f"{v[len(v) // 2]:.2f} | {v[int(0.9 * (len(v) - 1))]:.2f} | "
+          f"{sum(x <= 1.0 for x in v) / len(v):.0%}" if (v := lat.get(k)) else "- | - | -")
+          + f" | {f:.0%} |" for k, f in ev["switch_fall_rate"].items()),
     ]  # fmt: skip
     tag = env + (f"_without_{args.without}" if args.without else "")  # the full env's images stay
     lines += ["", *media(run_dir, Path(args.out).parent / "figures", tag, names, ev)]

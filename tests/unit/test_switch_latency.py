@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 import torch
 
 from ampkit.envs import make_env
@@ -64,3 +65,53 @@ def test_switch_latencies_run_every_ordered_pair_on_the_toy():
     assert all(len(v) == 16 for v in out["switch_latency"].values())
     every = torch.tensor([x for v in out["switch_latency"].values() for x in v])
     assert out["within_1s"] == float((every <= 1.0).double().mean())
+    # every ordered pair, the data-free style's included, counts falls after its switch
+    assert len(out["switch_fall_rate"]) == env.num_styles * (env.num_styles - 1)
+    assert out["switch_falls"] == pytest.approx(sum(out["switch_fall_rate"].values()) / len(out["switch_fall_rate"]))
+
+
+class ScriptedStyles:
+    """Four envs, styles 0 and 1 with data (well apart), 2 data-free; env ``e`` falls ``e`` steps after a switch
+    into style 2 (env 0 never), and times out at every step after a switch into style 1."""
+
+    num_envs, num_styles, dt = 4, 3, 0.5
+    style_names = ("a", "b", "free")
+
+    def __init__(self):
+        self.style, self.t = 0, 0
+
+    def sample_reference_amp_obs_styles(self, n):
+        g = torch.Generator().manual_seed(0)
+        return {s: torch.randn(n, 2, generator=g) * 0.1 + 10.0 * s for s in (0, 1)}
+
+    def force_style(self, s):
+        self.style = 0 if s is None else s
+
+    def reset(self):
+        return torch.zeros(4, 1)
+
+    def switch_style(self, s, obs):
+        self.style, self.t = s, 0
+        return obs
+
+    def step(self, actions):
+        self.t += 1
+        amp = torch.full((4, 2), 10.0 * min(self.style, 1))  # looks like style 0 or 1 at once; free like 0
+        falls = torch.tensor([self.style == 2 and e > 0 and self.t == e for e in range(4)])
+        time_outs = torch.full((4,), self.style == 1)
+        return torch.zeros(4, 1), torch.zeros(4), falls | time_outs, {"amp_obs": amp, "time_outs": time_outs}
+
+
+def test_switch_falls_count_each_env_once_and_not_its_time_outs():
+    class Zero:
+        def act(self, obs, deterministic=True):
+            return torch.zeros(obs.shape[0], 1), None, None
+
+    out = switch_latencies(Zero(), ScriptedStyles(), before=2, after=2, hold=1, reference_windows=50)
+    # into free: envs 1 and 2 fall within 2 steps (env 3 at step 3, env 0 never); into b: time-outs only
+    assert out["switch_fall_rate"] == {"a->b": 0.0, "a->free": 0.5, "b->a": 0.0, "b->free": 0.5, "free->a": 0.0,
+                                       "free->b": 0.0}  # fmt: skip
+    assert out["switch_falls"] == pytest.approx(1 / 6)
+    # latencies only into styles with data, out of the data-free one too; recognised at the first window
+    assert sorted(out["switch_latency"]) == ["a->b", "b->a", "free->a", "free->b"]
+    assert all(v == [0.0] * 4 for v in out["switch_latency"].values())

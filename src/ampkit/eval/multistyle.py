@@ -91,16 +91,20 @@ def switch_latency(recognised: torch.Tensor, new_style: int, dt: float, hold: in
 def switch_latencies(
     policy: Any, env: Any, before: int = 60, after: int = 90, hold: int = 5, reference_windows: int = 2000
 ) -> dict[str, Any]:
-    """Latency of every switch between two styles with data, mid-episode, under the deterministic policy.
+    """Latency of every switch into a style with data, and falls across every switch, under the deterministic policy.
 
-    For each ordered pair ``a -> b``: all environments reset under ``a``, run ``before`` steps, switch
-    to ``b`` (``env.switch_style``), and run ``after`` steps while the reference-trained classifier
-    (:mod:`ampkit.eval.style_classifier`) labels each window; :func:`switch_latency` per environment.
+    For each ordered pair ``a -> b`` of styles (data-free ones included): all environments reset under
+    ``a``, run ``before`` steps, switch to ``b`` (``env.switch_style``), and run ``after`` steps. Where
+    ``b`` has data, the reference-trained classifier (:mod:`ampkit.eval.style_classifier`) labels each
+    window and :func:`switch_latency` gives each environment's latency. Every pair counts the
+    environments that fall (an episode end that is not a time-out) within the ``after`` steps.
 
     Returns:
-        ``switch_latency`` ``{"a->b": [N] seconds}`` (names from ``env.style_names`` where present;
-        ``inf``: not recognised within ``after`` steps), and over all switches ``latency_median``,
-        ``latency_p90`` and ``within_1s`` (the fraction recognised within a second).
+        ``switch_latency`` ``{"a->b": [N] seconds}`` (pairs into a style with data; names from
+        ``env.style_names`` where present; ``inf``: not recognised within ``after`` steps), over all of
+        them ``latency_median``, ``latency_p90`` and ``within_1s`` (the fraction recognised within a
+        second), ``switch_fall_rate`` ``{"a->b": fraction of the N environments that fell}`` for every
+        pair and ``switch_falls`` (their mean).
     """
     refs: dict[int, torch.Tensor] = env.sample_reference_amp_obs_styles(reference_windows)
     if len(refs) < 2:
@@ -109,8 +113,9 @@ def switch_latencies(
     names = list(getattr(env, "style_names", None) or [str(s) for s in range(env.num_styles)])
     dt = float(getattr(env, "dt", 1.0 / 30.0))
     out: dict[str, list[float]] = {}
-    for a in refs:
-        for b in refs:
+    falls: dict[str, float] = {}
+    for a in range(env.num_styles):
+        for b in range(env.num_styles):
             if a == b:
                 continue
             env.force_style(a)
@@ -119,12 +124,17 @@ def switch_latencies(
                 with torch.no_grad():
                     obs = env.step(policy.act(obs, deterministic=True)[0])[0]
             obs = env.switch_style(b, obs)
-            labels = []
+            labels, fell = [], torch.zeros(env.num_envs, dtype=torch.bool)
             for _ in range(after):
                 with torch.no_grad():
-                    obs, _, _, extras = env.step(policy.act(obs, deterministic=True)[0])
-                labels.append(clf.predict(extras["amp_obs"]))
-            out[f"{names[a]}->{names[b]}"] = switch_latency(torch.stack(labels), b, dt, hold).tolist()
+                    obs, _, dones, extras = env.step(policy.act(obs, deterministic=True)[0])
+                fell |= dones & ~extras["time_outs"]
+                if b in refs:
+                    labels.append(clf.predict(extras["amp_obs"]))
+            pair = f"{names[a]}->{names[b]}"
+            falls[pair] = float(fell.double().mean())
+            if b in refs:
+                out[pair] = switch_latency(torch.stack(labels), b, dt, hold).tolist()
     env.force_style(None)
     every = torch.tensor([x for v in out.values() for x in v], dtype=torch.float64)
     return {
@@ -132,4 +142,6 @@ def switch_latencies(
         "latency_median": float(every.median()),
         "latency_p90": float(torch.quantile(every, 0.9)) if torch.isfinite(every).all() else float("inf"),
         "within_1s": float((every <= 1.0).double().mean()),
+        "switch_fall_rate": falls,
+        "switch_falls": sum(falls.values()) / len(falls),
     }
