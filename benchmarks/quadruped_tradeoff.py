@@ -24,6 +24,7 @@ discriminator's own moving judgement). The section appended to
 Usage (about 10 trials of 30-60 minutes: run alone)::
 
     .venv/bin/python benchmarks/quadruped_tradeoff.py --values 0.1,0.9,0.5,0.3,0.7 --seeds 0,1 --steps 4000000
+    .venv/bin/python benchmarks/quadruped_tradeoff.py ... --partial   # the same arguments: the trials so far
 """
 
 from __future__ import annotations
@@ -39,7 +40,16 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ampkit.train.sweep import TRIAL_FILE, SweepStopped, TrialSpec, aggregate, plan_trials, run_trial, write_sweep
+from ampkit.train.sweep import (
+    TRIAL_FILE,
+    SweepStopped,
+    TrialSpec,
+    aggregate,
+    finished_row,
+    plan_trials,
+    run_trial,
+    write_sweep,
+)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line, cpu_times, lscpu_model, stolen_share, uptime  # noqa: E402
@@ -204,6 +214,11 @@ def main() -> None:
     ap.add_argument("--out", default="runs/sweep_quadruped_tradeoff", help="the sweep's -o (resumable)")
     ap.add_argument("--keep", default="benchmarks/data/quadruped_tradeoff", help="where finished trials are kept")
     ap.add_argument("--results", default="benchmarks/RESULTS.md")
+    ap.add_argument(
+        "--partial",
+        action="store_true",
+        help="train nothing: report the trials finished so far (a sweep longer than one session)",
+    )
     args = ap.parse_args()
     values = [float(v) for v in args.values.split(",")]
     seeds = [int(v) for v in args.seeds.split(",")]
@@ -218,23 +233,30 @@ def main() -> None:
     rows: dict[Path, dict[str, Any]] = {}
     try:
         for i, sp in enumerate(seed_major(specs), 1):
+            if args.partial:
+                done = finished_row(sp)
+                rows.update({} if done is None else {sp.run_dir: done})
+                continue
             print(f"[{i}/{len(specs)}] trial {sp.run_dir.name}: w_style {sp.w}, seed {sp.seed}", flush=True)
             rows[sp.run_dir] = run_trial(sp)
             keep_trial(sp, keep)
             keep_curve(sp.run_dir, keep)
     except SweepStopped as e:
         raise SystemExit(f"{e}; run the same command again to go on") from None
-    trials = sorted((rows[sp.run_dir] for sp in specs), key=lambda r: (r["w_style"], r["seed"]))
+    if not rows:
+        raise SystemExit(f"--partial: no finished trial in {args.out} or {keep}")
+    trials = sorted(rows.values(), key=lambda r: (r["w_style"], r["seed"]))
+    part = f", partial: {len(rows)} of {len(specs)} trials" if len(rows) < len(specs) else ""
     stolen = stolen_share(ticks, cpu_times())
     plot = write_sweep(trials, Path(args.out))
     figs = Path(args.results).parent / "figures"  # benchmarks/figures beside RESULTS.md
     figs.mkdir(exist_ok=True)
-    fig = figs / f"quadruped_tradeoff_{datetime.date.today()}.png"
+    fig = figs / f"quadruped_tradeoff_{datetime.date.today()}{'_partial' if part else ''}.png"
     shutil.copyfile(plot, fig)
     shown = fig.absolute().relative_to(Path.cwd()) if fig.absolute().is_relative_to(Path.cwd()) else fig
     steal = "?" if math.isnan(stolen) else f"{stolen:.0%}"
     lines = [
-        f"\n## Style-weight trade-off on {ENV} at binding target speeds ({datetime.date.today()})\n",
+        f"\n## Style-weight trade-off on {ENV} at binding target speeds ({datetime.date.today()}{part})\n",
         f"Command: `{command_line()}`  ",
         f"Machine: {lscpu_model()}, {os.cpu_count()} cores; `uptime` before: {load_before}; after: {uptime()}; "
         f"CPU time stolen by the hypervisor over the run: {steal}. Wall time of this call "

@@ -110,3 +110,31 @@ def test_plateau_lines_name_the_trials_still_moving(tmp_path):
     assert "w0.10_s0 (reward/task +4%)" in lines[0] and "w0.90" not in lines[0]
     assert lines[1] == "- Still moving: w0.90_s0 (reward/task -25%)."
     assert lines[2] == "- No kept training curve: w0.50_s0."
+
+
+def test_partial_reports_the_kept_trials_without_training(tmp_path, monkeypatch):
+    import json
+    import sys
+
+    sets = ["curriculum=none", "env_config.task.speed_range=0.5,1.0"]
+    keep, results = tmp_path / "keep", tmp_path / "RESULTS.md"
+    for w, task, dist, torque in ((0.1, 200.0, 3000.0, 1400.0), (0.9, 20.0, 60.0, 900.0)):
+        trial = {"env": "quadruped-robust", "w_style": w, "seed": 0, "total_steps": 4096, "set": sets}
+        row = {"w_style": w, "w_task": 1 - w, "seed": 0, "steps": 4096, "task_return": task, "style_distance": dist,
+               "safety/torque": torque, "fall_rate": 0.0, "set": sets}  # fmt: skip
+        (keep / f"w{w:.2f}_s0").mkdir(parents=True)
+        (keep / f"w{w:.2f}_s0" / "trial.json").write_text(json.dumps({"trial": trial, "row": row}))
+    argv = ["quadruped_tradeoff.py", "--values", "0.1,0.9,0.5", "--seeds", "0,1", "--steps", "4096", "--partial",
+            "--out", str(tmp_path / "runs"), "--keep", str(keep), "--results", str(results)]  # fmt: skip
+    monkeypatch.setattr(sys, "argv", argv)
+    monkeypatch.chdir(tmp_path)
+    trade.main()
+    text = results.read_text()
+    assert "partial: 2 of 6 trials" in text
+    assert "Best task return at w_style 0.1; most faithful style (smallest style distance) at 0.9" in text
+    assert "safety/torque falls with the style weight: Spearman rho -1.00 over 2 trials" in text
+    assert (tmp_path / "figures").is_dir() and not list((tmp_path / "runs").glob("*/checkpoint.pt"))
+    monkeypatch.setattr(sys, "argv", [*argv[:-6], "--out", str(tmp_path / "empty"), "--keep", str(tmp_path / "none"),
+                                      "--results", str(results)])  # fmt: skip
+    with pytest.raises(SystemExit, match="no finished trial"):
+        trade.main()
