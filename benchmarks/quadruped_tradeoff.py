@@ -267,7 +267,7 @@ def main() -> None:
         (Path(args.out) / "sweep.md").read_text(),
         f"Plot: `{shown}`.\n",
         *reading(aggregate(trials), trials),
-        *plateau_lines(keep, [sp.run_dir.name for sp in specs]),
+        *plateau_lines(keep, [sp.run_dir.name for sp in specs if sp.run_dir in rows]),  # the finished ones
     ]
     append_section(lines, args.results)
 
