@@ -207,7 +207,7 @@ def reading(rows: list[dict[str, Any]], trials: list[dict[str, Any]]) -> list[st
 def main() -> None:
     """Run (or resume) the sweep, then append its table, plot and reading to ``--results``."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--values", default="0.1,0.3,0.5,0.7,0.9", help="style weights")
+    ap.add_argument("--values", default="0.1,0.9,0.5,0.3,0.7", help="style weights, in the order they train")
     ap.add_argument("--seeds", default="0,1", help="seeds of every weight")
     ap.add_argument("--steps", type=int, default=4_000_000, help="env steps per trial (choose them converged)")
     ap.add_argument("--speeds", default="0.5,1.0", help="target speed range LOW,HIGH in m/s")
