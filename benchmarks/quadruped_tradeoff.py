@@ -98,21 +98,26 @@ def curve_summary(metrics: Path, windows: tuple[tuple[float, float], ...] = ((0.
                   ) -> dict[str, Any]:  # fmt: skip
     """Means of :data:`CURVE_KEYS` over ``windows`` (fractions of the log's iterations) of a ``metrics.jsonl``.
 
+    The log is read by :func:`ampkit.eval.plots.read_metrics` (a resumed trial's rewound rows once).
     Returns ``{"iterations": n, "windows": [[lo, hi], ...], "means": {key: [one mean per window]},
     "steps_per_s": mean}``; a key a line lacks is left out of that line's mean.
     """
-    rows = [json.loads(ln) for ln in metrics.read_text().splitlines() if ln.strip()]
-    n = len(rows)
-    means: dict[str, list[float]] = {}
-    for k in CURVE_KEYS:
-        out = []
-        for lo, hi in windows:
-            vals = [r[k] for r in rows[int(lo * n) : max(int(hi * n), int(lo * n) + 1)] if k in r]
-            out.append(sum(vals) / len(vals) if vals else math.nan)
-        means[k] = out
-    rate = [r["perf/steps_per_s"] for r in rows if "perf/steps_per_s" in r]
+    import numpy as np
+
+    from ampkit.eval.plots import read_metrics
+
+    cols = read_metrics(metrics)
+    n = len(cols["step"])
+
+    def mean(v: np.ndarray) -> float:
+        v = v[~np.isnan(v)]
+        return float(v.mean()) if v.size else math.nan
+
+    nan = np.full(n, math.nan)
+    means = {k: [mean(cols.get(k, nan)[int(lo * n) : max(int(hi * n), int(lo * n) + 1)]) for lo, hi in windows]
+             for k in CURVE_KEYS}  # fmt: skip
     return {"iterations": n, "windows": [list(w) for w in windows], "means": means,
-            "steps_per_s": sum(rate) / len(rate) if rate else math.nan}  # fmt: skip
+            "steps_per_s": mean(cols.get("perf/steps_per_s", nan))}  # fmt: skip
 
 
 def keep_curve(run_dir: Path, keep: Path) -> Path | None:
