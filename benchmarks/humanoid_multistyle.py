@@ -101,6 +101,18 @@ def judge_accuracy(env: Any, n: int = 1000) -> list[float | None]:
     return [float(m[s, s]) if s in test else None for s in range(env.num_styles)]
 
 
+def switch_row(pair: str, latencies: list[float] | None, fell: float) -> str:
+    """One row of the switch table: the latencies' median, 90th percentile and share within 1 s, and ``fell``.
+
+    ``latencies`` are sorted seconds, or None for a switch into a data-free style (dashes).
+    """
+    if not latencies:
+        return f"| {pair} | - | - | - | {fell:.0%} |"
+    v = latencies
+    return (f"| {pair} | {v[len(v) // 2]:.2f} | {v[int(0.9 * (len(v) - 1))]:.2f} | "
+            f"{sum(x <= 1.0 for x in v) / len(v):.0%} | {fell:.0%} |")  # fmt: skip
+
+
 def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, Any]:
     """Confusion and distance matrices; per style, its first clip's deterministic phase episodes and RSI stats."""
     cfg, policy = trainer.cfg, trainer.policy
@@ -279,10 +291,8 @@ def main(env: str = ENV) -> None:
         f"{ev['switch_falls']:.0%} over all switches.\n",
         "| switch | median s | 90th percentile s | within 1 s | fell within 3 s |",
         "|---|---:|---:|---:|---:|",
-        *(f"| {k} | " + (f"{v[len(v) // 2]:.2f} | {v[int(0.9 * (len(v) - 1))]:.2f} | "
-          f"{sum(x <= 1.0 for x in v) / len(v):.0%}" if (v := lat.get(k)) else "- | - | -")
-          + f" | {f:.0%} |" for k, f in ev["switch_fall_rate"].items()),
-    ]  # fmt: skip
+        *(switch_row(k, lat.get(k), fell) for k, fell in ev["switch_fall_rate"].items()),
+    ]
     tag = env + (f"_without_{args.without}" if args.without else "")  # the full env's images stay
     lines += ["", *media(run_dir, Path(args.out).parent / "figures", tag, names, ev)]
     if args.sweep:
