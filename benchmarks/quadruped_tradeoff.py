@@ -19,7 +19,9 @@ discriminator's own moving judgement). The section appended to
 - the weight with the best task return, the one with the best style fidelity, and the balanced one (largest
   sum of task return and style fidelity, each scaled to 0-1 over the sweep's weights);
 - for each safety term and the fall rate, Spearman's rank correlation with the weight over every trial (a
-  positive rho for a cost: more style, more of it; ``scipy.stats.spearmanr``, with its p-value).
+  positive rho for a cost: more style, more of it; ``scipy.stats.spearmanr``, with its p-value);
+- the same costs at equal speed along the heading (more style slows the robot, and a slower gait needs
+  less torque): each cost's least-squares slope on the weight with the speed held, with its standard error.
 
 Usage (about 10 trials of 30-60 minutes: run alone)::
 
@@ -192,6 +194,65 @@ def cost_trends(trials: list[dict[str, Any]]) -> dict[str, tuple[float, float]]:
     return out
 
 
+SPEED = "task/speed_along"
+"""The trials' mean speed along the commanded heading: the confound of :func:`speed_adjusted_trends`."""
+
+
+def speed_adjusted_trends(trials: list[dict[str, Any]]) -> dict[str, tuple[float, float, float]]:
+    """For each of :data:`COSTS`: its change per unit style weight at equal speed along the heading.
+
+    Ordinary least squares of the cost on ``[1, speed, w_style]`` over the trials (a faster gait needs more
+    torque, and more style slows the robot: the raw rank correlation mixes both). Returns
+    ``{cost: (coefficient of w_style, its standard error, two-sided p-value)}`` with ``n - 3`` degrees of
+    freedom (Student's t); a cost is left out where a trial lacks it or it never varies, and every cost
+    where the three columns are not independent; the standard error and p-value are nan with exactly 3 trials.
+    """
+    import numpy as np
+    from scipy.stats import t as student_t
+
+    out: dict[str, tuple[float, float, float]] = {}
+    have = [t for t in trials if isinstance(t.get(SPEED), (int, float))]
+    if len(have) < 3 or len(have) < len(trials):
+        return out
+    x = np.array([[1.0, t[SPEED], t["w_style"]] for t in trials])
+    if np.linalg.matrix_rank(x) < 3:
+        return out
+    xtx_inv = np.linalg.inv(x.T @ x)
+    dof = len(trials) - 3
+    for k in COSTS:
+        vals = [t.get(k) for t in trials]
+        if not all(isinstance(v, (int, float)) for v in vals) or len(set(vals)) == 1:
+            continue
+        y = np.asarray(vals, dtype=float)
+        beta = xtx_inv @ x.T @ y
+        if dof == 0:
+            out[k] = (float(beta[2]), math.nan, math.nan)
+            continue
+        sigma2 = float(((y - x @ beta) ** 2).sum()) / dof
+        se = math.sqrt(sigma2 * xtx_inv[2, 2])
+        p = 2.0 * float(student_t.sf(abs(beta[2]) / se, dof)) if se > 0 else (0.0 if beta[2] else 1.0)
+        out[k] = (float(beta[2]), se, p)
+    return out
+
+
+def speed_adjusted_lines(trials: list[dict[str, Any]]) -> list[str]:
+    """The reading's lines for :func:`speed_adjusted_trends`, with how strongly speed and weight go together."""
+    from scipy.stats import pearsonr
+
+    trends = speed_adjusted_trends(trials)
+    if not trends:
+        return []
+    r = float(pearsonr([t["w_style"] for t in trials], [t[SPEED] for t in trials]).statistic)
+    lines = [f"- At equal speed along the heading (least squares of each cost on speed and weight over "
+             f"{len(trials)} trials; speed and weight correlate at Pearson r {r:+.2f}, so the two effects "
+             "separate only as far as the trials' speeds spread at each weight):"]  # fmt: skip
+    for k, (b, se, p) in trends.items():
+        sig = "no p-value with 3 trials" if math.isnan(p) else "p < 0.05" if p < 0.05 else f"p = {p:.2f}"
+        err = "" if math.isnan(se) else f" ± {se / 10:.3g}"
+        lines.append(f"  - {k}: {b / 10:+.3g}{err} per +0.1 of style weight ({sig}).")
+    return lines
+
+
 def reading(rows: list[dict[str, Any]], trials: list[dict[str, Any]]) -> list[str]:
     """The markdown lines that say where the optimum lies and whether more style costs safety."""
     best_task = max(rows, key=lambda r: r["task_return"])["w_style"]
@@ -206,7 +267,7 @@ def reading(rows: list[dict[str, Any]], trials: list[dict[str, Any]]) -> list[st
         sig = "too few trials for a p-value" if math.isnan(p) else "p < 0.05" if p < 0.05 else f"p = {p:.2f}"
         n = len(trials)
         lines.append(f"- {k} {verdict} with the style weight: Spearman rho {rho:+.2f} over {n} trials ({sig}).")
-    return lines
+    return lines + speed_adjusted_lines(trials)
 
 
 def main() -> None:

@@ -37,6 +37,58 @@ def test_cost_trends_are_spearman_rank_correlations():
     assert lines[1].startswith("- safety/torque rises with the style weight: Spearman rho +0.96 over 6 trials")
 
 
+def _speed_trials(torques):
+    speeds = (0.58, 0.62, 0.49, 0.30, 0.25, 0.35, 0.06, 0.15)
+    weights = (0.1, 0.1, 0.3, 0.3, 0.5, 0.5, 0.9, 0.9)
+    return [{"w_style": w, "task/speed_along": v, "safety/torque": t, "fall_rate": 0.0}
+            for w, v, t in zip(weights, speeds, torques, strict=True)]  # fmt: skip
+
+
+def test_speed_adjusted_trend_recovers_an_exact_plane():
+    # torque = 900 + 800 speed - 200 w exactly: at equal speed, -200 per unit weight (-20 per +0.1)
+    trials = _speed_trials([900 + 800 * t_v - 200 * t_w for t_w, t_v in
+                            zip((0.1, 0.1, 0.3, 0.3, 0.5, 0.5, 0.9, 0.9),
+                                (0.58, 0.62, 0.49, 0.30, 0.25, 0.35, 0.06, 0.15), strict=True)])  # fmt: skip
+    trends = trade.speed_adjusted_trends(trials)
+    assert set(trends) == {"safety/torque"}  # a cost that never varies (fall_rate) is left out
+    b, se, _ = trends["safety/torque"]
+    assert b == pytest.approx(-200.0, abs=1e-8)
+    assert se == pytest.approx(0.0, abs=1e-8)
+
+
+def test_speed_adjusted_trend_matches_partial_regression_by_scipy_linregress():
+    from scipy.stats import linregress
+
+    torques = [1370.0, 1420.0, 1460.0, 1100.0, 927.0, 1010.0, 913.0, 980.0]
+    trials = _speed_trials(torques)
+    b, se, p = trade.speed_adjusted_trends(trials)["safety/torque"]
+    # Frisch-Waugh-Lovell: the weight's slope is the slope between the residuals of torque and of weight,
+    # each regressed on speed; linregress's error uses n - 2 degrees of freedom, the full fit n - 3
+    v = [t["task/speed_along"] for t in trials]
+    w = [t["w_style"] for t in trials]
+
+    def resid(y):
+        f = linregress(v, y)
+        return [yi - f.intercept - f.slope * vi for yi, vi in zip(y, v, strict=True)]
+
+    fit = linregress(resid(w), resid(torques))
+    assert b == pytest.approx(fit.slope, rel=1e-9)
+    assert se == pytest.approx(fit.stderr * math.sqrt(6 / 5), rel=1e-9)
+    assert 0.0 < p < 1.0
+    lines = trade.speed_adjusted_lines(trials)
+    assert lines[0].startswith("- At equal speed along the heading (least squares of each cost on speed and weight "
+                               "over 8 trials; speed and weight correlate at Pearson r -0.9")  # fmt: skip
+    assert lines[1].startswith(f"  - safety/torque: {b / 10:+.3g} ± {se / 10:.3g} per +0.1 of style weight")
+
+
+def test_speed_adjusted_trend_needs_every_trials_speed_and_spread():
+    trials = _speed_trials([1.0] * 8)
+    assert trade.speed_adjusted_trends([{k: v for k, v in t.items() if k != "task/speed_along"} for t in trials]) == {}
+    same = [{**t, "task/speed_along": 0.2 + t["w_style"]} for t in trials]  # speed a line in w: not separable
+    assert trade.speed_adjusted_trends(same) == {}
+    assert trade.speed_adjusted_lines(same) == []
+
+
 def test_stolen_share_is_the_steal_counter_over_all_time():
     before = [10, 0, 10, 70, 0, 0, 0, 10, 0, 0]
     after = [20, 0, 20, 100, 0, 0, 0, 60, 0, 0]  # 100 ticks in all, 50 of them stolen
