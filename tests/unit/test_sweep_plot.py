@@ -41,3 +41,10 @@ def test_one_panel_per_metric_with_the_means_and_sample_stds():
 def test_saved_figure_is_a_png(tmp_path):
     path = save_sweep_figure(aggregate(trials()), tmp_path / "sweep.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 20_000
+
+
+def test_a_task_with_a_heading_gets_its_speed_and_reset_falls_panels_beside_the_task():
+    rows = aggregate([{**t, "task/speed_along": 0.6 - 0.5 * t["w_style"], "reset_fall_rate": 0.01} for t in trials()])
+    assert panel_keys(rows)[:5] == ["style_distance", "task_return", "task/speed_along", "fall_rate", "reset_fall_rate"]
+    by = {ax.get_title(): ax for ax in sweep_figure(rows).axes if ax.get_visible()}
+    np.testing.assert_allclose(np.asarray(by["task/speed_along"].lines[0].get_ydata(), dtype=float), [0.5, 0.2])

@@ -263,7 +263,7 @@ def write_sweep(rows: list[dict[str, Any]], out_dir: Path) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "sweep.json").write_text(json.dumps({"ddof": DDOF, "rows": agg, "trials": rows}, indent=2))
     cols = ["pose_error_dtw", "speed_ratio", "cadence_ratio", "style_distance", "style_distance_floor",
-            "task_return", "episode_length", "fall_rate"]  # fmt: skip
+            "task_return", "task/speed_along", "episode_length", "fall_rate", "reset_fall_rate"]  # fmt: skip
     cols += sorted({k for r in rows for k in r if k.startswith("safety/")})  # envs with safety rewards
     cols = [c for c in cols if all(c in r for r in agg)]
     lines = ["| w_style | seeds | " + " | ".join(cols) + " |", "|" + "---|" * (len(cols) + 2)]

@@ -1,7 +1,8 @@
 """The style-weight sweep's plot: every metric of its table against the style weight, with error bars.
 
 One panel per metric that every weight's row has: style fidelity (style distance, log scale; DTW pose
-error), the task (task return), falls (fall rate) and each safety term (``safety/*``), so that a
+error), the task (task return; speed along the heading where the task has one), falls (fall rate in the
+episodes from the clip, falls per reset in the task's) and each safety term (``safety/*``), so that a
 trade-off, and what more style costs in safety, can be read off one figure (``sweep.png``).
 """
 
@@ -16,7 +17,9 @@ PANELS = (
     ("pose_error_dtw", "DTW pose error (m)", False),
     ("speed_ratio", "speed ratio (policy / clip)", False),
     ("task_return", "task return", False),
-    ("fall_rate", "fall rate", False),
+    ("task/speed_along", "speed along the commanded heading (m/s)", False),
+    ("fall_rate", "fall rate (clip episodes)", False),
+    ("reset_fall_rate", "falls per reset (task episodes)", False),
 )
 """(metric, axis label, log scale) of the panels drawn where the rows have them; ``safety/*`` follow."""
 
