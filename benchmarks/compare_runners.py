@@ -1,4 +1,7 @@
-"""The two trainers of ``benchmarks/skrl_compare.py``, one run each: ampkit's ``Trainer`` and skrl's AMP agent.
+"""The trainers of ``benchmarks/skrl_compare.py``, one run each: ampkit's ``Trainer`` and skrl's AMP agent.
+
+``run_ampkit_ranks`` is ampkit's ``Trainer`` on torchrun's ranks with the recipe's batch split between them
+(:func:`split_for_ranks`): the same update, every phase of an iteration on all the cores.
 
 ``run_ampkit`` and ``run_skrl`` train from scratch on ``humanoid-imitate`` for a wall-clock budget and
 stop at the first iteration boundary after it: ampkit calls ``Trainer.iterate()`` in a loop; skrl's
@@ -97,7 +100,8 @@ from ampkit.train.config import TrainConfig
 
 ENV = "humanoid-imitate"
 SKRL_VERSION = "2.1.1"
-NAMES = {"ampkit": "ampkit Trainer", "skrl": f"skrl {SKRL_VERSION} AMP"}
+NAMES = {"ampkit": "ampkit Trainer", "skrl": f"skrl {SKRL_VERSION} AMP",
+         "ranks": "ampkit Trainer, 2 ranks x half the envs"}  # fmt: skip
 
 
 def load1() -> float:
@@ -179,6 +183,60 @@ def run_ampkit(cfg: TrainConfig, budget_s: float, bar: Progress) -> dict[str, An
             break
     out = meter.result(trainer.steps, trainer.iteration, setup_s, load_before)
     return out
+
+
+def split_for_ranks(cfg: TrainConfig, world: int) -> TrainConfig:
+    """``cfg`` for one of ``world`` ranks that together run its batch: ``num_envs / world`` each, one thread each.
+
+    The same update as one process's: DDP averages the ranks' minibatch gradients (each rank's minibatch
+    is ``1/world`` of the batch), the normalisers merge exactly (``tests/integration/test_distributed.py``
+    checks both to 1e-6), and the discriminator's batch is split the same way, as are its replay buffer
+    and the reference bank (each rank holds ``1/world`` of each). Each rank steps MuJoCo
+    on one thread and runs its updates on one (``update_threads=1``): ``world`` ranks fill ``world`` cores.
+    """
+    import dataclasses
+
+    from ampkit.train.config import resolved
+
+    if cfg.num_envs % world:
+        raise ValueError(f"num_envs {cfg.num_envs} does not split into {world} equal ranks")
+    full = resolved(cfg)
+    env_cfg = dataclasses.replace(full.env_config, threads=1)
+    a = cfg.amp  # the ranks' replay buffers and reference banks together hold what one process's does
+    amp = dataclasses.replace(a, replay_capacity=a.replay_capacity // world, reference_bank=a.reference_bank // world)
+    return dataclasses.replace(full, num_envs=cfg.num_envs // world, update_threads=1, env_config=env_cfg, amp=amp)
+
+
+def run_ampkit_ranks(cfg: TrainConfig, budget_s: float, bar: Progress) -> dict[str, Any]:
+    """The ampkit trainer on the ranks torchrun started (this process is one): :func:`split_for_ranks` of ``cfg``.
+
+    Every rank checks the clock after each iteration and all stop at the first iteration where any has
+    spent the budget (an all-reduce of the flag), so no rank waits in a collective for one that stopped.
+    The env steps are all ranks' (``Trainer.steps``); the episode lengths are rank 0's.
+    """
+    import torch.distributed as dist
+
+    from ampkit.train import distributed
+    from ampkit.train.trainer import Trainer
+
+    load_before = load1()
+    ranks = distributed.init()
+    cfg = split_for_ranks(cfg, ranks.world)
+    meter = Meter(bar, NAMES["ranks"], budget_s)
+    process_settings(cfg)
+    t0 = time.perf_counter()
+    trainer = Trainer(cfg, run_dir=None, ranks=ranks)
+    setup_s = time.perf_counter() - t0
+    dist.barrier()
+    meter.start()
+    go = torch.ones(1)
+    while go.item() > 0:
+        stats = trainer.iterate()
+        go.fill_(float(meter.iteration(trainer.steps, stats.get("episode/length"))))
+        dist.all_reduce(go, op=dist.ReduceOp.MIN)
+    out = meter.result(trainer.steps, trainer.iteration, setup_s, load_before)
+    distributed.shutdown()
+    return {**out, "ranks": ranks.world, "rank": ranks.rank}
 
 
 def make_skrl_agent(cfg: TrainConfig, env: Any, device: str) -> Any:
@@ -390,4 +448,4 @@ def run_skrl(cfg: TrainConfig, budget_s: float, bar: Progress) -> dict[str, Any]
     return out
 
 
-RUNNERS = {"ampkit": run_ampkit, "skrl": run_skrl}
+RUNNERS = {"ampkit": run_ampkit, "skrl": run_skrl, "ranks": run_ampkit_ranks}

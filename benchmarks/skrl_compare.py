@@ -8,6 +8,10 @@ every other round (ampkit, skrl, then skrl, ampkit, ...), so an even R puts each
 equally often. ``--baseline-rev REV`` adds a third trainer: ampkit's own ``Trainer`` as it was at git
 revision ``REV`` (checked out in a temporary worktree and put first on ``PYTHONPATH``), on that
 revision's recipe; the throughput goal of issue 14 is against the trainer of its filing (``55dada0``).
+``--trainers ranks`` is ampkit's ``Trainer`` on 2 torchrun ranks with the recipe's 256 envs split 128 a
+rank, one MuJoCo thread and one update thread each: the same PPO and discriminator updates as one
+process (gradients averaged over the ranks' half-minibatches, normalisers merged exactly), with the
+environment's own work, the policy's passes and the updates on both cores, not only the physics.
 The table has every run, each trainer's mean and spread of env-steps/s, the ratios of the means, and
 the mean env-steps/s by position in a round, which shows whether any order effect is left. What each
 run measures, the settings given to skrl and where skrl's agent cannot match ampkit are in
@@ -34,8 +38,12 @@ from typing import Any
 
 from machine import append_section, command_line, lscpu_model, uptime  # benchmarks/machine.py (the script's directory)
 
-TRAINERS = ("ampkit", "skrl", "baseline")
+TRAINERS = ("ampkit", "skrl", "baseline", "ranks")
+LEADERS = ("ranks", "ampkit")
+"""The trainers whose ratios to the others :func:`summarise` gives (each to those after it, and to the rest)."""
 REPO = Path(__file__).resolve().parent.parent
+RANKS = 2
+"""Ranks of the ``ranks`` trainer (``compare_runners.run_ampkit_ranks``: the recipe's envs split between them)."""
 
 
 def schedule(trainers: list[str], repeats: int) -> list[tuple[int, str]]:
@@ -47,8 +55,9 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
     """Per-trainer mean and spread of env-steps/s, ampkit's ratios to the others, means by position in a round.
 
     ``runs``: dicts with ``trainer``, ``position`` (0 for the first run of its round) and ``env_steps_per_s``.
-    The spread is the sample standard deviation (0 for a single run); ``ratios["ampkit/NAME"]`` is
-    ampkit's mean over NAME's for every other trainer that ran (empty without ampkit);
+    The spread is the sample standard deviation (0 for a single run); ``ratios["L/NAME"]`` is the mean of
+    each of :data:`LEADERS` that ran over NAME's, for every other trainer that ran except a leader before
+    it (``ranks/ampkit`` but not ``ampkit/ranks``; empty without a leader);
     ``by_position["NAME|P"]`` the mean of NAME's runs at position P.
     """
     out: dict[str, Any] = {"trainers": {}, "by_position": {}, "ratios": {}}
@@ -61,8 +70,9 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
             at = [r["env_steps_per_s"] for r in mine if r["position"] == pos]
             out["by_position"][f"{name}|{pos}"] = statistics.fmean(at)
     t = out["trainers"]
-    if "ampkit" in t:
-        out["ratios"] = {f"ampkit/{n}": t["ampkit"]["mean"] / v["mean"] for n, v in t.items() if n != "ampkit"}
+    for i, a in enumerate(x for x in LEADERS if x in t):
+        before = [x for x in LEADERS if x in t][:i]
+        out["ratios"].update({f"{a}/{n}": t[a]["mean"] / v["mean"] for n, v in t.items() if n != a and n not in before})
     return out
 
 
@@ -118,8 +128,8 @@ def report(
         pos = " | ".join(fmt(summary["by_position"].get(f"{name}|{p}"), ".0f") for p in positions)
         lines.append(f"| {label(name, rev)} | {t['runs']} | {t['mean']:.0f} | {t['sd']:.0f} | {pos} |")
     for key, ratio in summary["ratios"].items():
-        other = label(key.split("/", 1)[1], rev)
-        lines.append(f"\nRatio of the mean env-steps/s, ampkit Trainer / {other}: **{ratio:.2f}**")
+        mine, other = (label(n, rev) for n in key.split("/", 1))
+        lines.append(f"\nRatio of the mean env-steps/s, {mine} / {other}: **{ratio:.2f}**")
     return lines
 
 
@@ -132,9 +142,15 @@ def worker(args: argparse.Namespace) -> None:
 
     cfg = make_config(ENV, seed=args.seed)
     columns = (TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), TextColumn("{task.fields[info]}"))
-    with Progress(*columns) as bar:
+    quiet = os.environ.get("RANK", "0") != "0"  # "ranks": rank 0 alone shows its bar and writes the numbers
+    with Progress(*columns, disable=quiet) as bar:
         result = RUNNERS["ampkit" if args.worker == "baseline" else args.worker](cfg, args.minutes * 60.0, bar)
-    Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+    if not quiet:
+        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+    if args.worker == "ranks":
+        from ampkit.train.distributed import exit_rank
+
+        exit_rank(0)  # past gloo's teardown at exit (see exit_rank)
 
 
 def settings(seed: int) -> dict[str, Any]:
@@ -169,7 +185,8 @@ def run_one(args: argparse.Namespace, name: str, path: Path, baseline_src: Path 
     if name == "baseline":
         assert baseline_src is not None
         env["PYTHONPATH"] = os.pathsep.join([str(baseline_src), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    cmd = [sys.executable, __file__, "--worker", name, "--minutes", str(args.minutes), "--seed", str(args.seed)]
+    ranks = ["-m", "torch.distributed.run", "--standalone", f"--nproc-per-node={RANKS}"] if name == "ranks" else []
+    cmd = [sys.executable, *ranks, __file__, "--worker", name, "--minutes", str(args.minutes), "--seed", str(args.seed)]
     subprocess.run([*cmd, "--json", str(path)], check=True, env=env)
     result: dict[str, Any] = json.loads(path.read_text())
     return result

@@ -1,5 +1,6 @@
 """The skrl comparison's run order and summary (benchmarks/skrl_compare.py), on hand numbers."""
 
+import dataclasses
 import math
 
 import pytest
@@ -70,3 +71,32 @@ def test_report_lists_every_run_and_the_ratios():
     assert text.count("| ampkit Trainer at 55dada0 |") == 3  # two runs and the summary row
     assert "ampkit Trainer / ampkit Trainer at 55dada0: **2.00**" in text
     assert "| 4 | 2 | ampkit Trainer | 1.0 | 240.0 | 100 | 409,600 | 2000 | - | 50.0 | 0.50 -> 1.50 |" in text
+
+
+def test_summary_with_ranks_gives_its_ratio_to_every_other_trainer_once():
+    runs = [run("ampkit", 0, 2000), run("ranks", 1, 2600), run("baseline", 2, 1600)]
+    runs += [run("baseline", 0, 1400), run("ranks", 1, 2400), run("ampkit", 2, 2000)]
+    s = sc.summarise(runs)
+    assert s["ratios"] == {
+        "ranks/ampkit": pytest.approx(2500 / 2000),
+        "ranks/baseline": pytest.approx(2500 / 1500),
+        "ampkit/baseline": pytest.approx(2000 / 1500),
+    }
+    assert sc.schedule(["ampkit", "ranks", "baseline"], 2)[3:] == [(1, "baseline"), (1, "ranks"), (1, "ampkit")]
+
+
+def test_split_for_ranks_halves_the_envs_and_gives_each_rank_one_core():
+    from ampkit.train.recipes import make_config
+
+    cr = benchmark_module("compare_runners")
+    cfg = make_config("humanoid-imitate", seed=0)
+    assert cfg.num_envs == 256 and cfg.update_threads == 2
+    half = cr.split_for_ranks(cfg, 2)
+    assert half.num_envs == 128 and half.update_threads == 1 and half.env_config.threads == 1
+    # the replay buffer (50,000 windows) and reference bank (32,768) split too: together they hold one process's
+    assert (half.amp.replay_capacity, half.amp.reference_bank) == (25_000, 16_384)
+    # everything else as the recipe: the same rollout length, networks and schedule on half the envs a rank
+    rest = dataclasses.replace(half.amp, replay_capacity=50_000, reference_bank=32_768)
+    assert (half.rollout_steps, half.ppo, rest) == (cfg.rollout_steps, cfg.ppo, cfg.amp)
+    with pytest.raises(ValueError, match="num_envs 256 does not split into 3 equal ranks"):
+        cr.split_for_ranks(cfg, 3)
