@@ -57,9 +57,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line, cpu_times, lscpu_model, stolen_share, uptime  # noqa: E402
 
 ENV = "quadruped-robust"
-COSTS = ("fall_rate", "safety/torque", "safety/action_rate", "safety/foot_impact", "safety/stumble",
-         "safety/foot_clearance")  # fmt: skip
-"""Per-step costs (higher: less safe) whose rank correlation with the style weight the reading reports."""
+COSTS = ("fall_rate", "reset_fall_rate", "safety/torque", "safety/action_rate", "safety/foot_impact",
+         "safety/stumble", "safety/foot_clearance")  # fmt: skip
+"""Costs (higher: less safe) whose trend with the style weight the reading reports: the falls in the clip
+episodes and per reset in the task's, and the safety terms' means per step."""
 
 
 def restore_kept(specs: list[TrialSpec], keep: Path) -> list[str]:
