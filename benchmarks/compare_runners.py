@@ -167,22 +167,33 @@ class Meter:
         }
 
 
-def run_ampkit(cfg: TrainConfig, budget_s: float, bar: Progress) -> dict[str, Any]:
-    """The ampkit trainer: ``Trainer.iterate()`` until the budget is spent."""
+def run_ampkit(cfg: TrainConfig, budget_s: float, bar: Progress, ranks: Any = None) -> dict[str, Any]:
+    """The ampkit trainer: ``Trainer.iterate()`` until the budget is spent.
+
+    ``ranks``: this process's :class:`ampkit.train.distributed.Ranks` when it is one of several (the
+    process group joined). Then all stop at the first iteration where any has spent the budget (an
+    all-reduce of the flag), so no rank waits in a collective for one that stopped. None for one process
+    (the ``Trainer`` call is then the one a baseline revision without ranks also takes).
+    """
+    import torch.distributed as dist
+
     from ampkit.train.trainer import Trainer
 
-    meter, load_before = Meter(bar, NAMES["ampkit"], budget_s), load1()
+    meter, load_before = Meter(bar, NAMES["ampkit" if ranks is None else "ranks"], budget_s), load1()
     process_settings(cfg)
     t0 = time.perf_counter()
-    trainer = Trainer(cfg, run_dir=None)
+    trainer = Trainer(cfg, run_dir=None) if ranks is None else Trainer(cfg, run_dir=None, ranks=ranks)
     setup_s = time.perf_counter() - t0
+    if ranks is not None:
+        dist.barrier()
     meter.start()
-    while True:
+    go = torch.ones(1)
+    while go.item() > 0:
         stats = trainer.iterate()
-        if not meter.iteration(trainer.steps, stats.get("episode/length")):
-            break
-    out = meter.result(trainer.steps, trainer.iteration, setup_s, load_before)
-    return out
+        go.fill_(float(meter.iteration(trainer.steps, stats.get("episode/length"))))
+        if ranks is not None:
+            dist.all_reduce(go, op=dist.ReduceOp.MIN)
+    return meter.result(trainer.steps, trainer.iteration, setup_s, load_before)
 
 
 def split_for_ranks(cfg: TrainConfig, world: int) -> TrainConfig:
@@ -208,33 +219,14 @@ def split_for_ranks(cfg: TrainConfig, world: int) -> TrainConfig:
 
 
 def run_ampkit_ranks(cfg: TrainConfig, budget_s: float, bar: Progress) -> dict[str, Any]:
-    """The ampkit trainer on the ranks torchrun started (this process is one): :func:`split_for_ranks` of ``cfg``.
+    """:func:`run_ampkit` on the ranks torchrun started (this process is one), on :func:`split_for_ranks` of ``cfg``.
 
-    Every rank checks the clock after each iteration and all stop at the first iteration where any has
-    spent the budget (an all-reduce of the flag), so no rank waits in a collective for one that stopped.
     The env steps are all ranks' (``Trainer.steps``); the episode lengths are rank 0's.
     """
-    import torch.distributed as dist
-
     from ampkit.train import distributed
-    from ampkit.train.trainer import Trainer
 
-    load_before = load1()
     ranks = distributed.init()
-    cfg = split_for_ranks(cfg, ranks.world)
-    meter = Meter(bar, NAMES["ranks"], budget_s)
-    process_settings(cfg)
-    t0 = time.perf_counter()
-    trainer = Trainer(cfg, run_dir=None, ranks=ranks)
-    setup_s = time.perf_counter() - t0
-    dist.barrier()
-    meter.start()
-    go = torch.ones(1)
-    while go.item() > 0:
-        stats = trainer.iterate()
-        go.fill_(float(meter.iteration(trainer.steps, stats.get("episode/length"))))
-        dist.all_reduce(go, op=dist.ReduceOp.MIN)
-    out = meter.result(trainer.steps, trainer.iteration, setup_s, load_before)
+    out = run_ampkit(split_for_ranks(cfg, ranks.world), budget_s, bar, ranks)
     distributed.shutdown()
     return {**out, "ranks": ranks.world, "rank": ranks.rank}
 

@@ -181,17 +181,27 @@ def balanced_weight(rows: list[dict[str, Any]]) -> float:
     return float(rows[score.index(max(score))]["w_style"])
 
 
-def cost_trends(trials: list[dict[str, Any]]) -> dict[str, tuple[float, float]]:
-    """For each of :data:`COSTS` that every trial has and that varies: (Spearman's rho with w_style, p-value)."""
-    from scipy.stats import spearmanr
-
-    out: dict[str, tuple[float, float]] = {}
-    w = [t["w_style"] for t in trials]
+def varying_costs(trials: list[dict[str, Any]]) -> dict[str, list[float]]:
+    """``{cost: one value per trial}`` for each of :data:`COSTS` that every trial has and that varies."""
+    out = {}
     for k in COSTS:
         vals = [t.get(k) for t in trials]
-        if all(isinstance(v, (int, float)) for v in vals) and len(set(vals)) > 1 and len(set(w)) > 1:
-            res = spearmanr(w, vals)
-            out[k] = (float(res.statistic), float(res.pvalue))
+        if all(isinstance(v, (int, float)) for v in vals) and len(set(vals)) > 1:
+            out[k] = [float(v) for v in vals]
+    return out
+
+
+def cost_trends(trials: list[dict[str, Any]]) -> dict[str, tuple[float, float]]:
+    """For each of :func:`varying_costs`: (Spearman's rho with w_style, p-value); none if the weight never varies."""
+    from scipy.stats import spearmanr
+
+    w = [t["w_style"] for t in trials]
+    if len(set(w)) < 2:
+        return {}
+    out: dict[str, tuple[float, float]] = {}
+    for k, vals in varying_costs(trials).items():
+        res = spearmanr(w, vals)
+        out[k] = (float(res.statistic), float(res.pvalue))
     return out
 
 
@@ -212,19 +222,15 @@ def speed_adjusted_trends(trials: list[dict[str, Any]]) -> dict[str, tuple[float
     from scipy.stats import t as student_t
 
     out: dict[str, tuple[float, float, float]] = {}
-    have = [t for t in trials if isinstance(t.get(SPEED), (int, float))]
-    if len(have) < 3 or len(have) < len(trials):
+    if len(trials) < 3 or not all(isinstance(t.get(SPEED), (int, float)) for t in trials):
         return out
     x = np.array([[1.0, t[SPEED], t["w_style"]] for t in trials])
     if np.linalg.matrix_rank(x) < 3:
         return out
     xtx_inv = np.linalg.inv(x.T @ x)
     dof = len(trials) - 3
-    for k in COSTS:
-        vals = [t.get(k) for t in trials]
-        if not all(isinstance(v, (int, float)) for v in vals) or len(set(vals)) == 1:
-            continue
-        y = np.asarray(vals, dtype=float)
+    for k, vals in varying_costs(trials).items():
+        y = np.asarray(vals)
         beta = xtx_inv @ x.T @ y
         if dof == 0:
             out[k] = (float(beta[2]), math.nan, math.nan)

@@ -70,9 +70,9 @@ def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
             at = [r["env_steps_per_s"] for r in mine if r["position"] == pos]
             out["by_position"][f"{name}|{pos}"] = statistics.fmean(at)
     t = out["trainers"]
-    for i, a in enumerate(x for x in LEADERS if x in t):
-        before = [x for x in LEADERS if x in t][:i]
-        out["ratios"].update({f"{a}/{n}": t[a]["mean"] / v["mean"] for n, v in t.items() if n != a and n not in before})
+    leaders = [x for x in LEADERS if x in t]
+    for i, a in enumerate(leaders):
+        out["ratios"].update({f"{a}/{n}": t[a]["mean"] / v["mean"] for n, v in t.items() if n not in leaders[: i + 1]})
     return out
 
 
