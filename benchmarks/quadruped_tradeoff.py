@@ -27,6 +27,7 @@ Usage (about 10 trials of 30-60 minutes: run alone)::
 
     .venv/bin/python benchmarks/quadruped_tradeoff.py --values 0.1,0.9,0.5,0.3,0.7 --seeds 0,1 --steps 4000000
     .venv/bin/python benchmarks/quadruped_tradeoff.py ... --partial   # the same arguments: the trials so far
+    .venv/bin/python benchmarks/quadruped_tradeoff.py ... --steps 8000000 --extend   # train them on to 8M
 """
 
 from __future__ import annotations
@@ -77,6 +78,26 @@ def restore_kept(specs: list[TrialSpec], keep: Path) -> list[str]:
             shutil.copyfile(src, dst)
             done.append(sp.run_dir.name)
     return done
+
+
+def keep_shorter(spec: TrialSpec, keep: Path) -> list[Path]:
+    """Set aside ``keep/<trial>``'s records of a smaller budget than ``spec``'s; returns their new paths.
+
+    ``trial.json`` and ``curve.json`` become ``trial_<steps>.json`` and ``curve_<steps>.json`` (a trial that
+    ``--extend`` trained on); a record of ``spec``'s own budget or a larger one stays.
+    """
+    rec = keep / spec.run_dir.name / TRIAL_FILE
+    if spec.steps is None or not rec.is_file():
+        return []
+    old = int(json.loads(rec.read_text())["trial"]["total_steps"])
+    if old >= spec.steps:
+        return []
+    moved = []
+    for path in (rec, rec.with_name(CURVE_FILE)):
+        if path.is_file():
+            moved.append(path.with_name(f"{path.stem}_{old}.json"))
+            os.replace(path, moved[-1])
+    return moved
 
 
 def keep_trial(spec: TrialSpec, keep: Path) -> Path:
@@ -288,6 +309,12 @@ def main() -> None:
     ap.add_argument("--keep", default="benchmarks/data/quadruped_tradeoff", help="where finished trials are kept")
     ap.add_argument("--results", default="benchmarks/RESULTS.md")
     ap.add_argument(
+        "--extend",
+        action="store_true",
+        help="train trials finished with fewer --steps on to --steps from their checkpoints (their shorter "
+        "records stay as trial_<steps>.json and curve_<steps>.json)",
+    )
+    ap.add_argument(
         "--partial",
         action="store_true",
         help="train nothing: report the trials finished so far (a sweep longer than one session)",
@@ -299,7 +326,7 @@ def main() -> None:
     load_before, ticks, t0 = uptime(), cpu_times(), time.perf_counter()
     if not all(0.0 <= w <= 1.0 for w in values):
         raise SystemExit(f"--values {args.values}: every style weight must lie in [0, 1] (w_task = 1 - w_style)")
-    specs = plan_trials(ENV, values, seeds, args.steps, Path(args.out).absolute(), sets)
+    specs = plan_trials(ENV, values, seeds, args.steps, Path(args.out).absolute(), sets, args.extend)
     keep = Path(args.keep)
     for name in restore_kept(specs, keep):
         print(f"restored finished trial {name} from {keep}")
@@ -312,6 +339,7 @@ def main() -> None:
                 continue
             print(f"[{i}/{len(specs)}] trial {sp.run_dir.name}: w_style {sp.w}, seed {sp.seed}", flush=True)
             rows[sp.run_dir] = run_trial(sp)
+            keep_shorter(sp, keep)
             keep_trial(sp, keep)
             keep_curve(sp.run_dir, keep)
     except SweepStopped as e:

@@ -98,3 +98,25 @@ def test_sweep_set_may_not_name_what_the_sweep_sets(tmp_path, capsys):
     assert main(args) == 2
     assert "the sweep sets amp.w_style per trial" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())  # nothing trained
+
+
+def test_extend_trains_a_finished_trial_on_exactly(tmp_path, capsys):
+    short, whole = tmp_path / "short", tmp_path / "whole"
+    base = ["sweep", "style-weight", "--values", "0.5", "--no-progress"]
+    # toy-style: 64 envs x 32 steps = 2048 steps an iteration; one iteration, then on to two.
+    assert main([*base, "--steps", "2048", "-o", str(short)]) == 0
+    first = json.loads((short / "w0.50" / "trial.json").read_text())
+    assert first["trial"]["total_steps"] == 2048
+    assert main([*base, "--steps", "4096", "-o", str(short)]) == 2  # a bigger budget without --extend
+    assert "total_steps 2048 (now 4096) (--extend trains it on" in capsys.readouterr().err
+    assert main([*base, "--steps", "4096", "-o", str(short), "--extend"]) == 0
+    said = capsys.readouterr().out
+    assert f"extending {(short / 'w0.50').absolute()} to 4096 steps" in said and "is now trial_2048.json" in said
+    assert "resumed" in said and "at step 2048" in said  # from its checkpoint, not from scratch
+    assert json.loads((short / "w0.50" / "trial_2048.json").read_text()) == first  # the shorter record kept
+    assert main([*base, "--steps", "4096", "-o", str(whole)]) == 0  # the same trial trained 4096 at once
+    extended, direct = (json.loads((d / "w0.50" / "trial.json").read_text()) for d in (short, whole))
+    assert extended["row"]["steps"] == 4096 and extended == direct  # number for number
+    # --extend never shortens: a smaller budget than the record's is refused as before.
+    assert main([*base, "--steps", "2048", "-o", str(short), "--extend"]) == 2
+    assert "total_steps 4096 (now 2048); give another -o" in capsys.readouterr().err

@@ -13,13 +13,16 @@ environment too.
 
 Trials are resumable: a finished trial writes ``trial.json`` (its row) in its directory and is
 reused by a re-run into the same ``-o``; an unfinished one continues from its last checkpoint
-(:meth:`~ampkit.train.trainer.Trainer.resume`, exact). Trials run here one after another
+(:meth:`~ampkit.train.trainer.Trainer.resume`, exact). ``--extend`` with a larger ``--steps`` trains
+finished trials on from their last checkpoint to the new budget (exact too: no schedule depends on the
+budget); each one's shorter record is kept beside it as ``trial_<steps>.json``. Trials run here one after another
 (``--backend local``) or through Ray Tune (``--backend ray``, :mod:`ampkit.train.sweep_ray`).
 """
 
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,6 +56,8 @@ class TrialSpec:
     run_dir: Path
     sets: tuple[str, ...] = ()
     """``FIELD=VALUE`` training-config overrides of every trial (``--set``)."""
+    extend: bool = False
+    """Train a trial finished with a smaller budget on to ``steps`` (``--extend``) instead of refusing it."""
 
 
 def trial_dir(out_dir: Path, w: float, seed: int, one_seed: bool) -> Path:
@@ -67,10 +72,12 @@ def plan_trials(
     steps: int | None,
     out_dir: Path,
     sets: Sequence[str] = (),
+    extend: bool = False,
 ) -> list[TrialSpec]:
     """Every (weight, seed) pair, weight by weight; ConfigError if two would share a directory."""
     one = len(seeds) == 1
-    specs = [TrialSpec(env, w, s, steps, trial_dir(out_dir, w, s, one), tuple(sets)) for w in values for s in seeds]
+    specs = [TrialSpec(env, w, s, steps, trial_dir(out_dir, w, s, one), tuple(sets), extend)
+             for w in values for s in seeds]  # fmt: skip
     seen: dict[Path, TrialSpec] = {}
     for sp in specs:
         if sp.run_dir in seen:
@@ -112,22 +119,52 @@ def _dotted(cfg: Any, key: str) -> Any:
     return cfg
 
 
+def _record(path: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``(identity, row)`` of a ``trial.json``; ConfigError if it cannot be read."""
+    try:
+        data = json.loads(path.read_text())
+        return dict(data["trial"]), dict(data["row"])
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ConfigError(f"{path}: not a readable trial record ({e}); delete it to run the trial again") from None
+
+
+def _shorter(found: dict[str, Any], want: dict[str, Any]) -> bool:
+    """Whether record ``found`` is trial ``want`` finished with a smaller budget."""
+    same = [k for k in {*found, *want} if k != "total_steps" and found.get(k) != want.get(k)]
+    return not same and int(found.get("total_steps", 0)) < int(want["total_steps"])
+
+
 def finished_row(spec: TrialSpec) -> dict[str, Any] | None:
-    """The row of ``spec``'s ``trial.json`` if the trial finished; ConfigError if another trial wrote it."""
+    """The row of ``spec``'s ``trial.json`` if the trial finished; ConfigError if another trial wrote it.
+
+    None too where ``spec.extend`` and the record is this trial with a smaller budget: it trains on.
+    """
     path = spec.run_dir / TRIAL_FILE
     if not path.is_file():
         return None
-    try:
-        data = json.loads(path.read_text())
-        found, row = data["trial"], data["row"]
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        raise ConfigError(f"{path}: not a readable trial record ({e}); delete it to run the trial again") from None
+    found, row = _record(path)
     want = _identity(spec, trial_config(spec).total_steps)
     if found != want:
+        if spec.extend and _shorter(found, want):
+            return None
         diff = ", ".join(f"{k} {found.get(k)!r} (now {v!r})" for k, v in want.items() if found.get(k) != v)
-        raise ConfigError(f"-o/--out: {spec.run_dir} holds a trial finished with {diff}; give another -o, or "
+        hint = " (--extend trains it on to the new budget)" if _shorter(found, want) else ""
+        raise ConfigError(f"-o/--out: {spec.run_dir} holds a trial finished with {diff}{hint}; give another -o, or "
                           f"delete {spec.run_dir} to train it again")  # fmt: skip
-    return dict(row)
+    return row
+
+
+def set_aside(spec: TrialSpec) -> Path | None:
+    """Rename the shorter budget's ``trial.json`` of an extended trial to ``trial_<steps>.json``; its new path.
+
+    None where the trial has no record (nothing to set aside).
+    """
+    path = spec.run_dir / TRIAL_FILE
+    if not path.is_file():
+        return None
+    kept = path.with_name(f"trial_{_record(path)[0]['total_steps']}.json")
+    os.replace(path, kept)
+    return kept
 
 
 def run_trial(spec: TrialSpec, progress: bool = True, say: Callable[[str], Any] = print) -> dict[str, Any]:
@@ -157,6 +194,9 @@ def run_trial(spec: TrialSpec, progress: bool = True, say: Callable[[str], Any] 
         say(f"reusing finished trial {spec.run_dir} ({TRIAL_FILE})")
         return done
     cfg = trial_config(spec)
+    kept = set_aside(spec)  # finished_row let a record through: a shorter budget, to extend
+    if kept is not None:
+        say(f"extending {spec.run_dir} to {cfg.total_steps} steps (the shorter trial's record is now {kept.name})")
     if (spec.run_dir / CHECKPOINT_NAME).is_file():
         trainer = Trainer.resume(spec.run_dir, total_steps=cfg.total_steps)
         keys = ["env", "seed", "amp.w_style", *parse_set(TrainConfig, spec.sets)]
@@ -196,6 +236,7 @@ def run_sweep(
     seeds: Sequence[int] | None = None,
     backend: Literal["local", "ray"] = "local",
     sets: Sequence[str] = (),
+    extend: bool = False,
 ) -> list[dict[str, Any]]:
     """Run every trial (each weight with each of ``seeds``, default ``[seed]``); returns their rows in order.
 
@@ -205,7 +246,7 @@ def run_sweep(
     bad = [w for w in values if not 0.0 <= w <= 1.0]
     if bad:  # before any run trains, not after the good weights before it
         raise ConfigError(f"--values: style weight {bad[0]} must lie in [0, 1] (w_task = 1 - w_style)")
-    specs = plan_trials(env, values, list(seeds) if seeds else [seed], steps, out_dir.absolute(), sets)
+    specs = plan_trials(env, values, list(seeds) if seeds else [seed], steps, out_dir.absolute(), sets, extend)
     trial_config(specs[0])  # a bad --set fails here, before any trial trains
     rows: dict[Path, dict[str, Any]] = {}
     for sp in specs:
@@ -296,6 +337,7 @@ def sweep_style_weight(
     out: Annotated[Path, tyro.conf.arg(aliases=["-o"])] = Path("runs/sweep-style-weight"),
     backend: Literal["local", "ray"] = "local",
     set_: Annotated[tuple[str, ...], tyro.conf.arg(name="set"), tyro.conf.UseAppendAction] = (),
+    extend: bool = False,
     progress: bool = True,
 ) -> int:
     """Train short runs at several style weights; write a table and a plot of style fidelity against the task.
@@ -314,6 +356,9 @@ def sweep_style_weight(
         set_: a training-config field of every trial as FIELD=VALUE, repeatable, as in `ampkit train`, e.g.
             --set curriculum=none --set env_config.task.speed_range=1.0,1.6 (target speeds that make the
             task bind); the evaluation uses the changed environment too.
+        extend: train trials that -o holds finished with fewer --steps on to the new --steps, from their
+            last checkpoints (for runs that had not converged); each shorter record stays beside its
+            trial as trial_<steps>.json. Without it such a trial is refused.
         progress: show each run's progress (with ray: Tune's progress reporter and the trials' output).
     """
     ws = _parse_numbers(values, "--values", float, "0.1,0.5,0.9")  # in [0, 1]: run_sweep checks, before any run
@@ -329,7 +374,7 @@ def sweep_style_weight(
     if blocked:
         raise ConfigError(f"-o/--out {out}: a file stands in its path; give a directory (created if missing)")
     try:
-        rows = run_sweep(env, ws, steps, seed, out, progress, seed_list, backend, set_)
+        rows = run_sweep(env, ws, steps, seed, out, progress, seed_list, backend, set_, extend)
     except SweepStopped as e:
         print(f"ampkit sweep style-weight: {e}")
         return 130
