@@ -157,3 +157,25 @@ def test_bad_seeds_are_refused(tmp_path, capsys, flag, msg):
     argv = [*ARGS, "-o", str(tmp_path), "--no-progress"]
     argv[argv.index("--seeds") + 1] = flag
     assert main(argv) == 2 and msg in capsys.readouterr().err
+
+
+def test_extend_trains_finished_trials_on_under_either_backend(sweeps, tmp_path):
+    import shutil
+
+    # The local sweep's finished w0.20_s0 (4096 steps), copied twice as a one-seed trial (-o/w0.20), is
+    # trained on by one iteration under each backend.
+    record = json.loads((sweeps["local"]["out"] / "w0.20_s0" / "trial.json").read_text())
+    rows = {}
+    for backend in ("ray", "local"):
+        out = tmp_path / backend
+        shutil.copytree(sweeps["local"]["out"] / "w0.20_s0", out / "w0.20")
+        argv = [*ARGS, "-o", str(out), "--no-progress", "--backend", backend, "--extend"]
+        argv[argv.index("--values") + 1], argv[argv.index("--seeds") + 1] = "0.2", "0"
+        argv[argv.index("--steps") + 1] = str(STEPS + 2048)
+        rc, text = sweep(argv)
+        assert rc == 0, text
+        assert re.search(rf"extending \S*w0.20 to {STEPS + 2048} steps", text), text
+        assert re.search(rf"resumed \S*w0.20 at step {STEPS}\b", text), text
+        assert json.loads((out / "w0.20" / "trial_4096.json").read_text()) == record
+        rows[backend] = json.loads((out / "w0.20" / "trial.json").read_text())["row"]
+    assert rows["ray"]["steps"] == STEPS + 2048 and rows["ray"] == rows["local"]
