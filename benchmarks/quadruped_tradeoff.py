@@ -180,6 +180,33 @@ def plateau_lines(keep: Path, names: list[str], tol: float = 0.05) -> list[str]:
     return lines
 
 
+BUDGET_KEYS = ("task/speed_along", "task_return", "style_distance", "safety/torque", "reset_fall_rate")
+"""Metrics that :func:`budget_lines` shows at each budget of an extended trial."""
+
+
+def budget_lines(keep: Path, names: list[str]) -> list[str]:
+    """A markdown table of what ``--extend`` changed: each trial's :data:`BUDGET_KEYS` at every kept budget.
+
+    Reads ``keep/<trial>/trial_<steps>.json`` (the shorter budgets) and ``trial.json`` (the current one);
+    trials never extended are left out, and so is the table when none was.
+    """
+    out = []
+    for name in names:
+        d = keep / name
+        shorter = sorted(d.glob("trial_*.json"), key=lambda p: int(p.stem.split("_")[1]))
+        for path in [*shorter, d / TRIAL_FILE] if shorter and (d / TRIAL_FILE).is_file() else []:
+            data = json.loads(path.read_text())
+            row = data["row"]
+            cells = [f"{row[k]:.3g}" if isinstance(row.get(k), (int, float)) else "-" for k in BUDGET_KEYS]
+            out.append(f"| {name} | {data['trial']['total_steps']:,} | {' | '.join(cells)} |")
+    if not out:
+        return []
+    say = "What the longer budget changed (each extended trial at each budget; the same trial trained on):"
+    cols = f"| trial | env steps | {' | '.join(BUDGET_KEYS)} |"
+    head = ["", say, "", cols, f"|---|---:|{'---:|' * len(BUDGET_KEYS)}"]
+    return [*head, *out, ""]
+
+
 def seed_major(specs: list[TrialSpec]) -> list[TrialSpec]:
     """``specs`` (weight by weight) reordered seed by seed, the weights of each seed in their given order."""
     seeds = list(dict.fromkeys(sp.seed for sp in specs))
@@ -369,6 +396,7 @@ def main() -> None:
         f"Plot: `{shown}`.\n",
         *reading(aggregate(trials), trials),
         *plateau_lines(keep, [sp.run_dir.name for sp in specs if sp.run_dir in rows]),  # the finished ones
+        *budget_lines(keep, [sp.run_dir.name for sp in specs if sp.run_dir in rows]),
     ]
     append_section(lines, args.results)
 

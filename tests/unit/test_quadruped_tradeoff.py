@@ -150,6 +150,30 @@ def test_an_extended_trial_keeps_its_shorter_records_under_their_budget(tmp_path
     assert trade.keep_shorter(sp, keep) == [] and (d / TRIAL_FILE).is_file()
 
 
+def test_budget_lines_table_an_extended_trial_at_each_budget(tmp_path):
+    import json
+
+    from ampkit.train.sweep import TRIAL_FILE
+
+    def record(path, steps, speed, ret):
+        row = {"task/speed_along": speed, "task_return": ret, "style_distance": 1234.5, "safety/torque": 800.0}
+        path.write_text(json.dumps({"trial": {"total_steps": steps}, "row": row}))
+
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    record(tmp_path / "a" / "trial_4000000.json", 4_000_000, 0.0644, 50.2)
+    record(tmp_path / "a" / "trial_12000.json", 12_000, 0.01, 1.0)  # sorted by budget, not by name
+    record(tmp_path / "a" / TRIAL_FILE, 8_000_000, 0.1, 61.0)
+    record(tmp_path / "b" / TRIAL_FILE, 4_000_000, 0.5, 190.0)  # never extended: not in the table
+    lines = trade.budget_lines(tmp_path, ["a", "b"])
+    head = "| trial | env steps | task/speed_along | task_return | style_distance | safety/torque | reset_fall_rate |"
+    assert lines[3] == head and lines[4] == "|---|---:|---:|---:|---:|---:|---:|"
+    assert lines[5:8] == ["| a | 12,000 | 0.01 | 1 | 1.23e+03 | 800 | - |",
+                          "| a | 4,000,000 | 0.0644 | 50.2 | 1.23e+03 | 800 | - |",
+                          "| a | 8,000,000 | 0.1 | 61 | 1.23e+03 | 800 | - |"]  # fmt: skip
+    assert len(lines) == 9 and trade.budget_lines(tmp_path, ["b"]) == []
+
+
 def test_curve_summary_means_each_window_of_the_training_log(tmp_path):
     import json
 
