@@ -115,6 +115,9 @@ PLATEAU_KEYS = CURVE_KEYS[:4]
 """Those that judge convergence: not ``reward/style``, the discriminator's own moving judgement, nor the
 batch style distance, which swings 2-3x between logged iterations (52,596 and 144,071 over two tenths of
 one trial)."""
+PLATEAU_FLOOR = {"task/speed_along": 0.02}
+"""Absolute changes (m/s) that count as flat whatever their relative size: a robot that all but stands
+(0.017 -> 0.019 m/s over the last tenth of w0.90_s0 at 8M steps, +12%) has stopped changing its speed."""
 CURVE_FILE = "curve.json"
 
 
@@ -158,7 +161,8 @@ def keep_curve(run_dir: Path, keep: Path) -> Path | None:
 def plateau_lines(keep: Path, names: list[str], tol: float = 0.05) -> list[str]:
     """Whether each trial had converged: the change of each :data:`PLATEAU_KEYS` mean from 80-90% to 90-100%.
 
-    A trial is flat where every change is within ``tol`` (relative); trials without a kept curve are named.
+    A trial is flat where every change is within ``tol`` (relative) or within :data:`PLATEAU_FLOOR`
+    (absolute); trials without a kept curve are named.
     """
     flat, moving, missing = [], [], []
     for name in names:
@@ -169,10 +173,14 @@ def plateau_lines(keep: Path, names: list[str], tol: float = 0.05) -> list[str]:
         means = json.loads(path.read_text())["means"]
         change = {k: (v[2] - v[1]) / abs(v[1]) for k, v in means.items()
                   if k in PLATEAU_KEYS and v[1] and math.isfinite(v[1] + v[2])}  # fmt: skip
-        worst = max(change, key=lambda k: abs(change[k]))
-        (flat if abs(change[worst]) <= tol else moving).append(f"{name} ({worst} {change[worst]:+.0%})")
-    lines = [f"- Converged (every logged mean of {', '.join(PLATEAU_KEYS)} within {tol:.0%} from 80-90% to 90-100% "
-             f"of training; largest change named): {', '.join(flat) or 'none'}."]  # fmt: skip
+        moved = {k: c for k, c in change.items()
+                 if abs(c) > tol and abs(means[k][2] - means[k][1]) > PLATEAU_FLOOR.get(k, 0.0)}  # fmt: skip
+        pick = moved or change
+        worst = max(pick, key=lambda k: abs(pick[k]))
+        (moving if moved else flat).append(f"{name} ({worst} {change[worst]:+.0%})")
+    floors = "".join(f" or within {v:g} ({k})" for k, v in PLATEAU_FLOOR.items())
+    lines = [f"- Converged (every logged mean of {', '.join(PLATEAU_KEYS)} within {tol:.0%}{floors} from 80-90% to "
+             f"90-100% of training; largest change named): {', '.join(flat) or 'none'}."]  # fmt: skip
     if moving:
         lines.append(f"- Still moving: {', '.join(moving)}.")
     if missing:

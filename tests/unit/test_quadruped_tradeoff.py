@@ -193,17 +193,23 @@ def test_curve_summary_means_each_window_of_the_training_log(tmp_path):
 def test_plateau_lines_name_the_trials_still_moving(tmp_path):
     import json
 
-    def curve(name, task):
+    def curve(name, task, more=None):
         (tmp_path / name).mkdir()
         # the style reward (the discriminator's judgement, +100% here) does not judge convergence
         means = {"reward/task": task, "episode/length": [100.0, 200.0, 201.0], "reward/style": [0.1, 0.2, 0.4]}
+        means.update(more or {})
         (tmp_path / name / trade.CURVE_FILE).write_text(json.dumps({"means": means}))
 
     curve("w0.10_s0", [0.1, 0.50, 0.52])  # +4%: flat
     curve("w0.90_s0", [0.1, 0.40, 0.30])  # -25%: still moving
-    lines = trade.plateau_lines(tmp_path, ["w0.10_s0", "w0.90_s0", "w0.50_s0"])
-    assert "w0.10_s0 (reward/task +4%)" in lines[0] and "w0.90" not in lines[0]
-    assert lines[1] == "- Still moving: w0.90_s0 (reward/task -25%)."
+    # +12% of a speed that all but stands still (0.002 m/s, within the 0.02 m/s floor): flat; the
+    # largest relative change is still named. +12% of a walking speed (0.06 m/s): moving.
+    curve("w0.70_s0", [0.1, 0.50, 0.51], {"task/speed_along": [0.01, 0.017, 0.019]})
+    curve("w0.30_s0", [0.1, 0.50, 0.51], {"task/speed_along": [0.3, 0.5, 0.56]})
+    lines = trade.plateau_lines(tmp_path, ["w0.10_s0", "w0.90_s0", "w0.70_s0", "w0.30_s0", "w0.50_s0"])
+    assert lines[0].endswith("largest change named): w0.10_s0 (reward/task +4%), w0.70_s0 (task/speed_along +12%).")
+    assert "within 5% or within 0.02 (task/speed_along)" in lines[0]
+    assert lines[1] == "- Still moving: w0.90_s0 (reward/task -25%), w0.30_s0 (task/speed_along +12%)."
     assert lines[2] == "- No kept training curve: w0.50_s0."
 
 
