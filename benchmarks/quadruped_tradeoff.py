@@ -50,7 +50,9 @@ from ampkit.train.sweep import (
     aggregate,
     finished_row,
     plan_trials,
+    record_steps,
     run_trial,
+    set_aside,
     write_sweep,
 )
 
@@ -87,16 +89,12 @@ def keep_shorter(spec: TrialSpec, keep: Path) -> list[Path]:
     ``--extend`` trained on); a record of ``spec``'s own budget or a larger one stays.
     """
     rec = keep / spec.run_dir.name / TRIAL_FILE
-    if spec.steps is None or not rec.is_file():
+    if spec.steps is None or not rec.is_file() or (old := record_steps(rec)) >= spec.steps:
         return []
-    old = int(json.loads(rec.read_text())["trial"]["total_steps"])
-    if old >= spec.steps:
-        return []
-    moved = []
-    for path in (rec, rec.with_name(CURVE_FILE)):
-        if path.is_file():
-            moved.append(path.with_name(f"{path.stem}_{old}.json"))
-            os.replace(path, moved[-1])
+    moved, curve = [set_aside(rec)], rec.with_name(CURVE_FILE)
+    if curve.is_file():
+        moved.append(curve.with_name(f"{curve.stem}_{old}.json"))
+        os.replace(curve, moved[-1])
     return moved
 
 

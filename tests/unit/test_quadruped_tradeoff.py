@@ -140,13 +140,13 @@ def test_an_extended_trial_keeps_its_shorter_records_under_their_budget(tmp_path
     (sp,) = plan_trials("quadruped-robust", [0.1], [0, 1], 8192, tmp_path / "runs", extend=True)[:1]
     d = keep / sp.run_dir.name
     d.mkdir(parents=True)
-    (d / TRIAL_FILE).write_text(json.dumps({"trial": {"total_steps": 4096}, "row": "short"}))
+    (d / TRIAL_FILE).write_text(json.dumps({"trial": {"total_steps": 4096}, "row": {"is": "short"}}))
     (d / "curve.json").write_text('"short curve"')
     assert trade.keep_shorter(sp, keep) == [d / "trial_4096.json", d / "curve_4096.json"]
     assert sorted(p.name for p in d.iterdir()) == ["curve_4096.json", "trial_4096.json"]
-    assert json.loads((d / "trial_4096.json").read_text())["row"] == "short"
+    assert json.loads((d / "trial_4096.json").read_text())["row"] == {"is": "short"}
     # A record of the same budget (or a larger one) is the trial's own: left where it is.
-    (d / TRIAL_FILE).write_text(json.dumps({"trial": {"total_steps": 8192}, "row": "long"}))
+    (d / TRIAL_FILE).write_text(json.dumps({"trial": {"total_steps": 8192}, "row": {"is": "long"}}))
     assert trade.keep_shorter(sp, keep) == [] and (d / TRIAL_FILE).is_file()
 
 

@@ -145,25 +145,28 @@ def finished_row(spec: TrialSpec) -> dict[str, Any] | None:
     found, row = _record(path)
     want = _identity(spec, trial_config(spec).total_steps)
     if found != want:
-        if spec.extend and _shorter(found, want):
+        shorter = _shorter(found, want)
+        if spec.extend and shorter:
             return None
         diff = ", ".join(f"{k} {found.get(k)!r} (now {v!r})" for k, v in want.items() if found.get(k) != v)
-        hint = " (--extend trains it on to the new budget)" if _shorter(found, want) else ""
+        hint = " (--extend trains it on to the new budget)" if shorter else ""
         raise ConfigError(f"-o/--out: {spec.run_dir} holds a trial finished with {diff}{hint}; give another -o, or "
                           f"delete {spec.run_dir} to train it again")  # fmt: skip
     return row
 
 
-def set_aside(spec: TrialSpec) -> Path | None:
-    """Rename the shorter budget's ``trial.json`` of an extended trial to ``trial_<steps>.json``; its new path.
+def record_steps(record: Path) -> int:
+    """The budget (``total_steps``) a trial record (a ``trial.json``) was finished with."""
+    return int(_record(record)[0]["total_steps"])
 
-    None where the trial has no record (nothing to set aside).
+
+def set_aside(record: Path) -> Path:
+    """Rename a trial record to ``trial_<its total_steps>.json`` beside it (an extended trial's shorter budget).
+
+    Returns the new path.
     """
-    path = spec.run_dir / TRIAL_FILE
-    if not path.is_file():
-        return None
-    kept = path.with_name(f"trial_{_record(path)[0]['total_steps']}.json")
-    os.replace(path, kept)
+    kept = record.with_name(f"trial_{record_steps(record)}.json")
+    os.replace(record, kept)
     return kept
 
 
@@ -194,8 +197,8 @@ def run_trial(spec: TrialSpec, progress: bool = True, say: Callable[[str], Any] 
         say(f"reusing finished trial {spec.run_dir} ({TRIAL_FILE})")
         return done
     cfg = trial_config(spec)
-    kept = set_aside(spec)  # finished_row let a record through: a shorter budget, to extend
-    if kept is not None:
+    if (spec.run_dir / TRIAL_FILE).is_file():  # finished_row let a record through: a shorter budget, to extend
+        kept = set_aside(spec.run_dir / TRIAL_FILE)
         say(f"extending {spec.run_dir} to {cfg.total_steps} steps (the shorter trial's record is now {kept.name})")
     if (spec.run_dir / CHECKPOINT_NAME).is_file():
         trainer = Trainer.resume(spec.run_dir, total_steps=cfg.total_steps)
