@@ -138,16 +138,18 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
     return out
 
 
-def train_for(trainer: Trainer, minutes: float, log: Path, label: str = ENV) -> float:
-    """Iterate until ``minutes`` of training time have passed; returns the training seconds."""
-    return train_for_minutes(trainer, minutes, label, log=log)
+def train_for(trainer: Trainer, minutes: float, log: Path, label: str = ENV, steps: int | None = None) -> float:
+    """Iterate until ``minutes`` of training time have passed (or ``steps`` env steps); the training seconds."""
+    return train_for_minutes(trainer, minutes, label, log=log, steps=steps)
 
 
-def train_and_time(trainer: Trainer, env: str, minutes: float, seed: int, run_dir: Path) -> list[str]:
-    """Train for ``minutes`` between two physics-limit measurements; the section's lines on speed."""
+def train_and_time(
+    trainer: Trainer, env: str, minutes: float, seed: int, run_dir: Path, steps: int | None = None
+) -> list[str]:
+    """Train for ``minutes`` (or to ``steps`` env steps) between two physics-limit measurements; lines on speed."""
     clips = env_clips(env)  # all styles' clips, drawn by the pooled weights
     limit_before = physics_limit(clips, env, seed=seed)  # immediately before and after training
-    train_s = train_for(trainer, minutes, run_dir / "bench_metrics.jsonl", env)
+    train_s = train_for(trainer, minutes, run_dir / "bench_metrics.jsonl", env, steps)
     limit_after = physics_limit(clips, env, seed=seed)
     limit = mean_limit([limit_before, limit_after])
     cores = os.cpu_count() or 1  # the simulator steps on every core
@@ -204,11 +206,17 @@ def media(run_dir: Path, figs: Path, tag: str, names: list[str], ev: dict[str, A
     return [*out, f"Videos (10 s, switches at 5 s): {', '.join(f'`{v}`' for v in videos)}."]
 
 
-def main(env: str = ENV) -> None:
-    """Train, evaluate, optionally sweep, and append a section to ``--out`` (``--env``: another multi-style env)."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(env: str = ENV, doc: str | None = __doc__) -> None:
+    """Train, evaluate, optionally sweep, and append a section to ``--out``.
+
+    ``env`` is the default ``--env`` and ``doc`` the calling script's docstring (its first line: the help's).
+    """
+    ap = argparse.ArgumentParser(description=(doc or "").splitlines()[0] if doc else None)
     ap.add_argument("--env", default=env, help="a multi-style env (quadruped-gaits: benchmarks/quadruped_gaits.py)")
     ap.add_argument("--minutes", type=float, default=15.0, help="wall-clock training budget")
+    ap.add_argument("--steps", type=int, default=None,
+                    help="a budget of env steps instead of --minutes (e.g. a --without twin at the full run's steps, "
+                         "on any machine)")  # fmt: skip
     ap.add_argument("--run-dir", default="runs/bench_humanoid_multistyle")
     ap.add_argument("--out", default="benchmarks/results_multistyle.md")
     ap.add_argument("--seed", type=int, default=0)
@@ -237,13 +245,15 @@ def main(env: str = ENV) -> None:
     else:
         run_dir.mkdir(parents=True, exist_ok=True)
         trainer = Trainer(cfg, run_dir)
-        trained = train_and_time(trainer, env, args.minutes, args.seed, run_dir)
+        trained = train_and_time(trainer, env, args.minutes, args.seed, run_dir, args.steps)
     ev = evaluate(trainer, args.seed + 4242, args.eval_envs, args.eval_steps)
     # --eval-only keeps the first evaluation's file
     (run_dir / ("bench_eval_again.json" if args.eval_only else "bench_eval.json")).write_text(json.dumps(ev, indent=2))
     names = ev["style_names"]
     load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
-    title = f"{env}, " + ("evaluated again" if args.eval_only else f"{args.minutes:g} min budget")
+    budget = f"{args.steps:,} env-step budget" if args.steps else f"{args.minutes:g} min budget"
+    title = f"{env}" + (f" without {args.without}" if args.without else "")
+    title += ", " + ("evaluated again" if args.eval_only else budget)
     title += f", {args.label}" if args.label else ""
     judged = ", ".join(f"{n} {a:.2f}" for n, a in zip(names, ev["judge_accuracy"], strict=True) if a is not None)
     overrides = f"; overrides {' '.join(f'`--set {x}`' for x in args.set)}" if args.set else ""

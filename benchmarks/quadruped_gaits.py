@@ -17,4 +17,4 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from humanoid_multistyle import main  # noqa: E402
 
 if __name__ == "__main__":
-    main("quadruped-gaits")
+    main("quadruped-gaits", __doc__)

@@ -22,6 +22,7 @@ def train_for_minutes(
     at_every: Callable[[float], None] | None = None,
     log: Path | None = None,
     clock: Callable[[], float] = time.perf_counter,
+    steps: int | None = None,
 ) -> float:
     """Iterate ``trainer`` until ``minutes`` of training time (iterations only) have passed; the seconds spent.
 
@@ -34,28 +35,36 @@ def train_for_minutes(
         at_every: the periodic callback (None: nothing is called).
         log: append each iteration's statistics (with ``step`` and ``train_s``) to this JSON-lines file.
         clock: the seconds counter that times each iteration.
+        steps: a budget of env steps instead of ``minutes`` (which is then ignored): the loop stops at the first
+            iteration boundary at or past this many of the trainer's steps, however long it takes. A run on another
+            machine or beside other work can so be compared at equal experience (e.g. an ablation's twin).
 
     The trainer's own checkpoint is written at the end.
     """
-    budget, spent = 60.0 * minutes, 0.0
+    budget, spent = (float("inf") if steps is not None else 60.0 * minutes), 0.0
     every = 60.0 * every_minutes if every_minutes else None
     due = every if every else float("inf")
+
+    def done() -> float:  # progress towards the budget, in its own unit
+        return float(trainer.steps) if steps is not None else min(spent, budget)
+
+    total, unit = (float(steps), "env steps") if steps is not None else (budget, "s of training")
     cols = (TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), TextColumn("{task.fields[info]}"))
     with Progress(*cols) as bar:
-        lines = LogLines(label, budget, "s of training", enabled=not bar_is_live(bar.console))  # a line a minute
-        task = bar.add_task(label, total=budget, info="")
-        while spent < budget:
+        lines = LogLines(label, total, unit, begin=done(), enabled=not bar_is_live(bar.console))  # a line a minute
+        task = bar.add_task(label, total=total, completed=done(), info="")
+        while done() < total:
             t0 = clock()
             stats: dict[str, Any] = trainer.iterate()
             spent += clock() - t0
             info = (f"{trainer.steps:,} steps, ep len {stats.get('episode/length', float('nan')):.1f}, "
                     f"task {stats.get('reward/task', float('nan')):.2f}")  # fmt: skip
-            bar.update(task, completed=min(spent, budget), info=info)
-            lines.update(min(spent, budget), info)
+            bar.update(task, completed=min(done(), total), info=info)
+            lines.update(min(done(), total), info)
             if log is not None:
                 with log.open("a") as f:
                     f.write(json.dumps({"step": trainer.steps, "train_s": spent, **stats}, default=float) + "\n")
-            if every and at_every is not None and (spent >= due or spent >= budget):
+            if every and at_every is not None and (spent >= due or done() >= total):
                 at_every(spent)
                 due += every
     trainer.save()

@@ -27,3 +27,18 @@ def test_budget_callbacks_and_log(tmp_path):
     assert [r["train_s"] for r in lines] == [5.0 * k for k in range(1, 13)]
     assert lines[-1]["step"] == trainer.steps == 12 * 64 * 32
     assert any((tmp_path / "run").glob("**/*.pt"))  # the trainer's checkpoint at the end
+
+
+def test_a_budget_of_env_steps_ignores_the_clock(tmp_path):
+    timed = _timed()
+    ticks = itertools.count(0.0, 100.0)  # 100 s per iteration: a minutes budget would stop after one
+    trainer = Trainer(make_config("toy-style", seed=0), tmp_path / "run")
+    calls: list[float] = []
+    spent = timed.train_for_minutes(
+        trainer, 1.0, "toy", every_minutes=10.0, at_every=calls.append, clock=lambda: next(ticks), steps=5000
+    )
+    # 2048 env steps an iteration (64 envs x 32): 3 iterations, 6144 steps, are the first at or past 5000
+    assert trainer.iteration == 3 and trainer.steps == 6144 and spent == 300.0
+    assert calls == [300.0]  # never due by time (10 min), once at the end
+    again = timed.train_for_minutes(trainer, 1.0, "toy", clock=lambda: next(ticks), steps=6144)
+    assert again == 0.0 and trainer.iteration == 3  # a resumed trainer already at its budget trains no more

@@ -1,0 +1,132 @@
+"""Does a data-free skill cost the other styles anything? A multi-style run against its ``--without`` twin.
+
+The seed's claim: a style learnt from its task reward alone (no clips, no discriminator) does not disrupt
+the styles learnt from data. This puts two finished runs of ``benchmarks/quadruped_gaits.py`` side by side
+(the full one and its ``--without free`` twin, best trained to the same env steps with ``--steps``) and
+tables, for every style both runs have, what the evaluation measured in each and which is better; then
+what the data-free style itself does in the full run. Usage::
+
+    .venv/bin/python benchmarks/quadruped_gaits.py --minutes 120 --run-dir runs/bench_quadruped_gaits
+    .venv/bin/python benchmarks/quadruped_gaits.py --without free --steps <its env steps> --run-dir RUN
+    .venv/bin/python benchmarks/gaits_ablation.py --full runs/bench_quadruped_gaits --without RUN
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import append_section, command_line  # noqa: E402
+
+# (label, how to read it from an evaluation and a style's index, "+" if higher is better, "-" if lower is)
+METRICS: tuple[tuple[str, str, str], ...] = (
+    ("recognised as commanded", "confusion", "+"),
+    ("style distance to its reference", "distance", "-"),
+    ("DTW pose error (m)", "pose_error_dtw", "-"),
+    ("speed ratio", "speed_ratio", "+"),
+    ("fall rate (clip episodes)", "fall_rate", "-"),
+    ("RSI falls per minute", "falls_per_minute", "-"),
+    ("speed along heading / target", "task_speed_ratio", "+"),
+    ("task return", "task_return", "+"),
+)
+
+
+def metric(ev: dict[str, Any], s: int, key: str) -> float:
+    """Metric ``key`` of style index ``s`` in a ``bench_eval.json`` (``confusion``/``distance``: the diagonals)."""
+    if key == "confusion":
+        return float(ev["style_confusion"][s][s])
+    if key == "distance":
+        v = ev["style_distance_matrix"][s][s]
+        return float("nan") if v is None else float(v)
+    row = ev["per_style"][s]
+    return float(row["rsi"]["task_return"] if key == "task_return" else row[key])
+
+
+def trained_steps(run_dir: Path) -> int:
+    """The env steps a benchmark run trained for: the last row of its ``bench_metrics.jsonl``.
+
+    SystemExit naming the file if the run has none (it did not train, or ``run_dir`` is not a run).
+    """
+    log = run_dir / "bench_metrics.jsonl"
+    rows = [ln for ln in log.read_text().splitlines() if ln.strip()] if log.is_file() else []
+    if not rows:
+        raise SystemExit(f"{log}: no training log; give the --run-dir of a finished quadruped_gaits.py run")
+    return int(json.loads(rows[-1])["step"])
+
+
+def load_eval(run_dir: Path) -> dict[str, Any]:
+    """A run's ``bench_eval.json``; SystemExit naming it and the fix if it is missing."""
+    path = run_dir / "bench_eval.json"
+    if not path.is_file():
+        raise SystemExit(f"{path}: missing; the run has not been evaluated (run quadruped_gaits.py to its end)")
+    return dict(json.loads(path.read_text()))
+
+
+def _cell(v: float) -> str:
+    return "-" if not math.isfinite(v) else f"{v:.3g}"
+
+
+def ablation_lines(full: dict[str, Any], cut: dict[str, Any], steps: tuple[int, int]) -> list[str]:
+    """Markdown: each shared style's metrics with and without the left-out style, then the left-out style's own.
+
+    ``full``/``cut`` are the two runs' evaluations, ``steps`` their env steps (full, cut). The last column says
+    whether the full run (with the left-out style) does better on that metric ("same": equal; "-": not measured).
+    SystemExit if the cut run has a style the full one lacks (the two are not a run and its twin).
+    """
+    names, kept = list(full["style_names"]), list(cut["style_names"])
+    if not set(kept) < set(names):
+        raise SystemExit(f"styles {kept} are not a strict subset of {names}: not a run and its --without twin")
+    left = [n for n in names if n not in kept]
+    same = steps[0] == steps[1]
+    lines = [
+        f"Full run: {steps[0]:,} env steps, styles {names}; twin without {left}: {steps[1]:,} env steps"
+        + (" (equal)." if same else f" (not equal: {steps[1] / steps[0]:.2f} of the full run's)."),
+        "",
+        "| style | metric | with | without | better with? |",
+        "|---|---|---:|---:|---|",
+    ]
+    for n in kept:
+        i, j = names.index(n), kept.index(n)
+        for label, key, sign in METRICS:
+            a, b = metric(full, i, key), metric(cut, j, key)
+            verdict = "-" if not (math.isfinite(a) and math.isfinite(b)) else (
+                "same" if a == b else "yes" if (a > b) == (sign == "+") else "no")  # fmt: skip
+            lines.append(f"| {n} | {label} | {_cell(a)} | {_cell(b)} | {verdict} |")
+    lines += ["", "The left-out style itself, in the full run:", "", "| style | metric | value |", "|---|---|---:|"]
+    for n in left:
+        i = names.index(n)
+        for label, key, _ in METRICS[5:]:  # it has no clip: only its task and its falls
+            lines.append(f"| {n} | {label} | {_cell(metric(full, i, key))} |")
+        top = max(range(len(kept)), key=lambda k: full["style_confusion"][i][names.index(kept[k])])
+        share = full["style_confusion"][i][names.index(kept[top])]
+        lines.append(f"| {n} | looks most like (reference classifier) | {kept[top]} ({share:.0%}) |")
+    return lines
+
+
+def main() -> None:
+    """Compare ``--full`` with its ``--without`` twin and append the section to ``--out``."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--full", type=Path, default=Path("runs/bench_quadruped_gaits"), help="the run with every style")
+    ap.add_argument("--without", type=Path, default=Path("runs/bench_quadruped_gaits_without_free"),
+                    help="its twin trained with quadruped_gaits.py --without STYLE")  # fmt: skip
+    ap.add_argument("--out", default="benchmarks/results_multistyle.md")
+    args = ap.parse_args()
+    full, cut = load_eval(args.full), load_eval(args.without)
+    lines = [
+        f"\n## A data-free style against its absence ({datetime.date.today()})\n",
+        f"Command: `{command_line()}` (runs `{args.full}` and `{args.without}`; single seed each, so a small "
+        "difference is within the run-to-run spread).  ",
+        *ablation_lines(full, cut, (trained_steps(args.full), trained_steps(args.without))),
+    ]
+    append_section(lines, args.out)
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
