@@ -8,6 +8,7 @@ import itertools
 
 import numpy as np
 import pytest
+from bvh_samples import TINY  # line numbers matter: the bad-file tests name them
 from scipy.spatial.transform import Rotation
 
 from ampkit import rotations as R
@@ -18,31 +19,6 @@ from ampkit.rotations import euler_to_quat, quat_to_euler
 
 ORDERS = ["".join(p) for p in itertools.permutations("XYZ")]
 RNG = np.random.default_rng(0)
-
-# Line numbers matter: the bad-file tests name them.
-TINY = """HIERARCHY
-ROOT Hips
-{
-  OFFSET 0 0 0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Chest
-  {
-    OFFSET 0 10 0
-    CHANNELS 3 Zrotation Xrotation Yrotation
-    End Site
-    {
-      OFFSET 0 5 0
-    }
-  }
-}
-MOTION
-Frames: 4
-Frame Time: 0.5
-0 0 0  0 0 0  0 0 0
-1 2 3  90 0 0  0 90 0
-0 0 0  90 90 0  0 0 0
-0 0 0  0 90 90  90 0 0
-"""
 
 
 def wxyz(r: Rotation) -> np.ndarray:
