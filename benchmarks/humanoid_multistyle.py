@@ -52,6 +52,7 @@ from ampkit.train.trainer import Trainer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line  # noqa: E402
+from multistyle_goals import goal_lines  # noqa: E402
 from physics_limit import env_clips, limit_line, mean_limit, physics_limit  # noqa: E402
 from timed import train_for_minutes  # noqa: E402
 
@@ -303,6 +304,7 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
         "|---|---:|---:|---:|---:|",
         *(switch_row(k, lat.get(k), fell) for k, fell in ev["switch_fall_rate"].items()),
     ]
+    lines += ["", *goal_lines(ev)]
     tag = env + (f"_without_{args.without}" if args.without else "")  # the full env's images stay
     lines += ["", *media(run_dir, Path(args.out).parent / "figures", tag, names, ev)]
     if args.sweep:

@@ -1,0 +1,79 @@
+"""Issue 16's goals for a multi-style character, checked style by style on a multi-style benchmark's evaluation.
+
+Per commanded style with clips: no fall (none of its clip episodes, none per minute of RSI episodes under the
+command), the reference classifier recognising at least 0.9 of its windows, a speed ratio within 15% of its
+clip's, and switches into it recognised within 1 s (the 90th percentile of every switch into it). A data-free
+style has no clip and no classifier class: no fall, and a speed along its commanded heading within 15% of the
+target. Used by ``benchmarks/humanoid_multistyle.py`` (and ``quadruped_gaits.py``); on a saved evaluation::
+
+    .venv/bin/python benchmarks/multistyle_goals.py runs/bench_quadruped_gaits/bench_eval.json
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+RECOGNISED, SPEED_TOL, LATENCY_S = 0.9, 0.15, 1.0
+
+
+def into_p90(latency: dict[str, list[float]], name: str) -> float | None:
+    """90th percentile of the latencies of every switch into ``name`` (``"a->name"`` keys; None: no such switch)."""
+    v = sorted(x for k, xs in latency.items() if k.split("->")[1] == name for x in xs)
+    return v[int(0.9 * (len(v) - 1))] if v else None
+
+
+def style_goals(ev: dict[str, Any], s: int) -> dict[str, tuple[float | None, bool]]:
+    """Style index ``s``'s measured value and whether it meets each goal (a ``bench_eval.json`` dict).
+
+    Keys: ``clip_falls`` (the fall rate of its clip episodes; None for a data-free style), ``rsi_falls`` (falls
+    per minute of RSI episodes under the command), ``recognised`` (the confusion diagonal; None for a data-free
+    style), ``speed`` (speed ratio to the clip; data-free: speed along the heading over the target),
+    ``switch_p90`` (seconds; None: no switch into it is timed). A value None is no goal of that style.
+    """
+    name, row = ev["style_names"][s], ev["per_style"][s]
+    free = not math.isfinite(row["pose_error_dtw"])
+    clip = None if free else float(row["fall_rate"])
+    speed = row["task_speed_ratio"] if free else row["speed_ratio"]
+    p90 = into_p90(ev["switch_latency"], name)
+    rec = None if free else float(ev["style_confusion"][s][s])
+    return {
+        "clip_falls": (clip, clip is None or clip == 0.0),
+        "rsi_falls": (row["falls_per_minute"], row["falls_per_minute"] == 0.0),
+        "recognised": (rec, rec is None or rec >= RECOGNISED),
+        "speed": (speed, math.isfinite(speed) and abs(speed - 1.0) <= SPEED_TOL),
+        "switch_p90": (p90, p90 is None or p90 <= LATENCY_S),
+    }
+
+
+def _cell(value: float | None, ok: bool) -> str:
+    return "-" if value is None else f"{value:.3g} {'met' if ok else '**not met**'}"
+
+
+def goal_lines(ev: dict[str, Any]) -> list[str]:
+    """Markdown: a row per style with each goal's value and verdict, and the count of goals met."""
+    lines = [
+        f"Issue 16's goals per commanded style (recognised ≥ {RECOGNISED}, speed ratio within "
+        f"{SPEED_TOL:.0%} of 1 (data-free: speed along the heading over the target), no falls (in its clip "
+        f"episodes, and per minute of RSI episodes under the command), switches into it recognised within "
+        f"{LATENCY_S:g} s at the 90th percentile):\n",
+        "| style | clip fall rate | RSI falls per minute | recognised | speed | switch-in p90 (s) | goals met |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    met = total = 0
+    for s, name in enumerate(ev["style_names"]):
+        g = style_goals(ev, s)
+        counted = [ok for value, ok in g.values() if value is not None]
+        met, total = met + sum(counted), total + len(counted)
+        cells = " | ".join(_cell(*g[k]) for k in ("clip_falls", "rsi_falls", "recognised", "speed", "switch_p90"))
+        lines.append(f"| {name} | {cells} | {sum(counted)} of {len(counted)} |")
+    return [*lines, f"\n{met} of {total} goals met.\n"]
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 2:
+        raise SystemExit("usage: multistyle_goals.py RUN/bench_eval.json")
+    print("\n".join(goal_lines(json.loads(Path(sys.argv[1]).read_text()))))

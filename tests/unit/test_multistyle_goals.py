@@ -1,0 +1,56 @@
+"""benchmarks/multistyle_goals.py: issue 16's per-style goals on a hand-written evaluation."""
+
+from bench_modules import benchmark_module
+
+goals = benchmark_module("multistyle_goals")
+INF, NAN = float("inf"), float("nan")
+
+
+def _style(pose, speed, fall, fpm, task_speed):
+    return {"pose_error_dtw": pose, "speed_ratio": speed, "fall_rate": fall, "falls_per_minute": fpm,
+            "task_speed_ratio": task_speed}  # fmt: skip
+
+
+EV = {
+    "style_names": ["pace", "trot", "free"],
+    "style_confusion": [[0.95, 0.05, 0.0], [0.11, 0.89, 0.0], [0.5, 0.5, 0.0]],
+    "per_style": [
+        _style(0.1, 1.10, 0.0, 0.0, 0.5),
+        _style(0.2, 0.80, 0.25, 0.0, 0.9),
+        _style(NAN, NAN, NAN, 0.0, 0.86),
+    ],
+    # into pace: 10 latencies 0.1..1.0 s (p90 index int(0.9 * 9) = 8: 0.9 s); into trot: one never recognised
+    "switch_latency": {
+        "trot->pace": [0.1, 0.2, 0.3, 0.4, 0.5],
+        "free->pace": [0.6, 0.7, 0.8, 0.9, 1.0],
+        "pace->trot": [0.1, 0.1, 0.1, INF],
+        "free->trot": [0.2],
+    },  # fmt: skip
+}
+
+
+def test_a_style_meeting_every_goal_and_one_missing_two():
+    pace = goals.style_goals(EV, 0)
+    assert pace == {"clip_falls": (0.0, True), "rsi_falls": (0.0, True), "recognised": (0.95, True),
+                    "speed": (1.10, True), "switch_p90": (0.9, True)}  # fmt: skip
+    trot = goals.style_goals(EV, 1)
+    assert trot["clip_falls"] == (0.25, False) and trot["recognised"] == (0.89, False)  # 0.89 < 0.9
+    assert trot["speed"] == (0.80, False)  # 20% slow, beyond 15%
+    # sorted [0.1, 0.1, 0.1, 0.2, inf]: index int(0.9 * 4) = 3, 0.2 s
+    assert trot["switch_p90"] == (0.2, True)
+
+
+def test_a_data_free_style_is_judged_on_its_task_and_falls_only():
+    free = goals.style_goals(EV, 2)
+    assert free["clip_falls"] == (None, True) and free["recognised"] == (None, True)
+    assert free["switch_p90"] == (None, True)  # no timed switch into a data-free style
+    assert free["speed"] == (0.86, True) and free["rsi_falls"] == (0.0, True)  # 0.86 is within 15% of 1
+    lines = goals.goal_lines(EV)
+    assert "| pace | 0 met | 0 met | 0.95 met | 1.1 met | 0.9 met | 5 of 5 |" in lines
+    assert "| free | - | 0 met | - | 0.86 met | - | 2 of 2 |" in lines
+    assert lines[-1] == "\n9 of 12 goals met.\n"  # pace 5, trot 2 (RSI falls, switch-in), free 2
+
+
+def test_the_switch_percentile_is_over_every_switch_into_the_style():
+    assert goals.into_p90({"a->b": [3.0], "c->b": [1.0, 2.0], "b->a": [9.0]}, "b") == 2.0  # [1, 2, 3]: index 1
+    assert goals.into_p90({"a->b": [3.0]}, "free") is None
