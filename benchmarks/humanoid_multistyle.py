@@ -41,6 +41,7 @@ from typing import Any
 import torch
 
 from ampkit.eval.character_eval import EvalConfig
+from ampkit.eval.latency_plot import save_latency_image
 from ampkit.eval.matrix_plot import save_matrix_image
 from ampkit.eval.multistyle import multi_style_metrics, switch_latencies
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
@@ -189,7 +190,10 @@ def media(run_dir: Path, figs: Path, tag: str, names: list[str], ev: dict[str, A
                              f"{tag}: commanded vs recognised")  # fmt: skip
     dist = save_matrix_image(figs / f"{tag}_distance.png", ev["style_distance_matrix"], names, names,
                              f"{tag}: style distance", xlabel="reference", fmt=".3g")  # fmt: skip
-    out = [f"Images: `{conf}`, `{dist}`.  "]
+    # switch_latencies watches each switch for 90 control steps at 30 Hz: 3 s
+    lat = save_latency_image(figs / f"{tag}_switch_latency.png", ev["switch_latency"], 3.0,
+                             f"{tag}: switch latency")  # fmt: skip
+    out = [f"Images: `{conf}`, `{dist}`, `{lat}` (the switch latencies' distribution).  "]
     # an episode starts at a clip of its style: data-free styles are shown after a switch into them
     data = [n for n, row in zip(names, ev["per_style"], strict=True) if math.isfinite(row["pose_error_dtw"])]
     videos = []

@@ -17,12 +17,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ampkit.eval.latency_plot import into
+
 RECOGNISED, SPEED_TOL, LATENCY_S = 0.9, 0.15, 1.0
 
 
 def into_p90(latency: dict[str, list[float]], name: str) -> float | None:
     """90th percentile of the latencies of every switch into ``name`` (``"a->name"`` keys; None: no such switch)."""
-    v = sorted(x for k, xs in latency.items() if k.split("->")[1] == name for x in xs)
+    v = sorted(into(latency).get(name, []))
     return v[int(0.9 * (len(v) - 1))] if v else None
 
 
