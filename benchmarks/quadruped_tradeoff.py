@@ -70,12 +70,15 @@ def restore_kept(specs: list[TrialSpec], keep: Path) -> list[str]:
     """Copy each kept ``keep/<trial>/trial.json`` into its trial directory where that has none; returns the names.
 
     The sweep's own identity check (:func:`ampkit.train.sweep.finished_row`) then refuses a kept trial that
-    another sweep (weights, seed, steps, ``--set``) wrote.
+    another sweep (weights, seed, steps, ``--set``) wrote. A directory that holds a set-aside shorter record
+    (``trial_<steps>.json``) is a trial being extended: it gets nothing back (its old record would only be set
+    aside again).
     """
     done = []
     for sp in specs:
         src, dst = keep / sp.run_dir.name / TRIAL_FILE, sp.run_dir / TRIAL_FILE
-        if src.is_file() and not dst.is_file():
+        extending = any(sp.run_dir.glob("trial_*.json"))
+        if src.is_file() and not dst.is_file() and not extending:
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dst)
             done.append(sp.run_dir.name)

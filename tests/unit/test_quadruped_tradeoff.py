@@ -129,6 +129,9 @@ def test_kept_trials_go_back_into_a_fresh_out_dir_and_are_not_overwritten(tmp_pa
     assert trade.restore_kept([a, b], keep) == ["w0.10_s0"]
     assert (a.run_dir / TRIAL_FILE).read_text() == '{"row": "a"}'
     assert (b.run_dir / TRIAL_FILE).read_text() == '{"row": "b, run here"}'  # the run dir's own record wins
+    # an extension interrupted mid-way: its 4M record set aside, no trial.json yet; the kept 4M copy stays out
+    (a.run_dir / TRIAL_FILE).rename(a.run_dir / "trial_4096.json")
+    assert trade.restore_kept([a, b], keep) == [] and not (a.run_dir / TRIAL_FILE).exists()
 
 
 def test_an_extended_trial_keeps_its_shorter_records_under_their_budget(tmp_path):
