@@ -53,7 +53,7 @@ from ampkit.train.trainer import Trainer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line  # noqa: E402
-from multistyle_goals import goal_lines  # noqa: E402
+from multistyle_goals import goal_lines, p90  # noqa: E402
 from physics_limit import env_clips, limit_line, mean_limit, physics_limit  # noqa: E402
 from timed import train_for_minutes  # noqa: E402
 
@@ -111,7 +111,7 @@ def switch_row(pair: str, latencies: list[float] | None, fell: float) -> str:
     if not latencies:
         return f"| {pair} | - | - | - | {fell:.0%} |"
     v = latencies
-    return (f"| {pair} | {v[len(v) // 2]:.2f} | {v[int(0.9 * (len(v) - 1))]:.2f} | "
+    return (f"| {pair} | {v[len(v) // 2]:.2f} | {p90(v):.2f} | "
             f"{sum(x <= 1.0 for x in v) / len(v):.0%} | {fell:.0%} |")  # fmt: skip
 
 
@@ -216,7 +216,7 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
 
     ``env`` is the default ``--env`` and ``doc`` the calling script's docstring (its first line: the help's).
     """
-    ap = argparse.ArgumentParser(description=(doc or "").splitlines()[0] if doc else None)
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0] if doc else None)
     ap.add_argument("--env", default=env, help="a multi-style env (quadruped-gaits: benchmarks/quadruped_gaits.py)")
     ap.add_argument("--minutes", type=float, default=15.0, help="wall-clock training budget")
     ap.add_argument("--steps", type=int, default=None,

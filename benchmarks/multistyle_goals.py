@@ -22,10 +22,15 @@ from ampkit.eval.latency_plot import into
 RECOGNISED, SPEED_TOL, LATENCY_S = 0.9, 0.15, 1.0
 
 
+def p90(v: list[float]) -> float:
+    """The 90th percentile of sorted latencies ``v`` (non-empty): the value at index ``int(0.9 * (len(v) - 1))``."""
+    return v[int(0.9 * (len(v) - 1))]
+
+
 def into_p90(latency: dict[str, list[float]], name: str) -> float | None:
     """90th percentile of the latencies of every switch into ``name`` (``"a->name"`` keys; None: no such switch)."""
     v = sorted(into(latency).get(name, []))
-    return v[int(0.9 * (len(v) - 1))] if v else None
+    return p90(v) if v else None
 
 
 def style_goals(ev: dict[str, Any], s: int) -> dict[str, tuple[float | None, bool]]:

@@ -41,14 +41,14 @@ def train_for_minutes(
 
     The trainer's own checkpoint is written at the end.
     """
-    budget, spent = (float("inf") if steps is not None else 60.0 * minutes), 0.0
+    spent = 0.0
     every = 60.0 * every_minutes if every_minutes else None
     due = every if every else float("inf")
+    total, unit = (float(steps), "env steps") if steps is not None else (60.0 * minutes, "s of training")
 
     def done() -> float:  # progress towards the budget, in its own unit
-        return float(trainer.steps) if steps is not None else min(spent, budget)
+        return float(trainer.steps) if steps is not None else spent
 
-    total, unit = (float(steps), "env steps") if steps is not None else (budget, "s of training")
     cols = (TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), TextColumn("{task.fields[info]}"))
     with Progress(*cols) as bar:
         lines = LogLines(label, total, unit, begin=done(), enabled=not bar_is_live(bar.console))  # a line a minute

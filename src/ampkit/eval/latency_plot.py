@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from ampkit.eval.figures import save_figure
+
 
 def latency_cdf(latencies: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
     """The empirical CDF of ``latencies [N]`` seconds as steps: sorted finite values ``[K]`` and the share ``[K]``.
@@ -58,11 +60,4 @@ def latency_figure(latency: Mapping[str, Sequence[float]], horizon_s: float, tit
 
 def save_latency_image(path: str | Path, *args: Any, **kwargs: Any) -> Path:
     """:func:`latency_figure` written to ``path`` (.png); returns the path."""
-    import matplotlib.pyplot as plt
-
-    fig = latency_figure(*args, **kwargs)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return save_figure(latency_figure(*args, **kwargs), path)

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from ampkit.errors import ConfigError
+from ampkit.eval.figures import save_figure
 
 
 def matrix_figure(
@@ -60,11 +61,4 @@ def matrix_figure(
 
 def save_matrix_image(path: str | Path, *args: Any, **kwargs: Any) -> Path:
     """:func:`matrix_figure` written to ``path`` (.png); returns the path."""
-    import matplotlib.pyplot as plt
-
-    fig = matrix_figure(*args, **kwargs)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return save_figure(matrix_figure(*args, **kwargs), path)

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ampkit.errors import ConfigError
+from ampkit.eval.figures import save_figure
 
 METRICS_NAME = "metrics.jsonl"
 PLOT_NAME = "learning_curves.png"
@@ -131,15 +132,9 @@ def plot_learning_curves(run_dir: str | Path, output: str | Path | None = None) 
     Raises:
         ConfigError: the run directory has no readable ``metrics.jsonl``.
     """
-    import matplotlib.pyplot as plt
-
     run_dir = Path(run_dir)
     out = Path(output) if output is not None else run_dir / PLOT_NAME
-    fig = learning_curve_figure(read_metrics(run_dir / METRICS_NAME), title=run_dir.name)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return save_figure(learning_curve_figure(read_metrics(run_dir / METRICS_NAME), title=run_dir.name), out)
 
 
 def plot_logged_curves(run_dir: str | Path) -> Path | None:

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ampkit.errors import ConfigError
+from ampkit.eval.figures import save_figure
 
 #: Below this speed (m/s) the velocity's direction is not drawn (it is noise while standing).
 MIN_SPEED_FOR_DIRECTION = 0.2
@@ -114,10 +115,4 @@ def beside(frame: np.ndarray, panel: np.ndarray, column: int, rows: tuple[int, i
 
 def save_velocity_plot(fig: Any, path: str | Path) -> Path:
     """Write ``fig`` to ``path`` (PNG) and close it."""
-    import matplotlib.pyplot as plt
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)
