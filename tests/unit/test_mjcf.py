@@ -197,3 +197,31 @@ def test_cli_sim_mjcf_writes_a_model_that_compiles(tmp_path, capsys) -> None:
     np.testing.assert_array_equal(m.qpos0, ref.qpos0)
     assert '"nu": 12' in capsys.readouterr().out
     assert main(["sim", "mjcf", "robot"]) == 2
+
+
+def test_visual_geoms_draw_the_urdf_meshes_and_leave_the_physics_alone() -> None:
+    """The Laikago's chassis visual is pybullet's ``chassis.obj`` (9,122 triangles, counted from its ``f``
+    lines); its collision mesh, a convex decomposition, draws as 48 faces. With visuals the collision shapes
+    of drawn links go to the hidden group 3, the toes (visual: a sphere of radius 0) keep theirs in group 0,
+    and a second of falling and PD motion is bit for bit the same as without them."""
+    obj = LAIKAGO.urdf_path.parent / "chassis.obj"
+    triangles = sum(len(ln.split()) - 3 for ln in obj.read_text().splitlines() if ln.startswith("f "))
+    plain = load_model(LAIKAGO, MJCFConfig(contact_sensors=False))
+    drawn = load_model(LAIKAGO, MJCFConfig(contact_sensors=False, visual_geoms=True))
+    mesh = mujoco.mj_name2id(drawn, mujoco.mjtObj.mjOBJ_MESH, "visual_chassis")
+    assert drawn.mesh_facenum[mesh] == triangles == 9122
+    geom = {mujoco.mj_id2name(drawn, mujoco.mjtObj.mjOBJ_GEOM, g): g for g in range(drawn.ngeom)}
+    assert drawn.geom_group[geom["chassis_visual0"]] == 1 and drawn.geom_group[geom["chassis_geom0"]] == 3
+    assert drawn.geom_contype[geom["chassis_visual0"]] == 0 and drawn.geom_conaffinity[geom["chassis_visual0"]] == 0
+    assert drawn.geom_group[geom["toeFR_geom0"]] == 0 and "toeFR_visual0" not in geom
+    assert drawn.ngeom == plain.ngeom + 13  # chassis + 4 x (hip motor, upper leg, lower leg)
+    np.testing.assert_array_equal(drawn.body_mass, plain.body_mass)
+    runs = []
+    for m in (plain, drawn):
+        d = mujoco.MjData(m)
+        d.qpos[2] = 0.6
+        d.ctrl[:] = 0.3
+        mujoco.mj_step(m, d, nstep=600)
+        runs.append(d.qpos.copy())
+    assert runs[0][2] < 0.5 and np.abs(runs[0][7:] - 0.3).max() < 0.3  # it fell and the joints moved to 0.3
+    np.testing.assert_array_equal(runs[0], runs[1])

@@ -65,6 +65,11 @@ class MJCFConfig:
     foot_force_sensors: bool = False
     """Add, after those, one sensor per ``spec.foot_bodies`` entry: the net contact force (3 numbers, world
     frame) between that body and the floor, computed in the acceleration stage (off by default: it costs)."""
+    visual_geoms: bool = False
+    """Also add each link's URDF visual shapes, for drawing only: no collisions, no mass (inertias are
+    explicit), geom group 1; the collision shapes of a link that has visuals move to group 3, which
+    MuJoCo's viewer and renderer hide by default. The renderer turns it on (the Laikago's chassis collision
+    mesh is a convex decomposition that draws as a few scattered faces); physics leaves it off."""
 
     def __post_init__(self) -> None:
         if not self.timestep > 0:
@@ -197,9 +202,15 @@ def upright_root_rot(spec: CharacterSpec) -> np.ndarray:
     return R.quat_conj(np.asarray(spec.heading_offset, dtype=np.float64))
 
 
-def _geom_xml(name: str, geom: Geometry, scale: float, mesh_dir: Path, friction: float, assets: dict[str, Path]) -> str:
+def _geom_xml(
+    name: str, geom: Geometry, scale: float, mesh_dir: Path, friction: float, assets: dict[str, Path], group: int = 0
+) -> str:
+    """One ``<geom>``: a collision shape in ``group`` 0 or 3, or (``group`` 1) a visual one that never collides."""
     pos, quat = _f(geom.origin.xyz * scale), _f(R.quat_from_rpy(geom.origin.rpy))
-    common = f'name="{name}" pos="{pos}" quat="{quat}" contype="1" conaffinity="0" friction="{friction:g} 0.005 0.0001"'
+    collides = f'contype="1" conaffinity="0" friction="{friction:g} 0.005 0.0001"'
+    common = f'name="{name}" pos="{pos}" quat="{quat}" group="{group}" ' + (
+        'contype="0" conaffinity="0"' if group == 1 else collides
+    )
     if geom.kind == "sphere":
         return f'<geom type="sphere" size="{_f([geom.size[0] * scale])}" {common}/>'
     if geom.kind == "box":
@@ -207,7 +218,7 @@ def _geom_xml(name: str, geom: Geometry, scale: float, mesh_dir: Path, friction:
     if geom.kind in ("capsule", "cylinder"):
         r, length = geom.size
         return f'<geom type="{geom.kind}" size="{_f([r * scale, length * scale / 2])}" {common}/>'
-    mesh = f"mesh_{Path(geom.filename).stem}"
+    mesh = f"{'visual' if group == 1 else 'mesh'}_{Path(geom.filename).stem}"
     assets[mesh] = mesh_dir / geom.filename
     return f'<geom type="mesh" mesh="{mesh}" {common}/>'
 
@@ -252,8 +263,13 @@ def build_mjcf(spec: CharacterSpec, config: MJCFConfig | None = None, root_heigh
         mass, com, inertia = link_inertial(link, skel.scale, mesh_dir, spec.inertia_from_shapes, cfg)
         full = _f([inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]])
         lines.append(f'{indent}  <inertial pos="{_f(com)}" mass="{_g(mass)}" fullinertia="{full}"/>')
+        # A visual of size 0 (the Laikago's toes: spheres of radius 0) draws nothing: the collision shape stays.
+        drawn = tuple(g for g in link.visuals if g.filename or min(g.size, default=0.0) > 0) if cfg.visual_geoms else ()
         for k, g in enumerate(link.collisions):
-            lines.append(f"{indent}  " + _geom_xml(f"{name}_geom{k}", g, skel.scale, mesh_dir, cfg.friction, assets))
+            xml = _geom_xml(f"{name}_geom{k}", g, skel.scale, mesh_dir, cfg.friction, assets, 3 if drawn else 0)
+            lines.append(f"{indent}  " + xml)
+        for k, g in enumerate(drawn):
+            lines.append(f"{indent}  " + _geom_xml(f"{name}_visual{k}", g, skel.scale, mesh_dir, 0.0, assets, 1))
         for c in children[i]:
             lines.extend(body(c, indent + "  "))
         lines.append(f"{indent}</body>")

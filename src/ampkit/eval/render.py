@@ -158,7 +158,7 @@ def scene_model(character: CharacterSpec, width: int, height: int) -> Any:
 
     from ampkit.characters.mjcf import MJCFConfig, build_mjcf
 
-    s = mujoco.MjSpec.from_string(build_mjcf(character, MJCFConfig(contact_sensors=False)))
+    s = mujoco.MjSpec.from_string(build_mjcf(character, MJCFConfig(contact_sensors=False, visual_geoms=True)))
     s.add_texture(
         name="checker",
         type=mujoco.mjtTexture.mjTEXTURE_2D,

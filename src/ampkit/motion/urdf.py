@@ -1,4 +1,4 @@
-"""A small URDF reader: links (inertial, collision shapes) and joints (type, origin, axis, limits).
+"""A small URDF reader: links (inertial, collision and visual shapes) and joints (type, origin, axis, limits).
 
 Only what ampkit needs to build kinematic trees and MuJoCo models. It tolerates the quirks
 of the shipped pybullet files (CRLF line endings, a trailing NUL byte, pybullet's
@@ -30,7 +30,7 @@ class Origin:
 
 @dataclass(frozen=True)
 class Geometry:
-    """One collision shape of a link."""
+    """One collision or visual shape of a link."""
 
     kind: str
     """``sphere``, ``box``, ``capsule``, ``cylinder`` or ``mesh``."""
@@ -56,6 +56,8 @@ class Link:
     """Inertia tensor ``[3, 3]`` about the COM in the inertial frame."""
     collisions: tuple[Geometry, ...] = ()
     """Collision shapes."""
+    visuals: tuple[Geometry, ...] = ()
+    """Visual shapes (what a viewer draws; may differ from the collision shapes, e.g. a detailed mesh)."""
 
 
 @dataclass(frozen=True)
@@ -171,7 +173,8 @@ def load_urdf(path: str | Path) -> URDFModel:
                     [[g["ixx"], g["ixy"], g["ixz"]], [g["ixy"], g["iyy"], g["iyz"]], [g["ixz"], g["iyz"], g["izz"]]]
                 )
         cols = tuple(geom for c in el.findall("collision") if (geom := _geometry(c, where)) is not None)
-        links[name] = Link(name, mass, com, inertia, cols)
+        vis = tuple(geom for v in el.findall("visual") if (geom := _geometry(v, where)) is not None)
+        links[name] = Link(name, mass, com, inertia, cols, vis)
     joints = []
     for el in root.findall("joint"):
         name = el.get("name", "")
