@@ -9,6 +9,9 @@ what the data-free style itself does in the full run. Usage::
     .venv/bin/python benchmarks/quadruped_gaits.py --minutes 120 --run-dir runs/bench_quadruped_gaits
     .venv/bin/python benchmarks/quadruped_gaits.py --without free --steps <its env steps> --run-dir RUN
     .venv/bin/python benchmarks/gaits_ablation.py --full runs/bench_quadruped_gaits --without RUN
+
+Both evaluations are copied to ``--keep`` (``benchmarks/data/gaits_ablation/<run name>/``, committed), and
+those folders stand in for the runs later: ``--full benchmarks/data/gaits_ablation/<full run name>``.
 """
 
 from __future__ import annotations
@@ -49,15 +52,35 @@ def metric(ev: dict[str, Any], s: int, key: str) -> float:
 
 
 def trained_steps(run_dir: Path) -> int:
-    """The env steps a benchmark run trained for: the last row of its ``bench_metrics.jsonl``.
+    """The env steps a run trained for (the last row of its log, or a kept copy's ``trained_steps``).
 
-    SystemExit naming the file if the run has none (it did not train, or ``run_dir`` is not a run).
+    The log is ``bench_metrics.jsonl``; a kept copy (:func:`keep_run`) has none, and its ``bench_eval.json``
+    carries the steps.
+
+    SystemExit naming the file if the run has neither (it did not train, or ``run_dir`` is not a run).
     """
     log = run_dir / "bench_metrics.jsonl"
     rows = [ln for ln in log.read_text().splitlines() if ln.strip()] if log.is_file() else []
-    if not rows:
-        raise SystemExit(f"{log}: no training log; give the --run-dir of a finished quadruped_gaits.py run")
-    return int(json.loads(rows[-1])["step"])
+    if rows:
+        return int(json.loads(rows[-1])["step"])
+    kept = run_dir / "bench_eval.json"
+    if not log.is_file() and kept.is_file() and "trained_steps" in (ev := json.loads(kept.read_text())):
+        return int(ev["trained_steps"])
+    raise SystemExit(f"{log}: no training log; give the --run-dir of a finished quadruped_gaits.py run")
+
+
+def keep_run(run_dir: Path, keep: Path) -> Path:
+    """Copy a run's evaluation, with its ``trained_steps``, to ``keep/<run name>/bench_eval.json``; returns it.
+
+    The run directories (checkpoints, logs) live under ``runs/`` and do not outlast the machine; the kept
+    copies are committed, and this script takes them for ``--full``/``--without`` in a fresh checkout.
+    """
+    ev = load_eval(run_dir) | {"trained_steps": trained_steps(run_dir)}
+    dst = keep / run_dir.name / "bench_eval.json"
+    if dst.resolve() != (run_dir / "bench_eval.json").resolve():
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        dst.write_text(json.dumps(ev, indent=2))
+    return dst
 
 
 def load_eval(run_dir: Path) -> dict[str, Any]:
@@ -116,13 +139,19 @@ def main() -> None:
     ap.add_argument("--without", type=Path, default=Path("runs/bench_quadruped_gaits_without_free"),
                     help="its twin trained with quadruped_gaits.py --without STYLE")  # fmt: skip
     ap.add_argument("--out", default="benchmarks/results_multistyle.md")
+    ap.add_argument("--keep", type=Path, default=Path("benchmarks/data/gaits_ablation"),
+                    help="where both runs' evaluations are copied (committed; either copy's folder is a valid "
+                    "--full/--without later)")  # fmt: skip
     args = ap.parse_args()
     full, cut = load_eval(args.full), load_eval(args.without)
+    kept = [keep_run(r, args.keep) for r in (args.full, args.without)]
     lines = [
         f"\n## A data-free style against its absence ({datetime.date.today()})\n",
         f"Command: `{command_line()}` (runs `{args.full}` and `{args.without}`; single seed each, so a small "
         "difference is within the run-to-run spread).  ",
         *ablation_lines(full, cut, (trained_steps(args.full), trained_steps(args.without))),
+        "",
+        f"Both evaluations are kept in `{kept[0]}` and `{kept[1]}`.",
     ]
     append_section(lines, args.out)
     print("\n".join(lines))

@@ -230,7 +230,9 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
     ap.add_argument("--sweep", action="store_true", help="also run the style-weight sweep on humanoid-multistyle")
     ap.add_argument("--sweep-values", default="0.1,0.3,0.5,0.7,0.9")
     ap.add_argument("--sweep-steps", type=int, default=200_000, help="environment steps per sweep run")
-    ap.add_argument("--label", default="", help="extra words for the section title (e.g. 'smoke run')")
+    ap.add_argument("--label", default="",
+                    help="extra words for the section title, which already names the env, --without and the budget "
+                    "(e.g. 'smoke run')")  # fmt: skip
     ap.add_argument("--without", default=None, metavar="STYLE",
                     help="leave this style out (quadruped-gaits --without free: do the other gaits lose by the "
                          "data-free skill?)")  # fmt: skip

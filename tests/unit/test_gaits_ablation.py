@@ -69,3 +69,26 @@ def test_unequal_budgets_are_named_and_a_non_twin_refused(tmp_path):
         abl.load_eval(tmp_path)
     (tmp_path / "bench_metrics.jsonl").write_text(json.dumps({"step": 4096}) + "\n" + json.dumps({"step": 8192}) + "\n")
     assert abl.trained_steps(tmp_path) == 8192
+
+
+def test_kept_copies_stand_in_for_the_runs(tmp_path, monkeypatch):
+    """main() copies both evaluations with their env steps under --keep; a second call on the copies alone
+    (no training logs, as in a fresh checkout) writes the same table."""
+    for name, ev, steps in (("full", FULL, 12288), ("cut", CUT, 12288)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "bench_eval.json").write_text(json.dumps(ev))
+        rows = json.dumps({"step": 4096}) + "\n" + json.dumps({"step": steps})
+        (tmp_path / name / "bench_metrics.jsonl").write_text(rows)
+    keep, out = tmp_path / "kept", tmp_path / "out.md"
+    args = ["--full", str(tmp_path / "full"), "--without", str(tmp_path / "cut"), "--keep", str(keep)]
+    monkeypatch.setattr("sys.argv", ["gaits_ablation.py", *args, "--out", str(out)])
+    abl.main()
+    assert json.loads((keep / "full" / "bench_eval.json").read_text())["trained_steps"] == 12288
+    assert abl.trained_steps(keep / "cut") == 12288
+    monkeypatch.setattr("sys.argv", ["gaits_ablation.py", "--full", str(keep / "full"), "--without", str(keep / "cut"),
+                                     "--keep", str(keep), "--out", str(out)])  # fmt: skip
+    abl.main()
+    first, second = out.read_text().split("\n## ")[1:]
+    table = [ln for ln in first.splitlines() if ln.startswith("| ")]
+    assert table == [ln for ln in second.splitlines() if ln.startswith("| ")] and len(table) == 1 + 2 * 8 + 1 + 4
+    assert "Full run: 12,288 env steps" in first and "(equal)." in second
