@@ -24,6 +24,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from ampkit.eval.figures import save_figure
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line  # noqa: E402
 
@@ -132,6 +136,32 @@ def ablation_lines(full: dict[str, Any], cut: dict[str, Any], steps: tuple[int, 
     return lines
 
 
+def ablation_figure(full: dict[str, Any], cut: dict[str, Any], title: str) -> Any:
+    """One panel per metric: each shared style's value with (left bar) and without (right bar) the left-out style.
+
+    Bars are in the order of the twin's styles; a metric not measured (NaN) draws no bar.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names, kept = list(full["style_names"]), list(cut["style_names"])
+    fig, axes = plt.subplots(2, 4, figsize=(13, 5.6))
+    x = np.arange(len(kept))
+    for ax, (label, key, sign) in zip(axes.flat, METRICS, strict=True):
+        with_ = [metric(full, names.index(n), key) for n in kept]
+        without = [metric(cut, j, key) for j in range(len(kept))]
+        ax.bar(x - 0.2, with_, 0.4, label="with", color="#4c72b0")
+        ax.bar(x + 0.2, without, 0.4, label="without", color="#dd8452")
+        ax.set_xticks(x, kept)
+        ax.set_title(f"{label} ({'higher' if sign == '+' else 'lower'} is better)", fontsize=9)
+    axes.flat[0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
 def main() -> None:
     """Compare ``--full`` with its ``--without`` twin and append the section to ``--out``."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -145,13 +175,16 @@ def main() -> None:
     args = ap.parse_args()
     full, cut = load_eval(args.full), load_eval(args.without)
     kept = [keep_run(r, args.keep) for r in (args.full, args.without)]
+    left = sorted(set(full["style_names"]) - set(cut["style_names"]))
+    image = Path(args.out).parent / "figures" / f"gaits_ablation_{args.full.name}_{args.without.name}.png"
+    save_figure(ablation_figure(full, cut, f"{args.full.name} against {args.without.name} (without {left})"), image)
     lines = [
         f"\n## A data-free style against its absence ({datetime.date.today()})\n",
         f"Command: `{command_line()}` (runs `{args.full}` and `{args.without}`; single seed each, so a small "
         "difference is within the run-to-run spread).  ",
         *ablation_lines(full, cut, (trained_steps(args.full), trained_steps(args.without))),
         "",
-        f"Both evaluations are kept in `{kept[0]}` and `{kept[1]}`.",
+        f"Plot: `{image}`. Both evaluations are kept in `{kept[0]}` and `{kept[1]}`.",
     ]
     append_section(lines, args.out)
     print("\n".join(lines))

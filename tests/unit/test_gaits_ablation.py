@@ -92,3 +92,13 @@ def test_kept_copies_stand_in_for_the_runs(tmp_path, monkeypatch):
     table = [ln for ln in first.splitlines() if ln.startswith("| ")]
     assert table == [ln for ln in second.splitlines() if ln.startswith("| ")] and len(table) == 1 + 2 * 8 + 1 + 4
     assert "Full run: 12,288 env steps" in first and "(equal)." in second
+
+
+def test_the_figure_draws_each_metric_with_and_without():
+    fig = abl.ablation_figure(FULL, CUT, "t")
+    axes = fig.axes
+    assert len(axes) == 8 and axes[0].get_title().startswith("recognised as commanded (higher")
+    heights = [p.get_height() for p in axes[2].patches]  # DTW pose error: pace, trot with; pace, trot without
+    assert heights == [0.2, 0.3, 0.1, 0.4]
+    assert [p.get_height() for p in axes[0].patches] == [0.9, 0.8, 0.95, 0.8]  # the confusion diagonals
+    assert [t.get_text() for t in axes[0].get_xticklabels()] == ["pace", "trot"]
