@@ -117,6 +117,14 @@ def test_extend_trains_a_finished_trial_on_exactly(tmp_path, capsys):
     assert main([*base, "--steps", "4096", "-o", str(whole)]) == 0  # the same trial trained 4096 at once
     extended, direct = (json.loads((d / "w0.50" / "trial.json").read_text()) for d in (short, whole))
     assert extended["row"]["steps"] == 4096 and extended == direct  # number for number
+    # A kept 2048-step record in a fresh checkout (no checkpoint): extended from step 0, to the same numbers.
+    fresh = tmp_path / "fresh" / "w0.50"
+    fresh.mkdir(parents=True)
+    (fresh / "trial.json").write_text(json.dumps(first))
+    assert main([*base, "--steps", "4096", "-o", str(fresh.parent), "--extend"]) == 0
+    said = capsys.readouterr().out
+    assert "has no checkpoint.pt: training it from step 0" in said and "resumed" not in said
+    assert json.loads((fresh / "trial.json").read_text()) == direct
     # --extend never shortens: a smaller budget than the record's is refused as before.
     assert main([*base, "--steps", "2048", "-o", str(short), "--extend"]) == 2
     assert "total_steps 4096 (now 2048); give another -o" in capsys.readouterr().err
