@@ -236,6 +236,9 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
     ap.add_argument("--without", default=None, metavar="STYLE",
                     help="leave this style out (quadruped-gaits --without free: do the other gaits lose by the "
                          "data-free skill?)")  # fmt: skip
+    ap.add_argument("--tag", default=None,
+                    help="name of the images in benchmarks/figures (default: the env, with _without_STYLE), so that "
+                    "a second run does not overwrite the first's")  # fmt: skip
     ap.add_argument("--eval-only", action="store_true",
                     help="evaluate the run in --run-dir (its last checkpoint) again, without training")  # fmt: skip
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
@@ -311,7 +314,7 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
         *(switch_row(k, lat.get(k), fell) for k, fell in ev["switch_fall_rate"].items()),
     ]
     lines += ["", *goal_lines(ev)]
-    tag = env + (f"_without_{args.without}" if args.without else "")  # the full env's images stay
+    tag = args.tag or env + (f"_without_{args.without}" if args.without else "")  # the full env's images stay
     lines += ["", *media(run_dir, Path(args.out).parent / "figures", tag, names, ev)]
     if args.sweep:
         from ampkit.train.sweep import run_sweep, write_sweep
