@@ -40,7 +40,8 @@ METRICS: tuple[tuple[str, str, str], ...] = (
     ("fall rate (clip episodes)", "fall_rate", "-"),
     ("RSI falls per minute", "falls_per_minute", "-"),
     ("speed along heading / target", "task_speed_ratio", "+"),
-    ("task return", "task_return", "+"),
+    # per step: the 5 s RSI episodes under a command end before the env's 10 s, so no episode return exists
+    ("task reward per step", "task_reward_per_step", "+"),
 )
 
 
@@ -52,7 +53,7 @@ def metric(ev: dict[str, Any], s: int, key: str) -> float:
         v = ev["style_distance_matrix"][s][s]
         return float("nan") if v is None else float(v)
     row = ev["per_style"][s]
-    return float(row["rsi"]["task_return"] if key == "task_return" else row[key])
+    return float(row["rsi"][key] if key == "task_reward_per_step" else row[key])
 
 
 def trained_steps(run_dir: Path) -> int:
@@ -155,10 +156,13 @@ def ablation_figure(full: dict[str, Any], cut: dict[str, Any], title: str) -> An
         ax.bar(x - 0.2, with_, 0.4, label="with", color="#4c72b0")
         ax.bar(x + 0.2, without, 0.4, label="without", color="#dd8452")
         ax.set_xticks(x, kept)
+        top = max((v for v in with_ + without if math.isfinite(v)), default=0.0)
+        ax.set_ylim(0.0, 1.15 * top if top > 0 else 1.0)  # all zero (no falls): an empty panel from 0 to 1
         ax.set_title(f"{label} ({'higher' if sign == '+' else 'lower'} is better)", fontsize=9)
-    axes.flat[0].legend(fontsize=8)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper right", fontsize=9)
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 0.94, 1))
     return fig
 
 

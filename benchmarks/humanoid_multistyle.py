@@ -8,7 +8,7 @@ under each style command in turn (:func:`ampkit.eval.multistyle.multi_style_metr
   held-out reference windows as a sanity check of the judge itself;
 - the **style-distance matrix**: Fréchet distance of command ``i``'s motion to style ``j``'s reference;
 - per style: DTW pose error and fall of a deterministic 10 s episode from its clip's start
-  (commanded to that style), and task return / episode length / fall rate of RSI episodes.
+  (commanded to that style), and falls per minute, heading speed and task reward per step of RSI episodes.
 
 The trainer's env-steps/s is also reported as a fraction of the physics limit: 2 cores x the
 single-thread ``mj_step`` control rate of the same model on RSI states of the three styles' clips,
@@ -285,12 +285,12 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
         *matrix_md(ev["style_distance_matrix"], names, "commanded \\ reference"),
         "\nPer style (commanded): 4 deterministic 10 s episodes from its first clip's phases (0, 1/2 and 2 random; "
         "early termination off; mean ± spread; none for a data-free style), and RSI episodes under the forced "
-        f"command ({args.eval_envs} envs x {args.eval_steps} steps: falls per minute count every fall, the episode "
-        "columns only episodes begun and ended inside it). Speed along the commanded heading over the target, "
+        f"command ({args.eval_envs} envs x {args.eval_steps} steps: falls per minute count every fall; the task "
+        "reward is per step, since episodes outlast the window). Speed along the commanded heading over the target, "
         f"all styles, from the clip episodes: {ev['task_speed_ratio']:.2f}.\n",
         "| style | DTW pose error (m) | speed ratio | cadence ratio | fall rate | RSI: falls per minute | RSI: speed "
-        "along heading / target | RSI episode length | RSI fall rate | task return |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "along heading / target | RSI: task reward per step |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for n, r in zip(names, ev["per_style"], strict=True):
         clip = "| - | - | - | -" if math.isnan(r["pose_error_dtw"]) else (
@@ -298,8 +298,7 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
             f"{r['cadence_ratio']:.2f} | {r['fall_rate']:.2f}")  # fmt: skip
         lines.append(
             f"| {n} {clip} | {r['falls_per_minute']:.2f} | "
-            f"{r['task_speed_ratio']:.2f} | {r['rsi']['episode_length']:.1f} | "
-            f"{r['rsi']['fall_rate']:.2f} | {r['rsi']['task_return']:.2f} |"
+            f"{r['task_speed_ratio']:.2f} | {r['rsi']['task_reward_per_step']:.3f} |"
         )
     lat = {k: sorted(v) for k, v in ev["switch_latency"].items()}
     lines += [

@@ -12,7 +12,7 @@ NAN = float("nan")
 
 def _style(pose, speed, fall, fpm, task_speed, ret):
     return {"pose_error_dtw": pose, "speed_ratio": speed, "fall_rate": fall, "falls_per_minute": fpm,
-            "task_speed_ratio": task_speed, "rsi": {"task_return": ret}}  # fmt: skip
+            "task_speed_ratio": task_speed, "rsi": {"task_reward_per_step": ret, "task_return": NAN}}  # fmt: skip
 
 
 FULL = {
@@ -48,13 +48,13 @@ def test_each_shared_style_says_where_the_full_run_does_better():
     assert r[("pace", "speed ratio")] == ["0.5", "0.4", "yes"]
     assert r[("pace", "fall rate (clip episodes)")] == ["0.25", "0.5", "yes"]
     assert r[("pace", "RSI falls per minute")] == ["1", "1", "same"]
-    assert r[("pace", "task return")] == ["80", "70", "yes"]
+    assert r[("pace", "task reward per step")] == ["80", "70", "yes"]
     assert r[("trot", "recognised as commanded")] == ["0.8", "0.8", "same"]
     assert r[("trot", "style distance to its reference")] == ["20", "10", "no"]
     assert r[("trot", "RSI falls per minute")] == ["0", "3", "yes"]
     assert r[("trot", "speed along heading / target")] == ["0.6", "0.5", "yes"]
     # the data-free style: its falls and task only, and the gait it looks most like (0.7 trot)
-    assert r[("free", "RSI falls per minute")] == ["2.5"] and r[("free", "task return")] == ["120"]
+    assert r[("free", "RSI falls per minute")] == ["2.5"] and r[("free", "task reward per step")] == ["120"]
     assert r[("free", "looks most like (reference classifier)")] == ["trot (70%)"]
     assert ("free", "DTW pose error (m)") not in r
 
