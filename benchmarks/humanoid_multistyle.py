@@ -211,6 +211,33 @@ def media(run_dir: Path, figs: Path, tag: str, names: list[str], ev: dict[str, A
     return [*out, f"Videos (10 s, switches at 5 s): {', '.join(f'`{v}`' for v in videos)}."]
 
 
+def per_style_lines(ev: dict[str, Any], envs: int, steps: int) -> list[str]:
+    """Markdown: per commanded style its clip episodes' numbers and its RSI numbers under the forced command.
+
+    ``ev`` is a ``bench_eval.json``; ``envs x steps`` the RSI window per style. A data-free style (no clip: NaN
+    pose error) has "-" in the clip columns. The task reward is per step: the window ends before the episodes.
+    """
+    lines = [
+        "\nPer style (commanded): 4 deterministic 10 s episodes from its first clip's phases (0, 1/2 and 2 random; "
+        "early termination off; mean ± spread; none for a data-free style), and RSI episodes under the forced "
+        f"command ({envs} envs x {steps} steps: falls per minute count every fall; the task "
+        "reward is per step, since episodes outlast the window). Speed along the commanded heading over the target, "
+        f"all styles, from the clip episodes: {ev['task_speed_ratio']:.2f}.\n",
+        "| style | DTW pose error (m) | speed ratio | cadence ratio | fall rate | RSI: falls per minute | RSI: speed "
+        "along heading / target | RSI: task reward per step |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for n, r in zip(ev["style_names"], ev["per_style"], strict=True):
+        clip = "| - | - | - | -" if math.isnan(r["pose_error_dtw"]) else (
+            f"| {r['pose_error_dtw']:.3f} ± {r['pose_error_dtw_std']:.3f} | {r['speed_ratio']:.2f} | "
+            f"{r['cadence_ratio']:.2f} | {r['fall_rate']:.2f}")  # fmt: skip
+        lines.append(
+            f"| {n} {clip} | {r['falls_per_minute']:.2f} | "
+            f"{r['task_speed_ratio']:.2f} | {r['rsi']['task_reward_per_step']:.3f} |"
+        )
+    return lines
+
+
 def main(env: str = ENV, doc: str | None = __doc__) -> None:
     """Train, evaluate, optionally sweep, and append a section to ``--out``.
 
@@ -283,23 +310,8 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
         *matrix_md(ev["style_confusion"], names, "commanded \\ recognised"),
         "\nStyle-distance matrix (Fréchet distance of command i's motion to style j's reference; lower is closer):\n",
         *matrix_md(ev["style_distance_matrix"], names, "commanded \\ reference"),
-        "\nPer style (commanded): 4 deterministic 10 s episodes from its first clip's phases (0, 1/2 and 2 random; "
-        "early termination off; mean ± spread; none for a data-free style), and RSI episodes under the forced "
-        f"command ({args.eval_envs} envs x {args.eval_steps} steps: falls per minute count every fall; the task "
-        "reward is per step, since episodes outlast the window). Speed along the commanded heading over the target, "
-        f"all styles, from the clip episodes: {ev['task_speed_ratio']:.2f}.\n",
-        "| style | DTW pose error (m) | speed ratio | cadence ratio | fall rate | RSI: falls per minute | RSI: speed "
-        "along heading / target | RSI: task reward per step |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        *per_style_lines(ev, args.eval_envs, args.eval_steps),
     ]
-    for n, r in zip(names, ev["per_style"], strict=True):
-        clip = "| - | - | - | -" if math.isnan(r["pose_error_dtw"]) else (
-            f"| {r['pose_error_dtw']:.3f} ± {r['pose_error_dtw_std']:.3f} | {r['speed_ratio']:.2f} | "
-            f"{r['cadence_ratio']:.2f} | {r['fall_rate']:.2f}")  # fmt: skip
-        lines.append(
-            f"| {n} {clip} | {r['falls_per_minute']:.2f} | "
-            f"{r['task_speed_ratio']:.2f} | {r['rsi']['task_reward_per_step']:.3f} |"
-        )
     lat = {k: sorted(v) for k, v in ev["switch_latency"].items()}
     lines += [
         "\nSwitch latency (all envs under one style for 2 s, then switched mid-episode; seconds until the "

@@ -60,3 +60,26 @@ def test_switch_row_on_hand_latencies():
     # sorted [0.1, 0.2, 5.0]: median and 90th percentile both the middle one, 2 of 3 within 1 s
     assert bench.switch_row("a->b", [0.1, 0.2, 5.0], 0.125) == "| a->b | 0.20 | 0.20 | 67% | 12% |"
     assert bench.switch_row("a->free", None, 0.25) == "| a->free | - | - | - | 25% |"
+
+
+def test_per_style_table_has_the_rsi_reward_per_step_and_dashes_for_a_data_free_style():
+    """A hand evaluation: one style with a clip, one without; 5 s RSI windows end no episode (NaN returns)."""
+    nan = float("nan")
+    rsi = {"task_return": nan, "episode_length": nan, "fall_rate": nan}
+    ev = {
+        "style_names": ["pace", "free"],
+        "task_speed_ratio": 0.62,
+        "per_style": [
+            {"pose_error_dtw": 0.0483, "pose_error_dtw_std": 0.0022, "speed_ratio": 0.536, "cadence_ratio": 2.566,
+             "fall_rate": 0.0, "falls_per_minute": 0.0, "task_speed_ratio": 0.673,
+             "rsi": rsi | {"task_reward_per_step": 0.6997}},
+            {"pose_error_dtw": nan, "falls_per_minute": 1.5, "task_speed_ratio": 0.543,
+             "rsi": rsi | {"task_reward_per_step": 0.625}},
+        ],
+    }  # fmt: skip
+    lines = bench.per_style_lines(ev, 16, 150)
+    assert "(16 envs x 150 steps" in lines[0] and lines[0].endswith("from the clip episodes: 0.62.\n")
+    assert lines[-2] == "| pace | 0.048 ± 0.002 | 0.54 | 2.57 | 0.00 | 0.00 | 0.67 | 0.700 |"
+    assert lines[-1] == "| free | - | - | - | - | 1.50 | 0.54 | 0.625 |"
+    assert not any("nan" in ln for ln in lines)
+    assert all(ln.count("|") == 9 for ln in lines[1:])  # header, rule and rows: 8 columns
