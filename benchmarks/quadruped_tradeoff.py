@@ -388,7 +388,8 @@ def main() -> None:
     plot = write_sweep(trials, Path(args.out))
     figs = Path(args.results).parent / "figures"  # benchmarks/figures beside RESULTS.md
     figs.mkdir(exist_ok=True)
-    fig = figs / f"quadruped_tradeoff_{datetime.date.today()}{'_partial' if part else ''}.png"
+    # a partial report names its trial count: a later one the same day keeps the earlier one's plot
+    fig = figs / f"quadruped_tradeoff_{datetime.date.today()}{f'_partial_{len(rows)}' if part else ''}.png"
     shutil.copyfile(plot, fig)
     shown = fig.absolute().relative_to(Path.cwd()) if fig.absolute().is_relative_to(Path.cwd()) else fig
     steal = "?" if math.isnan(stolen) else f"{stolen:.0%}"

@@ -217,6 +217,7 @@ def test_plateau_lines_name_the_trials_still_moving(tmp_path):
 
 
 def test_partial_reports_the_kept_trials_without_training(tmp_path, monkeypatch):
+    import datetime
     import json
     import sys
 
@@ -237,7 +238,9 @@ def test_partial_reports_the_kept_trials_without_training(tmp_path, monkeypatch)
     assert "partial: 2 of 6 trials" in text
     assert "Best task return at w_style 0.1; most faithful style (smallest style distance) at 0.9" in text
     assert "safety/torque falls with the style weight: Spearman rho -1.00 over 2 trials" in text
-    assert (tmp_path / "figures").is_dir() and not list((tmp_path / "runs").glob("*/checkpoint.pt"))
+    assert not list((tmp_path / "runs").glob("*/checkpoint.pt"))
+    plots = [p.name for p in (tmp_path / "figures").iterdir()]
+    assert plots == [f"quadruped_tradeoff_{datetime.date.today()}_partial_2.png"]  # the trial count in the name
     monkeypatch.setattr(sys, "argv", [*argv[:-6], "--out", str(tmp_path / "empty"), "--keep", str(tmp_path / "none"),
                                       "--results", str(results)])  # fmt: skip
     with pytest.raises(SystemExit, match="no finished trial"):
