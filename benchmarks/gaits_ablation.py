@@ -74,17 +74,17 @@ def trained_steps(run_dir: Path) -> int:
     raise SystemExit(f"{log}: no training log; give the --run-dir of a finished quadruped_gaits.py run")
 
 
-def keep_run(run_dir: Path, keep: Path) -> Path:
-    """Copy a run's evaluation, with its ``trained_steps``, to ``keep/<run name>/bench_eval.json``; returns it.
+def keep_run(run_dir: Path, ev: dict[str, Any], steps: int, keep: Path) -> Path:
+    """Write ``run_dir``'s evaluation ``ev`` with its ``trained_steps`` to ``keep/<run name>/bench_eval.json``.
 
     The run directories (checkpoints, logs) live under ``runs/`` and do not outlast the machine; the kept
     copies are committed, and this script takes them for ``--full``/``--without`` in a fresh checkout.
+    Returns the copy's path (``run_dir``'s own file when ``run_dir`` is already the kept copy: nothing written).
     """
-    ev = load_eval(run_dir) | {"trained_steps": trained_steps(run_dir)}
     dst = keep / run_dir.name / "bench_eval.json"
     if dst.resolve() != (run_dir / "bench_eval.json").resolve():
         dst.parent.mkdir(parents=True, exist_ok=True)
-        dst.write_text(json.dumps(ev, indent=2))
+        dst.write_text(json.dumps(ev | {"trained_steps": steps}, indent=2))
     return dst
 
 
@@ -178,7 +178,9 @@ def main() -> None:
                     "--full/--without later)")  # fmt: skip
     args = ap.parse_args()
     full, cut = load_eval(args.full), load_eval(args.without)
-    kept = [keep_run(r, args.keep) for r in (args.full, args.without)]
+    steps = trained_steps(args.full), trained_steps(args.without)
+    runs = (args.full, args.without)
+    kept = [keep_run(r, ev, n, args.keep) for r, ev, n in zip(runs, (full, cut), steps, strict=True)]
     left = sorted(set(full["style_names"]) - set(cut["style_names"]))
     image = Path(args.out).parent / "figures" / f"gaits_ablation_{args.full.name}_{args.without.name}.png"
     save_figure(ablation_figure(full, cut, f"{args.full.name} against {args.without.name} (without {left})"), image)
@@ -186,7 +188,7 @@ def main() -> None:
         f"\n## A data-free style against its absence ({datetime.date.today()})\n",
         f"Command: `{command_line()}` (runs `{args.full}` and `{args.without}`; single seed each, so a small "
         "difference is within the run-to-run spread).  ",
-        *ablation_lines(full, cut, (trained_steps(args.full), trained_steps(args.without))),
+        *ablation_lines(full, cut, steps),
         "",
         f"Plot: `{image}`. Both evaluations are kept in `{kept[0]}` and `{kept[1]}`.",
     ]

@@ -197,12 +197,13 @@ def run_trial(spec: TrialSpec, progress: bool = True, say: Callable[[str], Any] 
         say(f"reusing finished trial {spec.run_dir} ({TRIAL_FILE})")
         return done
     cfg = trial_config(spec)
+    checkpointed = (spec.run_dir / CHECKPOINT_NAME).is_file()
     if (spec.run_dir / TRIAL_FILE).is_file():  # finished_row let a record through: a shorter budget, to extend
         kept = set_aside(spec.run_dir / TRIAL_FILE)
         say(f"extending {spec.run_dir} to {cfg.total_steps} steps (the shorter trial's record is now {kept.name})")
-        if not (spec.run_dir / CHECKPOINT_NAME).is_file():  # a kept record in a fresh checkout: no checkpoint
+        if not checkpointed:  # a kept record in a fresh checkout: no checkpoint
             say(f"{spec.run_dir} has no {CHECKPOINT_NAME}: training it from step 0 (the same numbers, more time)")
-    if (spec.run_dir / CHECKPOINT_NAME).is_file():
+    if checkpointed:
         trainer = Trainer.resume(spec.run_dir, total_steps=cfg.total_steps)
         keys = ["env", "seed", "amp.w_style", *parse_set(TrainConfig, spec.sets)]
         old, new = resolved(trainer.cfg), resolved(cfg)
