@@ -17,8 +17,8 @@ from collections.abc import Callable
 
 import torch
 
-from ampkit.eval.character_eval import STD_FLOOR, FootGeometry, motion_flags, motion_report
-from ampkit.eval.metrics import classifier_auc, style_distance, style_distance_floor
+from ampkit.eval.character_eval import FootGeometry, motion_flags, motion_report
+from ampkit.eval.metrics import STD_FLOOR, classifier_auc, style_distance, style_distance_floor
 from ampkit.features import amp_features
 from ampkit.motion.clip import MotionClip, load_clip
 from ampkit.motion.library import MotionLibrary

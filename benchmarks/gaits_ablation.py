@@ -105,16 +105,25 @@ def ablation_lines(full: dict[str, Any], cut: dict[str, Any], steps: tuple[int, 
 
     ``full``/``cut`` are the two runs' evaluations, ``steps`` their env steps (full, cut). The last column says
     whether the full run (with the left-out style) does better on that metric ("same": equal; "-": not measured).
-    SystemExit if the cut run has a style the full one lacks (the two are not a run and its twin).
+    SystemExit if the cut run has a style the full one lacks (the two are not a run and its twin), or if the two
+    standardised their style distances with different spread floors (``style_distance_std_floor``; an evaluation
+    without it, from before 2026-12-23, had none: 0).
     """
     names, kept = list(full["style_names"]), list(cut["style_names"])
     if not set(kept) < set(names):
         raise SystemExit(f"styles {kept} are not a strict subset of {names}: not a run and its --without twin")
+    floor, cut_floor = (float(ev.get("style_distance_std_floor", 0.0)) for ev in (full, cut))
+    if floor != cut_floor:
+        raise SystemExit(f"the full run's style distances raise each feature's spread to {floor}, the twin's to "
+                         f"{cut_floor}: not comparable; evaluate both with the same code (quadruped_gaits.py "
+                         "--eval-only --run-dir RUN)")  # fmt: skip
     left = [n for n in names if n not in kept]
     same = steps[0] == steps[1]
     lines = [
         f"Full run: {steps[0]:,} env steps, styles {names}; twin without {left}: {steps[1]:,} env steps"
         + (" (equal)." if same else f" (not equal: {steps[1] / steps[0]:.2f} of the full run's)."),
+        f"Style distances standardise each feature by its reference spread, raised to at least {floor:g}"
+        + (" (not raised: evaluated before 2026-12-23)." if floor == 0 else " (rad, m, m/s, rad/s)."),
         "",
         "| style | metric | with | without | better with? |",
         "|---|---|---:|---:|---|",

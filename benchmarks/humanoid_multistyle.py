@@ -211,6 +211,35 @@ def media(run_dir: Path, figs: Path, tag: str, names: list[str], ev: dict[str, A
     return [*out, f"Videos (10 s, switches at 5 s): {', '.join(f'`{v}`' for v in videos)}."]
 
 
+def distance_lines(ev: dict[str, Any], names: list[str]) -> list[str]:
+    """Markdown: the style-distance matrix, then each style's distance to its own reference per feature group.
+
+    ``ev`` is a ``bench_eval.json``. Its ``style_distance_std_floor`` (absent before 2026-12-23: no floor) is
+    the spread each feature's standardisation was raised to; ``style_distance_groups_by_command`` (absent then
+    too) gives the groups, ``None`` for a data-free style ("-").
+    """
+    floor = float(ev.get("style_distance_std_floor", 0.0))
+    raised = f"raised to at least {floor:g} (rad, m, m/s, rad/s)" if floor > 0 else "not raised"
+    lines = [
+        "\nStyle-distance matrix (Fréchet distance of command i's motion to style j's reference, each feature "
+        f"standardised by the reference's spread, {raised}; lower is closer):\n",
+        *matrix_md(ev["style_distance_matrix"], names, "commanded \\ reference"),
+    ]
+    groups = ev.get("style_distance_groups_by_command")
+    if not groups:
+        return lines
+    keys = list(next(g for g in groups if g is not None))
+    lines += [
+        "\nEach style's distance to its own reference, feature group by feature group (which part of the motion "
+        "makes up the diagonal):\n",
+        "| style | " + " | ".join(keys) + " |",
+        "|---|" + "---:|" * len(keys),
+    ]
+    for n, g in zip(names, groups, strict=True):
+        lines.append(f"| {n} | " + " | ".join("-" if g is None else f"{g[k]:.3g}" for k in keys) + " |")
+    return lines
+
+
 def per_style_lines(ev: dict[str, Any], envs: int, steps: int) -> list[str]:
     """Markdown: per commanded style its clip episodes' numbers and its RSI numbers under the forced command.
 
@@ -308,8 +337,7 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
         f"**{ev.get('style_accuracy', float('nan')):.2f}**; the judge's own accuracy on held-out reference "
         f"windows: {judged}.\n",
         *matrix_md(ev["style_confusion"], names, "commanded \\ recognised"),
-        "\nStyle-distance matrix (Fréchet distance of command i's motion to style j's reference; lower is closer):\n",
-        *matrix_md(ev["style_distance_matrix"], names, "commanded \\ reference"),
+        *distance_lines(ev, names),
         *per_style_lines(ev, args.eval_envs, args.eval_steps),
     ]
     lat = {k: sorted(v) for k, v in ev["switch_latency"].items()}

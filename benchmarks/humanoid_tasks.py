@@ -45,9 +45,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from ampkit.eval.character_eval import STD_FLOOR
 from ampkit.eval.episodes import run_episodes, start_times
-from ampkit.eval.metrics import style_distance, style_distance_floor
+from ampkit.eval.metrics import STD_FLOOR, style_distance, style_distance_floor
 from ampkit.eval.task_bounds import task_bounds
 from ampkit.features import library_windows
 from ampkit.train.config import TrainConfig, parse_set, resolved

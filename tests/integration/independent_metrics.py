@@ -11,14 +11,15 @@ import numpy as np
 from scipy.linalg import sqrtm
 
 
-def frechet_distance(policy, reference, min_std=1e-4):
+def frechet_distance(policy, reference, min_std=1e-4, floor=0.0):
     """``||mu_p - mu_r||^2 + tr(C_p + C_r - 2 (C_p C_r)^1/2)`` of ``[n, D]`` windows standardised by the reference.
 
-    Features whose reference spread is below ``min_std`` are left out.
+    Features whose reference spread is below ``min_std`` are left out; the others' spreads are raised to ``floor``.
     """
     p, r = np.asarray(policy, np.float64), np.asarray(reference, np.float64)
     mean, std = r.mean(0), r.std(0, ddof=1)
     keep = std >= min_std
+    std = np.maximum(std, floor)
     p, r = (p - mean)[:, keep] / std[keep], (r - mean)[:, keep] / std[keep]
     c1, c2 = np.cov(p, rowvar=False), np.cov(r, rowvar=False)
     return float(((p.mean(0) - r.mean(0)) ** 2).sum() + np.trace(c1 + c2 - 2 * sqrtm(c1 @ c2).real))

@@ -9,9 +9,9 @@ import pytest
 import torch
 
 from ampkit import rotations as R
-from ampkit.eval.character_eval import STD_FLOOR, FootGeometry, motion_flags, motion_report
+from ampkit.eval.character_eval import FootGeometry, motion_flags, motion_report
 from ampkit.eval.episodes import heading_local_positions, pose_error
-from ampkit.eval.metrics import classifier_auc, style_distance, style_distance_floor
+from ampkit.eval.metrics import STD_FLOOR, classifier_auc, style_distance, style_distance_floor
 from ampkit.features import amp_feature_dim, amp_feature_groups, amp_features, library_windows
 from ampkit.motion.clip import load_clip
 from ampkit.motion.library import MotionLibrary

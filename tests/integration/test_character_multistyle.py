@@ -258,9 +258,9 @@ def test_eval_json_reports_the_confusion_and_distance_matrices(tiny_run, capsys,
         episodes.extend(out := run_episodes(*args))
         return out
 
-    def kept_distance(w, ref):
-        pairs.append((w, ref))
-        return distance(w, ref)
+    def kept_distance(w, ref, floor):
+        pairs.append((w, ref, floor))
+        return distance(w, ref, floor=floor)
 
     monkeypatch.setattr(character_eval, "run_episodes", kept_episodes)
     monkeypatch.setattr(multistyle, "style_distance", kept_distance)
@@ -271,11 +271,22 @@ def test_eval_json_reports_the_confusion_and_distance_matrices(tiny_run, capsys,
     assert m.shape == (3, 3) and torch.allclose(m.sum(-1), torch.ones(3, dtype=torch.float64))
     assert out["style_names"] == ["walk", "run", "jump"]
     assert out["style_accuracy"] == pytest.approx(float(m.diagonal().mean()), abs=1e-12)  # every style has data
-    # Row i, column j: command i's windows against style j's reference, by the FID formula with scipy.
+    # Row i, column j: command i's windows against style j's reference, by the FID formula with scipy, each
+    # feature's spread raised to the character evaluation's 0.05 (rad, m, m/s, rad/s).
     dist = out["style_distance_matrix"]
     assert len(pairs) == 9 and [len(row) for row in dist] == [3, 3, 3]
-    for k, (w, ref) in enumerate(pairs):
-        assert dist[k // 3][k % 3] == pytest.approx(frechet_distance(w, ref), rel=1e-6)
+    assert out["style_distance_std_floor"] == 0.05 and all(floor == 0.05 for *_, floor in pairs)
+    for k, (w, ref, _) in enumerate(pairs):
+        assert dist[k // 3][k % 3] == pytest.approx(frechet_distance(w, ref, floor=0.05), rel=1e-6)
+    # Per feature group, each command's windows against its own style's reference (the diagonal's pairs).
+    spec = get_character("humanoid")
+    f = amp_feature_dim(spec)
+    root = [k * f + i for k in range(2) for i in range(13)]  # 13 root features per frame, two frames a window
+    assert set(out["style_distance_groups"]) == {"root", "joint_rot", "joint_vel", "end_effectors"}  # the episodes'
+    for s, groups in enumerate(out["style_distance_groups_by_command"]):
+        w, ref, _ = pairs[4 * s]
+        assert set(groups) == {"root", "joint_rot", "joint_vel", "end_effectors"}
+        assert groups["root"] == pytest.approx(frechet_distance(w[:, root], ref[:, root], floor=0.05), rel=1e-6)
     # The pose error: the mean over the 24 deterministic episodes (3 clips x (4 phases + 4 RSI), 16 frames
     # each) of each one's DTW pose error, recomputed in numpy.
     assert len(episodes) == 24 and all(len(ep.policy.root_pos) == 16 for ep in episodes)

@@ -67,6 +67,13 @@ def test_unequal_budgets_are_named_and_a_non_twin_refused(tmp_path):
         abl.trained_steps(tmp_path)
     with pytest.raises(SystemExit, match="bench_eval.json: missing"):
         abl.load_eval(tmp_path)
+    # distances standardised with different spread floors do not compare; the same floor is named
+    with pytest.raises(SystemExit, match="spread to 0.05, the twin's to 0.0: not comparable"):
+        abl.ablation_lines(FULL | {"style_distance_std_floor": 0.05}, CUT, (1, 1))
+    assert abl.ablation_lines(FULL, CUT, (1, 1))[1].endswith("at least 0 (not raised: evaluated before 2026-12-23).")
+    floored = abl.ablation_lines(FULL | {"style_distance_std_floor": 0.05}, CUT | {"style_distance_std_floor": 0.05},
+                                 (1, 1))  # fmt: skip
+    assert floored[1].endswith("raised to at least 0.05 (rad, m, m/s, rad/s).")
     (tmp_path / "bench_metrics.jsonl").write_text(json.dumps({"step": 4096}) + "\n" + json.dumps({"step": 8192}) + "\n")
     assert abl.trained_steps(tmp_path) == 8192
 

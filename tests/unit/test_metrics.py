@@ -3,7 +3,7 @@ import pytest
 import scipy.linalg
 import torch
 
-from ampkit.eval.metrics import frechet_distance, gaussian_fit, style_distance
+from ampkit.eval.metrics import STD_FLOOR, frechet_distance, gaussian_fit, style_distance, style_distance_by_group
 
 
 def _scipy_frechet(mu1, c1, mu2, c2):
@@ -47,3 +47,23 @@ def test_gaussian_fit_and_style_distance():
     assert style_distance(x + torch.tensor([0.0, 3.0]), x) == pytest.approx(1.0, abs=0.02)
     # a doubled spread: standardised, (2 - 1)^2 per feature = 2 in all
     assert style_distance(2 * (x - x.mean(0)) + x.mean(0), x) == pytest.approx(2.0, rel=1e-3)
+
+
+def test_style_distance_by_group_and_the_floor_on_a_barely_varying_feature():
+    g = torch.Generator().manual_seed(1)
+    ref = torch.randn(4000, 3, generator=g, dtype=torch.float64) * torch.tensor([0.001, 1.0, 2.0], dtype=torch.float64)
+    moved = ref + torch.tensor([0.01, 0.0, 1.0], dtype=torch.float64)  # 1 cm on a feature of spread 1 mm
+    s0, s2 = float(ref[:, 0].std()), float(ref[:, 2].std())
+    groups = {"tiny": torch.tensor([0]), "rest": torch.tensor([1, 2])}
+    # a shifted copy changes only the mean term: shift^2 / std^2 per feature
+    d = style_distance_by_group(moved, ref, groups)
+    assert d == pytest.approx({"tiny": 0.01**2 / s0**2, "rest": 1.0 / s2**2}, rel=1e-9)
+    assert d["tiny"] == pytest.approx(100.0, rel=0.05)  # the 1 mm spread makes 1 cm count 100
+    assert style_distance(moved, ref) == pytest.approx(d["tiny"] + d["rest"], rel=1e-9)
+    # floored at 0.05 (in the feature's units) the same centimetre counts (0.01 / 0.05)^2 = 0.04
+    f = style_distance_by_group(moved, ref, groups, floor=STD_FLOOR)
+    assert f == pytest.approx({"tiny": 0.04, "rest": 1.0 / s2**2}, rel=1e-9)
+    # statistics from other windows: the scale is theirs
+    wide = ref * 2.0
+    w = style_distance_by_group(moved, ref, groups, scale_from=wide)
+    assert w == pytest.approx({"tiny": 0.01**2 / (2 * s0) ** 2, "rest": 1.0 / (2 * s2) ** 2}, rel=1e-9)

@@ -83,3 +83,20 @@ def test_per_style_table_has_the_rsi_reward_per_step_and_dashes_for_a_data_free_
     assert lines[-1] == "| free | - | - | - | - | 1.50 | 0.54 | 0.625 |"
     assert not any("nan" in ln for ln in lines)
     assert all(ln.count("|") == 9 for ln in lines[1:])  # header, rule and rows: 8 columns
+
+
+def test_distance_lines_name_the_floor_and_split_the_diagonal_by_feature_group():
+    old = {"style_distance_matrix": [[97.0, 210.0, None], [300.0, 84.0, None], [70.0, 60.0, None]]}
+    lines = bench.distance_lines(old, ["pace", "trot", "free"])
+    assert "not raised; lower is closer" in lines[0]
+    assert not any("feature group" in ln for ln in lines)  # an evaluation from before the groups: the matrix only
+    groups = {"root": 41.25, "joint_rot": 20.0, "joint_vel": 14.61, "end_effectors": 0.0123}
+    new = old | {
+        "style_distance_std_floor": 0.05,
+        "style_distance_groups_by_command": [groups, groups | {"root": 3.0}, None],
+    }
+    lines = bench.distance_lines(new, ["pace", "trot", "free"])
+    assert "raised to at least 0.05 (rad, m, m/s, rad/s)" in lines[0]
+    assert lines[-5] == "| style | root | joint_rot | joint_vel | end_effectors |"
+    assert lines[-2:] == ["| trot | 3 | 20 | 14.6 | 0.0123 |", "| free | - | - | - | - |"]
+    assert lines[-3] == "| pace | 41.2 | 20 | 14.6 | 0.0123 |"

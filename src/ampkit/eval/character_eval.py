@@ -21,13 +21,10 @@ from ampkit.characters.spec import CharacterSpec
 from ampkit.envs.character_env import CharacterEnv
 from ampkit.eval import motion_metrics as M
 from ampkit.eval.episodes import Episode, pose_error, run_episodes, start_times
-from ampkit.eval.metrics import classifier_auc, style_distance, style_distance_floor
+from ampkit.eval.metrics import STD_FLOOR, classifier_auc, style_distance, style_distance_by_group, style_distance_floor
 from ampkit.features import amp_feature_groups, library_windows
 from ampkit.rl.policy import ActorCritic
 from ampkit.state import BodyState
-
-STD_FLOOR = 0.05
-"""Smallest feature spread (rad, m, m/s, rad/s) used to standardise character style distances."""
 
 LOW_TRAVEL = 0.2
 """Clips whose root travels less than this (m/s) are judged by pose error, not by speed ratio."""
@@ -200,10 +197,7 @@ def style_report(episodes: list[Episode], env: CharacterEnv, cfg: EvalConfig) ->
         "style_distance_floor": style_distance_floor(pool, n, g, floor=STD_FLOOR, repeats=5),
     }
     groups = amp_feature_groups(env.spec, env.cfg.history)
-    out["style_distance_groups"] = {
-        k: style_distance(feats[:, idx], held[:n, idx], floor=STD_FLOOR, scale_from=pool[:, idx])
-        for k, idx in groups.items()
-    }
+    out["style_distance_groups"] = style_distance_by_group(feats, held[:n], groups, floor=STD_FLOOR, scale_from=pool)
     out["style_distance_floor_groups"] = {
         k: style_distance_floor(pool[:, idx], n, g, floor=STD_FLOOR, repeats=5) for k, idx in groups.items()
     }

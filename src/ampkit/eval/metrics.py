@@ -7,6 +7,12 @@ import torch
 from ampkit.eval.pose_metrics import accel_error, jitter, mpjpe, pa_mpjpe  # noqa: F401 (re-exported)
 from ampkit.nn import mlp
 
+STD_FLOOR = 0.05
+"""Smallest feature spread (rad, m, m/s, rad/s) used to standardise character style distances.
+
+Without it a feature the reference barely varies (the Laikago pace clip's root features reach 0.0005) turns
+millimetres into dozens of standard deviations and dominates the distance."""
+
 
 def gaussian_fit(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Mean and (unbiased) covariance of samples: ``[B, D] -> ([D], [D, D])``, in float64."""
@@ -101,6 +107,29 @@ def style_distance(
     if p.shape[1] == 0:
         return 0.0
     return float(frechet_distance(*gaussian_fit(p), *gaussian_fit(r)))
+
+
+def style_distance_by_group(
+    policy: torch.Tensor,
+    reference: torch.Tensor,
+    groups: dict[str, torch.Tensor],
+    floor: float = 0.0,
+    scale_from: torch.Tensor | None = None,
+) -> dict[str, float]:
+    """:func:`style_distance` of each feature group alone: ``{group: distance}``.
+
+    Args:
+        policy: ``[B_p, D]`` policy feature windows.
+        reference: ``[B_r, D]`` reference feature windows.
+        groups: ``{group: [n] long indices into D}`` (:func:`ampkit.features.amp_feature_groups`).
+        floor: see :func:`standardizer`.
+        scale_from: ``[B_s, D]`` reference windows to take the statistics from (default ``reference``).
+    """
+    return {
+        k: style_distance(policy[:, idx], reference[:, idx], floor=floor,
+                          scale_from=None if scale_from is None else scale_from[:, idx])
+        for k, idx in groups.items()
+    }  # fmt: skip
 
 
 def style_distance_floor(

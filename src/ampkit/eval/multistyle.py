@@ -12,11 +12,14 @@ from typing import Any
 
 import torch
 
-from ampkit.eval.metrics import style_distance
+from ampkit.eval.metrics import STD_FLOOR, style_distance, style_distance_by_group
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
+from ampkit.features import amp_feature_groups
 
 
-def multi_style_metrics(policy: Any, env: Any, steps: int = 100, reference_windows: int = 2000) -> dict[str, Any]:
+def multi_style_metrics(
+    policy: Any, env: Any, steps: int = 100, reference_windows: int = 2000, floor: float | None = None
+) -> dict[str, Any]:
     """Roll the deterministic policy out under each style command in turn.
 
     Args:
@@ -26,17 +29,25 @@ def multi_style_metrics(policy: Any, env: Any, steps: int = 100, reference_windo
             character one); its command is left free again afterwards.
         steps: control steps per commanded style.
         reference_windows: reference windows per style, for the classifier and the distances.
+        floor: the distances' smallest standard deviation (:func:`ampkit.eval.metrics.standardizer`); ``None``:
+            :data:`~ampkit.eval.metrics.STD_FLOOR` for a character (an env with a ``spec``, whose features
+            have physical units, as in :mod:`ampkit.eval.character_eval`), 0 otherwise.
 
     Returns:
         ``style_names`` (``[S]``, the env's names or the indices), ``style_confusion``
         (``[S][S]`` fractions, rows commanded, columns recognised), ``style_distance_matrix``
         (``[S][S]``: distance of command ``i``'s motion to style ``j``'s reference; ``None``
-        for data-free ``j``), and ``style_accuracy`` (mean of the confusion diagonal over
-        styles with data).
+        for data-free ``j``), ``style_distance_std_floor`` (the floor used), for a character
+        ``style_distance_groups_by_command`` (``[S]``: per feature group, the distance of command ``i``'s
+        motion to its own style's reference; ``None`` for a data-free style), and
+        ``style_accuracy`` (mean of the confusion diagonal over styles with data).
     """
+    spec = getattr(env, "spec", None)
+    floor = (STD_FLOOR if spec is not None else 0.0) if floor is None else floor
+    groups = amp_feature_groups(spec, env.cfg.history) if spec is not None else None
     refs: dict[int, torch.Tensor] = env.sample_reference_amp_obs_styles(reference_windows)
     clf = fit_style_classifier(refs) if len(refs) >= 2 else None
-    commanded, recognised, dist = [], [], []
+    commanded, recognised, dist, by_group = [], [], [], []
     for s in range(env.num_styles):
         env.force_style(s)
         obs = env.reset()
@@ -47,14 +58,18 @@ def multi_style_metrics(policy: Any, env: Any, steps: int = 100, reference_windo
             obs, _, _, extras = env.step(actions)
             windows.append(extras["amp_obs"])
         w = torch.cat(windows)
-        dist.append([style_distance(w, refs[j]) if j in refs else None for j in range(env.num_styles)])
+        dist.append([style_distance(w, refs[j], floor=floor) if j in refs else None for j in range(env.num_styles)])
+        if groups is not None:
+            by_group.append(style_distance_by_group(w, refs[s], groups, floor=floor) if s in refs else None)
         if clf is not None:
             commanded.append(torch.full((w.shape[0],), s))
             recognised.append(clf.predict(w))
     env.force_style(None)
     names = getattr(env, "style_names", None)
     out: dict[str, Any] = {"style_names": list(names) if names else [str(s) for s in range(env.num_styles)]}
-    out["style_distance_matrix"] = dist
+    out["style_distance_matrix"], out["style_distance_std_floor"] = dist, floor
+    if groups is not None:
+        out["style_distance_groups_by_command"] = by_group
     if clf is not None:
         m = confusion_matrix(torch.cat(commanded), torch.cat(recognised), env.num_styles)
         out["style_confusion"] = m.tolist()
