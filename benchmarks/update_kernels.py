@@ -1,0 +1,210 @@
+"""Can the learning updates themselves get cheaper? One PPO and one discriminator step, eager and compiled (issue 14).
+
+Issue 14's profile says 0.7 of the physics limit needs the work per iteration to shrink, most of it the learning
+updates (about 965 of 3,358 core-ms an iteration on humanoid-imitate). This times the two steps those updates
+repeat, at the recipe's sizes, in variants that change how the same arithmetic runs, not what it computes:
+
+- PPO minibatch step (``ActorCritic.evaluate``, :func:`ampkit.rl.ppo.ppo_loss`, backward, gradient clipping,
+  Adam), as :func:`ampkit.rl.ppo.ppo_update` takes it (``guarded_step``); then with the loss ``torch.compile``-d;
+  then also with ``Adam(fused=True)`` and ``clip_grad_norm_(foreach=True)``.
+- Discriminator step (:func:`ampkit.adversarial.objective.discriminator_objective` with the recipe's loss and
+  penalties; its gradient penalty needs a double backward, which a compiled graph does not support), as the prior
+  takes it; then with ``Adam(fused=True)``;
+  then with the penalty's input gradient written out for the ReLU MLP (``(g * mask_l) @ W_l`` back through the
+  layers: no double backward), eager and compiled. The written-out loss is checked against the library's first.
+
+Variants run in turn, ``--rounds`` times ``--steps`` steps each, and the table gives each one's median step time
+and its speed-up over the first of its kind measured in the same rounds. Run it alone. Usage::
+
+    .venv/bin/python benchmarks/update_kernels.py --out benchmarks/RESULTS.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from ampkit.adversarial.config import AMPConfig
+from ampkit.adversarial.losses import discriminator_loss_fn
+from ampkit.adversarial.networks import Discriminator
+from ampkit.adversarial.objective import discriminator_objective
+from ampkit.adversarial.penalties import logit_regularization, weight_decay_penalty
+from ampkit.envs import make_env
+from ampkit.nn import guarded_step
+from ampkit.rl.policy import ActorCritic
+from ampkit.rl.ppo import ppo_loss
+from ampkit.train.recipes import make_config
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import append_section, command_line, lscpu_model, uptime  # noqa: E402
+
+Step = Callable[[], None]
+
+
+def written_out_objective(disc: Discriminator, real: torch.Tensor, fake: torch.Tensor, amp: AMPConfig) -> torch.Tensor:
+    """:func:`~ampkit.adversarial.objective.discriminator_objective`'s total loss (not WGAN), no double backward.
+
+    For a ReLU MLP the input gradient of the logit is ``w_out (mask_L W_L) ... (mask_1 W_1)``, the masks the
+    hidden layers' ReLU gates; written out, the gradient penalty is a plain forward computation. The loss, the
+    logit regularisation and the weight decay are the library's functions. ``real``/``fake``: ``[B, D]`` raw
+    windows.
+    """
+    lin = [m for m in disc.modules() if isinstance(m, nn.Linear)]  # the trunk's layers, then the logit layer
+    z_real, z_fake = disc.normalize(real).detach(), disc.normalize(fake).detach()
+    h, masks = z_real, []
+    for layer in lin[:-1]:
+        pre = layer(h)
+        m = (pre > 0).to(pre.dtype)
+        masks.append(m)
+        h = pre * m
+    real_logit = lin[-1](h).squeeze(-1)
+    g = lin[-1].weight.expand(real.shape[0], -1)
+    for layer, m in zip(reversed(lin[:-1]), reversed(masks), strict=True):
+        g = (g * m) @ layer.weight
+    total = discriminator_loss_fn(amp.loss)(real_logit, disc.logits_from_normalized(z_fake))
+    total = total + amp.grad_penalty * g.square().sum(-1).mean()
+    total = total + amp.logit_reg * logit_regularization(disc.logit_weight())
+    return total + amp.weight_decay * weight_decay_penalty(disc.weights())
+
+
+def ppo_steps(obs_dim: int, act_dim: int, batch: int, hidden: tuple[int, ...]) -> dict[str, Step]:
+    """The PPO minibatch step in its variants, each on its own copy of the same network and one fixed batch."""
+    g = torch.Generator().manual_seed(0)
+    obs, act = torch.randn(batch, obs_dim, generator=g), torch.randn(batch, act_dim, generator=g)
+    old_lp, adv, old_v, ret = (torch.randn(batch, generator=g) for _ in range(4))
+
+    def variant(compiled: bool, fused: bool) -> Step:
+        torch.manual_seed(0)
+        model = ActorCritic(obs_dim, act_dim, hidden, hidden, -2.3, True)
+        opt = torch.optim.Adam(model.parameters(), lr=1e-4, fused=fused or None)
+
+        def loss() -> torch.Tensor:
+            lp, ent, v = model.evaluate(obs, act)
+            return ppo_loss(lp, old_lp, adv, v, old_v, ret, ent)[0]
+
+        fn = torch.compile(loss) if compiled else loss
+
+        def step() -> None:
+            if fused:  # the same arithmetic as guarded_step, its loops replaced by foreach/fused kernels
+                opt.zero_grad(set_to_none=True)
+                fn().backward()
+                nn.utils.clip_grad_norm_(model.parameters(), 1.0, foreach=True)
+                opt.step()
+            else:
+                guarded_step(opt, fn(), model.parameters(), 1.0)
+
+        return step
+
+    return {"PPO eager (as trained)": variant(False, False), "PPO loss compiled": variant(True, False),
+            "PPO compiled + fused Adam + foreach clip": variant(True, True)}  # fmt: skip
+
+
+def disc_steps(dim: int, batch: int, amp: AMPConfig) -> tuple[dict[str, Step], float]:
+    """The discriminator step in its variants, and the written-out loss's largest gradient difference."""
+    g = torch.Generator().manual_seed(1)
+    real, fake = torch.randn(batch, dim, generator=g), torch.randn(batch, dim, generator=g)
+
+    def disc() -> Discriminator:
+        torch.manual_seed(0)
+        d = Discriminator(dim, amp.hidden)
+        d.normalizer.update(torch.cat((real, fake)))
+        return d
+
+    def library(d: Discriminator) -> torch.Tensor:
+        return discriminator_objective(d, real, fake, amp.loss, amp.grad_penalty, amp.logit_reg, amp.weight_decay)[0]
+
+    check = disc()
+    lib, mine = library(check), written_out_objective(check, real, fake, amp)
+    grads = [torch.autograd.grad(x, list(check.parameters())) for x in (lib, mine)]
+    diff = max(float((a - b).abs().max()) for a, b in zip(*grads, strict=True))
+    if abs(float(lib - mine)) > 1e-5 * abs(float(lib)):
+        raise SystemExit(f"the written-out objective {float(mine)} differs from the library's {float(lib)}")
+
+    def variant(kind: str, fused: bool = False) -> Step:
+        d = disc()
+        opt = torch.optim.Adam(d.parameters(), lr=1e-4, fused=fused or None)
+        loss: Callable[[], torch.Tensor] = (lambda: library(d)) if kind == "library" else (
+            lambda: written_out_objective(d, real, fake, amp))  # fmt: skip
+        fn = torch.compile(loss) if kind == "compiled" else loss
+
+        def step() -> None:
+            guarded_step(opt, fn(), d.parameters(), None)
+
+        return step
+
+    return {"disc eager (as trained)": variant("library"), "disc fused Adam": variant("library", True),
+            "disc written-out penalty": variant("eager"),
+            "disc written-out penalty, compiled": variant("compiled")}, diff  # fmt: skip
+
+
+def time_rounds(steps: dict[str, Step], rounds: int, per: int) -> dict[str, float]:
+    """Median milliseconds per step of each variant, the variants taking turns ``rounds`` times, ``per`` steps each."""
+    for fn in steps.values():  # warm-up: compilation and first-touch allocations
+        for _ in range(3):
+            fn()
+    times: dict[str, list[float]] = {k: [] for k in steps}
+    for _ in range(rounds):
+        for k, fn in steps.items():
+            t = time.perf_counter()
+            for _ in range(per):
+                fn()
+            times[k].append((time.perf_counter() - t) / per * 1e3)
+    return {k: statistics.median(v) for k, v in times.items()}
+
+
+def main() -> None:
+    """Time both steps' variants at the recipe's sizes and print or append the table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--env", default="humanoid-imitate")
+    ap.add_argument("--threads", type=int, default=2, help="torch threads (the recipe's update threads on 2 cores)")
+    ap.add_argument("--rounds", type=int, default=30)
+    ap.add_argument("--steps", type=int, default=5, help="steps per variant per round")
+    ap.add_argument("--out", default=None, help="append the section to this markdown file")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    cfg = make_config(args.env)
+    env = make_env(args.env, 1, 0, threads=1)
+    batch = cfg.num_envs * cfg.rollout_steps // cfg.ppo.minibatches
+    disc_batch = cfg.amp.batch_size or batch
+    before = uptime()
+    t0 = time.perf_counter()
+    ppo = time_rounds(
+        ppo_steps(env.obs_dim, env.action_dim, batch, tuple(cfg.ppo.actor_hidden)), args.rounds, args.steps
+    )
+    dsteps, diff = disc_steps(env.amp_obs_dim, disc_batch, cfg.amp)
+    disc = time_rounds(dsteps, args.rounds, args.steps)
+    lines = [
+        f"\n## One PPO and one discriminator step, eager and compiled ({args.env}, {datetime.date.today()})\n",
+        f"Command: `{command_line()}`  ",
+        f"Machine: {lscpu_model()}; torch {torch.__version__}, {args.threads} threads; `uptime` before: {before}; "
+        f"after: {uptime()}  ",
+        f"Sizes from the recipe: PPO minibatch {batch} x obs {env.obs_dim}, actions {env.action_dim}, actor and critic "
+        f"{tuple(cfg.ppo.actor_hidden)}; discriminator batch {disc_batch} real + {disc_batch} policy windows of "
+        f"{env.amp_obs_dim}, hidden {tuple(cfg.amp.hidden)}, loss {cfg.amp.loss}, gradient penalty "
+        f"{cfg.amp.grad_penalty}. "
+        f"{args.rounds} rounds x {args.steps} steps per variant, in turn; {time.perf_counter() - t0:.0f} s in all "
+        f"(compilation included). The written-out penalty's loss equals the library's; its gradients differ by at "
+        f"most {diff:.1e}.\n",
+        "| step | variant | median ms per step | speed-up |",
+        "|---|---|---:|---:|",
+    ]
+    for table in (ppo, disc):
+        base = next(iter(table.values()))
+        for k, v in table.items():
+            lines.append(f"| {k.split()[0]} | {k.partition(' ')[2]} | {v:.2f} | {base / v:.2f} |")
+    if args.out:
+        append_section(lines, args.out)
+    else:
+        print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
