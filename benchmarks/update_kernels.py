@@ -125,8 +125,9 @@ def disc_steps(dim: int, batch: int, amp: AMPConfig) -> tuple[dict[str, Step], f
     lib, mine = library(check), written_out_objective(check, real, fake, amp)
     grads = [torch.autograd.grad(x, list(check.parameters())) for x in (lib, mine)]
     diff = max(float((a - b).abs().max()) for a, b in zip(*grads, strict=True))
-    if abs(float(lib - mine)) > 1e-5 * abs(float(lib)):
-        raise SystemExit(f"the written-out objective {float(mine)} differs from the library's {float(lib)}")
+    a, b = float(lib.detach()), float(mine.detach())
+    if abs(a - b) > 1e-5 * abs(a):
+        raise SystemExit(f"the written-out objective {b} differs from the library's {a}")
 
     def variant(kind: str, fused: bool = False) -> Step:
         d = disc()
