@@ -110,10 +110,7 @@ def main() -> None:
         raw = style_distance_floor(ref, n, torch.Generator().manual_seed(args.seed), repeats=5)
         low = style_distance_floor(ref, n, torch.Generator().manual_seed(args.seed), floor=STD_FLOOR, repeats=5)
         lines.append(f"| {names[s]} (half) | {names[s]} (other half) | {cell(raw, low)} |" + " |" * len(keys))
-    if args.out:
-        append_section(lines, args.out)
-    else:
-        print("\n".join(lines))
+    append_section(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -48,10 +48,11 @@ def stolen_share(before: list[int], after: list[int]) -> float:
     return (after[7] - before[7]) / total if total > 0 else float("nan")
 
 
-def append_section(lines: list[str], out: str) -> str:
-    """Print the markdown ``lines`` and append them to the results file ``out``; returns the text."""
+def append_section(lines: list[str], out: str | None) -> str:
+    """Print the markdown ``lines`` and append them to the results file ``out`` (None: print only); the text."""
     text = "\n".join(lines) + "\n"
     print(text)
-    with open(out, "a") as f:
-        f.write(text)
+    if out is not None:
+        with open(out, "a") as f:
+            f.write(text)
     return text

@@ -201,10 +201,7 @@ def main() -> None:
         base = next(iter(table.values()))
         for k, v in table.items():
             lines.append(f"| {k.split()[0]} | {k.partition(' ')[2]} | {v:.2f} | {base / v:.2f} |")
-    if args.out:
-        append_section(lines, args.out)
-    else:
-        print("\n".join(lines))
+    append_section(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -105,10 +105,7 @@ def main() -> None:
             f"| {r['worlds']} | {r['warp_env_steps_per_s']:,.0f} | {r['warp_physics_steps_per_s']:,.0f} | "
             f"{r['warp_failed']} | {cpu} | {ratio} |"
         )
-    if args.out:
-        append_section(lines + [""], args.out)
-    else:
-        print("\n".join(lines))
+    append_section(lines + [""], args.out)
 
 
 if __name__ == "__main__":
