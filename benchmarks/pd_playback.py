@@ -15,6 +15,7 @@ and the clip, whatever the reward. Usage::
 
     .venv/bin/python benchmarks/pd_playback.py --env quadruped-imitate --clips dog_pace,dog_trot,laikago_walk
     .venv/bin/python benchmarks/pd_playback.py ... --pd 300,5,100 600,10,100   # other servo settings too
+    .venv/bin/python benchmarks/pd_playback.py ... --friction 0.5 2 --leads 0 --seconds 0.5   # other floors
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import torch
 from ampkit.characters import CHARACTERS
 from ampkit.characters.spec import JointPD
 from ampkit.envs import get_env, make_env
+from ampkit.envs.randomization import DomainRandomizationConfig, Range
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line, lscpu_model  # noqa: E402
@@ -86,6 +88,8 @@ def main() -> None:
     ap.add_argument("--leads", default="0,1,2", help="control steps the targets lead the clip by")
     ap.add_argument("--pd", nargs="*", default=[], metavar="KP,KD,LIMIT",
                     help="servo settings to try on every actuated joint, beside the character's own")  # fmt: skip
+    ap.add_argument("--friction", nargs="*", type=float, default=[], metavar="MU",
+                    help="ground friction coefficients to try with the character's own servos")  # fmt: skip
     ap.add_argument("--out", default=None, help="append the section to this markdown file")
     args = ap.parse_args()
     name = get_env(args.env).character
@@ -99,7 +103,8 @@ def main() -> None:
         "the clip's in the same time, among environments still up; joint error: mean absolute joint-coordinate "
         "error against the clip up to the first horizon (rad).\n",
         f"Servos: `{name}`'s own, then each `--pd` setting (kp N m/rad, kd N m s/rad, torque limit N m) on every "
-        "actuated joint (the run's character registry entry replaced, nothing written).\n",
+        "actuated joint (the run's character registry entry replaced, nothing written), then each `--friction` "
+        "(the ground's sliding friction fixed by the env's domain randomisation) with the own servos.\n",
         "| servos | clip | lead | "
         + " | ".join(f"fallen by {h:g} s | travel ratio at {h:g} s" for h in horizons)
         + f" | joint error to {horizons[0]:g} s (rad) |",
@@ -112,15 +117,23 @@ def main() -> None:
         CHARACTERS[name] = dataclasses.replace(own, pd_gains=gains)
         lines += rows(args, label, horizons)
     CHARACTERS[name] = own
+    for mu in args.friction:
+        lines += rows(args, f"own, friction {mu:g}", horizons, DomainRandomizationConfig(friction=Range(mu, mu)))
     append_section(lines, args.out)
 
 
-def rows(args: argparse.Namespace, label: str, horizons: list[float]) -> list[str]:
-    """The table rows of every clip and lead under the servo setting now registered (``label`` names it)."""
+def rows(
+    args: argparse.Namespace, label: str, horizons: list[float], randomization: DomainRandomizationConfig | None = None
+) -> list[str]:
+    """The table rows of every clip and lead under the servo setting now registered (``label`` names it).
+
+    ``randomization`` (a fixed ground friction) replaces the env's own, None keeps it.
+    """
     lines = []
     for clip in args.clips.split(","):
+        extra = {} if randomization is None else {"randomization": randomization}
         env: Any = make_env(args.env, args.envs, 0, threads=1, clips=(clip,), early_termination=(False,),
-                            rsi_prob=1.0)  # fmt: skip
+                            rsi_prob=1.0, **extra)  # fmt: skip
         steps = round(max(horizons) / env.dt)
         duration = float(env.lib.clip_duration[0])
         times = torch.arange(args.envs, dtype=torch.float64) * (duration / args.envs)
