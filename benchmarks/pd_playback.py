@@ -27,14 +27,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 
 from ampkit.characters import CHARACTERS
 from ampkit.characters.spec import JointPD
 from ampkit.envs import get_env, make_env
 from ampkit.envs.randomization import DomainRandomizationConfig, Range
-from ampkit.eval import motion_metrics as M
+from ampkit.eval.stance import stance_drift
+from ampkit.retarget.pipeline import feet_of
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line, lscpu_model  # noqa: E402
@@ -68,46 +68,13 @@ def playback(env: Any, times: torch.Tensor, steps: int, lead: int) -> dict[str, 
     return {k: torch.stack(v) for k, v in out.items()}
 
 
-def stance_drift(foot_pos: np.ndarray, root_pos: np.ndarray, dt: float, low: float) -> dict[str, float]:
-    """How far a motion's planted feet move along its travel: what a body whose feet stick would lose.
-
-    A foot counts as planted below ``low`` of its own height range (:func:`ampkit.eval.motion_metrics.
-    contact_thresholds`) in two consecutive frames. Over the frames where any foot is planted, the planted feet's
-    mean speed along the motion's net travel direction, subtracted from the root's there, is the speed a body
-    would keep if its planted feet stayed put.
-
-    Args:
-        foot_pos: ``[T, F, 3]`` foot positions (m).
-        root_pos: ``[T, 3]`` root positions (m).
-        dt: seconds between frames.
-        low: landing fraction of each foot's height range.
-
-    Returns:
-        ``root_speed`` (m/s along the travel direction, all frames), ``planted_share`` (frames with a planted
-        foot), ``foot_speed`` (the planted feet's mean forward speed there) and ``implied_ratio`` (one minus
-        ``foot_speed`` over the root's forward speed in those frames).
-    """
-    way = root_pos[-1, :2] - root_pos[0, :2]
-    way = way / np.linalg.norm(way)
-    land, _ = M.contact_thresholds(foot_pos[:, :, 2], low=low)
-    planted = foot_pos[:, :, 2] < land
-    both = planted[1:] & planted[:-1]  # [T-1, F]
-    foot_v = np.diff(foot_pos[:, :, :2], axis=0) @ way / dt  # [T-1, F] forward speed of each foot
-    root_v = np.diff(root_pos[:, :2], axis=0) @ way / dt  # [T-1]
-    rows = both.any(axis=1)
-    per_frame = (foot_v * both).sum(axis=1)[rows] / both.sum(axis=1)[rows]
-    foot = float(per_frame.mean())
-    return {"root_speed": float(root_v.mean()), "planted_share": float(rows.mean()), "foot_speed": foot,
-            "implied_ratio": float(1.0 - foot / root_v[rows].mean())}  # fmt: skip
-
-
 def clip_stance_lines(env: Any, clip: str, cycles: int = 4) -> str:
     """One table row: ``clip``'s stance drift (:func:`stance_drift`) over ``cycles`` loops at 60 Hz, two thresholds."""
     dt = 1.0 / 60.0
     n = int(cycles * float(env.lib.clip_duration[0]) / dt)
     s = env.lib.sample(torch.zeros(n, dtype=torch.long), torch.arange(n, dtype=torch.float64) * dt)
     skel = env.spec.skeleton()
-    feet = [skel.body_index(b) for b in env.spec.key_bodies]
+    feet = [skel.body_index(b) for b in feet_of(env.spec)]
     pos, root = s.body_pos.double().numpy()[:, feet], s.root_pos.double().numpy()
     a, b = stance_drift(pos, root, dt, 0.1), stance_drift(pos, root, dt, 0.25)
     pair = {k: f"{a[k]:.2f} / {b[k]:.2f}" for k in ("planted_share", "implied_ratio")}
@@ -169,7 +136,8 @@ def main() -> None:
     for mu in args.friction:
         lines += rows(args, f"own, friction {mu:g}", horizons, DomainRandomizationConfig(friction=Range(mu, mu)))
     lines += [
-        "\nThe clips' own stance feet (key bodies; planted below 0.1 / 0.25 of each foot's height range in two "
+        "\nThe clips' own stance feet (`ampkit.eval.stance.stance_drift` on the feet that are key bodies; planted "
+        "below 0.1 / 0.25 of each foot's height range in two "
         "frames running): the root's speed along the clip's travel, the share of frames with a planted foot, the "
         "planted feet's mean forward speed there, and the travel ratio a body whose planted feet stay put would "
         "keep (1 - foot speed / root speed in those frames):\n",

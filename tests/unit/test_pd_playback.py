@@ -31,24 +31,3 @@ def test_the_laikago_servos_play_laikago_walk_back_at_its_pace_for_half_a_second
     s = pb.summary(run, round(0.5 / env.dt))
     # measured with 32 phases: no falls, travel ratio 1.03, joint error 0.018 rad
     assert s["fallen"] == 0.0 and s["travel_ratio"] == pytest.approx(1.0, abs=0.1) and s["joint_error"] < 0.03
-
-
-def test_stance_drift_on_a_hand_built_gait():
-    import numpy as np
-
-    # 1 m/s along +x, 60 Hz, 120 frames. Foot 0 is planted (z = 0) in even 10-frame blocks and drifts forward at
-    # 0.2 m/s while planted, swinging at z = 0.1 otherwise; foot 1 is planted in the odd blocks and stays put.
-    dt, t = 1 / 60, np.arange(120) / 60
-    root = np.stack((t, np.zeros_like(t), np.full_like(t, 0.5)), axis=1)
-    block = (np.arange(120) // 10) % 2
-    feet = np.zeros((120, 2, 3))
-    feet[:, 0, 0] = 0.2 * t
-    feet[:, 0, 2] = np.where(block == 0, 0.0, 0.1)
-    feet[:, 1, 0] = np.floor(t * 3) / 3  # moves only between its stances (jumps at block edges)
-    feet[:, 1, 2] = np.where(block == 1, 0.0, 0.1)
-    d = pb.stance_drift(feet, root, dt, 0.25)
-    assert d["root_speed"] == pytest.approx(1.0)
-    # frames with both ends planted: 9 of each 10-frame block, every block: 108 of 119 steps
-    assert d["planted_share"] == pytest.approx(108 / 119)
-    # half of those steps have foot 0 planted (0.2 m/s), half foot 1 (0 m/s): mean 0.1
-    assert d["foot_speed"] == pytest.approx(0.1) and d["implied_ratio"] == pytest.approx(0.9)

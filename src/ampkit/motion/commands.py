@@ -124,14 +124,28 @@ def motion_info(
         print(f"{k:>12}: {', '.join(map(str, v)) if isinstance(v, list) else v}")
 
 
-def export_arrays(clip: MotionClip, fps: float) -> dict[str, np.ndarray]:
-    """Sample ``clip`` through the library at times ``k / fps`` from 0 to its duration."""
+def export_arrays(clip: MotionClip, fps: float, plant: float | None = None) -> dict[str, np.ndarray]:
+    """Sample ``clip`` through the library at times ``k / fps`` from 0 to its duration.
+
+    With ``plant`` (a landing fraction of each foot's height range), the planted feet's drift is taken out of
+    the root's path (:func:`ampkit.eval.stance.planted_root`; the feet are the character's foot bodies that are
+    key bodies): every body's horizontal position gets the offsets and the root's velocity their rate.
+    """
     n = frame_count(clip.duration, fps, f"clip {clip.name}")
     lib = MotionLibrary([clip], dtype=torch.float64)
     times = torch.arange(n, dtype=torch.float64) / fps
     s = lib.sample(torch.zeros(n, dtype=torch.long), times)
     skel = lib.skeleton
     arrays: dict[str, np.ndarray] = {k: v.numpy() for k, v in s.as_dict().items()}
+    if plant is not None:
+        from ampkit.eval.stance import planted_root
+        from ampkit.retarget.pipeline import feet_of
+
+        feet = [skel.body_index(b) for b in feet_of(clip.character)]
+        off = planted_root(arrays["body_pos"][:, feet], 1.0 / fps, plant)
+        arrays["root_pos"][:, :2] += off
+        arrays["body_pos"][:, :, :2] += off[:, None]
+        arrays["root_lin_vel"][:, :2] += np.gradient(off, 1.0 / fps, axis=0)
     arrays.update(
         fps=np.asarray(fps, dtype=np.float64),
         character=np.asarray(clip.character.name),
@@ -149,6 +163,7 @@ def motion_export(
     fmt: Annotated[Literal["npz", "bvh"] | None, tyro.conf.arg(name="format")] = None,
     scale: float | None = None,
     up: Literal["y", "z"] | None = None,
+    plant: float | None = None,
 ) -> None:
     """Resample a clip at a fixed rate into ampkit's .npz interchange format, or into BVH (for Blender).
 
@@ -160,6 +175,10 @@ def motion_export(
         scale: BVH only: metres per file unit (default 0.01, centimetres; Blender's BVH import
             then wants Scale 0.01, or pass --scale 1 to write metres).
         up: BVH only: the file's up axis (default y, BVH's usual, which Blender expects).
+        plant: take the planted feet's drift out of the root's path, a foot counting as planted below this
+            fraction of its own height range (0.25 is the evaluation's landing height): for a clip that skates,
+            whose root travels further than its stance feet carry it (the dog clips: about 20% further; see
+            ``benchmarks/pd_playback.py``). The legs are unchanged; the clip travels what its stride gives.
     """
     if not fps > 0:
         raise ConfigError(f"--fps must be > 0, got {fps}")
@@ -168,9 +187,11 @@ def motion_export(
         raise ConfigError("--scale and --up apply to --format bvh only; an .npz is always z-up metres")
     if scale is not None and not (scale > 0 and math.isfinite(scale)):
         raise ConfigError(f"--scale must be a finite number > 0 of metres per file unit, got {scale}")
+    if plant is not None and not 0.0 < plant < 0.5:
+        raise ConfigError(f"--plant {plant}: give the landing fraction of a foot's height range, in (0, 0.5)")
     check_output(output, "-o/--output")
     c = load_clip(clip)
-    arrays = export_arrays(c, fps)
+    arrays = export_arrays(c, fps, plant)
     if kind == "bvh":
         from ampkit.motion.formats.bvh import write_bvh
         from ampkit.motion.skeleton_map import clip_to_bvh
@@ -202,6 +223,11 @@ def motion_export(
         return
     save_npz(output, **arrays)
     print(f"wrote {output}: {len(arrays['root_pos'])} frames at {fps:g} fps, {len(arrays['body_names'])} bodies")
+    if plant is not None:
+        travel = (
+            np.linalg.norm(arrays["root_pos"][-1, :2] - arrays["root_pos"][0, :2]) * fps / (len(arrays["root_pos"]) - 1)
+        )
+        print(f"planted (--plant {plant:g}): the root now travels {travel:.3f} m/s")
 
 
 def motion_import(
