@@ -103,3 +103,16 @@ def test_one_named_style_of_a_multi_style_env_is_set_by_its_name():
         parse_set(TrainConfig, ["env_config.styles.walk=4"])
     with pytest.raises(ConfigError, match="speed_kernel=-1.0: must be positive"):
         make_config("humanoid-multistyle", **parse_set(TrainConfig, ["env_config.styles.run.speed_kernel=-1"]))
+
+
+def test_a_styles_clips_set_by_name_rederive_the_envs_clips():
+    from ampkit.train.config import parse_set
+
+    # quadruped-gaits on a planted pace clip (ampkit motion export --plant): the union follows the styles
+    over = parse_set(TrainConfig, ["env_config.styles.pace.clips=runs/planted/dog_pace.npz"])
+    ec = make_config("quadruped-gaits", **over).env_config
+    assert [s.clips for s in ec.styles] == [("runs/planted/dog_pace.npz",), ("dog_trot",), ()]
+    assert ec.clips == ("runs/planted/dog_pace.npz", "dog_trot")
+    # giving the union itself beside the styles is still checked against them
+    with pytest.raises(ConfigError, match="takes its clips from its styles"):
+        make_config("quadruped-gaits", **over, **{"env_config.clips": ("dog_pace", "dog_trot")})
