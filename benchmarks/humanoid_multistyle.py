@@ -54,7 +54,7 @@ from ampkit.train.trainer import Trainer
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line  # noqa: E402
 from multistyle_goals import goal_lines, p90  # noqa: E402
-from physics_limit import env_clips, limit_line, mean_limit, physics_limit  # noqa: E402
+from physics_limit import limit_line, mean_limit, physics_limit  # noqa: E402
 from timed import train_for_minutes  # noqa: E402
 
 ENV = "humanoid-multistyle"
@@ -145,11 +145,16 @@ def train_for(trainer: Trainer, minutes: float, log: Path, label: str = ENV, ste
     return train_for_minutes(trainer, minutes, label, log=log, steps=steps)
 
 
+def run_clips(cfg: TrainConfig) -> tuple[str, ...]:
+    """The clips a run trains on: its environment's, with ``--set`` overrides (a style's own clips) applied."""
+    return tuple(resolved(cfg).env_config.clips)
+
+
 def train_and_time(
     trainer: Trainer, env: str, minutes: float, seed: int, run_dir: Path, steps: int | None = None
 ) -> list[str]:
     """Train for ``minutes`` (or to ``steps`` env steps) between two physics-limit measurements; lines on speed."""
-    clips = env_clips(env)  # all styles' clips, drawn by the pooled weights
+    clips = run_clips(trainer.cfg)  # all styles' clips, drawn by the pooled weights
     limit_before = physics_limit(clips, env, seed=seed)  # immediately before and after training
     train_s = train_for(trainer, minutes, run_dir / "bench_metrics.jsonl", env, steps)
     limit_after = physics_limit(clips, env, seed=seed)

@@ -100,3 +100,11 @@ def test_distance_lines_name_the_floor_and_split_the_diagonal_by_feature_group()
     assert lines[-5] == "| style | root | joint_rot | joint_vel | end_effectors |"
     assert lines[-2:] == ["| trot | 3 | 20 | 14.6 | 0.0123 |", "| free | - | - | - | - |"]
     assert lines[-3] == "| pace | 41.2 | 20 | 14.6 | 0.0123 |"
+
+
+def test_the_physics_limit_measures_the_clips_the_run_trains_on():
+    from ampkit.train.config import TrainConfig, parse_set
+
+    assert bench.run_clips(make_config("quadruped-gaits")) == ("dog_pace", "dog_trot")
+    over = parse_set(TrainConfig, ["env_config.styles.pace.clips=runs/planted/dog_pace.npz"])
+    assert bench.run_clips(make_config("quadruped-gaits", **over)) == ("runs/planted/dog_pace.npz", "dog_trot")
