@@ -46,7 +46,7 @@ from ampkit.eval.matrix_plot import save_matrix_image
 from ampkit.eval.multistyle import multi_style_metrics, switch_latencies
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
 from ampkit.train.builders import make_eval_env
-from ampkit.train.config import TrainConfig, parse_set, resolved
+from ampkit.train.config import TrainConfig, parse_set, resolved, with_overrides
 from ampkit.train.recipes import make_config
 from ampkit.train.rollout import evaluate_policy, evaluate_run
 from ampkit.train.trainer import Trainer
@@ -54,7 +54,7 @@ from ampkit.train.trainer import Trainer
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line  # noqa: E402
 from multistyle_goals import goal_lines, p90  # noqa: E402
-from physics_limit import limit_line, mean_limit, physics_limit  # noqa: E402
+from physics_limit import limit_line, mean_limit, physics_limit, run_clips  # noqa: E402
 from timed import train_for_minutes  # noqa: E402
 
 ENV = "humanoid-multistyle"
@@ -72,7 +72,7 @@ def without_style(cfg: TrainConfig, name: str) -> TrainConfig:
     styles = tuple(st for st in ec.styles if st.name != name)
     if not any(st.clips for st in styles):
         raise SystemExit(f"--without {name}: no style with clips would be left in {cfg.env}")
-    return dataclasses.replace(cfg, env_config=dataclasses.replace(ec, styles=styles, clips=()))
+    return dataclasses.replace(cfg, env_config=with_overrides(ec, {"styles": styles}))
 
 
 def bench_config(args: argparse.Namespace) -> TrainConfig:
@@ -143,11 +143,6 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
 def train_for(trainer: Trainer, minutes: float, log: Path, label: str = ENV, steps: int | None = None) -> float:
     """Iterate until ``minutes`` of training time have passed (or ``steps`` env steps); the training seconds."""
     return train_for_minutes(trainer, minutes, label, log=log, steps=steps)
-
-
-def run_clips(cfg: TrainConfig) -> tuple[str, ...]:
-    """The clips a run trains on: its environment's, with ``--set`` overrides (a style's own clips) applied."""
-    return tuple(resolved(cfg).env_config.clips)
 
 
 def train_and_time(

@@ -46,7 +46,7 @@ from ampkit.train.trainer import Trainer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section  # noqa: E402
-from physics_limit import PhysicsLimit, env_clips, limit_line, mean_limit, physics_limit  # noqa: E402
+from physics_limit import PhysicsLimit, limit_line, mean_limit, physics_limit, run_clips  # noqa: E402
 from timed import train_for_minutes  # noqa: E402
 
 
@@ -54,7 +54,7 @@ def raw_control_rate(cfg: TrainConfig, seconds: float = 3.0) -> PhysicsLimit:
     """Single-thread control steps/s of the run's model: on RSI states of its clips, and (old) standing."""
     env_cfg = resolved(cfg).env_config
     assert isinstance(env_cfg, CharacterEnvConfig)
-    return physics_limit(cfg.clips or env_clips(cfg.env), cfg.env, seconds, seed=cfg.seed, sim_hz=env_cfg.sim_hz)
+    return physics_limit(run_clips(cfg), cfg.env, seconds, seed=cfg.seed, sim_hz=env_cfg.sim_hz)
 
 
 def evaluate(trainer: Trainer, seed: int = 4242) -> dict[str, Any]:

@@ -157,8 +157,8 @@ def rows(
     ``randomization`` (a fixed ground friction) replaces the env's own, None keeps it.
     """
     lines = []
+    extra = {} if randomization is None else {"randomization": randomization}
     for clip in args.clips.split(","):
-        extra = {} if randomization is None else {"randomization": randomization}
         env: Any = make_env(args.env, args.envs, 0, threads=1, clips=(clip,), early_termination=(False,),
                             rsi_prob=1.0, **extra)  # fmt: skip
         steps = round(max(horizons) / env.dt)

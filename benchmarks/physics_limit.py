@@ -28,6 +28,7 @@ from typing import Any
 
 from ampkit.envs import get_env, make_env
 from ampkit.sim.limit import ControlRate, compare_control_rates
+from ampkit.train.config import TrainConfig, resolved
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,11 @@ class PhysicsLimit:
 def env_clips(env: str) -> tuple[str, ...]:
     """The clips registered environment ``env`` trains on by default (a multi-style env: all its styles')."""
     return tuple(get_env(env).env_config.clips)
+
+
+def run_clips(cfg: TrainConfig) -> tuple[str, ...]:
+    """The clips a run trains on: its config's (``--clip``, ``--set`` env_config overrides), else ``env_clips``."""
+    return tuple(resolved(cfg).env_config.clips)
 
 
 def physics_limit(

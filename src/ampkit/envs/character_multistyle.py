@@ -20,6 +20,7 @@ terminates like the clip it started from.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import torch
 
@@ -87,6 +88,9 @@ def _default_styles() -> tuple[CharacterStyle, ...]:
 class CharacterMultiStyleConfig(CharacterEnvConfig):
     """A character with several commanded styles; every CharacterEnvConfig field keeps its meaning."""
 
+    DERIVED_FIELDS: ClassVar[tuple[str, ...]] = ("clips",)
+    """Fields derived from the others when left empty: a copy with other fields overridden
+    (:func:`ampkit.train.config.with_overrides`) derives them again."""
     clips: tuple[str, ...] = ()
     """Derived: the union of the styles' clips, in style order (leave empty; it cannot replace the styles' clips)."""
     styles: tuple[CharacterStyle, ...] = _default_styles()

@@ -148,8 +148,8 @@ def with_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
         if base is None:  # an optional section that is off: its fields start from the section's defaults
             base = _section_type(type(cfg), head)()
         direct[head] = _named_overrides(base, sub, head) if isinstance(base, tuple) else with_overrides(base, sub)
-    if "styles" in direct and "clips" in names and "clips" not in overrides:
-        direct["clips"] = ()  # a multi-style env derives its clips from its styles: let it derive them again
+    for name in getattr(cfg, "DERIVED_FIELDS", ()):  # e.g. a multi-style env's clips: derived again
+        direct.setdefault(name, ())
     return dataclasses.replace(cfg, **direct)
 
 
