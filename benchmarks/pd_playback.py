@@ -33,8 +33,8 @@ from ampkit.characters import CHARACTERS
 from ampkit.characters.spec import JointPD
 from ampkit.envs import get_env, make_env
 from ampkit.envs.randomization import DomainRandomizationConfig, Range
-from ampkit.eval.stance import stance_drift
-from ampkit.retarget.pipeline import feet_of
+from ampkit.motion.clip import load_clip
+from ampkit.motion.commands import clip_stance
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line, lscpu_model  # noqa: E402
@@ -68,15 +68,12 @@ def playback(env: Any, times: torch.Tensor, steps: int, lead: int) -> dict[str, 
     return {k: torch.stack(v) for k, v in out.items()}
 
 
-def clip_stance_lines(env: Any, clip: str, cycles: int = 4) -> str:
-    """One table row: ``clip``'s stance drift (:func:`stance_drift`) over ``cycles`` loops at 60 Hz, two thresholds."""
-    dt = 1.0 / 60.0
-    n = int(cycles * float(env.lib.clip_duration[0]) / dt)
-    s = env.lib.sample(torch.zeros(n, dtype=torch.long), torch.arange(n, dtype=torch.float64) * dt)
-    skel = env.spec.skeleton()
-    feet = [skel.body_index(b) for b in feet_of(env.spec)]
-    pos, root = s.body_pos.double().numpy()[:, feet], s.root_pos.double().numpy()
-    a, b = stance_drift(pos, root, dt, 0.1), stance_drift(pos, root, dt, 0.25)
+def clip_stance_lines(clip: str, cycles: int = 4) -> str:
+    """One table row: ``clip``'s stance drift (:func:`ampkit.motion.commands.clip_stance`), two thresholds."""
+    c = load_clip(clip)
+    a, b = clip_stance(c, 0.1, cycles), clip_stance(c, 0.25, cycles)
+    if "foot_speed" not in a:
+        return f"| {clip} | {a['root_speed']:.3f} | does not travel | | |"
     pair = {k: f"{a[k]:.2f} / {b[k]:.2f}" for k in ("planted_share", "implied_ratio")}
     return (f"| {clip} | {a['root_speed']:.3f} | {pair['planted_share']} | {a['foot_speed']:+.3f} / "
             f"{b['foot_speed']:+.3f} | {pair['implied_ratio']} |")  # fmt: skip
@@ -145,7 +142,7 @@ def main() -> None:
         "|---|---:|---:|---:|---:|",
     ]
     for clip in args.clips.split(","):
-        lines.append(clip_stance_lines(make_env(args.env, 1, 0, threads=1, clips=(clip,)), clip))
+        lines.append(clip_stance_lines(clip))
     append_section(lines, args.out)
 
 

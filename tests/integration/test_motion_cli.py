@@ -49,6 +49,17 @@ def test_motion_info_json(capsys):
     assert info["frames"] == 39 and info["dof"] == 28 and info["loop"] == "wrap"
     assert abs(info["fps"] - 30.0) < 0.01 and abs(info["duration"] - 1.2666) < 1e-3
     assert info["joint_names"][:3] == ["chest", "neck", "right_hip"]
+    # The walk's feet hold still in stance (measured 0.014 m/s, implied 0.985): a trained walker matches its
+    # speed (speed ratio 1.00-1.04 with DTW pose error 0.017-0.025 m, the skill table in benchmarks/RESULTS.md).
+    assert info["speed"] == pytest.approx(0.977, abs=0.005)  # the clip's 1.2386 m over 1.2666 s
+    assert abs(info["stance"]["foot_speed"]) < 0.05 and info["stance"]["implied_ratio"] > 0.95
+
+
+def test_motion_info_text_names_speed_and_stance(capsys):
+    assert main(["motion", "info", "humanoid3d_walk"]) == 0
+    out = capsys.readouterr().out
+    assert "speed: 0.977 m/s" in out and "feet that grip keep 0.99 of the clip's speed" in out
+    assert "skates" not in out
 
 
 def test_motion_info_of_exported_npz(tmp_path, capsys):

@@ -178,6 +178,24 @@ def test_cli_lists_and_describes_them(raw_texts, capsys):
     assert info["source"].endswith("motion_imitation/data/motions/dog_trot.txt")
 
 
+def test_info_gives_the_files_root_speed_and_flags_the_skating_stance(raw_texts, capsys):
+    text = raw_texts["dog_trot"]
+    frames = np.array(json.loads(text)["Frames"])
+    fd = float(re.search(r'"FrameDuration":\s*([0-9.eE+-]+)', text).group(1))
+    speed = np.linalg.norm(frames[-1, :2] - frames[0, :2]) / ((len(frames) - 1) * fd)  # one loop's net travel
+    assert main(["motion", "info", "dog_trot", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["speed"] == pytest.approx(speed, rel=0.01)  # 1.756 m/s
+    # The toes slide forward in stance (measured +0.234 m/s, implied 0.865). Physics agrees: open-loop PD playback
+    # on the Laikago covers 0.84 of the clip's travel in 0.5 s (benchmarks/pd_playback.py, RESULTS 2026-12-23).
+    assert info["stance"]["foot_speed"] > 0.15 and info["stance"]["implied_ratio"] < 0.9
+    assert main(["motion", "info", "dog_trot"]) == 0
+    out = capsys.readouterr().out
+    assert "the clip skates" in out and "ampkit motion export dog_trot --fps 60 --plant 0.25" in out
+    assert main(["motion", "info", "dog_spin", "--json"]) == 0  # turns on the spot: no travel direction
+    assert json.loads(capsys.readouterr().out)["stance"] is None
+
+
 def test_missing_archive_says_what_is_missing_and_the_fix(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv(dog_json.ENV_VAR, str(tmp_path / "nowhere.tar.gz"))
     with pytest.raises(MotionDataError, match=r"dog_trot: .*nowhere\.tar\.gz, which does not exist.*pip download"):

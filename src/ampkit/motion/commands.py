@@ -90,9 +90,39 @@ def motion_list() -> None:
         print(f"not listed: {', '.join(dog_json.CLIP_NAMES)}: {why_not}")
 
 
+#: Below this horizontal speed (m/s) a clip counts as not travelling: it has no stance drift to measure.
+MIN_TRAVEL = 0.2
+#: A clip whose planted feet would keep less than this share of its speed counts as skating.
+SKATE_RATIO = 0.9
+
+
+def clip_stance(clip: MotionClip, low: float = 0.1, cycles: int = 4) -> dict[str, float]:
+    """``clip``'s root speed and its feet's stance drift (:func:`ampkit.eval.stance.stance_drift`), sampled at 60 Hz.
+
+    A looping clip is sampled over ``cycles`` loops, another over its length. The feet are the character's foot
+    bodies that are key bodies. Returns ``root_speed`` (m/s, net horizontal travel over time) and, for a clip that
+    travels at least :data:`MIN_TRAVEL`, ``planted_share``, ``foot_speed`` and ``implied_ratio`` at ``low``.
+    """
+    from ampkit.eval.stance import stance_drift
+    from ampkit.retarget.pipeline import feet_of
+
+    dt = 1.0 / 60.0
+    n = max(2, int((cycles if clip.loop else 1) * clip.duration / dt) + 1)
+    lib = MotionLibrary([clip], dtype=torch.float64)
+    s = lib.sample(torch.zeros(n, dtype=torch.long), torch.arange(n, dtype=torch.float64) * dt)
+    root = s.root_pos.numpy()
+    speed = float(np.linalg.norm(root[-1, :2] - root[0, :2]) / ((n - 1) * dt))
+    if speed < MIN_TRAVEL:
+        return {"root_speed": speed}
+    skel = lib.skeleton
+    feet = [skel.body_index(b) for b in feet_of(clip.character)]
+    return stance_drift(s.body_pos.numpy()[:, feet], root, dt, low)
+
+
 def clip_info(clip: MotionClip) -> dict[str, object]:
-    """A JSON-ready summary of a clip."""
+    """A JSON-ready summary of a clip: its layout, its speed and (for a clip that travels) its stance drift."""
     skel = clip.character.skeleton()
+    stance = clip_stance(clip)
     return {
         "name": clip.name,
         "source": clip.source,
@@ -104,23 +134,50 @@ def clip_info(clip: MotionClip) -> dict[str, object]:
         "dof": clip.num_dof,
         "joint_names": list(skel.dof_joint_names),
         "body_names": list(skel.body_names),
+        "speed": round(stance.pop("root_speed"), 6),
+        "stance": {k: round(v, 6) for k, v in stance.items()} or None,
     }
+
+
+def stance_line(name: str, stance: dict[str, float] | None) -> str:
+    """What ``motion info`` says of a clip's stance drift, with the fix when its planted feet skate."""
+    if stance is None:
+        return f"does not travel (under {MIN_TRAVEL:g} m/s): no stance drift to measure"
+    line = (
+        f"planted feet move {stance['foot_speed']:+.3f} m/s along the travel ({stance['planted_share']:.0%} of frames "
+        f"with a planted foot): feet that grip keep {stance['implied_ratio']:.2f} of the clip's speed"
+    )
+    if stance["implied_ratio"] < SKATE_RATIO:
+        line += (
+            f"; the clip skates, so its speed is more than its stride gives. `ampkit motion export {name} --fps 60 "
+            "--plant 0.25 -o planted.npz` takes the drift out of its root path"
+        )
+    return line
 
 
 def motion_info(
     clip: Annotated[str, tyro.conf.Positional], json_out: Annotated[bool, tyro.conf.arg(name="json")] = False
 ) -> None:
-    """Show a clip's frames, fps, duration, loop mode, DoF and joint names.
+    """Show a clip's frames, fps, duration, loop mode, DoF, joint names, speed and stance drift.
+
+    The stance drift is how fast the clip's planted feet slide along its travel (feet below 0.1 of their height
+    range in two frames running). A retargeted clip can skate; a body whose feet grip the floor then covers less
+    than the clip's speed, and ``ampkit motion export --plant`` takes the drift out.
 
     Args:
         clip: a shipped clip's name (e.g. humanoid3d_walk, dog_trot) or a path (.txt or .npz).
-        json_out: print one JSON object instead of text.
+        json_out: print one JSON object instead of text (``speed`` in m/s; ``stance``: ``planted_share``,
+            ``foot_speed`` and ``implied_ratio``, or null for a clip that does not travel).
     """
     info = clip_info(load_clip(clip))
     if json_out:
         print(json.dumps(info))
         return
     for k, v in info.items():
+        if k == "speed":
+            v = f"{v:.3f} m/s (the root's net horizontal travel)"
+        elif k == "stance":
+            v = stance_line(clip, v)  # type: ignore[arg-type]
         print(f"{k:>12}: {', '.join(map(str, v)) if isinstance(v, list) else v}")
 
 
