@@ -30,7 +30,12 @@ def test_retarget_dog_trot_onto_the_a1(tmp_path, capsys):
     assert clip.character.name == "a1" and clip.num_frames == 17  # 0.533 s at 30 fps
     r = json.loads(rep.read_text())
     assert r["limit_violations"] == 0 and r["penetration_after"] < 1e-9
-    assert "laikago -> a1 map (13 bodies)" in capsys.readouterr().out
+    # the root's travel scales with the body: 0.821 x dog_trot's 1.756 m/s
+    assert r["speed"] == pytest.approx(r["scale"] * 1.756, rel=0.01)
+    # the clean-up pins feet slower than 0.3 m/s only, so the trot's stance toes still slide (measured +0.14 m/s)
+    assert r["stance"]["foot_speed"] > 0.1
+    out = capsys.readouterr().out
+    assert "laikago -> a1 map (13 bodies)" in out and "planted feet move +0.1" in out
 
 
 def test_import_a_mixamo_bvh_retargets_it(tmp_path, capsys):

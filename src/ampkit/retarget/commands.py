@@ -48,13 +48,17 @@ def print_report(rep: dict[str, Any]) -> None:
 
 def write_retargeted(r: Retargeted, output: Path, fps: float, report: Path | None) -> dict[str, Any]:
     """Check and save the clip (atomically), print and optionally save the report."""
-    from ampkit.motion.commands import export_arrays
+    from ampkit.motion.commands import clip_stance, export_arrays, stance_line
 
     check_clip(r.clip)
     arrays = export_arrays(r.clip, fps)
     save_npz(output, **arrays)
     rep = retarget_report(r)
+    stance = clip_stance(r.clip)  # the clean-up pins slow feet only: a fast gait's stance feet can still slide
+    rep["speed"] = stance.pop("root_speed")
+    rep["stance"] = stance or None
     print_report(rep)
+    print(f"speed {rep['speed']:.3f} m/s; stance: {stance_line(str(output), rep['stance'])}")
     if report is not None:
         report.write_text(json.dumps(rep, indent=1))
     print(f"wrote {output}: {len(arrays['root_pos'])} frames at {fps:g} fps, {r.clip.character.name}")
