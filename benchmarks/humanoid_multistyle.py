@@ -130,7 +130,8 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
         env.force_style(s)
         ev = evaluate_policy(policy, env, steps)
         own = phase["per_clip"][env.lib.clip_names[int(clips[0])]] if len(clips) else {}  # none: data-free
-        keys = ("pose_error_dtw", "pose_error_dtw_std", "speed_ratio", "cadence_ratio", "fall_rate")
+        keys = ("pose_error_dtw", "pose_error_dtw_std", "speed_ratio", "cadence_ratio", "foot_cadence_ratio_min",
+                "foot_cadence_ratio_max", "fall_rate")  # fmt: skip
         forced = {"falls_per_minute": ev["terminations_per_step"] * 60.0 / env.dt,
                   "task_speed_ratio": ev.get("task/speed_along", nan) / ev.get("task/target_speed", nan)}  # fmt: skip
         per_style.append({**{k: own.get(k, nan) for k in keys}, **forced, "rsi": ev})
@@ -252,14 +253,16 @@ def per_style_lines(ev: dict[str, Any], envs: int, steps: int) -> list[str]:
         f"command ({envs} envs x {steps} steps: falls per minute count every fall; the task "
         "reward is per step, since episodes outlast the window). Speed along the commanded heading over the target, "
         f"all styles, from the clip episodes: {ev['task_speed_ratio']:.2f}.\n",
-        "| style | DTW pose error (m) | speed ratio | cadence ratio | fall rate | RSI: falls per minute | RSI: speed "
-        "along heading / target | RSI: task reward per step |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| style | DTW pose error (m) | speed ratio | cadence ratio | per foot, lowest-highest | fall rate | "
+        "RSI: falls per minute | RSI: speed along heading / target | RSI: task reward per step |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for n, r in zip(ev["style_names"], ev["per_style"], strict=True):
-        clip = "| - | - | - | -" if math.isnan(r["pose_error_dtw"]) else (
+        lo, hi = r.get("foot_cadence_ratio_min", math.nan), r.get("foot_cadence_ratio_max", math.nan)
+        feet = "-" if math.isnan(lo) else f"{lo:.2f}-{hi:.2f}"  # evaluations before 2026-12-24 lack it
+        clip = "| - | - | - | - | -" if math.isnan(r["pose_error_dtw"]) else (
             f"| {r['pose_error_dtw']:.3f} ± {r['pose_error_dtw_std']:.3f} | {r['speed_ratio']:.2f} | "
-            f"{r['cadence_ratio']:.2f} | {r['fall_rate']:.2f}")  # fmt: skip
+            f"{r['cadence_ratio']:.2f} | {feet} | {r['fall_rate']:.2f}")  # fmt: skip
         lines.append(
             f"| {n} {clip} | {r['falls_per_minute']:.2f} | "
             f"{r['task_speed_ratio']:.2f} | {r['rsi']['task_reward_per_step']:.3f} |"

@@ -107,6 +107,21 @@ def test_shuffle_counts_its_steps_and_is_flagged_by_clearance(walk, feet):
     assert r["ref_foot_clearance"] == pytest.approx(0.205, abs=0.01)  # the walk's ankles swing about 0.2 m
 
 
+def test_a_dragged_foot_shows_in_the_per_foot_cadence(walk, feet):
+    """The clip with its left ankle held at its lowest: the right foot steps as in the clip, the left never."""
+    ref = played(walk)
+    spec = walk.character
+    drag = BodyState(**{k: v.clone() for k, v in ref.as_dict().items()})
+    i = spec.skeleton().body_index("left_ankle")
+    drag.body_pos[:, i, 2] = drag.body_pos[:, i, 2].min()
+    r = motion_report(drag, ref, spec, DT, feet)
+    assert r["foot_cadence_ratio_min"] == 0.0 and r["foot_cadence_ratio_max"] == 1.0
+    assert r["cadence_ratio"] == pytest.approx(0.5, abs=0.05)  # half the strikes: the mean alone reads "slow"
+    assert any("the feet do not step alike: one strikes at 0.00" in f for f in motion_flags(r))
+    same = motion_report(ref, ref, spec, DT, feet)
+    assert same["foot_cadence_ratio_min"] == same["foot_cadence_ratio_max"] == 1.0
+
+
 def test_yaw_rotated_walk_has_zero_pose_error(walk):
     ref = played(walk, seconds=3.0)
     z = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)

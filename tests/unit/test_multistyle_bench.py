@@ -79,10 +79,15 @@ def test_per_style_table_has_the_rsi_reward_per_step_and_dashes_for_a_data_free_
     }  # fmt: skip
     lines = bench.per_style_lines(ev, 16, 150)
     assert "(16 envs x 150 steps" in lines[0] and lines[0].endswith("from the clip episodes: 0.62.\n")
-    assert lines[-2] == "| pace | 0.048 ± 0.002 | 0.54 | 2.57 | 0.00 | 0.00 | 0.67 | 0.700 |"
-    assert lines[-1] == "| free | - | - | - | - | 1.50 | 0.54 | 0.625 |"
+    assert lines[-2] == "| pace | 0.048 ± 0.002 | 0.54 | 2.57 | - | 0.00 | 0.00 | 0.67 | 0.700 |"  # no per-foot keys
+    assert lines[-1] == "| free | - | - | - | - | - | 1.50 | 0.54 | 0.625 |"
     assert not any("nan" in ln for ln in lines)
-    assert all(ln.count("|") == 9 for ln in lines[1:])  # header, rule and rows: 8 columns
+    assert all(ln.count("|") == 10 for ln in lines[1:])  # header, rule and rows: 9 columns
+    ev["per_style"][0] |= {"foot_cadence_ratio_min": 0.19, "foot_cadence_ratio_max": 3.3125}
+    assert (
+        bench.per_style_lines(ev, 16, 150)[-2]
+        == "| pace | 0.048 ± 0.002 | 0.54 | 2.57 | 0.19-3.31 | 0.00 | 0.00 | 0.67 | 0.700 |"
+    )
 
 
 def test_distance_lines_name_the_floor_and_split_the_diagonal_by_feature_group():

@@ -119,7 +119,8 @@ def motion_report(
 
     Returns:
         ``pose_error_dtw`` (m); ``speed`` and ``ref_speed`` (m/s), ``speed_ratio``; ``cadence`` and
-        ``ref_cadence`` (foot strikes/s), ``cadence_ratio``; ``foot_clearance`` and ``ref_foot_clearance``
+        ``ref_cadence`` (foot strikes/s), ``cadence_ratio``; ``foot_cadence_ratio_min`` / ``_max`` (each foot's
+        strikes over the same foot's in the clip, the lowest and highest); ``foot_clearance`` and ``ref_foot_clearance``
         (m, how high the feet lift), ``clearance_ratio``; ``foot_skate`` and ``ref_foot_skate``
         (m/s); ``penetration`` and ``ref_penetration`` (m); ``jerk`` and ``ref_jerk`` (m/s^3).
     """
@@ -128,12 +129,14 @@ def motion_report(
     out: dict[str, float] = {"pose_error_dtw": pose_error(policy, reference, spec.heading_offset)}
     p_pos, r_pos = policy.body_pos.double().numpy(), reference.body_pos.double().numpy()
     plant, _ = M.contact_thresholds(r_pos[:, fi, 2], low=0.1)  # planted: within a tenth of the clip's swing
+    rates = {}
     for pre, pos, root in (("", p_pos, policy.root_pos), ("ref_", r_pos, reference.root_pos)):
         land, lift = M.contact_thresholds(pos[:, fi, 2], min_swing=MIN_SWING)  # its own steps, however high
         contact = M.foot_contacts(pos[:, fi, 2], land, lift)
         lo, hi = M.foot_swing(pos[:, fi, 2])
         out[pre + "speed"] = M.travel_speed(root.double().numpy(), dt)
-        out[pre + "cadence"] = M.touchdown_rate(contact, dt)
+        rates[pre] = M.touchdown_rates(contact, dt)
+        out[pre + "cadence"] = float(rates[pre].sum())
         out[pre + "foot_clearance"] = float((hi - lo).mean())
         planted = pos[:, fi, 2] < plant  # skate: mid-stance only, not the heel-off and landing frames
         out[pre + "foot_skate"] = M.foot_skate(pos[:, fi], planted, dt)
@@ -143,6 +146,10 @@ def motion_report(
         out["ref_penetration"] = M.penetration(feet.lowest_z(reference))
     out["speed_ratio"] = out["speed"] / out["ref_speed"] if out["ref_speed"] > 0 else float("nan")
     out["cadence_ratio"] = out["cadence"] / out["ref_cadence"] if out["ref_cadence"] > 0 else float("nan")
+    stepping = rates["ref_"] > 0  # per foot, against the same foot in the clip: a leg that drags shows here
+    per_foot = rates[""][stepping] / rates["ref_"][stepping]
+    out["foot_cadence_ratio_min"] = float(per_foot.min()) if per_foot.size else float("nan")
+    out["foot_cadence_ratio_max"] = float(per_foot.max()) if per_foot.size else float("nan")
     ref_cl = out["ref_foot_clearance"]
     out["clearance_ratio"] = out["foot_clearance"] / ref_cl if ref_cl > 0 else float("nan")
     return out
@@ -162,6 +169,9 @@ def motion_flags(report: dict[str, float], fall_rate: float = 0.0) -> list[str]:
         flags.append(f"few foot strikes (cadence ratio {c:.2f}): standing or stepping slowly")
     elif report["ref_cadence"] > 0 and c > 1.5:
         flags.append(f"steps faster than the clip (cadence ratio {c:.2f})")
+    lo, hi = report.get("foot_cadence_ratio_min", float("nan")), report.get("foot_cadence_ratio_max", float("nan"))
+    if hi > 2.0 * lo:  # uneven, not merely slow or fast (the cadence ratio says that)
+        flags.append(f"the feet do not step alike: one strikes at {lo:.2f} of its rate in the clip, one at {hi:.2f}")
     cl = report.get("clearance_ratio", float("nan"))
     if report.get("ref_foot_clearance", 0.0) > MIN_SWING and cl < 0.6:
         flags.append(f"feet lift to {cl:.0%} of the clip's height: shuffling")

@@ -110,21 +110,25 @@ def foot_contacts(height: Any, land: Any, lift: Any) -> np.ndarray:
     return out
 
 
-def touchdown_rate(contact: Any, dt: float) -> float:
-    """Foot strikes per second: transitions from off the ground to on it, summed over feet.
+def touchdown_rates(contact: Any, dt: float) -> np.ndarray:
+    """Each foot's strikes per second: its transitions from off the ground to on it.
 
     Args:
         contact: ``[T, F]`` bool contact flags, ``T >= 2``.
         dt: seconds between frames.
 
     Returns:
-        Strikes per second (a walk has two per gait cycle).
+        ``[F]`` strikes per second.
     """
     c = np.asarray(contact, dtype=bool)
     if c.ndim != 2 or c.shape[0] < 2:
         raise ValueError(f"contact must be [T >= 2, F], got shape {c.shape}")
-    strikes = (~c[:-1] & c[1:]).sum()
-    return float(strikes / ((c.shape[0] - 1) * dt))
+    return np.asarray((~c[:-1] & c[1:]).sum(axis=0) / ((c.shape[0] - 1) * dt), dtype=np.float64)
+
+
+def touchdown_rate(contact: Any, dt: float) -> float:
+    """Foot strikes per second, summed over feet (:func:`touchdown_rates`; a walk has two per gait cycle)."""
+    return float(touchdown_rates(contact, dt).sum())
 
 
 def foot_skate(foot_pos: Any, contact: Any, dt: float) -> float:

@@ -76,7 +76,8 @@ def evaluate_run(
 
 #: What the trainer's periodic evaluation logs under ``eval/``.
 TRAINING_EVAL_KEYS = (
-    "pose_error_dtw", "speed_ratio", "cadence_ratio", "foot_skate", "penetration", "jerk", "fall_rate",
+    "pose_error_dtw", "speed_ratio", "cadence_ratio", "foot_cadence_ratio_min", "foot_cadence_ratio_max",
+    "foot_skate", "penetration", "jerk", "fall_rate",
     "fell_from_clip_start", "style_distance", "style_distance_floor",
 )  # fmt: skip
 
