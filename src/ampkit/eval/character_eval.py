@@ -104,6 +104,16 @@ class FootGeometry:
         return np.where(self.sphere[None], center[..., 2] - self.half[None, :, 0], box)
 
 
+def strike_rates(height: np.ndarray, dt: float) -> np.ndarray:
+    """``[F]`` each foot's strikes per second, counted on its own swing (``height [T, F]`` in m).
+
+    Hysteresis at 0.25 / 0.5 of each foot's height range (:func:`ampkit.eval.motion_metrics.contact_thresholds`);
+    a foot that swings under :data:`MIN_SWING` does not step (0).
+    """
+    land, lift = M.contact_thresholds(height, min_swing=MIN_SWING)  # its own steps, however high
+    return M.touchdown_rates(M.foot_contacts(height, land, lift), dt)
+
+
 def motion_report(
     policy: BodyState, reference: BodyState, spec: CharacterSpec, dt: float, feet: FootGeometry | None = None
 ) -> dict[str, float]:
@@ -131,11 +141,9 @@ def motion_report(
     plant, _ = M.contact_thresholds(r_pos[:, fi, 2], low=0.1)  # planted: within a tenth of the clip's swing
     rates = {}
     for pre, pos, root in (("", p_pos, policy.root_pos), ("ref_", r_pos, reference.root_pos)):
-        land, lift = M.contact_thresholds(pos[:, fi, 2], min_swing=MIN_SWING)  # its own steps, however high
-        contact = M.foot_contacts(pos[:, fi, 2], land, lift)
         lo, hi = M.foot_swing(pos[:, fi, 2])
         out[pre + "speed"] = M.travel_speed(root.double().numpy(), dt)
-        rates[pre] = M.touchdown_rates(contact, dt)
+        rates[pre] = strike_rates(pos[:, fi, 2], dt)
         out[pre + "cadence"] = float(rates[pre].sum())
         out[pre + "foot_clearance"] = float((hi - lo).mean())
         planted = pos[:, fi, 2] < plant  # skate: mid-stance only, not the heel-off and landing frames

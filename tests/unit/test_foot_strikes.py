@@ -1,0 +1,39 @@
+"""benchmarks/foot_strikes.py: per-foot strikes of the walk clip against itself and a dragged foot, and the table."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from ampkit.motion.clip import load_clip
+from ampkit.motion.library import MotionLibrary
+from ampkit.state import BodyState
+from bench_modules import benchmark_module
+
+fs = benchmark_module("foot_strikes")
+DT = 1.0 / 30.0
+
+
+def test_the_walk_strikes_once_per_foot_per_loop_and_a_held_foot_never():
+    clip = load_clip("humanoid3d_walk")
+    lib = MotionLibrary([clip], dtype=torch.float64)
+    t = torch.arange(301, dtype=torch.float64) * DT
+    ref = lib.sample(torch.zeros(len(t), dtype=torch.long), t)
+    skel = clip.character.skeleton()
+    feet = (skel.body_index("right_ankle"), skel.body_index("left_ankle"))
+    held = BodyState(**{k: v.clone() for k, v in ref.as_dict().items()})
+    held.body_pos[:, feet[1], 2] = held.body_pos[:, feet[1], 2].min()
+    r = fs.foot_rows([SimpleNamespace(policy=held, reference=ref)], feet, DT)
+    # 10 s of a 1.2666 s loop: about 7.9 strikes per foot, counted whole (7 or 8 in 10 s)
+    assert r["clip"] == pytest.approx([1 / 1.2666, 1 / 1.2666], abs=0.11)
+    assert r["policy"][0] == r["clip"][0] and r["policy"][1] == 0.0
+    assert r["policy_swing"][1] == 0.0 and r["clip_swing"][0] == pytest.approx(0.205, abs=0.01)  # the ankles' 0.2 m
+
+
+def test_table_rows():
+    rows = {"dog_pace": {"policy": np.array([3.2, 0.0]), "clip": np.array([1.6, 0.0]),
+                         "policy_swing": np.array([0.083, 0.0]), "clip_swing": np.array([0.059, 0.01])}}  # fmt: skip
+    lines = fs.table(rows, ["toeFR", "toeRL"])
+    assert lines[2] == "| dog_pace | toeFR | 3.20 | 1.60 | 2.00 | 8.3 / 5.9 |"
+    assert lines[3] == "| dog_pace | toeRL | 0.00 | 0.00 | nan | 0.0 / 1.0 |"  # a foot the clip does not step with
