@@ -57,10 +57,12 @@ def table(rows: dict[str, dict[str, np.ndarray]], names: list[str]) -> list[str]
     return lines
 
 
-def measure(run_dir: Path, seconds: float, phases: int, seed: int) -> tuple[dict[str, Any], list[str], int]:
-    """``({clip: foot_rows}, foot names, trained steps)`` of the run in ``run_dir``."""
+def measure(
+    run_dir: Path, seconds: float, phases: int, seed: int, goal: str = "task"
+) -> tuple[dict[str, Any], list[str], int]:
+    """``({clip: foot_rows}, foot names, trained steps)`` of the run in ``run_dir`` (``goal``: see ``ampkit eval``)."""
     cfg, policy, state = load_run_policy(run_dir)
-    env: Any = eval_env_for(cfg, num_clips(cfg) * phases, seconds, seed)
+    env: Any = eval_env_for(cfg, num_clips(cfg) * phases, seconds, seed, goal)
     clips, times = start_times(env.lib.clip_duration, phases, 0, torch.Generator().manual_seed(seed))
     episodes = run_episodes(policy, env, clips, times, max(1, round(seconds / env.dt)))
     feet = FootGeometry.from_model(env.sim.model, env.spec)
@@ -77,15 +79,19 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0, help="length of each episode (s)")
     ap.add_argument("--phases", type=int, default=4, help="evenly spaced clip phases per clip")
     ap.add_argument("--seed", type=int, default=0, help="seed of the evaluation environments")
+    ap.add_argument("--goal", choices=("task", "clip"), default="task",
+                    help="heading tasks: goals as in training (they change; the character turns), or one goal per "
+                         "episode, the clip's own facing and speed")  # fmt: skip
     ap.add_argument("--out", type=Path, help="append the section to this markdown file (default: print only)")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    rows, names, steps = measure(args.run_dir, args.seconds, args.phases, args.seed)
+    rows, names, steps = measure(args.run_dir, args.seconds, args.phases, args.seed, args.goal)
     lines = [
-        f"\n## Each foot's strikes under each clip: `{args.run_dir}` ({datetime.date.today()})\n",
+        f"\n## Each foot's strikes under each clip: `{args.run_dir}`, goals `{args.goal}` ({datetime.date.today()})\n",
         f"Command: `{command_line()}`  ",
         f"Machine: {lscpu_model()}. The run's policy at {steps:,} env steps; {args.phases} deterministic "
-        f"{args.seconds:g} s episodes per clip from evenly spaced phases, early termination off. Strikes as the "
+        f"{args.seconds:g} s episodes per clip from evenly spaced phases, early termination off, goals `{args.goal}` "
+        "(`ampkit eval --goal`). Strikes as the "
         "evaluation counts them (each foot on its own swing; under 2 cm it does not step).\n",
         *table(rows, names),
     ]

@@ -107,7 +107,8 @@ def ablation_lines(full: dict[str, Any], cut: dict[str, Any], steps: tuple[int, 
     whether the full run (with the left-out style) does better on that metric ("same": equal; "-": not measured).
     SystemExit if the cut run has a style the full one lacks (the two are not a run and its twin), or if the two
     standardised their style distances with different spread floors (``style_distance_std_floor``; an evaluation
-    without it, from before 2026-12-23, had none: 0).
+    without it, from before 2026-12-23, had none: 0), or if their clip episodes set goals differently
+    (``eval_goal``; before 2026-12-24: ``task``).
     """
     names, kept = list(full["style_names"]), list(cut["style_names"])
     if not set(kept) < set(names):
@@ -117,6 +118,11 @@ def ablation_lines(full: dict[str, Any], cut: dict[str, Any], steps: tuple[int, 
         raise SystemExit(f"the full run's style distances raise each feature's spread to {floor}, the twin's to "
                          f"{cut_floor}: not comparable; evaluate both with the same code (quadruped_gaits.py "
                          "--eval-only --run-dir RUN)")  # fmt: skip
+    goals = [ev.get("eval_goal", "task") for ev in (full, cut)]
+    if goals[0] != goals[1]:
+        raise SystemExit(f"the full run's clip episodes had {goals[0]!r} goals, the twin's {goals[1]!r}: not "
+                         "comparable; evaluate both with the same code (quadruped_gaits.py --eval-only "
+                         "--run-dir RUN)")  # fmt: skip
     left = [n for n in names if n not in kept]
     same = steps[0] == steps[1]
     lines = [

@@ -115,13 +115,20 @@ def switch_row(pair: str, latencies: list[float] | None, fell: float) -> str:
             f"{sum(x <= 1.0 for x in v) / len(v):.0%} | {fell:.0%} |")  # fmt: skip
 
 
+#: How the per-style clip episodes set their heading goals (:attr:`ampkit.eval.character_eval.EvalConfig.goal`).
+EVAL_GOAL = "clip"
+
+
 def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, Any]:
     """Confusion and distance matrices; per style, its first clip's deterministic phase episodes and RSI stats."""
     cfg, policy = trainer.cfg, trainer.policy
     env: Any = make_eval_env(cfg, envs, seed)
     out: dict[str, Any] = multi_style_metrics(policy, env, steps=steps)
     out["judge_accuracy"] = judge_accuracy(env)
-    phase = evaluate_run(policy, cfg, EvalConfig(phases=2, rsi=2, seed=seed, classifier=False))
+    # the clip episodes ask for the clip's own heading and speed (EvalConfig.goal): with the training goals the
+    # character turns to new headings at random speeds, and its clip numbers measure that (2026-12-24)
+    phase = evaluate_run(policy, cfg, EvalConfig(phases=2, rsi=2, seed=seed, classifier=False, goal=EVAL_GOAL))
+    out["eval_goal"] = EVAL_GOAL
     out["task_speed_ratio"] = phase.get("task_speed_ratio", float("nan"))
     per_style = []
     nan = float("nan")
@@ -247,10 +254,13 @@ def per_style_lines(ev: dict[str, Any], envs: int, steps: int) -> list[str]:
     ``ev`` is a ``bench_eval.json``; ``envs x steps`` the RSI window per style. A data-free style (no clip: NaN
     pose error) has "-" in the clip columns. The task reward is per step: the window ends before the episodes.
     """
+    goal = ev.get("eval_goal", "task")  # evaluations before 2026-12-24: the training goals
+    asked = ("one goal each, the clip's own facing and speed" if goal == "clip" else
+             "goals drawn as in training, so they turn to new headings at random speeds")  # fmt: skip
     lines = [
         "\nPer style (commanded): 4 deterministic 10 s episodes from its first clip's phases (0, 1/2 and 2 random; "
-        "early termination off; mean ± spread; none for a data-free style), and RSI episodes under the forced "
-        f"command ({envs} envs x {steps} steps: falls per minute count every fall; the task "
+        f"early termination off; {asked}; mean ± spread; none for a data-free style), and RSI episodes under the "
+        f"forced command ({envs} envs x {steps} steps: falls per minute count every fall; the task "
         "reward is per step, since episodes outlast the window). Speed along the commanded heading over the target, "
         f"all styles, from the clip episodes: {ev['task_speed_ratio']:.2f}.\n",
         "| style | DTW pose error (m) | speed ratio | cadence ratio | per foot, lowest-highest | fall rate | "

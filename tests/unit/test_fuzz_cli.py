@@ -109,7 +109,7 @@ SPECS: dict[str, tuple[list[list[str]], dict[str, str | None], dict[str, list[st
         [RUNS],
         {"--json": None, "--steps": "2", "--num-envs": "2", "--no-classifier": None},
         {"--steps": INTS, "--num-envs": INTS, "--seed": INTS, "--seconds": FLOATS, "--phases": INTS, "--rsi": INTS,
-         "--classifier": [None], "--record": OUT_FILES},
+         "--classifier": [None], "--record": OUT_FILES, "--goal": ["task", "clip", "straight", ""]},
     ),
     "envs": ([], {}, {}),
     "motion list": ([], {}, {}),

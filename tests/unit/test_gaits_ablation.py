@@ -74,6 +74,10 @@ def test_unequal_budgets_are_named_and_a_non_twin_refused(tmp_path):
     floored = abl.ablation_lines(FULL | {"style_distance_std_floor": 0.05}, CUT | {"style_distance_std_floor": 0.05},
                                  (1, 1))  # fmt: skip
     assert floored[1].endswith("raised to at least 0.05 (rad, m, m/s, rad/s).")
+    # clip episodes under the clip's own goal against ones under the training goals (before 2026-12-24) do not either
+    with pytest.raises(SystemExit, match="had 'clip' goals, the twin's 'task': not comparable"):
+        abl.ablation_lines(FULL | {"eval_goal": "clip"}, CUT, (1, 1))
+    assert abl.ablation_lines(FULL | {"eval_goal": "clip"}, CUT | {"eval_goal": "clip"}, (1, 1))[0].endswith("(equal).")
     (tmp_path / "bench_metrics.jsonl").write_text(json.dumps({"step": 4096}) + "\n" + json.dumps({"step": 8192}) + "\n")
     assert abl.trained_steps(tmp_path) == 8192
 

@@ -19,6 +19,7 @@ import torch
 from ampkit import rotations as R
 from ampkit.characters.spec import CharacterSpec
 from ampkit.envs.character_env import CharacterEnv
+from ampkit.errors import ConfigError
 from ampkit.eval import motion_metrics as M
 from ampkit.eval.episodes import Episode, pose_error, run_episodes, start_times
 from ampkit.eval.metrics import STD_FLOOR, classifier_auc, style_distance, style_distance_by_group, style_distance_floor
@@ -31,6 +32,10 @@ LOW_TRAVEL = 0.2
 
 MIN_SWING = 0.02
 """A foot whose height varies by less than this (m, 2nd to 98th percentile) does not step."""
+
+
+#: How an evaluation's heading goals are set (:attr:`EvalConfig.goal`).
+GOALS = ("task", "clip")
 
 
 @dataclass(frozen=True)
@@ -49,6 +54,15 @@ class EvalConfig:
     """Report the style distance (per feature group) and its noise floor."""
     classifier: bool = True
     """Report a held-out classifier's AUC of policy against reference windows (a short fit)."""
+    goal: str = "task"
+    """Heading tasks: ``task`` draws goals as training does (random directions and speeds, changing every
+    ``task.change_seconds``), so the episodes turn; ``clip`` asks each episode for its start state's own
+    motion (its facing, its speed clipped to the task's range) and holds that goal, so a policy is compared
+    with its clip while asked to do what the clip does."""
+
+    def __post_init__(self) -> None:
+        if self.goal not in GOALS:
+            raise ConfigError(f"eval goal {self.goal!r}: use one of {GOALS}")
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ import math
 import os
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any, Literal, TypeVar
 
 import torch
 import tyro
@@ -253,6 +253,7 @@ def eval(
     rsi: int = 4,
     classifier: bool = True,
     record: Path | None = None,
+    goal: Literal["task", "clip"] = "task",
 ) -> int:
     """Evaluate a trained run's deterministic policy.
 
@@ -274,6 +275,9 @@ def eval(
         rsi: random clip phases per clip (character envs).
         classifier: also fit the held-out policy-vs-reference classifier (its AUC; a few seconds).
         record: write the episode from the first clip's start to this .npz (ampkit's clip format).
+        goal: heading tasks: `task` draws the phase episodes' goals as training does (they change and the
+            character turns); `clip` holds one goal per episode, its start state's facing and speed, so the
+            policy is compared with its clip while asked for the clip's own motion.
     """
     from ampkit.eval.character_eval import EvalConfig
     from ampkit.motion.commands import check_output
@@ -308,7 +312,7 @@ def eval(
     if character:
         result["reset_fall_rate"] = result.pop("fall_rate")
         result["reset_style_distance"] = result.pop("style_distance")
-        ecfg = EvalConfig(seconds=seconds, phases=phases, rsi=rsi, seed=seed, classifier=classifier)
+        ecfg = EvalConfig(seconds=seconds, phases=phases, rsi=rsi, seed=seed, classifier=classifier, goal=goal)
         result.update(character_metrics(cfg, policy, ecfg, record))
     if isinstance(env, StyledEnv):  # multi-style: per-command fidelity and an independent classifier
         from ampkit.eval.multistyle import multi_style_metrics

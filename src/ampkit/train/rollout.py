@@ -44,19 +44,23 @@ def num_clips(cfg: TrainConfig) -> int:
     return len(character_config(cfg).clips)
 
 
-def eval_env_for(cfg: TrainConfig, num_envs: int, seconds: float, seed: int) -> CharacterEnv:
+def eval_env_for(cfg: TrainConfig, num_envs: int, seconds: float, seed: int, goal: str = "task") -> CharacterEnv:
     """The run's character environment for deterministic evaluation episodes of ``seconds``.
 
     Early termination is off (a fall stays in the motion) and the episode limit lies past
     ``seconds``, so no environment resets during an evaluation. The simulator uses the run's
-    physics threads. Every goal is drawn from the task's speeds (no ``task.start_goal_spread``), so
-    that an evaluation's target speeds do not depend on the clip it starts from.
+    physics threads. With ``goal="task"`` every goal is drawn from the task's speeds (no
+    ``task.start_goal_spread``), so that an evaluation's target speeds do not depend on the clip it
+    starts from. With ``goal="clip"`` (heading tasks) each episode has one goal, held throughout: its
+    start state's facing and speed (``start_goal_spread`` 0, no ``goal_angle``, no changes).
     """
     ec = character_config(cfg)
+    task = dataclasses.replace(ec.task, start_goal_spread=None)
+    if goal == "clip" and ec.task.name == "heading":
+        task = dataclasses.replace(ec.task, start_goal_spread=0.0, goal_angle=None, change_seconds=1e12)
     return character_env_for(
         cfg, num_envs, seed, rsi_prob=0.0, early_termination=(False,) * len(ec.clips),
-        max_episode_seconds=seconds + 1.0, threads=ec.threads,
-        task=dataclasses.replace(ec.task, start_goal_spread=None),
+        max_episode_seconds=seconds + 1.0, threads=ec.threads, task=task,
     )  # fmt: skip
 
 
@@ -70,7 +74,7 @@ def evaluate_run(
     """
     e = eval_cfg or EvalConfig()
     if env is None:
-        env = eval_env_for(cfg, num_clips(cfg) * (e.phases + e.rsi), e.seconds, e.seed)
+        env = eval_env_for(cfg, num_clips(cfg) * (e.phases + e.rsi), e.seconds, e.seed, e.goal)
     return evaluate_character(policy, env, e)
 
 
