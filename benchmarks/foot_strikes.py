@@ -30,13 +30,26 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line, lscpu_model  # noqa: E402
 
 
+def travel_turn(root_pos: np.ndarray, lag: int) -> float:
+    """Degrees the direction of travel turns over a motion (counter-clockwise positive): ``root_pos [T, 3]``.
+
+    The direction is that of the root's displacement over ``lag`` frames (a third of a second smooths out the
+    sway within a stride); its angle is unwrapped, so two full circles read 720.
+    """
+    d = root_pos[lag:, :2] - root_pos[:-lag, :2]
+    a = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    return float(np.degrees(a[-1] - a[0]))
+
+
 def foot_rows(episodes: list[Episode], feet: tuple[int, ...], dt: float) -> dict[str, np.ndarray]:
     """Means over ``episodes`` (one clip's) of each foot's strikes/s and swing (m), the policy's and the clip's.
 
-    Returns ``policy``, ``clip``, ``policy_swing`` and ``clip_swing``, each ``[F]`` for the bodies ``feet``.
+    Returns ``policy``, ``clip``, ``policy_swing`` and ``clip_swing``, each ``[F]`` for the bodies ``feet``, and
+    ``turn`` (degrees): the mean over episodes of how far the policy's travel direction turned (:func:`travel_turn`).
     """
-    out: dict[str, list[np.ndarray]] = {"policy": [], "clip": [], "policy_swing": [], "clip_swing": []}
+    out: dict[str, list[np.ndarray]] = {"policy": [], "clip": [], "policy_swing": [], "clip_swing": [], "turn": []}
     for ep in episodes:
+        out["turn"].append(np.asarray(abs(travel_turn(ep.policy.root_pos.double().numpy(), round(ep.fps / 3)))))
         for tag, st in (("policy", ep.policy), ("clip", ep.reference)):
             z = st.body_pos.double().numpy()[:, list(feet), 2]
             out[tag].append(strike_rates(z, dt))
@@ -54,6 +67,10 @@ def table(rows: dict[str, dict[str, np.ndarray]], names: list[str]) -> list[str]
             ratio = r["policy"][f] / r["clip"][f] if r["clip"][f] > 0 else float("nan")
             lines.append(f"| {clip} | {name} | {r['policy'][f]:.2f} | {r['clip'][f]:.2f} | {ratio:.2f} | "
                          f"{100 * r['policy_swing'][f]:.1f} / {100 * r['clip_swing'][f]:.1f} |")  # fmt: skip
+    turns = ", ".join(f"{clip} {float(r['turn']):.0f}" for clip, r in rows.items())
+    lines.append(
+        f"\nHow far the policy's direction of travel turned in an episode (degrees, mean of |net turn|): {turns}."
+    )
     return lines
 
 
@@ -64,7 +81,7 @@ def measure(
     cfg, policy, state = load_run_policy(run_dir)
     env: Any = eval_env_for(cfg, num_clips(cfg) * phases, seconds, seed, goal)
     clips, times = start_times(env.lib.clip_duration, phases, 0, torch.Generator().manual_seed(seed))
-    episodes = run_episodes(policy, env, clips, times, max(1, round(seconds / env.dt)))
+    episodes = run_episodes(policy, env, clips, times, max(1, round(seconds / env.dt)), goal)
     feet = FootGeometry.from_model(env.sim.model, env.spec)
     skel = env.spec.skeleton()
     rows = {}
@@ -81,7 +98,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0, help="seed of the evaluation environments")
     ap.add_argument("--goal", choices=("task", "clip"), default="task",
                     help="heading tasks: goals as in training (they change; the character turns), or one goal per "
-                         "episode, the clip's own facing and speed")  # fmt: skip
+                         "episode, the clip's own mean velocity")  # fmt: skip
     ap.add_argument("--out", type=Path, help="append the section to this markdown file (default: print only)")
     args = ap.parse_args()
     torch.set_num_threads(1)

@@ -255,7 +255,7 @@ def per_style_lines(ev: dict[str, Any], envs: int, steps: int) -> list[str]:
     pose error) has "-" in the clip columns. The task reward is per step: the window ends before the episodes.
     """
     goal = ev.get("eval_goal", "task")  # evaluations before 2026-12-24: the training goals
-    asked = ("one goal each, the clip's own facing and speed" if goal == "clip" else
+    asked = ("one goal each, the clip's own mean velocity" if goal == "clip" else
              "goals drawn as in training, so they turn to new headings at random speeds")  # fmt: skip
     lines = [
         "\nPer style (commanded): 4 deterministic 10 s episodes from its first clip's phases (0, 1/2 and 2 random; "

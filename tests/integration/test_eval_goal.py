@@ -1,55 +1,53 @@
-"""``EvalConfig.goal``: a heading run evaluated with goals as in training, or with its clip's own heading and speed."""
+"""``EvalConfig.goal``: a heading run evaluated with goals as in training, or with its clip's own velocity."""
 
 import math
 
-import numpy as np
 import pytest
 import torch
-from scipy.spatial.transform import Rotation
 
 from ampkit.errors import ConfigError
 from ampkit.eval.character_eval import EvalConfig
+from ampkit.eval.episodes import clip_velocity, run_episodes
+from ampkit.rl.policy import ActorCritic
 from ampkit.train.recipes import make_config
 from ampkit.train.rollout import eval_env_for
 
 TIMES = torch.tensor([0.0, 0.3, 0.6, 0.9], dtype=torch.float64)
+#: humanoid3d_walk's root goes 1.23859 m along +x in its 1.266616 s loop (the clip file's last frame and length)
+WALK_SPEED = 1.23859 / 1.266616
 
 
-def _run(goal):
-    env = eval_env_for(make_config("humanoid-heading"), 4, 10.0, 0, goal)
-    clips = torch.zeros(4, dtype=torch.long)
-    env.reset_at(clips, TIMES)
-    first = env.task.target_dir.clone(), env.task.target_speed.clone()
-    changed = torch.zeros(4, dtype=torch.bool)
-    for _ in range(300):  # 10 s of zero actions; the goals are what is looked at
-        env.step(torch.zeros(4, env.action_dim))
-        changed |= (env.task.target_dir != first[0]).any(-1)
-    return env, clips, first, changed
+def _episodes(goal, steps=300):
+    cfg = make_config("humanoid-heading")
+    env = eval_env_for(cfg, 4, steps * 1 / 30, 0, goal)
+    torch.manual_seed(0)
+    policy = ActorCritic.from_config(cfg.ppo, env.obs_dim, env.action_dim)  # untrained: the goals are looked at
+    return env, run_episodes(policy, env, torch.zeros(4, dtype=torch.long), TIMES, steps, goal)
 
 
-def test_clip_goal_is_the_start_states_facing_and_speed_held_for_the_episode():
-    env, clips, (direction, speed), changed = _run("clip")
-    ref = env.lib.sample(clips, TIMES)
-    # the facing, independently: the character's forward axis (x of its canonical frame: root rotation times the
-    # heading offset, both w-first) in the world, projected on the floor
-    q = ref.root_rot.double().numpy()
-    off = np.asarray(env.spec.heading_offset)
-    fwd = (Rotation.from_quat(q[:, [1, 2, 3, 0]]) * Rotation.from_quat(off[[1, 2, 3, 0]])).apply([1.0, 0.0, 0.0])
-    yaw = np.arctan2(fwd[:, 1], fwd[:, 0])
-    np.testing.assert_allclose(direction.double().numpy(), np.stack((np.cos(yaw), np.sin(yaw)), -1), atol=1e-5)
-    want = np.clip(ref.root_lin_vel[:, :2].double().norm(dim=-1).numpy(), 0.5, 1.5)  # the task's speed range
-    np.testing.assert_allclose(speed.double().numpy(), want, rtol=1e-5)
-    assert not changed.any()  # one goal per episode
+def test_clip_velocity_is_the_loops_travel_over_its_length():
+    env = eval_env_for(make_config("humanoid-heading"), 1, 1.0, 0)
+    way, speed = clip_velocity(env.lib, torch.zeros(4, dtype=torch.long), TIMES)
+    assert torch.allclose(speed, torch.full((4,), WALK_SPEED, dtype=torch.float64), rtol=1e-4)
+    assert torch.allclose(way, torch.tensor([[1.0, 0.0]] * 4, dtype=torch.float64), atol=1e-6)
 
 
-def test_task_goal_draws_directions_and_changes_them():
-    env, clips, (direction, _), changed = _run("task")
-    ref = env.lib.sample(clips, TIMES)
-    facing = env.heading(ref)
-    # uniform over the circle: the four draws are not all within 10 degrees of the start facing
-    angle = torch.atan2(direction[:, 1], direction[:, 0])
-    assert (torch.remainder(angle - facing + math.pi, 2 * math.pi) - math.pi).abs().max() > math.radians(10)
-    assert changed.any()  # every 5 s on average (task.change_seconds): about 8 changes in 4 x 10 s
+def test_clip_goal_asks_for_the_clips_speed_for_the_whole_episode():
+    env, eps = _episodes("clip")
+    for ep in eps:  # within the task's 0.5-1.5 m/s, so not clipped; no change in 10 s
+        assert torch.allclose(ep.target_speed.double(), torch.full_like(ep.target_speed.double(), WALK_SPEED),
+                              rtol=1e-5)  # fmt: skip
+    assert torch.allclose(env.task.target_dir, torch.tensor([[1.0, 0.0]] * 4), atol=1e-6)
+
+
+def test_task_goal_draws_speeds_and_changes_them():
+    env, eps = _episodes("task")
+    first = torch.stack([ep.target_speed[0] for ep in eps])
+    assert not torch.allclose(first, torch.full_like(first, WALK_SPEED), atol=0.05)  # uniform in 0.5-1.5
+    changed = [bool((ep.target_speed != ep.target_speed[0]).any()) for ep in eps]
+    assert any(changed)  # every 5 s on average (task.change_seconds): about 8 changes in 4 x 10 s
+    angle = torch.atan2(env.task.target_dir[:, 1], env.task.target_dir[:, 0])
+    assert angle.abs().max() > math.radians(10)  # directions drawn over the circle, not the clip's +x
 
 
 def test_an_unknown_goal_is_refused():

@@ -80,7 +80,7 @@ def test_per_style_table_has_the_rsi_reward_per_step_and_dashes_for_a_data_free_
     lines = bench.per_style_lines(ev, 16, 150)
     assert "(16 envs x 150 steps" in lines[0] and lines[0].endswith("from the clip episodes: 0.62.\n")
     assert "goals drawn as in training" in lines[0]  # no eval_goal: an evaluation from before 2026-12-24
-    assert "the clip's own facing and speed" in bench.per_style_lines(ev | {"eval_goal": "clip"}, 16, 150)[0]
+    assert "the clip's own mean velocity" in bench.per_style_lines(ev | {"eval_goal": "clip"}, 16, 150)[0]
     assert lines[-2] == "| pace | 0.048 ± 0.002 | 0.54 | 2.57 | - | 0.00 | 0.00 | 0.67 | 0.700 |"  # no per-foot keys
     assert lines[-1] == "| free | - | - | - | - | - | 1.50 | 0.54 | 0.625 |"
     assert not any("nan" in ln for ln in lines)

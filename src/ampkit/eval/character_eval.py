@@ -56,9 +56,9 @@ class EvalConfig:
     """Report a held-out classifier's AUC of policy against reference windows (a short fit)."""
     goal: str = "task"
     """Heading tasks: ``task`` draws goals as training does (random directions and speeds, changing every
-    ``task.change_seconds``), so the episodes turn; ``clip`` asks each episode for its start state's own
-    motion (its facing, its speed clipped to the task's range) and holds that goal, so a policy is compared
-    with its clip while asked to do what the clip does."""
+    ``task.change_seconds``), so the episodes turn; ``clip`` asks each episode for its clip's own mean
+    velocity (its direction of travel, its speed clipped to the task's range) and holds that goal, so a policy
+    is compared with its clip while asked to do what the clip does."""
 
     def __post_init__(self) -> None:
         if self.goal not in GOALS:
@@ -276,7 +276,7 @@ def evaluate_character(policy: ActorCritic, env: CharacterEnv, cfg: EvalConfig |
     g = torch.Generator().manual_seed(cfg.seed)
     clips, times = start_times(env.lib.clip_duration, cfg.phases, cfg.rsi, g)
     steps = max(1, round(cfg.seconds / env.dt))
-    episodes = run_episodes(policy, env, clips, times, steps)
+    episodes = run_episodes(policy, env, clips, times, steps, cfg.goal)
     feet = FootGeometry.from_model(env.sim.model, env.spec)
     reports = [motion_report(ep.policy, ep.reference, env.spec, env.dt, feet) for ep in episodes]
     fell = [float(ep.fell) for ep in episodes]

@@ -17,6 +17,7 @@ from ampkit import rotations as R
 from ampkit.envs.character_env import CharacterEnv
 from ampkit.errors import ConfigError
 from ampkit.eval.dtw import pose_error_dtw
+from ampkit.motion.library import MotionLibrary
 from ampkit.rl.policy import ActorCritic
 from ampkit.state import BodyState
 
@@ -83,9 +84,23 @@ def start_times(
     return torch.cat(ids), torch.cat(times)
 
 
+def clip_velocity(lib: MotionLibrary, clips: torch.Tensor, times: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(direction [E, 2], speed [E])``: each clip's mean horizontal root velocity, as seen from ``times [E]``.
+
+    A looping clip's over one loop from ``times``; another clip's over its whole length. A clip that does not
+    travel (``speed`` 0) gets direction (1, 0).
+    """
+    dur = lib.clip_duration[clips].to(torch.float64)
+    t0 = torch.where(lib.clip_loop[clips], times.to(torch.float64), torch.zeros_like(dur))
+    way = (lib.sample(clips, t0 + dur).root_pos[:, :2] - lib.sample(clips, t0).root_pos[:, :2]).to(torch.float64)
+    speed = way.norm(dim=-1)
+    unit = torch.where(speed[:, None] > 0, way / speed.clamp_min(1e-12)[:, None], torch.tensor([1.0, 0.0]).double())
+    return unit, speed / dur
+
+
 @torch.no_grad()
 def run_episodes(
-    policy: ActorCritic, env: CharacterEnv, clips: torch.Tensor, times: torch.Tensor, steps: int
+    policy: ActorCritic, env: CharacterEnv, clips: torch.Tensor, times: torch.Tensor, steps: int, goal: str = "task"
 ) -> list[Episode]:
     """Run the deterministic policy from reference states, one episode per environment.
 
@@ -96,6 +111,9 @@ def run_episodes(
         clips: ``[E]`` clip ids.
         times: ``[E]`` start phases (s).
         steps: control steps per episode (``T = steps + 1`` frames).
+        goal: heading tasks: ``task`` keeps the goals the environment draws; ``clip`` replaces each first goal
+            with its clip's mean velocity (:func:`clip_velocity`; the speed clipped to the task's range). Hold
+            it with an environment whose goals do not change (``eval_env_for(..., goal="clip")``).
 
     Returns:
         ``E`` episodes.
@@ -106,6 +124,11 @@ def run_episodes(
     if env.max_episode_length <= steps:
         raise ConfigError(f"run_episodes: episode limit {env.max_episode_length} steps must exceed {steps}")
     obs = env.reset_at(clips, times)
+    if goal == "clip" and env.task.cfg.name == "heading":
+        way, speed = clip_velocity(env.lib, clips, times)
+        b = env.task.speed_bounds if env.task.speed_bounds is not None else torch.tensor([env.task.cfg.speed_range])
+        speed = torch.minimum(torch.maximum(speed, b[:, 0].double()), b[:, 1].double())
+        obs = env.set_heading_goal(way.to(env.task.target_dir.dtype), speed.to(env.task.target_speed.dtype))
     states = [env.state.as_dict()]
     fallen = [torch.zeros(e, dtype=torch.bool)]
     rewards, amp, along, target = [], [], [], []

@@ -276,7 +276,7 @@ def eval(
         classifier: also fit the held-out policy-vs-reference classifier (its AUC; a few seconds).
         record: write the episode from the first clip's start to this .npz (ampkit's clip format).
         goal: heading tasks: `task` draws the phase episodes' goals as training does (they change and the
-            character turns); `clip` holds one goal per episode, its start state's facing and speed, so the
+            character turns); `clip` holds one goal per episode, the clip's own mean velocity, so the
             policy is compared with its clip while asked for the clip's own motion.
     """
     from ampkit.eval.character_eval import EvalConfig

@@ -51,13 +51,13 @@ def eval_env_for(cfg: TrainConfig, num_envs: int, seconds: float, seed: int, goa
     ``seconds``, so no environment resets during an evaluation. The simulator uses the run's
     physics threads. With ``goal="task"`` every goal is drawn from the task's speeds (no
     ``task.start_goal_spread``), so that an evaluation's target speeds do not depend on the clip it
-    starts from. With ``goal="clip"`` (heading tasks) each episode has one goal, held throughout: its
-    start state's facing and speed (``start_goal_spread`` 0, no ``goal_angle``, no changes).
+    starts from. With ``goal="clip"`` (heading tasks) goals do not change during an episode, so that the
+    first one, which :func:`ampkit.eval.episodes.run_episodes` sets to the clip's own velocity, holds.
     """
     ec = character_config(cfg)
     task = dataclasses.replace(ec.task, start_goal_spread=None)
     if goal == "clip" and ec.task.name == "heading":
-        task = dataclasses.replace(ec.task, start_goal_spread=0.0, goal_angle=None, change_seconds=1e12)
+        task = dataclasses.replace(task, change_seconds=1e12)
     return character_env_for(
         cfg, num_envs, seed, rsi_prob=0.0, early_termination=(False,) * len(ec.clips),
         max_episode_seconds=seconds + 1.0, threads=ec.threads, task=task,
