@@ -50,6 +50,14 @@ def test_task_goal_draws_speeds_and_changes_them():
     assert angle.abs().max() > math.radians(10)  # directions drawn over the circle, not the clip's +x
 
 
+def test_clip_goal_in_an_environment_whose_goals_change_is_refused():
+    cfg = make_config("humanoid-heading")
+    env = eval_env_for(cfg, 4, 10.0, 0)  # the training goals: they change every 5 s on average
+    policy = ActorCritic.from_config(cfg.ppo, env.obs_dim, env.action_dim)
+    with pytest.raises(ConfigError, match=r"goals change \(task.change_seconds=5\); build it with eval_env_for"):
+        run_episodes(policy, env, torch.zeros(4, dtype=torch.long), TIMES, 30, "clip")
+
+
 def test_an_unknown_goal_is_refused():
     with pytest.raises(ConfigError, match="eval goal 'straight': use one of"):
         EvalConfig(goal="straight")

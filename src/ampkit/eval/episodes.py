@@ -125,6 +125,10 @@ def run_episodes(
         raise ConfigError(f"run_episodes: episode limit {env.max_episode_length} steps must exceed {steps}")
     obs = env.reset_at(clips, times)
     if goal == "clip" and env.task.cfg.name == "heading":
+        if env.task.cfg.change_seconds * 1e-3 < steps * env.dt:  # a changing goal would replace the clip's
+            raise ConfigError("run_episodes goal 'clip': the environment's heading goals change (task."
+                              f"change_seconds={env.task.cfg.change_seconds:g}); build it with eval_env_for(..., "
+                              "goal='clip')")  # fmt: skip
         way, speed = clip_velocity(env.lib, clips, times)
         b = env.task.speed_bounds if env.task.speed_bounds is not None else torch.tensor([env.task.cfg.speed_range])
         speed = torch.minimum(torch.maximum(speed, b[:, 0].double()), b[:, 1].double())
