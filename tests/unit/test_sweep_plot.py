@@ -48,3 +48,17 @@ def test_a_task_with_a_heading_gets_its_speed_and_reset_falls_panels_beside_the_
     assert panel_keys(rows)[:5] == ["style_distance", "task_return", "task/speed_along", "fall_rate", "reset_fall_rate"]
     by = {ax.get_title(): ax for ax in sweep_figure(rows).axes if ax.get_visible()}
     np.testing.assert_allclose(np.asarray(by["task/speed_along"].lines[0].get_ydata(), dtype=float), [0.5, 0.2])
+
+
+def test_log_error_bars_stay_on_the_axis_and_the_title_counts_the_seeds():
+    from ampkit.train.sweep_plot import error_bars, seeds_title
+
+    # 776 +- 800 (w0.5 of the quadruped trade-off): down to a tenth of the mean on a log axis, the full std up
+    assert error_bars([776.0, 66.1], [800.0, None], log=True) == ([776.0 * 0.9, 0.0], [800.0, 0.0])
+    assert error_bars([776.0], [800.0], log=False) == ([800.0], [800.0])  # a linear axis may go below 0
+    assert error_bars([10.0], [2.0], log=True) == ([2.0], [2.0])
+    assert seeds_title([{"seeds": [0, 1]}, {"seeds": [0]}]) == (
+        "style-weight trade-off (error bars: std over 1-2 seeds, none for one)"
+    )
+    assert seeds_title([{"seeds": [0, 1]}] * 2) == "style-weight trade-off (error bars: std over 2 seeds)"
+    assert seeds_title([{"seeds": [0]}]) == "style-weight trade-off"

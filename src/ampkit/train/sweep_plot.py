@@ -31,6 +31,26 @@ def panel_keys(rows: list[dict[str, Any]]) -> list[str]:
     return [k for k in keys if rows and all(isinstance(r.get(k), (int, float)) for r in rows)]
 
 
+def error_bars(y: list[float], std: list[float | None], log: bool) -> tuple[list[float], list[float]]:
+    """``(below, above)`` error-bar lengths: one std each way (0 for one seed).
+
+    On a log axis a bar that would reach 0 or below stops at a tenth of the mean, so that it stays on the axis
+    (the std is in the table).
+    """
+    up = [s or 0.0 for s in std]
+    down = [min(s, 0.9 * v) if log and s >= v else s for v, s in zip(y, up, strict=True)]
+    return down, up
+
+
+def seeds_title(rows: list[dict[str, Any]]) -> str:
+    """The figure's title: how many seeds the error bars are over (a range where the weights differ)."""
+    n = sorted({len(r.get("seeds") or [None]) for r in rows}) or [1]
+    if n[-1] < 2:
+        return "style-weight trade-off"
+    over = f"{n[0]}" if n[0] == n[-1] else f"{n[0]}-{n[-1]}"
+    return f"style-weight trade-off (error bars: std over {over} seeds" + (", none for one)" if n[0] == 1 else ")")
+
+
 def sweep_figure(rows: list[dict[str, Any]]) -> Any:
     """A matplotlib figure, one panel per :func:`panel_keys` metric: its mean per weight, error bars ``k_std``.
 
@@ -51,7 +71,7 @@ def sweep_figure(rows: list[dict[str, Any]]) -> Any:
     for ax, k in zip(axes.flat, keys, strict=False):
         label, log = labels.get(k, (f"{k} (mean per step)", False))
         y = [r[k] for r in rows]
-        ax.errorbar(w, y, yerr=[r.get(f"{k}_std") or 0.0 for r in rows], fmt="o-", capsize=3)
+        ax.errorbar(w, y, yerr=error_bars(y, [r.get(f"{k}_std") for r in rows], log), fmt="o-", capsize=3)
         ax.set_title(k, fontsize=9)
         ax.set_ylabel(label, fontsize=8)
         ax.set_xlabel("w_style (w_task = 1 - w_style)", fontsize=8)
@@ -59,8 +79,7 @@ def sweep_figure(rows: list[dict[str, Any]]) -> Any:
             ax.set_yscale("log")
     for ax in list(axes.flat)[len(keys) :]:
         ax.set_visible(False)
-    seeds = max((len(r.get("seeds") or [None]) for r in rows), default=1)
-    fig.suptitle("style-weight trade-off" + (f" (error bars: std over {seeds} seeds)" if seeds > 1 else ""))
+    fig.suptitle(seeds_title(rows))
     fig.tight_layout()
     return fig
 
