@@ -78,7 +78,7 @@ def test_episode_fall_rate_and_falls_from_the_clip_start(walk_env, monkeypatch):
     env = walk_env
     falls = {}
 
-    def scripted(policy, env_, clips, times, steps):
+    def scripted(policy, env_, clips, times, steps, goal="task"):
         eps = []
         for i in range(len(clips)):
             t = times[i] + torch.arange(steps + 1, dtype=torch.float64) * env.dt
