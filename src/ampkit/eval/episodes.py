@@ -98,6 +98,27 @@ def clip_velocity(lib: MotionLibrary, clips: torch.Tensor, times: torch.Tensor) 
     return unit, speed / dur
 
 
+def ask_clip_velocity(
+    env: CharacterEnv, clips: torch.Tensor, times: torch.Tensor, obs: torch.Tensor, steps: int
+) -> torch.Tensor:
+    """Give environments just reset at ``clips``/``times`` their clip's mean velocity as heading goal.
+
+    The speed is clipped to each environment's task range. Returns the observations with the new goal
+    (``obs`` unchanged where the task is not ``heading``). ConfigError if the goals would change within
+    ``steps`` control steps (build the environment with ``eval_env_for(..., goal="clip")``).
+    """
+    if env.task.cfg.name != "heading":
+        return obs
+    if env.task.cfg.change_seconds * 1e-3 < steps * env.dt:  # a changing goal would replace the clip's
+        raise ConfigError("goal 'clip': the environment's heading goals change (task.change_seconds="
+                          f"{env.task.cfg.change_seconds:g}); build it with eval_env_for(..., "
+                          "goal='clip')")  # fmt: skip
+    way, speed = clip_velocity(env.lib, clips, times)
+    b = env.task.speed_bounds if env.task.speed_bounds is not None else torch.tensor([env.task.cfg.speed_range])
+    speed = torch.minimum(torch.maximum(speed, b[:, 0].double()), b[:, 1].double())
+    return env.set_heading_goal(way.to(env.task.target_dir.dtype), speed.to(env.task.target_speed.dtype))
+
+
 @torch.no_grad()
 def run_episodes(
     policy: ActorCritic, env: CharacterEnv, clips: torch.Tensor, times: torch.Tensor, steps: int, goal: str = "task"
@@ -124,15 +145,8 @@ def run_episodes(
     if env.max_episode_length <= steps:
         raise ConfigError(f"run_episodes: episode limit {env.max_episode_length} steps must exceed {steps}")
     obs = env.reset_at(clips, times)
-    if goal == "clip" and env.task.cfg.name == "heading":
-        if env.task.cfg.change_seconds * 1e-3 < steps * env.dt:  # a changing goal would replace the clip's
-            raise ConfigError("run_episodes goal 'clip': the environment's heading goals change (task."
-                              f"change_seconds={env.task.cfg.change_seconds:g}); build it with eval_env_for(..., "
-                              "goal='clip')")  # fmt: skip
-        way, speed = clip_velocity(env.lib, clips, times)
-        b = env.task.speed_bounds if env.task.speed_bounds is not None else torch.tensor([env.task.cfg.speed_range])
-        speed = torch.minimum(torch.maximum(speed, b[:, 0].double()), b[:, 1].double())
-        obs = env.set_heading_goal(way.to(env.task.target_dir.dtype), speed.to(env.task.target_speed.dtype))
+    if goal == "clip":
+        obs = ask_clip_velocity(env, clips, times, obs, steps)
     states = [env.state.as_dict()]
     fallen = [torch.zeros(e, dtype=torch.bool)]
     rewards, amp, along, target = [], [], [], []

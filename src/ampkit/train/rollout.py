@@ -17,7 +17,7 @@ from ampkit.envs import VecEnv, build_env
 from ampkit.envs.character_env import CharacterEnv, CharacterEnvConfig
 from ampkit.errors import ConfigError
 from ampkit.eval.character_eval import EvalConfig, evaluate_character
-from ampkit.eval.episodes import Episode, run_episodes
+from ampkit.eval.episodes import Episode, ask_clip_velocity, run_episodes
 from ampkit.eval.metrics import style_distance
 from ampkit.rl.policy import ActorCritic
 from ampkit.state import BodyState
@@ -126,12 +126,14 @@ def style_episode(
     """A multi-style run's deterministic episode under a commanded style, switching once if asked.
 
     The episode starts at the start of ``style``'s first clip with that style commanded; with
-    ``switch_to``, that style is commanded from ``switch_at`` seconds on (``env.switch_style``).
+    ``switch_to``, that style is commanded from ``switch_at`` seconds on (``env.switch_style``). A heading
+    task asks for the clip's own mean velocity and holds its direction (the ``clip`` goal of the
+    evaluation), so the video shows the gait rather than turns; a switch draws a speed of the new style.
 
     Returns:
         ``(states [T], commanded style index per frame [T], frames per second)``, ``T = round(seconds * fps) + 1``.
     """
-    env: Any = eval_env_for(cfg, 1, seconds, seed)
+    env: Any = eval_env_for(cfg, 1, seconds, seed, "clip")
     names = list(getattr(env, "style_names", ()))
     for label, name in (("--style", style), ("--switch-to", switch_to)):
         if name is not None and name not in names:
@@ -146,7 +148,8 @@ def style_episode(
     if switch_to is not None and not 0 < at < steps:
         raise ConfigError(f"--switch-at {switch_at}: must lie inside the episode (0 to {seconds} s)")
     env.force_style(a)
-    obs = env.reset_at(torch.tensor([clips[0]]), torch.zeros(1, dtype=torch.float64))
+    start, t0 = torch.tensor([clips[0]]), torch.zeros(1, dtype=torch.float64)
+    obs = ask_clip_velocity(env, start, t0, env.reset_at(start, t0), steps)
     states, commanded = [env.state.index(slice(0, 1))], [a]
     for k in range(steps):
         if k == at and switch_to is not None:
