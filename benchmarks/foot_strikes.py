@@ -41,14 +41,25 @@ def travel_turn(root_pos: np.ndarray, lag: int) -> float:
     return float(np.degrees(a[-1] - a[0]))
 
 
+def dominant_hz(x: np.ndarray, dt: float) -> np.ndarray:
+    """``[J]`` the frequency (Hz) with the most power in each column of ``x [T, J]``, its mean taken out."""
+    p = np.abs(np.fft.rfft(x - x.mean(axis=0), axis=0)) ** 2
+    f = np.fft.rfftfreq(x.shape[0], dt)
+    return np.asarray(f[1:][np.argmax(p[1:], axis=0)])
+
+
 def foot_rows(episodes: list[Episode], feet: tuple[int, ...], dt: float) -> dict[str, np.ndarray]:
     """Means over ``episodes`` (one clip's) of each foot's strikes/s and swing (m), the policy's and the clip's.
 
     Returns ``policy``, ``clip``, ``policy_swing`` and ``clip_swing``, each ``[F]`` for the bodies ``feet``, and
-    ``turn`` (degrees): the mean over episodes of how far the policy's travel direction turned (:func:`travel_turn`).
+    ``turn`` (degrees): the mean over episodes of how far the policy's travel direction turned (:func:`travel_turn`);
+    ``policy_hz`` and ``clip_hz``: the median over joints of each joint angle's main frequency (:func:`dominant_hz`).
     """
-    out: dict[str, list[np.ndarray]] = {"policy": [], "clip": [], "policy_swing": [], "clip_swing": [], "turn": []}
+    keys = ("policy", "clip", "policy_swing", "clip_swing", "turn", "policy_hz", "clip_hz")
+    out: dict[str, list[np.ndarray]] = {k: [] for k in keys}
     for ep in episodes:
+        for tag, st in (("policy_hz", ep.policy), ("clip_hz", ep.reference)):
+            out[tag].append(np.asarray(np.median(dominant_hz(st.dof_pos.double().numpy(), dt))))
         out["turn"].append(np.asarray(abs(travel_turn(ep.policy.root_pos.double().numpy(), round(ep.fps / 3)))))
         for tag, st in (("policy", ep.policy), ("clip", ep.reference)):
             z = st.body_pos.double().numpy()[:, list(feet), 2]
@@ -71,6 +82,8 @@ def table(rows: dict[str, dict[str, np.ndarray]], names: list[str]) -> list[str]
     lines.append(
         f"\nHow far the policy's direction of travel turned in an episode (degrees, mean of |net turn|): {turns}."
     )
+    hz = ", ".join(f"{clip} {float(r['policy_hz']):.2f} / {float(r['clip_hz']):.2f}" for clip, r in rows.items())
+    lines.append(f"Dominant frequency of the joint angles (Hz, median over joints; policy / clip): {hz}.")
     return lines
 
 

@@ -30,16 +30,29 @@ def test_the_walk_strikes_once_per_foot_per_loop_and_a_held_foot_never():
     assert r["policy"][0] == r["clip"][0] and r["policy"][1] == 0.0
     assert r["policy_swing"][1] == 0.0 and r["clip_swing"][0] == pytest.approx(0.205, abs=0.01)  # the ankles' 0.2 m
     assert abs(float(r["turn"])) < 5.0  # the walk goes straight along x
+    # the joints move with the loop: a 1.2666 s period; 10 s resolve 0.1 Hz (the first or the second harmonic)
+    assert min(abs(float(r["clip_hz"]) - k / 1.2666) for k in (1, 2)) < 0.11
 
 
 def test_table_rows():
     rows = {"dog_pace": {"policy": np.array([3.2, 0.0]), "clip": np.array([1.6, 0.0]),
                          "policy_swing": np.array([0.083, 0.0]), "clip_swing": np.array([0.059, 0.01]),
-                         "turn": np.asarray(412.4)}}  # fmt: skip
+                         "turn": np.asarray(412.4), "policy_hz": np.asarray(6.0),
+                         "clip_hz": np.asarray(1.6)}}  # fmt: skip
     lines = fs.table(rows, ["toeFR", "toeRL"])
     assert lines[2] == "| dog_pace | toeFR | 3.20 | 1.60 | 2.00 | 8.3 / 5.9 |"
     assert lines[3] == "| dog_pace | toeRL | 0.00 | 0.00 | nan | 0.0 / 1.0 |"  # a foot the clip does not step with
     assert lines[4].endswith("(degrees, mean of |net turn|): dog_pace 412.")
+    assert (
+        lines[5]
+        == "Dominant frequency of the joint angles (Hz, median over joints; policy / clip): dog_pace 6.00 / 1.60."
+    )
+
+
+def test_dominant_frequency_of_hand_sines():
+    t = np.arange(300) / 30.0  # 10 s at 30 Hz: bins of 0.1 Hz
+    x = np.stack((np.sin(2 * np.pi * 6.0 * t), 3 + np.sin(2 * np.pi * 1.6 * t) + 0.2 * np.sin(2 * np.pi * 6 * t)), -1)
+    np.testing.assert_allclose(fs.dominant_hz(x, 1 / 30), [6.0, 1.6], atol=1e-9)
 
 
 def test_travel_turn_counts_whole_circles_and_their_sense():
