@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from ampkit.eval import motion_metrics as M
-from ampkit.eval.character_eval import FootGeometry, strike_rates
+from ampkit.eval.character_eval import GOALS, FootGeometry, strike_rates
 from ampkit.eval.episodes import Episode, run_episodes, start_times
 from ampkit.train.rollout import eval_env_for, load_run_policy, num_clips
 
@@ -109,7 +109,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0, help="length of each episode (s)")
     ap.add_argument("--phases", type=int, default=4, help="evenly spaced clip phases per clip")
     ap.add_argument("--seed", type=int, default=0, help="seed of the evaluation environments")
-    ap.add_argument("--goal", choices=("task", "clip"), default="task",
+    ap.add_argument("--goal", choices=GOALS, default="task",
                     help="heading tasks: goals as in training (they change; the character turns), or one goal per "
                          "episode, the clip's own mean velocity")  # fmt: skip
     ap.add_argument("--out", type=Path, help="append the section to this markdown file (default: print only)")

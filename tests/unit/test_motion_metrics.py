@@ -23,6 +23,9 @@ def test_foot_contacts_hysteresis_and_touchdowns():
     # on, on (0.3 <= 0.5), off (0.6), off (0.4 not < 0.25), on (0.2), on (0.35 <= 0.5), off, on
     assert c[:, 0].tolist() == [True, True, False, False, True, True, False, True]
     assert M.touchdown_rate(c, 0.5) == pytest.approx(2 / (7 * 0.5))  # two strikes in 3.5 s
+    # per foot: this foot beside one that lands once and one that never does (strikes over 3.5 s each)
+    two = np.stack((c[:, 0], [False] * 7 + [True], [True] * 8), axis=1)
+    np.testing.assert_allclose(M.touchdown_rates(two, 0.5), [2 / 3.5, 1 / 3.5, 0.0])
 
 
 def test_contact_thresholds_from_reference_percentiles():

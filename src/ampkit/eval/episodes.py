@@ -109,7 +109,9 @@ def ask_clip_velocity(
     """
     if env.task.cfg.name != "heading":
         return obs
-    if env.task.cfg.change_seconds * 1e-3 < steps * env.dt:  # a changing goal would replace the clip's
+    if (
+        steps * env.dt / env.task.cfg.change_seconds > 1e-3
+    ):  # expected goal changes in the episode: the clip's must hold
         raise ConfigError("goal 'clip': the environment's heading goals change (task.change_seconds="
                           f"{env.task.cfg.change_seconds:g}); build it with eval_env_for(..., "
                           "goal='clip')")  # fmt: skip
