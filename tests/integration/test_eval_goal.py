@@ -10,7 +10,7 @@ from ampkit.eval.character_eval import EvalConfig
 from ampkit.eval.episodes import clip_velocity, run_episodes
 from ampkit.rl.policy import ActorCritic
 from ampkit.train.recipes import make_config
-from ampkit.train.rollout import eval_env_for
+from ampkit.train.rollout import eval_env_for, training_eval
 
 TIMES = torch.tensor([0.0, 0.3, 0.6, 0.9], dtype=torch.float64)
 #: humanoid3d_walk's root goes 1.23859 m along +x in its 1.266616 s loop (the clip file's last frame and length)
@@ -61,3 +61,25 @@ def test_clip_goal_in_an_environment_whose_goals_change_is_refused():
 def test_an_unknown_goal_is_refused():
     with pytest.raises(ConfigError, match="eval goal 'straight': use one of"):
         EvalConfig(goal="straight")
+
+
+@pytest.mark.parametrize("goal", ["clip", "task"])
+def test_the_trainers_periodic_evaluation_asks_for_the_goal_its_config_names(goal):
+    cfg = make_config("humanoid-heading", eval_goal=goal, **{"env_config.max_episode_seconds": 2.0})
+    env = eval_env_for(cfg, 4, 2.0, 0, goal)
+    torch.manual_seed(0)
+    policy = ActorCritic.from_config(cfg.ppo, env.obs_dim, env.action_dim)
+    stats, env = training_eval(policy, cfg, None)  # two phases and two random starts of the one walk clip
+    assert 0.0 <= stats["eval/fall_rate"] <= 1.0
+    speed, way = env.task.target_speed.double(), env.task.target_dir
+    if goal == "clip":  # the last goal of each episode is still the clip's 0.978 m/s along +x
+        assert torch.allclose(speed, torch.full((4,), WALK_SPEED, dtype=torch.float64), rtol=1e-5)
+        assert torch.allclose(way, torch.tensor([[1.0, 0.0]] * 4), atol=1e-6)
+    else:  # drawn uniformly in 0.5-1.5 m/s over the circle
+        assert not torch.allclose(speed, torch.full((4,), WALK_SPEED, dtype=torch.float64), atol=0.05)
+        assert torch.atan2(way[:, 1], way[:, 0]).abs().max() > math.radians(10)
+
+
+def test_an_unknown_training_eval_goal_is_refused():
+    with pytest.raises(ConfigError, match=r"eval_goal.*must be one of \('task', 'clip'\)"):
+        make_config("humanoid-heading", eval_goal="straight")

@@ -15,6 +15,7 @@ from ampkit.adversarial.config import AMPConfig
 from ampkit.envs.curriculum import CurriculumConfig
 from ampkit.envs.registry import ENV_CONFIG_TYPES, EnvConfig, env_config_with
 from ampkit.errors import ConfigError, require
+from ampkit.eval.character_eval import GOALS
 from ampkit.rl.config import PPOConfig
 
 
@@ -40,6 +41,11 @@ class TrainConfig:
     """Snapshots ``checkpoints/step_*.pt`` kept besides the latest ``checkpoint.pt`` (oldest deleted first)."""
     eval_every: int = 0
     """Iterations between in-training evaluations of character envs (DTW pose error, fall); 0: never."""
+    eval_goal: str = "clip"
+    """Heading tasks: the goals of the in-training evaluation's episodes. ``clip`` asks each episode for its
+    clip's own mean velocity and holds it, so that pose error, speed and cadence are measured against a
+    clip the policy was asked to follow; ``task`` draws and changes goals as training does (the episodes
+    turn and go at speeds the clip does not). Other tasks: no effect. See ``ampkit eval --goal``."""
     style_distance_every: int = 10
     """Iterations between ``train/style_distance`` (policy vs reference windows of the training batch, a
     cheap trend beside the periodic evaluation); 0: never. It draws from its own random source, so it
@@ -91,6 +97,7 @@ class TrainConfig:
         require(self.update_threads is None or self.update_threads >= 1, "update_threads", "must be at least 1")
         require(self.keep_checkpoints >= 0, "keep_checkpoints", "must be >= 0 (0 keeps only checkpoint.pt)")
         require(self.eval_every >= 0, "eval_every", "must be >= 0 (0: never)")
+        require(self.eval_goal in GOALS, "eval_goal", f"must be one of {GOALS}")
         require(self.max_skipped_iterations >= 1, "max_skipped_iterations", "must be >= 1")
         require(self.style_distance_every >= 0, "style_distance_every", "must be >= 0 (0: never)")
         require(

@@ -221,9 +221,9 @@ def run_trial(spec: TrialSpec, progress: bool = True, say: Callable[[str], Any] 
         raise SweepStopped(f"{spec.run_dir}: stopped at step {trainer.steps} (checkpointed); run the same sweep "
                            "again to resume it")  # fmt: skip
     ev = evaluate_policy(trainer.policy, make_eval_env(cfg, min(cfg.num_envs, 64), seed + 999))
-    if get_env(env).is_character:  # characters: the deterministic phase episodes' numbers
-        ev["reset_fall_rate"] = ev.pop("fall_rate")
-        ev.update(evaluate_run(trainer.policy, cfg, EvalConfig(phases=2, rsi=2, seed=seed + 999)))
+    if get_env(env).is_character:  # characters: the deterministic phase episodes' numbers, under the goals
+        ev["reset_fall_rate"] = ev.pop("fall_rate")  # of the task that the style weight trades against
+        ev.update(evaluate_run(trainer.policy, cfg, EvalConfig(phases=2, rsi=2, seed=seed + 999, goal="task")))
     row: dict[str, Any] = {"w_style": w, "w_task": 1.0 - w, "seed": seed, "steps": trainer.steps, **ev}
     if spec.sets:
         row["set"] = list(spec.sets)
