@@ -32,7 +32,8 @@ def test_retarget_dog_trot_onto_the_a1(tmp_path, capsys):
     assert r["limit_violations"] == 0 and r["penetration_after"] < 1e-9
     # the root's travel scales with the body: 0.821 x dog_trot's 1.756 m/s
     assert r["speed"] == pytest.approx(r["scale"] * 1.756, rel=0.01)
-    # the clean-up pins feet slower than 0.3 m/s only, so the trot's stance toes still slide (measured +0.14 m/s)
+    # the clean-up pins feet slower than 0.3 m/s only: a toe just off its pin still drags along the floor, so the
+    # trot's planted toes still slide (measured +0.128 m/s; +0.140 before phases over the loop's wrap were one)
     assert r["stance"]["foot_speed"] > 0.1
     out = capsys.readouterr().out
     assert "laikago -> a1 map (13 bodies)" in out and "planted feet move +0.1" in out

@@ -12,10 +12,18 @@ from ampkit.characters import get_character
 from ampkit.errors import ConfigError
 from ampkit.motion.clip import load_clip
 from ampkit.motion.formats import dog_json
-from ampkit.retarget.cleanup import CleanupConfig, contacts, horizontal_speed, pinned_targets, runs
-from ampkit.retarget.ik import IKTargets
+from ampkit.retarget.cleanup import (
+    CleanupConfig,
+    contacts,
+    foot_geometry,
+    horizontal_speed,
+    phases,
+    pinned_targets,
+    runs,
+)
+from ampkit.retarget.ik import IKTargets, body_ids
 from ampkit.retarget.names import body_map, read_map_file
-from ampkit.retarget.pipeline import LAIKAGO_TO_A1, retarget_clip
+from ampkit.retarget.pipeline import LAIKAGO_TO_A1, feet_of, retarget_clip
 from ampkit.retarget.report import retarget_report
 from ampkit.retarget.source import (
     BodyMap,
@@ -108,6 +116,25 @@ def test_clean_up_pieces_by_hand():
     np.testing.assert_allclose(out.weights, [[7.0], [7.0], [1.0]])
 
 
+def test_a_contact_phase_over_a_loops_wrap_is_one_phase_pinned_one_loop_apart():
+    flags = np.array([1, 1, 0, 0, 1, 0, 1, 1, 1], dtype=bool)
+    got = [(f.tolist(), w.tolist()) for f, w in phases(flags, loop=True)]
+    assert got == [([6, 7, 8, 0, 1], [False, False, False, True, True]), ([4], [False])]
+    assert [f.tolist() for f, _ in phases(flags)] == [[0, 1], [4], [6, 7, 8]]  # not a loop: three runs
+    assert [f.tolist() for f, _ in phases(np.ones(3, dtype=bool), loop=True)] == [[0, 1, 2]]
+    # a foot sliding +0.1 m a frame through frames 3, 4 | 0, 1 of a loop that travels 1 m from frame 0 to 4
+    x = np.array([0.1, 0.2, 0.5, 0.8, 0.9])
+    foot = np.stack([x, np.zeros(5), np.full(5, 0.05)], axis=-1)[:, None, :]
+    tg = IKTargets(("foot",), foot.copy())
+    contact = np.array([[True], [True], [False], [True], [True]])
+    out = pinned_targets(tg, [0], foot, np.full((5, 1), 0.05), contact, 9.0, np.array([1.0, 0.0]))
+    # one phase: x 0.8, 0.9, then 0.1 + 1 and 0.2 + 1 a loop on; mean 1.0, so 1.0 at its end and 0.0 at the start
+    np.testing.assert_allclose(out.positions[:, 0, 0], [0.0, 0.0, 0.5, 1.0, 1.0], atol=1e-12)
+    np.testing.assert_allclose(out.positions[[0, 1, 3, 4], 0, 2], 0.0, atol=1e-12)  # the sole on the floor
+    split = pinned_targets(tg, [0], foot, np.full((5, 1), 0.05), contact, 9.0)  # without the loop: two phases
+    np.testing.assert_allclose(split.positions[:, 0, 0], [0.15, 0.15, 0.5, 0.85, 0.85], atol=1e-12)
+
+
 def _urdf_limits(path) -> dict[str, tuple[float, float]]:
     root = ET.parse(path).getroot()
     out = {}
@@ -135,6 +162,18 @@ def test_dog_trot_onto_the_a1_stays_in_the_urdf_limits_and_cleans_up():
     assert rep["limit_violations"] == 0
     assert rep["foot_skate_after"] < 0.1 * rep["foot_skate_before"]  # 194 -> 3 mm/s measured
     assert rep["penetration_max_after"] < 1e-9
+
+
+@needs_dogs
+def test_a_toe_planted_over_the_loops_wrap_stays_put_into_the_next_loop():
+    a1 = get_character("a1")
+    r = retarget_clip(load_clip("dog_pace"), a1, LAIKAGO_TO_A1)  # 39 frames at 60 Hz
+    q, c = r.cleanup.qpos, r.cleanup.contact
+    pos, _ = foot_geometry(r.model, q, body_ids(r.model, feet_of(a1)))
+    over = [f for f in range(c.shape[1]) if c[0, f] and c[1, f] and c[-1, f]]
+    assert len(over) == 2  # two toes land before the clip ends and lift after it starts again
+    step = np.linalg.norm(pos[1, over, :2] + (q[-1, :2] - q[0, :2]) - pos[-1, over, :2], axis=-1)
+    assert step.max() < 1e-3  # measured 0.1-0.2 mm; 29-43 mm when each end of the phase had its own pin
 
 
 @needs_dogs

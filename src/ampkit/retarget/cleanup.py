@@ -7,9 +7,10 @@ they hold for boxes, spheres and capsules alike. A foot is in contact in a frame
 
 1. **ground**: the whole motion is shifted vertically so that the median height of the feet in
    contact is 0 (the clip's soles on the floor, whatever the new character's foot geometry);
-2. **pin**: in each contact phase (a run of contact frames of one foot) the foot's IK target is
-   fixed at the phase's mean horizontal position, on the floor, with weight ``pin_weight``, and IK
-   is solved again: foot skate removed;
+2. **pin**: in each contact phase (a run of contact frames of one foot; in a looping clip a run that
+   ends the clip and one that starts it are one phase) the foot's IK target is fixed at the phase's
+   mean horizontal position, on the floor, with weight ``pin_weight``, and IK is solved again: foot
+   skate removed;
 3. **penetration**: a frame whose lowest foot point still lies below the floor is lifted by that depth.
 """
 
@@ -84,17 +85,42 @@ def runs(flags: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist(), strict=True))
 
 
+def phases(flags: np.ndarray, loop: bool = False) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each contact phase of ``flags [T]`` as ``(frames, wrapped)``: its frames, and which lie one loop on.
+
+    In a looping clip the last frame and the first are the same instant (the library wraps from one to the
+    other), so a run that ends the clip and one that starts it are one phase: its frames are the last run's,
+    then the first run's, and those of the first run are ``wrapped``. Without ``loop`` (or when every frame
+    is in contact) the phases are the :func:`runs` and nothing is wrapped.
+    """
+    spans = runs(flags)
+    out = [(np.arange(a, b), np.zeros(b - a, dtype=bool)) for a, b in spans]
+    n = len(flags)
+    if loop and len(spans) > 1 and spans[0][0] == 0 and spans[-1][1] == n:
+        (first, _), (last, _) = out[0], out[-1]
+        merged = (np.concatenate((last, first)), np.concatenate((np.zeros(len(last), bool), np.ones(len(first), bool))))
+        out = [merged] + out[1:-1]
+    return out
+
+
 def pinned_targets(targets: IKTargets, feet: list[int], pos: np.ndarray, height: np.ndarray,
-                   contact: np.ndarray, weight: float) -> IKTargets:  # fmt: skip
-    """``targets`` with each foot (index into ``targets.bodies``) fixed on the floor in its contact phases."""
+                   contact: np.ndarray, weight: float, loop_offset: np.ndarray | None = None) -> IKTargets:  # fmt: skip
+    """``targets`` with each foot (index into ``targets.bodies``) fixed on the floor in its contact phases.
+
+    ``loop_offset`` (``[2]``, a looping clip's horizontal travel from its first frame to its last) joins a phase
+    that runs over the loop's end (:func:`phases`): its frames at the clip's start lie one loop later, so they
+    are pinned ``loop_offset`` behind the frames at its end, and the foot does not jump where the clip wraps.
+    """
     p = targets.positions.copy()
     t_len, k = p.shape[:2]
     w = np.broadcast_to(np.ones(k) if targets.weights is None else targets.weights, (t_len, k)).copy()
+    shift = np.zeros(2) if loop_offset is None else np.asarray(loop_offset, dtype=float)
     for f, i in enumerate(feet):
-        for a, b in runs(contact[:, f]):
-            p[a:b, i, :2] = pos[a:b, f, :2].mean(axis=0)
-            p[a:b, i, 2] = (pos[a:b, f, 2] - height[a:b, f]).mean()  # the origin's height with the sole at 0
-            w[a:b, i] = weight
+        for frames, wrapped in phases(contact[:, f], loop_offset is not None):
+            ahead = wrapped[:, None] * shift  # [n, 2]: where the wrapped frames lie in the next loop
+            p[frames, i, :2] = (pos[frames, f, :2] + ahead).mean(axis=0) - ahead
+            p[frames, i, 2] = (pos[frames, f, 2] - height[frames, f]).mean()  # the origin's height with the sole at 0
+            w[frames, i] = weight
     return replace(targets, positions=p, weights=w)
 
 
@@ -114,7 +140,7 @@ class CleanupResult:
 
 def clean_up(
     spec_model: tuple[Any, Any], targets: IKTargets, qpos: np.ndarray, dt: float, feet: tuple[str, ...],
-    config: CleanupConfig | None = None, ik: IKConfig | None = None, progress: bool = False,
+    config: CleanupConfig | None = None, ik: IKConfig | None = None, progress: bool = False, loop: bool = False,
 ) -> CleanupResult:  # fmt: skip
     """Run the clean-up steps on an IK solution ``qpos [T, nq]`` of ``targets``.
 
@@ -127,6 +153,7 @@ def clean_up(
         config: clean-up settings.
         ik: IK settings for the re-solve.
         progress: show the re-solve's progress bar.
+        loop: the clip loops (its last frame is its first, one loop on): contact phases over the wrap are one.
     """
     spec, model = spec_model
     cfg = config or CleanupConfig()
@@ -155,7 +182,8 @@ def clean_up(
             targets = IKTargets(targets.bodies + tuple(extra), np.concatenate([targets.positions, ex_pos], axis=1),
                                 rot, np.concatenate([w, np.zeros((len(q), len(extra)))], axis=1))  # fmt: skip
             idx = [targets.bodies.index(n) for n in feet]
-        pinned = pinned_targets(targets, idx, pos, height, contact, cfg.pin_weight)
+        offset = q[-1, :2] - q[0, :2] if loop else None  # the root's travel over one loop (free joint first)
+        pinned = pinned_targets(targets, idx, pos, height, contact, cfg.pin_weight, offset)
         q = solve_ik(spec, pinned, ik, model=model, init_qpos=q[0], progress=progress).qpos
     lifted = 0
     if cfg.lift:

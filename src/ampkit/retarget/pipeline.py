@@ -77,7 +77,7 @@ def retarget_clip(
     q, done = res.qpos, None
     if cleanup is not None:
         dt = float(np.mean(src.frame_dt)) if len(src.frame_dt) else 1.0 / 30.0
-        done = clean_up((target, model), tg, q, dt, feet_of(target), cleanup, ik, progress)
+        done = clean_up((target, model), tg, q, dt, feet_of(target), cleanup, ik, progress, src.loop)
         q = done.qpos
     out = qpos_to_clip(target, model, q, src.frame_dt, name or f"{target.name}_{src.name}",
                        f"{src.source} (retargeted)", src.loop)  # fmt: skip
