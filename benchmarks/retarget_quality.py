@@ -10,7 +10,9 @@
 
 Per clip: key-body error against the IK targets after IK and after clean-up (mm, mean / max), foot skate
 (mm/s) and penetration (mean and deepest, mm) before and after clean-up, joint-limit violations, and for
-(2) the position error against the original clip. Writes a markdown section to ``--out``. Usage::
+(1) the share of its speed that the clip would keep if its planted feet gripped (``ampkit motion info``'s
+stance line) before and after, for (2) the position error against the original clip. Writes a markdown
+section to ``--out``. Usage::
 
     .venv/bin/python benchmarks/retarget_quality.py --out benchmarks/RESULTS.md
 """
@@ -30,7 +32,7 @@ from rich.progress import track
 
 from ampkit.characters import get_character
 from ampkit.motion.clip import load_clip, shipped_clips
-from ampkit.motion.commands import export_arrays, motion_export
+from ampkit.motion.commands import clip_stance, export_arrays, motion_export
 from ampkit.motion.formats import dog_json
 from ampkit.motion.formats.bvh import read_bvh
 from ampkit.retarget.names import body_map
@@ -92,16 +94,21 @@ def main() -> None:
         f"{lscpu_model()}, 2 cores; load before: {load0}.\n",
         "Key-body error: mapped bodies against their IK targets (root, limbs' joints and feet; the targets already "
         "carry the new character's segment lengths). Clean-up: ground, pinned feet in contact phases, no "
-        "penetration. Foot skate: mean horizontal speed of the feet over steps in contact at both ends. "
-        "30 fps.\n",
+        "penetration; a contact phase over a looping clip's wrap is one phase. Foot skate: mean horizontal speed "
+        "of the feet over steps in contact at both ends. Gripping feet keep: the share of the clip's speed that a "
+        "body would keep if its planted feet (below 0.1 of their height range) did not slide, as `ampkit motion "
+        "info` prints it; below 0.9 the clip skates. 30 fps.\n",
         "**Laikago → Unitree A1** (built-in map: chassis, hip-pitch axes, knees, toes):\n",
-        head,
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        head + " gripping feet keep (Laikago → A1) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     dogs = ["laikago_walk", *dog_json.available_clips()[0]]
     for name in track(dogs, description="laikago -> a1"):
-        r = retarget_clip(resample_source(source_from_clip(load_clip(name)), 30.0), a1, LAIKAGO_TO_A1)
-        lines.append(row(name, retarget_report(r)))
+        clip = load_clip(name)
+        r = retarget_clip(resample_source(source_from_clip(clip), 30.0), a1, LAIKAGO_TO_A1)
+        keep = [clip_stance(c).get("implied_ratio") for c in (clip, r.clip)]
+        cell = " → ".join(f"{k:.2f}" for k in keep) if None not in keep else "- (does not travel)"
+        lines.append(row(name, retarget_report(r), f" {cell} |"))
     lines += [
         "",
         "**Humanoid → humanoid through a Mixamo-named BVH** (joint positions and the feet's orientations; "

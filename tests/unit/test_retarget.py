@@ -123,16 +123,21 @@ def test_a_contact_phase_over_a_loops_wrap_is_one_phase_pinned_one_loop_apart():
     assert [f.tolist() for f, _ in phases(flags)] == [[0, 1], [4], [6, 7, 8]]  # not a loop: three runs
     assert [f.tolist() for f, _ in phases(np.ones(3, dtype=bool), loop=True)] == [[0, 1, 2]]
     # a foot sliding +0.1 m a frame through frames 3, 4 | 0, 1 of a loop that travels 1 m from frame 0 to 4
-    x = np.array([0.1, 0.2, 0.5, 0.8, 0.9])
+    x = np.array([0.1, 0.2, 0.5, 1.0, 1.1])
     foot = np.stack([x, np.zeros(5), np.full(5, 0.05)], axis=-1)[:, None, :]
     tg = IKTargets(("foot",), foot.copy())
     contact = np.array([[True], [True], [False], [True], [True]])
-    out = pinned_targets(tg, [0], foot, np.full((5, 1), 0.05), contact, 9.0, np.array([1.0, 0.0]))
-    # one phase: x 0.8, 0.9, then 0.1 + 1 and 0.2 + 1 a loop on; mean 1.0, so 1.0 at its end and 0.0 at the start
-    np.testing.assert_allclose(out.positions[:, 0, 0], [0.0, 0.0, 0.5, 1.0, 1.0], atol=1e-12)
+    h = np.full((5, 1), 0.05)
+    out = pinned_targets(tg, [0], foot, h, contact, 9.0, np.array([1.0, 0.0]), seam=0.05)
+    # one phase: x 1.0, 1.1, then 0.1 + 1 and 0.2 + 1 a loop on; mean 1.1, so 1.1 at its end and 0.1 at the start
+    np.testing.assert_allclose(out.positions[:, 0, 0], [0.1, 0.1, 0.5, 1.1, 1.1], atol=1e-12)
     np.testing.assert_allclose(out.positions[[0, 1, 3, 4], 0, 2], 0.0, atol=1e-12)  # the sole on the floor
-    split = pinned_targets(tg, [0], foot, np.full((5, 1), 0.05), contact, 9.0)  # without the loop: two phases
-    np.testing.assert_allclose(split.positions[:, 0, 0], [0.15, 0.15, 0.5, 0.85, 0.85], atol=1e-12)
+    np.testing.assert_allclose(out.weights[:, 0], [9.0, 9.0, 1.0, 9.0, 9.0])
+    split = [0.15, 0.15, 0.5, 1.05, 1.05]  # two phases, each pinned at its own mean
+    np.testing.assert_allclose(pinned_targets(tg, [0], foot, h, contact, 9.0).positions[:, 0, 0], split, atol=1e-12)
+    # travel 0.8 m: the foot's last position lies 0.2 m from its first one loop on, past the 0.05 m seam
+    turned = pinned_targets(tg, [0], foot, h, contact, 9.0, np.array([0.8, 0.0]), seam=0.05)
+    np.testing.assert_allclose(turned.positions[:, 0, 0], split, atol=1e-12)
 
 
 def _urdf_limits(path) -> dict[str, tuple[float, float]]:
@@ -174,6 +179,14 @@ def test_a_toe_planted_over_the_loops_wrap_stays_put_into_the_next_loop():
     assert len(over) == 2  # two toes land before the clip ends and lift after it starts again
     step = np.linalg.norm(pos[1, over, :2] + (q[-1, :2] - q[0, :2]) - pos[-1, over, :2], axis=-1)
     assert step.max() < 1e-3  # measured 0.1-0.2 mm; 29-43 mm when each end of the phase had its own pin
+
+
+@needs_dogs
+def test_a_spin_that_turns_as_it_loops_keeps_its_phases_apart_at_the_wrap():
+    src = resample_source(source_from_clip(load_clip("dog_spin")), 30.0)  # its toes' ends lie 0.27-0.38 m apart
+    rep = retarget_report(retarget_clip(src, get_character("a1"), LAIKAGO_TO_A1))
+    assert rep["key_error_max"] < 0.05  # measured 29.6 mm; 202 mm with the wrap's phases joined
+    assert rep["foot_skate_after"] < 0.005  # 0.2 mm/s; 18.7 joined
 
 
 @needs_dogs

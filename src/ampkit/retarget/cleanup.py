@@ -34,6 +34,10 @@ class CleanupConfig:
     """A foot within this many metres of its lowest height over the clip may be in contact."""
     contact_speed: float = 0.3
     """... if it also moves horizontally slower than this (m/s)."""
+    seam: float = 0.05
+    """In a looping clip, a contact phase over the wrap is one phase only for a foot whose last position lies
+    within this many metres of its first, one loop on (the Laikago's translating clips: 10-49 mm at 30 fps;
+    dog_spin, which turns as it loops: 0.27-0.38 m)."""
     pin_weight: float = 100.0
     """IK weight of a pinned foot (the root's default is 10, other bodies 1). Measured on the humanoid's walk
     through a Mixamo-named BVH: foot skate 42 -> 13 mm/s at 10, -> 4.6 mm/s at 100, for the same 7 mm mean
@@ -46,8 +50,9 @@ class CleanupConfig:
     """Lift frames whose feet penetrate the floor."""
 
     def __post_init__(self) -> None:
-        if self.contact_height < 0 or self.contact_speed <= 0 or self.pin_weight <= 0:
-            raise ConfigError(f"CleanupConfig: need contact_height >= 0, contact_speed > 0, pin_weight > 0 ({self})")
+        if self.contact_height < 0 or self.contact_speed <= 0 or self.pin_weight <= 0 or self.seam < 0:
+            raise ConfigError(f"CleanupConfig: need contact_height >= 0, contact_speed > 0, pin_weight > 0, seam >= 0 "
+                              f"({self})")  # fmt: skip
 
 
 def foot_geometry(model: Any, qpos: np.ndarray, feet: list[int]) -> tuple[np.ndarray, np.ndarray]:
@@ -103,20 +108,24 @@ def phases(flags: np.ndarray, loop: bool = False) -> list[tuple[np.ndarray, np.n
     return out
 
 
-def pinned_targets(targets: IKTargets, feet: list[int], pos: np.ndarray, height: np.ndarray,
-                   contact: np.ndarray, weight: float, loop_offset: np.ndarray | None = None) -> IKTargets:  # fmt: skip
+def pinned_targets(targets: IKTargets, feet: list[int], pos: np.ndarray, height: np.ndarray, contact: np.ndarray,
+                   weight: float, loop_offset: np.ndarray | None = None,
+                   seam: float = np.inf) -> IKTargets:  # fmt: skip
     """``targets`` with each foot (index into ``targets.bodies``) fixed on the floor in its contact phases.
 
     ``loop_offset`` (``[2]``, a looping clip's horizontal travel from its first frame to its last) joins a phase
     that runs over the loop's end (:func:`phases`): its frames at the clip's start lie one loop later, so they
     are pinned ``loop_offset`` behind the frames at its end, and the foot does not jump where the clip wraps.
+    A foot whose last position lies more than ``seam`` (m) from its first one loop on keeps two phases there: the
+    clip does not close there (a spin turns as it loops).
     """
     p = targets.positions.copy()
     t_len, k = p.shape[:2]
     w = np.broadcast_to(np.ones(k) if targets.weights is None else targets.weights, (t_len, k)).copy()
     shift = np.zeros(2) if loop_offset is None else np.asarray(loop_offset, dtype=float)
+    gap = np.linalg.norm(pos[-1, :, :2] - pos[0, :, :2] - shift, axis=-1)  # [F]: each foot's jump at the wrap
     for f, i in enumerate(feet):
-        for frames, wrapped in phases(contact[:, f], loop_offset is not None):
+        for frames, wrapped in phases(contact[:, f], loop_offset is not None and bool(gap[f] <= seam)):
             ahead = wrapped[:, None] * shift  # [n, 2]: where the wrapped frames lie in the next loop
             p[frames, i, :2] = (pos[frames, f, :2] + ahead).mean(axis=0) - ahead
             p[frames, i, 2] = (pos[frames, f, 2] - height[frames, f]).mean()  # the origin's height with the sole at 0
@@ -183,7 +192,7 @@ def clean_up(
                                 rot, np.concatenate([w, np.zeros((len(q), len(extra)))], axis=1))  # fmt: skip
             idx = [targets.bodies.index(n) for n in feet]
         offset = q[-1, :2] - q[0, :2] if loop else None  # the root's travel over one loop (free joint first)
-        pinned = pinned_targets(targets, idx, pos, height, contact, cfg.pin_weight, offset)
+        pinned = pinned_targets(targets, idx, pos, height, contact, cfg.pin_weight, offset, cfg.seam)
         q = solve_ik(spec, pinned, ik, model=model, init_qpos=q[0], progress=progress).qpos
     lifted = 0
     if cfg.lift:
