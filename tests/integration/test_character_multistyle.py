@@ -293,6 +293,12 @@ def test_eval_json_reports_the_confusion_and_distance_matrices(tiny_run, capsys,
     offset = get_character(episodes[0].character).heading_offset
     errors = [episode_pose_error(ep.policy.as_dict(), ep.reference.as_dict(), offset) for ep in episodes]
     assert out["pose_error_dtw"] == pytest.approx(float(np.mean(errors)), rel=1e-9)
+    # `--goal clip` by default: every walk episode is asked for the walk clip's own 1.23859 m per 1.266616 s loop,
+    # and keeps it: no command switches by chance (switch_prob 0.005 redrew one of the 8 before 2026-12-24)
+    assert out["eval_goal"] == "clip"
+    walks = [ep.target_speed for ep in episodes if ep.clip == "humanoid3d_walk"]
+    assert len(walks) == 8 and all(torch.allclose(t.double(), torch.full_like(t.double(), 1.23859 / 1.266616),
+                                                  rtol=1e-5) for t in walks)  # fmt: skip
 
 
 def test_env_class_is_used_for_overridden_builds():
@@ -399,3 +405,20 @@ def test_a_style_can_reward_its_heading_with_its_own_kernel():
     torch.testing.assert_close(other.task.kernels, env.task.kernels)  # exact resume keeps them
     with pytest.raises(ConfigError, match="speed_kernel=0.0: must be positive"):
         CharacterStyle("free", speed_kernel=0.0)
+
+
+def test_evaluation_episodes_keep_their_command_while_training_ones_switch():
+    from ampkit.train.rollout import character_env_for, eval_env_for
+
+    cfg = make_config("humanoid-multistyle")  # switch_prob 0.005 a step: about 12 redraws in 8 x 300 steps
+    clips, times = torch.tensor([0, 1, 2, 0, 1, 2, 0, 1]), torch.zeros(8, dtype=torch.float64)
+    alike = {"rsi_prob": 0.0, "early_termination": (False,) * 3, "max_episode_seconds": 11.0}  # no resets either
+    for env, switches in ((eval_env_for(cfg, 8, 10.0, 0), False), (character_env_for(cfg, 8, 0, **alike), True)):
+        env.reset_at(clips, times)
+        start = env.command.ids.clone()
+        assert start.tolist() == [0, 1, 2, 0, 1, 2, 0, 1]  # each clip's own style
+        changed = False
+        for _ in range(300):
+            env.step(torch.zeros(8, env.action_dim))
+            changed |= bool((env.command.ids != start).any())
+        assert changed == switches

@@ -253,7 +253,7 @@ def eval(
     rsi: int = 4,
     classifier: bool = True,
     record: Path | None = None,
-    goal: Literal["task", "clip"] = "task",
+    goal: Literal["task", "clip"] = "clip",
 ) -> int:
     """Evaluate a trained run's deterministic policy.
 
@@ -275,9 +275,10 @@ def eval(
         rsi: random clip phases per clip (character envs).
         classifier: also fit the held-out policy-vs-reference classifier (its AUC; a few seconds).
         record: write the episode from the first clip's start to this .npz (ampkit's clip format).
-        goal: heading tasks: `task` draws the phase episodes' goals as training does (they change and the
-            character turns); `clip` holds one goal per episode, the clip's own mean velocity, so the
-            policy is compared with its clip while asked for the clip's own motion.
+        goal: heading tasks: `clip` (the default, as in the trainer's periodic evaluation) holds one goal per
+            phase episode, the clip's own mean velocity, so the policy is compared with its clip while asked for
+            the clip's own motion; `task` draws their goals as training does (they change and the character
+            turns). The task return always comes from episodes with the training goals.
     """
     from ampkit.eval.character_eval import EvalConfig
     from ampkit.motion.commands import check_output
@@ -314,6 +315,7 @@ def eval(
         result["reset_style_distance"] = result.pop("style_distance")
         ecfg = EvalConfig(seconds=seconds, phases=phases, rsi=rsi, seed=seed, classifier=classifier, goal=goal)
         result.update(character_metrics(cfg, policy, ecfg, record))
+        result["eval_goal"] = goal
     if isinstance(env, StyledEnv):  # multi-style: per-command fidelity and an independent classifier
         from ampkit.eval.multistyle import multi_style_metrics
 

@@ -53,14 +53,18 @@ def eval_env_for(cfg: TrainConfig, num_envs: int, seconds: float, seed: int, goa
     ``task.start_goal_spread``), so that an evaluation's target speeds do not depend on the clip it
     starts from. With ``goal="clip"`` (heading tasks) goals do not change during an episode, so that the
     first one, which :func:`ampkit.eval.episodes.run_episodes` sets to the clip's own velocity, holds.
+    A multi-style environment's commands do not switch by chance (``switch_prob`` 0): each episode keeps the
+    style that owns its clip (or the one forced), so that it is judged against that clip; switches are
+    measured apart (:func:`ampkit.eval.multistyle.switch_latencies`, ``env.switch_style``).
     """
     ec = character_config(cfg)
     task = dataclasses.replace(ec.task, start_goal_spread=None)
     if goal == "clip" and ec.task.name == "heading":
         task = dataclasses.replace(task, change_seconds=1e12)
+    still = {"switch_prob": 0.0} if hasattr(ec, "switch_prob") else {}
     return character_env_for(
         cfg, num_envs, seed, rsi_prob=0.0, early_termination=(False,) * len(ec.clips),
-        max_episode_seconds=seconds + 1.0, threads=ec.threads, task=task,
+        max_episode_seconds=seconds + 1.0, threads=ec.threads, task=task, **still,
     )  # fmt: skip
 
 
