@@ -158,9 +158,10 @@ def train_and_time(
 ) -> list[str]:
     """Train for ``minutes`` (or to ``steps`` env steps) between two physics-limit measurements; lines on speed."""
     clips = run_clips(trainer.cfg)  # all styles' clips, drawn by the pooled weights
-    limit_before = physics_limit(clips, env, seed=seed)  # immediately before and after training
+    own = resolved(trainer.cfg).env_config  # the styles' clips as trained (--set may replace the registry's)
+    limit_before = physics_limit(clips, env, seed=seed, config=own)  # immediately before and after training
     train_s = train_for(trainer, minutes, run_dir / "bench_metrics.jsonl", env, steps)
-    limit_after = physics_limit(clips, env, seed=seed)
+    limit_after = physics_limit(clips, env, seed=seed, config=own)
     limit = mean_limit([limit_before, limit_after])
     cores = os.cpu_count() or 1  # the simulator steps on every core
     rate, raw, raw_old = trainer.steps / train_s, limit.rsi.control_steps_per_s, limit.standing.control_steps_per_s

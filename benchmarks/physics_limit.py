@@ -59,6 +59,7 @@ def physics_limit(
     env: str = "humanoid-imitate",
     seconds: float = 3.0,
     seed: int = 0,
+    config: Any = None,
     **env_overrides: Any,
 ) -> PhysicsLimit:
     """Standing-pose and RSI single-thread control rates of ``env``'s model on ``clips`` (default: its own).
@@ -68,11 +69,20 @@ def physics_limit(
         env: registered environment whose model, rates and early-termination flags are used.
         seconds: ``mj_step`` seconds for each of the two rates (so about twice that in wall time).
         seed: seed of the RSI draws.
+        config: the run's whole environment config (``resolved(cfg).env_config``) instead of ``env``'s with
+            ``clips`` and ``env_overrides``: a multi-style run whose styles have other clips than the registry's.
         env_overrides: the run's own environment-config fields that change the physics (``sim_hz``, ...):
             a run at 300 Hz has twice the control rate of the registry's 600 Hz.
     """
-    over = {"clips": tuple(clips)} if clips else {}
-    e = make_env(env, 1, seed, threads=1, **over, **env_overrides)
+    if config is not None:
+        import dataclasses
+
+        from ampkit.envs.registry import build_env
+
+        e: Any = build_env(dataclasses.replace(config, threads=1), 1, seed)
+    else:
+        over = {"clips": tuple(clips)} if clips else {}
+        e = make_env(env, 1, seed, threads=1, **over, **env_overrides)
     sim, lib = e.sim, e.lib  # type: ignore[attr-defined]
     flags = [bool(f) for f in e.clip_terminates]  # type: ignore[attr-defined]
     standing, rsi = compare_control_rates(sim, lib, seconds, seed=seed, end_on_fall=flags)
