@@ -327,7 +327,7 @@ def reading(rows: list[dict[str, Any]], trials: list[dict[str, Any]]) -> list[st
         f"**{balanced_weight(rows):g}** (the seed: 0.4-0.5).",
     ]
     for k, (rho, p) in cost_trends(trials).items():
-        verdict = "rises" if rho > 0 else "falls"
+        verdict = "rises" if rho > 0 else "falls" if rho < 0 else "does not move"  # rho 0: no rank order
         sig = "too few trials for a p-value" if math.isnan(p) else "p < 0.05" if p < 0.05 else f"p = {p:.2f}"
         n = len(trials)
         lines.append(f"- {k} {verdict} with the style weight: Spearman rho {rho:+.2f} over {n} trials ({sig}).")

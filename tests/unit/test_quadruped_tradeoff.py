@@ -35,6 +35,11 @@ def test_cost_trends_are_spearman_rank_correlations():
     assert "balanced (task return + style fidelity, each scaled 0-1 over the weights) at **0.5**" in lines[0]
     assert "Best task return at w_style 0.1; most faithful style (smallest style distance) at 0.9" in lines[0]
     assert lines[1].startswith("- safety/torque rises with the style weight: Spearman rho +0.96 over 6 trials")
+    # falls at both ends of the weights only: ranks centred (2, -1, -1, -1, -1, 2) against (-2, -2, 0, 0, 2, 2)
+    ends = [{**t, "fall_rate": f} for t, f in zip(trials, (1.0, 0.0, 0.0, 0.0, 0.0, 1.0), strict=True)]
+    assert trade.cost_trends(ends)["fall_rate"][0] == pytest.approx(0.0, abs=1e-12)
+    said = "- fall_rate does not move with the style weight: Spearman rho +0.00 over 6 trials (p = 1.00)."
+    assert said in trade.reading(ROWS, ends)
 
 
 def _speed_trials(torques):
