@@ -89,3 +89,18 @@ def test_compare_alternates_both_and_the_benchmark_takes_clip_names(sim_lib) -> 
     both = bench.mean_limit([lim, lim])
     assert both.rsi.control_steps_per_s == pytest.approx(lim.rsi.control_steps_per_s)
     assert "standing/RSI" in bench.limit_line("x", lim)
+
+
+def test_a_multi_style_run_with_replaced_style_clips_is_measured_on_its_own_config() -> None:
+    from ampkit.errors import ConfigError
+    from ampkit.train.config import resolved
+    from ampkit.train.recipes import make_config
+
+    bench = _bench_module()
+    cfg = make_config("humanoid-multistyle", **{"env_config.styles.walk.clips": ("humanoid3d_spin",)})
+    own = resolved(cfg).env_config
+    assert own.clips == ("humanoid3d_spin", "humanoid3d_run", "humanoid3d_jump")
+    with pytest.raises(ConfigError, match="takes its clips from its styles"):  # the registry's styles, other clips
+        bench.physics_limit(own.clips, "humanoid-multistyle", seconds=0.05)
+    lim = bench.physics_limit(None, "humanoid-multistyle", seconds=0.05, config=own)
+    assert lim.rsi.control_steps_per_s > 0 and lim.rsi.mean_ncon < lim.standing.mean_ncon
