@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from ampkit.eval.metrics import STD_FLOOR, classifier_auc
 from ampkit.eval.episodes import run_episodes
+from ampkit.eval.metrics import STD_FLOOR, classifier_auc
 from ampkit.features import amp_feature_dim, amp_feature_groups
 from ampkit.train.rollout import eval_env_for, load_run_policy
 
