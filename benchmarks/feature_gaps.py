@@ -32,7 +32,7 @@ import torch
 from ampkit.eval.episodes import run_episodes
 from ampkit.eval.metrics import STD_FLOOR, classifier_auc
 from ampkit.features import amp_feature_dim, amp_feature_groups
-from ampkit.train.rollout import eval_env_for, load_run_policy
+from ampkit.train.rollout import eval_env_for, load_run_policy, num_clips
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from gait_feature_spread import feature_name  # noqa: E402
@@ -76,7 +76,7 @@ def style_windows(run_dir: Path, phases: int, seconds: float, seed: int) -> tupl
     """``(env, {style: [n, D] policy windows})`` from ``phases`` clip episodes per clip, goals ``clip``."""
     cfg, policy, _ = load_run_policy(run_dir)
     torch.set_num_threads(1)
-    n_clips = len(cfg.env_config.clips) if cfg.env_config is not None else 1
+    n_clips = num_clips(cfg)
     env: Any = eval_env_for(cfg, n_clips * phases, seconds, seed, "clip")
     clips = torch.arange(n_clips).repeat_interleave(phases)
     frac = torch.arange(phases, dtype=torch.float64).repeat(n_clips) / phases
