@@ -57,8 +57,18 @@ def test_log_error_bars_stay_on_the_axis_and_the_title_counts_the_seeds():
     assert error_bars([776.0, 66.1], [800.0, None], log=True) == ([776.0 * 0.9, 0.0], [800.0, 0.0])
     assert error_bars([776.0], [800.0], log=False) == ([800.0], [800.0])  # a linear axis may go below 0
     assert error_bars([10.0], [2.0], log=True) == ([2.0], [2.0])
+    # a fall rate of 0.25 +- 0.35 over two seeds (0 and 0.5): the bar stops at 0 below, the full std above
+    assert error_bars([0.25, 0.0], [0.35, 0.0], log=False, floor=True) == ([0.25, 0.0], [0.35, 0.0])
+    assert error_bars([0.25], [0.1], log=False, floor=True) == ([0.1], [0.1])
     assert seeds_title([{"seeds": [0, 1]}, {"seeds": [0]}]) == (
         "style-weight trade-off (error bars: std over 1-2 seeds, none for one)"
     )
     assert seeds_title([{"seeds": [0, 1]}] * 2) == "style-weight trade-off (error bars: std over 2 seeds)"
     assert seeds_title([{"seeds": [0]}]) == "style-weight trade-off"
+
+
+def test_rates_and_safety_magnitudes_are_nonnegative_but_the_task_and_the_safety_reward_are_not():
+    from ampkit.train.sweep_plot import nonnegative
+
+    assert all(nonnegative(k) for k in ("fall_rate", "pose_error_dtw", "safety/torque", "safety/foot_impact"))
+    assert [nonnegative(k) for k in ("task_return", "task/speed_along", "safety/reward")] == [False] * 3

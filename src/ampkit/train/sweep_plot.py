@@ -23,6 +23,14 @@ PANELS = (
 )
 """(metric, axis label, log scale) of the panels drawn where the rows have them; ``safety/*`` follow."""
 
+NONNEGATIVE = ("style_distance", "pose_error_dtw", "speed_ratio", "fall_rate", "reset_fall_rate")
+"""Metrics that cannot be below 0; so are the ``safety/*`` magnitudes (all but ``safety/reward``)."""
+
+
+def nonnegative(key: str) -> bool:
+    """Whether metric ``key`` cannot be below 0 (its error bars then stop at 0)."""
+    return key in NONNEGATIVE or (key.startswith("safety/") and key != "safety/reward")
+
 
 def panel_keys(rows: list[dict[str, Any]]) -> list[str]:
     """The metrics that get a panel: those of :data:`PANELS`, then the ``safety/*`` terms, that every row has."""
@@ -31,14 +39,21 @@ def panel_keys(rows: list[dict[str, Any]]) -> list[str]:
     return [k for k in keys if rows and all(isinstance(r.get(k), (int, float)) for r in rows)]
 
 
-def error_bars(y: list[float], std: list[float | None], log: bool) -> tuple[list[float], list[float]]:
+def error_bars(
+    y: list[float], std: list[float | None], log: bool, floor: bool = False
+) -> tuple[list[float], list[float]]:
     """``(below, above)`` error-bar lengths: one std each way (0 for one seed).
 
-    On a log axis a bar that would reach 0 or below stops at a tenth of the mean, so that it stays on the axis
-    (the std is in the table).
+    On a log axis a bar that would reach 0 or below stops at a tenth of the mean, so that it stays on the axis;
+    with ``floor`` (a metric that cannot be negative) a bar on a linear axis stops at 0 (the std is in the table).
     """
     up = [s or 0.0 for s in std]
-    down = [min(s, 0.9 * v) if log and s >= v else s for v, s in zip(y, up, strict=True)]
+    if log:
+        down = [min(s, 0.9 * v) if s >= v else s for v, s in zip(y, up, strict=True)]
+    elif floor:
+        down = [min(s, max(v, 0.0)) for v, s in zip(y, up, strict=True)]
+    else:
+        down = up
     return down, up
 
 
@@ -71,7 +86,8 @@ def sweep_figure(rows: list[dict[str, Any]]) -> Any:
     for ax, k in zip(axes.flat, keys, strict=False):
         label, log = labels.get(k, (f"{k} (mean per step)", False))
         y = [r[k] for r in rows]
-        ax.errorbar(w, y, yerr=error_bars(y, [r.get(f"{k}_std") for r in rows], log), fmt="o-", capsize=3)
+        bars = error_bars(y, [r.get(f"{k}_std") for r in rows], log, floor=nonnegative(k))
+        ax.errorbar(w, y, yerr=bars, fmt="o-", capsize=3)
         ax.set_title(k, fontsize=9)
         ax.set_ylabel(label, fontsize=8)
         ax.set_xlabel("w_style (w_task = 1 - w_style)", fontsize=8)
