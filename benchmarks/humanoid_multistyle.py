@@ -41,6 +41,7 @@ from typing import Any
 import torch
 
 from ampkit.eval.character_eval import EvalConfig
+from ampkit.eval.held_goal import held_goal_speeds
 from ampkit.eval.latency_plot import save_latency_image
 from ampkit.eval.matrix_plot import save_matrix_image
 from ampkit.eval.multistyle import multi_style_metrics, switch_latencies
@@ -48,7 +49,7 @@ from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
 from ampkit.train.builders import make_eval_env
 from ampkit.train.config import TrainConfig, parse_set, resolved, with_overrides
 from ampkit.train.recipes import make_config
-from ampkit.train.rollout import evaluate_policy, evaluate_run
+from ampkit.train.rollout import eval_env_for, evaluate_policy, evaluate_run
 from ampkit.train.trainer import Trainer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -117,6 +118,14 @@ def switch_row(pair: str, latencies: list[float] | None, fell: float) -> str:
 
 #: How the per-style clip episodes set their heading goals (:attr:`ampkit.eval.character_eval.EvalConfig.goal`).
 EVAL_GOAL = "clip"
+#: Held-goal episodes per style (:mod:`ampkit.eval.held_goal`): environments, seconds, seconds left out at the start.
+HELD_ENVS, HELD_SECONDS, HELD_SETTLE = 12, 6.0, 2.0
+
+
+def held_speeds(env: Any, s: int) -> tuple[float, float, float]:
+    """Style ``s``'s held-goal target speeds: the low end, middle and high end of its speed range."""
+    lo, hi = env.mcfg.styles[s].speed_range or env.cfg.task.speed_range
+    return lo, (lo + hi) / 2, hi
 
 
 def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, Any]:
@@ -132,6 +141,8 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
     out["task_speed_ratio"] = phase.get("task_speed_ratio", float("nan"))
     per_style = []
     nan = float("nan")
+    # a data-free style has no clip to be asked for: its counterpart is a goal held straight ahead of the start
+    held_env: Any = eval_env_for(cfg, HELD_ENVS, HELD_SECONDS, seed, goal="clip")
     for s in range(env.num_styles):
         clips = (env.clip_style == s).nonzero()  # the style's first clip (a reset there commands its style)
         env.force_style(s)
@@ -141,7 +152,8 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
                 "foot_cadence_ratio_max", "fall_rate")  # fmt: skip
         forced = {"falls_per_minute": ev["terminations_per_step"] * 60.0 / env.dt,
                   "task_speed_ratio": ev.get("task/speed_along", nan) / ev.get("task/target_speed", nan)}  # fmt: skip
-        per_style.append({**{k: own.get(k, nan) for k in keys}, **forced, "rsi": ev})
+        held = held_goal_speeds(policy, held_env, s, held_speeds(held_env, s), HELD_SECONDS, HELD_SETTLE)
+        per_style.append({**{k: own.get(k, nan) for k in keys}, **forced, **held, "rsi": ev})
     env.force_style(None)
     out["per_style"] = per_style
     out.update(switch_latencies(policy, env))  # 2 s under one style, then 3 s after a switch, per ordered pair
@@ -278,6 +290,27 @@ def per_style_lines(ev: dict[str, Any], envs: int, steps: int) -> list[str]:
             f"| {n} {clip} | {r['falls_per_minute']:.2f} | "
             f"{r['task_speed_ratio']:.2f} | {r['rsi']['task_reward_per_step']:.3f} |"
         )
+    return lines + held_lines(ev)
+
+
+def held_lines(ev: dict[str, Any]) -> list[str]:
+    """Markdown: per style, its speed along goals held straight ahead (none for evaluations before 2026-12-24)."""
+    rows = ev["per_style"]
+    if not all("held_speed_ratio" in r for r in rows):
+        return []
+    lines = [
+        f"\nHeld goals (a data-free style's counterpart of the clip episodes): {HELD_ENVS} deterministic "
+        f"{HELD_SECONDS:g} s episodes per style from reference states over all clips and phases, the command "
+        "forced, one goal straight ahead of the start at the low end, middle and high end of the style's speeds; "
+        f"speed along it over the target from {HELD_SETTLE:g} s on, and the angle between the motion and the goal.\n",
+        "| style | target speeds (m/s) | speed ratio per target | mean ± spread | direction error (deg) | falls |",
+        "|---|---|---|---:|---:|---:|",
+    ]
+    for n, r in zip(ev["style_names"], rows, strict=True):
+        speeds = " / ".join(f"{v:.2f}" for v in r["held_speeds"])
+        ratios = " / ".join(f"{v:.2f}" for v in r["held_speed_ratio_by_speed"])
+        lines.append(f"| {n} | {speeds} | {ratios} | {r['held_speed_ratio']:.2f} ± {r['held_speed_ratio_std']:.2f} | "
+                     f"{r['held_direction_error_deg']:.0f} | {r['held_fall_rate']:.2f} |")  # fmt: skip
     return lines
 
 

@@ -4,7 +4,9 @@ Per commanded style with clips: no fall (none of its clip episodes, none per min
 command), the reference classifier recognising at least 0.9 of its windows, a speed ratio within 15% of its
 clip's, and switches into it recognised within 1 s (the 90th percentile of every switch into it). A data-free
 style has no clip and no classifier class: no fall, and a speed along its commanded heading within 15% of the
-target. Used by ``benchmarks/humanoid_multistyle.py`` (and ``quadruped_gaits.py``); on a saved evaluation::
+target: along goals held straight ahead (``held_speed_ratio``, the counterpart of the clip episodes' held clip
+goal), or for evaluations before 2026-12-24 under the training goals (``task_speed_ratio``, which turn).
+Used by ``benchmarks/humanoid_multistyle.py`` (and ``quadruped_gaits.py``); on a saved evaluation::
 
     .venv/bin/python benchmarks/multistyle_goals.py runs/bench_quadruped_gaits/bench_eval.json
 """
@@ -39,12 +41,13 @@ def style_goals(ev: dict[str, Any], s: int) -> dict[str, tuple[float | None, boo
     Keys: ``clip_falls`` (the fall rate of its clip episodes; None for a data-free style), ``rsi_falls`` (falls
     per minute of RSI episodes under the command), ``recognised`` (the confusion diagonal; None for a data-free
     style), ``speed`` (speed ratio to the clip; data-free: speed along the heading over the target),
-    ``switch_p90`` (seconds; None: no switch into it is timed). A value None is no goal of that style.
+    ``switch_p90`` (seconds; None: no switch into it is timed). A value None is no goal of that style. A data-free
+    style's speed is ``held_speed_ratio`` where the evaluation has it, else ``task_speed_ratio``.
     """
     name, row = ev["style_names"][s], ev["per_style"][s]
     free = not math.isfinite(row["pose_error_dtw"])
     clip = None if free else float(row["fall_rate"])
-    speed = row["task_speed_ratio"] if free else row["speed_ratio"]
+    speed = row.get("held_speed_ratio", row["task_speed_ratio"]) if free else row["speed_ratio"]
     p90 = into_p90(ev["switch_latency"], name)
     rec = None if free else float(ev["style_confusion"][s][s])
     return {
@@ -62,9 +65,11 @@ def _cell(value: float | None, ok: bool) -> str:
 
 def goal_lines(ev: dict[str, Any]) -> list[str]:
     """Markdown: a row per style with each goal's value and verdict, and the count of goals met."""
+    free = [r for r in ev["per_style"] if not math.isfinite(r["pose_error_dtw"])]
+    held = ", goals held straight ahead" if free and all("held_speed_ratio" in r for r in free) else ""
     lines = [
         f"Issue 16's goals per commanded style (recognised ≥ {RECOGNISED}, speed ratio within "
-        f"{SPEED_TOL:.0%} of 1 (data-free: speed along the heading over the target), no falls (in its clip "
+        f"{SPEED_TOL:.0%} of 1 (data-free: speed along the heading over the target{held}), no falls (in its clip "
         f"episodes, and per minute of RSI episodes under the command), switches into it recognised within "
         f"{LATENCY_S:g} s at the 90th percentile):\n",
         "| style | clip fall rate | RSI falls per minute | recognised | speed | switch-in p90 (s) | goals met |",

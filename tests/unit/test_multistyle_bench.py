@@ -115,3 +115,18 @@ def test_the_physics_limit_measures_the_clips_the_run_trains_on():
     assert bench.run_clips(make_config("quadruped-gaits")) == ("dog_pace", "dog_trot")
     over = parse_set(TrainConfig, ["env_config.styles.pace.clips=runs/planted/dog_pace.npz"])
     assert bench.run_clips(make_config("quadruped-gaits", **over)) == ("runs/planted/dog_pace.npz", "dog_trot")
+
+
+def test_held_goals_ask_for_the_ends_and_middle_of_each_styles_speeds_and_get_their_own_table():
+    env = make_eval_env(make_config("quadruped-gaits"), 2, 0)
+    assert [bench.held_speeds(env, s) for s in range(3)] == [(0.8, 1.1, 1.4), (1.4, 1.75, 2.1), (0.3, 0.65, 1.0)]
+    nan = float("nan")
+    row = {"pose_error_dtw": nan, "falls_per_minute": 0.0, "task_speed_ratio": 0.79,
+           "rsi": {"task_reward_per_step": 0.857}, "held_speeds": [0.3, 0.65, 1.0],
+           "held_speed_ratio_by_speed": [1.12, 0.951, 0.8], "held_speed_ratio": 0.957, "held_speed_ratio_std": 0.16,
+           "held_direction_error_deg": 12.4, "held_fall_rate": 0.0}  # fmt: skip
+    ev = {"style_names": ["free"], "task_speed_ratio": 0.9, "per_style": [row]}
+    lines = bench.per_style_lines(ev, 16, 150)
+    assert lines[-1] == "| free | 0.30 / 0.65 / 1.00 | 1.12 / 0.95 / 0.80 | 0.96 ± 0.16 | 12 | 0.00 |"
+    assert "12 deterministic 6 s episodes per style" in lines[-4]
+    assert lines[-5] == "| free | - | - | - | - | - | 0.00 | 0.79 | 0.857 |"  # the per-style table stays as it was

@@ -51,6 +51,14 @@ def test_a_data_free_style_is_judged_on_its_task_and_falls_only():
     assert lines[-1] == "\n9 of 12 goals met.\n"  # pace 5, trot 2 (RSI falls, switch-in), free 2
 
 
+def test_a_data_free_style_held_goal_speed_replaces_its_speed_under_turning_goals():
+    held = {**EV, "per_style": [*EV["per_style"][:2], EV["per_style"][2] | {"held_speed_ratio": 0.84}]}
+    assert goals.style_goals(held, 2)["speed"] == (0.84, False)  # 16% slow along a held goal; 0.86 under turning
+    lines = goals.goal_lines(held)
+    assert "target, goals held straight ahead), no falls" in lines[0] and "held straight" not in goals.goal_lines(EV)[0]
+    assert "| free | - | 0 met | - | 0.84 **not met** | - | 1 of 2 |" in lines
+
+
 def test_the_switch_percentile_is_over_every_switch_into_the_style():
     assert goals.into_p90({"a->b": [3.0], "c->b": [1.0, 2.0], "b->a": [9.0]}, "b") == 2.0  # [1, 2, 3]: index 1
     assert goals.into_p90({"a->b": [3.0]}, "free") is None
