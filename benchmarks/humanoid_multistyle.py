@@ -41,7 +41,6 @@ from typing import Any
 import torch
 
 from ampkit.eval.character_eval import EvalConfig
-from ampkit.eval.held_goal import held_goal_speeds
 from ampkit.eval.latency_plot import save_latency_image
 from ampkit.eval.matrix_plot import save_matrix_image
 from ampkit.eval.multistyle import multi_style_metrics, switch_latencies
@@ -49,7 +48,7 @@ from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
 from ampkit.train.builders import make_eval_env
 from ampkit.train.config import TrainConfig, parse_set, resolved, with_overrides
 from ampkit.train.recipes import make_config
-from ampkit.train.rollout import eval_env_for, evaluate_policy, evaluate_run
+from ampkit.train.rollout import HELD_ENVS, HELD_SECONDS, HELD_SETTLE, evaluate_policy, evaluate_run, held_goals
 from ampkit.train.trainer import Trainer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -118,14 +117,6 @@ def switch_row(pair: str, latencies: list[float] | None, fell: float) -> str:
 
 #: How the per-style clip episodes set their heading goals (:attr:`ampkit.eval.character_eval.EvalConfig.goal`).
 EVAL_GOAL = "clip"
-#: Held-goal episodes per style (:mod:`ampkit.eval.held_goal`): environments, seconds, seconds left out at the start.
-HELD_ENVS, HELD_SECONDS, HELD_SETTLE = 12, 6.0, 2.0
-
-
-def held_speeds(env: Any, s: int) -> tuple[float, float, float]:
-    """Style ``s``'s held-goal target speeds: the low end, middle and high end of its speed range."""
-    lo, hi = env.mcfg.styles[s].speed_range or env.cfg.task.speed_range
-    return lo, (lo + hi) / 2, hi
 
 
 def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, Any]:
@@ -142,7 +133,7 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
     per_style = []
     nan = float("nan")
     # a data-free style has no clip to be asked for: its counterpart is a goal held straight ahead of the start
-    held_env: Any = eval_env_for(cfg, HELD_ENVS, HELD_SECONDS, seed, goal="clip")
+    held = held_goals(policy, cfg, seed)
     for s in range(env.num_styles):
         clips = (env.clip_style == s).nonzero()  # the style's first clip (a reset there commands its style)
         env.force_style(s)
@@ -152,8 +143,7 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
                 "foot_cadence_ratio_max", "fall_rate")  # fmt: skip
         forced = {"falls_per_minute": ev["terminations_per_step"] * 60.0 / env.dt,
                   "task_speed_ratio": ev.get("task/speed_along", nan) / ev.get("task/target_speed", nan)}  # fmt: skip
-        held = held_goal_speeds(policy, held_env, s, held_speeds(held_env, s), HELD_SECONDS, HELD_SETTLE)
-        per_style.append({**{k: own.get(k, nan) for k in keys}, **forced, **held, "rsi": ev})
+        per_style.append({**{k: own.get(k, nan) for k in keys}, **forced, **held[s], "rsi": ev})
     env.force_style(None)
     out["per_style"] = per_style
     out.update(switch_latencies(policy, env))  # 2 s under one style, then 3 s after a switch, per ordered pair

@@ -299,6 +299,11 @@ def test_eval_json_reports_the_confusion_and_distance_matrices(tiny_run, capsys,
     walks = [ep.target_speed for ep in episodes if ep.clip == "humanoid3d_walk"]
     assert len(walks) == 8 and all(torch.allclose(t.double(), torch.full_like(t.double(), 1.23859 / 1.266616),
                                                   rtol=1e-5) for t in walks)  # fmt: skip
+    # goals held straight ahead per style at the ends and middle of its own speeds (the data-free styles' clip)
+    held = out["held_goals"]
+    assert list(held) == ["walk", "run", "jump"]
+    assert [held[n]["held_speeds"] for n in held] == [[0.5, 1.0, 1.5], [2.5, 3.5, 4.5], [0.3, 0.65, 1.0]]
+    assert out["held_speed_ratio"] == {n: h["held_speed_ratio"] for n, h in held.items()}
 
 
 def test_env_class_is_used_for_overridden_builds():

@@ -118,8 +118,10 @@ def test_the_physics_limit_measures_the_clips_the_run_trains_on():
 
 
 def test_held_goals_ask_for_the_ends_and_middle_of_each_styles_speeds_and_get_their_own_table():
-    env = make_eval_env(make_config("quadruped-gaits"), 2, 0)
-    assert [bench.held_speeds(env, s) for s in range(3)] == [(0.8, 1.1, 1.4), (1.4, 1.75, 2.1), (0.3, 0.65, 1.0)]
+    from ampkit.train.rollout import held_speeds
+
+    cfg = make_config("quadruped-gaits")
+    assert [held_speeds(cfg, s) for s in range(3)] == [(0.8, 1.1, 1.4), (1.4, 1.75, 2.1), (0.3, 0.65, 1.0)]
     nan = float("nan")
     row = {"pose_error_dtw": nan, "falls_per_minute": 0.0, "task_speed_ratio": 0.79,
            "rsi": {"task_reward_per_step": 0.857}, "held_speeds": [0.3, 0.65, 1.0],

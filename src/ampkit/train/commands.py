@@ -262,7 +262,10 @@ def eval(
     ratio, cadence ratio, foot skate, penetration, jerk (each beside the clip's own value and with
     its spread over episodes), fall rate, the style distance on their windows beside its noise
     floor, per feature group, and a held-out classifier's AUC. Every environment: the task return
-    and episode length of deterministic episodes from the environment's own resets.
+    and episode length of deterministic episodes from the environment's own resets. Multi-style runs: per
+    command the style distances to every style and an independent classifier's confusion matrix; with a heading
+    task also each style's speed along goals held straight ahead (`held_goals`: the data-free styles' counterpart
+    of the clip episodes, at the ends and middle of the style's target speeds).
 
     Args:
         run_dir: a directory written by `ampkit train`.
@@ -320,6 +323,12 @@ def eval(
         from ampkit.eval.multistyle import multi_style_metrics
 
         result.update(multi_style_metrics(policy, env))
+        if character and character_config(cfg).task.name == "heading":  # a data-free style's counterpart of clips
+            from ampkit.train.rollout import held_goals
+
+            held = dict(zip(result["style_names"], held_goals(policy, cfg, seed), strict=True))
+            result["held_goals"] = held
+            result["held_speed_ratio"] = {name: h["held_speed_ratio"] for name, h in held.items()}
     if json_out:
         print(json.dumps(result))
     else:
@@ -345,8 +354,9 @@ def print_eval_table(run_dir: Path, result: dict[str, Any]) -> None:
         ref = result.get(f"ref_{k}", "")
         table.add_row(k, f(v), f(result.get(f"{k}_std", "")), f(ref))
     for k, v in result.items():
-        if isinstance(v, dict):
-            table.add_row(k, ", ".join(f"{a}: {f(b)}" for a, b in v.items() if not isinstance(b, dict)), "", "")
+        shown = [f"{a}: {f(b)}" for a, b in v.items() if not isinstance(b, dict)] if isinstance(v, dict) else []
+        if shown:
+            table.add_row(k, ", ".join(shown), "", "")
     console = Console()
     console.print(table)
     for flag in result.get("flags", []):

@@ -90,6 +90,32 @@ TRAINING_EVAL_KEYS = (
 )  # fmt: skip
 
 
+#: Held-goal episodes per style (:func:`held_goals`): environments, seconds, seconds left out at the start.
+HELD_ENVS, HELD_SECONDS, HELD_SETTLE = 12, 6.0, 2.0
+
+
+def held_speeds(cfg: TrainConfig, style: int) -> tuple[float, float, float]:
+    """A multi-style run's style ``style``: the low end, middle and high end of its target speeds (m/s)."""
+    ec: Any = character_config(cfg)
+    lo, hi = ec.styles[style].speed_range or ec.task.speed_range
+    return lo, (lo + hi) / 2, hi
+
+
+def held_goals(policy: ActorCritic, cfg: TrainConfig, seed: int = 0) -> list[dict[str, Any]]:
+    """Per style of a multi-style heading run, :func:`ampkit.eval.held_goal.held_goal_speeds` at :func:`held_speeds`.
+
+    :data:`HELD_ENVS` episodes of :data:`HELD_SECONDS` per style in an environment whose goals and commands hold
+    (:func:`eval_env_for` with ``goal="clip"``); the data-free styles' counterpart of the clip episodes.
+    """
+    from ampkit.eval.held_goal import held_goal_speeds
+
+    env: Any = eval_env_for(cfg, HELD_ENVS, HELD_SECONDS, seed, goal="clip")
+    return [
+        held_goal_speeds(policy, env, s, held_speeds(cfg, s), HELD_SECONDS, HELD_SETTLE)
+        for s in range(env.num_styles)
+    ]
+
+
 def training_eval(policy: ActorCritic, cfg: TrainConfig, env: CharacterEnv | None) -> tuple[dict[str, float], Any]:
     """The trainer's periodic evaluation: ``({eval/...: value}, the environment to reuse next time)``.
 
