@@ -111,8 +111,7 @@ def held_goals(policy: ActorCritic, cfg: TrainConfig, seed: int = 0) -> list[dic
 
     env: Any = eval_env_for(cfg, HELD_ENVS, HELD_SECONDS, seed, goal="clip")
     return [
-        held_goal_speeds(policy, env, s, held_speeds(cfg, s), HELD_SECONDS, HELD_SETTLE)
-        for s in range(env.num_styles)
+        held_goal_speeds(policy, env, s, held_speeds(cfg, s), HELD_SECONDS, HELD_SETTLE) for s in range(env.num_styles)
     ]
 
 
