@@ -5,7 +5,8 @@ command), the reference classifier recognising at least 0.9 of its windows, a sp
 clip's, and switches into it recognised within 1 s (the 90th percentile of every switch into it). A data-free
 style has no clip and no classifier class: no fall, and a speed along its commanded heading within 15% of the
 target: along goals held straight ahead (``held_speed_ratio``, the counterpart of the clip episodes' held clip
-goal), or for evaluations before 2026-12-24 under the training goals (``task_speed_ratio``, which turn).
+goal, whose falls count as its clip episodes' do), or for evaluations before 2026-12-24 under the training goals
+(``task_speed_ratio``, which turn).
 Used by ``benchmarks/humanoid_multistyle.py`` (and ``quadruped_gaits.py``); on a saved evaluation::
 
     .venv/bin/python benchmarks/multistyle_goals.py runs/bench_quadruped_gaits/bench_eval.json
@@ -38,7 +39,8 @@ def into_p90(latency: dict[str, list[float]], name: str) -> float | None:
 def style_goals(ev: dict[str, Any], s: int) -> dict[str, tuple[float | None, bool]]:
     """Style index ``s``'s measured value and whether it meets each goal (a ``bench_eval.json`` dict).
 
-    Keys: ``clip_falls`` (the fall rate of its clip episodes; None for a data-free style), ``rsi_falls`` (falls
+    Keys: ``clip_falls`` (the fall rate of its clip episodes; a data-free style: of its held-goal episodes, None
+    for evaluations without them), ``rsi_falls`` (falls
     per minute of RSI episodes under the command), ``recognised`` (the confusion diagonal; None for a data-free
     style), ``speed`` (speed ratio to the clip; data-free: speed along the heading over the target),
     ``switch_p90`` (seconds; None: no switch into it is timed). A value None is no goal of that style. A data-free
@@ -46,7 +48,7 @@ def style_goals(ev: dict[str, Any], s: int) -> dict[str, tuple[float | None, boo
     """
     name, row = ev["style_names"][s], ev["per_style"][s]
     free = not math.isfinite(row["pose_error_dtw"])
-    clip = None if free else float(row["fall_rate"])
+    clip = row.get("held_fall_rate") if free else float(row["fall_rate"])  # data-free: its held-goal episodes
     speed = row.get("held_speed_ratio", row["task_speed_ratio"]) if free else row["speed_ratio"]
     p90 = into_p90(ev["switch_latency"], name)
     rec = None if free else float(ev["style_confusion"][s][s])
@@ -70,9 +72,10 @@ def goal_lines(ev: dict[str, Any]) -> list[str]:
     lines = [
         f"Issue 16's goals per commanded style (recognised ≥ {RECOGNISED}, speed ratio within "
         f"{SPEED_TOL:.0%} of 1 (data-free: speed along the heading over the target{held}), no falls (in its clip "
-        f"episodes, and per minute of RSI episodes under the command), switches into it recognised within "
-        f"{LATENCY_S:g} s at the 90th percentile):\n",
-        "| style | clip fall rate | RSI falls per minute | recognised | speed | switch-in p90 (s) | goals met |",
+        f"episodes{' (data-free: its held-goal episodes)' if held else ''}, and per minute of RSI episodes under the "
+        f"command), switches into it recognised within {LATENCY_S:g} s at the 90th percentile):\n",
+        f"| style | clip{' (data-free: held-goal)' if held else ''} fall rate | RSI falls per minute | recognised "
+        "| speed | switch-in p90 (s) | goals met |",
         "|---|---:|---:|---:|---:|---:|---:|",
     ]
     met = total = 0

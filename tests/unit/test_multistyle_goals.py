@@ -52,11 +52,14 @@ def test_a_data_free_style_is_judged_on_its_task_and_falls_only():
 
 
 def test_a_data_free_style_held_goal_speed_replaces_its_speed_under_turning_goals():
-    held = {**EV, "per_style": [*EV["per_style"][:2], EV["per_style"][2] | {"held_speed_ratio": 0.84}]}
+    free = EV["per_style"][2] | {"held_speed_ratio": 0.84, "held_fall_rate": 0.25}
+    held = {**EV, "per_style": [*EV["per_style"][:2], free]}
     assert goals.style_goals(held, 2)["speed"] == (0.84, False)  # 16% slow along a held goal; 0.86 under turning
+    assert goals.style_goals(held, 2)["clip_falls"] == (0.25, False)  # its held-goal episodes fell: a goal of its own
     lines = goals.goal_lines(held)
     assert "target, goals held straight ahead), no falls" in lines[0] and "held straight" not in goals.goal_lines(EV)[0]
-    assert "| free | - | 0 met | - | 0.84 **not met** | - | 1 of 2 |" in lines
+    assert "| free | 0.25 **not met** | 0 met | - | 0.84 **not met** | - | 1 of 3 |" in lines
+    assert lines[-1] == "\n8 of 13 goals met.\n"
 
 
 def test_the_switch_percentile_is_over_every_switch_into_the_style():
