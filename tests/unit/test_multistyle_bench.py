@@ -43,7 +43,7 @@ def test_set_changes_the_trained_config_and_nothing_else():
     base = resolved(bench.bench_config(_args()))
     cfg = bench.bench_config(_args("set=env_config.task.speed_kernel=4.0", "set=env_config.task.start_goal_spread=0.3"))
     assert (cfg.env_config.task.speed_kernel, cfg.env_config.task.start_goal_spread) == (4.0, 0.3)
-    assert (base.env_config.task.speed_kernel, base.env_config.task.start_goal_spread) == (0.25, None)
+    assert (base.env_config.task.speed_kernel, base.env_config.task.start_goal_spread) == (0.25, 0.5)
     assert cfg.seed == 3 and cfg.env_config.styles == base.env_config.styles and cfg.amp == base.amp
     cut = bench.bench_config(_args("set=env_config.task.speed_kernel=4.0", "without=jump"))
     assert [s.name for s in cut.env_config.styles] == ["walk", "run"] and cut.env_config.task.speed_kernel == 4.0
