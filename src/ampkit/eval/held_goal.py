@@ -20,7 +20,6 @@ MIN_SPEED = 0.1
 
 
 def held_goal_summary(
-    along: torch.Tensor,
     velocity: torch.Tensor,
     direction: torch.Tensor,
     target: torch.Tensor,
@@ -30,7 +29,6 @@ def held_goal_summary(
     """Speed along held goals over their target speeds, and how far the motion points off them.
 
     Args:
-        along: ``[T, E]`` centre-of-mass speed along each environment's goal direction (m/s) per step.
         velocity: ``[T, E, 2]`` horizontal centre-of-mass velocity (m/s) per step.
         direction: ``[E, 2]`` unit goal directions.
         target: ``[E]`` goal speeds (m/s, > 0).
@@ -39,19 +37,20 @@ def held_goal_summary(
 
     Returns:
         ``held_speeds`` (the distinct target speeds, ascending), ``held_speed_ratio_by_speed`` (per target speed,
-        the mean over its environments of mean speed along the goal after ``settle`` over the target),
+        the mean over its environments of the mean velocity along the goal after ``settle`` over the target),
         ``held_speed_ratio`` and ``held_speed_ratio_std`` (over all environments), ``held_direction_error_deg``
         (mean absolute angle between velocity and goal over the settled frames faster than :data:`MIN_SPEED`;
         nan where there are none) and ``held_fall_rate`` (the fraction of environments that fell).
     """
-    if along.shape[0] <= settle:
-        raise ValueError(f"held goals: {along.shape[0]} steps leave nothing after settle={settle}")
-    ratio = along[settle:].double().mean(0) / target.double()  # [E]
-    speeds = sorted({round(float(v), 6) for v in target})
-    by_speed = [float(ratio[(target.double() - v).abs() < 1e-6].mean()) for v in speeds]
+    if velocity.shape[0] <= settle:
+        raise ValueError(f"held goals: {velocity.shape[0]} steps leave nothing after settle={settle}")
     v = velocity[settle:].double()  # [T', E, 2]
     d = direction.double()[None].expand_as(v)
-    angle = torch.atan2(d[..., 0] * v[..., 1] - d[..., 1] * v[..., 0], (d * v).sum(-1)).abs()
+    along = (d * v).sum(-1)  # [T', E] speed along each goal
+    ratio = along.mean(0) / target.double()  # [E]
+    speeds = sorted({round(float(x), 6) for x in target})
+    by_speed = [float(ratio[(target.double() - x).abs() < 1e-6].mean()) for x in speeds]
+    angle = torch.atan2(d[..., 0] * v[..., 1] - d[..., 1] * v[..., 0], along).abs()
     moving = v.norm(dim=-1) > MIN_SPEED
     error = math.degrees(float(angle[moving].mean())) if bool(moving.any()) else float("nan")
     return {
@@ -97,13 +96,11 @@ def held_goal_speeds(
     target = torch.tensor([speeds[i % len(speeds)] for i in range(n)], dtype=torch.float64)
     obs = env.set_heading_goal(direction.to(env.task.target_dir.dtype), target.to(env.task.target_speed.dtype))
     steps, settle = round(seconds / env.dt), round(settle_seconds / env.dt)
-    along, velocity = [], []
+    velocity = []
     fallen = torch.zeros(n, dtype=torch.bool)
     for _ in range(steps):
         obs, _, dones, extras = env.step(policy.act(obs, deterministic=True)[0])
-        vel = extras["com_vel"][:, :2].double()
-        velocity.append(vel)
-        along.append((direction * vel).sum(-1))
+        velocity.append(extras["com_vel"][:, :2].double())
         fallen |= extras["fallen"] | dones
     env.force_style(None)
-    return held_goal_summary(torch.stack(along), torch.stack(velocity), direction, target, fallen, settle)
+    return held_goal_summary(torch.stack(velocity), direction, target, fallen, settle)
