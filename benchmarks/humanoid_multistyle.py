@@ -53,7 +53,7 @@ from ampkit.train.trainer import Trainer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line  # noqa: E402
-from multistyle_goals import goal_lines, p90  # noqa: E402
+from multistyle_goals import data_free, goal_lines, p90  # noqa: E402
 from physics_limit import limit_line, mean_limit, physics_limit, run_clips  # noqa: E402
 from timed import train_for_minutes  # noqa: E402
 
@@ -273,7 +273,7 @@ def per_style_lines(ev: dict[str, Any], envs: int, steps: int) -> list[str]:
     for n, r in zip(ev["style_names"], ev["per_style"], strict=True):
         lo, hi = r.get("foot_cadence_ratio_min", math.nan), r.get("foot_cadence_ratio_max", math.nan)
         feet = "-" if math.isnan(lo) else f"{lo:.2f}-{hi:.2f}"  # evaluations before 2026-12-24 lack it
-        clip = "| - | - | - | - | -" if math.isnan(r["pose_error_dtw"]) else (
+        clip = "| - | - | - | - | -" if data_free(r) else (
             f"| {r['pose_error_dtw']:.3f} ± {r['pose_error_dtw_std']:.3f} | {r['speed_ratio']:.2f} | "
             f"{r['cadence_ratio']:.2f} | {feet} | {r['fall_rate']:.2f}")  # fmt: skip
         lines.append(

@@ -36,6 +36,11 @@ def into_p90(latency: dict[str, list[float]], name: str) -> float | None:
     return p90(v) if v else None
 
 
+def data_free(row: dict[str, Any]) -> bool:
+    """Whether a ``per_style`` row is a data-free style's: it has no clip, so no pose error (NaN)."""
+    return not math.isfinite(row["pose_error_dtw"])
+
+
 def style_goals(ev: dict[str, Any], s: int) -> dict[str, tuple[float | None, bool]]:
     """Style index ``s``'s measured value and whether it meets each goal (a ``bench_eval.json`` dict).
 
@@ -47,7 +52,7 @@ def style_goals(ev: dict[str, Any], s: int) -> dict[str, tuple[float | None, boo
     style's speed is ``held_speed_ratio`` where the evaluation has it, else ``task_speed_ratio``.
     """
     name, row = ev["style_names"][s], ev["per_style"][s]
-    free = not math.isfinite(row["pose_error_dtw"])
+    free = data_free(row)
     clip = row.get("held_fall_rate") if free else float(row["fall_rate"])  # data-free: its held-goal episodes
     speed = row.get("held_speed_ratio", row["task_speed_ratio"]) if free else row["speed_ratio"]
     p90 = into_p90(ev["switch_latency"], name)
@@ -67,7 +72,7 @@ def _cell(value: float | None, ok: bool) -> str:
 
 def goal_lines(ev: dict[str, Any]) -> list[str]:
     """Markdown: a row per style with each goal's value and verdict, and the count of goals met."""
-    free = [r for r in ev["per_style"] if not math.isfinite(r["pose_error_dtw"])]
+    free = [r for r in ev["per_style"] if data_free(r)]
     held = ", goals held straight ahead" if free and all("held_speed_ratio" in r for r in free) else ""
     lines = [
         f"Issue 16's goals per commanded style (recognised ≥ {RECOGNISED}, speed ratio within "
