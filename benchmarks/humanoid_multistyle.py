@@ -46,7 +46,7 @@ from ampkit.eval.matrix_plot import save_matrix_image
 from ampkit.eval.multistyle import multi_style_metrics, switch_latencies
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
 from ampkit.train.builders import make_eval_env
-from ampkit.train.config import TrainConfig, parse_set, resolved, with_overrides
+from ampkit.train.config import TrainConfig, load_config, parse_set, resolved, to_dict, with_overrides
 from ampkit.train.recipes import make_config
 from ampkit.train.rollout import HELD_ENVS, HELD_SECONDS, HELD_SETTLE, evaluate_policy, evaluate_run, held_goals
 from ampkit.train.trainer import Trainer
@@ -55,9 +55,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line  # noqa: E402
 from multistyle_goals import data_free, goal_lines, p90  # noqa: E402
 from physics_limit import limit_line, mean_limit, physics_limit, run_clips  # noqa: E402
-from timed import train_for_minutes  # noqa: E402
+from timed import resumed_seconds, train_for_minutes  # noqa: E402
 
 ENV = "humanoid-multistyle"
+CHECKPOINT_MINUTES = 10.0  # a benchmark killed mid-run (a session's end) resumes from at most this long ago
 
 
 def without_style(cfg: TrainConfig, name: str) -> TrainConfig:
@@ -150,33 +151,72 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
     return out
 
 
-def train_for(trainer: Trainer, minutes: float, log: Path, label: str = ENV, steps: int | None = None) -> float:
-    """Iterate until ``minutes`` of training time have passed (or ``steps`` env steps); the training seconds."""
-    return train_for_minutes(trainer, minutes, label, log=log, steps=steps)
+def train_for(
+    trainer: Trainer, minutes: float, log: Path, label: str = ENV, steps: int | None = None, spent: float = 0.0
+) -> float:
+    """Iterate until ``minutes`` of training time have passed (or ``steps`` env steps); all training seconds.
+
+    A checkpoint is written every ``CHECKPOINT_MINUTES`` of training, so a killed benchmark resumes from there.
+    ``spent``: the seconds a resumed run had already trained.
+    """
+    return train_for_minutes(trainer, minutes, label, log=log, steps=steps, checkpoint_minutes=CHECKPOINT_MINUTES,
+                             spent=spent)  # fmt: skip
 
 
 def train_and_time(
     trainer: Trainer, env: str, minutes: float, seed: int, run_dir: Path, steps: int | None = None
 ) -> list[str]:
-    """Train for ``minutes`` (or to ``steps`` env steps) between two physics-limit measurements; lines on speed."""
+    """Train for ``minutes`` (or to ``steps`` env steps) between two physics-limit measurements; lines on speed.
+
+    A trainer resumed from ``run_dir`` (:func:`resumed_trainer`) goes on from its checkpoint: the training
+    seconds it had spent are read from ``run_dir/bench_metrics.jsonl``, and "before" is then the resume.
+    """
     clips = run_clips(trainer.cfg)  # all styles' clips, drawn by the pooled weights
     own = resolved(trainer.cfg).env_config  # the styles' clips as trained (--set may replace the registry's)
+    log = run_dir / "bench_metrics.jsonl"
+    spent = resumed_seconds(log, trainer.steps) if trainer.steps else 0.0
     limit_before = physics_limit(clips, env, seed=seed, config=own)  # immediately before and after training
-    train_s = train_for(trainer, minutes, run_dir / "bench_metrics.jsonl", env, steps)
+    train_s = train_for(trainer, minutes, log, env, steps, spent)
     limit_after = physics_limit(clips, env, seed=seed, config=own)
     limit = mean_limit([limit_before, limit_after])
     cores = os.cpu_count() or 1  # the simulator steps on every core
     rate, raw, raw_old = trainer.steps / train_s, limit.rsi.control_steps_per_s, limit.standing.control_steps_per_s
+    resumed = f" (resumed at {spent / 60:.1f} min from its checkpoint)" if spent else ""
     return [
-        f"Trained {trainer.steps} env steps in {train_s / 60:.1f} min ({rate:.0f} env-steps/s).  ",
+        f"Trained {trainer.steps} env steps in {train_s / 60:.1f} min ({rate:.0f} env-steps/s){resumed}.  ",
         f"Raw physics (one thread, same model, RSI states of {list(clips)}, mean of before and after training): "
         f"{raw:.0f} control steps/s; limit on {cores} cores {cores * raw:.0f}/s; trainer "
         f"**{rate / (cores * raw):.2f}** of it. Old method (standing default pose, ncon "
         f"{limit.standing.mean_ncon:.1f} against {limit.rsi.mean_ncon:.1f}): {raw_old:.0f}/s, "
         f"{rate / (cores * raw_old):.2f} of that understated limit.  ",
-        limit_line("Before training", limit_before) + "  ",
+        limit_line("At the resume" if spent else "Before training", limit_before) + "  ",
         limit_line("After training", limit_after) + "  ",
     ]
+
+
+def resumed_trainer(run_dir: Path, cfg: TrainConfig) -> Trainer:
+    """The unfinished benchmark run in ``run_dir``, resumed exactly from its checkpoint; ``cfg`` must be its config.
+
+    Raises SystemExit naming the fields that differ when this call's settings are not the run's (another
+    ``--set``, ``--seed`` or ``--env``): the run would go on under settings other than those it started with.
+    """
+    ours, theirs = flat(to_dict(resolved(cfg))), flat(to_dict(resolved(load_config(run_dir / "config.json"))))
+    diff = sorted(k for k in ours.keys() | theirs.keys() if ours.get(k) != theirs.get(k))
+    if diff:
+        shown = ", ".join(f"{k}: {theirs.get(k)!r} there, {ours.get(k)!r} here" for k in diff[:5])
+        raise SystemExit(f"{run_dir} holds an unfinished run with other settings ({shown}); give the same "
+                         "arguments to resume it, or another --run-dir to start afresh")  # fmt: skip
+    trainer = Trainer.resume(run_dir)
+    print(f"{run_dir}: resumed its run at {trainer.steps:,} env steps", flush=True)
+    return trainer
+
+
+def flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested config dict as ``{"a.b.c": value}``."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out
 
 
 def evaluated_again(run_dir: Path, sweep: bool) -> tuple[Trainer, list[str]]:
@@ -315,7 +355,9 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
     ap.add_argument("--steps", type=int, default=None,
                     help="a budget of env steps instead of --minutes (e.g. a --without twin at the full run's steps, "
                          "on any machine)")  # fmt: skip
-    ap.add_argument("--run-dir", default="runs/bench_humanoid_multistyle")
+    ap.add_argument("--run-dir", default="runs/bench_humanoid_multistyle",
+                    help="where the run goes; one killed before its evaluation resumes from its last checkpoint "
+                         f"(written every {CHECKPOINT_MINUTES:g} min of training) with the same arguments")  # fmt: skip
     ap.add_argument("--out", default="benchmarks/results_multistyle.md")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--eval-envs", type=int, default=16, help="environments per evaluation rollout")
@@ -346,8 +388,11 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
         trainer, trained = evaluated_again(run_dir, args.sweep)
         cfg = trainer.cfg
     else:
+        if (run_dir / "bench_eval.json").is_file():
+            raise SystemExit(f"{run_dir} holds a finished benchmark run (bench_eval.json); evaluate it again with "
+                             "--eval-only, or give another --run-dir")  # fmt: skip
         run_dir.mkdir(parents=True, exist_ok=True)
-        trainer = Trainer(cfg, run_dir)
+        trainer = resumed_trainer(run_dir, cfg) if (run_dir / "checkpoint.pt").is_file() else Trainer(cfg, run_dir)
         trained = train_and_time(trainer, env, args.minutes, args.seed, run_dir, args.steps)
     ev = evaluate(trainer, args.seed + 4242, args.eval_envs, args.eval_steps)
     # --eval-only keeps the first evaluation's file

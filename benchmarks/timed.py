@@ -23,6 +23,8 @@ def train_for_minutes(
     log: Path | None = None,
     clock: Callable[[], float] = time.perf_counter,
     steps: int | None = None,
+    checkpoint_minutes: float | None = None,
+    spent: float = 0.0,
 ) -> float:
     """Iterate ``trainer`` until ``minutes`` of training time (iterations only) have passed; the seconds spent.
 
@@ -38,12 +40,16 @@ def train_for_minutes(
         steps: a budget of env steps instead of ``minutes`` (which is then ignored): the loop stops at the first
             iteration boundary at or past this many of the trainer's steps, however long it takes. A run on another
             machine or beside other work can so be compared at equal experience (e.g. an ablation's twin).
+        checkpoint_minutes: also write the trainer's checkpoint each time this much more training time has
+            passed, so that a run killed (a session's end, a preemption) loses at most that much.
+        spent: training seconds already spent by a resumed run (:func:`resumed_seconds`): the budget counts them.
 
-    The trainer's own checkpoint is written at the end.
+    The trainer's own checkpoint is written at the end. Returns all training seconds, ``spent`` included.
     """
-    spent = 0.0
     every = 60.0 * every_minutes if every_minutes else None
-    due = every if every else float("inf")
+    due = spent + every if every else float("inf")
+    save_every = 60.0 * checkpoint_minutes if checkpoint_minutes else float("inf")
+    save_due = spent + save_every
     total, unit = (float(steps), "env steps") if steps is not None else (60.0 * minutes, "s of training")
 
     def done() -> float:  # progress towards the budget, in its own unit
@@ -67,5 +73,22 @@ def train_for_minutes(
             if every and at_every is not None and (spent >= due or done() >= total):
                 at_every(spent)
                 due += every
+            if spent >= save_due and done() < total:  # the last one is written below
+                trainer.save()
+                save_due += save_every
     trainer.save()
     return spent
+
+
+def resumed_seconds(log: Path, steps: int) -> float:
+    """The training seconds of a run resumed at ``steps`` env steps, read from its :func:`train_for_minutes` log.
+
+    Lines past ``steps`` (iterations after the checkpoint, which the resumed run repeats exactly) are dropped
+    from ``log``, so that each iteration is logged once; the ``train_s`` of the last line kept is returned
+    (0 when the log is missing or has none at or before ``steps``).
+    """
+    if not log.is_file():
+        return 0.0
+    kept = [ln for ln in log.read_text().splitlines() if ln.strip() and json.loads(ln)["step"] <= steps]
+    log.write_text("".join(ln + "\n" for ln in kept))
+    return float(json.loads(kept[-1])["train_s"]) if kept else 0.0

@@ -3,6 +3,8 @@
 import itertools
 import json
 
+import torch
+
 from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
 from bench_modules import benchmark_module
@@ -42,3 +44,49 @@ def test_a_budget_of_env_steps_ignores_the_clock(tmp_path):
     assert calls == [300.0]  # never due by time (10 min), once at the end
     again = timed.train_for_minutes(trainer, 1.0, "toy", clock=lambda: next(ticks), steps=6144)
     assert again == 0.0 and trainer.iteration == 3  # a resumed trainer already at its budget trains no more
+
+
+def test_checkpoints_on_schedule_and_a_killed_run_resumes_exactly(tmp_path):
+    timed = _timed()
+    cfg = make_config("toy-style", seed=0)
+    whole = Trainer(cfg, tmp_path / "whole")  # the run never killed: 12 iterations of 5 s
+    ticks = itertools.count(0.0, 5.0)
+    timed.train_for_minutes(whole, 1.0, "toy", log=tmp_path / "whole.jsonl", clock=lambda: next(ticks))
+
+    run, log = tmp_path / "run", tmp_path / "run.jsonl"
+    readings = itertools.count(0)
+
+    def dies_in_iteration_8() -> float:  # two readings an iteration; the 15th starts the 8th
+        k = next(readings)
+        if k == 14:
+            raise KeyboardInterrupt
+        return 5.0 * (k // 2) + (5.0 if k % 2 else 0.0)
+
+    killed = Trainer(cfg, run)
+    try:
+        timed.train_for_minutes(killed, 1.0, "toy", log=log, clock=dies_in_iteration_8, checkpoint_minutes=0.25)
+    except KeyboardInterrupt:
+        pass
+    # checkpoints at 15 s and 30 s (iterations 3 and 6); iteration 7 was logged, then the run died
+    snaps = sorted(p.name for p in (run / "checkpoints").glob("step_*.pt"))
+    assert snaps == [f"step_{3 * 2048:012d}.pt", f"step_{6 * 2048:012d}.pt"]
+    assert len(log.read_text().splitlines()) == 7
+
+    resumed = Trainer.resume(run)
+    assert resumed.steps == 6 * 2048
+    spent = timed.resumed_seconds(log, resumed.steps)
+    assert spent == 30.0 and len(log.read_text().splitlines()) == 6  # iteration 7's line dropped: it is redone
+    ticks = itertools.count(100.0, 5.0)
+    total = timed.train_for_minutes(resumed, 1.0, "toy", log=log, clock=lambda: next(ticks), spent=spent)
+    assert total == 60.0 and resumed.iteration == 12  # the budget counts the 30 s before the kill
+    assert [json.loads(ln)["train_s"] for ln in log.read_text().splitlines()] == [5.0 * k for k in range(1, 13)]
+    for a, b in zip(whole.policy.state_dict().values(), resumed.policy.state_dict().values(), strict=True):
+        assert torch.equal(a, b)  # the same policy as the run that was never killed
+
+
+def test_resumed_seconds_of_a_missing_or_empty_log(tmp_path):
+    timed = _timed()
+    assert timed.resumed_seconds(tmp_path / "none.jsonl", 100) == 0.0
+    log = tmp_path / "m.jsonl"
+    log.write_text('{"step": 200, "train_s": 4.0}\n')
+    assert timed.resumed_seconds(log, 100) == 0.0 and log.read_text() == ""  # nothing at or before the checkpoint
