@@ -41,6 +41,7 @@ from typing import Any
 import torch
 
 from ampkit.eval.character_eval import EvalConfig
+from ampkit.eval.fall_rate import fall_rate_interval
 from ampkit.eval.latency_plot import save_latency_image
 from ampkit.eval.matrix_plot import save_matrix_image
 from ampkit.eval.multistyle import multi_style_metrics, switch_latencies
@@ -142,13 +143,24 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
         own = phase["per_clip"][env.lib.clip_names[int(clips[0])]] if len(clips) else {}  # none: data-free
         keys = ("pose_error_dtw", "pose_error_dtw_std", "speed_ratio", "cadence_ratio", "foot_cadence_ratio_min",
                 "foot_cadence_ratio_max", "fall_rate")  # fmt: skip
-        forced = {"falls_per_minute": ev["terminations_per_step"] * 60.0 / env.dt,
+        forced = {**rsi_falls(ev, env.num_envs, steps, env.dt),
                   "task_speed_ratio": ev.get("task/speed_along", nan) / ev.get("task/target_speed", nan)}  # fmt: skip
         per_style.append({**{k: own.get(k, nan) for k in keys}, **forced, **held[s], "rsi": ev})
     env.force_style(None)
     out["per_style"] = per_style
     out.update(switch_latencies(policy, env))  # 2 s under one style, then 3 s after a switch, per ordered pair
     return out
+
+
+def rsi_falls(ev: dict[str, Any], envs: int, steps: int, dt: float) -> dict[str, Any]:
+    """``falls_per_minute``, ``rsi_falls`` (the count) and ``rsi_minutes`` (env-minutes watched) of an RSI window.
+
+    ``ev`` is :func:`ampkit.train.rollout.evaluate_policy`'s output over ``envs`` x ``steps`` control steps of
+    ``dt`` seconds; its ``terminations_per_step`` counts every fall, in any episode.
+    """
+    per_step = ev["terminations_per_step"]
+    return {"falls_per_minute": per_step * 60.0 / dt, "rsi_falls": round(per_step * envs * steps),
+            "rsi_minutes": envs * steps * dt / 60.0}  # fmt: skip
 
 
 def train_for(
@@ -303,9 +315,10 @@ def per_style_lines(ev: dict[str, Any], envs: int, steps: int) -> list[str]:
     lines = [
         "\nPer style (commanded): 4 deterministic 10 s episodes from its first clip's phases (0, 1/2 and 2 random; "
         f"early termination off; {asked}; mean ± spread; none for a data-free style), and RSI episodes under the "
-        f"forced command ({envs} envs x {steps} steps: falls per minute count every fall; the task "
-        "reward is per step, since episodes outlast the window). Speed along the commanded heading over the target, "
-        f"all styles, from the clip episodes: {ev['task_speed_ratio']:.2f}.\n",
+        f"forced command ({envs} envs x {steps} steps: falls per minute count every fall (with the count, the "
+        "env-minutes and the top of the 95% Poisson interval); the task reward is per step, since episodes outlast "
+        "the window). Speed along the commanded heading over the target, all styles, from the clip episodes: "
+        f"{ev['task_speed_ratio']:.2f}.\n",
         "| style | DTW pose error (m) | speed ratio | cadence ratio | per foot, lowest-highest | fall rate | "
         "RSI: falls per minute | RSI: speed along heading / target | RSI: task reward per step |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
@@ -317,10 +330,20 @@ def per_style_lines(ev: dict[str, Any], envs: int, steps: int) -> list[str]:
             f"| {r['pose_error_dtw']:.3f} ± {r['pose_error_dtw_std']:.3f} | {r['speed_ratio']:.2f} | "
             f"{r['cadence_ratio']:.2f} | {feet} | {r['fall_rate']:.2f}")  # fmt: skip
         lines.append(
-            f"| {n} {clip} | {r['falls_per_minute']:.2f} | "
-            f"{r['task_speed_ratio']:.2f} | {r['rsi']['task_reward_per_step']:.3f} |"
+            f"| {n} {clip} | {falls_cell(r)} | {r['task_speed_ratio']:.2f} | {r['rsi']['task_reward_per_step']:.3f} |"
         )
     return lines + held_lines(ev)
+
+
+def falls_cell(row: dict[str, Any]) -> str:
+    """A style's RSI falls per minute, with the count, the env-minutes and the 95% Poisson interval's top.
+
+    Evaluations before 2026-12-24 lack the count: the rate alone.
+    """
+    if "rsi_falls" not in row:
+        return f"{row['falls_per_minute']:.2f}"
+    rate, _, upper = fall_rate_interval(int(row["rsi_falls"]), float(row["rsi_minutes"]))
+    return f"{rate:.2f} ({row['rsi_falls']} in {row['rsi_minutes']:.1f} min; up to {upper:.2f})"
 
 
 def held_lines(ev: dict[str, Any]) -> list[str]:
@@ -360,8 +383,11 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
                          f"(written every {CHECKPOINT_MINUTES:g} min of training) with the same arguments")  # fmt: skip
     ap.add_argument("--out", default="benchmarks/results_multistyle.md")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--eval-envs", type=int, default=16, help="environments per evaluation rollout")
-    ap.add_argument("--eval-steps", type=int, default=150, help="control steps per commanded style")
+    ap.add_argument("--eval-envs", type=int, default=32,
+                    help="environments per evaluation rollout (16 until 2026-12-24)")  # fmt: skip
+    ap.add_argument("--eval-steps", type=int, default=300,
+                    help="control steps per commanded style (150 until 2026-12-24: 1.3 env-minutes, where one fall "
+                         "reads 0.75 a minute and none allows up to 2.8)")  # fmt: skip
     ap.add_argument("--sweep", action="store_true", help="also run the style-weight sweep on humanoid-multistyle")
     ap.add_argument("--sweep-values", default="0.1,0.3,0.5,0.7,0.9")
     ap.add_argument("--sweep-steps", type=int, default=200_000, help="environment steps per sweep run")

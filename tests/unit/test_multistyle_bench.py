@@ -90,6 +90,12 @@ def test_per_style_table_has_the_rsi_reward_per_step_and_dashes_for_a_data_free_
         bench.per_style_lines(ev, 16, 150)[-2]
         == "| pace | 0.048 ± 0.002 | 0.54 | 2.57 | 0.19-3.31 | 0.00 | 0.00 | 0.67 | 0.700 |"
     )
+    # with the count: 1 fall in 32 envs x 300 steps at 30 Hz (5.33 env-minutes), Garwood's 5.572 / 5.33 on top
+    ev["per_style"][1] |= {"falls_per_minute": 0.1875, "rsi_falls": 1, "rsi_minutes": 32 * 300 / 30 / 60}
+    assert (
+        bench.per_style_lines(ev, 32, 300)[-1]
+        == "| free | - | - | - | - | - | 0.19 (1 in 5.3 min; up to 1.04) | 0.54 | 0.625 |"
+    )
 
 
 def test_distance_lines_name_the_floor_and_split_the_diagonal_by_feature_group():
@@ -152,3 +158,10 @@ def test_a_killed_run_resumes_under_its_own_settings_and_is_refused_under_others
 
 def test_flat_names_nested_fields_by_their_path():
     assert bench.flat({"a": 1, "b": {"c": 2, "d": {"e": [3]}}}) == {"a": 1, "b.c": 2, "b.d.e": [3]}
+
+
+def test_rsi_falls_counts_the_falls_and_the_minutes_watched():
+    # 3 falls in 32 envs x 300 steps at 30 Hz: 3 / 9600 a step, 5.33 env-minutes, 0.5625 a minute
+    got = bench.rsi_falls({"terminations_per_step": 3 / 9600}, 32, 300, 1 / 30)
+    assert got["rsi_falls"] == 3 and got["rsi_minutes"] == pytest.approx(16 / 3)
+    assert got["falls_per_minute"] == pytest.approx(3 / (16 / 3))
