@@ -358,14 +358,14 @@ def test_quadruped_gaits_command_pace_trot_and_a_data_free_style():
         pytest.skip(why)
     env = make_env("quadruped-gaits", 48, 1, threads=1)
     assert env.style_names == ("pace", "trot", "free") and env.has_data == (True, True, False)
-    assert env.lib.clip_names == ["dog_pace", "dog_trot"]
+    assert env.lib.clip_names == ["dog_pace_planted", "dog_trot_planted"]
     ref = env.sample_reference_amp_obs_styles(2000)
     assert sorted(ref) == [0, 1]  # no reference windows for the data-free style
-    # the trot's reference windows move faster than the pace's (1.76 against 1.09 m/s net, clip frames)
+    # the trot's reference windows move faster than the pace's (1.40 against 0.83 m/s net, planted clips)
     assert float(root_speed(ref[1]).mean()) > 1.3 * float(root_speed(ref[0]).mean())
     env.reset()
     speed, ids = env.task.target_speed, env.command.ids
-    r = torch.tensor([[0.8, 1.4], [1.4, 2.1], [0.3, 1.0]])[ids]
+    r = torch.tensor([[0.61, 1.07], [1.12, 1.67], [0.3, 1.0]])[ids]
     assert bool(((speed >= r[:, 0]) & (speed <= r[:, 1])).all()) and len(torch.unique(ids)) == 3
     # every gait's heading on the robot trackers' exp(-4 e^2): at rest the reward is exp(-4 v*^2)
     at_rest = env.task.reward(torch.zeros(48, 2), torch.zeros(48, 2))

@@ -111,8 +111,8 @@ def test_a_styles_clips_set_by_name_rederive_the_envs_clips():
     # quadruped-gaits on a planted pace clip (ampkit motion export --plant): the union follows the styles
     over = parse_set(TrainConfig, ["env_config.styles.pace.clips=runs/planted/dog_pace.npz"])
     ec = make_config("quadruped-gaits", **over).env_config
-    assert [s.clips for s in ec.styles] == [("runs/planted/dog_pace.npz",), ("dog_trot",), ()]
-    assert ec.clips == ("runs/planted/dog_pace.npz", "dog_trot")
+    assert [s.clips for s in ec.styles] == [("runs/planted/dog_pace.npz",), ("dog_trot_planted",), ()]
+    assert ec.clips == ("runs/planted/dog_pace.npz", "dog_trot_planted")
     # giving the union itself beside the styles is still checked against them
     with pytest.raises(ConfigError, match="takes its clips from its styles"):
         make_config("quadruped-gaits", **over, **{"env_config.clips": ("dog_pace", "dog_trot")})

@@ -1,5 +1,6 @@
 """benchmarks/humanoid_multistyle.py's --without: the registered multi-style env with one style left out."""
 
+import numpy as np
 import pytest
 
 from ampkit.train.builders import make_eval_env
@@ -118,16 +119,18 @@ def test_distance_lines_name_the_floor_and_split_the_diagonal_by_feature_group()
 def test_the_physics_limit_measures_the_clips_the_run_trains_on():
     from ampkit.train.config import TrainConfig, parse_set
 
-    assert bench.run_clips(make_config("quadruped-gaits")) == ("dog_pace", "dog_trot")
+    assert bench.run_clips(make_config("quadruped-gaits")) == ("dog_pace_planted", "dog_trot_planted")
     over = parse_set(TrainConfig, ["env_config.styles.pace.clips=runs/planted/dog_pace.npz"])
-    assert bench.run_clips(make_config("quadruped-gaits", **over)) == ("runs/planted/dog_pace.npz", "dog_trot")
+    want = ("runs/planted/dog_pace.npz", "dog_trot_planted")
+    assert bench.run_clips(make_config("quadruped-gaits", **over)) == want
 
 
 def test_held_goals_ask_for_the_ends_and_middle_of_each_styles_speeds_and_get_their_own_table():
     from ampkit.train.rollout import held_speeds
 
     cfg = make_config("quadruped-gaits")
-    assert [held_speeds(cfg, s) for s in range(3)] == [(0.8, 1.1, 1.4), (1.4, 1.75, 2.1), (0.3, 0.65, 1.0)]
+    got = [held_speeds(cfg, s) for s in range(3)]
+    np.testing.assert_allclose(got, [(0.61, 0.84, 1.07), (1.12, 1.395, 1.67), (0.3, 0.65, 1.0)], rtol=0, atol=1e-12)
     nan = float("nan")
     row = {"pose_error_dtw": nan, "falls_per_minute": 0.0, "task_speed_ratio": 0.79,
            "rsi": {"task_reward_per_step": 0.857}, "held_speeds": [0.3, 0.65, 1.0],

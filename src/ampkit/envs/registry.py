@@ -216,16 +216,19 @@ def _register_multistyle() -> None:
     )
     desc = "Laikago with two commanded styles: walk (laikago_walk) and a data-free skill (task reward only)"
     register(_character_entry("quadruped-multistyle", "target heading", desc, quad))
-    # motion_imitation's dog mocap (ampkit.motion.formats.dog_json): pace at 1.09 m/s, trot at 1.76 m/s
-    # (net horizontal speed of each clip), and a data-free style that follows slower headings. Headings are
-    # rewarded with the robot trackers' exp(-4 e^2), as in quadruped-robust: under the paper's exp(-0.25 e^2)
-    # standing still would earn on average 0.74 (pace), 0.47 (trot) and 0.89 (free) of the full task reward at
-    # their speeds (humanoid-multistyle, on 0.25, learnt to stand), under exp(-4 e^2) 0.02, 0.00 and 0.25.
+    # motion_imitation's dog mocap (ampkit.motion.formats.dog_json), planted (ampkit.motion.planted): the clips'
+    # planted feet slide forward, so their roots travel 1.09 and 1.76 m/s where legs that grip carry 0.83 and
+    # 1.40 (on the skating clips trot was recognised 0.69 of the time, on the planted ones 0.86, one seed each:
+    # benchmarks/RESULTS.md, 2026-12-23). Target speeds lie around each planted clip's; a data-free style
+    # follows slower headings. Headings are rewarded with the robot trackers' exp(-4 e^2), as in
+    # quadruped-robust: under the paper's exp(-0.25 e^2) standing still would earn on average 0.84 (pace),
+    # 0.61 (trot) and 0.89 (free) of the full task reward at their speeds (humanoid-multistyle, on 0.25, learnt
+    # to stand), under exp(-4 e^2) 0.08, 0.00 and 0.25.
     gaits = CharacterMultiStyleConfig(
         character="laikago",
         styles=(
-            CharacterStyle("pace", ("dog_pace",), speed_range=(0.8, 1.4)),
-            CharacterStyle("trot", ("dog_trot",), speed_range=(1.4, 2.1)),
+            CharacterStyle("pace", ("dog_pace_planted",), speed_range=(0.61, 1.07)),
+            CharacterStyle("trot", ("dog_trot_planted",), speed_range=(1.12, 1.67)),
             CharacterStyle("free", speed_range=(0.3, 1.0)),
         ),
         switch_prob=0.005,

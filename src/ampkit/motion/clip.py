@@ -138,7 +138,7 @@ def resolve_clip(name_or_path: str | Path) -> Path:
 
     raise MotionDataError(
         f"{name_or_path}: no such file, and not a shipped clip name (shipped: {', '.join(sorted(clips))}; "
-        f"from motion_imitation: {', '.join(CLIP_NAMES)})"
+        f"from motion_imitation: {', '.join(CLIP_NAMES)}; any of them + '_planted' for planted feet)"
     )
 
 
@@ -147,7 +147,8 @@ def load_clip(name_or_path: str | Path, character: str | CharacterSpec | None = 
 
     Shipped names are pybullet's clips (:func:`shipped_clips`) and motion_imitation's Laikago clips
     (``dog_trot`` ...: :data:`ampkit.motion.formats.dog_json.CLIP_NAMES`, read from its source archive);
-    derived names are another character's clip retargeted (``a1_dog_trot``: :mod:`ampkit.retarget.pipeline`);
+    derived names are another character's clip retargeted (``a1_dog_trot``: :mod:`ampkit.retarget.pipeline`) or
+    a clip with its planted feet's drift taken out (``dog_trot_planted``: :mod:`ampkit.motion.planted`);
     an existing file of the same name wins.
 
     Args:
@@ -159,6 +160,7 @@ def load_clip(name_or_path: str | Path, character: str | CharacterSpec | None = 
         ConfigError: ``character`` names no registered character.
     """
     from ampkit.motion.formats import deepmimic, dog_json, npz
+    from ampkit.motion.planted import is_planted_name, planted_clip
     from ampkit.retarget.pipeline import derived_clip, is_derived
 
     if isinstance(character, str) and character not in CHARACTERS:
@@ -166,6 +168,11 @@ def load_clip(name_or_path: str | Path, character: str | CharacterSpec | None = 
     spec = get_character(character) if isinstance(character, str) else character
     if isinstance(name_or_path, str) and is_derived(name_or_path) and not is_file(Path(name_or_path)):
         clip = derived_clip(name_or_path)  # another character's clip, retargeted (ampkit.retarget)
+        if spec is not None and spec.name != clip.character.name:
+            raise ConfigError(f"{name_or_path} animates {clip.character.name!r}, not {spec.name!r}")
+        return clip
+    if isinstance(name_or_path, str) and is_planted_name(name_or_path) and not is_file(Path(name_or_path)):
+        clip = planted_clip(name_or_path)  # the source clip with its planted feet's drift taken out
         if spec is not None and spec.name != clip.character.name:
             raise ConfigError(f"{name_or_path} animates {clip.character.name!r}, not {spec.name!r}")
         return clip

@@ -86,6 +86,9 @@ def motion_list() -> None:
     for prefix, (src_char, _) in DERIVED.items():
         names = [f"{prefix}_{n}" for n, ch in character.items() if ch == src_char]
         print(f"{prefix} (retargeted from {src_char} when first loaded; `ampkit motion info NAME`): {', '.join(names)}")
+    eg = [f"{n}_planted" for n in ("dog_pace", "dog_trot") if n in dogs] or ["humanoid3d_walk_planted"]
+    print("planted (any name above + `_planted`: its planted feet's drift taken out of the root path when first "
+          f"loaded, as `motion export NAME --plant 0.25`), e.g. {', '.join(eg)}")  # fmt: skip
     if why_not:
         print(f"not listed: {', '.join(dog_json.CLIP_NAMES)}: {why_not}")
 
