@@ -93,7 +93,37 @@ def goal_lines(ev: dict[str, Any]) -> list[str]:
     return [*lines, f"\n{met} of {total} goals met.\n"]
 
 
+GOAL_NAMES = {"clip_falls": "clip (data-free: held-goal) fall rate", "rsi_falls": "RSI falls per minute",
+              "recognised": "recognised", "speed": "speed", "switch_p90": "switch-in p90 (s)"}  # fmt: skip
+
+
+def compare_lines(runs: list[tuple[str, dict[str, Any]]]) -> list[str]:
+    """Markdown: each style's goals (rows) in each run (columns, by label), and each run's count of goals met.
+
+    The runs must command the same styles (seeds or settings of one benchmark). A goal that is no goal of a
+    style (a data-free style's recognition) has no row.
+    """
+    names = runs[0][1]["style_names"]
+    if any(ev["style_names"] != names for _, ev in runs):
+        raise ValueError(f"the runs command different styles: {[ev['style_names'] for _, ev in runs]}")
+    goals = [[style_goals(ev, s) for s in range(len(names))] for _, ev in runs]
+    lines = [f"| style | goal | {' | '.join(label for label, _ in runs)} |", "|---|---|" + "---:|" * len(runs)]
+    for s, name in enumerate(names):
+        for key, title in GOAL_NAMES.items():
+            cells = [g[s][key] for g in goals]
+            if all(value is None for value, _ in cells):
+                continue
+            lines.append(f"| {name} | {title} | {' | '.join(_cell(*c) for c in cells)} |")
+    counts = []
+    for g in goals:
+        counted = [ok for row in g for value, ok in row.values() if value is not None]
+        counts.append(f"{sum(counted)} of {len(counted)}")
+    return [*lines, f"| all | goals met | {' | '.join(counts)} |"]
+
+
 if __name__ == "__main__":
-    if len(sys.argv) != 2:
-        raise SystemExit("usage: multistyle_goals.py RUN/bench_eval.json")
-    print("\n".join(goal_lines(json.loads(Path(sys.argv[1]).read_text()))))
+    if len(sys.argv) < 2:
+        raise SystemExit("usage: multistyle_goals.py RUN/bench_eval.json [RUN2/bench_eval.json ...] (several: a "
+                         "table of each goal in each run, labelled by run directory)")  # fmt: skip
+    evs = [(Path(a).parent.name, json.loads(Path(a).read_text())) for a in sys.argv[1:]]
+    print("\n".join(goal_lines(evs[0][1]) if len(evs) == 1 else compare_lines(evs)))

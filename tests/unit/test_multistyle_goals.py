@@ -1,5 +1,7 @@
 """benchmarks/multistyle_goals.py: issue 16's per-style goals on a hand-written evaluation."""
 
+import pytest
+
 from bench_modules import benchmark_module
 
 goals = benchmark_module("multistyle_goals")
@@ -65,3 +67,20 @@ def test_a_data_free_style_held_goal_speed_replaces_its_speed_under_turning_goal
 def test_the_switch_percentile_is_over_every_switch_into_the_style():
     assert goals.into_p90({"a->b": [3.0], "c->b": [1.0, 2.0], "b->a": [9.0]}, "b") == 2.0  # [1, 2, 3]: index 1
     assert goals.into_p90({"a->b": [3.0]}, "free") is None
+
+
+def test_runs_compared_goal_by_goal_with_their_counts():
+    free = EV["per_style"][2] | {"held_speed_ratio": 0.84, "held_fall_rate": 0.25}
+    held = {**EV, "per_style": [*EV["per_style"][:2], free]}
+    lines = goals.compare_lines([("seed 0", EV), ("seed 1", held)])
+    assert lines[0] == "| style | goal | seed 0 | seed 1 |"
+    assert "| trot | recognised | 0.89 **not met** | 0.89 **not met** |" in lines
+    # the data-free style has a fall goal in the run with held goals only, and never a recognition goal
+    assert "| free | clip (data-free: held-goal) fall rate | - | 0.25 **not met** |" in lines
+    assert "| free | speed | 0.86 met | 0.84 **not met** |" in lines
+    assert not [ln for ln in lines if ln.startswith("| free | recognised") or ln.startswith("| free | switch")]
+    assert lines[-1] == "| all | goals met | 9 of 12 | 8 of 13 |"  # free: 2 of 2, then 1 of 3
+    assert len(lines) == 2 + 5 + 5 + 3 + 1  # header, pace's five goals, trot's five, free's three, the counts
+    other = {**EV, "style_names": ["walk", "run", "free"]}
+    with pytest.raises(ValueError, match="the runs command different styles"):
+        goals.compare_lines([("a", EV), ("b", other)])
