@@ -18,6 +18,7 @@ LAYERS = {
     "ampkit.characters": 2,
     "ampkit.sim.state_map": 2,  # depends on the skeleton alone; retargeting (layer 3) uses it
     "ampkit.sim.ground": 2,  # MuJoCo floor distances alone; retargeting's clean-up uses them
+    "ampkit.eval.motion_metrics": 2, "ampkit.eval.stance": 2,  # numpy alone; planted clips (motion) use them
     "ampkit.motion": 3, "ampkit.retarget": 3, "ampkit.retarget.report": 8, "ampkit.retarget.commands": 11,
     "ampkit.sim": 4,
     "ampkit.features": 5,

@@ -17,6 +17,7 @@ from ampkit.errors import ConfigError, MotionDataError
 from ampkit.motion.clip import MotionClip, check_clip, load_clip, shipped_clips
 from ampkit.motion.formats.npz import save_npz
 from ampkit.motion.library import MotionLibrary
+from ampkit.motion.planted import sample_arrays
 
 #: Most frames a command samples (export, import, render): 9.3 hours at 30 fps, about 3 GB while exporting.
 MAX_FRAMES = 1_000_000
@@ -185,35 +186,12 @@ def motion_info(
 
 
 def export_arrays(clip: MotionClip, fps: float, plant: float | None = None) -> dict[str, np.ndarray]:
-    """Sample ``clip`` through the library at times ``k / fps`` from 0 to its duration.
+    """:func:`ampkit.motion.planted.sample_arrays` at times ``k / fps`` from 0 to the clip's duration.
 
-    With ``plant`` (a landing fraction of each foot's height range), the planted feet's drift is taken out of
-    the root's path (:func:`ampkit.eval.stance.planted_root`; the feet are the character's foot bodies that are
-    key bodies): every body's horizontal position gets the offsets and the root's velocity their rate.
+    Raises:
+        ConfigError: ``fps`` gives fewer than 2 or more than :data:`MAX_FRAMES` frames (naming ``--fps``).
     """
-    n = frame_count(clip.duration, fps, f"clip {clip.name}")
-    lib = MotionLibrary([clip], dtype=torch.float64)
-    times = torch.arange(n, dtype=torch.float64) / fps
-    s = lib.sample(torch.zeros(n, dtype=torch.long), times)
-    skel = lib.skeleton
-    arrays: dict[str, np.ndarray] = {k: v.numpy() for k, v in s.as_dict().items()}
-    if plant is not None:
-        from ampkit.eval.stance import planted_root
-        from ampkit.retarget.pipeline import feet_of
-
-        feet = [skel.body_index(b) for b in feet_of(clip.character)]
-        off = planted_root(arrays["body_pos"][:, feet], 1.0 / fps, plant)
-        arrays["root_pos"][:, :2] += off
-        arrays["body_pos"][:, :, :2] += off[:, None]
-        arrays["root_lin_vel"][:, :2] += np.gradient(off, 1.0 / fps, axis=0)
-    arrays.update(
-        fps=np.asarray(fps, dtype=np.float64),
-        character=np.asarray(clip.character.name),
-        loop=np.asarray(clip.loop),
-        body_names=np.array(skel.body_names),
-        joint_names=np.array(skel.dof_joint_names),
-    )
-    return arrays
+    return sample_arrays(clip, frame_count(clip.duration, fps, f"clip {clip.name}"), fps, plant)
 
 
 def motion_export(

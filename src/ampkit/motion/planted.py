@@ -5,7 +5,7 @@ grip would carry it (``ampkit motion info`` says how far). ``ampkit motion expor
 copy to a file; a name ending in :data:`SUFFIX` does the same in memory when the clip is first loaded, so an env's
 config can name the corrected clip (``quadruped-gaits`` does) without a file to make first. The correction is
 :func:`ampkit.eval.stance.planted_root` at the landing fraction :data:`PLANT`, on the clip sampled at its own
-frame rate: the arrays are those of ``motion export <clip> --fps <its fps> --plant 0.25``.
+frame rate (:func:`sample_arrays`): the arrays are those of ``motion export <clip> --fps <its fps> --plant 0.25``.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+import torch
 
 from ampkit.errors import MotionDataError
 from ampkit.motion.clip import MotionClip, check_clip
@@ -21,6 +22,42 @@ SUFFIX = "_planted"
 """What a planted clip's name ends in; the rest is its source clip's name."""
 PLANT = 0.25
 """Landing fraction of each foot's height range below which the foot counts as planted."""
+
+
+def sample_arrays(clip: MotionClip, n: int, fps: float, plant: float | None = None) -> dict[str, np.ndarray]:
+    """``clip`` sampled through the motion library at the ``n`` times ``k / fps``, in the npz layout.
+
+    With ``plant`` (a landing fraction of each foot's height range), the planted feet's drift is taken out of
+    the root's path (:func:`ampkit.eval.stance.planted_root`; the feet are the character's foot bodies that are
+    key bodies): every body's horizontal position gets the offsets and the root's velocity their rate.
+
+    Returns:
+        The keys of :mod:`ampkit.motion.formats.npz`: ``root_pos [n, 3]``, ``body_pos [n, nbody, 3]``, ... and
+        ``fps``, ``character``, ``loop``, ``body_names``, ``joint_names``.
+    """
+    from ampkit.eval.stance import planted_root
+    from ampkit.motion.library import MotionLibrary
+    from ampkit.retarget.pipeline import feet_of
+
+    lib = MotionLibrary([clip], dtype=torch.float64)
+    times = torch.arange(n, dtype=torch.float64) / fps
+    s = lib.sample(torch.zeros(n, dtype=torch.long), times)
+    skel = lib.skeleton
+    arrays: dict[str, np.ndarray] = {k: v.numpy() for k, v in s.as_dict().items()}
+    if plant is not None:
+        feet = [skel.body_index(b) for b in feet_of(clip.character)]
+        off = planted_root(arrays["body_pos"][:, feet], 1.0 / fps, plant)
+        arrays["root_pos"][:, :2] += off
+        arrays["body_pos"][:, :, :2] += off[:, None]
+        arrays["root_lin_vel"][:, :2] += np.gradient(off, 1.0 / fps, axis=0)
+    arrays.update(
+        fps=np.asarray(fps, dtype=np.float64),
+        character=np.asarray(clip.character.name),
+        loop=np.asarray(clip.loop),
+        body_names=np.array(skel.body_names),
+        joint_names=np.array(skel.dof_joint_names),
+    )
+    return arrays
 
 
 def is_planted_name(name: str) -> bool:
@@ -36,7 +73,6 @@ def planted_clip(name: str) -> MotionClip:
         MotionDataError: the source clip is missing or its frames are not evenly spaced.
     """
     from ampkit.motion.clip import load_clip
-    from ampkit.motion.commands import export_arrays
 
     source = name[: -len(SUFFIX)]
     try:
@@ -50,8 +86,8 @@ def planted_clip(name: str) -> MotionClip:
             f"spaced frames (resample it: `ampkit motion export {source} --fps 30 --plant {PLANT} -o planted.npz`)"
         )
     fps = 1.0 / float(dt[0])
-    a = export_arrays(clip, fps, PLANT)
-    n = int(a["root_pos"].shape[0])
+    n = clip.num_frames
+    a = sample_arrays(clip, n, fps, PLANT)
     return check_clip(
         MotionClip(
             name=name,
