@@ -60,6 +60,7 @@ def write_retargeted(r: Retargeted, output: Path, fps: float, report: Path | Non
     print_report(rep)
     print(f"speed {rep['speed']:.3f} m/s; stance: {stance_line(str(output), rep['stance'])}")
     if report is not None:
+        report.parent.mkdir(parents=True, exist_ok=True)  # check_output allows folders still to be made
         report.write_text(json.dumps(rep, indent=1))
     print(f"wrote {output}: {len(arrays['root_pos'])} frames at {fps:g} fps, {r.clip.character.name}")
     return rep

@@ -46,6 +46,7 @@ def sim_mjcf(
     if out is None:
         print(text)
         return
+    out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     summary = {
         "file": str(out),
