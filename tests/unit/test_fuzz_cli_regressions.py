@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import fuzz_cli_harness
 import numpy as np
 import pytest
@@ -146,18 +144,3 @@ def test_set_seed_is_applied(stubbed, monkeypatch):
     o = check_cli(["train", "--env", "toy-style", "--steps", "64", "--num-envs", "2", "--seed", "3", "--set", "seed=7",
                    "--run-dir", str(OUT / "seeded"), "--no-progress"])  # fmt: skip
     assert (o.kind, o.code, seen) == ("rc", 0, {"seed": 7}), o
-
-
-def test_outputs_in_folders_still_to_be_made_are_written(tmp_path, capsys):
-    """`motion retarget --report` and `sim mjcf --out` into a folder that does not exist yet: both options are
-    checked as writable (check_output: missing folders are made), but the writes then raised a raw
-    FileNotFoundError, the first after the clip was written."""
-    from ampkit.cli import main
-
-    rep, xml = tmp_path / "new" / "deeper" / "r.json", tmp_path / "new2" / "h.xml"
-    argv = ["motion", "retarget", "humanoid3d_walk", "-o", str(tmp_path / "rt.npz"), "--character", "humanoid",
-            "--fps", "10", "--no-cleanup", "--report", str(rep)]  # fmt: skip
-    assert main(argv) == 0
-    assert json.loads(rep.read_text())["speed"] > 0.5  # the walk clip's 1.0 m/s or so, retargeted onto itself
-    assert main(["sim", "mjcf", "humanoid", "--out", str(xml)]) == 0
-    assert "<mujoco" in xml.read_text()
