@@ -66,6 +66,15 @@ def style_goals(ev: dict[str, Any], s: int) -> dict[str, tuple[float | None, boo
     }
 
 
+GOAL_NAMES = {"clip_falls": "clip (data-free: held-goal) fall rate", "rsi_falls": "RSI falls per minute",
+              "recognised": "recognised", "speed": "speed", "switch_p90": "switch-in p90 (s)"}  # fmt: skip
+
+
+def counted(goals: dict[str, tuple[float | None, bool]]) -> list[bool]:
+    """The verdicts of a style's goals (:func:`style_goals`) that are goals of that style (value not None)."""
+    return [ok for value, ok in goals.values() if value is not None]
+
+
 def _cell(value: float | None, ok: bool) -> str:
     return "-" if value is None else f"{value:.3g} {'met' if ok else '**not met**'}"
 
@@ -86,15 +95,11 @@ def goal_lines(ev: dict[str, Any]) -> list[str]:
     met = total = 0
     for s, name in enumerate(ev["style_names"]):
         g = style_goals(ev, s)
-        counted = [ok for value, ok in g.values() if value is not None]
-        met, total = met + sum(counted), total + len(counted)
-        cells = " | ".join(_cell(*g[k]) for k in ("clip_falls", "rsi_falls", "recognised", "speed", "switch_p90"))
-        lines.append(f"| {name} | {cells} | {sum(counted)} of {len(counted)} |")
+        verdicts = counted(g)
+        met, total = met + sum(verdicts), total + len(verdicts)
+        cells = " | ".join(_cell(*g[k]) for k in GOAL_NAMES)
+        lines.append(f"| {name} | {cells} | {sum(verdicts)} of {len(verdicts)} |")
     return [*lines, f"\n{met} of {total} goals met.\n"]
-
-
-GOAL_NAMES = {"clip_falls": "clip (data-free: held-goal) fall rate", "rsi_falls": "RSI falls per minute",
-              "recognised": "recognised", "speed": "speed", "switch_p90": "switch-in p90 (s)"}  # fmt: skip
 
 
 def compare_lines(runs: list[tuple[str, dict[str, Any]]]) -> list[str]:
@@ -116,8 +121,8 @@ def compare_lines(runs: list[tuple[str, dict[str, Any]]]) -> list[str]:
             lines.append(f"| {name} | {title} | {' | '.join(_cell(*c) for c in cells)} |")
     counts = []
     for g in goals:
-        counted = [ok for row in g for value, ok in row.values() if value is not None]
-        counts.append(f"{sum(counted)} of {len(counted)}")
+        verdicts = [ok for row in g for ok in counted(row)]
+        counts.append(f"{sum(verdicts)} of {len(verdicts)}")
     return [*lines, f"| all | goals met | {' | '.join(counts)} |"]
 
 

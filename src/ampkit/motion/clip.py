@@ -166,17 +166,17 @@ def load_clip(name_or_path: str | Path, character: str | CharacterSpec | None = 
     if isinstance(character, str) and character not in CHARACTERS:
         raise ConfigError(f"{name_or_path}: character {character!r} is unknown; pass one of {sorted(CHARACTERS)}")
     spec = get_character(character) if isinstance(character, str) else character
-    if isinstance(name_or_path, str) and is_derived(name_or_path) and not is_file(Path(name_or_path)):
-        clip = derived_clip(name_or_path)  # another character's clip, retargeted (ampkit.retarget)
+    name = name_or_path if isinstance(name_or_path, str) and not is_file(Path(name_or_path)) else None
+    # another character's clip retargeted (ampkit.retarget), or a clip with its planted feet's drift taken out
+    make = None
+    if name is not None:
+        make = derived_clip if is_derived(name) else planted_clip if is_planted_name(name) else None
+    if name is not None and make is not None:
+        clip = make(name)
         if spec is not None and spec.name != clip.character.name:
-            raise ConfigError(f"{name_or_path} animates {clip.character.name!r}, not {spec.name!r}")
+            raise ConfigError(f"{name} animates {clip.character.name!r}, not {spec.name!r}")
         return clip
-    if isinstance(name_or_path, str) and is_planted_name(name_or_path) and not is_file(Path(name_or_path)):
-        clip = planted_clip(name_or_path)  # the source clip with its planted feet's drift taken out
-        if spec is not None and spec.name != clip.character.name:
-            raise ConfigError(f"{name_or_path} animates {clip.character.name!r}, not {spec.name!r}")
-        return clip
-    dog = isinstance(name_or_path, str) and name_or_path in dog_json.CLIP_NAMES and not is_file(Path(name_or_path))
+    dog = name is not None and name in dog_json.CLIP_NAMES
     path = None if dog else resolve_clip(name_or_path)
     if path is None:
         return dog_json.load_dog_clip(str(name_or_path), spec)
