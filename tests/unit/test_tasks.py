@@ -31,6 +31,27 @@ def test_task_reward_uses_the_configured_kernel():
         TaskConfig(name="heading", speed_kernel=0.0)
 
 
+def test_relative_heading_error_hand_values():
+    d = torch.tensor([[1.0, 0.0]] * 4)
+    v_star = torch.tensor([0.3, 1.5, 0.5, 0.0])
+    v = torch.tensor([[0.0, 0.0], [0.0, 0.0], [0.6, 0.0], [0.05, 0.0]])
+    # errors / v*: 0.3/0.3 = 1, 1.5/1.5 = 1, -0.1/0.5 = -0.2, and at v* = 0 the floor 0.1: -0.05/0.1 = -0.5
+    r = heading_reward(d, v_star, v, kernel=8.0, relative=True)
+    want = [math.exp(-8.0), math.exp(-8.0), math.exp(-8.0 * 0.04), math.exp(-8.0 * 0.25)]
+    torch.testing.assert_close(r, torch.tensor(want))
+    # standing still at 0.3 m/s: exp(-8) relative against exp(-8 * 0.09) absolute
+    task = Task(
+        TaskConfig(name="heading", speed_range=(0.3, 0.3), speed_kernel=8.0, speed_error="relative"),
+        1,
+        0.1,
+        torch.Generator(),
+    )
+    task.reset(torch.tensor([0]), torch.zeros(1, 2), torch.zeros(1))
+    torch.testing.assert_close(task.reward(torch.zeros(1, 2), torch.zeros(1, 2)), torch.tensor([math.exp(-8.0)]))
+    with pytest.raises(ConfigError, match="task.speed_error='percent': use one of"):
+        TaskConfig(name="heading", speed_error="percent")
+
+
 def test_location_reward_hand_values():
     target = torch.tensor([[3.0, 4.0], [1.0, 0.0], [0.0, 0.0]])
     root = torch.zeros(3, 2)

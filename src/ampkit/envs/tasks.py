@@ -19,22 +19,39 @@ PI = math.pi + 1e-9
 """The bound of ``TaskConfig.goal_angle``: pi, with room for a curriculum's interpolated end point."""
 
 
+SPEED_ERRORS = ("absolute", "relative")
+RELATIVE_FLOOR = 0.1
+"""m/s: a relative speed error divides by ``max(v*, this)``, so a target of 0 stays finite."""
+
+
 def heading_reward(
-    target_dir: torch.Tensor, target_speed: torch.Tensor, com_vel: torch.Tensor, kernel: float | torch.Tensor = 0.25
+    target_dir: torch.Tensor,
+    target_speed: torch.Tensor,
+    com_vel: torch.Tensor,
+    kernel: float | torch.Tensor = 0.25,
+    relative: bool = False,
 ) -> torch.Tensor:
     """Target heading: ``r = exp(-k (v* - d* . v_com)^2)``, ``k = 0.25`` in the AMP paper.
+
+    With ``relative`` the error is a fraction of the target, ``r = exp(-k ((v* - d* . v_com) / max(v*, 0.1))^2)``:
+    standing still then earns ``exp(-k)`` at every target speed, where the absolute error pays it
+    ``exp(-k v*^2)``, most at the slowest targets.
 
     Args:
         target_dir: ``[N, 2]`` unit target direction ``d*`` on the ground plane.
         target_speed: ``[N]`` target speed ``v*`` in m/s.
         com_vel: ``[N, 2]`` horizontal centre-of-mass velocity in m/s.
-        kernel: ``k`` in 1/(m/s)^2, one for all or ``[N]`` per environment.
+        kernel: ``k`` in 1/(m/s)^2 (dimensionless when ``relative``), one for all or ``[N]`` per environment.
+        relative: divide the error by the target speed.
 
     Returns:
         ``[N]`` rewards in ``(0, 1]``.
     """
     along = (target_dir * com_vel).sum(-1)
-    return torch.exp(-kernel * (target_speed - along).square())
+    err = target_speed - along
+    if relative:
+        err = err / target_speed.clamp(min=RELATIVE_FLOOR)
+    return torch.exp(-kernel * err.square())
 
 
 def location_reward(
@@ -96,6 +113,10 @@ class TaskConfig:
     """Heading: ``k`` of the reward ``exp(-k (v* - d* . v)^2)`` (1/(m/s)^2). The paper's 0.25 suits a humanoid
     at 1-5 m/s; at a robot's 0.1-1 m/s it pays a robot that stands still 0.85 or more of the full reward.
     Legged-robot velocity trackers use ``exp(-e^2 / 0.25)``, i.e. 4: standing then earns exp(-4 v*^2)."""
+    speed_error: str = "absolute"
+    """Heading: ``absolute`` scores the error ``e = v* - d* . v`` in m/s; ``relative`` scores ``e / v*`` (a
+    fraction of the target, ``speed_kernel`` then dimensionless), so that standing still earns ``exp(-k)``
+    at every target instead of most at the slowest ones."""
 
     def __post_init__(self) -> None:
         if self.name not in TASKS:
@@ -111,6 +132,8 @@ class TaskConfig:
             raise ConfigError(f"task.start_goal_spread={self.start_goal_spread}: must be >= 0 (m/s), or None")
         if not self.speed_kernel > 0:
             raise ConfigError(f"task.speed_kernel={self.speed_kernel}: must be positive (1/(m/s)^2; the paper's 0.25)")
+        if self.speed_error not in SPEED_ERRORS:
+            raise ConfigError(f"task.speed_error={self.speed_error!r}: use one of {SPEED_ERRORS}")
         if self.reach_radius <= 0:
             raise ConfigError(f"task.reach_radius={self.reach_radius}: must be positive")
         if self.goal_angle is not None and not -PI <= self.goal_angle[0] <= self.goal_angle[1] <= PI:
@@ -238,7 +261,8 @@ class Task:
         """``[N]`` task rewards (zeros for ``imitate``)."""
         if self.cfg.name == "heading":
             k = self.cfg.speed_kernel if self.kernels is None else self.kernels
-            return heading_reward(self.target_dir, self.target_speed, com_vel, k)
+            relative = self.cfg.speed_error == "relative"
+            return heading_reward(self.target_dir, self.target_speed, com_vel, k, relative)
         if self.cfg.name == "location":
             return location_reward(self.target_pos, root_xy, self.target_speed, com_vel)
         return torch.zeros(root_xy.shape[0])
