@@ -14,7 +14,12 @@ from ampkit.adversarial.config import AMPConfig
 from ampkit.adversarial.prior import StylePrior
 from ampkit.characters import get_character
 from ampkit.envs import get_env, make_env
-from ampkit.envs.character_multistyle import CharacterMultiStyleConfig, CharacterMultiStyleEnv, CharacterStyle
+from ampkit.envs.character_multistyle import (
+    CharacterMultiStyleConfig,
+    CharacterMultiStyleEnv,
+    CharacterStyle,
+    per_style_speeds,
+)
 from ampkit.errors import ConfigError
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
 from ampkit.features import amp_feature_dim, amp_features, library_windows
@@ -233,6 +238,19 @@ def test_trainer_smoke_logs_per_style_discriminator_stats(tiny_run):
             vals = [x[f"disc/style{s}/{stat}"] for x in lines if f"disc/style{s}/{stat}" in x]
             assert len(vals) == 3 and all(abs(48 * v - round(48 * v)) < 1e-6 and 0 <= v <= 1 for v in vals)
     assert all("reward/style" in x and "reward/task" in x for x in lines)
+    # each style's speed towards its goals and its target speed, per iteration: targets inside its own range
+    for name, (lo, hi) in (("walk", (0.5, 1.5)), ("run", (2.5, 4.5)), ("jump", (0.3, 1.0))):
+        assert all(lo <= x[f"task/{name}/target_speed"] <= hi for x in lines)
+
+
+def test_per_style_speeds_hand_values():
+    along = torch.tensor([1.0, 0.0, 3.0, 0.5])
+    target = torch.tensor([1.2, 0.6, 3.0, 0.8])
+    out = per_style_speeds(along, target, torch.tensor([0, 2, 0, 2]), ("walk", "run", "free"))
+    want = {"walk": (2.0, 2.1), "run": (0.0, 0.0), "free": (0.25, 0.7)}  # run: no environment has it
+    for name, (a, t) in want.items():
+        torch.testing.assert_close(out[f"task/{name}/speed_along"], torch.tensor(a))
+        torch.testing.assert_close(out[f"task/{name}/target_speed"], torch.tensor(t))
 
 
 def test_reference_classifier_separates_the_humanoid_styles():

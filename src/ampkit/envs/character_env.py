@@ -18,7 +18,8 @@ and the weighted safety penalties of :mod:`ampkit.envs.safety` are added to the 
 the trainer's ``w_task`` scales them too); every term's mean over the envs is in ``extras`` as
 ``safety/<term>`` (the raw penalty) and ``safety/reward`` (their weighted, negative sum). With a
 heading or location task, ``extras["task/speed_along"]`` is the mean speed towards the goals and
-``extras["task/target_speed"]`` the mean target speed of the same step (m/s).
+``extras["task/target_speed"]`` the mean target speed of the same step (m/s); ``extras["speed_along"]``
+and ``extras["target_speed"]`` are the same per environment, ``[N]``.
 :meth:`CharacterEnv.set_curriculum_range` lets a curriculum widen the task's speed or location
 range, or a randomisation range, for the draws that follow.
 """
@@ -340,7 +341,7 @@ class CharacterEnv:
         self.history.push(frame)
         root_xy = state.root_pos[:, :2]
         reward = self.task.reward(root_xy, com_vel[:, :2])
-        along = self.task.speed_along(root_xy, com_vel[:, :2]).mean() if self.cfg.task.name != "imitate" else None
+        along = self.task.speed_along(root_xy, com_vel[:, :2]) if self.cfg.task.name != "imitate" else None
         self.task.update(root_xy, self.heading(state))
         self.steps += 1
         fallen = (res.body_contact & ~self.ground_ok[self.clip_ids]).any(dim=1)
@@ -359,8 +360,9 @@ class CharacterEnv:
             "com_vel": com_vel,
         }
         if along is not None:  # logged per step: how fast the character moves towards its goals, and is asked to
-            extras["task/speed_along"] = along
+            extras["task/speed_along"] = along.mean()
             extras["task/target_speed"] = self.task.target_speed.mean()
+            extras["speed_along"], extras["target_speed"] = along, self.task.target_speed.clone()
         if self.cfg.safety is not None:
             reward = reward + self._safety(actions, res.readouts, extras)
         self.state = state

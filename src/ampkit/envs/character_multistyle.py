@@ -7,7 +7,10 @@ clips of all styles live in one :class:`~ampkit.motion.library.MotionLibrary` (t
 weights restricted to it. The policy observation ends with the one-hot style command
 (:class:`~ampkit.envs.style_command.StyleCommand`), redrawn at reset and, with probability
 ``switch_prob`` per control step, mid-episode. ``extras["style_ids"]`` is the command under
-which each step's AMP window was produced.
+which each step's AMP window was produced. With a heading or location task each style's mean speed
+towards its goals and mean target speed are in ``extras`` as ``task/<style>/speed_along`` and
+``task/<style>/target_speed`` (m/s; 0 in a step where no environment has that command), so a
+style that learns to stand still shows in the training log.
 
 Resets start from the commanded style's clips (reference-state initialisation with
 ``rsi_prob``, otherwise the clip's start). A data-free style starts from a clip drawn by weight
@@ -29,6 +32,30 @@ from ampkit.envs.style_command import StyleCommand
 from ampkit.errors import ConfigError
 from ampkit.features import library_windows
 from ampkit.state import BodyState
+
+
+def per_style_speeds(
+    along: torch.Tensor, target: torch.Tensor, style_ids: torch.Tensor, names: tuple[str, ...]
+) -> dict[str, torch.Tensor]:
+    """Each style's mean speed towards its goals and mean target speed in one step.
+
+    Args:
+        along: ``[N]`` speed towards the goal, m/s.
+        target: ``[N]`` target speed, m/s.
+        style_ids: ``[N]`` commanded style of each environment.
+        names: the ``S`` style names.
+
+    Returns:
+        ``{"task/<name>/speed_along": [], "task/<name>/target_speed": []}`` scalar tensors; 0 for a style
+        that no environment has.
+    """
+    out = {}
+    for s, name in enumerate(names):
+        mask = style_ids == s
+        n = mask.sum().clamp(min=1)
+        out[f"task/{name}/speed_along"] = (along * mask).sum() / n
+        out[f"task/{name}/target_speed"] = (target * mask).sum() / n
+    return out
 
 
 @dataclass(frozen=True)
@@ -229,6 +256,8 @@ class CharacterMultiStyleEnv(CharacterEnv):
         style_ids = self.command.ids.clone()
         obs, reward, dones, extras = super().step(actions)
         extras["style_ids"] = style_ids
+        if "speed_along" in extras:
+            extras.update(per_style_speeds(extras["speed_along"], extras["target_speed"], style_ids, self.style_names))
         switched = self.command.step()
         if switched.any():
             obs = self._after_switch(switched, obs)
