@@ -45,7 +45,9 @@ from ampkit.eval.fall_rate import fall_rate_interval
 from ampkit.eval.latency_plot import save_latency_image
 from ampkit.eval.matrix_plot import save_matrix_image
 from ampkit.eval.multistyle import multi_style_metrics, switch_latencies
+from ampkit.eval.plots import read_metrics
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
+from ampkit.eval.style_speed_plot import save_style_speed_image
 from ampkit.train.builders import make_eval_env
 from ampkit.train.config import TrainConfig, load_config, parse_set, resolved, to_dict, with_overrides
 from ampkit.train.recipes import make_config
@@ -257,6 +259,12 @@ def media(run_dir: Path, figs: Path, tag: str, names: list[str], ev: dict[str, A
     lat = save_latency_image(figs / f"{tag}_switch_latency.png", ev["switch_latency"], 3.0,
                              f"{tag}: switch latency")  # fmt: skip
     out = [f"Images: `{conf}`, `{dist}`, `{lat}` (the switch latencies' distribution).  "]
+    path = run_dir / "bench_metrics.jsonl"
+    log = read_metrics(path) if path.is_file() else {}
+    if any(f"task/{n}/speed_along" in log for n in names):  # logged since 2026-12-24
+        speeds = save_style_speed_image(figs / f"{tag}_style_speeds.png", log, names,
+                                        f"{tag}: each style's speed over its target in training")  # fmt: skip
+        out.append(f"Each style's speed towards its goals over its target speed in training: `{speeds}`.  ")
     # an episode starts at a clip of its style: data-free styles are shown after a switch into them
     data = [n for n, row in zip(names, ev["per_style"], strict=True) if math.isfinite(row["pose_error_dtw"])]
     videos = []
