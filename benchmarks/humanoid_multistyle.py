@@ -49,7 +49,7 @@ from ampkit.eval.plots import read_metrics
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
 from ampkit.eval.style_speed_plot import save_style_speed_image
 from ampkit.train.builders import make_eval_env
-from ampkit.train.config import TrainConfig, load_config, parse_set, resolved, to_dict, with_overrides
+from ampkit.train.config import TrainConfig, parse_set, resolved, with_overrides
 from ampkit.train.recipes import make_config
 from ampkit.train.rollout import HELD_ENVS, HELD_SECONDS, HELD_SETTLE, evaluate_policy, evaluate_run, held_goals
 from ampkit.train.trainer import Trainer
@@ -58,7 +58,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line  # noqa: E402
 from multistyle_goals import data_free, goal_lines, p90  # noqa: E402
 from physics_limit import limit_line, mean_limit, physics_limit, run_clips  # noqa: E402
-from timed import resumed_seconds, train_for_minutes  # noqa: E402
+from timed import resumed_seconds, resumed_trainer, train_for_minutes  # noqa: E402
 
 ENV = "humanoid-multistyle"
 CHECKPOINT_MINUTES = 10.0  # a benchmark killed mid-run (a session's end) resumes from at most this long ago
@@ -206,31 +206,6 @@ def train_and_time(
         limit_line("At the resume" if spent else "Before training", limit_before) + "  ",
         limit_line("After training", limit_after) + "  ",
     ]
-
-
-def resumed_trainer(run_dir: Path, cfg: TrainConfig) -> Trainer:
-    """The unfinished benchmark run in ``run_dir``, resumed exactly from its checkpoint; ``cfg`` must be its config.
-
-    Raises SystemExit naming the fields that differ when this call's settings are not the run's (another
-    ``--set``, ``--seed`` or ``--env``): the run would go on under settings other than those it started with.
-    """
-    ours, theirs = flat(to_dict(resolved(cfg))), flat(to_dict(resolved(load_config(run_dir / "config.json"))))
-    diff = sorted(k for k in ours.keys() | theirs.keys() if ours.get(k) != theirs.get(k))
-    if diff:
-        shown = ", ".join(f"{k}: {theirs.get(k)!r} there, {ours.get(k)!r} here" for k in diff[:5])
-        raise SystemExit(f"{run_dir} holds an unfinished run with other settings ({shown}); give the same "
-                         "arguments to resume it, or another --run-dir to start afresh")  # fmt: skip
-    trainer = Trainer.resume(run_dir)
-    print(f"{run_dir}: resumed its run at {trainer.steps:,} env steps", flush=True)
-    return trainer
-
-
-def flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """A nested config dict as ``{"a.b.c": value}``."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
-    return out
 
 
 def evaluated_again(run_dir: Path, sweep: bool) -> tuple[Trainer, list[str]]:

@@ -13,7 +13,9 @@ Measured in one run, on the same cores:
    and the fall rate / episode length of deterministic episodes from reference-state starts.
 
 The trainer's env-steps/s (training time only, evaluations excluded) is reported as a fraction
-of the physical limit. Usage::
+of the physical limit. A run killed before its end (a session's end) resumes from its last
+evaluation when the same command is given again: the budget counts the training time before the
+kill, and the evaluation table keeps the rows made then. Usage::
 
     .venv/bin/python benchmarks/humanoid_walk.py --minutes 15 --out benchmarks/results_humanoid.md
 """
@@ -47,7 +49,7 @@ from ampkit.train.trainer import Trainer
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section  # noqa: E402
 from physics_limit import PhysicsLimit, limit_line, mean_limit, physics_limit, run_clips  # noqa: E402
-from timed import train_for_minutes  # noqa: E402
+from timed import resumed_seconds, resumed_trainer, train_for_minutes  # noqa: E402
 
 
 def raw_control_rate(cfg: TrainConfig, seconds: float = 3.0) -> PhysicsLimit:
@@ -60,6 +62,16 @@ def raw_control_rate(cfg: TrainConfig, seconds: float = 3.0) -> PhysicsLimit:
 def evaluate(trainer: Trainer, seed: int = 4242) -> dict[str, Any]:
     """The full evaluation (``ampkit eval``'s): 8 deterministic 10 s episodes from 4 even and 4 random phases."""
     return evaluate_run(trainer.policy, trainer.cfg, EvalConfig(seed=seed))
+
+
+def evaluations_until(path: Path, steps: int) -> list[dict[str, Any]]:
+    """The evaluation rows of ``path`` (``bench_evals.json``) at or before ``steps`` env steps: a resume's history.
+
+    Raises SystemExit when the file is missing (a checkpoint without the evaluations made beside it).
+    """
+    if not path.is_file():
+        raise SystemExit(f"{path.parent} has a checkpoint but no {path.name}; give another --run-dir to start afresh")
+    return [r for r in json.loads(path.read_text()) if r["steps"] <= steps]
 
 
 def interval_table(path: Path, every_s: float, budget_s: float) -> list[str]:
@@ -96,7 +108,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=60.0, help="wall-clock training budget")
     ap.add_argument("--eval-minutes", type=float, default=10.0, help="minutes between evaluations")
-    ap.add_argument("--run-dir", default="runs/bench_humanoid_walk")
+    ap.add_argument("--run-dir", default="runs/bench_humanoid_walk",
+                    help="where the run goes; one killed before its end resumes from its last evaluation (the same "
+                    "arguments needed), a finished one writes its section again; a new one starts afresh")  # fmt: skip
     ap.add_argument("--out", default="benchmarks/results_humanoid.md")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
@@ -107,21 +121,27 @@ def main() -> None:
     limit_before = raw_control_rate(cfg)  # immediately before training, at each evaluation and right after it
     limits = [limit_before]
     cores = os.cpu_count() or 1  # the simulator steps on every core (CharacterEnvConfig.threads = 0)
-    trainer = Trainer(cfg, args.run_dir)
-    Path(args.run_dir).mkdir(parents=True, exist_ok=True)
-    (Path(args.run_dir) / "bench_metrics.jsonl").unlink(missing_ok=True)  # this run's curve only
-    rows = [{"minutes": 0.0, "steps": 0, **evaluate(trainer)}]
     run_dir = Path(args.run_dir)
+    log, evals = run_dir / "bench_metrics.jsonl", run_dir / "bench_evals.json"
+    if (run_dir / "checkpoint.pt").is_file():  # a run killed after an evaluation goes on from it
+        trainer = resumed_trainer(run_dir, cfg)
+        spent = resumed_seconds(log, trainer.steps)
+        rows = evaluations_until(evals, trainer.steps)
+    else:
+        trainer, spent = Trainer(cfg, run_dir), 0.0
+        run_dir.mkdir(parents=True, exist_ok=True)
+        log.unlink(missing_ok=True)  # this run's curve only
+        rows = [{"minutes": 0.0, "steps": 0, **evaluate(trainer)}]
 
     def at_eval(train_s: float) -> None:
         rows.append({"minutes": train_s / 60, "steps": trainer.steps, **evaluate(trainer)})
-        (run_dir / "bench_evals.json").write_text(json.dumps(rows, indent=1))
+        evals.write_text(json.dumps(rows, indent=1))
         limits.append(raw_control_rate(cfg))
-        trainer.save()
+        trainer.save()  # the checkpoint a killed run resumes from
 
     start = time.perf_counter()
-    train_time = train_for_minutes(trainer, args.minutes, "humanoid walk", args.eval_minutes, at_eval,
-                                   log=run_dir / "bench_metrics.jsonl")  # fmt: skip
+    train_time = train_for_minutes(trainer, args.minutes, "humanoid walk", args.eval_minutes, at_eval, log=log,
+                                   spent=spent)  # fmt: skip
     limit_after = raw_control_rate(cfg)
     wall = time.perf_counter() - start
     rate = trainer.steps / train_time
@@ -141,15 +161,17 @@ def main() -> None:
         f"--eval-minutes {args.eval_minutes:g}{''.join(f' --set {x}' for x in args.set)}`  ",
         f"Machine: 2-core CPU, shared with other jobs; `uptime` at the end: {load}  ",
         f"Config: num_envs {cfg.num_envs}, rollout {cfg.rollout_steps}, actor/critic {cfg.ppo.actor_hidden}, "
-        f"disc {cfg.amp.hidden}, torch threads {cfg.threads}; wall time {wall / 60:.1f} min incl. evaluations.\n",
+        f"disc {cfg.amp.hidden}, torch threads {cfg.threads}; wall time {wall / 60:.1f} min incl. evaluations"
+        + (f", resumed at {spent / 60:.1f} min of training from its checkpoint.\n" if spent else ".\n"),
         f"Raw physics (one thread, same model, on RSI states of the run's clips, mean of {len(limits) + 1} "
-        f"measurements before, during (at each evaluation) and after training): {raw:.0f} control steps/s; "
+        f"measurements {'at the resume' if spent else 'before'}, during (at each evaluation) and after "
+        f"training): {raw:.0f} control steps/s; "
         f"limit on {cores} cores {cores * raw:.0f}/s. Trainer: {rate:.0f} "
         f"env-steps/s = **{rate / (cores * raw):.2f}** of the limit.  ",
         f"Old method (standing default pose, mean ncon {limit.standing.mean_ncon:.1f} against "
         f"{limit.rsi.mean_ncon:.1f} on RSI states), same run: {raw_old:.0f} control steps/s, so "
         f"{rate / (cores * raw_old):.2f} of that (understated) limit.  ",
-        limit_line("Before training", limit_before) + "  ",
+        limit_line("At the resume" if spent else "Before training", limit_before) + "  ",
         limit_line("After training", limit_after) + "\n",
         f"Learning curves: `{run_dir}/learning_curves.png`; video: {video}.\n",
         "Each row: 8 deterministic 10 s episodes (clip phases 0, 1/4, 1/2, 3/4 and 4 random), early "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -11,6 +12,7 @@ from typing import Any
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from ampkit.log_lines import LogLines, bar_is_live
+from ampkit.train.config import TrainConfig, load_config, resolved, to_dict
 from ampkit.train.trainer import Trainer
 
 
@@ -33,7 +35,8 @@ def train_for_minutes(
         minutes: the budget of training time; the loop stops at the first iteration boundary past it.
         label: the progress bar's name.
         every_minutes: call ``at_every(train_seconds)`` each time this much more training time has passed,
-            and once at the end (its time is not training time: evaluations and checkpoints go there).
+            and once at the end (its time is not training time: evaluations and checkpoints go there); a
+            resumed run's calls stay on the grid of multiples of it, as if it had never been killed.
         at_every: the periodic callback (None: nothing is called).
         log: append each iteration's statistics (with ``step`` and ``train_s``) to this JSON-lines file.
         clock: the seconds counter that times each iteration.
@@ -47,7 +50,7 @@ def train_for_minutes(
     The trainer's own checkpoint is written at the end. Returns all training seconds, ``spent`` included.
     """
     every = 60.0 * every_minutes if every_minutes else None
-    due = spent + every if every else float("inf")
+    due = (math.floor(spent / every) + 1) * every if every else float("inf")  # on the grid a resume left
     save_every = 60.0 * checkpoint_minutes if checkpoint_minutes else float("inf")
     save_due = spent + save_every
     total, unit = (float(steps), "env steps") if steps is not None else (60.0 * minutes, "s of training")
@@ -92,3 +95,28 @@ def resumed_seconds(log: Path, steps: int) -> float:
     kept = [ln for ln in log.read_text().splitlines() if ln.strip() and json.loads(ln)["step"] <= steps]
     log.write_text("".join(ln + "\n" for ln in kept))
     return float(json.loads(kept[-1])["train_s"]) if kept else 0.0
+
+
+def resumed_trainer(run_dir: Path, cfg: TrainConfig) -> Trainer:
+    """The unfinished benchmark run in ``run_dir``, resumed exactly from its checkpoint; ``cfg`` must be its config.
+
+    Raises SystemExit naming the fields that differ when this call's settings are not the run's (another
+    ``--set``, ``--seed`` or ``--env``): the run would go on under settings other than those it started with.
+    """
+    ours, theirs = flat(to_dict(resolved(cfg))), flat(to_dict(resolved(load_config(run_dir / "config.json"))))
+    diff = sorted(k for k in ours.keys() | theirs.keys() if ours.get(k) != theirs.get(k))
+    if diff:
+        shown = ", ".join(f"{k}: {theirs.get(k)!r} there, {ours.get(k)!r} here" for k in diff[:5])
+        raise SystemExit(f"{run_dir} holds an unfinished run with other settings ({shown}); give the same "
+                         "arguments to resume it, or another --run-dir to start afresh")  # fmt: skip
+    trainer = Trainer.resume(run_dir)
+    print(f"{run_dir}: resumed its run at {trainer.steps:,} env steps", flush=True)
+    return trainer
+
+
+def flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested config dict as ``{"a.b.c": value}``."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+    return out

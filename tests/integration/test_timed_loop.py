@@ -3,6 +3,7 @@
 import itertools
 import json
 
+import pytest
 import torch
 
 from ampkit.train.recipes import make_config
@@ -90,3 +91,37 @@ def test_resumed_seconds_of_a_missing_or_empty_log(tmp_path):
     log = tmp_path / "m.jsonl"
     log.write_text('{"step": 200, "train_s": 4.0}\n')
     assert timed.resumed_seconds(log, 100) == 0.0 and log.read_text() == ""  # nothing at or before the checkpoint
+
+
+def test_a_killed_run_resumes_under_its_own_settings_and_is_refused_under_others(tmp_path):
+    from ampkit.train.config import with_overrides
+    from ampkit.train.trainer import Trainer
+
+    timed = _timed()
+    cfg = make_config("toy-style", seed=0)
+    run = tmp_path / "run"
+    first = Trainer(cfg, run)
+    first.iterate()
+    first.save()  # what the benchmark's checkpoint every CHECKPOINT_MINUTES leaves behind
+    again = timed.resumed_trainer(run, cfg)
+    assert again.steps == first.steps == 2048 and again.iteration == 1
+    other = with_overrides(cfg, {"amp.grad_penalty": 40.0, "seed": 1})
+    with pytest.raises(SystemExit, match=r"other settings \(amp\.grad_penalty: .* there, 40\.0 here, seed: 0 there, 1"):
+        timed.resumed_trainer(run, other)
+
+
+def test_flat_names_nested_fields_by_their_path():
+    timed = _timed()
+    assert timed.flat({"a": 1, "b": {"c": 2, "d": {"e": [3]}}}) == {"a": 1, "b.c": 2, "b.d.e": [3]}
+
+
+def test_a_resumed_runs_callbacks_stay_on_the_grid_of_the_run_never_killed(tmp_path):
+    timed = _timed()
+    trainer = Trainer(make_config("toy-style", seed=0), tmp_path / "run")
+    calls: list[float] = []
+    ticks = itertools.count(0.0, 5.0)
+    # resumed after 35 s of training, callbacks every 15 s: due at 45 s (not 35 + 15 = 50) and at the end
+    spent = timed.train_for_minutes(
+        trainer, 1.0, "toy", every_minutes=0.25, at_every=calls.append, clock=lambda: next(ticks), spent=35.0
+    )
+    assert calls == [45.0, 60.0] and spent == 60.0 and trainer.iteration == 5

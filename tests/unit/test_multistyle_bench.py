@@ -143,26 +143,6 @@ def test_held_goals_ask_for_the_ends_and_middle_of_each_styles_speeds_and_get_th
     assert lines[-5] == "| free | - | - | - | - | - | 0.00 | 0.79 | 0.857 |"  # the per-style table stays as it was
 
 
-def test_a_killed_run_resumes_under_its_own_settings_and_is_refused_under_others(tmp_path):
-    from ampkit.train.config import with_overrides
-    from ampkit.train.trainer import Trainer
-
-    cfg = make_config("toy-style", seed=0)
-    run = tmp_path / "run"
-    first = Trainer(cfg, run)
-    first.iterate()
-    first.save()  # what the benchmark's checkpoint every CHECKPOINT_MINUTES leaves behind
-    again = bench.resumed_trainer(run, cfg)
-    assert again.steps == first.steps == 2048 and again.iteration == 1
-    other = with_overrides(cfg, {"amp.grad_penalty": 40.0, "seed": 1})
-    with pytest.raises(SystemExit, match=r"other settings \(amp\.grad_penalty: .* there, 40\.0 here, seed: 0 there, 1"):
-        bench.resumed_trainer(run, other)
-
-
-def test_flat_names_nested_fields_by_their_path():
-    assert bench.flat({"a": 1, "b": {"c": 2, "d": {"e": [3]}}}) == {"a": 1, "b.c": 2, "b.d.e": [3]}
-
-
 def test_rsi_falls_counts_the_falls_and_the_minutes_watched():
     # 3 falls in 32 envs x 300 steps at 30 Hz: 3 / 9600 a step, 5.33 env-minutes, 0.5625 a minute
     got = bench.rsi_falls({"terminations_per_step": 3 / 9600}, 32, 300, 1 / 30)
