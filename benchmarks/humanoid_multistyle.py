@@ -238,7 +238,7 @@ def media(run_dir: Path, figs: Path, tag: str, names: list[str], ev: dict[str, A
     log = read_metrics(path) if path.is_file() else {}
     if any(f"task/{n}/speed_along" in log for n in names):  # logged since 2026-12-24
         speeds = save_style_speed_image(figs / f"{tag}_style_speeds.png", log, names,
-                                        f"{tag}: each style's speed over its target in training")  # fmt: skip
+                                        f"{tag}: speed / target in training")  # fmt: skip
         out.append(f"Each style's speed towards its goals over its target speed in training: `{speeds}`.  ")
     # an episode starts at a clip of its style: data-free styles are shown after a switch into them
     data = [n for n, row in zip(names, ev["per_style"], strict=True) if math.isfinite(row["pose_error_dtw"])]

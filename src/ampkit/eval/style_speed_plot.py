@@ -63,7 +63,7 @@ def style_speed_figure(metrics: Mapping[str, np.ndarray], names: Sequence[str], 
         ax.axhline(y, color="grey", linestyle=":", linewidth=1)
     ax.set_xlabel("environment steps")
     ax.set_ylabel(f"speed towards goal / target\n(mean of {window} iterations)")
-    ax.set_title(title)
+    ax.set_title(title, fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
