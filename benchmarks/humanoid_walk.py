@@ -96,7 +96,7 @@ def interval_table(path: Path, every_s: float, budget_s: float) -> list[str]:
                 return float(np.mean(vals)) if vals else float("nan")
 
             out.append(
-                f"| {k * every_s / 60:.0f}-{(k + 1) * every_s / 60:.0f} | {chunk[-1]['step']} | "
+                f"| {k * every_s / 60:.3g}-{(k + 1) * every_s / 60:.3g} | {chunk[-1]['step']} | "
                 f"{m('episode/length'):.1f} | {m('reward/style'):.3f} | {m('disc/acc_real'):.2f} / "
                 f"{m('disc/acc_fake'):.2f} | {m('perf/steps_per_s'):.0f} |"
             )
