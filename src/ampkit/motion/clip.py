@@ -168,14 +168,13 @@ def load_clip(name_or_path: str | Path, character: str | CharacterSpec | None = 
     spec = get_character(character) if isinstance(character, str) else character
     name = name_or_path if isinstance(name_or_path, str) and not is_file(Path(name_or_path)) else None
     # another character's clip retargeted (ampkit.retarget), or a clip with its planted feet's drift taken out
-    make = None
     if name is not None:
         make = derived_clip if is_derived(name) else planted_clip if is_planted_name(name) else None
-    if name is not None and make is not None:
-        clip = make(name)
-        if spec is not None and spec.name != clip.character.name:
-            raise ConfigError(f"{name} animates {clip.character.name!r}, not {spec.name!r}")
-        return clip
+        if make is not None:
+            clip = make(name)
+            if spec is not None and spec.name != clip.character.name:
+                raise ConfigError(f"{name} animates {clip.character.name!r}, not {spec.name!r}")
+            return clip
     dog = name is not None and name in dog_json.CLIP_NAMES
     path = None if dog else resolve_clip(name_or_path)
     if path is None:
