@@ -56,7 +56,7 @@ from ampkit.train.trainer import Trainer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, lscpu_model  # noqa: E402
-from timed import train_for_minutes  # noqa: E402
+from timed import start_or_resume, train_for_minutes  # noqa: E402
 
 WALK, RUN = "humanoid3d_walk", "humanoid3d_run"
 #: name -> (env, clips, target speed range, style reward on)
@@ -132,10 +132,17 @@ def band_eval(policy: Any, cfg: TrainConfig, band: tuple[float, float], per_clip
 
 
 def train_for(cfg: TrainConfig, label: str, minutes: float, run_dir: Path) -> tuple[Trainer, float]:
-    """Train ``cfg`` for ``minutes`` of training time (a progress bar); the trainer and the seconds spent."""
+    """Train ``cfg`` for ``minutes`` of training time (a progress bar); the trainer and the seconds spent.
+
+    A checkpoint is written every 10 minutes of training; a run killed before its end (the same ``cfg`` in the
+    same ``run_dir``) goes on from the last one, its budget counting the seconds trained before the kill
+    (logged in ``run_dir/bench_metrics.jsonl``); a finished one trains no more.
+    """
     torch.set_num_threads(cfg.threads)
-    trainer = Trainer(cfg, run_dir)
-    spent = train_for_minutes(trainer, minutes, label, every_minutes=10.0, at_every=lambda _s: trainer.save())
+    log = run_dir / "bench_metrics.jsonl"
+    trainer, spent = start_or_resume(run_dir, cfg, log)
+    spent = train_for_minutes(trainer, minutes, label, every_minutes=10.0, at_every=lambda _s: trainer.save(),
+                              log=log, spent=spent)  # fmt: skip
     return trainer, spent
 
 

@@ -49,7 +49,7 @@ from ampkit.train.trainer import Trainer
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section  # noqa: E402
 from physics_limit import PhysicsLimit, limit_line, mean_limit, physics_limit, run_clips  # noqa: E402
-from timed import resumed_seconds, resumed_trainer, train_for_minutes  # noqa: E402
+from timed import start_or_resume, train_for_minutes  # noqa: E402
 
 
 def raw_control_rate(cfg: TrainConfig, seconds: float = 3.0) -> PhysicsLimit:
@@ -123,14 +123,10 @@ def main() -> None:
     cores = os.cpu_count() or 1  # the simulator steps on every core (CharacterEnvConfig.threads = 0)
     run_dir = Path(args.run_dir)
     log, evals = run_dir / "bench_metrics.jsonl", run_dir / "bench_evals.json"
-    if (run_dir / "checkpoint.pt").is_file():  # a run killed after an evaluation goes on from it
-        trainer = resumed_trainer(run_dir, cfg)
-        spent = resumed_seconds(log, trainer.steps)
+    trainer, spent = start_or_resume(run_dir, cfg, log)  # a run killed after an evaluation goes on from it
+    if trainer.steps:
         rows = evaluations_until(evals, trainer.steps)
     else:
-        trainer, spent = Trainer(cfg, run_dir), 0.0
-        run_dir.mkdir(parents=True, exist_ok=True)
-        log.unlink(missing_ok=True)  # this run's curve only
         rows = [{"minutes": 0.0, "steps": 0, **evaluate(trainer)}]
 
     def at_eval(train_s: float) -> None:

@@ -114,6 +114,22 @@ def resumed_trainer(run_dir: Path, cfg: TrainConfig) -> Trainer:
     return trainer
 
 
+def start_or_resume(run_dir: Path, cfg: TrainConfig, log: Path) -> tuple[Trainer, float]:
+    """The benchmark run in ``run_dir``: resumed from its checkpoint if it has one, else a new one; and its seconds.
+
+    A resumed run (:func:`resumed_trainer`, which refuses other settings) comes with the training seconds it had
+    spent, read from ``log`` (:func:`resumed_seconds`); a new one starts at 0 with ``log`` removed, so that the
+    log holds this run's curve only.
+    """
+    if (run_dir / "checkpoint.pt").is_file():
+        trainer = resumed_trainer(run_dir, cfg)
+        return trainer, resumed_seconds(log, trainer.steps)
+    trainer = Trainer(cfg, run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    log.unlink(missing_ok=True)
+    return trainer, 0.0
+
+
 def flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     """A nested config dict as ``{"a.b.c": value}``."""
     out: dict[str, Any] = {}

@@ -125,3 +125,29 @@ def test_a_resumed_runs_callbacks_stay_on_the_grid_of_the_run_never_killed(tmp_p
         trainer, 1.0, "toy", every_minutes=0.25, at_every=calls.append, clock=lambda: next(ticks), spent=35.0
     )
     assert calls == [45.0, 60.0] and spent == 60.0 and trainer.iteration == 5
+
+
+def test_start_or_resume_starts_afresh_without_a_checkpoint_and_drops_a_stale_log(tmp_path):
+    timed = _timed()
+    run, log = tmp_path / "run", tmp_path / "run" / "bench_metrics.jsonl"
+    run.mkdir()
+    log.write_text('{"step": 4096, "train_s": 9.0}\n')  # left by another run without a checkpoint
+    trainer, spent = timed.start_or_resume(run, make_config("toy-style", seed=0), log)
+    assert trainer.steps == 0 and spent == 0.0 and not log.exists()
+
+
+def test_humanoid_tasks_resumes_its_run_and_a_finished_one_trains_no_more(tmp_path):
+    tasks = benchmark_module("humanoid_tasks")
+    cfg, run = make_config("toy-style", seed=0), tmp_path / "run"
+    first, spent = tasks.train_for(cfg, "toy", 0.002, run)  # 0.12 s of training, then its checkpoint
+    lines = (run / "bench_metrics.jsonl").read_text().splitlines()
+    assert first.iteration == len(lines) >= 1 and spent == json.loads(lines[-1])["train_s"] >= 0.12
+    again, spent_again = tasks.train_for(cfg, "toy", 0.002, run)  # the same budget: already spent
+    assert (again.iteration, spent_again) == (first.iteration, spent)  # the seconds read back, not a new run's
+    assert (run / "bench_metrics.jsonl").read_text().splitlines() == lines
+    longer = 2.5 * spent / 60  # a longer budget (in minutes) goes on from the checkpoint
+    more, spent_more = tasks.train_for(cfg, "toy", longer, run)
+    log = [json.loads(ln) for ln in (run / "bench_metrics.jsonl").read_text().splitlines()]
+    assert more.iteration == len(log) > first.iteration and spent_more >= 2.5 * spent
+    assert [r["step"] for r in log] == [2048 * k for k in range(1, more.iteration + 1)]
+    assert log[: len(lines)] == [json.loads(ln) for ln in lines]
