@@ -48,6 +48,7 @@ from ampkit.eval.multistyle import multi_style_metrics, switch_latencies
 from ampkit.eval.plots import read_metrics
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
 from ampkit.eval.style_speed_plot import save_style_speed_image
+from ampkit.eval.style_tenths import style_tenths_lines
 from ampkit.train.builders import make_eval_env
 from ampkit.train.config import TrainConfig, parse_set, resolved, with_overrides
 from ampkit.train.recipes import make_config
@@ -240,6 +241,8 @@ def media(run_dir: Path, figs: Path, tag: str, names: list[str], ev: dict[str, A
         speeds = save_style_speed_image(figs / f"{tag}_style_speeds.png", log, names,
                                         f"{tag}: speed / target in training")  # fmt: skip
         out.append(f"Each style's speed towards its goals over its target speed in training: `{speeds}`.  ")
+        out += ["\nEach style in training, over the first / middle / last tenth of its iterations (a style still "
+                "changing at the end had not converged):\n", *style_tenths_lines(log, names), ""]  # fmt: skip
     # an episode starts at a clip of its style: data-free styles are shown after a switch into them
     data = [n for n, row in zip(names, ev["per_style"], strict=True) if math.isfinite(row["pose_error_dtw"])]
     videos = []

@@ -349,6 +349,12 @@ def test_trainer_on_the_quadruped_trains_only_the_walk_discriminator():
     want = 2.0 * -torch.log(torch.clamp(1.0 - torch.sigmoid(d), min=1e-4))
     assert (t.cfg.amp.reward_kind, t.cfg.amp.reward_scale) == ("gail", 2.0)
     torch.testing.assert_close(walk.double(), t.cfg.amp.w_style * want, rtol=1e-5, atol=1e-6)
+    # the log's per-style style reward: walk's is its discriminator's mean, the data-free style's is 0
+    assert stats["reward/style1"] == 0.0
+    mean = torch.tensor(stats["reward/style0"], dtype=torch.float64)
+    torch.testing.assert_close(mean, want.mean(), rtol=1e-5, atol=0)
+    pooled = stats["reward/style0"] * float((~free).float().mean())  # weighted by each style's share of windows
+    assert stats["reward/style"] == pytest.approx(pooled, rel=1e-5)
 
 
 def test_a_switch_redraws_the_target_speed_from_the_new_styles_range_at_once():

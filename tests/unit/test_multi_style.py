@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from ampkit.adversarial.config import AMPConfig
-from ampkit.adversarial.prior import StylePrior
+from ampkit.adversarial.prior import StylePrior, per_style_means
 from ampkit.adversarial.rewards import style_reward
 from ampkit.envs.style_command import StyleCommand
 
@@ -158,3 +158,10 @@ def test_statistics_are_means_over_the_steps_taken_when_some_are_skipped(monkeyp
     assert out["disc/skipped_steps"] == 2.0 and len(taken) == 2
     for k in taken[0]:
         assert out[k] == pytest.approx((taken[0][k] + taken[1][k]) / 2, rel=1e-12), k
+
+
+def test_per_style_means_by_hand_and_a_style_without_windows_left_out():
+    values = torch.tensor([1.0, 2.0, 4.0, 8.0, 0.5])
+    ids = torch.tensor([0, 2, 0, 2, 0])
+    out = per_style_means(values, ids, 3, "reward/style")
+    assert out == {"reward/style0": pytest.approx(5.5 / 3), "reward/style2": 5.0}  # style 1 had no window

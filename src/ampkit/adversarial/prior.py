@@ -33,6 +33,25 @@ RealSampler = Callable[[int], dict[int, torch.Tensor]]
 """``n -> {style: [n, D]}``: fresh reference windows of every style that has data."""
 
 
+def per_style_means(values: torch.Tensor, style_ids: torch.Tensor, num_styles: int, prefix: str) -> dict[str, float]:
+    """Each commanded style's mean of ``values``, as ``{f"{prefix}{s}": mean}``.
+
+    Args:
+        values: ``[M]`` one number per window (a style reward, say).
+        style_ids: ``[M]`` the style commanded for each window, in ``0..num_styles-1``.
+        num_styles: ``S``.
+        prefix: the keys' stem (``"reward/style"`` gives ``reward/style0``, ...).
+
+    A style that no window had this time is left out, not reported as 0.
+    """
+    out = {}
+    for s in range(num_styles):
+        mask = style_ids == s
+        if bool(mask.any()):
+            out[f"{prefix}{s}"] = float(values[mask].mean())
+    return out
+
+
 class StylePrior:
     """``N`` style discriminators behind one ``update`` and one ``reward``."""
 

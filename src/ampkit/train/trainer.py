@@ -15,7 +15,7 @@ from typing import Any
 
 import torch
 
-from ampkit.adversarial.prior import StylePrior
+from ampkit.adversarial.prior import StylePrior, per_style_means
 from ampkit.adversarial.reference_bank import ReferenceBank
 from ampkit.adversarial.rewards import combine_rewards
 from ampkit.envs import VecEnv
@@ -210,7 +210,11 @@ class Trainer:
             self.health.add("nonfinite_style_rewards", int(bad.sum()))
             r_style = r_style.masked_fill(bad, 0.0)
         st.rewards.copy_(combine_rewards(st.task_rewards, r_style, a.w_task, a.w_style))
-        return {"reward/style": float(r_style.mean()), "reward/total": float(st.rewards.mean())}
+        out = {"reward/style": float(r_style.mean()), "reward/total": float(st.rewards.mean())}
+        if self.prior.num_styles > 1:  # which style's discriminator pays its policy least
+            ids = self.style_ids.reshape(-1)
+            out |= per_style_means(r_style.reshape(-1), ids, self.prior.num_styles, "reward/style")
+        return out
 
     def update_policy(self) -> dict[str, float]:
         """GAE, PPO epochs, then the observation normaliser (after, so PPO's ratios start at exactly 1)."""
