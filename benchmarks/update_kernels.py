@@ -12,6 +12,10 @@ repeat, at the recipe's sizes, in variants that change how the same arithmetic r
   takes it; then with ``Adam(fused=True)``;
   then with the penalty's input gradient written out for the ReLU MLP (``(g * mask_l) @ W_l`` back through the
   layers: no double backward), eager and compiled. The written-out loss is checked against the library's first.
+- Both steps under bfloat16 autocast as ``TrainConfig.bf16_updates`` runs them (:func:`ampkit.nn.update_autocast`:
+  the matrix products in bfloat16 where the CPU has bfloat16 instructions; parameters, optimiser and losses in
+  float32). This one changes the arithmetic: the section also gives how far it moves each gradient and PPO's
+  importance ratio at the same weights and batch. ``--no-compile`` leaves the compiled variants out.
 
 Variants run in turn, ``--rounds`` times ``--steps`` steps each, and the table gives each one's median step time
 and its speed-up over the first of its kind measured in the same rounds. Run it alone. Usage::
@@ -38,7 +42,7 @@ from ampkit.adversarial.networks import Discriminator
 from ampkit.adversarial.objective import discriminator_objective
 from ampkit.adversarial.penalties import logit_regularization, weight_decay_penalty
 from ampkit.envs import make_env
-from ampkit.nn import guarded_step
+from ampkit.nn import guarded_step, update_autocast
 from ampkit.rl.policy import ActorCritic
 from ampkit.rl.ppo import ppo_loss
 from ampkit.train.recipes import make_config
@@ -47,6 +51,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import append_section, command_line, lscpu_model, uptime  # noqa: E402
 
 Step = Callable[[], None]
+CPU = torch.device("cpu")
 
 
 def written_out_objective(disc: Discriminator, real: torch.Tensor, fake: torch.Tensor, amp: AMPConfig) -> torch.Tensor:
@@ -75,20 +80,26 @@ def written_out_objective(disc: Discriminator, real: torch.Tensor, fake: torch.T
     return total + amp.weight_decay * weight_decay_penalty(disc.weights())
 
 
-def ppo_steps(obs_dim: int, act_dim: int, batch: int, hidden: tuple[int, ...]) -> dict[str, Step]:
-    """The PPO minibatch step in its variants, each on its own copy of the same network and one fixed batch."""
+def ppo_steps(
+    obs_dim: int, act_dim: int, batch: int, hidden: tuple[int, ...], with_compiled: bool = True
+) -> dict[str, Step]:
+    """The PPO minibatch step in its variants, each on its own copy of the same network and one fixed batch.
+
+    ``with_compiled``: also the ``torch.compile``-d variants (a cold compile takes minutes on 2 cores).
+    """
     g = torch.Generator().manual_seed(0)
     obs, act = torch.randn(batch, obs_dim, generator=g), torch.randn(batch, act_dim, generator=g)
     old_lp, adv, old_v, ret = (torch.randn(batch, generator=g) for _ in range(4))
 
-    def variant(compiled: bool, fused: bool) -> Step:
+    def variant(compiled: bool, fused: bool, bf16: bool = False) -> Step:
         torch.manual_seed(0)
         model = ActorCritic(obs_dim, act_dim, hidden, hidden, -2.3, True)
         opt = torch.optim.Adam(model.parameters(), lr=1e-4, fused=fused or None)
 
         def loss() -> torch.Tensor:
-            lp, ent, v = model.evaluate(obs, act)
-            return ppo_loss(lp, old_lp, adv, v, old_v, ret, ent)[0]
+            with update_autocast(bf16, CPU):
+                lp, ent, v = model.evaluate(obs, act)
+                return ppo_loss(lp.float(), old_lp, adv, v.float(), old_v, ret, ent.float())[0]
 
         fn = torch.compile(loss) if compiled else loss
 
@@ -103,11 +114,16 @@ def ppo_steps(obs_dim: int, act_dim: int, batch: int, hidden: tuple[int, ...]) -
 
         return step
 
-    return {"PPO eager (as trained)": variant(False, False), "PPO loss compiled": variant(True, False),
-            "PPO compiled + fused Adam + foreach clip": variant(True, True)}  # fmt: skip
+    out = {"PPO eager (as trained)": variant(False, False), "PPO bf16 autocast": variant(False, False, True)}
+    if with_compiled:
+        out |= {
+            "PPO loss compiled": variant(True, False),
+            "PPO compiled + fused Adam + foreach clip": variant(True, True),
+        }
+    return out
 
 
-def disc_steps(dim: int, batch: int, amp: AMPConfig) -> tuple[dict[str, Step], float]:
+def disc_steps(dim: int, batch: int, amp: AMPConfig, with_compiled: bool = True) -> tuple[dict[str, Step], float]:
     """The discriminator step in its variants, and the written-out loss's largest gradient difference."""
     g = torch.Generator().manual_seed(1)
     real, fake = torch.randn(batch, dim, generator=g), torch.randn(batch, dim, generator=g)
@@ -129,11 +145,16 @@ def disc_steps(dim: int, batch: int, amp: AMPConfig) -> tuple[dict[str, Step], f
     if abs(a - b) > 1e-5 * abs(a):
         raise SystemExit(f"the written-out objective {b} differs from the library's {a}")
 
-    def variant(kind: str, fused: bool = False) -> Step:
+    def variant(kind: str, fused: bool = False, bf16: bool = False) -> Step:
         d = disc()
         opt = torch.optim.Adam(d.parameters(), lr=1e-4, fused=fused or None)
-        loss: Callable[[], torch.Tensor] = (lambda: library(d)) if kind == "library" else (
+        plain: Callable[[], torch.Tensor] = (lambda: library(d)) if kind == "library" else (
             lambda: written_out_objective(d, real, fake, amp))  # fmt: skip
+
+        def loss() -> torch.Tensor:
+            with update_autocast(bf16, CPU):
+                return plain().float()
+
         fn = torch.compile(loss) if kind == "compiled" else loss
 
         def step() -> None:
@@ -141,9 +162,55 @@ def disc_steps(dim: int, batch: int, amp: AMPConfig) -> tuple[dict[str, Step], f
 
         return step
 
-    return {"disc eager (as trained)": variant("library"), "disc fused Adam": variant("library", True),
-            "disc written-out penalty": variant("eager"),
-            "disc written-out penalty, compiled": variant("compiled")}, diff  # fmt: skip
+    out = {"disc eager (as trained)": variant("library"), "disc bf16 autocast": variant("library", bf16=True),
+           "disc fused Adam": variant("library", True), "disc written-out penalty": variant("eager")}  # fmt: skip
+    if with_compiled:
+        out["disc written-out penalty, compiled"] = variant("compiled")
+    return out, diff
+
+
+def bf16_errors(obs_dim: int, act_dim: int, batch: int, hidden: tuple[int, ...], dim: int, amp: AMPConfig) -> dict:
+    """What bfloat16 autocast changes at the same weights and batch: each step's gradient, PPO's log-probabilities.
+
+    ``ppo_grad`` and ``disc_grad``: ``|g_bf16 - g| / |g|`` over all parameters. ``ratio_sd`` and ``ratio_max``: the
+    spread and largest ``|exp(lp_bf16 - lp) - 1|``, the importance ratio a rollout taken in float32 would show
+    in a bfloat16 update before any step (it is 1 exactly without autocast).
+    """
+    g = torch.Generator().manual_seed(2)
+    torch.manual_seed(0)
+    model = ActorCritic(obs_dim, act_dim, hidden, hidden, -2.3, True)
+    obs = torch.randn(batch, obs_dim, generator=g)
+    with torch.no_grad():
+        act = model.act(obs, generator=g)[0]  # actions as a rollout draws them, near the mean
+    old_lp, adv, old_v, ret = (torch.randn(batch, generator=g) for _ in range(4))
+
+    def grads(params: list[torch.Tensor], loss: Callable[[], torch.Tensor], bf16: bool) -> torch.Tensor:
+        with update_autocast(bf16, CPU):
+            value = loss()
+        return torch.cat([x.reshape(-1) for x in torch.autograd.grad(value.float(), params)])
+
+    def ppo() -> torch.Tensor:
+        lp, ent, v = model.evaluate(obs, act)
+        return ppo_loss(lp.float(), old_lp, adv, v.float(), old_v, ret, ent.float())[0]
+
+    params = list(model.parameters())
+    a, b = grads(params, ppo, False), grads(params, ppo, True)
+    with torch.no_grad():
+        lp = model.evaluate(obs, act)[0]
+        with update_autocast(True, CPU):
+            lp_bf = model.evaluate(obs, act)[0].float()
+    ratio = torch.exp(lp_bf - lp) - 1
+    real, fake = torch.randn(batch, dim, generator=g), torch.randn(batch, dim, generator=g)
+    d = Discriminator(dim, amp.hidden)
+    d.normalizer.update(torch.cat((real, fake)))
+
+    def dloss() -> torch.Tensor:
+        return discriminator_objective(d, real, fake, amp.loss, amp.grad_penalty, amp.logit_reg, amp.weight_decay)[0]
+
+    dp = list(d.parameters())
+    c, e = grads(dp, dloss, False), grads(dp, dloss, True)
+    return {"ppo_grad": float((b - a).norm() / a.norm()), "disc_grad": float((e - c).norm() / c.norm()),
+            "ratio_sd": float(ratio.std()), "ratio_max": float(ratio.abs().max())}  # fmt: skip
 
 
 def time_rounds(steps: dict[str, Step], rounds: int, per: int) -> dict[str, float]:
@@ -169,6 +236,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=30)
     ap.add_argument("--steps", type=int, default=5, help="steps per variant per round")
     ap.add_argument("--out", default=None, help="append the section to this markdown file")
+    ap.add_argument("--no-compile", action="store_true", help="leave out the torch.compile-d variants")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     cfg = make_config(args.env)
@@ -178,12 +246,16 @@ def main() -> None:
     before = uptime()
     t0 = time.perf_counter()
     ppo = time_rounds(
-        ppo_steps(env.obs_dim, env.action_dim, batch, tuple(cfg.ppo.actor_hidden)), args.rounds, args.steps
+        ppo_steps(env.obs_dim, env.action_dim, batch, tuple(cfg.ppo.actor_hidden), not args.no_compile),
+        args.rounds,
+        args.steps,
     )
-    dsteps, diff = disc_steps(env.amp_obs_dim, disc_batch, cfg.amp)
+    dsteps, diff = disc_steps(env.amp_obs_dim, disc_batch, cfg.amp, not args.no_compile)
     disc = time_rounds(dsteps, args.rounds, args.steps)
+    err = bf16_errors(env.obs_dim, env.action_dim, batch, tuple(cfg.ppo.actor_hidden), env.amp_obs_dim, cfg.amp)
     lines = [
-        f"\n## One PPO and one discriminator step, eager and compiled ({args.env}, {datetime.date.today()})\n",
+        f"\n## One PPO and one discriminator step, eager, compiled and in bfloat16 ({args.env}, "
+        f"{datetime.date.today()})\n",
         f"Command: `{command_line()}`  ",
         f"Machine: {lscpu_model()}; torch {torch.__version__}, {args.threads} threads; `uptime` before: {before}; "
         f"after: {uptime()}  ",
@@ -193,7 +265,10 @@ def main() -> None:
         f"{cfg.amp.grad_penalty}. "
         f"{args.rounds} rounds x {args.steps} steps per variant, in turn; {time.perf_counter() - t0:.0f} s in all "
         f"(compilation included). The written-out penalty's loss equals the library's; its gradients differ by at "
-        f"most {diff:.1e}.\n",
+        f"most {diff:.1e}. bfloat16 autocast (matrix products in bfloat16, parameters and losses float32) changes "
+        f"the gradient at the same weights and batch by {err['ppo_grad']:.1%} (PPO) and {err['disc_grad']:.1%} "
+        f"(discriminator) of its norm; PPO's importance ratio of float32 rollout actions before any step is "
+        f"1 +- {err['ratio_sd']:.3f} (largest deviation {err['ratio_max']:.3f}; the clip range is 0.2).\n",
         "| step | variant | median ms per step | speed-up |",
         "|---|---|---:|---:|",
     ]

@@ -153,3 +153,13 @@ class RunningNormalizer(nn.Module):
         mean = self.mean.to(x.dtype)
         std = torch.sqrt(self.var + self.eps).to(x.dtype)
         return torch.clamp((x - mean) / std, -self.clip, self.clip)
+
+
+def update_autocast(enabled: bool, device: torch.device) -> torch.autocast:
+    """The context a learning update runs in: bfloat16 autocast on ``device`` when ``enabled``, else a no-op.
+
+    Autocast is per thread: enter it in the thread that runs the update. Its cache of the parameters' bfloat16
+    copies is off: an update takes many optimiser steps inside one context, and a cached copy would go on
+    computing every step at the weights of the first (what the default cache does until the context exits).
+    """
+    return torch.autocast(device.type, dtype=torch.bfloat16, enabled=enabled, cache_enabled=False)

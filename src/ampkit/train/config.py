@@ -76,6 +76,11 @@ class TrainConfig:
     """torch CPU threads for the discriminator and PPO updates while no rollout simulates beside them (the
     physics threads are idle then); None: ``threads``. With ``overlap_rollout`` the updates that a
     background rollout runs beside keep ``threads``."""
+    bf16_updates: bool = False
+    """Run the discriminator's and PPO's updates under bfloat16 autocast (``torch.autocast``): their matrix
+    products in bfloat16, parameters, optimisers, losses and log-probabilities in float32. Faster only where
+    the processor has bfloat16 instructions (AVX512-BF16 or AMX on x86, a recent GPU); elsewhere slower.
+    It changes the arithmetic: see ``benchmarks/update_kernels.py`` for how far it moves the gradients."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """Policy optimisation."""
     amp: AMPConfig = field(default_factory=AMPConfig)

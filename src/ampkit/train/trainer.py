@@ -24,6 +24,7 @@ from ampkit.envs.curriculum import ThresholdCurriculum
 from ampkit.envs.vec_env import CurriculumEnv, reference_by_style, style_data
 from ampkit.errors import ConfigError
 from ampkit.eval.metrics import style_distance
+from ampkit.nn import update_autocast
 from ampkit.rl.gae import compute_gae
 from ampkit.rl.ppo import ppo_update
 from ampkit.rl.storage import RolloutStorage
@@ -164,9 +165,8 @@ class Trainer:
     def _disc_schedule(self, n_fake: int) -> tuple[int, int]:
         """``(discriminator steps per iteration, batch size)`` for ``n_fake`` fresh policy windows."""
         a, p = self.cfg.amp, self.cfg.ppo
-        return max(1, round(a.updates_per_ppo_step * p.epochs * p.minibatches)), a.batch_size or max(
-            1, n_fake // p.minibatches
-        )
+        steps = max(1, round(a.updates_per_ppo_step * p.epochs * p.minibatches))
+        return steps, a.batch_size or max(1, n_fake // p.minibatches)
 
     def update_discriminator(self, fake_all: torch.Tensor, gen: torch.Generator | None = None) -> dict[str, float]:
         """The style prior's iteration on this rollout's windows ``[M, D]`` (see :meth:`StylePrior.update`).
@@ -179,7 +179,8 @@ class Trainer:
         if self.bank is not None:
             self.bank.refresh()
         ids = self.style_ids.reshape(-1)
-        return self.prior.update(lambda n: self.reference_windows(n, g), fake_all, ids, steps, bs, g, self.sync)
+        with update_autocast(self.cfg.bf16_updates, self.device):
+            return self.prior.update(lambda n: self.reference_windows(n, g), fake_all, ids, steps, bs, g, self.sync)
 
     def reference_windows(self, n: int, gen: torch.Generator | None = None) -> dict[int, torch.Tensor]:
         """``{style: [n, D]}`` reference windows for the discriminator: from the bank if there is one."""
@@ -211,9 +212,8 @@ class Trainer:
             r_style = r_style.masked_fill(bad, 0.0)
         st.rewards.copy_(combine_rewards(st.task_rewards, r_style, a.w_task, a.w_style))
         out = {"reward/style": float(r_style.mean()), "reward/total": float(st.rewards.mean())}
-        if self.prior.num_styles > 1:  # which style's discriminator pays its policy least
-            ids = self.style_ids.reshape(-1)
-            out |= per_style_means(r_style.reshape(-1), ids, self.prior.num_styles, "reward/style")
+        if (n := self.prior.num_styles) > 1:  # which style's discriminator pays its policy least
+            out |= per_style_means(r_style.reshape(-1), self.style_ids.reshape(-1), n, "reward/style")
         return out
 
     def update_policy(self) -> dict[str, float]:
@@ -222,7 +222,8 @@ class Trainer:
         st.advantages, st.returns = compute_gae(
             st.rewards, st.values, st.next_values, st.terminated, st.dones, p.gamma, p.lam
         )
-        stats = ppo_update(self.policy, self.policy_opt, st, self.cfg.ppo, self.gen, self.sync)
+        with update_autocast(self.cfg.bf16_updates, self.device):
+            stats = ppo_update(self.policy, self.policy_opt, st, self.cfg.ppo, self.gen, self.sync)
         self.policy.obs_norm.update(st.obs.reshape(-1, st.obs.shape[-1]), self.sync)
         return stats
 
