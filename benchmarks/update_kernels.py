@@ -254,8 +254,8 @@ def main() -> None:
     disc = time_rounds(dsteps, args.rounds, args.steps)
     err = bf16_errors(env.obs_dim, env.action_dim, batch, tuple(cfg.ppo.actor_hidden), env.amp_obs_dim, cfg.amp)
     lines = [
-        f"\n## One PPO and one discriminator step, eager, compiled and in bfloat16 ({args.env}, "
-        f"{datetime.date.today()})\n",
+        f"\n## One PPO and one discriminator step, eager{'' if args.no_compile else ', compiled'} and in bfloat16 "
+        f"({args.env}, {datetime.date.today()})\n",
         f"Command: `{command_line()}`  ",
         f"Machine: {lscpu_model()}; torch {torch.__version__}, {args.threads} threads; `uptime` before: {before}; "
         f"after: {uptime()}  ",
@@ -264,7 +264,8 @@ def main() -> None:
         f"{env.amp_obs_dim}, hidden {tuple(cfg.amp.hidden)}, loss {cfg.amp.loss}, gradient penalty "
         f"{cfg.amp.grad_penalty}. "
         f"{args.rounds} rounds x {args.steps} steps per variant, in turn; {time.perf_counter() - t0:.0f} s in all "
-        f"(compilation included). The written-out penalty's loss equals the library's; its gradients differ by at "
+        f"{'' if args.no_compile else '(compilation included)'}. The written-out penalty's loss equals the "
+        f"library's; its gradients differ by at "
         f"most {diff:.1e}. bfloat16 autocast (matrix products in bfloat16, parameters and losses float32) changes "
         f"the gradient at the same weights and batch by {err['ppo_grad']:.1%} (PPO) and {err['disc_grad']:.1%} "
         f"(discriminator) of its norm; PPO's importance ratio of float32 rollout actions before any step is "
