@@ -93,7 +93,7 @@ def test_one_named_style_of_a_multi_style_env_is_set_by_its_name():
     assert over == {"env_config.styles.walk.speed_kernel": 2.0, "env_config.styles.jump.speed_range": (0.4, 0.9)}
     full = make_config("humanoid-multistyle", **over)
     got = [(s.name, s.speed_kernel, s.speed_range) for s in full.env_config.styles]
-    assert got == [("walk", 2.0, (0.5, 1.5)), ("run", 1.0, (2.5, 4.5)), ("jump", 4.0, (0.4, 0.9))]
+    assert got == [("walk", 2.0, (0.5, 1.5)), ("run", 8.0, (2.5, 4.5)), ("jump", 8.0, (0.4, 0.9))]
     assert from_dict(TrainConfig, to_dict(full)) == full  # kept for resume
     with pytest.raises(ConfigError, match=r"no element named 'trot'.*\['walk', 'run', 'jump'\]"):
         make_config("humanoid-multistyle", **parse_set(TrainConfig, ["env_config.styles.trot.speed_kernel=4"]))

@@ -193,15 +193,17 @@ def _register_multistyle() -> None:
     # (walk 0.98 m/s, run 3.56, jump 0.60), so that no command asks for another style's pace. Under the
     # paper's kernel exp(-0.25 e^2) standing earns walk 0.57-0.94 and jump 0.78-0.98 of the full heading
     # reward, and in 2 h the humanoid learnt to stand (2026-12-21); with k = 4 (walk, jump) and 1 (run),
-    # and first goals that follow the start, it travelled at 1.05-1.17 of each clip's speed (2026-12-24).
+    # and first goals that follow the start, it travelled at 1.05-1.17 of each clip's speed, 9 of issue 16's
+    # 15 goals (2026-12-24). With the error relative to the target and k = 8 for all three (10% slow earns
+    # 0.92 at every speed) it met 14 of 15, run recognised 0.987 (0.785), in 1.36x the env steps (one seed).
     humanoid = CharacterMultiStyleConfig(
         styles=(
-            CharacterStyle("walk", ("humanoid3d_walk",), speed_range=(0.5, 1.5), speed_kernel=4.0),
-            CharacterStyle("run", ("humanoid3d_run",), speed_range=(2.5, 4.5), speed_kernel=1.0),
-            CharacterStyle("jump", ("humanoid3d_jump",), speed_range=(0.3, 1.0), speed_kernel=4.0),
+            CharacterStyle("walk", ("humanoid3d_walk",), speed_range=(0.5, 1.5), speed_kernel=8.0),
+            CharacterStyle("run", ("humanoid3d_run",), speed_range=(2.5, 4.5), speed_kernel=8.0),
+            CharacterStyle("jump", ("humanoid3d_jump",), speed_range=(0.3, 1.0), speed_kernel=8.0),
         ),
         switch_prob=0.005,
-        task=TaskConfig(name="heading", speed_range=(0.5, 3.5), start_goal_spread=0.5),
+        task=TaskConfig(name="heading", speed_range=(0.5, 3.5), start_goal_spread=0.5, speed_error="relative"),
     )
     desc = "humanoid with three commanded styles (walk, run, jump; one discriminator each) following target headings"
     register(_character_entry("humanoid-multistyle", "target heading", desc, humanoid))
