@@ -1,6 +1,7 @@
 """Multi-style character environments: commands in the observation, per-style references and resets,
 data-free skills, mid-episode switching, exact resume, a Trainer smoke run and the eval confusion matrix."""
 
+import dataclasses
 import json
 import math
 
@@ -416,7 +417,9 @@ def test_episodes_started_at_a_clip_get_its_styles_target_speeds():
 def test_a_style_can_reward_its_heading_with_its_own_kernel():
     walk = CharacterStyle("walk", ("humanoid3d_walk",), speed_range=(1.0, 1.0))
     free = CharacterStyle("free", speed_range=(0.5, 0.5), speed_kernel=4.0)
-    task = get_env("humanoid-multistyle").env_config.task
+    task = dataclasses.replace(
+        get_env("humanoid-multistyle").env_config.task, speed_error="absolute", speed_kernel=0.25
+    )
     cfg = CharacterMultiStyleConfig(styles=(walk, free), task=task, threads=1)
     env = CharacterMultiStyleEnv(2, 0, cfg)
     env.reset()
@@ -428,6 +431,10 @@ def test_a_style_can_reward_its_heading_with_its_own_kernel():
     # at rest: walk asks 1.0 m/s -> exp(-0.25), free asks 0.5 m/s -> exp(-4 * 0.25)
     r = env.task.reward(torch.zeros(2, 2), torch.zeros(2, 2))
     torch.testing.assert_close(r, torch.tensor([math.exp(-0.25), math.exp(-1.0)]))
+    # the registry's relative error: at rest each is 1 (all of its target) -> exp(-k)
+    env.task.cfg = dataclasses.replace(task, speed_error="relative")
+    r = env.task.reward(torch.zeros(2, 2), torch.zeros(2, 2))
+    torch.testing.assert_close(r, torch.tensor([math.exp(-0.25), math.exp(-4.0)]))
     state = env.state_dict()
     other = CharacterMultiStyleEnv(2, 1, cfg)
     other.load_state_dict(state)
