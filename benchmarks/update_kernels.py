@@ -80,6 +80,24 @@ def written_out_objective(disc: Discriminator, real: torch.Tensor, fake: torch.T
     return total + amp.weight_decay * weight_decay_penalty(disc.weights())
 
 
+def ppo_objective(
+    model: ActorCritic, obs: torch.Tensor, act: torch.Tensor, rest: tuple[torch.Tensor, ...]
+) -> torch.Tensor:
+    """PPO's loss on one minibatch, as :func:`ampkit.rl.ppo.ppo_update` takes it.
+
+    ``rest``: old log-probs, advantages, old values, returns. The network's outputs are taken in float32 (a
+    no-op without autocast).
+    """
+    old_lp, adv, old_v, ret = rest
+    lp, ent, v = model.evaluate(obs, act)
+    return ppo_loss(lp.float(), old_lp, adv, v.float(), old_v, ret, ent.float())[0]
+
+
+def disc_objective(d: Discriminator, real: torch.Tensor, fake: torch.Tensor, amp: AMPConfig) -> torch.Tensor:
+    """The discriminator's loss with the recipe's penalties, as the prior takes it."""
+    return discriminator_objective(d, real, fake, amp.loss, amp.grad_penalty, amp.logit_reg, amp.weight_decay)[0]
+
+
 def ppo_steps(
     obs_dim: int, act_dim: int, batch: int, hidden: tuple[int, ...], with_compiled: bool = True
 ) -> dict[str, Step]:
@@ -89,7 +107,7 @@ def ppo_steps(
     """
     g = torch.Generator().manual_seed(0)
     obs, act = torch.randn(batch, obs_dim, generator=g), torch.randn(batch, act_dim, generator=g)
-    old_lp, adv, old_v, ret = (torch.randn(batch, generator=g) for _ in range(4))
+    rest = tuple(torch.randn(batch, generator=g) for _ in range(4))
 
     def variant(compiled: bool, fused: bool, bf16: bool = False) -> Step:
         torch.manual_seed(0)
@@ -98,8 +116,7 @@ def ppo_steps(
 
         def loss() -> torch.Tensor:
             with update_autocast(bf16, CPU):
-                lp, ent, v = model.evaluate(obs, act)
-                return ppo_loss(lp.float(), old_lp, adv, v.float(), old_v, ret, ent.float())[0]
+                return ppo_objective(model, obs, act, rest)
 
         fn = torch.compile(loss) if compiled else loss
 
@@ -135,7 +152,7 @@ def disc_steps(dim: int, batch: int, amp: AMPConfig, with_compiled: bool = True)
         return d
 
     def library(d: Discriminator) -> torch.Tensor:
-        return discriminator_objective(d, real, fake, amp.loss, amp.grad_penalty, amp.logit_reg, amp.weight_decay)[0]
+        return disc_objective(d, real, fake, amp)
 
     check = disc()
     lib, mine = library(check), written_out_objective(check, real, fake, amp)
@@ -182,7 +199,7 @@ def bf16_errors(obs_dim: int, act_dim: int, batch: int, hidden: tuple[int, ...],
     obs = torch.randn(batch, obs_dim, generator=g)
     with torch.no_grad():
         act = model.act(obs, generator=g)[0]  # actions as a rollout draws them, near the mean
-    old_lp, adv, old_v, ret = (torch.randn(batch, generator=g) for _ in range(4))
+    rest = tuple(torch.randn(batch, generator=g) for _ in range(4))
 
     def grads(params: list[torch.Tensor], loss: Callable[[], torch.Tensor], bf16: bool) -> torch.Tensor:
         with update_autocast(bf16, CPU):
@@ -190,8 +207,7 @@ def bf16_errors(obs_dim: int, act_dim: int, batch: int, hidden: tuple[int, ...],
         return torch.cat([x.reshape(-1) for x in torch.autograd.grad(value.float(), params)])
 
     def ppo() -> torch.Tensor:
-        lp, ent, v = model.evaluate(obs, act)
-        return ppo_loss(lp.float(), old_lp, adv, v.float(), old_v, ret, ent.float())[0]
+        return ppo_objective(model, obs, act, rest)
 
     params = list(model.parameters())
     a, b = grads(params, ppo, False), grads(params, ppo, True)
@@ -205,7 +221,7 @@ def bf16_errors(obs_dim: int, act_dim: int, batch: int, hidden: tuple[int, ...],
     d.normalizer.update(torch.cat((real, fake)))
 
     def dloss() -> torch.Tensor:
-        return discriminator_objective(d, real, fake, amp.loss, amp.grad_penalty, amp.logit_reg, amp.weight_decay)[0]
+        return disc_objective(d, real, fake, amp)
 
     dp = list(d.parameters())
     c, e = grads(dp, dloss, False), grads(dp, dloss, True)
@@ -263,8 +279,8 @@ def main() -> None:
         f"{tuple(cfg.ppo.actor_hidden)}; discriminator batch {disc_batch} real + {disc_batch} policy windows of "
         f"{env.amp_obs_dim}, hidden {tuple(cfg.amp.hidden)}, loss {cfg.amp.loss}, gradient penalty "
         f"{cfg.amp.grad_penalty}. "
-        f"{args.rounds} rounds x {args.steps} steps per variant, in turn; {time.perf_counter() - t0:.0f} s in all "
-        f"{'' if args.no_compile else '(compilation included)'}. The written-out penalty's loss equals the "
+        f"{args.rounds} rounds x {args.steps} steps per variant, in turn; {time.perf_counter() - t0:.0f} s in all"
+        f"{'' if args.no_compile else ' (compilation included)'}. The written-out penalty's loss equals the "
         f"library's; its gradients differ by at "
         f"most {diff:.1e}. bfloat16 autocast (matrix products in bfloat16, parameters and losses float32) changes "
         f"the gradient at the same weights and batch by {err['ppo_grad']:.1%} (PPO) and {err['disc_grad']:.1%} "

@@ -48,13 +48,13 @@ def style_tenths(
 
     Returns:
         ``{name: {field: (first, middle, last)}}``; NaN where the log lacks the field (a data-free style has
-        no discriminator; logs before 2026-12-25 have no per-style style reward). The speed ratio of a tenth
+        no discriminator; logs before 2026-12-24 have no per-style style reward). The speed ratio of a tenth
         is its mean speed over its mean target.
     """
     nan = np.full(len(metrics.get("step", ())), np.nan)
+    many = len(names) > 1
     out = {}
     for s, name in enumerate(names):
-        many = len(names) > 1
         acc = metrics.get(f"disc/style{s}/acc_fake" if many else "disc/acc_fake", nan)
         reward = metrics.get(f"reward/style{s}" if many else "reward/style", nan)
         a = tenths(metrics.get(f"task/{name}/speed_along", nan))
