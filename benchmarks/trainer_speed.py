@@ -40,6 +40,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "hz300+threads2": {"env_config.sim_hz": 300.0, "update_threads": 2},
     "hz300+rollout": {"env_config.sim_hz": 300.0, "overlap_rollout": True},
     "bf16": {"bf16_updates": True},  # the updates' matrix products in bfloat16 (CPU autocast)
+    "disc_beside": {"overlap_discriminator": True},  # the discriminator's update beside the next rollout
+    "disc_beside+bf16": {"overlap_discriminator": True, "bf16_updates": True},
     # the learner on a GPU (issue 19; benchmarks/device_run.sh), at the recipe's sizes and at the paper's
     "cuda": {"device": "cuda"},
     "paper-size": {

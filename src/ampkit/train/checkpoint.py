@@ -176,6 +176,15 @@ def load_checkpoint(run_dir: str | Path) -> tuple[TrainConfig, dict[str, Any]]:
     return cfg, state
 
 
+def check_dims(run_dir: str | Path, state: dict[str, Any], dims: list[int], env: str) -> None:
+    """ConfigError unless checkpoint ``state``'s (observation, action, feature) sizes are ``dims`` (if it has them)."""
+    if "dims" in state and state["dims"].tolist() != dims:
+        raise ConfigError(
+            f"{run_dir}: the checkpoint's (observation, action, feature) sizes {state['dims'].tolist()} do not "
+            f"fit environment {env!r} built from its config ({dims}); was it copied from another run?"
+        )
+
+
 def save_snapshot(run_dir: str | Path, state: dict[str, Any], steps: int, keep: int) -> Path:
     """Write ``run_dir/checkpoints/step_<steps>.pt`` atomically and delete all but the newest ``keep``."""
     d = Path(run_dir) / SNAPSHOT_DIR

@@ -55,6 +55,13 @@ class TrainConfig:
     the cores the physics leaves idle then). The style rewards then come from the discriminator before this
     iteration's update (one iteration older), and the discriminator draws from its own random source.
     One process only (not with several torch.distributed ranks)."""
+    overlap_discriminator: bool = False
+    """Update the discriminator on the last rollout's windows in a second thread while the next rollout
+    simulates (on the core time the rollout leaves idle), instead of before this rollout's rewards
+    (:mod:`ampkit.train.deferred_disc`). The policy stays on-policy; the style rewards come from the
+    discriminator trained through the previous rollout (one iteration older, as where rewards are computed
+    during the rollout), and the discriminator draws from its own random source. Checkpoints resume
+    exactly. One process only; not with ``overlap_updates`` or ``overlap_rollout``."""
     overlap_rollout: bool = False
     """Collect the next rollout in a background thread while the discriminator and PPO update on this one,
     acting with a copy of the policy from before the update: one iteration of policy lag (PPO's ratios are
@@ -104,6 +111,9 @@ class TrainConfig:
         require(self.eval_every >= 0, "eval_every", "must be >= 0 (0: never)")
         require(self.eval_goal in GOALS, "eval_goal", f"must be one of {GOALS}")
         require(self.max_skipped_iterations >= 1, "max_skipped_iterations", "must be >= 1")
+        others = [n for n in ("overlap_updates", "overlap_rollout") if getattr(self, n)]
+        require(not (self.overlap_discriminator and others), "overlap_discriminator",
+                f"cannot be combined with {others}; choose one")  # fmt: skip
         require(self.style_distance_every >= 0, "style_distance_every", "must be >= 0 (0: never)")
         require(
             (self.num_envs * self.rollout_steps) // self.ppo.minibatches >= 1,

@@ -1,7 +1,8 @@
 """The training loop, and the only place that sequences it.
 
 collect -> features -> discriminator update -> rewards ``w_task r_task + w_style r_style`` ->
-GAE and PPO update -> observation statistics -> log -> checkpoint.
+GAE and PPO update -> observation statistics -> log -> checkpoint. (``overlap_discriminator``: the
+discriminator's update on a rollout runs beside the next one, :mod:`ampkit.train.deferred_disc`.)
 """
 
 from __future__ import annotations
@@ -30,14 +31,16 @@ from ampkit.rl.ppo import ppo_update
 from ampkit.rl.storage import RolloutStorage
 from ampkit.train.builders import build_policy, env_state, make_train_env
 from ampkit.train.checkpoint import (
+    check_dims,
     load_checkpoint,
     remove_stale_temporaries,
     save_checkpoint,
     save_snapshot,
     write_run_info,
 )
-from ampkit.train.collector import Background, Episodes, Prefetch, collect_rollout
+from ampkit.train.collector import Episodes, Prefetch, collect_rollout
 from ampkit.train.config import TrainConfig, resolved
+from ampkit.train.deferred_disc import DeferredDiscUpdate, beside
 from ampkit.train.distributed import Ranks, TorchSync, learner_device, local_rank, rank_seed, rank_state, split_state
 from ampkit.train.health import HealthCounter, require_finite_state
 from ampkit.train.logging import RunLogger
@@ -81,7 +84,9 @@ class Trainer:
                                       a.reference_bank_slices, seed)  # fmt: skip
         self.metric_gen = torch.Generator().manual_seed(seed + 2)  # metrics never touch training's draws
         self.disc_gen = torch.Generator().manual_seed(seed + 3)  # the discriminator's draws with overlap_updates
-        for name in ("overlap_updates", "overlap_rollout"):
+        self.deferred = (DeferredDiscUpdate(lambda w: self.update_discriminator(w, self.disc_gen))
+                         if cfg.overlap_discriminator and self.prior is not None else None)  # fmt: skip
+        for name in ("overlap_updates", "overlap_rollout", "overlap_discriminator"):
             if getattr(cfg, name) and self.ranks.world > 1:
                 raise ConfigError(f"{name}: one process only (its threads would interleave the ranks' "
                                   "collectives); leave it False with torchrun")  # fmt: skip
@@ -227,21 +232,11 @@ class Trainer:
         self.policy.obs_norm.update(st.obs.reshape(-1, st.obs.shape[-1]), self.sync)
         return stats
 
-    def _overlapped_updates(self, fake_all: torch.Tensor) -> dict[str, float]:
-        """Rewards from the current discriminator, then its update (a thread) beside PPO's (this thread)."""
-        stats = self.compute_rewards(fake_all)
-        disc = Background(lambda: self.update_discriminator(fake_all, self.disc_gen), "ampkit-discriminator")
-        try:
-            stats.update(self.update_policy())
-        finally:
-            disc_stats = disc.join()
-        stats.update(disc_stats)
-        return stats
-
     def iterate(self) -> dict[str, float]:
         """One full iteration of the loop; returns its statistics."""
         t0 = time.perf_counter()
-        stats = self.collect()
+        # overlap_discriminator: the discriminator's update on the last rollout runs beside this one
+        stats = self.deferred.beside(self.collect) if self.deferred is not None else self.collect()
         fake_all = self.storage.amp_obs.reshape(-1, self.storage.amp_obs.shape[-1])
         if self._should_prefetch():
             assert self.prefetch is not None
@@ -275,8 +270,13 @@ class Trainer:
                 torch.set_num_threads(self.cfg.threads)
 
     def _updates(self, stats: dict[str, float], fake_all: torch.Tensor) -> None:
-        if self.prior is not None and self.cfg.overlap_updates:
-            stats.update(self._overlapped_updates(fake_all))
+        if self.prior is not None and self.cfg.overlap_updates:  # rewards first, then the two updates side by side
+            stats.update(self.compute_rewards(fake_all))
+            stats.update(beside(lambda: self.update_discriminator(fake_all, self.disc_gen), self.update_policy))
+        elif self.deferred is not None:  # rewards from the discriminator as the last rollout left it
+            stats.update(self.compute_rewards(fake_all))
+            stats.update(self.update_policy())
+            self.deferred.defer(fake_all)
         else:
             if self.prior is not None:
                 stats.update(self.update_discriminator(fake_all))
@@ -377,6 +377,8 @@ class Trainer:
                         log.log(self.steps, stats)
                     if self.run_dir is not None and (it + 1) % cfg.checkpoint_every == 0:
                         self.save()
+            if self.deferred is not None:  # the last rollout's discriminator update, with or without a checkpoint
+                self.deferred.flush()
             if self.run_dir is not None:
                 self.save()
                 if main:  # learning_curves.png, once some metrics are logged
@@ -396,6 +398,8 @@ class Trainer:
         scheduled checkpoints) collects a new one. The loop starts none before its scheduled checkpoints.
         """
         self.drain()
+        if self.deferred is not None:  # a deferred discriminator update runs now, so none is pending
+            self.deferred.flush()
         state: dict[str, Any] = {
             "policy": self.policy.state_dict(),
             "policy_opt": self.policy_opt.state_dict(),
@@ -461,12 +465,7 @@ class Trainer:
             cfg = with_overrides(cfg, {"total_steps": total_steps})
         state = rank_state(state, ranks or Ranks(), f"{run_dir}")
         trainer = cls(cfg, run_dir, ranks=ranks)
-        dims = [trainer.env.obs_dim, trainer.env.action_dim, trainer.env.amp_obs_dim]
-        if "dims" in state and state["dims"].tolist() != dims:
-            raise ConfigError(
-                f"{run_dir}: the checkpoint's (observation, action, feature) sizes {state['dims'].tolist()} do not "
-                f"fit environment {cfg.env!r} built from its config ({dims}); was it copied from another run?"
-            )
+        check_dims(run_dir, state, [trainer.env.obs_dim, trainer.env.action_dim, trainer.env.amp_obs_dim], cfg.env)
         try:
             trainer.load_state_dict(state)
         except (KeyError, RuntimeError, ValueError) as e:
