@@ -1,0 +1,160 @@
+"""Where a heading-task policy falls: right after its goal turns, or anywhere (issue 16).
+
+The multi-style benchmarks count falls per minute of RSI episodes under each command, with goals drawn
+and changed as in training (a new heading at random times, on average every ``task.change_seconds``).
+This runs the same episodes (the benchmark's evaluation environment: early termination on, RSI starts,
+deterministic actions) under each commanded style and splits the watched time and the falls in two: the
+``--window`` seconds after a goal change, and the rest. The two fall rates say whether the falls come
+from turning (a rate near changes far above the rate elsewhere) or from the motion itself (alike). Per
+fall it also keeps the turn of the last change (degrees) and the episode's start time in its clip.
+
+    .venv/bin/python benchmarks/fall_causes.py --run-dir runs/hms_rel8 --out benchmarks/RESULTS.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from ampkit.train.builders import make_eval_env
+from ampkit.train.rollout import load_run_policy
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import append_section, command_line, lscpu_model, uptime  # noqa: E402
+
+
+def split_rates(since: np.ndarray, fell: np.ndarray, window: int, dt: float) -> dict[str, float]:
+    """Falls per minute within ``window`` steps after a goal change and elsewhere.
+
+    Args:
+        since: ``[T, N]`` steps since the environment's last goal change when step ``t`` ended (0: it
+            changed at that step; ``inf``: none yet in this episode). Each entry is one watched step.
+        fell: ``[T, N]`` bool, the episode ended by a fall at that step.
+        window: steps after a change that count as "near" (``since < window``).
+        dt: seconds per step.
+
+    Returns:
+        ``falls_near``, ``falls_away``, ``minutes_near``, ``minutes_away``, ``rate_near`` and ``rate_away``
+        (falls per minute; nan where no time was watched), ``share_falls_near`` (nan without falls) and
+        ``share_time_near``.
+    """
+    near = since < window
+    out = {
+        "falls_near": float((fell & near).sum()),
+        "falls_away": float((fell & ~near).sum()),
+        "minutes_near": float(near.sum()) * dt / 60.0,
+        "minutes_away": float((~near).sum()) * dt / 60.0,
+    }
+    for k in ("near", "away"):
+        out[f"rate_{k}"] = out[f"falls_{k}"] / out[f"minutes_{k}"] if out[f"minutes_{k}"] else math.nan
+    falls = out["falls_near"] + out["falls_away"]
+    out["share_falls_near"] = out["falls_near"] / falls if falls else math.nan
+    out["share_time_near"] = out["minutes_near"] / (out["minutes_near"] + out["minutes_away"])
+    return out
+
+
+def turn_degrees(before: torch.Tensor, after: torch.Tensor) -> torch.Tensor:
+    """Signed angle (degrees, counter-clockwise positive) from unit directions ``before`` to ``after``: ``[N, 2]``."""
+    cross = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
+    return torch.rad2deg(torch.atan2(cross, (before * after).sum(-1)))
+
+
+@torch.no_grad()
+def watch(policy: Any, env: Any, steps: int) -> dict[str, Any]:
+    """``steps`` deterministic control steps of ``env`` (resets as in training); ``since``, ``fell`` and each fall."""
+    n = env.num_envs
+    obs = env.reset()
+    since = torch.full((n,), math.inf)
+    turn = torch.zeros(n)
+    starts = env.start_time.clone()
+    direction = env.task.target_dir.clone()
+    all_since, all_fell, falls = [], [], []
+    for _ in range(steps):
+        obs, _, done, extras = env.step(policy.act(obs, deterministic=True)[0])
+        # a finished episode's reset draws its successor's first goal: not a change within the episode that ended
+        changed = ((env.task.target_dir - direction).norm(dim=-1) > 1e-6) & ~done
+        turn = torch.where(changed, turn_degrees(direction, env.task.target_dir), turn)
+        since = torch.where(changed, torch.zeros(n), since + 1)
+        fell = done & extras["terminated"]
+        all_since.append(since.clone())
+        all_fell.append(fell.clone())
+        for i in torch.nonzero(fell).flatten().tolist():
+            s = float(since[i])
+            falls.append({"start_s": float(starts[i]), "since_change_s": s * env.dt,
+                          "turn_deg": float(turn[i]) if math.isfinite(s) else math.nan})  # fmt: skip
+        since[done], turn[done] = math.inf, 0.0
+        starts[done] = env.start_time[done].to(starts.dtype)
+        direction = env.task.target_dir.clone()
+    return {"since": torch.stack(all_since).numpy(), "fell": torch.stack(all_fell).numpy(), "falls": falls}
+
+
+def fmt(x: float, spec: str = ".2f") -> str:
+    """``x`` formatted, or ``-`` for nan."""
+    return "-" if math.isnan(x) else format(x, spec)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--run-dir", required=True, help="a trained heading-task run (multi-style or not)")
+    ap.add_argument("--envs", type=int, default=64)
+    ap.add_argument("--steps", type=int, default=600, help="control steps watched per commanded style")
+    ap.add_argument("--window", type=float, default=1.5, help="seconds after a goal change that count as near it")
+    ap.add_argument("--styles", nargs="+", default=None, help="commanded styles to watch (default: every one)")
+    ap.add_argument("--seed", type=int, default=4242)
+    ap.add_argument("--out", default=None, help="a results file to append the section to (default: print only)")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    before = uptime()
+    cfg, policy, _ = load_run_policy(args.run_dir)
+    env: Any = make_eval_env(cfg, args.envs, args.seed)
+    if getattr(env.task.cfg, "name", None) != "heading":
+        raise SystemExit(f"{args.run_dir}: task {env.task.cfg.name!r} has no headings that change; use a heading run")
+    names = list(getattr(env, "style_names", ["(one style)"]))
+    window = max(1, round(args.window / env.dt))
+    rows, notes = [], []
+    for s, name in enumerate(names):
+        if args.styles is not None and name not in args.styles:
+            continue
+        if hasattr(env, "force_style"):
+            env.force_style(s)
+        w = watch(policy, env, args.steps)
+        r = split_rates(w["since"], w["fell"], window, env.dt)
+        near = [f for f in w["falls"] if f["since_change_s"] < window * env.dt]
+        turns = [abs(f["turn_deg"]) for f in near]
+        rows.append(f"| {name} | {int(r['falls_near'] + r['falls_away'])} | "
+                    f"{r['minutes_near'] + r['minutes_away']:.1f} | {fmt(r['share_falls_near'], '.0%')} | "
+                    f"{r['share_time_near']:.0%} | {fmt(r['rate_near'])} | {fmt(r['rate_away'])} | "
+                    f"{fmt(float(np.median(turns)) if turns else math.nan, '.0f')} |")  # fmt: skip
+        if w["falls"]:
+            starts = ", ".join(f"{f['start_s']:.2f}" for f in sorted(w["falls"], key=lambda f: f["start_s"]))
+            notes.append(f"- {name}: falls from episodes started at {starts} s of the clip")
+    lines = [
+        f"## Where the policy falls: after its heading goal turns, or anywhere (`{Path(args.run_dir).name}`, "
+        f"{datetime.date.today().isoformat()})",
+        "",
+        f"Command: `{command_line()}`  ",
+        f"Machine: {lscpu_model()}; `uptime` before: {before}; after: {uptime()}  ",
+        f"{args.envs} envs x {args.steps} control steps per commanded style "
+        f"({args.envs * args.steps * env.dt / 60:.1f} env-minutes), deterministic actions, early termination "
+        f"and RSI starts as in training, goals drawn and changed as in training (on average every "
+        f"{env.task.cfg.change_seconds:g} s). Near: within {window * env.dt:.2f} s after a goal change.",
+        "",
+        "| commanded | falls | env-minutes | falls near a change | time near a change | falls per minute near "
+        "| elsewhere | median turn of those changes (deg) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        *rows,
+        "",
+        *notes,
+    ]
+    append_section(lines, args.out)
+
+
+if __name__ == "__main__":
+    main()

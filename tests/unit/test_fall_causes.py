@@ -1,0 +1,39 @@
+"""benchmarks/fall_causes.py: falls split by the time since the last goal change, against hand counts."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from bench_modules import benchmark_module
+
+fc = benchmark_module("fall_causes")
+INF = math.inf
+
+
+def test_falls_and_watched_time_split_at_the_window():
+    # 2 envs x 6 steps at 0.5 s a step, window 2 steps. Env 0: a change at t=1, a fall at t=2 (1 step after it:
+    # near), then a new episode with no change and a fall at t=5 (away). Env 1: no change at all, no fall.
+    since = np.array([[INF, INF], [0, INF], [1, INF], [INF, INF], [INF, INF], [INF, INF]])
+    fell = np.zeros((6, 2), dtype=bool)
+    fell[2, 0] = fell[5, 0] = True
+    r = fc.split_rates(since, fell, window=2, dt=0.5)
+    # near: env 0 at t=1 and t=2 -> 2 steps = 1 s; away: the other 10 steps = 5 s
+    assert r["falls_near"] == 1 and r["falls_away"] == 1
+    assert r["minutes_near"] == pytest.approx(1 / 60) and r["minutes_away"] == pytest.approx(5 / 60)
+    assert r["rate_near"] == pytest.approx(60.0) and r["rate_away"] == pytest.approx(12.0)
+    assert r["share_falls_near"] == 0.5 and r["share_time_near"] == pytest.approx(1 / 6)
+
+
+def test_no_falls_and_no_near_time_give_nan_not_a_division_error():
+    r = fc.split_rates(np.full((3, 2), INF), np.zeros((3, 2), dtype=bool), window=5, dt=1 / 30)
+    assert math.isnan(r["rate_near"]) and math.isnan(r["share_falls_near"])
+    assert r["rate_away"] == 0.0 and r["share_time_near"] == 0.0
+
+
+def test_turn_degrees_is_signed_counter_clockwise():
+    before = torch.tensor([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 0.0]])
+    s = math.sqrt(0.5)
+    after = torch.tensor([[0.0, 1.0], [0.0, -1.0], [-s, s], [-1.0, 0.0]])
+    torch.testing.assert_close(fc.turn_degrees(before, after), torch.tensor([90.0, -90.0, 45.0, 180.0]))
