@@ -60,6 +60,21 @@ def split_rates(since: np.ndarray, fell: np.ndarray, window: int, dt: float) -> 
     return out
 
 
+def rates_by_age(age: np.ndarray, fell: np.ndarray, edges: list[float], dt: float) -> list[float]:
+    """Falls per minute of watched time in each bin ``[edges[i], edges[i + 1])`` of seconds into the episode.
+
+    ``age [T, N]``: steps since the episode began when step ``t`` ended (1 at its first step); ``fell [T, N]``
+    as in :func:`split_rates`. nan for a bin with no watched time.
+    """
+    sec = age * dt
+    out = []
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        inside = (sec > lo) & (sec <= hi)
+        minutes = float(inside.sum()) * dt / 60.0
+        out.append(float((fell & inside).sum()) / minutes if minutes else math.nan)
+    return out
+
+
 def turn_degrees(before: torch.Tensor, after: torch.Tensor) -> torch.Tensor:
     """Signed angle (degrees, counter-clockwise positive) from unit directions ``before`` to ``after``: ``[N, 2]``."""
     cross = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
@@ -75,7 +90,8 @@ def watch(policy: Any, env: Any, steps: int) -> dict[str, Any]:
     turn = torch.zeros(n)
     starts = env.start_time.clone()
     direction = env.task.target_dir.clone()
-    all_since, all_fell, falls = [], [], []
+    all_since, all_fell, all_age, falls = [], [], [], []
+    age = torch.zeros(n)
     for _ in range(steps):
         obs, _, done, extras = env.step(policy.act(obs, deterministic=True)[0])
         # a finished episode's reset draws its successor's first goal: not a change within the episode that ended
@@ -83,16 +99,19 @@ def watch(policy: Any, env: Any, steps: int) -> dict[str, Any]:
         turn = torch.where(changed, turn_degrees(direction, env.task.target_dir), turn)
         since = torch.where(changed, torch.zeros(n), since + 1)
         fell = done & extras["terminated"]
+        age += 1
         all_since.append(since.clone())
+        all_age.append(age.clone())
         all_fell.append(fell.clone())
         for i in torch.nonzero(fell).flatten().tolist():
             s = float(since[i])
             falls.append({"start_s": float(starts[i]), "since_change_s": s * env.dt,
                           "turn_deg": float(turn[i]) if math.isfinite(s) else math.nan})  # fmt: skip
-        since[done], turn[done] = math.inf, 0.0
+        since[done], turn[done], age[done] = math.inf, 0.0, 0.0
         starts[done] = env.start_time[done].to(starts.dtype)
         direction = env.task.target_dir.clone()
-    return {"since": torch.stack(all_since).numpy(), "fell": torch.stack(all_fell).numpy(), "falls": falls}
+    return {"since": torch.stack(all_since).numpy(), "fell": torch.stack(all_fell).numpy(),
+            "age": torch.stack(all_age).numpy(), "falls": falls}  # fmt: skip
 
 
 def fmt(x: float, spec: str = ".2f") -> str:
@@ -118,6 +137,9 @@ def main() -> None:
         raise SystemExit(f"{args.run_dir}: task {env.task.cfg.name!r} has no headings that change; use a heading run")
     names = list(getattr(env, "style_names", ["(one style)"]))
     window = max(1, round(args.window / env.dt))
+    episode_s = env.max_episode_length * env.dt
+    edges = [float(x) for x in np.arange(0.0, episode_s + 1e-9, 2.0)]
+    edges[-1] = max(edges[-1], episode_s)
     rows, notes = [], []
     for s, name in enumerate(names):
         if args.styles is not None and name not in args.styles:
@@ -128,10 +150,11 @@ def main() -> None:
         r = split_rates(w["since"], w["fell"], window, env.dt)
         near = [f for f in w["falls"] if f["since_change_s"] < window * env.dt]
         turns = [abs(f["turn_deg"]) for f in near]
+        by_age = " / ".join(fmt(x) for x in rates_by_age(w["age"], w["fell"], edges, env.dt))
         rows.append(f"| {name} | {int(r['falls_near'] + r['falls_away'])} | "
                     f"{r['minutes_near'] + r['minutes_away']:.1f} | {fmt(r['share_falls_near'], '.0%')} | "
                     f"{r['share_time_near']:.0%} | {fmt(r['rate_near'])} | {fmt(r['rate_away'])} | "
-                    f"{fmt(float(np.median(turns)) if turns else math.nan, '.0f')} |")  # fmt: skip
+                    f"{fmt(float(np.median(turns)) if turns else math.nan, '.0f')} | {by_age} |")  # fmt: skip
         if w["falls"]:
             starts = ", ".join(f"{f['start_s']:.2f}" for f in sorted(w["falls"], key=lambda f: f["start_s"]))
             notes.append(f"- {name}: falls from episodes started at {starts} s of the clip")
@@ -147,8 +170,10 @@ def main() -> None:
         f"{env.task.cfg.change_seconds:g} s). Near: within {window * env.dt:.2f} s after a goal change.",
         "",
         "| commanded | falls | env-minutes | falls near a change | time near a change | falls per minute near "
-        "| elsewhere | median turn of those changes (deg) |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| elsewhere | median turn of those changes (deg) | falls per minute by seconds into the episode ("
+        + ", ".join(f"{a:g}-{b:g}" for a, b in zip(edges[:-1], edges[1:], strict=True))
+        + ") |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
         *rows,
         "",
         *notes,

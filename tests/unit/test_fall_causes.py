@@ -37,3 +37,12 @@ def test_turn_degrees_is_signed_counter_clockwise():
     s = math.sqrt(0.5)
     after = torch.tensor([[0.0, 1.0], [0.0, -1.0], [-s, s], [-1.0, 0.0]])
     torch.testing.assert_close(fc.turn_degrees(before, after), torch.tensor([90.0, -90.0, 45.0, 180.0]))
+
+
+def test_fall_rates_by_seconds_into_the_episode():
+    # 1 env, dt 1 s, ages 1..4 then a new episode 1..2; a fall at age 4; bins (0, 2] and (2, 4]
+    age = np.array([[1], [2], [3], [4], [1], [2]], dtype=float)
+    fell = np.array([[False], [False], [False], [True], [False], [False]])
+    rates = fc.rates_by_age(age, fell, [0.0, 2.0, 4.0, 6.0], dt=1.0)
+    # (0, 2]: 4 watched seconds, no fall; (2, 4]: 2 s and one fall = 30 a minute; (4, 6]: never watched
+    assert rates[0] == 0.0 and rates[1] == pytest.approx(30.0) and math.isnan(rates[2])
