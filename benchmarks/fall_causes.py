@@ -75,6 +75,37 @@ def rates_by_age(age: np.ndarray, fell: np.ndarray, edges: list[float], dt: floa
     return out
 
 
+def rates_by_state(
+    value: np.ndarray, fell: np.ndarray, age: np.ndarray, lag: int, edges: list[float], dt: float
+) -> tuple[list[float], list[float], int]:
+    """Falls per minute by the state ``lag`` steps before: what the character was doing when it began to fall.
+
+    Args:
+        value: ``[T, N]`` a per-step quantity (e.g. the heading error, degrees) when step ``t`` ended.
+        fell: ``[T, N]`` bool, the episode ended by a fall at that step.
+        age: ``[T, N]`` steps since the episode began (as in :func:`rates_by_age`).
+        lag: a fall at step ``t`` counts against ``value[t - lag]`` of the same episode; the last ``lag`` steps
+            are not watched time (what followed them is unseen).
+        edges: bins ``[edges[i], edges[i + 1])`` of ``value``.
+        dt: seconds per step.
+
+    Returns:
+        ``(falls per minute per bin (nan: never watched), share of the watched time per bin, falls left out
+        because they came within lag steps of their episode's start)``.
+    """
+    watched = value[: value.shape[0] - lag]
+    t, i = np.nonzero(fell)
+    keep = age[t, i] > lag
+    at = value[t[keep] - lag, i[keep]]
+    rates, shares = [], []
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        inside = (watched >= lo) & (watched < hi)
+        minutes = float(inside.sum()) * dt / 60.0
+        rates.append(float(((at >= lo) & (at < hi)).sum()) / minutes if minutes else math.nan)
+        shares.append(float(inside.mean()))
+    return rates, shares, int((~keep).sum())
+
+
 def turn_degrees(before: torch.Tensor, after: torch.Tensor) -> torch.Tensor:
     """Signed angle (degrees, counter-clockwise positive) from unit directions ``before`` to ``after``: ``[N, 2]``."""
     cross = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
@@ -83,14 +114,18 @@ def turn_degrees(before: torch.Tensor, after: torch.Tensor) -> torch.Tensor:
 
 @torch.no_grad()
 def watch(policy: Any, env: Any, steps: int) -> dict[str, Any]:
-    """``steps`` deterministic control steps of ``env`` (resets as in training); ``since``, ``fell`` and each fall."""
+    """``steps`` deterministic control steps of ``env`` (resets as in training).
+
+    Returns ``[T, N]`` arrays ``since`` (steps since the last goal change), ``fell``, ``age`` and
+    ``heading_error`` (degrees between the facing and the goal's direction), and a record per fall.
+    """
     n = env.num_envs
     obs = env.reset()
     since = torch.full((n,), math.inf)
     turn = torch.zeros(n)
     starts = env.start_time.clone()
     direction = env.task.target_dir.clone()
-    all_since, all_fell, all_age, falls = [], [], [], []
+    all_since, all_fell, all_age, all_err, falls = [], [], [], [], []
     age = torch.zeros(n)
     for _ in range(steps):
         obs, _, done, extras = env.step(policy.act(obs, deterministic=True)[0])
@@ -102,6 +137,9 @@ def watch(policy: Any, env: Any, steps: int) -> dict[str, Any]:
         age += 1
         all_since.append(since.clone())
         all_age.append(age.clone())
+        goal = torch.atan2(env.task.target_dir[:, 1], env.task.target_dir[:, 0])
+        err = torch.remainder(goal - env.heading(env.state) + math.pi, 2 * math.pi) - math.pi
+        all_err.append(torch.rad2deg(err.abs()))
         all_fell.append(fell.clone())
         for i in torch.nonzero(fell).flatten().tolist():
             s = float(since[i])
@@ -111,7 +149,12 @@ def watch(policy: Any, env: Any, steps: int) -> dict[str, Any]:
         starts[done] = env.start_time[done].to(starts.dtype)
         direction = env.task.target_dir.clone()
     return {"since": torch.stack(all_since).numpy(), "fell": torch.stack(all_fell).numpy(),
-            "age": torch.stack(all_age).numpy(), "falls": falls}  # fmt: skip
+            "age": torch.stack(all_age).numpy(), "heading_error": torch.stack(all_err).numpy(),
+            "falls": falls}  # fmt: skip
+
+
+#: Bins of the heading error (degrees): on course, turning, facing away.
+ERROR_EDGES = [0.0, 30.0, 90.0, 180.01]
 
 
 def fmt(x: float, spec: str = ".2f") -> str:
@@ -125,6 +168,9 @@ def main() -> None:
     ap.add_argument("--envs", type=int, default=64)
     ap.add_argument("--steps", type=int, default=600, help="control steps watched per commanded style")
     ap.add_argument("--window", type=float, default=1.5, help="seconds after a goal change that count as near it")
+    ap.add_argument(
+        "--lag", type=float, default=0.5, help="seconds before a fall whose heading error it counts against"
+    )
     ap.add_argument("--styles", nargs="+", default=None, help="commanded styles to watch (default: every one)")
     ap.add_argument("--seed", type=int, default=4242)
     ap.add_argument("--out", default=None, help="a results file to append the section to (default: print only)")
@@ -137,6 +183,7 @@ def main() -> None:
         raise SystemExit(f"{args.run_dir}: task {env.task.cfg.name!r} has no headings that change; use a heading run")
     names = list(getattr(env, "style_names", ["(one style)"]))
     window = max(1, round(args.window / env.dt))
+    lag = max(1, round(args.lag / env.dt))
     episode_s = env.max_episode_length * env.dt
     edges = [float(x) for x in np.arange(0.0, episode_s + 1e-9, 2.0)]
     edges[-1] = max(edges[-1], episode_s)
@@ -151,13 +198,19 @@ def main() -> None:
         near = [f for f in w["falls"] if f["since_change_s"] < window * env.dt]
         turns = [abs(f["turn_deg"]) for f in near]
         by_age = " / ".join(fmt(x) for x in rates_by_age(w["age"], w["fell"], edges, env.dt))
+        rates, shares, early = rates_by_state(w["heading_error"], w["fell"], w["age"], lag, ERROR_EDGES, env.dt)
+        by_error = " / ".join(f"{fmt(r)} ({sh:.0%})" for r, sh in zip(rates, shares, strict=True))
+        median_turn = fmt(float(np.median(turns)) if turns else math.nan, ".0f")
         rows.append(f"| {name} | {int(r['falls_near'] + r['falls_away'])} | "
                     f"{r['minutes_near'] + r['minutes_away']:.1f} | {fmt(r['share_falls_near'], '.0%')} | "
                     f"{r['share_time_near']:.0%} | {fmt(r['rate_near'])} | {fmt(r['rate_away'])} | "
-                    f"{fmt(float(np.median(turns)) if turns else math.nan, '.0f')} | {by_age} |")  # fmt: skip
+                    f"{median_turn} | {by_age} | {by_error} |")  # fmt: skip
         if w["falls"]:
             starts = ", ".join(f"{f['start_s']:.2f}" for f in sorted(w["falls"], key=lambda f: f["start_s"]))
-            notes.append(f"- {name}: falls from episodes started at {starts} s of the clip")
+            notes.append(
+                f"- {name}: falls from episodes started at {starts} s of the clip ({early} within "
+                f"{lag * env.dt:.1f} s of their start, left out of the heading-error split)"
+            )
     lines = [
         f"## Where the policy falls: after its heading goal turns, or anywhere (`{Path(args.run_dir).name}`, "
         f"{datetime.date.today().isoformat()})",

@@ -46,3 +46,16 @@ def test_fall_rates_by_seconds_into_the_episode():
     rates = fc.rates_by_age(age, fell, [0.0, 2.0, 4.0, 6.0], dt=1.0)
     # (0, 2]: 4 watched seconds, no fall; (2, 4]: 2 s and one fall = 30 a minute; (4, 6]: never watched
     assert rates[0] == 0.0 and rates[1] == pytest.approx(30.0) and math.isnan(rates[2])
+
+
+def test_falls_count_against_the_state_lag_steps_before():
+    # 1 env, dt 1 s, lag 1. Values 10, 50, 50, 10 | new episode 10, 50. A fall at t=2 (age 3: counts against
+    # t=1, value 50) and one at t=4 (age 1 <= lag: left out). Watched: all but the last step -> values
+    # 10, 50, 50, 10, 10 -> 3 s in [0, 30), 2 s in [30, 90).
+    value = np.array([[10], [50], [50], [10], [10], [50]], dtype=float)
+    age = np.array([[1], [2], [3], [4], [1], [2]], dtype=float)
+    fell = np.zeros((6, 1), dtype=bool)
+    fell[2, 0] = fell[4, 0] = True
+    rates, shares, early = fc.rates_by_state(value, fell, age, 1, [0.0, 30.0, 90.0], dt=1.0)
+    assert rates[0] == 0.0 and rates[1] == pytest.approx(30.0) and early == 1
+    assert shares == pytest.approx([0.6, 0.4])
