@@ -225,8 +225,10 @@ def main() -> None:
         "| commanded | falls | env-minutes | falls near a change | time near a change | falls per minute near "
         "| elsewhere | median turn of those changes (deg) | falls per minute by seconds into the episode ("
         + ", ".join(f"{a:g}-{b:g}" for a, b in zip(edges[:-1], edges[1:], strict=True))
-        + ") |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+        + f") | falls per minute by the heading error {lag * env.dt:.1f} s before ("
+        + ", ".join(f"{a:g}-{b:.0f} deg" for a, b in zip(ERROR_EDGES[:-1], ERROR_EDGES[1:], strict=True))
+        + "; share of the time) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
         *rows,
         "",
         *notes,
