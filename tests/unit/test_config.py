@@ -85,6 +85,26 @@ def test_fields_of_an_optional_section_that_is_off_start_from_its_defaults():
         make_config("humanoid-imitate", **parse_set(TrainConfig, ["env_config.adaptive_starts.uniform=2"]))
 
 
+def test_an_off_section_with_required_fields_is_built_field_by_field_or_refused_naming_what_is_missing():
+    from ampkit.envs.curriculum import CurriculumConfig
+    from ampkit.envs.randomization import Range
+    from ampkit.train.config import parse_set
+
+    items = ["curriculum.target=task.goal_angle", "curriculum.start.low=-0.8", "curriculum.start.high=0.8",
+             "curriculum.end.low=-3", "curriculum.end.high=3", "curriculum.threshold=200",
+             "curriculum.patience=2"]  # fmt: skip
+    full = make_config("humanoid-multistyle", **parse_set(TrainConfig, items))
+    assert full.curriculum == CurriculumConfig(Range(-0.8, 0.8), Range(-3.0, 3.0), 200.0, patience=2,
+                                               target="task.goal_angle")  # fmt: skip
+    assert make_config("humanoid-multistyle").curriculum is None  # the registry's own stays off
+    with pytest.raises(ConfigError, match=r"curriculum is not set; .*\['end', 'threshold'\]"):
+        make_config("humanoid-multistyle", **parse_set(TrainConfig, items[:3]))
+    with pytest.raises(ConfigError, match=r"curriculum.start is not set; .*\['high'\].*curriculum.start.high"):
+        make_config("humanoid-multistyle", **parse_set(TrainConfig, [*items[:2], *items[3:]]))
+    with pytest.raises(ConfigError, match="no curriculum section has a field 'treshold'.*'threshold'"):
+        parse_set(TrainConfig, [*items[:-2], "curriculum.treshold=1"])
+
+
 def test_one_named_style_of_a_multi_style_env_is_set_by_its_name():
     from ampkit.train.config import parse_set
 

@@ -167,12 +167,49 @@ def with_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
             direct[head] = value
     for head, sub in nested.items():
         base = direct.get(head, getattr(cfg, head))
-        if base is None:  # an optional section that is off: its fields start from the section's defaults
-            base = _section_type(type(cfg), head)()
+        if base is None:  # an optional section that is off: built from its defaults and the fields given
+            direct[head] = _built(_section_type(type(cfg), head), sub, head)
+            continue
         direct[head] = _named_overrides(base, sub, head) if isinstance(base, tuple) else with_overrides(base, sub)
     for name in getattr(cfg, "DERIVED_FIELDS", ()):  # e.g. a multi-style env's clips: derived again
         direct.setdefault(name, ())
     return dataclasses.replace(cfg, **direct)
+
+
+def _built(tp: Any, overrides: dict[str, Any], head: str) -> Any:
+    """A new ``tp`` from dotted ``overrides`` (e.g. ``{"start.low": 0.5}``) and its fields' defaults.
+
+    A field without a default must be given, whole or field by field (``start.low`` and ``start.high``);
+    ConfigError naming the missing ones otherwise.
+    """
+    hints = typing.get_type_hints(tp)
+    fields = {f.name: f for f in dataclasses.fields(tp)}
+    kwargs: dict[str, Any] = {}
+    nested: dict[str, dict[str, Any]] = {}
+    for key, value in overrides.items():
+        name, _, rest = key.partition(".")
+        if name not in fields:
+            raise ConfigError(f"{head}: {tp.__name__} has no field {name!r}; its fields are {sorted(fields)}")
+        if rest:
+            nested.setdefault(name, {})[rest] = value
+        else:
+            kwargs[name] = value
+    for name, sub in nested.items():
+        f = fields[name]
+        base = kwargs.get(name, f.default if f.default_factory is dataclasses.MISSING else f.default_factory())
+        if base is dataclasses.MISSING or base is None:  # a required (or off) section: from the fields given
+            section = hints[name] if dataclasses.is_dataclass(hints[name]) else _section_type(tp, name)
+            kwargs[name] = _built(section, sub, f"{head}.{name}")
+        else:
+            kwargs[name] = with_overrides(base, sub)
+    no_default = {n for n, f in fields.items() if f.default is dataclasses.MISSING
+                  and f.default_factory is dataclasses.MISSING}  # fmt: skip
+    missing = sorted(no_default - set(kwargs))
+    if missing:
+        first = f"{head}.{missing[0]}"
+        raise ConfigError(f"{head} is not set; to build it field by field, give its fields {missing} too (e.g. "
+                          f"--set {first}=..., or a section's fields as {first}.FIELD=...)")  # fmt: skip
+    return tp(**kwargs)
 
 
 def _named_overrides(items: tuple[Any, ...], overrides: dict[str, Any], head: str) -> tuple[Any, ...]:
