@@ -7,7 +7,9 @@ train``), with a timer wrapped around each phase. Nested phases are reported ins
 (``env.step`` holds ``physics`` and ``features``). Periodic work (evaluation every ``eval_every``,
 checkpoints every ``checkpoint_every`` iterations) is amortised per iteration. With
 ``overlap_rollout`` the rollout runs in a second thread beside the updates, so the phases' shares of
-the wall time add up to more than 100%; ``collect`` is then the main thread's wait for it.
+the wall time add up to more than 100%; ``collect`` is then the main thread's wait for it. With
+``overlap_discriminator`` the discriminator's update runs beside the next rollout: its wall time overlaps
+``collect``'s, and its CPU column holds the rollout's threads too.
 
 The physics limit is measured before the first variant and after the last, on the states the run
 simulates (:func:`physics_limit.physics_limit`: RSI states of its clips, one thread, times the cores),
