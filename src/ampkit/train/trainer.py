@@ -396,9 +396,10 @@ class Trainer:
         A rollout still collecting in the background (``overlap_rollout``) is waited for first; it is not
         saved, so a run resumed from a checkpoint taken then (an interrupt, or a ``save`` between the
         scheduled checkpoints) collects a new one. The loop starts none before its scheduled checkpoints.
+        A deferred discriminator update (``overlap_discriminator``) runs first, so none is left pending.
         """
         self.drain()
-        if self.deferred is not None:  # a deferred discriminator update runs now, so none is pending
+        if self.deferred is not None:
             self.deferred.flush()
         state: dict[str, Any] = {
             "policy": self.policy.state_dict(),
