@@ -371,9 +371,10 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--eval-envs", type=int, default=32,
                     help="environments per evaluation rollout (16 until 2026-12-24)")  # fmt: skip
-    ap.add_argument("--eval-steps", type=int, default=300,
-                    help="control steps per commanded style (150 until 2026-12-24: 1.3 env-minutes, where one fall "
-                         "reads 0.75 a minute and none allows up to 2.8)")  # fmt: skip
+    ap.add_argument("--eval-steps", type=int, default=1200,
+                    help="control steps per commanded style: 21 env-minutes at 32 envs, where no fall bounds the "
+                         "rate below 0.17 a minute (300 until 2026-12-24 evening: 5.3 env-minutes, no fall allowed "
+                         "up to 0.69, and a run with none there fell 0.31 a minute over 64; 150 before)")  # fmt: skip
     ap.add_argument("--sweep", action="store_true", help="also run the style-weight sweep on humanoid-multistyle")
     ap.add_argument("--sweep-values", default="0.1,0.3,0.5,0.7,0.9")
     ap.add_argument("--sweep-steps", type=int, default=200_000, help="environment steps per sweep run")
