@@ -57,7 +57,7 @@ class TrainConfig:
     One process only (not with several torch.distributed ranks)."""
     overlap_discriminator: bool = False
     """Update the discriminator on the last rollout's windows in a second thread while the next rollout
-    simulates (on the core time the rollout leaves idle), instead of before this rollout's rewards
+    simulates (1.03-1.04x on 2 cores, whose physics threads leave little idle), instead of before this rollout's rewards
     (:mod:`ampkit.train.deferred_disc`). The policy stays on-policy; the style rewards come from the
     discriminator trained through the previous rollout (one iteration older, as where rewards are computed
     during the rollout), and the discriminator draws from its own random source. Checkpoints resume
@@ -177,39 +177,29 @@ def with_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
 
 
 def _built(tp: Any, overrides: dict[str, Any], head: str) -> Any:
-    """A new ``tp`` from dotted ``overrides`` (e.g. ``{"start.low": 0.5}``) and its fields' defaults.
+    """A new ``tp`` from dotted ``overrides`` (e.g. ``{"start.low": 0.5}``) on top of its fields' defaults.
 
     A field without a default must be given, whole or field by field (``start.low`` and ``start.high``);
-    ConfigError naming the missing ones otherwise.
+    ConfigError naming the missing ones otherwise. The other fields go through :func:`with_overrides`.
     """
     hints = typing.get_type_hints(tp)
-    fields = {f.name: f for f in dataclasses.fields(tp)}
+    required = [f.name for f in dataclasses.fields(tp)
+                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]  # fmt: skip
     kwargs: dict[str, Any] = {}
-    nested: dict[str, dict[str, Any]] = {}
-    for key, value in overrides.items():
-        name, _, rest = key.partition(".")
-        if name not in fields:
-            raise ConfigError(f"{head}: {tp.__name__} has no field {name!r}; its fields are {sorted(fields)}")
-        if rest:
-            nested.setdefault(name, {})[rest] = value
-        else:
-            kwargs[name] = value
-    for name, sub in nested.items():
-        f = fields[name]
-        base = kwargs.get(name, f.default if f.default_factory is dataclasses.MISSING else f.default_factory())
-        if base is dataclasses.MISSING or base is None:  # a required (or off) section: from the fields given
+    for name in required:
+        sub = {k.partition(".")[2]: v for k, v in overrides.items() if k.startswith(name + ".")}
+        if name in overrides:
+            kwargs[name] = overrides[name]
+        elif sub:
             section = hints[name] if dataclasses.is_dataclass(hints[name]) else _section_type(tp, name)
             kwargs[name] = _built(section, sub, f"{head}.{name}")
-        else:
-            kwargs[name] = with_overrides(base, sub)
-    no_default = {n for n, f in fields.items() if f.default is dataclasses.MISSING
-                  and f.default_factory is dataclasses.MISSING}  # fmt: skip
-    missing = sorted(no_default - set(kwargs))
+    missing = [n for n in required if n not in kwargs]
     if missing:
         first = f"{head}.{missing[0]}"
         raise ConfigError(f"{head} is not set; to build it field by field, give its fields {missing} too (e.g. "
                           f"--set {first}=..., or a section's fields as {first}.FIELD=...)")  # fmt: skip
-    return tp(**kwargs)
+    rest = {k: v for k, v in overrides.items() if k.partition(".")[0] not in required}
+    return with_overrides(tp(**kwargs), rest)
 
 
 def _named_overrides(items: tuple[Any, ...], overrides: dict[str, Any], head: str) -> tuple[Any, ...]:
