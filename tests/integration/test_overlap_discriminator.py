@@ -47,11 +47,11 @@ def test_deferred_update_gets_a_copy_runs_in_another_thread_and_hands_its_statis
     out = d.beside(lambda: worker.append(threading.current_thread().name) or {"x": 2.0})
     assert out == {"x": 2.0, "disc/loss": 12.0}
     assert seen[0][1] == "ampkit-discriminator" and worker == [threading.current_thread().name]
-    assert d.join() == {} and not d.pending
+    assert d.take() == {} and not d.pending
     d.defer(torch.full((2, 2), 2.0))
     d.flush()  # a checkpoint: run now, in this thread
     assert seen[-1][1] == threading.current_thread().name and not d.pending
-    assert d.join() == {"disc/loss": 8.0} and d.join() == {}
+    assert d.take() == {"disc/loss": 8.0} and d.take() == {}
 
 
 def test_an_error_in_the_deferred_update_reaches_the_trainers_thread():
