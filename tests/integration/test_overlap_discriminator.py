@@ -17,12 +17,8 @@ from ampkit.train.deferred_disc import DeferredDiscUpdate
 from ampkit.train.distributed import Ranks
 from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
-
-SMALL = {"num_envs": 32, "rollout_steps": 16, "ppo.epochs": 2, "ppo.minibatches": 2}
-
-
-def _params(t: Trainer) -> list[torch.Tensor]:
-    return [p.detach().clone() for p in (*t.policy.parameters(), *t.prior.discs.parameters())]
+from overlap_runs import SMALL, straight_again_resumed
+from overlap_runs import params as _params
 
 
 def _windows(t: Trainer) -> torch.Tensor:
@@ -91,15 +87,8 @@ def test_rewards_come_from_the_discriminator_trained_through_the_last_rollout_an
 
 
 def test_runs_are_deterministic_and_resume_exactly_across_a_checkpoint_with_a_deferred_update(tmp_path):
-    cfg = make_config("toy-style", steps=32 * 16 * 5, seed=4, overlap_discriminator=True, **SMALL)
-    straight = Trainer(cfg)
-    straight.train(progress=False)
-    again = Trainer(cfg)
-    again.train(progress=False)
-    half = make_config("toy-style", steps=32 * 16 * 2, seed=4, overlap_discriminator=True, **SMALL)
-    Trainer(half, tmp_path / "run").train(progress=False)  # its final checkpoint flushes rollout 2's update
-    resumed = Trainer.resume(tmp_path / "run", total_steps=32 * 16 * 5)
-    resumed.train(progress=False)
+    # the halfway run's final checkpoint flushes rollout 2's update
+    straight, again, resumed = straight_again_resumed(tmp_path, 5, 2, seed=4, overlap_discriminator=True)
     default = Trainer(make_config("toy-style", steps=32 * 16 * 5, seed=4, **SMALL))
     default.train(progress=False)
     for x, y, z in zip(_params(straight), _params(again), _params(resumed), strict=True):

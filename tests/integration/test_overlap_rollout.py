@@ -14,12 +14,8 @@ from ampkit.errors import ConfigError
 from ampkit.train.distributed import Ranks
 from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
-
-SMALL = {"num_envs": 32, "rollout_steps": 16, "ppo.epochs": 2, "ppo.minibatches": 2}
-
-
-def _params(t: Trainer) -> list[torch.Tensor]:
-    return [p.detach().clone() for p in (*t.policy.parameters(), *t.prior.discs.parameters())]
+from overlap_runs import SMALL, straight_again_resumed
+from overlap_runs import params as _params
 
 
 def _log_probs(policy, st) -> torch.Tensor:
@@ -41,15 +37,7 @@ def test_the_next_rollout_is_collected_by_the_policy_before_the_update():
 
 
 def test_overlapped_runs_are_deterministic_and_resume_exactly(tmp_path):
-    kw = {**SMALL, "overlap_rollout": True, "checkpoint_every": 3}
-    cfg = make_config("toy-style", steps=32 * 16 * 6, seed=4, **kw)
-    straight = Trainer(cfg)
-    straight.train(progress=False)
-    again = Trainer(cfg)
-    again.train(progress=False)
-    Trainer(make_config("toy-style", steps=32 * 16 * 3, seed=4, **kw), tmp_path / "run").train(progress=False)
-    resumed = Trainer.resume(tmp_path / "run", total_steps=32 * 16 * 6)
-    resumed.train(progress=False)
+    straight, again, resumed = straight_again_resumed(tmp_path, 6, 3, seed=4, overlap_rollout=True, checkpoint_every=3)
     plain = Trainer(make_config("toy-style", steps=32 * 16 * 6, seed=4, **SMALL, checkpoint_every=3))
     plain.train(progress=False)
     for x, y, z in zip(_params(straight), _params(again), _params(resumed), strict=True):

@@ -14,12 +14,8 @@ from ampkit.errors import ConfigError
 from ampkit.train.distributed import Ranks
 from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
-
-SMALL = {"num_envs": 32, "rollout_steps": 16, "ppo.epochs": 2, "ppo.minibatches": 2}
-
-
-def _params(t: Trainer) -> list[torch.Tensor]:
-    return [p.detach().clone() for p in (*t.policy.parameters(), *t.prior.discs.parameters())]
+from overlap_runs import SMALL, straight_again_resumed
+from overlap_runs import params as _params
 
 
 @pytest.mark.parametrize("overlap", [True, False])
@@ -40,15 +36,7 @@ def test_style_rewards_come_from_the_discriminator_before_or_after_its_update(ov
 
 
 def test_overlapped_runs_are_deterministic_and_resume_exactly(tmp_path):
-    cfg = make_config("toy-style", steps=32 * 16 * 4, seed=4, overlap_updates=True, **SMALL)
-    straight = Trainer(cfg)
-    straight.train(progress=False)
-    again = Trainer(cfg)
-    again.train(progress=False)
-    half = make_config("toy-style", steps=32 * 16 * 2, seed=4, overlap_updates=True, **SMALL)
-    Trainer(half, tmp_path / "run").train(progress=False)
-    resumed = Trainer.resume(tmp_path / "run", total_steps=32 * 16 * 4)
-    resumed.train(progress=False)
+    straight, again, resumed = straight_again_resumed(tmp_path, 4, 2, seed=4, overlap_updates=True)
     for x, y, z in zip(_params(straight), _params(again), _params(resumed), strict=True):
         assert torch.equal(x, y) and torch.equal(x, z)
 
