@@ -32,7 +32,6 @@ import json
 import math
 import os
 import shutil
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -56,7 +55,7 @@ from ampkit.train.rollout import HELD_ENVS, HELD_SECONDS, HELD_SETTLE, evaluate_
 from ampkit.train.trainer import Trainer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import append_section, command_line  # noqa: E402
+from machine import append_section, command_line, cpu_times, machine_line, uptime  # noqa: E402
 from multistyle_goals import data_free, goal_lines, p90  # noqa: E402
 from physics_limit import limit_line, mean_limit, physics_limit, run_clips  # noqa: E402
 from timed import resumed_seconds, resumed_trainer, train_for_minutes  # noqa: E402
@@ -396,7 +395,7 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
     cfg = bench_config(args)
     torch.set_num_threads(cfg.threads)
     run_dir = Path(args.run_dir)
-    start = time.perf_counter()
+    start, before = time.perf_counter(), (uptime(), cpu_times())
     if args.eval_only:
         trainer, trained = evaluated_again(run_dir, args.sweep)
         cfg = trainer.cfg
@@ -411,7 +410,6 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
     # --eval-only keeps the first evaluation's file
     (run_dir / ("bench_eval_again.json" if args.eval_only else "bench_eval.json")).write_text(json.dumps(ev, indent=2))
     names = ev["style_names"]
-    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     budget = f"{args.steps:,} env-step budget" if args.steps else f"{args.minutes:g} min budget"
     title = f"{env}" + (f" without {args.without}" if args.without else "")
     title += ", " + ("evaluated again" if args.eval_only else budget)
@@ -421,7 +419,7 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
     lines = [
         f"\n## {title} ({datetime.date.today()})\n",
         f"Command: `{command_line()}`  ",
-        f"Machine: 2-core CPU, shared with other jobs; `uptime` after training and evaluation: {load}  ",
+        machine_line(*before),
         f"Env {env}: styles {names}, heading task; num_envs {cfg.num_envs}, rollout {cfg.rollout_steps}, "
         f"actor/critic {cfg.ppo.actor_hidden}, disc {cfg.amp.hidden} per style, w_task/w_style "
         f"{cfg.amp.w_task}/{cfg.amp.w_style}, torch threads {cfg.threads}{overrides}.  ",

@@ -27,7 +27,6 @@ import datetime
 import json
 import math
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -47,7 +46,7 @@ from ampkit.train.rollout import evaluate_run
 from ampkit.train.trainer import Trainer
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import append_section  # noqa: E402
+from machine import append_section, command_line, cpu_times, machine_line, uptime  # noqa: E402
 from physics_limit import PhysicsLimit, limit_line, mean_limit, physics_limit, run_clips  # noqa: E402
 from timed import start_or_resume, train_for_minutes  # noqa: E402
 
@@ -135,7 +134,7 @@ def main() -> None:
         limits.append(raw_control_rate(cfg))
         trainer.save()  # the checkpoint a killed run resumes from
 
-    start = time.perf_counter()
+    start, before = time.perf_counter(), (uptime(), cpu_times())
     train_time = train_for_minutes(trainer, args.minutes, "humanoid walk", args.eval_minutes, at_eval, log=log,
                                    spent=spent)  # fmt: skip
     limit_after = raw_control_rate(cfg)
@@ -150,12 +149,10 @@ def main() -> None:
         video = f"`{run_dir}/policy.mp4`, first frames `{run_dir}/frames/frame_000.png` ..."
     except RenderError as e:
         video = f"not rendered ({e})"
-    load = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     lines = [
         f"\n## humanoid walk, {args.minutes:g} min budget ({datetime.date.today()})\n",
-        f"Command: `.venv/bin/python benchmarks/humanoid_walk.py --minutes {args.minutes:g} "
-        f"--eval-minutes {args.eval_minutes:g}{''.join(f' --set {x}' for x in args.set)}`  ",
-        f"Machine: 2-core CPU, shared with other jobs; `uptime` at the end: {load}  ",
+        f"Command: `{command_line()}`  ",
+        machine_line(*before),
         f"Config: num_envs {cfg.num_envs}, rollout {cfg.rollout_steps}, actor/critic {cfg.ppo.actor_hidden}, "
         f"disc {cfg.amp.hidden}, torch threads {cfg.threads}; wall time {wall / 60:.1f} min incl. evaluations"
         + (f", resumed at {spent / 60:.1f} min of training from its checkpoint.\n" if spent else ".\n"),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shlex
 import subprocess
 import sys
@@ -56,3 +57,18 @@ def append_section(lines: list[str], out: str | None) -> str:
         with open(out, "a") as f:
             f.write(text)
     return text
+
+
+def machine_line(uptime_before: str, ticks_before: list[int]) -> str:
+    """The results line on the machine: CPU model and cores, ``uptime`` before and now, the hypervisor's share.
+
+    Args:
+        uptime_before: :func:`uptime` when the benchmark started.
+        ticks_before: :func:`cpu_times` when the benchmark started.
+    """
+    stolen = stolen_share(ticks_before, cpu_times())
+    steal = "unknown" if stolen != stolen else f"{100 * stolen:.1f}%"
+    return (
+        f"Machine: {lscpu_model()}, {os.cpu_count()} cores; `uptime` before: {uptime_before}; after: {uptime()}; "
+        f"the hypervisor took {steal} of the CPU time in between  "
+    )

@@ -102,6 +102,21 @@ def test_stolen_share_is_the_steal_counter_over_all_time():
     assert len(machine.cpu_times()) >= 8  # Linux: user ... steal
 
 
+def test_machine_line_names_the_model_both_loads_and_the_stolen_share(monkeypatch):
+    before = [10, 0, 10, 70, 0, 0, 0, 10, 0, 0]
+    monkeypatch.setattr(machine, "cpu_times", lambda: [20, 0, 20, 100, 0, 0, 0, 60, 0, 0])  # 50 of 100 stolen
+    monkeypatch.setattr(machine, "uptime", lambda: "22:00:00 up 1:00, load average: 2.00, 1.50, 1.00")
+    monkeypatch.setattr(machine, "lscpu_model", lambda: "AMD EPYC")
+    monkeypatch.setattr(machine.os, "cpu_count", lambda: 2)
+    line = machine.machine_line("21:00:00 up 0:00, load average: 0.10, 0.20, 0.30", before)
+    assert line == (
+        "Machine: AMD EPYC, 2 cores; `uptime` before: 21:00:00 up 0:00, load average: 0.10, 0.20, 0.30; "
+        "after: 22:00:00 up 1:00, load average: 2.00, 1.50, 1.00; the hypervisor took 50.0% of the CPU time "
+        "in between  "
+    )
+    assert "took unknown of" in machine.machine_line("x", [])
+
+
 def test_command_line_is_the_argv_to_paste_into_a_shell(monkeypatch):
     argv = ["/abs/path/benchmarks/humanoid_multistyle.py", "--minutes", "120", "--label", "2 h budget"]
     monkeypatch.setattr(machine.sys, "argv", argv)
