@@ -61,10 +61,11 @@ def split_rates(since: np.ndarray, fell: np.ndarray, window: int, dt: float) -> 
 
 
 def rates_by_age(age: np.ndarray, fell: np.ndarray, edges: list[float], dt: float) -> list[float]:
-    """Falls per minute of watched time in each bin ``[edges[i], edges[i + 1])`` of seconds into the episode.
+    """Falls per minute of watched time in each bin ``(edges[i], edges[i + 1]]`` of seconds into the episode.
 
-    ``age [T, N]``: steps since the episode began when step ``t`` ended (1 at its first step); ``fell [T, N]``
-    as in :func:`split_rates`. nan for a bin with no watched time.
+    ``age [T, N]``: steps since the episode began when step ``t`` ended (1 at its first step), so a step counts
+    in the bin its end time lies in, closed above (a fall in the step that ends at exactly 2 s is one of
+    ``(1, 2]``); ``fell [T, N]`` as in :func:`split_rates`. nan for a bin with no watched time.
     """
     sec = age * dt
     out = []
