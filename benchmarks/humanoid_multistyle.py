@@ -43,7 +43,7 @@ from ampkit.eval.character_eval import EvalConfig
 from ampkit.eval.fall_rate import fall_rate_interval
 from ampkit.eval.latency_plot import save_latency_image
 from ampkit.eval.matrix_plot import save_matrix_image
-from ampkit.eval.multistyle import multi_style_metrics, switch_latencies
+from ampkit.eval.multistyle import multi_style_metrics, nearest_rank, switch_latencies
 from ampkit.eval.plots import read_metrics
 from ampkit.eval.style_classifier import confusion_matrix, fit_style_classifier
 from ampkit.eval.style_speed_plot import save_style_speed_image
@@ -115,7 +115,7 @@ def switch_row(pair: str, latencies: list[float] | None, fell: float) -> str:
     if not latencies:
         return f"| {pair} | - | - | - | {fell:.0%} |"
     v = latencies
-    return (f"| {pair} | {v[len(v) // 2]:.2f} | {p90(v):.2f} | "
+    return (f"| {pair} | {nearest_rank(v, 0.5):.2f} | {p90(v):.2f} | "
             f"{sum(x <= 1.0 for x in v) / len(v):.0%} | {fell:.0%} |")  # fmt: skip
 
 
@@ -436,8 +436,9 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
     lat = {k: sorted(v) for k, v in ev["switch_latency"].items()}
     lines += [
         "\nSwitch latency (all envs under one style for 2 s, then switched mid-episode; seconds until the "
-        "reference-trained classifier recognises the new style for 5 steps in a row; inf: not within 3 s; none "
-        "into a data-free style): "
+        "reference-trained classifier recognises the new style for 5 steps in a row, at the end of the first of "
+        "them; inf: not within 3 s, or the episode ended first; none into a data-free style; percentiles by "
+        "nearest rank): "
         f"median {ev['latency_median']:.2f} s, 90th percentile {ev['latency_p90']:.2f} s, "
         f"{ev['within_1s']:.0%} within 1 s. Falls: the share of envs that fell within 3 s of the switch, "
         f"{ev['switch_falls']:.0%} over all switches.\n",

@@ -21,13 +21,19 @@ from pathlib import Path
 from typing import Any
 
 from ampkit.eval.latency_plot import into
+from ampkit.eval.multistyle import nearest_rank
 
 RECOGNISED, SPEED_TOL, LATENCY_S = 0.9, 0.15, 1.0
+_EDGE = 1e-9  # 0.85 and 1.15 are both within 15% of 1 (1.0 - 0.85 is 0.15000000000000002 in floats)
 
 
 def p90(v: list[float]) -> float:
-    """The 90th percentile of sorted latencies ``v`` (non-empty): the value at index ``int(0.9 * (len(v) - 1))``."""
-    return v[int(0.9 * (len(v) - 1))]
+    """The 90th percentile of latencies ``v`` (non-empty) by nearest rank: at least 90% of them are at most it.
+
+    (Until 2026-12-25 the value at index ``int(0.9 * (len(v) - 1))`` of the sorted ones, which skipped the
+    largest of up to ten and read finite with up to a tenth of the switches never recognised.)
+    """
+    return nearest_rank(v, 0.9)
 
 
 def into_p90(latency: dict[str, list[float]], name: str) -> float | None:
@@ -61,7 +67,7 @@ def style_goals(ev: dict[str, Any], s: int) -> dict[str, tuple[float | None, boo
         "clip_falls": (clip, clip is None or clip == 0.0),
         "rsi_falls": (row["falls_per_minute"], row["falls_per_minute"] == 0.0),
         "recognised": (rec, rec is None or rec >= RECOGNISED),
-        "speed": (speed, math.isfinite(speed) and abs(speed - 1.0) <= SPEED_TOL),
+        "speed": (speed, math.isfinite(speed) and abs(speed - 1.0) <= SPEED_TOL + _EDGE),
         "switch_p90": (p90, p90 is None or p90 <= LATENCY_S),
     }
 

@@ -59,7 +59,8 @@ def test_set_is_refused_where_it_would_be_ignored():
 
 def test_switch_row_on_hand_latencies():
     # sorted [0.1, 0.2, 5.0]: median and 90th percentile both the middle one, 2 of 3 within 1 s
-    assert bench.switch_row("a->b", [0.1, 0.2, 5.0], 0.125) == "| a->b | 0.20 | 0.20 | 67% | 12% |"
+    # nearest rank of 3: median the 2nd (ceil(1.5)), 90th percentile the 3rd (ceil(2.7)): all three within it
+    assert bench.switch_row("a->b", [0.1, 0.2, 5.0], 0.125) == "| a->b | 0.20 | 5.00 | 67% | 12% |"
     assert bench.switch_row("a->free", None, 0.25) == "| a->free | - | - | - | 25% |"
 
 

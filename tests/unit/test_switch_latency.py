@@ -27,9 +27,10 @@ def test_latency_of_hand_built_sequences():
         ]
     )
     lat = switch_latency(seq, new_style=1, dt=0.1, hold=3)
-    assert lat[:2].tolist() == [0.0, 0.4]  # step 0; steps 4, 5, 6 (the blip at step 1 is too short)
+    # the end of step 0 (0.1 s after the switch); of step 4 (steps 4, 5, 6; the blip at step 1 is too short)
+    assert lat[:2].tolist() == pytest.approx([0.1, 0.5], abs=1e-12)
     assert math.isinf(lat[2])
-    assert abs(lat[3] - 0.6) < 1e-12
+    assert abs(lat[3] - 0.7) < 1e-12  # steps 6, 7, 8
     assert math.isinf(switch_latency(seq[:2], 1, 0.1, hold=3)[0])  # fewer steps than the hold
 
 
@@ -114,4 +115,54 @@ def test_switch_falls_count_each_env_once_and_not_its_time_outs():
     assert out["switch_falls"] == pytest.approx(1 / 6)
     # latencies only into styles with data, out of the data-free one too; recognised at the first window
     assert sorted(out["switch_latency"]) == ["a->b", "b->a", "free->a", "free->b"]
-    assert all(v == [0.0] * 4 for v in out["switch_latency"].values())
+    assert all(v == [0.5] * 4 for v in out["switch_latency"].values())  # the end of the first step, dt = 0.5 s
+
+
+class FallsThenLooksRight:
+    """Three envs, styles a and b with data. After a switch into b: env 0 looks like b at once; env 1 looks like
+    a in its first step, falls in it, and its next episode looks like b (as a reset onto b's clip would); env 2
+    looks like a for two steps, then like b, and does not fall."""
+
+    num_envs, num_styles, dt = 3, 2, 0.5
+    style_names = ("a", "b")
+
+    def __init__(self):
+        self.style, self.t = 0, 0
+
+    def sample_reference_amp_obs_styles(self, n):
+        g = torch.Generator().manual_seed(0)
+        return {s: torch.randn(n, 2, generator=g) * 0.1 + 10.0 * s for s in (0, 1)}
+
+    def force_style(self, s):
+        self.style = 0 if s is None else s
+
+    def reset(self):
+        self.t = 0
+        return torch.zeros(3, 1)
+
+    def switch_style(self, s, obs):
+        self.style, self.t = s, 0
+        return obs
+
+    def step(self, actions):
+        self.t += 1
+        b = self.style == 1
+        looks_b = torch.tensor([b, b and self.t > 1, b and self.t > 2])
+        amp = 10.0 * looks_b.double()[:, None].expand(3, 2).float()
+        falls = torch.tensor([False, b and self.t == 1, False])
+        return torch.zeros(3, 1), torch.zeros(3), falls, {"amp_obs": amp, "time_outs": torch.zeros(3, dtype=bool)}
+
+
+def test_an_env_that_falls_before_it_is_recognised_is_never_recognised():
+    class Zero:
+        def act(self, obs, deterministic=True):
+            return torch.zeros(obs.shape[0], 1), None, None
+
+    out = switch_latencies(Zero(), FallsThenLooksRight(), before=2, after=4, hold=1, reference_windows=50)
+    # env 1's windows after its fall are its next episode's: not judged, so it is never recognised
+    assert out["switch_latency"]["a->b"] == [0.5, math.inf, 1.5]  # end of step 0; -; end of step 2
+    assert out["switch_latency"]["b->a"] == [0.5, 0.5, 0.5]
+    assert out["switch_fall_rate"] == {"a->b": pytest.approx(1 / 3), "b->a": 0.0}
+    # six latencies [0.5, 0.5, 0.5, 0.5, 1.5, inf] by nearest rank: median the 3rd, 90th percentile the 6th
+    assert out["latency_median"] == 0.5 and math.isinf(out["latency_p90"])
+    assert out["within_1s"] == pytest.approx(4 / 6)

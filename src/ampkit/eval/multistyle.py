@@ -8,6 +8,8 @@ an independent judge recognises under each command.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from typing import Any
 
 import torch
@@ -77,19 +79,32 @@ def multi_style_metrics(
     return out
 
 
+def nearest_rank(values: Sequence[float] | torch.Tensor, q: float) -> float:
+    """The ``q`` quantile by nearest rank: the smallest value with at least a share ``q`` of ``values`` at or below it.
+
+    ``sorted(values)[ceil(q * n) - 1]`` for ``n`` values (``0 < q <= 1``; ``inf`` sorts last), so a 90th
+    percentile of at most 1 s says that at least 90% of the values are at most 1 s, where an interpolated
+    quantile can read finite with a tenth of the values ``inf`` and a median of two is their lower one.
+    NaN for no values.
+    """
+    v = sorted(float(x) for x in (values.tolist() if isinstance(values, torch.Tensor) else values))
+    return v[max(math.ceil(q * len(v) - 1e-9), 1) - 1] if v else math.nan
+
+
 def switch_latency(recognised: torch.Tensor, new_style: int, dt: float, hold: int = 5) -> torch.Tensor:
     """Seconds from a style switch until the classifier recognises the new style and keeps recognising it.
 
     Args:
-        recognised: ``[T, N]`` the classifier's style per step after the switch (step 0: the first
-            window made under the new command) for ``N`` environments.
+        recognised: ``[T, N]`` the classifier's style per step after the switch (step 0: the window that
+            ends with the first step under the new command, ``dt`` after the switch) for ``N`` environments;
+            any other value (e.g. -1) where no window of that episode is to be judged.
         new_style: the style switched to.
         dt: seconds per step.
         hold: consecutive steps of ``new_style`` that count as recognised (a run shorter than that is noise).
 
     Returns:
-        ``[N]`` latency ``k * dt``, ``k`` the first step of the first run of ``hold`` steps of ``new_style``;
-        ``inf`` where there is none within ``T`` steps.
+        ``[N]`` latency ``(k + 1) * dt``, the end of step ``k``, the first step of the first run of ``hold``
+        steps of ``new_style``; ``inf`` where there is none within ``T`` steps.
     """
     hit = (recognised == new_style).to(torch.int64)  # [T, N]
     t = hit.shape[0]
@@ -99,7 +114,7 @@ def switch_latency(recognised: torch.Tensor, new_style: int, dt: float, hold: in
     c = torch.cat((torch.zeros(1, hit.shape[1], dtype=torch.int64), hit.cumsum(0)))
     runs = c[hold:] - c[:-hold]  # [T - hold + 1, N]
     full = runs == hold
-    first = torch.where(full.any(0), full.to(torch.int64).argmax(0).to(torch.float64) * dt, float("inf"))
+    first = torch.where(full.any(0), (full.to(torch.int64).argmax(0) + 1).to(torch.float64) * dt, float("inf"))
     return first
 
 
@@ -111,15 +126,17 @@ def switch_latencies(
     For each ordered pair ``a -> b`` of styles (data-free ones included): all environments reset under
     ``a``, run ``before`` steps, switch to ``b`` (``env.switch_style``), and run ``after`` steps. Where
     ``b`` has data, the reference-trained classifier (:mod:`ampkit.eval.style_classifier`) labels each
-    window and :func:`switch_latency` gives each environment's latency. Every pair counts the
+    window and :func:`switch_latency` gives each environment's latency; windows after an environment's
+    episode ended are not judged (its new episode starts on a clip of ``b``, which would read as a quick
+    switch), so a policy that falls before it is recognised scores ``inf``. Every pair counts the
     environments that fall (an episode end that is not a time-out) within the ``after`` steps.
 
     Returns:
         ``switch_latency`` ``{"a->b": [N] seconds}`` (pairs into a style with data; names from
         ``env.style_names`` where present; ``inf``: not recognised within ``after`` steps), over all of
-        them ``latency_median``, ``latency_p90`` and ``within_1s`` (the fraction recognised within a
-        second), ``switch_fall_rate`` ``{"a->b": fraction of the N environments that fell}`` for every
-        pair and ``switch_falls`` (their mean).
+        them ``latency_median``, ``latency_p90`` (:func:`nearest_rank`) and ``within_1s`` (the fraction
+        recognised within a second), ``switch_fall_rate`` ``{"a->b": fraction of the N environments that
+        fell}`` for every pair and ``switch_falls`` (their mean).
     """
     refs: dict[int, torch.Tensor] = env.sample_reference_amp_obs_styles(reference_windows)
     if len(refs) < 2:
@@ -140,12 +157,14 @@ def switch_latencies(
                     obs = env.step(policy.act(obs, deterministic=True)[0])[0]
             obs = env.switch_style(b, obs)
             labels, fell = [], torch.zeros(env.num_envs, dtype=torch.bool)
+            ended = torch.zeros(env.num_envs, dtype=torch.bool)  # the episode under the switch is over
             for _ in range(after):
                 with torch.no_grad():
                     obs, _, dones, extras = env.step(policy.act(obs, deterministic=True)[0])
                 fell |= dones & ~extras["time_outs"]
-                if b in refs:
-                    labels.append(clf.predict(extras["amp_obs"]))
+                if b in refs:  # a done step's window is the ended episode's last; later ones are not its
+                    labels.append(torch.where(ended, -1, clf.predict(extras["amp_obs"])))
+                ended |= dones
             pair = f"{names[a]}->{names[b]}"
             falls[pair] = float(fell.double().mean())
             if b in refs:
@@ -154,8 +173,8 @@ def switch_latencies(
     every = torch.tensor([x for v in out.values() for x in v], dtype=torch.float64)
     return {
         "switch_latency": out,
-        "latency_median": float(every.median()),
-        "latency_p90": float(torch.quantile(every, 0.9)) if torch.isfinite(every).all() else float("inf"),
+        "latency_median": nearest_rank(every, 0.5),
+        "latency_p90": nearest_rank(every, 0.9),
         "within_1s": float((every <= 1.0).double().mean()),
         "switch_fall_rate": falls,
         "switch_falls": sum(falls.values()) / len(falls),
