@@ -142,7 +142,8 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
         clips = (env.clip_style == s).nonzero()  # the style's first clip (a reset there commands its style)
         env.force_style(s)
         ev = evaluate_policy(policy, env, steps)
-        own = phase["per_clip"][env.lib.clip_names[int(clips[0])]] if len(clips) else {}  # none: data-free
+        by_clip = phase.get("per_clip", {env.lib.clip_names[0]: phase})  # one clip: its numbers are the means
+        own = by_clip[env.lib.clip_names[int(clips[0])]] if len(clips) else {}  # none: data-free
         keys = ("pose_error_dtw", "pose_error_dtw_std", "speed_ratio", "cadence_ratio", "foot_cadence_ratio_min",
                 "foot_cadence_ratio_max", "fall_rate")  # fmt: skip
         forced = {**rsi_falls(ev, env.num_envs, steps, env.dt),

@@ -41,14 +41,16 @@ def test_free_style_held_goals_hold_and_their_ratio_is_the_displacement_over_the
     start_way = torch.stack((torch.cos(rec.facing), torch.sin(rec.facing)), dim=-1)
     torch.testing.assert_close(rec.dirs[0].double(), start_way, atol=1e-6, rtol=0)  # straight ahead of each start
     assert all(torch.equal(d, rec.dirs[0]) for d in rec.dirs)  # held: no goal changes in the episode
-    assert all(torch.equal(s, torch.tensor([0.4, 0.8] * 3)) for s in rec.speeds)
+    # speeds by phase, so that each starts from both clips: (pace, 0.4) (trot, 0.4) (pace, 0.8) (trot, 0.8) ...
+    speeds = torch.tensor([0.4, 0.4, 0.8, 0.8, 0.4, 0.4])
+    assert all(torch.equal(s, speeds) for s in rec.speeds)
     assert all(bool((c == FREE).all()) for c in rec.commands)  # forced for every step, never switched
     assert env.command.forced is None  # and left free afterwards
     # independent of com_vel: mean speed along the goal from the centre of mass's displacement after 1 s
     com = torch.cat((torch.stack(rec.com), env.com()[None, :, :2].double()))
     along = ((com[-1] - com[settle]) * start_way).sum(-1) / ((steps - settle) * env.dt)
-    ratio = along / torch.tensor([0.4, 0.8] * 3, dtype=torch.float64)
+    ratio = along / speeds.double()
     assert out["held_speeds"] == [0.4, 0.8]
-    assert out["held_speed_ratio_by_speed"][0] == pytest.approx(float(ratio[0::2].mean()), abs=2e-3)
-    assert out["held_speed_ratio_by_speed"][1] == pytest.approx(float(ratio[1::2].mean()), abs=2e-3)
+    assert out["held_speed_ratio_by_speed"][0] == pytest.approx(float(ratio[[0, 1, 4, 5]].mean()), abs=2e-3)
+    assert out["held_speed_ratio_by_speed"][1] == pytest.approx(float(ratio[[2, 3]].mean()), abs=2e-3)
     assert out["held_speed_ratio"] == pytest.approx(float(ratio.mean()), abs=2e-3)

@@ -44,25 +44,38 @@ class StillPolicy:
         return torch.zeros(obs.shape[0], 1), None, None
 
 
-def test_reset_based_fall_rate_counts_only_episodes_begun_in_the_evaluation():
-    # Env 0 ends at steps 2 (fall), 5 (fall) and 9 (time-out); env 1 at 4 (time-out) and 8 (fall); 10 steps.
-    # The episodes running at the first reset (ending at 2 and 4) began before the evaluation and are
-    # left out, and so is every episode still running at step 10. Counted: env 0's steps 3-5 (3 steps,
-    # return 3, fall) and 6-9 (4 steps, return 4, time-out), env 1's steps 5-8 (4 steps, return 2, fall).
+def test_reset_based_fall_rate_counts_the_episodes_begun_early_enough_to_end_inside():
+    # Env 0 ends at steps 2 (fall), 5 (fall) and 9 (time-out); env 1 at 4 (time-out) and 8 (fall); 10 steps,
+    # episodes at most 5 long: the episodes begun by step 10 - 5 = 5 count, however they end. Env 0's begin
+    # at 0 (steps 1-2: return 2, fall), 2 (steps 3-5: 3, fall) and 5 (steps 6-9: 4, time-out); env 1's at 0
+    # (steps 1-4: return 2, time-out) and 4 (steps 5-8: 2, fall). Not counted: env 0's from 9, env 1's from 8.
     env = ScriptedEnv([{2: True, 5: True, 9: False}, {4: False, 8: True}])
     ev = evaluate_policy(StillPolicy(), env, num_steps=10)
-    assert ev["episodes"] == 3
-    assert ev["fall_rate"] == pytest.approx(2 / 3, rel=1e-6)  # a float32 mean
-    assert ev["episode_length"] == pytest.approx(11 / 3, rel=1e-6)
-    assert ev["task_return"] == pytest.approx(3.0, rel=1e-6)
+    assert ev["episodes"] == 5
+    assert ev["fall_rate"] == pytest.approx(3 / 5, rel=1e-6)  # a float32 mean
+    assert ev["episode_length"] == pytest.approx((2 + 3 + 4 + 4 + 4) / 5, rel=1e-6)
+    assert ev["task_return"] == pytest.approx((2 + 3 + 4 + 2 + 2) / 5, rel=1e-6)
     assert ev["task_reward_per_step"] == pytest.approx((10 * 1.0 + 10 * 0.5) / 20, abs=1e-12)
     assert ev["safety/torque"] == pytest.approx(2.0, abs=1e-12)  # the per-step mean of a constant 2
-    # every termination counts here, begun inside the evaluation or not: the falls at 2, 5 and 8 over 2 x 10 steps
+    # every termination counts here: the falls at 2, 5 and 8 over 2 x 10 steps
     assert ev["terminations_per_step"] == 3 / 20
-    # No episode begun and ended inside the evaluation: no fall rate rather than 0.
-    quiet = evaluate_policy(StillPolicy(), ScriptedEnv([{3: True}, {}]), num_steps=6)
+    # A window shorter than an episode: no episode is sure to end inside it, so no fall rate rather than 0 ...
+    quiet = evaluate_policy(StillPolicy(), ScriptedEnv([{3: True}, {}]), num_steps=4)
     assert quiet["episodes"] == 0 and math.isnan(quiet["fall_rate"])
-    assert quiet["terminations_per_step"] == 1 / 12  # ... but the fall at step 3 is seen
+    assert quiet["terminations_per_step"] == 1 / 8  # ... but the fall at step 3 is seen
+    # ... and one of 6 steps counts the episodes from the reset (begun at 0 <= 6 - 5): env 0's fall at 3 only
+    six = evaluate_policy(StillPolicy(), ScriptedEnv([{3: True}, {}]), num_steps=6)
+    assert six["episodes"] == 1 and six["fall_rate"] == 1.0
+
+
+def test_episodes_whose_clock_ran_before_the_reset_do_not_count():
+    # env.steps after the reset: env 0's episode has run 3 steps already (a staggered clock), env 1's none.
+    # Env 0 ends at 2 (its begun episode: left out) and 5 (fall, begun at 2); env 1 at 4 (time-out, begun at 0).
+    env = ScriptedEnv([{2: False, 5: True}, {4: False}])
+    env.steps = torch.tensor([3, 0])
+    ev = evaluate_policy(StillPolicy(), env, num_steps=10)
+    assert ev["episodes"] == 2 and ev["fall_rate"] == pytest.approx(0.5)
+    assert ev["episode_length"] == pytest.approx((3 + 4) / 2)
 
 
 @pytest.fixture(scope="module")

@@ -73,8 +73,10 @@ def held_goal_speeds(
         policy: an actor-critic with ``act(obs, deterministic=True)``.
         env: a multi-style character environment whose goals and commands do not change by themselves
             (:func:`ampkit.train.rollout.eval_env_for` with ``goal="clip"``); its ``num_envs`` episodes start at
-            the clips in turn, at phases spread over each clip, and environment ``i`` is asked for
-            ``speeds[i % len(speeds)]``. The command is left free again afterwards.
+            the clips in turn, at phases spread over each clip, and environment ``i`` (clip ``i % C`` of
+            ``C``, phase ``i // C``) is asked for ``speeds[(i // C) % len(speeds)]``, so that every speed
+            starts from every clip (``speeds[i % len(speeds)]`` until 2026-12-25 tied each speed to one
+            clip where as many speeds as clips were asked). The command is left free again afterwards.
         style: the commanded style's index.
         speeds: target speeds (m/s, > 0).
         seconds: episode length.
@@ -93,7 +95,7 @@ def held_goal_speeds(
     env.reset_at(clips, times)
     facing = env.heading(env.state).double()
     direction = torch.stack((torch.cos(facing), torch.sin(facing)), dim=-1)
-    target = torch.tensor([speeds[i % len(speeds)] for i in range(n)], dtype=torch.float64)
+    target = torch.tensor([speeds[(i // lib.num_clips) % len(speeds)] for i in range(n)], dtype=torch.float64)
     obs = env.set_heading_goal(direction.to(env.task.target_dir.dtype), target.to(env.task.target_speed.dtype))
     steps, settle = round(seconds / env.dt), round(settle_seconds / env.dt)
     velocity = []

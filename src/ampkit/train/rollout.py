@@ -239,10 +239,18 @@ def add_step_means(sums: dict[str, float], extras: dict[str, Any]) -> None:
 
 @torch.no_grad()
 def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = None) -> dict[str, float]:
-    """Run the deterministic policy; metrics over the episodes that started during the evaluation.
+    """Run the deterministic policy from ``env.reset()``; episode metrics over the episodes that began early enough.
+
+    An episode counts where it began inside the evaluation (at the reset, or after an earlier episode's
+    end) and at least ``env.max_episode_length`` steps before its end, so that it ends inside it whatever
+    it does: which episodes count then depends on when they began, never on how they went. (Counting every
+    episode that ended inside the evaluation would favour short ones, falls.) An env whose reset starts
+    its episode clocks staggered (``env.steps [N]``, steps already run, as toy-style does) has begun those
+    episodes before the evaluation: they do not count. Until 2026-12-25 no episode the reset began counted,
+    a character env's included, and the later ones counted whenever they ended in time.
 
     Returns ``style_distance`` (policy vs reference feature windows), ``task_return`` and
-    ``episode_length`` (means over complete episodes), ``fall_rate`` (the fraction of those that
+    ``episode_length`` (means over the counted episodes), ``fall_rate`` (the fraction of those that
     ended by termination, a fall, rather than the time limit), ``terminations_per_step`` (terminations,
     in any episode, per env step: defined where no episode ends inside the evaluation),
     ``task_reward_per_step``, ``episodes`` and the env's ``safety/*`` and ``task/*`` per-step means
@@ -251,7 +259,9 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
     n = env.num_envs
     num_steps = num_steps or 2 * env.max_episode_length
     obs = env.reset()
-    fresh = torch.zeros(n, dtype=torch.bool)  # episode began inside the evaluation
+    clock = getattr(env, "steps", None)  # the episode clocks the reset left (a character env: all 0)
+    began = -clock.long() if isinstance(clock, torch.Tensor) else torch.zeros(n, dtype=torch.long)
+    last_start = num_steps - env.max_episode_length  # episodes begun by then end inside the evaluation
     ep_r, ep_l = torch.zeros(n), torch.zeros(n)
     returns: list[torch.Tensor] = []
     lengths: list[torch.Tensor] = []
@@ -259,7 +269,7 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
     amp: list[torch.Tensor] = []
     step_means: dict[str, float] = {}  # safety/* and task/* per-step means, summed
     total_r, terminations = 0.0, 0
-    for _ in range(num_steps):
+    for t in range(num_steps):
         actions, _, _ = policy.act(obs, deterministic=True)
         obs, r, dones, extras = env.step(actions)
         amp.append(extras["amp_obs"])
@@ -267,12 +277,12 @@ def evaluate_policy(policy: ActorCritic, env: VecEnv, num_steps: int | None = No
         total_r += float(r.sum())
         ep_r += r
         ep_l += 1
-        done_fresh = dones & fresh
-        returns.append(ep_r[done_fresh])
-        lengths.append(ep_l[done_fresh])
-        ended_early.append((~extras["time_outs"])[done_fresh])
+        counted = dones & (began >= 0) & (began <= last_start)  # began in it, early enough to end in it
+        returns.append(ep_r[counted])
+        lengths.append(ep_l[counted])
+        ended_early.append((~extras["time_outs"])[counted])
         terminations += int((dones & ~extras["time_outs"]).sum())
-        fresh |= dones
+        began[dones] = t + 1
         ep_r[dones] = 0.0
         ep_l[dones] = 0.0
     feats = torch.cat(amp)
