@@ -117,6 +117,8 @@ PLATEAU_KEYS = CURVE_KEYS[:4]
 batch style distance, which swings 2-3x between logged iterations (52,596 and 144,071 over two tenths of
 one trial)."""
 PLATEAU_FLOOR = {"task/speed_along": 0.02}
+PLATEAU_MIN_ITERATIONS = 20
+"""Fewer logged iterations than this and the tenths of training overlap: no convergence verdict."""
 """Absolute changes (m/s) that count as flat whatever their relative size: a robot that all but stands
 (0.017 -> 0.019 m/s over the last tenth of w0.90_s0 at 8M steps, +12%) has stopped changing its speed."""
 CURVE_FILE = "curve.json"
@@ -165,13 +167,17 @@ def plateau_lines(keep: Path, names: list[str], tol: float = 0.05) -> list[str]:
     A trial is flat where every change is within ``tol`` (relative) or within :data:`PLATEAU_FLOOR`
     (absolute); trials without a kept curve are named.
     """
-    flat, moving, missing = [], [], []
+    flat, moving, missing, short = [], [], [], []
     for name in names:
         path = keep / name / CURVE_FILE
         if not path.is_file():
             missing.append(name)
             continue
-        means = json.loads(path.read_text())["means"]
+        summary = json.loads(path.read_text())
+        if summary.get("iterations", PLATEAU_MIN_ITERATIONS) < PLATEAU_MIN_ITERATIONS:
+            short.append(name)  # its tenths would share rows (5 rows: both windows are the last one)
+            continue
+        means = summary["means"]
         change = {k: (v[2] - v[1]) / abs(v[1]) for k, v in means.items()
                   if k in PLATEAU_KEYS and v[1] and math.isfinite(v[1] + v[2])}  # fmt: skip
         moved = {k: c for k, c in change.items()
@@ -186,6 +192,8 @@ def plateau_lines(keep: Path, names: list[str], tol: float = 0.05) -> list[str]:
         lines.append(f"- Still moving: {', '.join(moving)}.")
     if missing:
         lines.append(f"- No kept training curve: {', '.join(missing)}.")
+    if short:
+        lines.append(f"- Too short a log to judge (under {PLATEAU_MIN_ITERATIONS} iterations): {', '.join(short)}.")
     return lines
 
 

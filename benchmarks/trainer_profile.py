@@ -85,7 +85,7 @@ PHASES = (
     ("collect", "", "Trainer.collect: the rollout, or (overlap_rollout) the wait for the one in the background"),
     ("collect_rollout", "-", "the rollout's own time, in whichever thread ran it"),
     ("env.step", "collect", "CharacterEnv.step: PD targets, physics, features, task reward, resets"),
-    ("physics", "env.step", "BatchSim.step: MuJoCo substeps of all environments (2 threads)"),
+    ("physics", "env.step", "BatchSim.step: MuJoCo substeps of all environments (env_config.threads; 0: every core)"),
     ("features", "env.step", "amp_features of the new states (and of reset states)"),
     ("policy.act", "collect", "actor forward pass and sampling"),
     ("policy.value", "collect", "critic on the terminal observations"),

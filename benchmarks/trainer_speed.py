@@ -4,8 +4,9 @@ Builds one trainer per variant of ``--env``'s recipe (each variant a set of dott
 overrides), each with a run directory, and steps them one iteration each in turn, so drift in the
 machine's speed falls on every variant alike. Each step is what ``ampkit train`` does per
 iteration: the iteration itself, then the periodic evaluation and the checkpoint when they are due.
-Reports env-steps/s per variant and the speed-up over the first variant, both from total times and
-as the median of the per-iteration ratios.
+Reports env-steps/s per variant (each from its own steps per iteration: ``paper-size`` steps 16x the
+recipe's) and the speed-up in env-steps/s over the first variant, both from total times and as the
+median of the per-iteration ratios.
 
     .venv/bin/python benchmarks/trainer_speed.py --iterations 20 --out benchmarks/RESULTS.md
 """
@@ -25,7 +26,7 @@ from rich.progress import Progress
 
 from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
-from machine import append_section, lscpu_model, uptime  # benchmarks/machine.py (the script's directory)
+from machine import append_section, command_line, cpu_times, machine_line, uptime  # benchmarks/machine.py
 
 #: name -> overrides on the recipe. "before" is the trainer of issue 14's profile: fresh reference
 #: windows for every discriminator batch and the batch style distance every iteration.
@@ -75,6 +76,26 @@ def one_iteration(tr: Trainer) -> None:
     tr.drain()
 
 
+def table_rows(times: dict[str, list[float]], steps: dict[str, int], base: str) -> list[str]:
+    """One row per variant: env-steps/s, median seconds per iteration and two speed-ups in env-steps/s over ``base``.
+
+    Args:
+        times: variant -> seconds of each timed iteration (the same count for every variant, in turn).
+        steps: variant -> env steps per iteration (its own ``cfg.steps_per_iteration``).
+        base: the variant the speed-ups are over.
+    """
+    rows = []
+    for v, ts in times.items():
+        total = sum(ts)
+        rate, base_rate = steps[v] * len(ts) / total, steps[base] * len(times[base]) / sum(times[base])
+        per_it = [(steps[v] / a) / (steps[base] / b) for a, b in zip(ts, times[base], strict=True)]
+        rows.append(
+            f"| {v} | `{VARIANTS[v] or 'none'}` | {steps[v]} | {rate:.0f} | {statistics.median(ts):.2f} | "
+            f"{rate / base_rate:.3f} | {statistics.median(per_it):.3f} |"
+        )
+    return rows
+
+
 def main() -> None:
     """Time the variants, print the table and append it to ``--out``."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -84,7 +105,7 @@ def main() -> None:
     ap.add_argument("--out", default="benchmarks/RESULTS.md")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    load_before = uptime()
+    before = (uptime(), cpu_times())
     times: dict[str, list[float]] = {v: [] for v in args.variants}
     with tempfile.TemporaryDirectory() as d:
         trainers = {}
@@ -100,29 +121,20 @@ def main() -> None:
                     one_iteration(trainers[v])
                     times[v].append(time.perf_counter() - t0)
                     bar.advance(task)
-    steps = trainers[args.variants[0]].cfg.steps_per_iteration
-    load = uptime()
+    steps = {v: trainers[v].cfg.steps_per_iteration for v in args.variants}
     base = args.variants[0]
-    cmd = (f"`.venv/bin/python benchmarks/trainer_speed.py --env {args.env} --iterations {args.iterations} "
-           f"--variants {' '.join(args.variants)}`")  # fmt: skip
     lines = [
         f"\n## Trainer throughput against its baseline ({args.env}, {datetime.date.today()})\n",
-        f"Command: {cmd}  ",
-        f"Machine: {lscpu_model()}, 2 cores; `uptime` before: {load_before}; after: {load}  ",
+        f"Command: `{command_line()}`  ",
+        machine_line(*before),
         f"One trainer per variant in one process, stepped one iteration each in turn ({args.iterations} timed "
-        f"iterations of {steps} env steps each, after one warm-up), with what `train` does per iteration "
-        "(periodic evaluation every eval_every, checkpoint every checkpoint_every).\n",
-        f"| variant | overrides on the recipe | env-steps/s | median s per iteration | speed-up over {base} "
-        "(total time) | speed-up (median of per-iteration ratios) |",
-        "|---|---|---:|---:|---:|---:|",
+        "iterations each, after one warm-up), with what `train` does per iteration (periodic evaluation every "
+        "eval_every, checkpoint every checkpoint_every).\n",
+        f"| variant | overrides on the recipe | env steps per iteration | env-steps/s | median s per iteration | "
+        f"speed-up over {base} (env-steps/s, total time) | speed-up (median of per-iteration ratios) |",
+        "|---|---|---:|---:|---:|---:|---:|",
+        *table_rows(times, steps, base),
     ]
-    for v in args.variants:
-        total = sum(times[v])
-        per_it = [b / a for a, b in zip(times[v], times[base], strict=True)]
-        lines.append(
-            f"| {v} | `{VARIANTS[v] or 'none'}` | {steps * len(times[v]) / total:.0f} | "
-            f"{statistics.median(times[v]):.2f} | {sum(times[base]) / total:.3f} | {statistics.median(per_it):.3f} |"
-        )
     append_section(lines, args.out)
 
 

@@ -86,8 +86,14 @@ def test_compare_alternates_both_and_the_benchmark_takes_clip_names(sim_lib) -> 
     assert bench.env_clips("humanoid-multistyle") == ("humanoid3d_walk", "humanoid3d_run", "humanoid3d_jump")
     lim = bench.physics_limit(WALK, "humanoid-imitate", seconds=0.15)
     assert lim.rsi.mean_ncon < 5.0 <= lim.standing.mean_ncon and lim.ratio > 0
-    both = bench.mean_limit([lim, lim])
-    assert both.rsi.control_steps_per_s == pytest.approx(lim.rsi.control_steps_per_s)
+    import dataclasses
+
+    rsi = lim.rsi
+    fast = dataclasses.replace(lim, rsi=dataclasses.replace(rsi, control_steps_per_s=3.0 * rsi.control_steps_per_s))
+    both = bench.mean_limit([lim, fast])  # rates 1x and 3x: the mean 2x; the counts and seconds add up
+    assert both.rsi.control_steps_per_s == pytest.approx(2.0 * lim.rsi.control_steps_per_s)
+    assert both.rsi.control_steps == 2 * rsi.control_steps and both.rsi.seconds == pytest.approx(2 * rsi.seconds)
+    assert both.standing.control_steps_per_s == pytest.approx(lim.standing.control_steps_per_s)
     assert "standing/RSI" in bench.limit_line("x", lim)
 
 

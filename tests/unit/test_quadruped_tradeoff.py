@@ -63,6 +63,7 @@ def test_speed_adjusted_trend_recovers_an_exact_plane():
 
 def test_speed_adjusted_trend_matches_partial_regression_by_scipy_linregress():
     from scipy.stats import linregress
+    from scipy.stats import t as t_dist
 
     torques = [1370.0, 1420.0, 1460.0, 1100.0, 927.0, 1010.0, 913.0, 980.0]
     trials = _speed_trials(torques)
@@ -79,7 +80,8 @@ def test_speed_adjusted_trend_matches_partial_regression_by_scipy_linregress():
     fit = linregress(resid(w), resid(torques))
     assert b == pytest.approx(fit.slope, rel=1e-9)
     assert se == pytest.approx(fit.stderr * math.sqrt(6 / 5), rel=1e-9)
-    assert 0.0 < p < 1.0
+    # two-sided, t with 8 trials - 3 coefficients = 5 degrees of freedom
+    assert p == pytest.approx(2 * t_dist.sf(abs(b / se), 5), rel=1e-9)
     lines = trade.speed_adjusted_lines(trials)
     assert lines[0].startswith("- At equal speed along the heading (least squares of each cost on speed and weight "
                                "over 8 trials; speed and weight correlate at Pearson r -0.9")  # fmt: skip
@@ -234,6 +236,13 @@ def test_plateau_lines_name_the_trials_still_moving(tmp_path):
     assert "within 5% or within 0.02 (task/speed_along)" in lines[0]
     assert lines[1] == "- Still moving: w0.90_s0 (reward/task -25%), w0.30_s0 (task/speed_along +12%)."
     assert lines[2] == "- No kept training curve: w0.50_s0."
+    # a log of 5 iterations: its 80-90% and 90-100% tenths are both the 5th row, so +0% says nothing
+    (tmp_path / "w0.20_s0").mkdir()
+    short = {"iterations": 5, "means": {"reward/task": [0.1, 0.5, 0.5], "episode/length": [1.0, 2.0, 2.0]}}
+    (tmp_path / "w0.20_s0" / trade.CURVE_FILE).write_text(json.dumps(short))
+    lines = trade.plateau_lines(tmp_path, ["w0.10_s0", "w0.20_s0"])
+    assert "w0.20_s0" not in lines[0]
+    assert lines[-1] == "- Too short a log to judge (under 20 iterations): w0.20_s0."
 
 
 def test_partial_reports_the_kept_trials_without_training(tmp_path, monkeypatch):
