@@ -47,6 +47,34 @@ Z_REAL = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [1.0, 1.0, 1.0]]
 Z_FAKE = [[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, -1.0, -1.0]]
 
 
+def test_gradient_penalty_leaves_out_the_masked_features():
+    # D(z) = 2 relu(z . (1, 2, 2)) with feature 1 masked; one real window at z = (1, 0, 0): the unit is on, the
+    # logit's slope along the live features 0 and 2 is (2, 4): 4 + 16 = 20 (with the masked one, 36)
+    d = _one_unit_disc()
+    d.feature_mask.copy_(torch.tensor([1.0, 0.0, 1.0]))
+    real, fake = _raw([[1.0, 0.0, 0.0]]), _raw([[-1.0, 0.0, 0.0]])
+    for loss in ("bce", "lsgan"):
+        _, stats = discriminator_objective(d, real, fake, loss, grad_penalty=5.0, logit_reg=0.0, weight_decay=0.0)
+        assert stats["disc/grad_penalty"] == pytest.approx(20.0, rel=1e-6)
+    # WGAN-GP on the interpolate of (1, 0, 0) and (-1, 0, 0) at alpha: the unit is on where alpha > 1/2, off else
+    g = torch.Generator().manual_seed(3)
+    alpha = float(torch.rand(1, generator=torch.Generator().manual_seed(3))[0])
+    _, stats = discriminator_objective(d, real, fake, "wasserstein", 5.0, 0.0, 0.0, generator=g)
+    norm = math.sqrt(20.0) if alpha > 0.5 else 0.0
+    assert stats["disc/grad_penalty"] == pytest.approx((norm - 1.0) ** 2, rel=1e-6)
+
+
+def test_accuracy_splits_at_the_midpoint_of_the_loss_targets():
+    # the one-unit D gives 2 relu(u . z): real (1, 0, 0) -> 2, (0, 0, 0.1) -> 0.4; fake (-1, 0, 0) -> 0 (its target
+    # under lsgan_vibe's 1/0; under bce the midpoint, neither). 0.4 is on the fake side under lsgan_vibe only
+    d = _one_unit_disc()
+    real, fake = _raw([[1.0, 0.0, 0.0], [0.0, 0.0, 0.1]]), _raw([[-1.0, 0.0, 0.0], [0.0, 0.0, 0.1]])
+    _, vibe = discriminator_objective(d, real, fake, "lsgan_vibe", 0.0, 0.0, 0.0)
+    assert (vibe["disc/acc_real"], vibe["disc/acc_fake"]) == (0.5, 1.0)
+    _, bce = discriminator_objective(d, real, fake, "bce", 0.0, 0.0, 0.0)
+    assert (bce["disc/acc_real"], bce["disc/acc_fake"]) == (1.0, 0.0)
+
+
 def test_gradient_penalty_is_taken_on_normalised_real_inputs():
     d = _one_unit_disc()
     real, fake = _raw(Z_REAL), _raw(Z_FAKE)

@@ -1,11 +1,12 @@
 """Multi-AMP: the commanded style's discriminator alone gives the reward; data-free styles get none."""
 
+import math
+
 import pytest
 import torch
 
 from ampkit.adversarial.config import AMPConfig
 from ampkit.adversarial.prior import StylePrior, per_style_means
-from ampkit.adversarial.rewards import style_reward
 from ampkit.envs.style_command import StyleCommand
 
 
@@ -33,7 +34,7 @@ def test_reward_comes_from_the_commanded_style_only():
     gail = prior_of(4, [True, True, False], hidden=(8,), reward_kind="gail", reward_scale=1.0)
     gail.discs.load_state_dict(prior.discs.state_dict())
     r_gail = gail.reward(obs[:1], ids[:1])
-    assert torch.allclose(r_gail, style_reward(torch.tensor([1.0]), "gail", 1.0))
+    assert r_gail.tolist() == pytest.approx([math.log1p(math.e)], rel=1e-6)  # 1.31326
 
 
 def test_data_free_style_has_no_discriminator_and_zero_reward():

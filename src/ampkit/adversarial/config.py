@@ -28,7 +28,8 @@ class AMPConfig:
     w_style: float = 0.5
     """Weight of the style reward."""
     grad_penalty: float = 5.0
-    """Weight of the gradient penalty on real samples w.r.t. normalised features (the paper uses 10)."""
+    """Weight of the gradient penalty ``grad_penalty * mean ||grad_z D||^2`` on real samples w.r.t. normalised
+    features. The paper writes ``(w_gp / 2) E ||grad D||^2`` with ``w_gp = 10``: that is 5 here."""
     logit_reg: float = 0.05
     """Weight of the squared logit-layer weights."""
     weight_decay: float = 1e-4

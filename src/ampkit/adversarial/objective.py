@@ -28,7 +28,11 @@ def discriminator_objective(
     """Total discriminator loss on a batch, and its parts for logging.
 
     The gradient penalty is taken on *real* samples w.r.t. the *normalised* features the MLP
-    sees (for ``wasserstein``, the WGAN-GP penalty on normalised real/fake interpolates).
+    sees (for ``wasserstein``, the WGAN-GP penalty on normalised real/fake interpolates), and only
+    along the features that are switched on (:meth:`Discriminator.mask_constant_features`): a
+    masked input is always 0, so the logit's slope along it can never matter. (Until 2026-12-25 the
+    penalty also counted those slopes, which the first layer's random weights on a masked input make
+    non-zero: with the humanoid's masked neck, a share of the penalty that no input could change.)
 
     Args:
         disc: the discriminator (its normaliser is not updated here).
@@ -42,32 +46,36 @@ def discriminator_objective(
 
     Returns:
         ``([] loss, stats)`` with stats ``loss``, ``gp``, ``real_logit``, ``fake_logit``,
-        ``acc_real`` and ``acc_fake`` (fraction classified correctly; threshold 0 on the logit).
+        ``acc_real`` and ``acc_fake`` (fraction classified correctly: on the real side of the midpoint of the
+        loss's targets, 0.5 for ``lsgan_vibe``'s 1/0 and 0 otherwise; the midpoint itself counts as neither).
     """
     loss_fn = discriminator_loss_fn(loss)
-    z_real = disc.normalize(real).detach().requires_grad_(True)
-    z_fake = disc.normalize(fake).detach()
-    d_real = disc.logits_from_normalized(z_real)
-    d_fake = disc.logits_from_normalized(z_fake)
+    mask = disc.feature_mask.to(real.dtype)
+    # the penalties differentiate w.r.t. the normalised features before the mask: a masked one gets slope 0
+    n_real = disc.normalizer(real).detach().requires_grad_(True)
+    n_fake = disc.normalizer(fake).detach()
+    d_real = disc.logits_from_normalized(n_real * mask)
+    d_fake = disc.logits_from_normalized(n_fake * mask)
     main = loss_fn(d_real, d_fake)
     if loss == "wasserstein":
-        n = min(z_real.shape[0], z_fake.shape[0])
-        alpha = torch.rand(n, generator=generator, dtype=z_real.dtype).to(z_real.device)  # drawn on the CPU
-        z_mix = interpolate(z_real[:n], z_fake[:n], alpha).requires_grad_(True)
-        gp = wgan_gradient_penalty(disc.logits_from_normalized(z_mix), z_mix)
+        n = min(n_real.shape[0], n_fake.shape[0])
+        alpha = torch.rand(n, generator=generator, dtype=n_real.dtype).to(n_real.device)  # drawn on the CPU
+        n_mix = interpolate(n_real[:n].detach(), n_fake[:n], alpha).requires_grad_(True)
+        gp = wgan_gradient_penalty(disc.logits_from_normalized(n_mix * mask), n_mix)
     else:
-        gp = gradient_penalty(d_real, z_real)
+        gp = gradient_penalty(d_real, n_real)
     total = main + grad_penalty * gp
     if logit_reg > 0:
         total = total + logit_reg * logit_regularization(disc.logit_weight())
     if weight_decay > 0:
         total = total + weight_decay * weight_decay_penalty(disc.weights())
+    mid = 0.5 if loss == "lsgan_vibe" else 0.0  # between the real and fake targets (bce, wasserstein: logit 0)
     stats = {
         "disc/loss": float(main.detach()),
         "disc/grad_penalty": float(gp.detach()),
         "disc/real_logit": float(d_real.detach().mean()),
         "disc/fake_logit": float(d_fake.detach().mean()),
-        "disc/acc_real": float((d_real.detach() > 0).float().mean()),
-        "disc/acc_fake": float((d_fake.detach() < 0).float().mean()),
+        "disc/acc_real": float((d_real.detach() > mid).float().mean()),
+        "disc/acc_fake": float((d_fake.detach() < mid).float().mean()),
     }
     return total, stats
