@@ -222,7 +222,7 @@ class Trainer:
         return out
 
     def update_policy(self) -> dict[str, float]:
-        """GAE, PPO epochs, then the observation normaliser (after, so PPO's ratios start at exactly 1)."""
+        """GAE, PPO epochs, then the obs normaliser (after: ratios start at 1, but for overlap_rollout's old actor)."""
         st, p = self.storage, self.cfg.ppo
         st.advantages, st.returns = compute_gae(
             st.rewards, st.values, st.next_values, st.terminated, st.dones, p.gamma, p.lam
