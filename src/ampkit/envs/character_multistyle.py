@@ -28,6 +28,7 @@ from typing import ClassVar
 import torch
 
 from ampkit.envs.character_env import _NO_TERMINATION_WORDS, CharacterEnv, CharacterEnvConfig
+from ampkit.envs.randomization import Range
 from ampkit.envs.style_command import StyleCommand
 from ampkit.errors import ConfigError
 from ampkit.features import library_windows
@@ -71,7 +72,8 @@ class CharacterStyle:
     unless a clip's name contains roll, getup or crawl. Must stay None for a data-free style."""
     speed_range: tuple[float, float] | None = None
     """Target speeds (m/s) of the task while this style is commanded, e.g. around its clip's own speed;
-    None: the task's ``speed_range``. A switch to this style redraws the target speed at once."""
+    None: the task's ``speed_range``. A redraw of the command (``switch_prob``) that picks this style redraws
+    the target speed at once, also where the style did not change."""
     speed_kernel: float | None = None
     """The heading reward's ``k`` (``exp(-k e^2)``) while this style is commanded, e.g. a sharper one for a
     slow data-free style, which the paper's 0.25 pays 0.8-0.98 for standing still; None: the task's."""
@@ -233,9 +235,30 @@ class CharacterMultiStyleEnv(CharacterEnv):
         if wrong.any():
             sub = ids[wrong]
             clips = torch.multinomial(self.style_weights[styles[wrong]], 1, generator=self.gen).squeeze(-1)
-            times = self.lib.sample_times(clips, self.gen)
+            # as the parent draws (adaptive starts included: until 2026-12-25 these took uniform times)
+            times = (
+                self.lib.sample_times(clips, self.gen)
+                if self.starts is None
+                else self.starts.sample_times(clips, self.gen)
+            )
             rsi = torch.rand(sub.numel(), generator=self.gen) < self.cfg.rsi_prob
             self.reset_to(sub, clips, torch.where(rsi, times, torch.zeros_like(times)))
+
+    def set_curriculum_range(self, target: str, value: Range) -> None:
+        """As :meth:`CharacterEnv.set_curriculum_range`; refused for the task's speed range where styles set theirs.
+
+        With any style's ``speed_range`` set, every style draws its target speeds from its own range (the
+        others from a copy of the task's range taken at construction), so a curriculum on
+        ``task.speed_range`` would reach none of them.
+        """
+        if target == "task.speed_range" and self.style_speeds is not None:
+            raise ConfigError(
+                f"curriculum target task.speed_range: this multi-style environment's styles draw their own target "
+                f"speeds (env_config.styles.<name>.speed_range: {[s.speed_range for s in self.mcfg.styles]}), so "
+                "the task's range reaches none of them; set the styles' speed_range to None to use one, or widen "
+                "the styles' ranges instead"
+            )
+        super().set_curriculum_range(target, value)
 
     def reset_at(self, clips: torch.Tensor, times: torch.Tensor) -> torch.Tensor:
         """As :meth:`CharacterEnv.reset_at`; each env is commanded the style that owns its clip (unless forced)."""

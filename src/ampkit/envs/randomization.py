@@ -87,7 +87,8 @@ class RandomizedParameters:
     action_delay: torch.Tensor
     """``[N]`` long, control steps of delay."""
     push_phase: torch.Tensor | None
-    """``[N]`` seconds until each env's first push."""
+    """``[N]`` each env's offset into the push period (seconds, uniform in it): the first push comes
+    ``interval - push_phase`` after the reset."""
 
 
 def sample_parameters(

@@ -34,8 +34,9 @@ def heading_reward(
     """Target heading: ``r = exp(-k (v* - d* . v_com)^2)``, ``k = 0.25`` in the AMP paper.
 
     With ``relative`` the error is a fraction of the target, ``r = exp(-k ((v* - d* . v_com) / max(v*, 0.1))^2)``:
-    standing still then earns ``exp(-k)`` at every target speed, where the absolute error pays it
-    ``exp(-k v*^2)``, most at the slowest targets.
+    standing still then earns ``exp(-k)`` at every target speed of at least 0.1 m/s (below, the 0.1 m/s
+    floor pays it more: ``exp(-k / 4)`` at 0.05, 1 at 0), where the absolute error pays it ``exp(-k v*^2)``,
+    most at the slowest targets.
 
     Args:
         target_dir: ``[N, 2]`` unit target direction ``d*`` on the ground plane.
@@ -111,12 +112,12 @@ class TaskConfig:
     the world frame, as the paper draws them."""
     speed_kernel: float = 0.25
     """Heading: ``k`` of the reward ``exp(-k (v* - d* . v)^2)`` (1/(m/s)^2). The paper's 0.25 suits a humanoid
-    at 1-5 m/s; at a robot's 0.1-1 m/s it pays a robot that stands still 0.85 or more of the full reward.
+    at 1-5 m/s; at a robot's 0.1-0.8 m/s it pays a robot that stands still 0.85 or more of the full reward.
     Legged-robot velocity trackers use ``exp(-e^2 / 0.25)``, i.e. 4: standing then earns exp(-4 v*^2)."""
     speed_error: str = "absolute"
     """Heading: ``absolute`` scores the error ``e = v* - d* . v`` in m/s; ``relative`` scores ``e / v*`` (a
-    fraction of the target, ``speed_kernel`` then dimensionless), so that standing still earns ``exp(-k)``
-    at every target instead of most at the slowest ones."""
+    fraction of the target, ``speed_kernel`` then dimensionless; ``e / max(v*, 0.1)``), so that standing still
+    earns ``exp(-k)`` at every target of 0.1 m/s or more instead of most at the slowest ones."""
 
     def __post_init__(self) -> None:
         if self.name not in TASKS:

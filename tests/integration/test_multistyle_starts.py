@@ -1,0 +1,34 @@
+"""Multi-style resets: a start redrawn onto the commanded style's clip follows adaptive starts; a shared-speed
+curriculum is refused where the styles draw their own speeds."""
+
+import pytest
+import torch
+
+from ampkit.envs import make_env
+from ampkit.envs.adaptive_starts import AdaptiveStartConfig
+from ampkit.envs.randomization import Range
+from ampkit.errors import ConfigError
+
+
+def test_every_start_follows_the_adaptive_draw_where_the_clip_was_redrawn_for_the_style():
+    # by fall rate alone (uniform 0, no look-back), every bin but one per clip without falls: every RSI start
+    # must lie in that bin, also where the parent's clip belonged to another style and was drawn again
+    cfg = AdaptiveStartConfig(bin_seconds=0.25, uniform=0.0, lookback_bins=0)
+    env = make_env("humanoid-multistyle", 48, 0, threads=1, adaptive_starts=cfg, rsi_prob=1.0)
+    starts = env.starts
+    starts.rates.zero_()
+    starts.rates[:, 1] = 1.0  # [0.25, 0.5) s of each clip
+    env.reset()
+    own = env.style_weights[env.command.ids, env.clip_ids] > 0
+    assert bool(own.all())  # each env starts on a clip of its commanded style
+    t = env.start_time.double()
+    assert bool(((t >= 0.25) & (t < 0.5)).all()), t[(t < 0.25) | (t >= 0.5)]
+
+
+def test_a_curriculum_on_the_shared_speed_range_is_refused_where_styles_set_their_speeds():
+    env = make_env("humanoid-multistyle", 2, 0, threads=1)
+    with pytest.raises(ConfigError, match="styles draw their own target speeds"):
+        env.set_curriculum_range("task.speed_range", Range(0.0, 1.0))
+    env.set_curriculum_range("task.goal_angle", Range(-1.0, 1.0))  # the goal angle is shared: allowed
+    assert env.task.cfg.goal_angle == (-1.0, 1.0)
+    assert torch.isfinite(env.task.target_speed).all()
