@@ -118,6 +118,24 @@ def test_velocities_are_finite_differences(lib):
     np.testing.assert_allclose(s.dof_vel[0, :3].numpy(), (c0.inv() * c1).as_rotvec() / dt, atol=1e-7)
 
 
+def test_velocities_are_continuous_across_a_loops_wrap(lib):
+    # just before the wrap a looping clip blends into its next cycle's first frame, whose velocity is the first
+    # segment's forward difference; just after, it is at that frame. A clamping clip keeps its last segment's.
+    run = MotionLibrary(["humanoid3d_walk", "humanoid3d_run"], dtype=torch.float64)
+    for c, clip in enumerate(run.clips):
+        d = float(run.clip_duration[c])
+        s = run.sample(torch.full((2,), c), torch.tensor([d - 1e-9, d + 1e-9], dtype=torch.float64))
+        first = (clip.root_pos[1] - clip.root_pos[0]) / clip.frame_dt[0]
+        for v in (s.root_lin_vel, s.root_ang_vel, s.dof_vel):
+            np.testing.assert_allclose(v[0].numpy(), v[1].numpy(), atol=1e-5)
+        np.testing.assert_allclose(s.root_lin_vel[0].numpy(), first, atol=1e-5)
+    kick = lib.clip_names.index("humanoid3d_kick")
+    k, d = lib.clips[kick], float(lib.clip_duration[kick])
+    last = (k.root_pos[-1] - k.root_pos[-2]) / k.frame_dt[-1]
+    s = lib.sample(torch.tensor([kick]), torch.tensor([d - 1e-9], dtype=torch.float64))
+    np.testing.assert_allclose(s.root_lin_vel[0].numpy(), last, atol=1e-6)
+
+
 def test_velocity_matches_numerical_derivative_of_sampled_positions(lib):
     # Mid-segment, the lerped velocity is close to the derivative of the interpolated trajectory.
     t = torch.tensor([0.50, 0.50 + 1e-4])

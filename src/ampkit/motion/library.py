@@ -25,7 +25,10 @@ from ampkit.state import BodyState
 def _frame_velocities(clip: MotionClip) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-frame ``(root_lin_vel [T,3], root_ang_vel [T,3], dof_vel [T,ndof])`` by forward differences.
 
-    The last frame repeats the last segment's velocity. Stored velocities win where present.
+    The last frame repeats the last segment's velocity; a looping clip's last frame, the next cycle's first,
+    takes the first segment's, so that velocities blend continuously across the wrap (until 2026-12-25 they
+    stayed at the last segment's to the wrap and jumped there: 0.9 m/s of root speed on ``humanoid3d_run``).
+    Stored velocities win where present.
     """
     skel = clip.character.skeleton()
     dt = torch.as_tensor(clip.frame_dt)
@@ -37,7 +40,7 @@ def _frame_velocities(clip: MotionClip) -> tuple[np.ndarray, np.ndarray, np.ndar
     dvel = skel.dof_velocity(dof[:-1], dof[1:], dt)
 
     def _pad(x: torch.Tensor) -> np.ndarray:
-        return torch.cat((x, x[-1:]), dim=0).numpy()
+        return torch.cat((x, x[:1] if clip.loop else x[-1:]), dim=0).numpy()
 
     return (
         clip.root_lin_vel if clip.root_lin_vel is not None else _pad(lin),
