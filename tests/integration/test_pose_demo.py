@@ -18,7 +18,7 @@ def test_pose_demo_quick_json_and_plot(tmp_path, capsys):
     for m in out.values():
         assert set(m) >= {"mpjpe", "pa_mpjpe", "accel_error"}
         assert all(math.isfinite(v) and v > 0 for v in m.values())
-        assert m["pa_mpjpe"] <= m["mpjpe"]  # PA alignment can only reduce the error
+        assert m["pa_mpjpe"] <= m["mpjpe"]  # on these averages; Procrustes minimises squared error, not MPJPE
     sup, hol, pj = out["supervised"], out["holistic"], out["per_joint"]
     # Seed 0 measured: per_joint accel error 0.80x the supervised one at 1.00x its PA-MPJPE; the holistic
     # prior (no feature regulariser) pulls the poses towards the prior clips: PA-MPJPE 2.1x.

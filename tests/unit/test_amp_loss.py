@@ -77,6 +77,26 @@ def test_gradient_penalty_is_taken_on_normalised_features():
     )
 
 
+def test_per_joint_penalties_are_weighted_as_their_losses():
+    # FirstFrameX: logit k is joint k's first normalised feature at frame 0, gradient the unit vector there:
+    # GP_k = 1 for each joint, so sum_k w_k GP_k = 1 for any weights (the gradient of sum_k w_k d_k: 1/16 + 9/16)
+    j = 2
+    for weights in ([1.0, 3.0], None):
+        amp = AMPLoss(FirstFrameX(), j, AMPLossConfig(gp_weight=2.0, parent_context=False), joint_weights=weights)
+        no_gp = AMPLoss(FirstFrameX(), j, AMPLossConfig(gp_weight=0.0, parent_context=False), joint_weights=weights)
+        real, fake = _seq([[1.0, 2.0], [0.0, 2.0]]), _seq([[-1.0, 0.0], [1.0, 0.0]])
+        got = float((amp.discriminator_loss(real, fake) - no_gp.discriminator_loss(real, fake)).detach())
+        assert got == pytest.approx(2.0 * 1.0, rel=1e-6)
+
+
+def test_one_explicit_weight_for_two_logits_is_refused_and_one_frame_cannot_be_normalised():
+    amp = AMPLoss(FirstFrameX(), 2, AMPLossConfig(parent_context=False), joint_weights=[5.0])
+    with pytest.raises(ConfigError, match="1 entries but the prior gives 2 logits"):
+        amp.generator_loss(_seq([[1.0, 2.0]]))
+    with pytest.raises(ConfigError, match="at least 2"):
+        amp.fit_normaliser(torch.randn(1, 1, 2, 3))
+
+
 def test_normaliser_and_features():
     parents = (-1, 0)
     amp = AMPLoss(FirstFrameX(), 2, AMPLossConfig(), parents=parents)

@@ -65,15 +65,17 @@ def test_holistic_prior_matches_manual_gru_and_shape():
 
 def test_sequence_features_hand_values():
     pos = torch.zeros(1, 3, 2, 3)
-    pos[0, :, 0, 0] = torch.tensor([0.0, 1.0, 3.0])  # joint 0 x: velocity (0, 1, 2), accel (0, 1, 1)
+    pos[0, :, 0, 0] = torch.tensor([0.0, 1.0, 3.0])  # joint 0 x: velocity (0, 1, 2), accel (0, 0, 3 - 2 + 0)
     pos[0, :, 1, 0] = 5.0  # joint 1 at rest at x = 5, child of joint 0
     f = sequence_features(pos, parents=(-1, 0))
     assert f.shape == (1, 3, 2, 12)
     torch.testing.assert_close(f[0, :, 0, 3], torch.tensor([0.0, 1.0, 2.0]))
-    torch.testing.assert_close(f[0, :, 0, 6], torch.tensor([0.0, 1.0, 1.0]))
+    torch.testing.assert_close(f[0, :, 0, 6], torch.tensor([0.0, 0.0, 1.0]))
     torch.testing.assert_close(f[0, :, 0, 9], torch.tensor([0.0, 1.0, 3.0]))  # parent -1: offset from origin
     torch.testing.assert_close(f[0, :, 1, 9], torch.tensor([5.0, 4.0, 2.0]))  # 5 - joint 0's x
     assert sequence_features(pos).shape == (1, 3, 2, 9)
+    steady = torch.arange(4.0)[None, :, None, None].expand(1, 4, 1, 3)  # constant velocity 1: no acceleration
+    torch.testing.assert_close(sequence_features(steady)[0, :, 0, 6:9], torch.zeros(4, 3))
 
 
 def _smooth_motion(n: int, t: int, j: int, g: torch.Generator) -> torch.Tensor:

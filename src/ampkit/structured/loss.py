@@ -6,9 +6,13 @@ The adversarial terms are the functions of :mod:`ampkit.adversarial.losses` appl
 K logit columns (``torch.func.vmap`` over the column axis) and combined with per-joint weights
 normalised to sum to one, so a per-joint loss is on the same scale as a holistic one:
 
-- discriminator: ``sum_k w_k L_D(d_real[:, k], d_fake[:, k]) + gp_weight * GP``, where ``GP`` is
-  :func:`ampkit.adversarial.penalties.gradient_penalty` on *real* sequences taken w.r.t. the
-  *normalised* features the prior actually reads (the gradient of ``sum_k w_k d_k``);
+- discriminator: ``sum_k w_k L_D(d_real[:, k], d_fake[:, k]) + gp_weight * sum_k w_k GP_k``, where
+  ``GP_k`` is :func:`ampkit.adversarial.penalties.gradient_penalty` of logit ``k`` on *real* sequences
+  taken w.r.t. the *normalised* features the prior actually reads: each logit's penalty weighted as its
+  loss, so a per-joint prior is regularised as strongly as a holistic one. Per-joint logits read
+  disjoint inputs, so one pass gives it: ``||grad sum_k sqrt(w_k) d_k||^2 = sum_k w_k ||grad d_k||^2``
+  (until 2026-12-25 the gradient of ``sum_k w_k d_k``, i.e. ``sum_k w_k^2 GP_k``: 1/J of the strength
+  with uniform weights);
 - generator: ``sum_k w_k L_G(d_fake[:, k])``.
 
 **Feature regulariser** (:meth:`AMPLoss.feature_loss`):
@@ -98,6 +102,7 @@ class AMPLoss(nn.Module):
         w = None if joint_weights is None else torch.as_tensor(joint_weights, dtype=torch.float32)
         if w is not None and ((w < 0).any() or w.sum() <= 0 or w.dim() != 1):
             raise ConfigError(f"joint_weights must be a 1-D list of non-negative numbers with a positive sum, got {w}")
+        self.uniform = w is None  # weights 1/K for the K logits the prior gives
         self.register_buffer("joint_weights", torch.ones(1) if w is None else w / w.sum())
         self._d_fn: Callable[..., torch.Tensor] = discriminator_loss_fn(self.config.loss)  # the AMP losses' own
         self._g_fn: Callable[..., torch.Tensor] = generator_loss_fn(self.config.loss)
@@ -106,6 +111,8 @@ class AMPLoss(nn.Module):
     def fit_normaliser(self, real_seq: torch.Tensor) -> None:
         """Set the feature mean and std per joint and channel from real sequences ``[N, T, J, 3]``."""
         f = sequence_features(real_seq, self.parents).reshape(-1, self.num_joints, self.feat_dim)
+        if f.shape[0] < 2:
+            raise ConfigError(f"fit_normaliser: {f.shape[0]} frame(s) of real motion; a std needs at least 2")
         self.feat_mean.copy_(f.mean(dim=0))
         self.feat_std.copy_(f.std(dim=0).clamp_min(1e-3))
 
@@ -115,7 +122,7 @@ class AMPLoss(nn.Module):
 
     def _weights(self, k: int) -> torch.Tensor:
         w = self.joint_weights
-        if w.numel() == 1:
+        if self.uniform:
             return torch.full((k,), 1.0 / k, device=w.device, dtype=w.dtype)
         if w.numel() != k:
             raise ConfigError(f"joint_weights has {w.numel()} entries but the prior gives {k} logits per sequence")
@@ -150,7 +157,7 @@ class AMPLoss(nn.Module):
         per_col = torch.func.vmap(self._d_fn, in_dims=(1, 1))(d_real, d_fake)
         loss = (w * per_col).sum()
         if gp_w > 0:
-            loss = loss + gp_w * gradient_penalty(d_real @ w, real_f)
+            loss = loss + gp_w * gradient_penalty(d_real @ w.sqrt(), real_f)  # sum_k w_k GP_k (module docstring)
         return loss
 
     def generator_loss(self, fake_seq: torch.Tensor) -> torch.Tensor:

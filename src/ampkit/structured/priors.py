@@ -25,7 +25,8 @@ def sequence_features(pos: torch.Tensor, parents: Sequence[int] | None = None) -
     """Per-joint features of a position sequence.
 
     For each joint: its position, velocity (first difference, zero at ``t = 0``), acceleration
-    (difference of that velocity, zero at ``t = 0``) and, with ``parents``, its offset from the
+    (second difference, zero at ``t = 0`` and ``t = 1``, where it needs a frame before the sequence;
+    until 2026-12-25 ``t = 1`` held the velocity) and, with ``parents``, its offset from the
     parent joint (the parent context; a parent of ``-1`` means the origin, i.e. the root of
     root-relative positions). The explicit differences let a small GRU see jitter directly.
 
@@ -37,7 +38,7 @@ def sequence_features(pos: torch.Tensor, parents: Sequence[int] | None = None) -
         ``[B, T, J, 9]`` (position, velocity, acceleration) or ``[B, T, J, 12]`` (and the parent offset).
     """
     vel = torch.cat((torch.zeros_like(pos[:, :1]), pos[:, 1:] - pos[:, :-1]), dim=1)
-    acc = torch.cat((torch.zeros_like(vel[:, :1]), vel[:, 1:] - vel[:, :-1]), dim=1)
+    acc = torch.cat((torch.zeros_like(vel[:, :2]), vel[:, 2:] - vel[:, 1:-1]), dim=1)
     parts = [pos, vel, acc]
     if parents is not None:
         if len(parents) != pos.shape[2]:
