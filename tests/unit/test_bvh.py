@@ -148,6 +148,13 @@ def test_root_channel_layouts(tmp_path):
         ("0.00833299986", 0.00833299986),
         ("0.041708", 0.041708),
         ("0.5", 0.5),
+        ("0.016667", 1 / 60),  # rounded, not cut
+        ("0.016666", 1 / 60),
+        ("0.4", 0.4),  # not 1/2: 0.5 cut to one decimal is 0.5
+        ("0.6", 0.6),
+        ("0.035", 0.035),  # 1/29 = 0.0345 shows as 0.034
+        ("0.03", 0.03),  # one significant digit: kept
+        ("0.033", 1 / 30),
     ],
 )
 def test_frame_time_snaps_only_when_cut_to_the_digits_shown(literal, want):

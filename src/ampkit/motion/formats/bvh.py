@@ -19,6 +19,7 @@ them, angles in degrees. The conventions are the de-facto ones (Blender's, Motio
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import tempfile
@@ -329,17 +330,22 @@ def parse_bvh(text: str, source: str = "<string>") -> BVHMotion:
 
 
 def _snap(frame_time: float, literal: str) -> float:
-    """``1/N`` when ``literal`` is ``1/N`` (N a whole rate) cut to the decimals it shows, else ``frame_time``.
+    """``1/N`` when ``literal`` is ``1/N`` (N a whole rate) cut or rounded to its decimals, else ``frame_time``.
 
-    Files often write ``0.008333`` for 120 Hz, which drifts by a frame every 3.5 minutes; a
-    value written to more digits (``0.00833299986``, 120.005 Hz) is kept as it is, and
-    :func:`format_bvh` writes 17 significant digits so that its own files are never snapped.
+    Files often write ``0.008333`` (cut) or ``0.016667`` (rounded) for 120 and 60 Hz, which drift by a
+    frame every few minutes; a value written to more digits (``0.00833299986``, 120.005 Hz) is kept as it
+    is, and so is one with a single significant digit (``0.03`` may mean 0.03 s as well as 1/33).
+    :func:`format_bvh` writes 17 significant digits so that its own files are never snapped. (Until
+    2026-12-25 any value within a whole last decimal snapped: ``0.4`` read as 0.5 s.)
     """
-    decimals = len(literal.partition(".")[2]) if literal.replace(".", "", 1).isdigit() else 0
+    whole, _, digits = literal.partition(".")
+    if not (whole.isdigit() and digits.isdigit()) or len(digits.lstrip("0")) + len(whole.lstrip("0")) < 2:
+        return frame_time
     rate = round(1.0 / frame_time)
-    if decimals and rate > 0 and abs(1.0 / rate - frame_time) <= 10.0**-decimals:
-        return 1.0 / rate
-    return frame_time
+    if rate <= 0:
+        return frame_time
+    shown, scaled = int(whole + digits), 10 ** len(digits) / rate  # the literal and 1/N in its last digit's units
+    return 1.0 / rate if shown in (math.floor(scaled + 1e-9), round(scaled)) else frame_time
 
 
 def _parse_frames(
