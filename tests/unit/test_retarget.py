@@ -240,3 +240,19 @@ def test_ik_targets_check_their_shapes():
         IKTargets(("a",), np.zeros((3, 1, 3)), weights=np.ones(2))
     with pytest.raises(ConfigError, match="root pair"):
         BodyMap(())
+
+
+def test_rest_offset_axes_scale_by_their_own_ratio_only_where_both_offsets_have_them():
+    from ampkit.retarget.source import _ratio
+
+    # a chest 1e-5 m ahead of the source's root, exactly above the target's: the forward axis takes the
+    # lengths' ratio (1), not 0 / 1e-5 = 0, which would erase the chest's lean
+    np.testing.assert_allclose(_ratio(np.array([0.0, 0.0, 0.2362]), np.array([1e-5, 0.0, 0.2362]), 7.0), [1, 1, 1])
+    # hips 0.1 m apart in the source, 0.08 in the target: every axis 0.8 (the others by length)
+    np.testing.assert_allclose(_ratio(np.array([0.0, 0.08, 0.0]), np.array([0.0, 0.1, 0.0]), 7.0), [0.8] * 3)
+    # both axes substantial: their own ratios, 0.05 / 0.1 and 1; z by length, sqrt(0.0125) / sqrt(0.02)
+    got = _ratio(np.array([0.05, 0.1, 0.0]), np.array([0.1, 0.1, 0.0]), 7.0)
+    np.testing.assert_allclose(got, [0.5, 1.0, np.sqrt(0.0125 / 0.02)])
+    # opposite signs on x: by length (equal lengths: 1); a source offset of ~0: the fallback
+    np.testing.assert_allclose(_ratio(np.array([-0.05, 0.1, 0.0]), np.array([0.05, 0.1, 0.0]), 7.0), [1, 1, 1])
+    np.testing.assert_allclose(_ratio(np.array([0.0, 0.1, 0.0]), np.zeros(3), 7.0), [7.0] * 3)

@@ -232,10 +232,23 @@ def mapped_parent(parents: tuple[int, ...] | list[int], i: int, mapped: set[int]
     return p if p in mapped and p != i else -1
 
 
+AXIS_SHARE = 0.2
+"""A rest offset's axis is scaled by its own ratio only where it is at least this share of the offset's length."""
+
+
 def _ratio(target: np.ndarray, source: np.ndarray, fallback: float) -> np.ndarray:
-    """Per-axis ``target / source``, ``fallback`` where the source component is ~0."""
-    small = np.abs(source) < 1e-6
-    return np.where(small, fallback, target / np.where(small, 1.0, source))
+    """Per-axis scale ``[3]`` of a source rest offset ``source [3]`` onto the target's ``target [3]``.
+
+    ``target / source`` on an axis where both components are at least :data:`AXIS_SHARE` of their offset's
+    length and of one sign (a wider trunk keeps its shape); on the others the ratio of the two offsets'
+    lengths, or ``fallback`` where the source offset is ~0. (Until 2026-12-25 every axis but a ~0 one took
+    its own ratio: a chest 1e-5 m ahead of the source's root and exactly above the target's scaled the
+    chest's forward lean by 0, and a tiny source component by a huge factor.)
+    """
+    ls, lt = float(np.linalg.norm(source)), float(np.linalg.norm(target))
+    length = lt / ls if ls > 1e-6 else fallback
+    own = (np.abs(source) >= AXIS_SHARE * ls) & (np.abs(target) >= AXIS_SHARE * lt) & (source * target > 0)
+    return np.where(own, target / np.where(own, source, 1.0), length)
 
 
 def clip_targets(src: SourceMotion, target: CharacterSpec, body_map: BodyMap, scale: float | None = None) -> IKTargets:
