@@ -176,7 +176,18 @@ def test_other_skeleton_lists_the_unmatched_bones(tmp_path, capsys):
     assert "r.bvh: the BVH skeleton is not humanoid's" in err
     assert "Bones in the file that humanoid lacks: ['LeftForeArm']" in err
     assert "humanoid bones missing from the file: ['left_elbow']" in err
-    assert "retargeting other skeletons is not yet available" in err
+    assert "rename those bones, or retarget the file with `ampkit motion import FILE --map MAP.toml`" in err
+
+
+def test_a_quadruped_file_with_a_renamed_bone_is_named_as_the_quadrupeds(tmp_path, capsys):
+    # one renamed bone: no character names every bone; the laikago names most, so the error is about it
+    out = tmp_path / "l.bvh"
+    main(["motion", "export", "laikago_walk", "-o", str(out)])
+    (tmp_path / "r.bvh").write_text(out.read_text().replace("JOINT FR_lower_leg", "JOINT FR_knee"))
+    assert main(["motion", "import", str(tmp_path / "r.bvh"), "-o", str(tmp_path / "r.npz")]) == 2
+    err = capsys.readouterr().err
+    assert "r.bvh: the BVH skeleton is not laikago's" in err
+    assert "Bones in the file that laikago lacks: ['FR_knee']" in err
 
 
 def test_a_bone_under_another_parent_is_refused():

@@ -309,8 +309,9 @@ def motion_import(
     m = read_bvh(file)
     frame_count((m.num_frames - 1) * m.frame_time, fps, f"{file} ({m.num_frames} frames of {m.frame_time:g} s)")
     fits = [c.name for c in CHARACTERS.values() if set(m.joint_names) <= set(c.skeleton().body_names)]
-    if character is None:
-        character = fits[0] if fits else "humanoid"
+    if character is None:  # one whose bodies name every bone, else the one that names most of them
+        overlap = {c.name: len(set(m.joint_names) & set(c.skeleton().body_names)) for c in CHARACTERS.values()}
+        character = fits[0] if fits else max(overlap, key=lambda c: (overlap[c], c == "humanoid"))
     own = set(CHARACTERS[character].skeleton().body_names)
     mostly_own = len(own & set(m.joint_names)) >= len(m.joint_names) / 2  # a renamed bone: say which, below
     if map_file is not None or (character not in fits and not mostly_own):  # another skeleton: retarget it

@@ -207,7 +207,8 @@ def _check_names(m: BVHMotion, skel: Skeleton, spec: CharacterSpec) -> list[int]
             f"{m.source}: the BVH skeleton is not {spec.name}'s. Bones in the file that {spec.name} lacks: "
             f"{extra or 'none'}; {spec.name} bones missing from the file: {missing or 'none'}. Only files whose "
             f"bones are {spec.name}'s bodies ({', '.join(need)}), such as `ampkit motion export --format bvh` "
-            "writes, import by copying rotations; retargeting other skeletons is not yet available."
+            "writes, import by copying rotations: rename those bones, or retarget the file with "
+            '`ampkit motion import FILE --map MAP.toml` (a bone map, [bodies] body = "bone").'
         )
     bodies = [skel.body_names.index(j.name) for j in m.joints]
     for j, b in zip(m.joints, bodies, strict=True):
@@ -216,7 +217,8 @@ def _check_names(m: BVHMotion, skel: Skeleton, spec: CharacterSpec) -> list[int]
         if want != got:
             raise MotionDataError(
                 f"{m.source}: line {j.line}: bone {j.name!r} hangs from {got or 'nothing (the root)'} in the file but "
-                f"from {want or 'nothing (the root)'} in {spec.name}; retargeting other skeletons is not yet available"
+                f"from {want or 'nothing (the root)'} in {spec.name}: move it, or retarget the file with "
+                "`ampkit motion import FILE --map MAP.toml`"
             )
     return bodies
 
@@ -254,7 +256,7 @@ def _check_rest_offsets(m: BVHMotion, spec: CharacterSpec, bodies: list[int], up
         raise MotionDataError(
             f"{m.source}: bone {worst[1]!r}'s rest OFFSET points {worst[0]:.1f} degrees away from {spec.name}'s: the "
             f"file's rest pose is not {spec.name}'s zero pose (upright, facing +x, with --up {up}), so copied "
-            "rotations would be wrong; check --up, or retarget (not yet available)"
+            "rotations would be wrong; check --up, or retarget the file with `ampkit motion import FILE --map MAP.toml`"
         )
     return off_err
 
