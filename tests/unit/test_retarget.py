@@ -96,6 +96,11 @@ def test_resample_source_interpolates_positions_and_slerps_rotations():
     half = R.quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.array(0.5))
     np.testing.assert_allclose(out.rotations[1, 0], half, atol=1e-12)
     np.testing.assert_allclose(out.frame_dt, [0.05, 0.05])
+    # 0.0332 s is 0.996 of a frame at 30 fps: 2 frames (as frame_count counts), the second at the end
+    short = SourceMotion("t", "test", ("a",), (-1,), np.zeros((1, 3)), pos, rot, np.array([0.0332]), False)
+    two = resample_source(short, 30.0)
+    assert two.positions.shape == (2, 1, 3)
+    np.testing.assert_allclose(two.positions[1, 0], [1.0, 2.0, 0.0], atol=1e-12)
 
 
 def test_clean_up_pieces_by_hand():
@@ -231,6 +236,13 @@ def test_bone_map_errors_name_the_bone_and_the_fix(tmp_path):
         read_map_file(f)
     with pytest.raises(ConfigError, match="no such file"):
         read_map_file(tmp_path / "none.toml")
+    for value, what in (("true", "True"), ("nan", "nan"), ("inf", "inf"), ("-1", "-1")):
+        f.write_text(f'[bodies]\nroot = "Hips"\n[weights]\nroot = {value}\n')
+        with pytest.raises(ConfigError, match=rf"map.toml: \[weights\] root = {what}: a weight is a finite number"):
+            read_map_file(f)
+    f.write_text('[bodies]\nroot = "Hips"\n[weights]\nrigth_ankle = 50\n')  # a typo is not silently ignored
+    with pytest.raises(ConfigError, match=r"\[weights\] rigth_ankle: not a body under \[bodies\]"):
+        read_map_file(f)
 
 
 def test_ik_targets_check_their_shapes():

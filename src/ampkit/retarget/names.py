@@ -21,6 +21,7 @@ both skeletons, as in a T-pose); positions alone would leave a foot free to pitc
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import tomllib
@@ -83,8 +84,13 @@ def read_map_file(path: str | Path) -> tuple[dict[str, str], dict[str, float]]:
     bad = [k for k, v in bodies.items() if not isinstance(v, str)]
     if bad:
         raise ConfigError(f'--map {p}: [bodies] {bad[0]} must be a bone name in quotes, e.g. {bad[0]} = "Hips"')
-    if not isinstance(weights, dict) or any(not isinstance(v, int | float) or v < 0 for v in weights.values()):
-        raise ConfigError(f"--map {p}: [weights] must map body names to numbers >= 0")
+    if not isinstance(weights, dict):
+        raise ConfigError(f"--map {p}: [weights] must be a table of body = number lines")
+    for k, v in weights.items():  # TOML's true is no weight; nan would drop a body from the IK, inf break it
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+            raise ConfigError(f"--map {p}: [weights] {k} = {v!r}: a weight is a finite number >= 0, e.g. {k} = 5")
+        if k not in bodies:
+            raise ConfigError(f"--map {p}: [weights] {k}: not a body under [bodies] (those are {list(bodies)})")
     return dict(bodies), {k: float(v) for k, v in weights.items()}
 
 

@@ -155,13 +155,17 @@ def source_from_bvh(m: Any, up: str = "y", scale: float = 0.01) -> SourceMotion:
 
 
 def resample_source(src: SourceMotion, fps: float) -> SourceMotion:
-    """``src`` at ``fps`` frames a second over its duration: positions linear, rotations slerped."""
+    """``src`` at ``fps`` frames a second over its duration: positions linear, rotations slerped.
+
+    As many frames as :func:`ampkit.motion.commands.frame_count` counts (a hundredth of a frame of slack:
+    2 frames of 0.0332 s at 30 fps make 2, the second at the source's end), so that the count checked
+    before retargeting is the count written.
+    """
     from dataclasses import replace
 
     times = np.concatenate(([0.0], np.cumsum(src.frame_dt)))
-    n = max(2, int(np.floor(times[-1] * fps + 1e-9)) + 1)
-    new = np.arange(n) / fps
-    new = new[new <= times[-1] + 1e-9] if len(times) > 1 else new[:1]
+    n = int(np.floor(times[-1] * fps + 0.01)) + 1
+    new = np.minimum(np.arange(n) / fps, times[-1])
     i = np.clip(np.searchsorted(times, new, side="right") - 1, 0, max(len(times) - 2, 0))
     j = np.minimum(i + 1, len(times) - 1)
     span = np.where(j > i, times[j] - times[i], 1.0)
