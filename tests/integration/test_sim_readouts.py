@@ -105,3 +105,19 @@ def test_readouts_do_not_change_the_physics_and_are_off_by_default() -> None:
     r = quad.step(_hold(quad)).readouts
     n_feet = len(quad.spec.foot_bodies)
     assert r is not None and r.foot_force.shape == (2, n_feet, 3) and r.foot_height.shape == (2, n_feet)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_readouts_after_a_restored_state_are_the_restored_envs_own(threads: int) -> None:
+    # env 0 lifted 0.5 m and spinning at 3 rad/s (no foot force, moving feet), env 1 standing on its feet
+    a = BatchSim("humanoid", 2, threads=threads, readouts=True, dtype=torch.float64)
+    s = a.get_state()
+    s.root_pos[0, 2] += 0.5
+    s.root_ang_vel[0] = torch.tensor([0.0, 0.0, 3.0])
+    a.set_state(s)
+    b = BatchSim("humanoid", 2, threads=threads, readouts=True, dtype=torch.float64)
+    b.load_state_dict(a.state_dict())
+    ra, rb = a.readouts(), b.readouts()
+    assert float(ra.foot_normal_force[0].abs().max()) == 0.0 and float(ra.foot_speed[0].min()) > 0.1
+    for field in ("foot_force", "foot_speed", "foot_height", "joint_torque"):
+        torch.testing.assert_close(getattr(rb, field), getattr(ra, field), atol=1e-9, rtol=0, msg=field)

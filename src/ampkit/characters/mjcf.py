@@ -47,7 +47,8 @@ class MJCFConfig:
     integrator: str = "implicitfast"
     """MuJoCo integrator; the implicit ones integrate the PD damping implicitly."""
     ball_actuator: str = "orientation"
-    """PD servo of ball joints: ``orientation`` (SO(3) error) or ``position3`` (3 exp-map components)."""
+    """PD servo of ball joints: ``orientation`` (SO(3) error, the torque's norm clamped to the limit) or
+    ``position3`` (3 exp-map components, each clamped to the limit: the norm reaches sqrt(3) times it)."""
     friction: float = 1.0
     """Sliding friction of the floor and of every body."""
     min_mass: float = 1e-3

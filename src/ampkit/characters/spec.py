@@ -55,7 +55,8 @@ class JointPD:
     kd: float
     """Damping in N m s / rad."""
     torque_limit: float
-    """Largest torque in N m (the norm of the torque for a ball joint)."""
+    """Largest torque in N m (the norm of the torque for a ball joint under the default orientation servo;
+    per axis under ``MJCFConfig.ball_actuator = "position3"``)."""
 
     def __post_init__(self) -> None:
         if not (self.kp > 0 and self.kd >= 0 and self.torque_limit > 0):

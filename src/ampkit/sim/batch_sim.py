@@ -48,7 +48,8 @@ class SimReadouts:
 
     joint_torque: torch.Tensor
     """``[N, ndof]`` PD servo torque on each DoF in the skeleton layout (MuJoCo's ``qfrc_actuator``, so
-    clamped to the torque limit; ball joints: child-frame axes; 0 where a DoF has no servo), N m."""
+    clamped to the torque limit: a ball joint's norm under the default orientation servo, each of its
+    axes under ``position3``; ball joints: child-frame axes; 0 where a DoF has no servo), N m."""
     foot_force: torch.Tensor
     """``[N, F, 3]`` world-frame force of the floor on each ``spec.foot_bodies`` entry (N)."""
     foot_height: torch.Tensor
@@ -253,7 +254,12 @@ class BatchSim:
                  ("time", self._time))}  # fmt: skip
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
-        """Restore :meth:`state_dict` output; positions, contacts and sensors are recomputed from it."""
+        """Restore :meth:`state_dict` output; positions, contacts, sensors and (``readouts``) forces are recomputed.
+
+        With ``readouts`` the forward pass runs to the acceleration stage as :meth:`set_state` does: at the
+        position stage alone the foot forces, foot speeds and servo torques held another environment's
+        values in a non-persistent batch until the next step (until 2026-12-25).
+        """
         if tuple(state["qpos"].shape) != tuple(np.shape(self._qpos)):
             raise ConfigError(
                 f"simulator state has qpos of shape {tuple(state['qpos'].shape)}, this simulator "
@@ -262,7 +268,7 @@ class BatchSim:
         for k, v in (("qpos", self._qpos), ("qvel", self._qvel), ("ctrl", self._ctrl), ("warm", self._warm),
                      ("time", self._time)):  # fmt: skip
             v[:] = state[k].numpy()
-        self.batch.forward(np.arange(self.num_envs), stage=self._stage_pos)
+        self.batch.forward(np.arange(self.num_envs), stage=self._stage_set)
 
     def set_root_state(self, state: BodyState, ids: Ids = None) -> None:
         """Overwrite only the root's pose and velocity (joints keep theirs); body poses update at the next step."""
