@@ -8,9 +8,11 @@ import torch
 
 from ampkit import cli
 from ampkit.envs.toy_style import ToyStyleConfig
+from ampkit.errors import ConfigError
+from ampkit.rl.config import PPOConfig
 from ampkit.train import commands
 from ampkit.train.checkpoint import CHECKPOINT_NAME, CONFIG_NAME, load_checkpoint
-from ampkit.train.config import load_config, resolved
+from ampkit.train.config import TrainConfig, load_config, parse_set, resolved
 from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
 
@@ -165,9 +167,6 @@ def test_trainer_bootstraps_from_terminal_obs_and_stores_pre_reset_amp_obs():
 
 
 def test_set_overrides_any_config_field_with_its_type(tmp_path, capsys):
-    from ampkit.errors import ConfigError
-    from ampkit.train.config import TrainConfig, parse_set
-
     over = parse_set(TrainConfig, ["amp.w_style=0.3", "ppo.gamma=0.95", "amp.hidden=512,256", "ppo.learn_std=false",
                                    "num_envs=8"])  # fmt: skip
     assert over == {"amp.w_style": 0.3, "ppo.gamma": 0.95, "amp.hidden": (512, 256), "ppo.learn_std": False,
@@ -189,6 +188,36 @@ def test_set_overrides_any_config_field_with_its_type(tmp_path, capsys):
     assert saved.ppo.gamma == 0.9 and saved.amp.w_style == 0.25 and saved.amp.w_task == 0.5
     assert cli.main(["train", "--resume", str(run), "--set", "ppo.gamma=0.5"]) == 2  # a clear error, nothing written
     assert load_checkpoint(run)[0].ppo.gamma == 0.9
+    capsys.readouterr()
+    # the other flags a resume would drop are refused too, by name
+    assert cli.main(["train", "--resume", str(run), "--threads", "2", "--run-dir", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "--threads, --run-dir: a resumed run keeps its own config and directory" in err
+    assert not (tmp_path / "x").exists() and load_checkpoint(run)[0].threads == saved.threads
+
+
+def test_set_refuses_wrong_counts_nan_and_sections_without_defaults_and_a_whole_section_wins():
+    with pytest.raises(ConfigError, match="env_config.task.speed_range takes 2 values separated by commas, got 1"):
+        parse_set(TrainConfig, ["env_config.task.speed_range=1.0"])
+    with pytest.raises(ConfigError, match="takes 2 values separated by commas, got 3"):
+        parse_set(TrainConfig, ["env_config.task.location_radius=1,2,3"])
+    assert parse_set(TrainConfig, ["amp.hidden=512,256,128"]) == {"amp.hidden": (512, 256, 128)}  # any count
+    with pytest.raises(ConfigError, match="ppo.entropy_coef takes a number, not NaN"):
+        parse_set(TrainConfig, ["ppo.entropy_coef=nan"])
+    with pytest.raises(ConfigError, match=r"no defaults for start, end, threshold.*curriculum=none to turn it off"):
+        parse_set(TrainConfig, ["curriculum=default"])
+    with pytest.raises(ConfigError, match=r"ppo=default for its defaults, or set its fields") as e:
+        parse_set(TrainConfig, ["ppo=none"])  # not optional: no "=none" offered
+    assert "ppo=none to turn it off" not in str(e.value)
+    with pytest.raises(ConfigError, match="env_config is one of several config sections; set its fields"):
+        parse_set(TrainConfig, ["env_config=default"])
+    with pytest.raises(ConfigError, match=r"ppo.actor_hidden: must be layer widths >= 1"):
+        make_config("toy-style", **{"ppo.actor_hidden": (0,)})
+    with pytest.raises(ConfigError, match=r"--set env_config\.randomization\.friction\.high="):
+        make_config("humanoid-imitate", **{"env_config.randomization.friction.low": 0.5})
+    # a whole section replaces the recipe's fields of it (toy-style's recipe sets ppo.learning_rate and widths)
+    assert make_config("toy-style", ppo=PPOConfig()).ppo == PPOConfig()
+    assert make_config("humanoid-imitate", preset="paper").amp.grad_penalty == 5.0  # the paper's w_gp / 2
 
 
 def test_train_names_the_clips_that_train_without_early_termination():

@@ -51,3 +51,7 @@ class PPOConfig:
         require(self.epochs >= 1 and self.minibatches >= 1, "ppo.epochs/minibatches", "must be at least 1")
         require(self.max_grad_norm > 0, "ppo.max_grad_norm", "must be positive")
         require(self.target_kl is None or self.target_kl > 0, "ppo.target_kl", "must be positive or None")
+        for name in ("actor_hidden", "critic_hidden"):  # a width of 0 gives a network that ignores its input
+            widths = getattr(self, name)
+            require(len(widths) > 0 and all(int(w) >= 1 for w in widths), f"ppo.{name}",
+                    f"must be layer widths >= 1, e.g. 256,128 (got {widths})")  # fmt: skip

@@ -152,7 +152,9 @@ def load_checkpoint(run_dir: str | Path) -> tuple[TrainConfig, dict[str, Any]]:
     if not path.is_file():
         raise ConfigError(f"{path}: no checkpoint; pass a run directory written by `ampkit train --run-dir`")
     snapshots = sorted((d / SNAPSHOT_DIR).glob("step_*.pt"))
-    fallback = f"; the last snapshot is {snapshots[-1]}" if snapshots else ""
+    fallback = (f"; the last snapshot, {snapshots[-1]}, holds its policy and discriminator weights "
+                "(torch.load(..., weights_only=True)), not the optimiser and environment state a resume needs"
+                if snapshots else "")  # fmt: skip
     if path.stat().st_size == 0:
         raise ConfigError(f"{path}: the checkpoint is empty (0 bytes): it was never written whole{fallback}")
     try:

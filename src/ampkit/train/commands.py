@@ -15,7 +15,7 @@ import tyro
 from ampkit.envs import get_env, list_envs
 from ampkit.envs.vec_env import StyledEnv
 from ampkit.errors import ConfigError
-from ampkit.train.config import TrainConfig, parse_set, resolved
+from ampkit.train.config import TrainConfig, load_config, parse_set, resolved
 from ampkit.train.recipes import make_config
 
 #: Seeds are whole numbers in [0, MAX_SEED] (numpy's range; torch takes them, and derived seeds stay in 64 bits).
@@ -139,14 +139,25 @@ def train(
     """
     from ampkit.motion.commands import check_output
     from ampkit.train import distributed
+    from ampkit.train.checkpoint import CONFIG_NAME
     from ampkit.train.trainer import Trainer
 
     if nproc != 1:
         return launch_ranks(nproc)
-    ranks = distributed.init(device or "cpu")  # nccl for CUDA ranks with a GPU each, else gloo
     if resume is not None:
         if set_:
             raise ConfigError(f"--set {' '.join(set_)}: a resumed run keeps its own config (--resume {resume})")
+        given = [flag for flag, on in (("--num-envs", num_envs is not None), ("--threads", threads is not None),
+                                       ("--device", device is not None), ("--clip", bool(clip)),
+                                       ("--preset", preset is not None), ("--task-only", task_only),
+                                       ("--run-dir", run_dir is not None)) if on]  # fmt: skip
+        if given:
+            raise ConfigError(f"{', '.join(given)}: a resumed run keeps its own config and directory (--resume "
+                              f"{resume}); only --steps changes, as the new total")  # fmt: skip
+        saved = Path(resume) / CONFIG_NAME
+        device = load_config(saved).device if saved.is_file() else None  # the ranks' backend from the run's device
+    ranks = distributed.init(device or "cpu")  # nccl for CUDA ranks with a GPU each, else gloo
+    if resume is not None:
         trainer = Trainer.resume(resume, total_steps=steps, ranks=ranks)
         out = resume
         env = trainer.cfg.env

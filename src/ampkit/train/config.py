@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import re
 import types
 import typing
@@ -134,7 +135,8 @@ class TrainConfig:
 
 PRESETS: dict[str, dict[str, Any]] = {
     # The AMP paper's networks and discriminator (Peng et al. 2021; IsaacGym's HumanoidAMP config):
-    # [1024, 512] everywhere, LSGAN with +1/-1 targets, gradient penalty 10, policy step 2e-5.
+    # [1024, 512] everywhere, LSGAN with +1/-1 targets, the paper's w_gp = 10 (its w_gp / 2: 5 here, IsaacGym's
+    # disc_grad_penalty; 10 until 2026-12-25), policy step 2e-5. The paper's 4096 envs are not in it: --num-envs.
     "paper": {
         "ppo.actor_hidden": (1024, 512),
         "ppo.critic_hidden": (1024, 512),
@@ -144,7 +146,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "amp.hidden": (1024, 512),
         "amp.loss": "lsgan",
         "amp.reward_kind": "lsgan",
-        "amp.grad_penalty": 10.0,
+        "amp.grad_penalty": 5.0,
         "amp.learning_rate": 1e-5,
         "amp.replay_capacity": 200_000,
     },
@@ -152,15 +154,18 @@ PRESETS: dict[str, dict[str, Any]] = {
 """Named groups of overrides, applied on top of an environment's defaults (``ampkit train --preset NAME``)."""
 
 
-def with_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
-    """A copy of a (nested) frozen config with dotted fields replaced, e.g. ``{"ppo.gamma": 0.95}``."""
+def with_overrides(cfg: Any, overrides: dict[str, Any], prefix: str = "") -> Any:
+    """A copy of a (nested) frozen config with dotted fields replaced, e.g. ``{"ppo.gamma": 0.95}``.
+
+    ``prefix``: the dotted path of ``cfg`` itself (``env_config.``), for the errors of nested sections.
+    """
     direct: dict[str, Any] = {}
     nested: dict[str, dict[str, Any]] = {}
     names = {f.name for f in dataclasses.fields(cfg)}
     for key, value in overrides.items():
         head, _, rest = key.partition(".")
         if head not in names:
-            raise ConfigError(f"{type(cfg).__name__} has no field {head!r} (from override {key!r})")
+            raise ConfigError(f"{type(cfg).__name__} has no field {head!r} (from override {prefix + key!r})")
         if rest:
             nested.setdefault(head, {})[rest] = value
         else:
@@ -168,9 +173,10 @@ def with_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
     for head, sub in nested.items():
         base = direct.get(head, getattr(cfg, head))
         if base is None:  # an optional section that is off: built from its defaults and the fields given
-            direct[head] = _built(_section_type(type(cfg), head), sub, head)
+            direct[head] = _built(_section_type(type(cfg), head), sub, prefix + head)
             continue
-        direct[head] = _named_overrides(base, sub, head) if isinstance(base, tuple) else with_overrides(base, sub)
+        direct[head] = (_named_overrides(base, sub, prefix + head) if isinstance(base, tuple)
+                        else with_overrides(base, sub, f"{prefix}{head}."))  # fmt: skip
     for name in getattr(cfg, "DERIVED_FIELDS", ()):  # e.g. a multi-style env's clips: derived again
         direct.setdefault(name, ())
     return dataclasses.replace(cfg, **direct)
@@ -183,8 +189,7 @@ def _built(tp: Any, overrides: dict[str, Any], head: str) -> Any:
     ConfigError naming the missing ones otherwise. The other fields go through :func:`with_overrides`.
     """
     hints = typing.get_type_hints(tp)
-    required = [f.name for f in dataclasses.fields(tp)
-                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]  # fmt: skip
+    required = [f.name for f in dataclasses.fields(tp) if _required(f)]
     kwargs: dict[str, Any] = {}
     for name in required:
         sub = {k.partition(".")[2]: v for k, v in overrides.items() if k.startswith(name + ".")}
@@ -199,7 +204,7 @@ def _built(tp: Any, overrides: dict[str, Any], head: str) -> Any:
         raise ConfigError(f"{head} is not set; to build it field by field, give its fields {missing} too (e.g. "
                           f"--set {first}=..., or a section's fields as {first}.FIELD=...)")  # fmt: skip
     rest = {k: v for k, v in overrides.items() if k.partition(".")[0] not in required}
-    return with_overrides(tp(**kwargs), rest)
+    return with_overrides(tp(**kwargs), rest, f"{head}.")
 
 
 def _named_overrides(items: tuple[Any, ...], overrides: dict[str, Any], head: str) -> tuple[Any, ...]:
@@ -215,7 +220,7 @@ def _named_overrides(items: tuple[Any, ...], overrides: dict[str, Any], head: st
             raise ConfigError(f"override {head}.{key}: {head} has no element named {name!r} (write "
                               f"{head}.NAME.FIELD=VALUE with NAME one of {names})")  # fmt: skip
         per.setdefault(name, {})[rest] = value
-    return tuple(with_overrides(x, per[x.name]) if x.name in per else x for x in items)
+    return tuple(with_overrides(x, per[x.name], f"{head}.{x.name}.") if x.name in per else x for x in items)
 
 
 def _sections(tp: Any) -> list[Any]:
@@ -265,25 +270,47 @@ def _field_type(cls: type[Any], key: str, full: str | None = None) -> Any:
     raise ConfigError(f"--set {full}: no {head} section has a field {rest!r}; they have {sorted(fields)}")
 
 
-def _parse_value(tp: Any, text: str, key: str) -> Any:
-    """``text`` as a value of type ``tp`` (bool, int, float, str, None-able, tuples as ``a,b,c``)."""
+def _required(f: dataclasses.Field[Any]) -> bool:
+    """Whether a dataclass field has no default."""
+    return f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+
+
+def _parse_value(tp: Any, text: str, key: str, optional: bool = False) -> Any:
+    """``text`` as a value of type ``tp`` (bool, int, float, str, None-able, tuples as ``a,b,c``).
+
+    ``optional``: the field takes None too (named in a section's error). A fixed-length tuple takes exactly
+    its count of values; a float is refused as NaN (no field means "not a number").
+    """
     origin, args = typing.get_origin(tp), typing.get_args(tp)
     if origin in (typing.Union, types.UnionType):
         if text.lower() in ("none", "null") and type(None) in args:
             return None
         inner = [a for a in args if a is not type(None)]
-        return _parse_value(inner[0], text, key) if len(inner) == 1 else text
+        if len(inner) == 1:
+            return _parse_value(inner[0], text, key, optional=type(None) in args)
+        if any(isinstance(a, type) and dataclasses.is_dataclass(a) for a in inner):  # env_config: a union of sections
+            raise ConfigError(f"--set {key}={text}: {key} is one of several config sections; set its fields, e.g. "
+                              f"--set {key}.task.speed_range=0.5,1.5")  # fmt: skip
+        return text
     if origin is tuple:
         parts = [p.strip() for p in text.strip("()[] ").split(",") if p.strip()]
-        elem = args[0] if args else str
-        return tuple(_parse_value(elem, p, key) for p in parts)
+        fixed = len(args) != 2 or args[1] is not Ellipsis  # tuple[float, float] takes exactly 2; tuple[int, ...] any
+        if fixed and args and len(parts) != len(args):
+            raise ConfigError(f"--set {key}={text}: {key} takes {len(args)} values separated by commas, got "
+                              f"{len(parts)}, e.g. --set {key}={','.join(['1'] * len(args))}")  # fmt: skip
+        return tuple(_parse_value(args[i] if fixed and args else (args[0] if args else str), p, key)
+                     for i, p in enumerate(parts))  # fmt: skip
     if isinstance(tp, type) and dataclasses.is_dataclass(tp):
-        if text.lower() == "default":
+        required = [f.name for f in dataclasses.fields(tp) if _required(f)]
+        if text.lower() == "default" and not required:
             return tp()
         first = dataclasses.fields(tp)[0].name
+        ways = [f"{key}=default for its defaults"] if not required else []
+        ways += [f"{key}=none to turn it off"] if optional else []
+        need = f" (it has no defaults for {', '.join(required)}: give each)" if required else ""
         raise ConfigError(
-            f"--set {key}={text}: {key} is a config section ({_type_name(tp)}); write {key}=default for its "
-            f"defaults, {key}=none to turn it off, or set its fields, e.g. --set {key}.{first}=..."
+            f"--set {key}={text}: {key} is a config section ({_type_name(tp)}){need}; write "
+            + ", ".join(ways + [f"or set its fields, e.g. --set {key}.{first}=..."])
         )
     try:
         if tp is bool:
@@ -291,9 +318,13 @@ def _parse_value(tp: Any, text: str, key: str) -> Any:
                 raise ValueError(text)
             return text.lower() in ("true", "1", "yes")
         if tp in (int, float, str):
-            return tp(text)
+            value = tp(text)
     except ValueError:
         raise ConfigError(f"--set {key}={text}: expected {tp.__name__}, got {text!r}") from None
+    if tp in (int, float, str):
+        if tp is float and math.isnan(value):
+            raise ConfigError(f"--set {key}={text}: {key} takes a number, not NaN")
+        return value
     return text
 
 
@@ -321,7 +352,7 @@ def resolved(cfg: TrainConfig) -> TrainConfig:
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:
-    """A JSON-ready dict of a config (tuples become lists); an environment config is tagged with its ``type``."""
+    """A dict of a config (tuples stay tuples, JSON writes lists); an env config is tagged with its ``type``."""
     out = dataclasses.asdict(cfg)
     if isinstance(cfg, TrainConfig) and cfg.env_config is not None:
         out["env_config"] = {"type": type(cfg.env_config).__name__, **dataclasses.asdict(cfg.env_config)}

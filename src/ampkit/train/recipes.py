@@ -57,7 +57,7 @@ register_recipe("toy-multistyle", _TOY)
 #   from 0.1 rather than 0.2: mean training episode 56.9 steps at 0.7M env steps against 47.3 (one
 #   seed each). Before the fix, lr 3e-4 with the adaptive-KL step, or 8 epochs x 8 minibatches, were
 #   within noise of these settings; after it, a std floor of 0.05 in the discriminator's normaliser was.
-# The paper's sizes ([1024, 512], 4096 envs, fixed std 0.055, step 2e-5) are the `paper` preset.
+# The paper's sizes ([1024, 512], fixed std 0.055, step 2e-5) are the `paper` preset (its 4096 envs: --num-envs).
 _BASE: dict[str, Any] = {
     "total_steps": 20_000_000,
     "num_envs": 256,
@@ -119,10 +119,13 @@ def make_config(
     over: dict[str, Any] = {"env": env, **RECIPES.get(env, {}), **(PRESETS[preset] if preset else {}), "seed": seed}
     if steps is not None:
         over["total_steps"] = steps
+    for key in overrides:  # a whole section given replaces the recipe's and preset's fields of it
+        for k in [k for k in over if k.startswith(key + ".")]:
+            del over[k]
     over.update(overrides)
     env_over = {k[len("env_config.") :]: over.pop(k) for k in list(over) if k.startswith("env_config.")}
     cfg = with_overrides(TrainConfig(), over)
     if env_over:  # fields of the environment's own config, on top of the registry's (with clips)
         cfg = resolved(cfg)
-        cfg = with_overrides(cfg, {"env_config": with_overrides(cfg.env_config, env_over)})
+        cfg = with_overrides(cfg, {"env_config": with_overrides(cfg.env_config, env_over, "env_config.")})
     return cfg  # type: ignore[no-any-return]
