@@ -49,13 +49,36 @@ def test_gymnasium_checks_and_random_steps(name):
     for _ in range(300 if name.startswith("humanoid") else 200):
         obs, r, term, trunc, info = venv.step(venv.action_space.sample())
         check_obs(obs, venv.observation_space, "step")
-        assert r.shape == (4,) and term.dtype == bool and trunc.dtype == bool and not (term & trunc).any()
+        assert r.shape == (4,) and term.dtype == bool and trunc.dtype == bool
         assert info["amp_obs"].shape == (4, venv.amp_obs_dim) and np.isfinite(info["amp_obs"]).all()
         if "final_obs" in info:
-            np.testing.assert_array_equal(info["_final_obs"], term | trunc)
+            np.testing.assert_array_equal(info["_final_info"], info["_final_obs"])  # gymnasium's SAME_STEP keys
             finals += int(info["_final_obs"].sum())
     assert finals > 0  # episodes ended and were reset in the same step
     assert venv.sample_reference_amp_obs(5).shape == (5, venv.amp_obs_dim)
+    # the action box is the range the environment acts in: a character's action_clip (3), the toy's 1
+    assert float(venv.single_action_space.high[0]) == (3.0 if name.startswith("humanoid") else 1.0)
+
+
+def test_a_fall_is_terminated_with_its_last_observation_and_a_time_out_truncated():
+    # toy-style: observation[0] is the distance to the goal; an episode ends (terminated) beyond 6 m of it
+    venv = to_gymnasium(make_env("toy-style", 4, 0))
+    obs, _ = venv.reset(seed=1)
+    seen = False
+    for _ in range(200):
+        away = -np.eye(2, dtype=np.float32)[None, 0].repeat(4, 0)  # straight away from the goal (its frame)
+        obs, _, term, trunc, info = venv.step(away)  # (the reset staggers the clocks: time-outs come too)
+        assert not (term & trunc).any()
+        if term.any():
+            seen = True
+            assert (info["final_obs"][term, 0] > 6.0).all()  # the last observation, beyond the limit
+            assert (obs[term, 0] < 6.0).all()  # the returned one: the next episode's first
+    assert seen
+    short = to_gymnasium(make_env("toy-style", 4, 0, max_episode_length=2))
+    short.reset(seed=1)  # clocks staggered over the 2 steps: each env times out in the first or the second
+    _, _, term1, trunc1, _ = short.step(np.zeros((4, 2), np.float32))
+    _, _, term2, trunc2, _ = short.step(np.zeros((4, 2), np.float32))
+    assert (trunc1 | trunc2).all() and not (term1 | term2).any()  # a time-out is a truncation, not a termination
 
 
 def test_single_env_view_passes_gymnasium_check_env():

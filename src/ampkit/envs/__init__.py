@@ -22,7 +22,7 @@ from ampkit.envs.registry import (
 from ampkit.envs.vec_env import VecEnv
 
 
-def to_gymnasium(env: VecEnv, action_bound: float = 1.0) -> Any:
+def to_gymnasium(env: VecEnv, action_bound: float | None = None) -> Any:
     """``env`` as a ``gymnasium.vector.VectorEnv`` (see :mod:`ampkit.envs.gym_adapter`)."""
     from ampkit.envs.gym_adapter import to_gymnasium as _to_gym
 

@@ -4,9 +4,11 @@ Other RL libraries (skrl, Stable-Baselines3 through its vec-env wrappers, CleanR
 train on ampkit's environments. Arrays are numpy float32. ampkit environments reset finished
 episodes inside ``step``, which is gymnasium's ``SAME_STEP`` autoreset mode: the returned
 observation of a finished environment is its first of the next episode, and the last one is
-in ``infos["final_obs"]`` (masked by ``infos["_final_obs"]``). The AMP feature window of the
-state each step reached, taken before any reset, is in ``infos["amp_obs"]`` ``[N, amp_obs_dim]``;
-reference windows for a discriminator come from :meth:`GymVecEnv.sample_reference_amp_obs`.
+in ``infos["final_obs"]`` (masked by ``infos["_final_obs"]``; ``infos["final_info"]``, masked by
+``infos["_final_info"]``, holds that step's info, as gymnasium's own vector environments give it).
+The AMP feature window of the state each step reached, taken before any reset, is in
+``infos["amp_obs"]`` ``[N, amp_obs_dim]``; reference windows for a discriminator come from
+:meth:`GymVecEnv.sample_reference_amp_obs`.
 """
 
 from __future__ import annotations
@@ -38,10 +40,17 @@ class GymVecEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
 
-    def __init__(self, env: VecEnv, action_bound: float = 1.0) -> None:
-        """Wrap ``env``; the action space is the box ``[-action_bound, action_bound]^action_dim``."""
+    def __init__(self, env: VecEnv, action_bound: float | None = None) -> None:
+        """Wrap ``env``; the action space is the box ``[-action_bound, action_bound]^action_dim``.
+
+        ``action_bound`` None: the range the environment itself uses (a character's ``action_clip``, 3 by
+        default, which ampkit's own trainer acts in; 1 for the toys). Until 2026-12-25 it was 1 for every
+        environment, a third of a character's range for a library that clips to the action space.
+        """
         self.env = env
         self.num_envs = env.num_envs
+        if action_bound is None:
+            action_bound = float(getattr(getattr(env, "cfg", None), "action_clip", 1.0))
         self.single_observation_space = gym.spaces.Box(-np.inf, np.inf, (env.obs_dim,), np.float32)
         self.single_action_space = gym.spaces.Box(-action_bound, action_bound, (env.action_dim,), np.float32)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
@@ -53,7 +62,12 @@ class GymVecEnv(VectorEnv):
         return x.detach().cpu().numpy().astype(np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        """Reset every environment; a ``seed`` re-seeds the environment's generators first."""
+        """Reset every environment; a ``seed`` re-seeds the environment's generators first.
+
+        What the environment drew at construction (a toy's reference motion) and what it learnt since
+        (adaptive starts' fall rates) stay: two adapters reset with one seed repeat each other only where
+        they were built with one seed and are equally fresh.
+        """
         if seed is not None:
             for k, g in enumerate(_generators(self.env)):
                 g.manual_seed(int(seed) + 7919 * k)
@@ -70,6 +84,7 @@ class GymVecEnv(VectorEnv):
         if done.any():
             infos["final_obs"] = self._np(extras["terminal_obs"])
             infos["_final_obs"] = done
+            infos["final_info"], infos["_final_info"] = {"amp_obs": infos["amp_obs"]}, done
         truncated = time_outs.cpu().numpy().astype(bool)
         return self._np(obs), self._np(reward).astype(np.float64), done & ~truncated, truncated, infos
 
@@ -78,6 +93,6 @@ class GymVecEnv(VectorEnv):
         return self._np(self.env.sample_reference_amp_obs(n))
 
 
-def to_gymnasium(env: VecEnv, action_bound: float = 1.0) -> GymVecEnv:
-    """``env`` as a ``gymnasium.vector.VectorEnv`` with AMP features in ``infos["amp_obs"]``."""
+def to_gymnasium(env: VecEnv, action_bound: float | None = None) -> GymVecEnv:
+    """``env`` as a ``gymnasium.vector.VectorEnv``, AMP features in ``infos["amp_obs"]`` (:class:`GymVecEnv`)."""
     return GymVecEnv(env, action_bound)
