@@ -2,7 +2,8 @@
 
 The exported graph maps raw observations ``obs [B, obs_dim]`` (float32, exactly what the
 environment gives the policy) to ``action [B, action_dim]``, the action the environment takes
-(for the characters, PD targets before the environment's own scaling, as in training). The
+(for the characters, the PD targets are ``action_offset + action_scale * clamp(action, -action_clip,
+action_clip)`` with those fields of the run's ``env_config`` in its config.json, as in training). The
 running normaliser is frozen into constants: ``clamp((obs - mean) / sqrt(var + eps), -clip, clip)``.
 """
 
