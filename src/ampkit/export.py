@@ -2,8 +2,9 @@
 
 The exported graph maps raw observations ``obs [B, obs_dim]`` (float32, exactly what the
 environment gives the policy) to ``action [B, action_dim]``, the action the environment takes
-(for the characters, the PD targets are ``action_offset + action_scale * clamp(action, -action_clip,
-action_clip)`` with those fields of the run's ``env_config`` in its config.json, as in training). The
+(for the characters, the PD targets are ``offset + action_scale * clamp(action, -action_clip,
+action_clip)``, as in training: the scale and clip from the run's ``env_config`` in its config.json, the
+offset the mean joint pose of its clips where ``action_offset`` is ``reference_mean``, else 0). The
 running normaliser is frozen into constants: ``clamp((obs - mean) / sqrt(var + eps), -clip, clip)``.
 """
 
