@@ -28,36 +28,56 @@ def _windows(t: Trainer) -> torch.Tensor:
 def test_deferred_update_gets_a_copy_runs_in_another_thread_and_hands_its_statistics_out_once():
     seen: list[tuple[torch.Tensor, str]] = []
 
-    def update(w: torch.Tensor) -> dict[str, float]:
+    def update(w: torch.Tensor, ids: torch.Tensor) -> dict[str, float]:
         seen.append((w, threading.current_thread().name))
-        return {"disc/loss": float(w.sum())}
+        return {"disc/loss": float(w.sum()), "ids": float(ids.sum())}
 
     d = DeferredDiscUpdate(update)
     assert d.beside(lambda: {"x": 1.0}) == {"x": 1.0}  # nothing deferred: the work alone
-    w = torch.ones(4, 3)
-    d.defer(w)
+    w, ids = torch.ones(4, 3), torch.tensor([0, 1, 1, 0])
+    d.defer(w, ids)
     with pytest.raises(RuntimeError, match="already waiting"):
-        d.defer(w)
-    w.mul_(5.0)  # the next rollout rewrites the storage: the deferred update keeps what was deferred
+        d.defer(w, ids)
+    w.mul_(5.0)  # the next rollout rewrites the storage and the commands: the update keeps what was deferred
+    ids.fill_(2)
     worker: list[str] = []
     out = d.beside(lambda: worker.append(threading.current_thread().name) or {"x": 2.0})
-    assert out == {"x": 2.0, "disc/loss": 12.0}
+    assert out == {"x": 2.0, "disc/loss": 12.0, "ids": 2.0}
     assert seen[0][1] == "ampkit-discriminator" and worker == [threading.current_thread().name]
     assert d.take() == {} and not d.pending
-    d.defer(torch.full((2, 2), 2.0))
+    d.defer(torch.full((2, 2), 2.0), torch.zeros(2, dtype=torch.long))
     d.flush()  # a checkpoint: run now, in this thread
     assert seen[-1][1] == threading.current_thread().name and not d.pending
-    assert d.take() == {"disc/loss": 8.0} and d.take() == {}
+    assert d.take() == {"disc/loss": 8.0, "ids": 0.0} and d.take() == {}
 
 
 def test_an_error_in_the_deferred_update_reaches_the_trainers_thread():
-    def update(w: torch.Tensor) -> dict[str, float]:
+    def update(w: torch.Tensor, ids: torch.Tensor) -> dict[str, float]:
         raise FloatingPointError("disc blew up")
 
     d = DeferredDiscUpdate(update)
-    d.defer(torch.zeros(1, 1))
+    d.defer(torch.zeros(1, 1), torch.zeros(1, dtype=torch.long))
     with pytest.raises(FloatingPointError, match="disc blew up"):
         d.beside(lambda: {})
+
+
+def test_a_multi_style_deferred_update_pairs_each_window_with_its_own_rollouts_commands():
+    t = Trainer(make_config("toy-multistyle", steps=32 * 16 * 4, seed=2, overlap_discriminator=True, **SMALL))
+    calls: list[torch.Tensor] = []
+    update = t.prior.update
+
+    def recorded(sample_real, fake, style_ids, *args):
+        calls.append(style_ids.clone())
+        return update(sample_real, fake, style_ids, *args)
+
+    t.prior.update = recorded
+    made: list[torch.Tensor] = []
+    for _ in range(3):
+        t.iterate()
+        made.append(t.style_ids.reshape(-1).clone())  # rollout k's commands, as its windows were made
+    # the update beside rollout k + 1 works on rollout k's windows with rollout k's commands
+    assert len(calls) == 2 and torch.equal(calls[0], made[0]) and torch.equal(calls[1], made[1])
+    assert not torch.equal(made[0], made[1])  # commands change between rollouts: a mix-up would show
 
 
 def test_rewards_come_from_the_discriminator_trained_through_the_last_rollout_and_the_policy_acts_on_policy():

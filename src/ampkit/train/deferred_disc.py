@@ -35,10 +35,10 @@ def beside(update: Callable[[], dict[str, float]], work: Callable[[], dict[str, 
 class DeferredDiscUpdate:
     """Holds at most one deferred update; the statistics of a flushed one are handed out once."""
 
-    def __init__(self, update: Callable[[torch.Tensor], dict[str, float]]) -> None:
-        """``update(windows [M, D])``: one discriminator iteration on those policy windows, its statistics."""
+    def __init__(self, update: Callable[[torch.Tensor, torch.Tensor], dict[str, float]]) -> None:
+        """``update(windows [M, D], style_ids [M])``: one discriminator iteration on those policy windows."""
         self._update = update
-        self._windows: torch.Tensor | None = None
+        self._windows: tuple[torch.Tensor, torch.Tensor] | None = None
         self.ready: dict[str, float] = {}
         """Statistics of an update that :meth:`flush` ran and that neither :meth:`beside` nor :meth:`take` returned."""
 
@@ -47,11 +47,16 @@ class DeferredDiscUpdate:
         """Whether an update waits to run (deferred and neither run beside other work nor flushed)."""
         return self._windows is not None
 
-    def defer(self, windows: torch.Tensor) -> None:
-        """Keep a copy of ``windows [M, D]`` (the rollout storage is rewritten by the next rollout)."""
+    def defer(self, windows: torch.Tensor, style_ids: torch.Tensor) -> None:
+        """Keep copies of ``windows [M, D]`` and the styles they were made under ``style_ids [M]``.
+
+        Both buffers are rewritten by the next rollout while the update runs beside it (until 2026-12-25
+        the ids were read from the live buffer then, so a multi-style update paired rollout k's windows
+        with rollout k + 1's commands).
+        """
         if self._windows is not None:
             raise RuntimeError("a deferred discriminator update is already waiting; run it (beside) or flush it first")
-        self._windows = windows.detach().clone()
+        self._windows = (windows.detach().clone(), style_ids.detach().clone())
 
     def take(self) -> dict[str, float]:
         """The statistics of a flushed update not yet handed out, else ``{}``."""
@@ -63,11 +68,11 @@ class DeferredDiscUpdate:
         done = self.take()
         if self._windows is None:
             return {**work(), **done}
-        windows, self._windows = self._windows, None
-        return {**done, **beside(lambda: self._update(windows), work)}
+        (windows, ids), self._windows = self._windows, None
+        return {**done, **beside(lambda: self._update(windows, ids), work)}
 
     def flush(self) -> None:
         """Run a waiting update now, in this thread (a checkpoint, the end of training)."""
         if self._windows is not None:
-            windows, self._windows = self._windows, None
-            self.ready.update(self._update(windows))
+            (windows, ids), self._windows = self._windows, None
+            self.ready.update(self._update(windows, ids))

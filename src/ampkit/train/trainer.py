@@ -84,7 +84,7 @@ class Trainer:
                                       a.reference_bank_slices, seed)  # fmt: skip
         self.metric_gen = torch.Generator().manual_seed(seed + 2)  # metrics never touch training's draws
         self.disc_gen = torch.Generator().manual_seed(seed + 3)  # the discriminator's draws with overlap_updates
-        self.deferred = (DeferredDiscUpdate(lambda w: self.update_discriminator(w, self.disc_gen))
+        self.deferred = (DeferredDiscUpdate(lambda w, ids: self.update_discriminator(w, self.disc_gen, ids))
                          if cfg.overlap_discriminator and self.prior is not None else None)  # fmt: skip
         for name in ("overlap_updates", "overlap_rollout", "overlap_discriminator"):
             if getattr(cfg, name) and self.ranks.world > 1:
@@ -173,17 +173,17 @@ class Trainer:
         steps = max(1, round(a.updates_per_ppo_step * p.epochs * p.minibatches))
         return steps, a.batch_size or max(1, n_fake // p.minibatches)
 
-    def update_discriminator(self, fake_all: torch.Tensor, gen: torch.Generator | None = None) -> dict[str, float]:
-        """The style prior's iteration on this rollout's windows ``[M, D]`` (see :meth:`StylePrior.update`).
+    def update_discriminator(self, fake_all: torch.Tensor, gen: Any = None, ids: Any = None) -> dict[str, float]:
+        """The style prior's iteration on windows ``[M, D]`` made under styles ``ids [M]`` (:meth:`StylePrior.update`).
 
-        ``gen``: the random source of its draws (default: training's own).
+        ``gen``: the random source of its draws (default: training's own); ``ids``: default this rollout's.
         """
         assert self.prior is not None
         g = self.gen if gen is None else gen
         steps, bs = self._disc_schedule(fake_all.shape[0])
         if self.bank is not None:
             self.bank.refresh()
-        ids = self.style_ids.reshape(-1)
+        ids = self.style_ids.reshape(-1) if ids is None else ids
         with update_autocast(self.cfg.bf16_updates, self.device):
             return self.prior.update(lambda n: self.reference_windows(n, g), fake_all, ids, steps, bs, g, self.sync)
 
@@ -276,7 +276,7 @@ class Trainer:
         elif self.deferred is not None:  # rewards from the discriminator as the last rollout left it
             stats.update(self.compute_rewards(fake_all))
             stats.update(self.update_policy())
-            self.deferred.defer(fake_all)
+            self.deferred.defer(fake_all, self.style_ids.reshape(-1))
         else:
             if self.prior is not None:
                 stats.update(self.update_discriminator(fake_all))
