@@ -164,7 +164,10 @@ def test_trainer_masks_the_constant_neck_of_walk_and_run_only():
     masked = [int((ms.prior.disc(s).feature_mask == 0).sum()) for s in range(3)]  # type: ignore[union-attr]
     assert masked == [20, 20, 2]  # walk, run, jump
     off = with_overrides(cfg, {"amp.mask_constant_features": False})
-    assert Trainer(off).prior.disc(0).feature_mask.min() == 1.0  # type: ignore[union-attr]
+    untouched = Trainer(off)
+    assert untouched.prior.disc(0).feature_mask.min() == 1.0  # type: ignore[union-attr]
+    # the mask's reference draws come from their own source: the first resets are the same with it or without
+    assert torch.equal(untouched.obs, tr.obs)
 
 
 def test_adaptive_starts_learn_where_episodes_fall_and_resume_exactly():

@@ -92,7 +92,8 @@ class Trainer:
                                   "collectives); leave it False with torchrun")  # fmt: skip
         self.masked_features = 0
         if self.prior is not None and cfg.amp.mask_constant_features:
-            self.masked_features = self.prior.mask_constant_features(reference_by_style(e, 4096))
+            g = torch.Generator().manual_seed(seed + 5)  # not the env's: it draws the resets
+            self.masked_features = self.prior.mask_constant_features(reference_by_style(e, 4096, g))
         self.storage = RolloutStorage(cfg.rollout_steps, e.num_envs, e.obs_dim, e.action_dim, e.amp_obs_dim)
         # overlap_rollout: a second storage for the rollout collecting in the background, the policy copy that
         # collects it, and its own random source (PPO's minibatches draw from self.gen at the same time)
@@ -128,8 +129,7 @@ class Trainer:
     def collect(self) -> dict[str, float]:
         """Step the environments ``rollout_steps`` times with the current policy into the storage.
 
-        With ``overlap_rollout``, the rollout that the last iteration started in the background instead
-        (collected by the policy from before that iteration's update).
+        With ``overlap_rollout``, the one the last iteration began in the background (by the policy before its update).
         """
         self.drain()
         if self._ready is not None:
