@@ -85,7 +85,8 @@ def style_windows(run_dir: Path, phases: int, seconds: float, seed: int) -> tupl
     out: dict[str, list[np.ndarray]] = {}
     for ep in eps:
         name = env.style_names[int(env.clip_style[ep.clip_id])]
-        out.setdefault(name, []).append(ep.amp_obs[1:].numpy())  # the first step's window holds reset frames
+        # the first history - 1 windows hold frames of the reset (the reference's own)
+        out.setdefault(name, []).append(ep.amp_obs[env.cfg.history - 1 :].numpy())
     return env, {k: np.concatenate(v) for k, v in out.items()}
 
 

@@ -93,7 +93,7 @@ def matrix_md(m: list[list[Any]], names: list[str], corner: str) -> list[str]:
     """A square matrix as a markdown table with style names on both axes."""
     lines = [f"| {corner} | " + " | ".join(names) + " |", "|---|" + "---:|" * len(names)]
     for name, row in zip(names, m, strict=True):
-        cells = ["-" if v is None else f"{v:.3g}" for v in row]
+        cells = ["-" if v is None else f"{v:.3f}" for v in row]  # 3 decimals: 0.8996 is not the 0.9 goal
         lines.append(f"| **{name}** | " + " | ".join(cells) + " |")
     return lines
 
@@ -313,7 +313,7 @@ def per_style_lines(ev: dict[str, Any], envs: int, steps: int) -> list[str]:
         lo, hi = r.get("foot_cadence_ratio_min", math.nan), r.get("foot_cadence_ratio_max", math.nan)
         feet = "-" if math.isnan(lo) else f"{lo:.2f}-{hi:.2f}"  # evaluations before 2026-12-24 lack it
         clip = "| - | - | - | - | -" if data_free(r) else (
-            f"| {r['pose_error_dtw']:.3f} ± {r['pose_error_dtw_std']:.3f} | {r['speed_ratio']:.2f} | "
+            f"| {r['pose_error_dtw']:.3f} ± {r['pose_error_dtw_std']:.3f} | {r['speed_ratio']:.3f} | "
             f"{r['cadence_ratio']:.2f} | {feet} | {r['fall_rate']:.2f}")  # fmt: skip
         lines.append(
             f"| {n} {clip} | {falls_cell(r)} | {r['task_speed_ratio']:.2f} | {r['rsi']['task_reward_per_step']:.3f} |"
@@ -347,8 +347,8 @@ def held_lines(ev: dict[str, Any]) -> list[str]:
     ]
     for n, r in zip(ev["style_names"], rows, strict=True):
         speeds = " / ".join(f"{v:.2f}" for v in r["held_speeds"])
-        ratios = " / ".join(f"{v:.2f}" for v in r["held_speed_ratio_by_speed"])
-        lines.append(f"| {n} | {speeds} | {ratios} | {r['held_speed_ratio']:.2f} ± {r['held_speed_ratio_std']:.2f} | "
+        ratios = " / ".join(f"{v:.3f}" for v in r["held_speed_ratio_by_speed"])
+        lines.append(f"| {n} | {speeds} | {ratios} | {r['held_speed_ratio']:.3f} ± {r['held_speed_ratio_std']:.3f} | "
                      f"{r['held_direction_error_deg']:.0f} | {r['held_fall_rate']:.2f} |")  # fmt: skip
     return lines
 
@@ -428,7 +428,7 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
         f"Wall time of this call incl. evaluation {(time.perf_counter() - start) / 60:.1f} min.\n",
         f"Confusion matrix (rows: commanded, columns: recognised by a classifier trained on the reference clips "
         f"only; {args.eval_envs} envs x {args.eval_steps} steps per command). Style accuracy "
-        f"**{ev.get('style_accuracy', float('nan')):.2f}**; the judge's own accuracy on held-out reference "
+        f"**{ev.get('style_accuracy', float('nan')):.3f}**; the judge's own accuracy on held-out reference "
         f"windows: {judged}.\n",
         *matrix_md(ev["style_confusion"], names, "commanded \\ recognised"),
         *distance_lines(ev, names),

@@ -20,6 +20,17 @@ def test_cells_and_labels():
     assert colours[0] == "white" and colours[1] == "black"
 
 
+def test_a_wide_matrix_keeps_rows_as_rows_and_columns_as_columns():
+    # 2 commanded rows x 3 recognised columns, different labels: cell m[i][j] sits at x = j, y = i
+    m = [[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]]
+    ax = matrix_figure(m, ["a", "b"], ["x", "y", "z"], "t").axes[0]
+    assert ax.images[0].get_array().shape == (2, 3)
+    at = {t.get_text(): t.get_position() for t in ax.texts}
+    assert at["0.20"] == (1, 0) and at["0.40"] == (0, 1) and at["0.60"] == (2, 1)
+    assert [t.get_text() for t in ax.get_yticklabels()] == ["a", "b"]
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["x", "y", "z"]
+
+
 def test_saved_image_and_shape_error(tmp_path):
     path = save_matrix_image(tmp_path / "c.png", [[1.0, 0.0], [0.5, 0.5]], ["a", "b"], ["a", "b"], "t")
     with Image.open(path) as im:

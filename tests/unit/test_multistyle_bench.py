@@ -58,8 +58,8 @@ def test_set_is_refused_where_it_would_be_ignored():
 
 
 def test_switch_row_on_hand_latencies():
-    # sorted [0.1, 0.2, 5.0]: median and 90th percentile both the middle one, 2 of 3 within 1 s
-    # nearest rank of 3: median the 2nd (ceil(1.5)), 90th percentile the 3rd (ceil(2.7)): all three within it
+    # sorted [0.1, 0.2, 5.0], by nearest rank: median the 2nd (ceil(1.5)), 90th percentile the 3rd (ceil(2.7));
+    # 2 of 3 within 1 s
     assert bench.switch_row("a->b", [0.1, 0.2, 5.0], 0.125) == "| a->b | 0.20 | 5.00 | 67% | 12% |"
     assert bench.switch_row("a->free", None, 0.25) == "| a->free | - | - | - | 25% |"
 
@@ -83,14 +83,14 @@ def test_per_style_table_has_the_rsi_reward_per_step_and_dashes_for_a_data_free_
     assert "(16 envs x 150 steps" in lines[0] and lines[0].endswith("from the clip episodes: 0.62.\n")
     assert "goals drawn as in training" in lines[0]  # no eval_goal: an evaluation from before 2026-12-24
     assert "the clip's own mean velocity" in bench.per_style_lines(ev | {"eval_goal": "clip"}, 16, 150)[0]
-    assert lines[-2] == "| pace | 0.048 ± 0.002 | 0.54 | 2.57 | - | 0.00 | 0.00 | 0.67 | 0.700 |"  # no per-foot keys
+    assert lines[-2] == "| pace | 0.048 ± 0.002 | 0.536 | 2.57 | - | 0.00 | 0.00 | 0.67 | 0.700 |"  # no per-foot keys
     assert lines[-1] == "| free | - | - | - | - | - | 1.50 | 0.54 | 0.625 |"
     assert not any("nan" in ln for ln in lines)
     assert all(ln.count("|") == 10 for ln in lines[1:])  # header, rule and rows: 9 columns
     ev["per_style"][0] |= {"foot_cadence_ratio_min": 0.19, "foot_cadence_ratio_max": 3.3125}
     assert (
         bench.per_style_lines(ev, 16, 150)[-2]
-        == "| pace | 0.048 ± 0.002 | 0.54 | 2.57 | 0.19-3.31 | 0.00 | 0.00 | 0.67 | 0.700 |"
+        == "| pace | 0.048 ± 0.002 | 0.536 | 2.57 | 0.19-3.31 | 0.00 | 0.00 | 0.67 | 0.700 |"
     )
     # with the count: 1 fall in 32 envs x 300 steps at 30 Hz (5.33 env-minutes), Garwood's 5.572 / 5.33 on top
     ev["per_style"][1] |= {"falls_per_minute": 0.1875, "rsi_falls": 1, "rsi_minutes": 32 * 300 / 30 / 60}
@@ -139,7 +139,7 @@ def test_held_goals_ask_for_the_ends_and_middle_of_each_styles_speeds_and_get_th
            "held_direction_error_deg": 12.4, "held_fall_rate": 0.0}  # fmt: skip
     ev = {"style_names": ["free"], "task_speed_ratio": 0.9, "per_style": [row]}
     lines = bench.per_style_lines(ev, 16, 150)
-    assert lines[-1] == "| free | 0.30 / 0.65 / 1.00 | 1.12 / 0.95 / 0.80 | 0.96 ± 0.16 | 12 | 0.00 |"
+    assert lines[-1] == "| free | 0.30 / 0.65 / 1.00 | 1.120 / 0.951 / 0.800 | 0.957 ± 0.160 | 12 | 0.00 |"
     assert "12 deterministic 6 s episodes per style" in lines[-4]
     assert lines[-5] == "| free | - | - | - | - | - | 0.00 | 0.79 | 0.857 |"  # the per-style table stays as it was
 
