@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,6 +16,15 @@ from ampkit.errors import ConfigError, MotionDataError
 MAX_ABS_VALUE = 1e6
 #: Shortest accepted time between frames (1 MHz), so frame rates and velocities stay finite.
 MIN_FRAME_DT = 1e-6
+
+
+def frames_at(seconds: float, fps: float) -> int:
+    """Frames at times ``k / fps`` from 0 to ``seconds``; a hundredth of a frame of slack keeps the end frame.
+
+    Resampling a clip or a source motion and checking a requested rate all count frames this way, so that
+    the count checked before a resample is the count it writes (2 frames of 0.0332 s at 30 fps make 2).
+    """
+    return int(math.floor(seconds * fps + 0.01)) + 1
 
 
 @dataclass(frozen=True)

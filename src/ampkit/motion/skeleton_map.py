@@ -29,7 +29,7 @@ import torch
 from ampkit import rotations as R
 from ampkit.characters import CharacterSpec, get_character
 from ampkit.errors import ConfigError, MotionDataError
-from ampkit.motion.clip import MotionClip
+from ampkit.motion.clip import MotionClip, frames_at
 from ampkit.motion.formats import bvh
 from ampkit.motion.formats.bvh import BVHMotion
 from ampkit.motion.skeleton import Skeleton
@@ -160,7 +160,7 @@ def resample(
         ``(translations [T', ..., 3], rotations [T', J, 4])``.
     """
     t_in = rotations.shape[0]
-    n = int(np.floor((t_in - 1) * frame_time * fps + 0.01)) + 1
+    n = frames_at((t_in - 1) * frame_time, fps)
     u = np.arange(n) / fps / frame_time
     u = np.minimum(np.where(np.abs(u - np.round(u)) < 1e-9, np.round(u), u), t_in - 1)
     f = np.minimum(np.floor(u).astype(np.int64), max(t_in - 2, 0))

@@ -22,7 +22,7 @@ import torch
 from ampkit import rotations as R
 from ampkit.characters import CharacterSpec
 from ampkit.errors import ConfigError
-from ampkit.motion.clip import MotionClip
+from ampkit.motion.clip import MotionClip, frames_at
 from ampkit.motion.skeleton_map import rest_rotations
 from ampkit.retarget.ik import IKTargets
 
@@ -157,14 +157,13 @@ def source_from_bvh(m: Any, up: str = "y", scale: float = 0.01) -> SourceMotion:
 def resample_source(src: SourceMotion, fps: float) -> SourceMotion:
     """``src`` at ``fps`` frames a second over its duration: positions linear, rotations slerped.
 
-    As many frames as :func:`ampkit.motion.commands.frame_count` counts (a hundredth of a frame of slack:
-    2 frames of 0.0332 s at 30 fps make 2, the second at the source's end), so that the count checked
-    before retargeting is the count written.
+    :func:`ampkit.motion.clip.frames_at` frames, as the rate was checked before retargeting (2 frames of
+    0.0332 s at 30 fps make 2, the second at the source's end).
     """
     from dataclasses import replace
 
     times = np.concatenate(([0.0], np.cumsum(src.frame_dt)))
-    n = int(np.floor(times[-1] * fps + 0.01)) + 1
+    n = frames_at(float(times[-1]), fps)
     new = np.minimum(np.arange(n) / fps, times[-1])
     i = np.clip(np.searchsorted(times, new, side="right") - 1, 0, max(len(times) - 2, 0))
     j = np.minimum(i + 1, len(times) - 1)
