@@ -14,7 +14,7 @@ import torch
 import tyro
 
 from ampkit.errors import ConfigError, MotionDataError
-from ampkit.motion.clip import MotionClip, check_clip, load_clip, shipped_clips
+from ampkit.motion.clip import MotionClip, check_clip, frames_at, load_clip, shipped_clips
 from ampkit.motion.formats.npz import save_npz
 from ampkit.motion.library import MotionLibrary
 from ampkit.motion.planted import sample_arrays
@@ -44,7 +44,7 @@ def check_output(path: Path, option: str, kind: Literal["file", "dir"] = "file")
 
 
 def frame_count(seconds: float, fps: float, what: str, least: int = 2) -> int:
-    """Frames at times ``k / fps`` from 0 to ``seconds`` (a hundredth of a frame of slack keeps the end frame).
+    """:func:`ampkit.motion.clip.frames_at` frames from 0 to ``seconds`` at ``fps``, checked for a usable count.
 
     Raises:
         ConfigError: fewer than ``least`` or more than :data:`MAX_FRAMES` frames, naming ``what`` and ``--fps``.
@@ -55,7 +55,7 @@ def frame_count(seconds: float, fps: float, what: str, least: int = 2) -> int:
             f"--fps {fps:g}: {what} lasts {seconds:.6g} s, {n:.3g} frames at that rate; at most {MAX_FRAMES:,} "
             "(lower --fps)"
         )
-    count = int(math.floor(n + 0.01)) + 1
+    count = frames_at(seconds, fps)
     if count < least:
         fix = f"raise --fps to at least {(least - 1) / seconds:.3g}" if seconds > 0 else "it has a single frame"
         raise ConfigError(
@@ -308,12 +308,12 @@ def motion_import(
     check_output(output, "-o/--output")
     m = read_bvh(file)
     frame_count((m.num_frames - 1) * m.frame_time, fps, f"{file} ({m.num_frames} frames of {m.frame_time:g} s)")
-    fits = [c.name for c in CHARACTERS.values() if set(m.joint_names) <= set(c.skeleton().body_names)]
+    bones = set(m.joint_names)
+    overlap = {c.name: len(bones & set(c.skeleton().body_names)) for c in CHARACTERS.values()}  # bones it names
+    fits = [name for name, k in overlap.items() if k == len(bones)]
     if character is None:  # one whose bodies name every bone, else the one that names most of them
-        overlap = {c.name: len(set(m.joint_names) & set(c.skeleton().body_names)) for c in CHARACTERS.values()}
         character = fits[0] if fits else max(overlap, key=lambda c: (overlap[c], c == "humanoid"))
-    own = set(CHARACTERS[character].skeleton().body_names)
-    mostly_own = len(own & set(m.joint_names)) >= len(m.joint_names) / 2  # a renamed bone: say which, below
+    mostly_own = overlap[character] >= len(m.joint_names) / 2  # a renamed bone: say which, below
     if map_file is not None or (character not in fits and not mostly_own):  # another skeleton: retarget it
         from ampkit.retarget.commands import import_retargeted
 
