@@ -117,10 +117,10 @@ PLATEAU_KEYS = CURVE_KEYS[:4]
 batch style distance, which swings 2-3x between logged iterations (52,596 and 144,071 over two tenths of
 one trial)."""
 PLATEAU_FLOOR = {"task/speed_along": 0.02}
-PLATEAU_MIN_ITERATIONS = 20
-"""Fewer logged iterations than this and the tenths of training overlap: no convergence verdict."""
 """Absolute changes (m/s) that count as flat whatever their relative size: a robot that all but stands
 (0.017 -> 0.019 m/s over the last tenth of w0.90_s0 at 8M steps, +12%) has stopped changing its speed."""
+PLATEAU_MIN_ITERATIONS = 20
+"""Fewer logged iterations than this and the tenths of training overlap: no convergence verdict."""
 CURVE_FILE = "curve.json"
 
 
