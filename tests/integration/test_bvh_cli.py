@@ -167,12 +167,17 @@ def test_position_channels_of_inner_bones_are_ignored_with_a_warning():
     assert rotation_error(src.character.skeleton(), ref["dof_pos"], clip.dof_pos) < ROT_TOL
 
 
-def test_other_skeleton_lists_the_unmatched_bones(tmp_path, capsys):
-    out = tmp_path / "w.bvh"
-    main(["motion", "export", "humanoid3d_walk", "-o", str(out)])
-    (tmp_path / "r.bvh").write_text(out.read_text().replace("JOINT left_elbow", "JOINT LeftForeArm"))
+def _import_with_a_renamed_bone(tmp_path, capsys, clip: str, old: str, new: str) -> str:
+    """Export ``clip`` as BVH, rename bone ``old`` to ``new`` in it, import it (refused: exit 2); stderr."""
+    out = tmp_path / "x.bvh"
+    main(["motion", "export", clip, "-o", str(out)])
+    (tmp_path / "r.bvh").write_text(out.read_text().replace(f"JOINT {old}", f"JOINT {new}"))
     assert main(["motion", "import", str(tmp_path / "r.bvh"), "-o", str(tmp_path / "r.npz")]) == 2
-    err = capsys.readouterr().err
+    return capsys.readouterr().err
+
+
+def test_other_skeleton_lists_the_unmatched_bones(tmp_path, capsys):
+    err = _import_with_a_renamed_bone(tmp_path, capsys, "humanoid3d_walk", "left_elbow", "LeftForeArm")
     assert "r.bvh: the BVH skeleton is not humanoid's" in err
     assert "Bones in the file that humanoid lacks: ['LeftForeArm']" in err
     assert "humanoid bones missing from the file: ['left_elbow']" in err
@@ -181,11 +186,7 @@ def test_other_skeleton_lists_the_unmatched_bones(tmp_path, capsys):
 
 def test_a_quadruped_file_with_a_renamed_bone_is_named_as_the_quadrupeds(tmp_path, capsys):
     # one renamed bone: no character names every bone; the laikago names most, so the error is about it
-    out = tmp_path / "l.bvh"
-    main(["motion", "export", "laikago_walk", "-o", str(out)])
-    (tmp_path / "r.bvh").write_text(out.read_text().replace("JOINT FR_lower_leg", "JOINT FR_knee"))
-    assert main(["motion", "import", str(tmp_path / "r.bvh"), "-o", str(tmp_path / "r.npz")]) == 2
-    err = capsys.readouterr().err
+    err = _import_with_a_renamed_bone(tmp_path, capsys, "laikago_walk", "FR_lower_leg", "FR_knee")
     assert "r.bvh: the BVH skeleton is not laikago's" in err
     assert "Bones in the file that laikago lacks: ['FR_knee']" in err
 

@@ -71,6 +71,13 @@ def test_switch_latencies_run_every_ordered_pair_on_the_toy():
     assert out["switch_falls"] == pytest.approx(sum(out["switch_fall_rate"].values()) / len(out["switch_fall_rate"]))
 
 
+class Zero:
+    """A policy that always acts 0."""
+
+    def act(self, obs, deterministic=True):
+        return torch.zeros(obs.shape[0], 1), None, None
+
+
 class ScriptedStyles:
     """Four envs, styles 0 and 1 with data (well apart), 2 data-free; env ``e`` falls ``e`` steps after a switch
     into style 2 (env 0 never), and times out at every step after a switch into style 1."""
@@ -104,10 +111,6 @@ class ScriptedStyles:
 
 
 def test_switch_falls_count_each_env_once_and_not_its_time_outs():
-    class Zero:
-        def act(self, obs, deterministic=True):
-            return torch.zeros(obs.shape[0], 1), None, None
-
     out = switch_latencies(Zero(), ScriptedStyles(), before=2, after=2, hold=1, reference_windows=50)
     # into free: envs 1 and 2 fall within 2 steps (env 3 at step 3, env 0 never); into b: time-outs only
     assert out["switch_fall_rate"] == {"a->b": 0.0, "a->free": 0.5, "b->a": 0.0, "b->free": 0.5, "free->a": 0.0,
@@ -118,31 +121,18 @@ def test_switch_falls_count_each_env_once_and_not_its_time_outs():
     assert all(v == [0.5] * 4 for v in out["switch_latency"].values())  # the end of the first step, dt = 0.5 s
 
 
-class FallsThenLooksRight:
-    """Three envs, styles a and b with data. After a switch into b: env 0 looks like b at once; env 1 looks like
-    a in its first step, falls in it, and its next episode looks like b (as a reset onto b's clip would); env 2
-    looks like a for two steps, then like b, and does not fall."""
+class FallsThenLooksRight(ScriptedStyles):
+    """Three envs, styles a and b with data (references, commands and switches as :class:`ScriptedStyles`).
+    After a switch into b: env 0 looks like b at once; env 1 looks like a in its first step, falls in it, and
+    its next episode looks like b (as a reset onto b's clip would); env 2 looks like a for two steps, then like
+    b, and does not fall."""
 
     num_envs, num_styles, dt = 3, 2, 0.5
     style_names = ("a", "b")
 
-    def __init__(self):
-        self.style, self.t = 0, 0
-
-    def sample_reference_amp_obs_styles(self, n):
-        g = torch.Generator().manual_seed(0)
-        return {s: torch.randn(n, 2, generator=g) * 0.1 + 10.0 * s for s in (0, 1)}
-
-    def force_style(self, s):
-        self.style = 0 if s is None else s
-
     def reset(self):
         self.t = 0
         return torch.zeros(3, 1)
-
-    def switch_style(self, s, obs):
-        self.style, self.t = s, 0
-        return obs
 
     def step(self, actions):
         self.t += 1
@@ -154,10 +144,6 @@ class FallsThenLooksRight:
 
 
 def test_an_env_that_falls_before_it_is_recognised_is_never_recognised():
-    class Zero:
-        def act(self, obs, deterministic=True):
-            return torch.zeros(obs.shape[0], 1), None, None
-
     out = switch_latencies(Zero(), FallsThenLooksRight(), before=2, after=4, hold=1, reference_windows=50)
     # env 1's windows after its fall are its next episode's: not judged, so it is never recognised
     assert out["switch_latency"]["a->b"] == [0.5, math.inf, 1.5]  # end of step 0; -; end of step 2
