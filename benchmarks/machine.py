@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import shlex
 import subprocess
@@ -67,7 +68,7 @@ def machine_line(uptime_before: str, ticks_before: list[int]) -> str:
         ticks_before: :func:`cpu_times` when the benchmark started.
     """
     stolen = stolen_share(ticks_before, cpu_times())
-    steal = "unknown" if stolen != stolen else f"{100 * stolen:.1f}%"
+    steal = "unknown" if math.isnan(stolen) else f"{100 * stolen:.1f}%"
     return (
         f"Machine: {lscpu_model()}, {os.cpu_count()} cores; `uptime` before: {uptime_before}; after: {uptime()}; "
         f"the hypervisor took {steal} of the CPU time in between  "
