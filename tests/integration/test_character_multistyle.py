@@ -133,9 +133,10 @@ def test_switching_probability_one_redraws_every_step_and_zero_never(p):
     changed = total = 0
     for _ in range(20):
         before = env.command.ids.clone()
-        obs, _, dones, _ = env.step(torch.zeros(64, 28))
+        obs, _, dones, extras = env.step(torch.zeros(64, 28))
         assert torch.equal(obs[:, -3:].argmax(-1), env.command.ids)
         live = ~dones  # a reset draws a fresh command anyway
+        assert torch.equal(extras["terminal_obs"][live], obs[live])  # a rollout's last step bootstraps from it
         changed += int((env.command.ids != before)[live].sum())
         total += int(live.sum())
     if p == 0.0:

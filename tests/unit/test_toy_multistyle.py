@@ -50,6 +50,19 @@ def test_switching_mid_episode_changes_the_command_at_the_configured_rate():
     assert 0.03 < changed < 0.08
 
 
+def test_terminal_observation_carries_a_switch_where_the_episode_goes_on():
+    env = ToyMultiStyleEnv(64, seed=3, cfg=ToyMultiStyleConfig(switch_prob=1.0))
+    env.reset()
+    switched = 0
+    for _ in range(5):
+        before = env.command.ids.clone()
+        obs, _, dones, extras = env.step(torch.zeros(64, 2))
+        live = ~dones
+        switched += int((env.command.ids != before)[live].sum())
+        assert torch.equal(extras["terminal_obs"][live], obs[live])
+    assert switched > 100  # redrawn every step, to the other of 2 styles half the time: about 160 of 320
+
+
 def test_data_free_style_is_reported():
     cfg = ToyMultiStyleConfig(styles=(ToyStyleSpec(1.0, 0.7), ToyStyleSpec(1.0, 0.0, has_data=False)))
     env = ToyMultiStyleEnv(8, seed=0, cfg=cfg)

@@ -274,7 +274,9 @@ class CharacterMultiStyleEnv(CharacterEnv):
     def step(self, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
         """Step as CharacterEnv; ``extras["style_ids"]`` is the command each window was made under.
 
-        Mid-episode switches happen after the step, so the returned observation carries the new command.
+        Mid-episode switches happen after the step, so the returned observation carries the new command,
+        and so does ``extras["terminal_obs"]`` where the episode goes on (the contract: it equals ``obs``
+        there, and the last step of a rollout bootstraps from it).
         """
         style_ids = self.command.ids.clone()
         obs, reward, dones, extras = super().step(actions)
@@ -284,6 +286,7 @@ class CharacterMultiStyleEnv(CharacterEnv):
         switched = self.command.step()
         if switched.any():
             obs = self._after_switch(switched, obs)
+            extras["terminal_obs"] = torch.where(dones.unsqueeze(-1), extras["terminal_obs"], obs)
         return obs, reward, dones, extras
 
     def _after_switch(self, switched: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:

@@ -119,10 +119,15 @@ class ToyMultiStyleEnv(ToyStyleEnv):
         return self._obs()
 
     def step(self, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
-        """Step as ``toy-style``; ``extras["style_ids"]`` is the command each window was made under."""
+        """Step as ``toy-style``; ``extras["style_ids"]`` is the command each window was made under.
+
+        A switch after the step is in the returned observation and, where the episode goes on, in
+        ``extras["terminal_obs"]`` (which equals ``obs`` there).
+        """
         style_ids = self.command.ids.clone()
         obs, reward, dones, extras = super().step(actions)
         extras["style_ids"] = style_ids
         if self.command.step().any():
             obs = self._obs()
+            extras["terminal_obs"] = torch.where(dones.unsqueeze(-1), extras["terminal_obs"], obs)
         return obs, reward, dones, extras
