@@ -1,5 +1,6 @@
 import math
 
+import pytest
 import torch
 
 from ampkit.rl.config import PPOConfig
@@ -159,3 +160,18 @@ def test_ppo_update_with_target_kl_adapts_lr():
     )  # any step overshoots this KL
     stats = ppo_update(model, opt, st, hp)
     assert stats["ppo/lr"] < 1e-2
+
+
+@pytest.mark.parametrize("minibatches", [1, 2])
+def test_target_kl_judges_only_after_a_step_was_taken(minibatches):
+    # the first minibatch's KL is measured before any step: 0 whatever the target, so it must not raise the rate
+    torch.manual_seed(0)
+    model = ActorCritic(3, 2, (16,), (16,), init_log_std=0.0)
+    st = _filled_storage(model)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-4)
+    hp = PPOConfig(epochs=1, minibatches=minibatches, entropy_coef=0.0, target_kl=1e-14)  # any step overshoots
+    stats = ppo_update(model, opt, st, hp)
+    if minibatches == 1:
+        assert stats["ppo/approx_kl"] == 0.0  # measured at the data's own policy: ratio exactly 1
+    # one minibatch: no judgement (1.5e-4 before); two: the second sees the first step's KL and lowers it once
+    assert stats["ppo/lr"] == pytest.approx(1e-4 if minibatches == 1 else 1e-4 / 1.5, rel=1e-12)

@@ -116,7 +116,7 @@ def ppo_update(
             if not guarded_step(optimizer, loss, model.parameters(), hp.max_grad_norm, sync):
                 skipped += 1
                 continue
-            if hp.target_kl is not None:
+            if hp.target_kl is not None and count > 0:  # before any step the KL is 0 by construction
                 kl = parts["approx_kl"] if sync is None else sync.sum(parts["approx_kl"].detach()) / sync.world
                 for group in optimizer.param_groups:
                     group["lr"] = adapt_learning_rate(group["lr"], float(kl), hp.target_kl)
