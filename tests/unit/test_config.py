@@ -32,6 +32,7 @@ def test_configs_are_frozen():
         (lambda: PPOConfig(clip=0.0), "ppo.clip"),
         (lambda: TrainConfig(num_envs=0), "num_envs"),
         (lambda: TrainConfig(num_envs=2, rollout_steps=1, ppo=PPOConfig(minibatches=4)), "ppo.minibatches"),
+        (lambda: TrainConfig(num_envs=1, rollout_steps=4, ppo=PPOConfig(minibatches=4)), "ppo.minibatches"),
     ],
 )
 def test_validation_names_the_field(build, field):

@@ -116,10 +116,10 @@ class TrainConfig:
         require(not (self.overlap_discriminator and others), "overlap_discriminator",
                 f"cannot be combined with {others}; choose one")  # fmt: skip
         require(self.style_distance_every >= 0, "style_distance_every", "must be >= 0 (0: never)")
-        require(
-            (self.num_envs * self.rollout_steps) // self.ppo.minibatches >= 1,
+        require(  # a minibatch of one sample has no spread to normalise its advantage by (NaN)
+            (self.num_envs * self.rollout_steps) // self.ppo.minibatches >= 2,
             "ppo.minibatches",
-            f"must not exceed num_envs * rollout_steps = {self.num_envs * self.rollout_steps}",
+            f"must be at most half of num_envs * rollout_steps = {self.num_envs * self.rollout_steps}",
         )
 
     @property
