@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from ampkit.train.sweep import aggregate
+from ampkit.train.sweep import _cell, aggregate
 from ampkit.train.sweep_plot import panel_keys, save_sweep_figure, sweep_figure
 
 
@@ -72,3 +72,16 @@ def test_rates_and_safety_magnitudes_are_nonnegative_but_the_task_and_the_safety
 
     assert all(nonnegative(k) for k in ("fall_rate", "pose_error_dtw", "safety/torque", "safety/foot_impact"))
     assert [nonnegative(k) for k in ("task_return", "task/speed_along", "safety/reward")] == [False] * 3
+
+
+def test_a_trials_episode_spread_does_not_replace_the_spread_over_seeds():
+    # a character env's trial row holds pose_error_dtw and its spread over 4 episodes, pose_error_dtw_std
+    trials = [{"w_style": 0.5, "seed": s, "pose_error_dtw": e, "pose_error_dtw_std": sd}
+              for s, e, sd in ((0, 0.1, 0.01), (1, 0.3, 0.03))]  # fmt: skip
+    (row,) = aggregate(trials)
+    assert row["pose_error_dtw"] == pytest.approx(0.2)
+    assert row["pose_error_dtw_std"] == pytest.approx(0.2 / 2**0.5)  # std of 0.1 and 0.3, ddof 1: 0.1414 (not 0.02)
+    assert "pose_error_dtw_std_std" not in row
+    assert _cell(row, "pose_error_dtw") == "0.2 ± 0.14"
+    (one,) = aggregate(trials[:1])
+    assert one["pose_error_dtw_std"] is None and _cell(one, "pose_error_dtw") == "0.1"  # one seed: the mean alone

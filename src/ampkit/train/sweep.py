@@ -273,7 +273,11 @@ def run_sweep(
 
 
 def aggregate(trials: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per style weight: ``seeds``, each metric's mean (``k``) and std over seeds (``k_std``, :data:`DDOF`)."""
+    """One row per style weight: ``seeds``, each metric's mean (``k``) and std over seeds (``k_std``, :data:`DDOF`).
+
+    A trial's own spread of a metric over its evaluation episodes (``k_std`` beside ``k`` in a character
+    env's row) is not carried: ``k_std`` here is always the spread over seeds (None for one seed).
+    """
     import numpy as np
 
     groups: dict[float, list[dict[str, Any]]] = {}
@@ -283,7 +287,8 @@ def aggregate(trials: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for w, group in groups.items():
         row: dict[str, Any] = {"w_style": w, "w_task": 1.0 - w, "seeds": [r.get("seed") for r in group]}
         for k in group[0]:
-            if k in _NOT_METRICS or not all(isinstance(r.get(k), (int, float)) for r in group):
+            episode_spread = k.endswith("_std") and k[: -len("_std")] in group[0]
+            if k in _NOT_METRICS or episode_spread or not all(isinstance(r.get(k), (int, float)) for r in group):
                 continue
             vals = np.array([float(r[k]) for r in group])
             row[k] = float(vals.mean())
