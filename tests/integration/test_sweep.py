@@ -90,6 +90,10 @@ def test_sweep_set_changes_every_trial_and_its_evaluation(tmp_path, capsys):
     (out / "w0.00" / "trial.json").unlink()
     assert main([*base, *other]) == 2
     assert "env_config.max_episode_length 40 (now 50)" in capsys.readouterr().err
+    # Nor with no --set at all: the checkpoint's config differs from the recipe's in what its --set changed.
+    assert main(base) == 2
+    err = capsys.readouterr().err
+    assert "env_config.max_episode_length 40 (now 100)" in err and "env_config.max_goal_distance 1000.0" in err
 
 
 def test_sweep_set_may_not_name_what_the_sweep_sets(tmp_path, capsys):

@@ -113,10 +113,21 @@ def _identity(spec: TrialSpec, total_steps: int) -> dict[str, Any]:
     return out
 
 
-def _dotted(cfg: Any, key: str) -> Any:
-    for part in key.split("."):
-        cfg = getattr(cfg, part)
-    return cfg
+def _flat(d: dict[str, Any], head: str = "") -> dict[str, Any]:
+    """A nested config dict (:func:`~ampkit.train.config.to_dict`) as ``{"dotted.key": value}``."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        out |= _flat(v, f"{head}{k}.") if isinstance(v, dict) else {f"{head}{k}": v}
+    return out
+
+
+def config_differences(old: Any, new: Any) -> list[str]:
+    """``"key old (now new)"`` for every field but ``total_steps`` where two TrainConfigs differ."""
+    from ampkit.train.config import resolved, to_dict
+
+    a, b = (_flat(to_dict(resolved(c))) for c in (old, new))
+    keys = [k for k in sorted({*a, *b}) if k != "total_steps" and a.get(k) != b.get(k)]
+    return [f"{k} {a.get(k)!r} (now {b.get(k)!r})" for k in keys]
 
 
 def _record(path: Path) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -187,7 +198,6 @@ def run_trial(spec: TrialSpec, progress: bool = True, say: Callable[[str], Any] 
     from ampkit.eval.character_eval import EvalConfig
     from ampkit.train.builders import make_eval_env
     from ampkit.train.checkpoint import CHECKPOINT_NAME, atomic_write
-    from ampkit.train.config import TrainConfig, parse_set, resolved
     from ampkit.train.rollout import evaluate_policy, evaluate_run
     from ampkit.train.trainer import Trainer
 
@@ -205,11 +215,9 @@ def run_trial(spec: TrialSpec, progress: bool = True, say: Callable[[str], Any] 
             say(f"{spec.run_dir} has no {CHECKPOINT_NAME}: training it from step 0 (the same numbers, more time)")
     if checkpointed:
         trainer = Trainer.resume(spec.run_dir, total_steps=cfg.total_steps)
-        keys = ["env", "seed", "amp.w_style", *parse_set(TrainConfig, spec.sets)]
-        old, new = resolved(trainer.cfg), resolved(cfg)
-        got, want = ([_dotted(c, k) for k in keys] for c in (old, new))
-        if got != want or trainer.iteration > trainer.iterations:
-            diff = ", ".join(f"{k} {g!r} (now {n!r})" for k, g, n in zip(keys, got, want, strict=True) if g != n)
+        differ = config_differences(trainer.cfg, cfg)  # the whole config: a --set since dropped counts too
+        if differ or trainer.iteration > trainer.iterations:
+            diff = ", ".join(differ[:4]) + (f" and {len(differ) - 4} more" if len(differ) > 4 else "")
             raise ConfigError(f"-o/--out: {spec.run_dir} holds a checkpoint at step {trainer.steps} of another trial ("
                               f"{diff or f'past the {cfg.total_steps} steps asked for'}); give another -o, or delete "
                               f"{spec.run_dir}")  # fmt: skip
