@@ -37,6 +37,24 @@ def test_a_resumed_run_logs_each_step_once_after_a_kill_between_checkpoints(tmp_
     assert trainer.steps == 4 * PER_IT
     trainer.train(progress=False)
     assert _steps(run / "metrics.jsonl") == [PER_IT * k for k in range(1, 9)]
+    info = json.loads((run / "run_info.json").read_text())  # the first start's record, and this one beside it
+    assert [r["step"] for r in info["resumed"]] == [4 * PER_IT] and info["config"]["total_steps"] == 8 * PER_IT
+
+
+def test_a_fresh_run_where_an_earlier_one_logged_keeps_only_its_own_lines_and_snapshots(tmp_path):
+    # an earlier run killed before its first checkpoint, or one whose checkpoint was deleted by hand
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "metrics.jsonl").write_text('{"step": 256, "old": 1}\n{"step": 512, "old": 2}\n')
+    old = [run / "checkpoints" / f"step_{s:012d}.pt" for s in (900_000, 950_000, 1_000_000)]
+    for p in old:
+        p.write_bytes(b"an earlier run's snapshot")
+    cfg = make_config("toy-style", steps=2 * PER_IT, seed=1, checkpoint_every=1, keep_checkpoints=3, **SMALL)
+    Trainer(cfg, run).train(progress=False)
+    lines = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in lines] == [PER_IT, 2 * PER_IT] and not any("old" in r for r in lines)
+    # the earlier run's later-numbered snapshots would have outranked (and deleted) this run's
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["step_000000000256.pt", "step_000000000512.pt"]
 
 
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (Linux)")

@@ -66,6 +66,19 @@ def test_train_then_eval_json(tmp_path, capsys, monkeypatch):
     assert "task_return" in out and out["steps_trained"] == 4096
 
 
+def test_a_new_run_into_a_directory_that_holds_one_is_refused_and_the_old_run_kept(tmp_path, capsys):
+    run = tmp_path / "run"
+    args = ["train", "--env", "toy-style", "--steps", "512", "--run-dir", str(run), "--no-progress"]
+    small = ["--set", "num_envs=16", "--set", "rollout_steps=16"]
+    assert cli.main([*args, *small]) == 0
+    before = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()}
+    capsys.readouterr()
+    assert cli.main([*args, "--seed", "3", *small]) == 2
+    err = capsys.readouterr().err
+    assert f"--run-dir {run}: holds a run already (checkpoint.pt)" in err and f"--resume {run}" in err
+    assert {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()} == before
+
+
 def test_eval_json_from_the_installed_command(tmp_path):
     run = tmp_path / "run"
     Trainer(make_config("toy-style", steps=2048, seed=0), run).train(progress=False)

@@ -188,10 +188,18 @@ def check_dims(run_dir: str | Path, state: dict[str, Any], dims: list[int], env:
 
 
 def save_snapshot(run_dir: str | Path, state: dict[str, Any], steps: int, keep: int) -> Path:
-    """Write ``run_dir/checkpoints/step_<steps>.pt`` atomically and delete all but the newest ``keep``."""
+    """Write ``run_dir/checkpoints/step_<steps>.pt`` atomically and delete all but the newest ``keep``.
+
+    Snapshots of later steps than ``steps`` are deleted first: they belong to a run that does not go on
+    (an earlier run in this directory, or steps after the checkpoint that a resumed run repeats), and
+    would otherwise outrank this run's own by name.
+    """
     d = Path(run_dir) / SNAPSHOT_DIR
     d.mkdir(parents=True, exist_ok=True)
     path = d / f"step_{steps:012d}.pt"
+    for later in sorted(d.glob("step_*.pt")):
+        if later.name > path.name:
+            later.unlink()
     atomic_write(path, lambda p: _torch_save(state, p))
     for old in sorted(d.glob("step_*.pt"))[:-keep]:
         old.unlink()
@@ -214,21 +222,38 @@ def git_revision(cwd: str | Path | None = None) -> dict[str, Any]:
     return {"commit": sha, "dirty": bool(status) if status is not None else None}
 
 
-def write_run_info(run_dir: str | Path, cfg: TrainConfig) -> Path:
-    """Write the resolved config and ``run_info.json`` (git revision, command line, versions) into ``run_dir``."""
+def write_run_info(run_dir: str | Path, cfg: TrainConfig, step: int = 0) -> Path:
+    """Write the resolved config and ``run_info.json`` (git revision, command line, versions) into ``run_dir``.
+
+    A run resumed at ``step`` > 0 keeps the first start's record and adds this start's under ``"resumed"``
+    (``[{"step", "git", "argv", ...}]``, oldest first); ``"config"`` is always the latest.
+    """
     import mujoco
 
     d = Path(run_dir)
     d.mkdir(parents=True, exist_ok=True)
     atomic_write(d / CONFIG_NAME, lambda p: save_config(cfg, p))
-    info = {
+    info: dict[str, Any] = {
         "git": git_revision(),
         "argv": sys.argv,
         "python": sys.version.split()[0],
         "torch": torch.__version__,
         "mujoco": mujoco.__version__,
-        "config": to_dict(cfg),
     }
     path = d / RUN_INFO_NAME
+    first = _read_json(path) if step > 0 else None
+    if first is not None:
+        first["resumed"] = [*first.get("resumed", []), {"step": step, **info}]
+        info = first
+    info["config"] = to_dict(cfg)
     atomic_write(path, lambda p: Path(p).write_text(json.dumps(info, indent=2) + "\n"))
     return path
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    """The JSON object in ``path``, or None where it is missing or unreadable."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None

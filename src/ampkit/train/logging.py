@@ -82,7 +82,9 @@ class RunLogger:
         """Open the writers (appending); ``run_dir=None`` logs nowhere but the progress bar.
 
         A resumed run passes its ``start_step``: the bar starts where it stopped, and what was logged
-        after that step (before a kill) is dropped from ``metrics.jsonl`` and TensorBoard.
+        after that step (before a kill) is dropped from ``metrics.jsonl`` and TensorBoard. A fresh run
+        (``start_step`` 0) in a directory that an earlier run logged to (one killed before its first
+        checkpoint, say) starts both logs empty, so they hold one run's curve.
         """
         self.run_dir = Path(run_dir) if run_dir is not None else None
         self.writer = None
@@ -91,9 +93,8 @@ class RunLogger:
             from torch.utils.tensorboard import SummaryWriter
 
             self.run_dir.mkdir(parents=True, exist_ok=True)
-            if start_step:
-                trim_metrics(self.run_dir / METRICS_NAME, start_step)
-            self.writer = SummaryWriter(str(self.run_dir / "tb"), purge_step=start_step + 1 if start_step else None)
+            trim_metrics(self.run_dir / METRICS_NAME, start_step)
+            self.writer = SummaryWriter(str(self.run_dir / "tb"), purge_step=start_step + 1)
             self.jsonl = (self.run_dir / METRICS_NAME).open("a")
         self.progress: _SummaryProgress | None = None
         self._last: dict[str, float] = {}

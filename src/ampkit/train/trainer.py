@@ -347,7 +347,7 @@ class Trainer:
                 if self.sync is not None:
                     self.sync.broadcast(True)
                 remove_stale_temporaries(self.run_dir)  # left by a trainer killed mid-write
-                write_run_info(self.run_dir, self.cfg)
+                write_run_info(self.run_dir, self.cfg, self.steps)
             elif self.sync is not None and not self.sync.broadcast(None):
                 raise ConfigError(f"{self.run_dir}: rank 0 could not take the run directory (see its message)")
             return self._train(progress)
