@@ -118,4 +118,20 @@ def test_curriculum_moving_average_and_lower_is_better():
     c = ThresholdCurriculum(cfg)
     c.update(0.3)  # average 0.3
     assert c.update(0.0) is False and c.average == pytest.approx(0.15)
-    assert c.update(0.0) is True and c.average == pytest.approx(0.075)
+    assert c.update(0.0) is True and c.average is None  # 0.075 passed; the next level starts a new average
+
+
+def test_curriculum_judges_each_level_on_its_own_values_only():
+    # one value of 300 at level 0 and then 100 at level 0.1, threshold 150: with the old average carried
+    # over (0.9 a step) it read 100 + 200 * 0.9^6 = 206 after the 5-update wait and rose twice more
+    cfg = CurriculumConfig(start=Range(0.1, 0.3), end=Range(0.0, 0.8), threshold=150.0)
+    c = ThresholdCurriculum(cfg)
+    assert c.update(300.0) is True and c.level == pytest.approx(0.1)
+    rises = [c.update(100.0) for _ in range(12)]
+    assert not any(rises) and c.level == pytest.approx(0.1) and c.average == pytest.approx(100.0)
+
+
+def test_ten_steps_of_a_tenth_reach_level_one_exactly():
+    c = ThresholdCurriculum(CurriculumConfig(Range(0, 1), Range(0, 2), threshold=0.0, ema=0.0, patience=0))
+    assert [c.update(1.0) for _ in range(11)] == [True] * 10 + [False]
+    assert c.level == 1.0 and c.range.high == 2.0

@@ -4,7 +4,8 @@ A :class:`ThresholdCurriculum` holds a level in ``[0, 1]`` and interpolates a ra
 easy start and a hard end (e.g. target speed ``[0.5, 1.0]`` -> ``[0.0, 4.0]`` m/s, or a
 randomisation strength). Each :meth:`update` takes the metric's latest value, keeps an
 exponential moving average, and raises the level by ``step`` whenever the average passes the
-threshold (then waits ``patience`` updates before it may rise again). Its state round-trips
+threshold (then waits ``patience`` updates before it may rise again). The average starts afresh at
+each new level, so that the next rise is judged on values measured there alone. Its state round-trips
 through ``state_dict`` so that a resumed run continues where it stopped.
 
 The trainer runs it (``TrainConfig.curriculum``): after every iteration it feeds the logged
@@ -87,8 +88,9 @@ class ThresholdCurriculum:
             return False
         passed = self.average >= c.threshold if c.higher_is_better else self.average <= c.threshold
         if passed and self.level < 1.0:
-            self.level = min(1.0, self.level + c.step)
+            self.level = min(1.0, round(self.level + c.step, 12))  # ten steps of 0.1 reach 1.0, not 1 - 1e-16
             self.wait = c.patience
+            self.average = None  # what the easier level scored must not carry the next rise
             return True
         return False
 
