@@ -67,11 +67,23 @@ def test_draws_follow_the_probabilities_inside_the_clip():
     assert t.dtype == torch.float64 and float(t.min()) >= 0.0 and float(t.max()) < 0.35
     freq = torch.bincount(s.bins(torch.zeros(n, dtype=torch.long), t), minlength=4).double() / n
     p = s.probabilities()[0]
-    # p = 0.2 * [2,2,2,1]/7 + 0.8 * [0, 0.75, 0, 0.25]; binomial sd <= 0.0016 at n = 1e5
-    torch.testing.assert_close(p, torch.tensor([0.4 / 7, 0.4 / 7 + 0.6, 0.4 / 7, 0.2 / 7 + 0.2], dtype=torch.float64))
+    # rates times time shares: [0, 0.6 * 2/7, 0, 0.2 * 1/7] -> by fall [0, 6/7, 0, 1/7]
+    # p = 0.2 * [2,2,2,1]/7 + 0.8 * [0, 6/7, 0, 1/7]; binomial sd <= 0.0016 at n = 1e5
+    torch.testing.assert_close(p, torch.tensor([0.4, 5.2, 0.4, 1.0], dtype=torch.float64) / 7)
     assert float((freq - p).abs().max()) < 0.007
     inside = t[(t >= 0.1) & (t < 0.2)]  # uniform within a bin: mean at its centre
     assert abs(float(inside.mean()) - 0.15) < 0.001
+
+
+@pytest.mark.parametrize("uniform", [0.0, 0.3])
+def test_equal_fall_rates_everywhere_give_uniform_starts(uniform):
+    # the cartwheel's 2.7166 s in 28 bins: the last is 0.0166 s, 0.61% of the clip (it drew 2.7-3.6% before)
+    s = AdaptiveStarts(torch.tensor([2.716558], dtype=torch.float64), torch.tensor([True]),
+                       AdaptiveStartConfig(uniform=uniform))  # fmt: skip
+    s.rates[s.valid] = 0.5
+    p = s.probabilities()[0]
+    torch.testing.assert_close(p, s.uniform[0])
+    assert float(p[-1]) == pytest.approx(0.016558 / 2.716558, rel=1e-5)
 
 
 def test_state_round_trip_and_errors():

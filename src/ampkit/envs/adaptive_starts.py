@@ -4,7 +4,7 @@ Uniform reference-state initialisation (RSI) starts as many episodes in a clip's
 a crouch) as in its hard ones (a take-off, a landing, a kick). :class:`AdaptiveStarts` cuts each clip
 into bins of ``bin_seconds``, keeps per bin an exponential moving average of the fall rate of the
 episodes that started there, and draws start times from a mix of the uniform distribution and one
-proportional to those rates, smoothed backwards so that the bins just before a hard one are drawn
+proportional to those rates (times each bin's share of the clip's time), smoothed backwards so that the bins just before a hard one are drawn
 too (starting a moment before the hard part gives the policy the run-up). This is the adaptive
 sampling that motion-tracking work uses (BeyondMimic's bins of failure rates); here a failure is a
 fall that ends the episode, the only judgement the environment has without a discriminator.
@@ -118,7 +118,9 @@ class AdaptiveStarts:
     def probabilities(self) -> torch.Tensor:
         """``[C, B]`` start probability per bin of each clip (each valid row sums to 1)."""
         c = self.cfg
-        w = smoothed_weights(self.rates, self.valid, self.loop, c.lookback, c.lookback_bins)
+        # a rate is per episode started in the bin: weighted by the bin's share of the clip's time, so that
+        # equal rates everywhere give uniform starts (a short last bin would otherwise draw a full bin's share)
+        w = smoothed_weights(self.rates, self.valid, self.loop, c.lookback, c.lookback_bins) * self.uniform
         total = w.sum(dim=1, keepdim=True)
         by_fall = torch.where(total > 0, w / total.clamp_min(1e-300), self.uniform)  # no falls yet: uniform
         return c.uniform * self.uniform + (1.0 - c.uniform) * by_fall
