@@ -83,3 +83,16 @@ def test_the_trainers_periodic_evaluation_asks_for_the_goal_its_config_names(goa
 def test_an_unknown_training_eval_goal_is_refused():
     with pytest.raises(ConfigError, match=r"eval_goal.*must be one of \('task', 'clip'\)"):
         make_config("humanoid-heading", eval_goal="straight")
+
+
+def test_each_periodic_evaluation_draws_alike_so_a_resumed_run_logs_what_an_uninterrupted_one_did():
+    # quadruped-robust redraws friction, masses and gains at every reset and pushes: from generators that
+    # carried on between evaluations, the second evaluation on a reused env differed from one on a new env
+    cfg = make_config("quadruped-robust", **{"env_config.max_episode_seconds": 1.0})
+    env = eval_env_for(cfg, 1, 1.0, 0)
+    torch.manual_seed(0)
+    policy = ActorCritic.from_config(cfg.ppo, env.obs_dim, env.action_dim)
+    first, env = training_eval(policy, cfg, None)
+    again, _ = training_eval(policy, cfg, env)
+    fresh, _ = training_eval(policy, cfg, None)
+    assert first == again == fresh and first["eval/pose_error_dtw"] > 0

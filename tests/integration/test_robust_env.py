@@ -65,3 +65,21 @@ def test_quadruped_robust_trains_and_logs_safety_and_curriculum():
     assert kstest(fr.double().numpy(), "uniform", args=(0.5, 0.75)).pvalue > 0.01
     sim_fr = env.sim.batch.expanded("geom_friction")[:, :, 0]
     np.testing.assert_allclose(sim_fr, np.broadcast_to(fr.double().numpy()[:, None], sim_fr.shape), rtol=1e-6)
+
+
+def test_a_reset_to_a_clip_clears_the_delayed_actions_of_the_episode_before():
+    # every env's delay drawn as exactly 1 step: the first action after a reset is the zero one (the mean
+    # pose), in a reset by reset_to (evaluations) as in one at an episode's end; it was the last episode's
+    from ampkit.envs.randomization import DomainRandomizationConfig
+
+    rand = DomainRandomizationConfig(action_delay=(1, 1))
+    ctrl = []
+    for before in (1.0, 0.0):
+        env = make_env("quadruped-robust", 4, 0, threads=1, randomization=rand)
+        env.reset()
+        for _ in range(2):
+            env.step(torch.full((4, env.action_dim), before))
+        env.reset_to(torch.arange(4), torch.zeros(4, dtype=torch.long), torch.zeros(4, dtype=torch.float64))
+        env.step(torch.zeros(4, env.action_dim))
+        ctrl.append(env.sim.state_dict()["ctrl"])
+    torch.testing.assert_close(ctrl[0], ctrl[1], rtol=0, atol=0)

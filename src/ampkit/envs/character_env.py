@@ -64,6 +64,7 @@ from ampkit.sim.randomize import apply_randomization
 from ampkit.state import BodyState
 
 _NO_TERMINATION_WORDS = ("roll", "getup", "get_up", "crawl")
+_TASK_SEED, _RAND_SEED = 7919, 104729  # offsets from the env's seed of its task's and randomisation's generators
 
 
 def make_sim(c: CharacterEnvConfig, num_envs: int) -> Any:
@@ -180,7 +181,7 @@ class CharacterEnv:
         self.dt = 1.0 / c.control_hz
         self.max_episode_length = max(1, round(c.max_episode_seconds * c.control_hz))
         self.frame_dim = amp_feature_dim(self.spec)
-        self.task = Task(c.task, self.num_envs, self.dt, torch.Generator().manual_seed(seed + 7919))
+        self.task = Task(c.task, self.num_envs, self.dt, torch.Generator().manual_seed(seed + _TASK_SEED))
         self.obs_dim = self.frame_dim + c.task.obs_dim
         self.action_dim = self.sim.num_dof
         self.amp_obs_dim = c.history * self.frame_dim
@@ -206,7 +207,7 @@ class CharacterEnv:
         self.rand = None
         self.delay: ActionDelay | None = None
         if c.randomization is not None:
-            self.rand_gen = torch.Generator().manual_seed(seed + 104729)
+            self.rand_gen = torch.Generator().manual_seed(seed + _RAND_SEED)
             self.rand = sample_parameters(c.randomization, n, self.spec.skeleton().num_bodies, self.rand_gen)
             apply_randomization(self.sim, self.rand)
             if c.randomization.action_delay[1] > 0:
@@ -263,6 +264,8 @@ class CharacterEnv:
         if self.cfg.safety is not None:  # no previous action yet; the contact force at the reset state
             self.prev_actions[ids] = 0.0
             self.prev_foot_force[ids] = self.sim.readouts(ids).foot_normal_force
+        if self.delay is not None:  # no delayed action of the episode before (an evaluation's too)
+            self.delay.reset(ids)
 
     def _reset_ids(self, ids: torch.Tensor) -> None:
         n = ids.numel()
@@ -277,8 +280,6 @@ class CharacterEnv:
             resample(self.rand, self.cfg.randomization, ids, self.rand_gen)
             apply_randomization(self.sim, self.rand, ids.numpy())
         self.reset_to(ids, clips, torch.where(rsi, times, torch.zeros_like(times)))
-        if self.delay is not None:
-            self.delay.reset(ids, torch.zeros(n, self.action_dim))
 
     def _refresh(self, ids: torch.Tensor, obs: torch.Tensor) -> None:
         """Re-read the state of reset environments and rewrite their observations.
@@ -440,6 +441,13 @@ class CharacterEnv:
             s = self.sim.get_state(due)
             s.root_lin_vel += push_velocity(r, int(due.numel()), self.rand_gen).to(s.root_lin_vel.dtype)
             self.sim.set_root_state(s, due.numpy())
+
+    def reseed(self, seed: int) -> None:
+        """Draw resets, goals and randomisation from ``seed`` again (each evaluation alike, resumed or not)."""
+        self.gen.manual_seed(seed)
+        self.task.gen.manual_seed(seed + _TASK_SEED)
+        if self.rand is not None:
+            self.rand_gen.manual_seed(seed + _RAND_SEED)
 
     # --- exact resume ----------------------------------------------------------------------
 

@@ -121,12 +121,15 @@ def training_eval(policy: ActorCritic, cfg: TrainConfig, env: CharacterEnv | Non
     Four episodes (two evenly spaced clip phases and two random ones per clip) of up to 10 s, their
     heading goals as ``cfg.eval_goal`` says; :data:`TRAINING_EVAL_KEYS` and the style distance per
     feature group. The classifier AUC is left out (cost). ``env`` is the environment of the previous
-    call, or None to build it (an MJCF compile costs about 0.3 s).
+    call, or None to build it (an MJCF compile costs about 0.3 s). Every call draws its starts, goals and
+    randomisation from the same seed, so an evaluation does not depend on how many came before it (a
+    resumed run's rebuilt environment gives what the uninterrupted run's reused one gave).
     """
     seconds = min(10.0, character_config(cfg).max_episode_seconds)
     ecfg = EvalConfig(seconds=seconds, phases=2, rsi=2, seed=cfg.seed + 1000, classifier=False, goal=cfg.eval_goal)
     if env is None:
         env = eval_env_for(cfg, num_clips(cfg) * (ecfg.phases + ecfg.rsi), seconds, ecfg.seed, ecfg.goal)
+    env.reseed(ecfg.seed)
     res = evaluate_run(policy, cfg, ecfg, env)
     out = {f"eval/{k}": float(res[k]) for k in TRAINING_EVAL_KEYS if k in res}
     out.update({f"eval/style_distance/{k}": v for k, v in res.get("style_distance_groups", {}).items()})
