@@ -459,3 +459,19 @@ def test_evaluation_episodes_keep_their_command_while_training_ones_switch():
             env.step(torch.zeros(8, env.action_dim))
             changed |= bool((env.command.ids != start).any())
         assert changed == switches
+
+
+@pytest.mark.parametrize("name", ["humanoid-multistyle", "quadruped-multistyle", "quadruped-gaits"])
+def test_no_multistyle_heading_task_pays_a_standing_robot_much(name):
+    # the failure issue 16 recorded: under exp(-0.25 e^2) at slow targets standing earns nearly the full
+    # task reward (quadruped-multistyle's 0.1-0.6 m/s: 0.965 on average), and a data-free style learns to stand
+    from ampkit.envs.tasks import heading_reward
+
+    cfg = get_env(name).env_config
+    relative = cfg.task.speed_error == "relative"
+    for style in cfg.styles:
+        low, high = style.speed_range or cfg.task.speed_range
+        v = torch.linspace(low, high, 101)
+        k = style.speed_kernel or cfg.task.speed_kernel
+        standing = heading_reward(torch.tensor([[1.0, 0.0]]).expand(101, 2), v, torch.zeros(101, 2), k, relative)
+        assert float(standing.mean()) < 0.3, (style.name, float(standing.mean()))

@@ -208,13 +208,16 @@ def _register_multistyle() -> None:
     desc = "humanoid with three commanded styles (walk, run, jump; one discriminator each) following target headings"
     register(_character_entry("humanoid-multistyle", "target heading", desc, humanoid))
     # Only laikago_walk ships: walk from the clip, plus a data-free skill (no reference, zero style
-    # reward) that learns to follow the heading from the task reward alone.
+    # reward) that learns to follow the heading from the task reward alone. The error is relative to the
+    # target with k = 8, as humanoid-multistyle's: under the paper's exp(-0.25 e^2) standing still earned on
+    # average 0.965 of the full task reward at these slow speeds (the data-free style has nothing else to
+    # earn), under exp(-8 (e / v*)^2) 0.0003 (2026-12-25; not yet trained on this env since).
     quad = CharacterMultiStyleConfig(
         character="laikago",
         styles=(CharacterStyle("walk", ("laikago_walk",)), CharacterStyle("free")),
         switch_prob=0.005,
         action_scale=0.5,
-        task=TaskConfig(name="heading", speed_range=(0.1, 0.6)),
+        task=TaskConfig(name="heading", speed_range=(0.1, 0.6), speed_error="relative", speed_kernel=8.0),
     )
     desc = "Laikago with two commanded styles: walk (laikago_walk) and a data-free skill (task reward only)"
     register(_character_entry("quadruped-multistyle", "target heading", desc, quad))
