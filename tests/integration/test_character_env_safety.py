@@ -98,6 +98,8 @@ def test_curriculum_range_setter():
         env.set_curriculum_range("randomization.friction", Range(0.5, 1.0))
     with pytest.raises(ConfigError, match="choose one of"):
         env.set_curriculum_range("task.nothing", Range(0.5, 1.0))
+    with pytest.raises(ConfigError, match="the heading task draws no such goal; it needs a location task"):
+        env.set_curriculum_range("task.location_radius", Range(1.0, 2.0))  # it would have changed nothing
     rand = DomainRandomizationConfig(friction=Range(1.0, 1.0))
     icy = CharacterEnv(64, 0, CharacterEnvConfig(threads=1, randomization=rand))
     assert torch.equal(icy.rand.friction, torch.ones(64))
@@ -106,6 +108,10 @@ def test_curriculum_range_setter():
     f = icy.rand.friction
     assert float(f.min()) >= 0.2 and float(f.max()) <= 0.4 and float(f.std()) > 0.03
     assert abs(float(icy.sim.batch.expand("geom_friction")[:, 0, 0].mean()) - float(f.mean())) < 1e-6
+    with pytest.raises(ConfigError, match="the imitate task draws no such goal; it needs a heading or location"):
+        icy.set_curriculum_range("task.speed_range", Range(1.0, 2.0))
+    with pytest.raises(ConfigError, match=r"does not push \(randomization.push_interval_s is None\)"):
+        icy.set_curriculum_range("randomization.push_velocity", Range(0.0, 1.0))  # a range with no pushes
 
 
 def test_trainer_and_evaluation_log_every_safety_term():

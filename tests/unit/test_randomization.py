@@ -131,6 +131,13 @@ def test_curriculum_judges_each_level_on_its_own_values_only():
     assert not any(rises) and c.level == pytest.approx(0.1) and c.average == pytest.approx(100.0)
 
 
+def test_a_misspelt_episode_metric_is_refused():
+    # absent episode statistics are taken for an iteration where no episode ended: a typo never advanced
+    with pytest.raises(ConfigError, match=r"metric = 'episode/lenght': the episode statistics are"):
+        CurriculumConfig(Range(0, 1), Range(0, 2), threshold=1.0, metric="episode/lenght")
+    assert CurriculumConfig(Range(0, 1), Range(0, 2), threshold=1.0, metric="episode/task_return")
+
+
 def test_ten_steps_of_a_tenth_reach_level_one_exactly():
     c = ThresholdCurriculum(CurriculumConfig(Range(0, 1), Range(0, 2), threshold=0.0, ema=0.0, patience=0))
     assert [c.update(1.0) for _ in range(11)] == [True] * 10 + [False]

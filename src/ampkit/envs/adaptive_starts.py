@@ -4,8 +4,9 @@ Uniform reference-state initialisation (RSI) starts as many episodes in a clip's
 a crouch) as in its hard ones (a take-off, a landing, a kick). :class:`AdaptiveStarts` cuts each clip
 into bins of ``bin_seconds``, keeps per bin an exponential moving average of the fall rate of the
 episodes that started there, and draws start times from a mix of the uniform distribution and one
-proportional to those rates (times each bin's share of the clip's time), smoothed backwards so that the bins just before a hard one are drawn
-too (starting a moment before the hard part gives the policy the run-up). This is the adaptive
+proportional to those rates (times each bin's share of the clip's time), smoothed backwards so that the
+bins just before a hard one are drawn too (starting a moment before the hard part gives the policy the
+run-up). This is the adaptive
 sampling that motion-tracking work uses (BeyondMimic's bins of failure rates); here a failure is a
 fall that ends the episode, the only judgement the environment has without a discriminator.
 

@@ -34,7 +34,7 @@ import torch
 
 from ampkit import rotations as R
 from ampkit.envs.adaptive_starts import AdaptiveStartConfig, AdaptiveStarts
-from ampkit.envs.curriculum import CURRICULUM_TARGETS
+from ampkit.envs.curriculum import check_target
 from ampkit.envs.randomization import (
     ActionDelay,
     DomainRandomizationConfig,
@@ -411,9 +411,8 @@ class CharacterEnv:
         change or reset). Raises ConfigError for an unknown target or a randomisation range
         that this environment's config does not randomise.
         """
+        check_target(target, self.cfg.task.name, self.cfg.randomization)
         head, _, name = target.partition(".")
-        if target not in CURRICULUM_TARGETS:
-            raise ConfigError(f"curriculum target {target!r}: choose one of {CURRICULUM_TARGETS}")
         if head == "task":
             update: dict[str, Any] = {name: (value.low, value.high)}
             task = dataclasses.replace(self.cfg.task, **update)
@@ -421,11 +420,7 @@ class CharacterEnv:
             self.task.cfg = task
             return
         rand = self.cfg.randomization
-        if rand is None or getattr(rand, name) is None:
-            raise ConfigError(
-                f"curriculum target {target!r}: this environment does not randomise {name}; "
-                f"set CharacterEnvConfig.randomization.{name} to a Range first"
-            )
+        assert rand is not None  # check_target
         widened: dict[str, Any] = {name: value}
         self.cfg = dataclasses.replace(self.cfg, randomization=dataclasses.replace(rand, **widened))
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ampkit.envs.randomization import Range
+from ampkit.envs.randomization import DomainRandomizationConfig, Range
 from ampkit.errors import ConfigError
 
 CURRICULUM_TARGETS = (
@@ -30,6 +30,32 @@ CURRICULUM_TARGETS = (
     "randomization.push_velocity",
 )
 """The ranges a curriculum can widen: a character environment's task goals or randomisation ranges."""
+
+EPISODE_METRICS = ("episode/length", "episode/task_return")
+"""The per-episode statistics the trainer logs (absent in an iteration where no episode ended)."""
+
+
+def check_target(target: str, task: str, randomization: DomainRandomizationConfig | None) -> None:
+    """ConfigError unless a curriculum on ``target`` would change what an environment draws.
+
+    Args:
+        target: one of :data:`CURRICULUM_TARGETS`.
+        task: the environment's task name (``imitate``, ``heading``, ``location``).
+        randomization: its randomisation config, or None.
+    """
+    head, _, name = target.partition(".")
+    if target not in CURRICULUM_TARGETS:
+        raise ConfigError(f"curriculum target {target!r}: choose one of {CURRICULUM_TARGETS}")
+    if head == "task" and (task == "imitate" or (name == "location_radius" and task != "location")):
+        need = "a location task" if name == "location_radius" else "a heading or location task"
+        raise ConfigError(f"curriculum target {target!r}: the {task} task draws no such goal; it needs {need} "
+                          "(env_config.task.name)")  # fmt: skip
+    if head == "randomization" and (randomization is None or getattr(randomization, name) is None):
+        raise ConfigError(f"curriculum target {target!r}: this environment does not randomise {name}; "
+                          f"set CharacterEnvConfig.randomization.{name} to a Range first")  # fmt: skip
+    if name == "push_velocity" and randomization is not None and randomization.push_interval_s is None:
+        raise ConfigError(f"curriculum target {target!r}: this environment does not push (randomization."
+                          "push_interval_s is None); set it to the seconds between pushes first")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -67,6 +93,9 @@ class CurriculumConfig:
             raise ConfigError(f"CurriculumConfig.target = {self.target!r}: choose one of {CURRICULUM_TARGETS}")
         if not self.metric:
             raise ConfigError("CurriculumConfig.metric is empty: name a logged statistic, e.g. episode/length")
+        if self.metric.startswith("episode/") and self.metric not in EPISODE_METRICS:
+            raise ConfigError(f"CurriculumConfig.metric = {self.metric!r}: the episode statistics are "
+                              f"{EPISODE_METRICS}")  # fmt: skip
 
 
 class ThresholdCurriculum:

@@ -183,7 +183,8 @@ def train(
         check_output(out, "--run-dir", "dir")
         if (out / CHECKPOINT_NAME).is_file():  # a new run here would overwrite it and mix their logs
             raise ConfigError(f"--run-dir {out}: holds a run already ({CHECKPOINT_NAME}); `ampkit train --resume "
-                              f"{out}` goes on with it; give another --run-dir, or delete {out} to start again")  # fmt: skip
+                              f"{out}` goes on with it; give another --run-dir, or delete {out} to start "
+                              "again")  # fmt: skip
         sizes = (
             f"num_envs={cfg.num_envs} x rollout_steps={cfg.rollout_steps} with networks ppo.actor_hidden="
             f"{cfg.ppo.actor_hidden}, ppo.critic_hidden={cfg.ppo.critic_hidden} and amp.hidden={cfg.amp.hidden}"
