@@ -48,6 +48,27 @@ def test_a_stale_lock_of_a_dead_process_is_taken_over_and_released_at_the_end(tm
     assert not (tmp_path / LOCK_NAME).exists()
 
 
+def test_a_lock_held_before_its_owner_is_written_is_not_taken_for_stale(tmp_path):
+    # the moment between a trainer creating the lock and writing its pid: the file is empty. It read as
+    # damaged, hence stale, and a second trainer took it over while the first went on.
+    holder = subprocess.Popen([sys.executable, "-c", (
+        "import fcntl, os, sys, time\n"
+        f"fd = os.open({str(tmp_path / LOCK_NAME)!r}, os.O_CREAT | os.O_RDWR)\n"
+        "fcntl.flock(fd, fcntl.LOCK_EX)\n"
+        "print('held', flush=True)\n"
+        "time.sleep(60)\n")], stdout=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert holder.stdout.readline() == "held\n"
+        assert (tmp_path / LOCK_NAME).read_text() == ""
+        with pytest.raises(ConfigError, match="another trainer .* is training in this run directory"):
+            RunLock(tmp_path).acquire()
+    finally:
+        holder.kill()
+        holder.wait()
+    with RunLock(tmp_path) as held:  # its holder gone, the kernel dropped the flock: the file is stale
+        assert json.loads((tmp_path / LOCK_NAME).read_text()) == held.owner
+
+
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     d = tmp_path_factory.mktemp("run")

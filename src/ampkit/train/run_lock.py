@@ -1,16 +1,19 @@
 """One trainer per run directory: a lock file holding its owner's pid and host.
 
-A second trainer on the same directory refuses with a message naming the owner. A lock left by
-a killed run (its pid no longer runs on this host) is stale and is taken over. Taking over is
-atomic: the new lock is written to a temporary file and renamed over the old one, then read back.
+A second trainer on the same directory refuses with a message naming the owner. The lock is an
+``flock`` held on the open file for the trainer's life, so the kernel drops it when the trainer dies
+however it dies (a kill, a crash): a lock file left behind is stale and is taken over, and of two
+trainers starting at the same moment exactly one gets it. The file's pid and host name the owner in
+messages; a file naming a live process on this host, or another host (a directory on a shared disk,
+where ``flock`` may not reach), is refused too.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import socket
-import tempfile
 from pathlib import Path
 from types import TracebackType
 
@@ -30,6 +33,15 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def _owner(text: str) -> dict[str, object]:
+    """The owner a lock file's ``text`` names (``{}`` if damaged or empty: stale)."""
+    try:
+        data = json.loads(text)
+    except ValueError:
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
 class RunLock:
     """``with RunLock(run_dir): ...`` holds ``run_dir/train.lock`` for this process."""
 
@@ -37,51 +49,51 @@ class RunLock:
         """A lock on ``run_dir`` (not taken until :meth:`acquire` or ``with``)."""
         self.path = Path(run_dir) / LOCK_NAME
         self.owner = {"pid": os.getpid(), "host": socket.gethostname()}
+        self.fd: int | None = None
 
-    def _read(self) -> dict[str, object] | None:
-        try:
-            data = json.loads(self.path.read_text())
-        except FileNotFoundError:
-            return None
-        except (OSError, ValueError):
-            return {}  # damaged: treated as stale
-        return data if isinstance(data, dict) else {}
+    def _refuse(self, held: dict[str, object]) -> ConfigError:
+        pid, host = held.get("pid", "?"), held.get("host", "?")
+        if host not in ("?", self.owner["host"]):
+            return ConfigError(f"{self.path.parent}: locked by pid {pid} on host {host}; a trainer on another "
+                               f"machine may be using this directory (delete {self.path} if it is not)")  # fmt: skip
+        return ConfigError(f"{self.path.parent}: another trainer (pid {pid} on {host}) is training in this run "
+                           f"directory; stop it or pass another --run-dir (if no process {pid} runs, delete "
+                           f"{self.path})")  # fmt: skip
 
     def acquire(self) -> None:
         """Take the lock; ConfigError if a live trainer holds it."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        text = json.dumps(self.owner)
-        try:
-            fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
-            held = self._read()
-            if held is not None:
-                pid, host = held.get("pid"), held.get("host")
-                if isinstance(pid, int) and host == self.owner["host"] and pid != os.getpid() and _alive(pid):
-                    raise ConfigError(
-                        f"{self.path.parent}: another trainer (pid {pid} on {host}) is training in this run "
-                        f"directory; stop it or pass another --run-dir (if no process {pid} runs, delete {self.path})"
-                    ) from None
-                if isinstance(pid, int) and host not in (None, self.owner["host"]):
-                    raise ConfigError(
-                        f"{self.path.parent}: locked by pid {pid} on host {host}; a trainer on another machine "
-                        f"may be using this directory (delete {self.path} if it is not)"
-                    ) from None
-            fd_tmp, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{LOCK_NAME}.", suffix=".tmp")
-            with os.fdopen(fd_tmp, "w") as f:
-                f.write(text)
-            os.replace(tmp, self.path)  # take over the stale lock
-            if self._read() != self.owner:
-                msg = f"{self.path}: another trainer took this run directory's lock at the same moment"
-                raise ConfigError(msg) from None
-            return
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
+        while True:
+            fd = os.open(self.path, os.O_CREAT | os.O_RDWR, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                raise self._refuse(_owner(self.path.read_text(errors="replace"))) from None
+            try:
+                same = os.fstat(fd).st_ino == self.path.stat().st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)  # released and removed (or replaced) by its owner since we opened it: again
+        held = _owner(os.pread(fd, 1 << 16, 0).decode(errors="replace"))
+        pid, host = held.get("pid"), held.get("host")
+        live_here = isinstance(pid, int) and host == self.owner["host"] and pid != os.getpid() and _alive(pid)
+        if live_here or (isinstance(pid, int) and host not in (None, self.owner["host"])):
+            os.close(fd)
+            raise self._refuse(held)
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(self.owner).encode(), 0)
+        self.fd = fd
 
     def release(self) -> None:
-        """Drop the lock if this process holds it."""
-        if self._read() == self.owner:
-            self.path.unlink(missing_ok=True)
+        """Drop the lock if this process holds it (the file goes first, then the flock)."""
+        if self.fd is None:
+            return
+        self.path.unlink(missing_ok=True)
+        os.close(self.fd)
+        self.fd = None
 
     def __enter__(self) -> RunLock:
         self.acquire()
