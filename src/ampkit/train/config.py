@@ -68,7 +68,10 @@ class TrainConfig:
     acting with a copy of the policy from before the update: one iteration of policy lag (PPO's ratios are
     taken against the copy that acted, its values bootstrap the returns) and a curriculum level applies one
     rollout later. Actions draw from their own random source. No rollout overlaps the update before a
-    scheduled checkpoint, so checkpoints resume exactly. One process only."""
+    scheduled checkpoint, so checkpoints resume exactly. Nor the update before the budget's end: a run
+    trained on past its budget (``--resume --steps``, ``sweep --extend``) repeats a longer uninterrupted
+    run exactly only where the first budget's iterations are a multiple of ``checkpoint_every``. One
+    process only."""
     max_skipped_iterations: int = 3
     """Iterations in a row whose every PPO step had a NaN or inf loss or gradient (each skipped) before the
     run stops with :class:`ampkit.errors.NonFiniteError` (see :mod:`ampkit.train.health`)."""

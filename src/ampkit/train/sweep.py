@@ -15,7 +15,8 @@ Trials are resumable: a finished trial writes ``trial.json`` (its row) in its di
 reused by a re-run into the same ``-o``; an unfinished one continues from its last checkpoint
 (:meth:`~ampkit.train.trainer.Trainer.resume`, exact). ``--extend`` with a larger ``--steps`` trains
 finished trials on from their last checkpoint to the new budget (exact too: no schedule depends on the
-budget); each one's shorter record is kept beside it as ``trial_<steps>.json``. Trials run here one
+budget, except ``overlap_rollout``'s, see its field); each one's shorter record is kept beside it as
+``trial_<steps>.json``. Trials run here one
 after another (``--backend local``) or through Ray Tune (``--backend ray``, :mod:`ampkit.train.sweep_ray`).
 """
 
