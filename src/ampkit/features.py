@@ -122,7 +122,8 @@ def library_windows(
         library: the motion library.
         spec: the character.
         clip_ids: ``[n]`` clip indices.
-        times: ``[n]`` window end times in seconds (earlier frames clamp at the clip start).
+        times: ``[n]`` window end times in seconds (earlier frames clamp at the clip start, or wrap to
+            its end where the clip loops).
         num_frames: ``K``.
         dt: seconds between frames (the control step).
         global_obs: see :func:`amp_features`.

@@ -197,3 +197,18 @@ def test_adaptive_starts_learn_where_episodes_fall_and_resume_exactly():
         ob, _, db, _ = b.step(act)
         assert torch.equal(oa, ob) and torch.equal(da, db)
     assert torch.equal(a.start_time, b.start_time) and torch.equal(a.starts.rates, b.starts.rates)
+
+
+def test_global_obs_gives_world_frame_features_to_the_discriminator_and_the_policy():
+    # the design's switch: heading alignment off, in the reference windows, the history and the observation
+    env, local = _env(4, global_obs=True), _env(4)
+    f = env.frame_dim
+    clips, times = torch.zeros(4, dtype=torch.long), torch.tensor([0.1, 0.4, 0.7, 1.0], dtype=torch.float64)
+    want = library_windows(env.lib, env.spec, clips, times, env.cfg.history, env.dt, global_obs=True)
+    torch.testing.assert_close(env.windows(clips, times), want, rtol=0, atol=0)
+    assert not torch.allclose(local.windows(clips, times), want, atol=1e-3)
+    env.reset_to(torch.arange(4), clips, times)
+    obs, _, _, extras = env.step(torch.zeros(4, env.action_dim))
+    frame = amp_features(env.state, env.spec, global_obs=True)
+    torch.testing.assert_close(obs[:, :f], frame, rtol=0, atol=0)
+    torch.testing.assert_close(extras["amp_obs"].reshape(4, -1, f)[:, 0], frame, rtol=0, atol=0)  # newest first

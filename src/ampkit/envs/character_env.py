@@ -27,17 +27,16 @@ range, or a randomisation range, for the draws that follow.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
 from typing import Any
 
 import torch
 
 from ampkit import rotations as R
-from ampkit.envs.adaptive_starts import AdaptiveStartConfig, AdaptiveStarts
+from ampkit.envs.adaptive_starts import AdaptiveStarts
+from ampkit.envs.character_config import CharacterEnvConfig
 from ampkit.envs.curriculum import check_target
 from ampkit.envs.randomization import (
     ActionDelay,
-    DomainRandomizationConfig,
     Range,
     add_observation_noise,
     push_velocity,
@@ -53,7 +52,7 @@ from ampkit.envs.safety import (
     stumble_penalty,
     torque_penalty,
 )
-from ampkit.envs.tasks import Task, TaskConfig
+from ampkit.envs.tasks import Task
 from ampkit.errors import ConfigError
 from ampkit.features import FeatureHistory, amp_feature_dim, amp_features, library_windows
 from ampkit.motion.library import MotionLibrary
@@ -63,7 +62,6 @@ from ampkit.sim.ground import clip_ground_bodies
 from ampkit.sim.randomize import apply_randomization
 from ampkit.state import BodyState
 
-_NO_TERMINATION_WORDS = ("roll", "getup", "get_up", "crawl")
 _TASK_SEED, _RAND_SEED = 7919, 104729  # offsets from the env's seed of its task's and randomisation's generators
 
 
@@ -75,92 +73,6 @@ def make_sim(c: CharacterEnvConfig, num_envs: int) -> Any:
 
     device = c.physics.partition(":")[2] or "cuda"
     return WarpSim(c.character, num_envs, c.control_hz, c.sim_hz, device=device, out_device="cpu")
-
-
-@dataclass(frozen=True)
-class CharacterEnvConfig:
-    """A character imitating clips, optionally while solving a task."""
-
-    character: str = "humanoid"
-    """Character name (``humanoid``, ``laikago``)."""
-    clips: tuple[str, ...] = ("humanoid3d_walk",)
-    """Reference clips: shipped names or paths (.txt, .npz)."""
-    clip_weights: tuple[float, ...] | None = None
-    """Sampling weight per clip; None: proportional to duration."""
-    control_hz: float = 30.0
-    """Policy rate."""
-    sim_hz: float = 600.0
-    """Physics rate (a whole multiple of ``control_hz``)."""
-    threads: int = 0
-    """Physics threads; 0: all CPU cores."""
-    physics: str = "cpu"
-    """Physics backend: ``cpu`` (MuJoCo on ``threads`` CPU threads, :class:`~ampkit.sim.BatchSim`), or ``warp``
-    / ``warp:DEVICE`` (MuJoCo Warp, :class:`~ampkit.sim.warp_sim.WarpSim`, on ``cuda`` or the Warp device
-    named: ``warp:cuda:1``, ``warp:cpu``). MuJoCo Warp drives ball joints with ``position3`` servos, and
-    has no randomisation or safety read-outs here."""
-    rsi_prob: float = 0.85
-    """Probability that a reset starts at a random clip time (else at the clip's start)."""
-    adaptive_starts: AdaptiveStartConfig | None = None
-    """Draw those random times more often where episodes started recently fell (per clip phase bin,
-    :mod:`ampkit.envs.adaptive_starts`); None: uniform over the clip."""
-    early_termination: tuple[bool, ...] | None = None
-    """Per clip: end the episode at a fall (see ``ground_margin``). None: on, except for clips whose
-    names contain roll, getup or crawl."""
-    ground_margin: float = 0.03
-    """A body that the reference clip brings within this distance (m) of the floor in some frame may touch
-    the ground in that clip (a cartwheel's wrists, a roll's back); the feet always may. A fall is a contact
-    of any other body: it ends the episode where ``early_termination`` holds and counts in the evaluation."""
-    max_episode_seconds: float = 10.0
-    """Time limit of an episode."""
-    history: int = 2
-    """AMP window length ``K`` in frames (2 to 10)."""
-    action_scale: float = 1.0
-    """PD target = offset + action_scale * action (radians per unit action)."""
-    action_offset: str = "reference_mean"
-    """``reference_mean`` (mean pose of the clips) or ``zero``."""
-    action_clip: float = 3.0
-    """Actions are clamped to ``[-action_clip, action_clip]`` before scaling."""
-    task: TaskConfig = field(default_factory=TaskConfig)
-    """The task and its goal ranges."""
-    randomization: DomainRandomizationConfig | None = None
-    """Domain randomisation (friction, masses, PD gains, action delay, pushes, observation noise),
-    redrawn for each environment at its reset; None: the nominal model."""
-    safety: SafetyRewardConfig | None = None
-    """Safety penalties (joint torque, action rate, foot impact, stumble, foot clearance) added to the
-    task reward with their weights, each logged as ``extras["safety/<term>"]``; None: no read-outs, no terms."""
-
-    def __post_init__(self) -> None:
-        if not self.clips:
-            raise ConfigError("CharacterEnvConfig.clips: give at least one clip name or path")
-        if self.clip_weights is not None and len(self.clip_weights) != len(self.clips):
-            raise ConfigError(f"clip_weights: need {len(self.clips)} weights (one per clip), got {self.clip_weights}")
-        if self.early_termination is not None and len(self.early_termination) != len(self.clips):
-            raise ConfigError(f"early_termination: need {len(self.clips)} flags (one per clip)")
-        if not 0.0 <= self.rsi_prob <= 1.0:
-            raise ConfigError(f"rsi_prob={self.rsi_prob}: must lie in [0, 1]")
-        if self.max_episode_seconds * self.control_hz < 1:
-            raise ConfigError(f"max_episode_seconds={self.max_episode_seconds}: must be at least one control step")
-        if not 1 <= self.history <= 32:
-            raise ConfigError(f"history={self.history}: use 1 to 32 frames (2 by default)")
-        if self.action_scale <= 0 or self.action_clip <= 0:
-            raise ConfigError("action_scale and action_clip must be positive")
-        if not 0.0 <= self.ground_margin <= 1.0:
-            raise ConfigError(f"ground_margin={self.ground_margin}: use 0 to 1 m (0.03 by default)")
-        if self.action_offset not in ("reference_mean", "zero"):
-            raise ConfigError(f"action_offset={self.action_offset!r}: use reference_mean or zero")
-        if self.physics != "cpu" and self.physics.partition(":")[0] != "warp":
-            raise ConfigError(f"physics={self.physics!r}: use cpu, warp or warp:DEVICE (e.g. warp:cuda:0)")
-        if self.physics != "cpu" and (self.randomization is not None or self.safety is not None):
-            raise ConfigError(
-                f"physics={self.physics!r} has no per-environment models or safety read-outs: set randomization "
-                "and safety to None, or use physics='cpu'"
-            )
-
-    def termination_flags(self) -> tuple[bool, ...]:
-        """The per-clip early-termination switches, defaults resolved."""
-        if self.early_termination is not None:
-            return self.early_termination
-        return tuple(not any(w in str(c).lower() for w in _NO_TERMINATION_WORDS) for c in self.clips)
 
 
 class CharacterEnv:
@@ -222,7 +134,11 @@ class CharacterEnv:
         g = self.gen if generator is None else generator
         clips = self.lib.sample_clips(n, g)
         times = self.lib.sample_times(clips, g)
-        return library_windows(self.lib, self.spec, clips, times, self.cfg.history, self.dt).reshape(n, -1)
+        return self.windows(clips, times).reshape(n, -1)
+
+    def windows(self, clips: torch.Tensor, times: torch.Tensor) -> torch.Tensor:
+        """``[n, K, F]`` reference windows ending at ``times [n]`` (s) of ``clips [n]``, as this env's features."""
+        return library_windows(self.lib, self.spec, clips, times, self.cfg.history, self.dt, self.cfg.global_obs)
 
     # --- helpers ---------------------------------------------------------------------------
     def com(self) -> torch.Tensor:
@@ -255,7 +171,7 @@ class CharacterEnv:
             return
         ref = self.lib.sample(clips, times)
         self.sim.set_state(ref, ids)
-        self.history.refill(ids, library_windows(self.lib, self.spec, clips, times, self.cfg.history, self.dt))
+        self.history.refill(ids, self.windows(clips, times))
         self.steps[ids] = 0
         self.clip_ids[ids] = clips
         self.start_time[ids] = times.to(torch.float64)
@@ -292,13 +208,13 @@ class CharacterEnv:
         fresh = self.sim.get_state(ids)
         for k, v in fresh.as_dict().items():
             getattr(self.state, k)[ids] = v
-        obs[ids] = self._obs(self.state, amp_features(self.state, self.spec))[ids]
+        obs[ids] = self._obs(self.state, amp_features(self.state, self.spec, self.cfg.global_obs))[ids]
 
     def reset(self) -> torch.Tensor:
         """Reset every environment (RSI with probability ``rsi_prob``); ``[N, obs_dim]`` observations."""
         self._reset_ids(torch.arange(self.num_envs))
         self.state = self.sim.get_state()
-        return self._obs(self.state, amp_features(self.state, self.spec))
+        return self._obs(self.state, amp_features(self.state, self.spec, self.cfg.global_obs))
 
     def reset_envs(self, ids: torch.Tensor) -> torch.Tensor:
         """Reset environments ``ids [n]`` now (as ``step`` resets finished ones); ``[n, obs_dim]`` observations."""
@@ -311,7 +227,7 @@ class CharacterEnv:
         """Reset every environment to reference clips ``[N]`` at times ``[N]``; ``[N, obs_dim]`` observations."""
         self.reset_to(torch.arange(self.num_envs), clips.long(), times.to(torch.float64))
         self.state = self.sim.get_state()
-        return self._obs(self.state, amp_features(self.state, self.spec))
+        return self._obs(self.state, amp_features(self.state, self.spec, self.cfg.global_obs))
 
     def set_heading_goal(self, direction: torch.Tensor, speed: torch.Tensor) -> torch.Tensor:
         """Give every environment the heading goal ``direction [N, 2]`` (unit, world plane) at ``speed [N]`` m/s now.
@@ -325,7 +241,7 @@ class CharacterEnv:
             )
         self.task.target_dir.copy_(direction)
         self.task.target_speed.copy_(speed)
-        return self._obs(self.state, amp_features(self.state, self.spec))
+        return self._obs(self.state, amp_features(self.state, self.spec, self.cfg.global_obs))
 
     def step(self, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, dict[str, torch.Tensor]]:
         """PD step, AMP frame, task reward, termination; finished environments are reset last."""
@@ -338,7 +254,7 @@ class CharacterEnv:
         com = self.com()
         com_vel = (com - self.com_prev) / self.dt
         self.com_prev = com
-        frame = amp_features(state, self.spec)
+        frame = amp_features(state, self.spec, self.cfg.global_obs)
         self.history.push(frame)
         root_xy = state.root_pos[:, :2]
         reward = self.task.reward(root_xy, com_vel[:, :2])

@@ -27,11 +27,11 @@ from typing import ClassVar
 
 import torch
 
-from ampkit.envs.character_env import _NO_TERMINATION_WORDS, CharacterEnv, CharacterEnvConfig
+from ampkit.envs.character_config import _NO_TERMINATION_WORDS, CharacterEnvConfig
+from ampkit.envs.character_env import CharacterEnv
 from ampkit.envs.randomization import Range
 from ampkit.envs.style_command import StyleCommand
 from ampkit.errors import ConfigError
-from ampkit.features import library_windows
 from ampkit.state import BodyState
 
 
@@ -217,7 +217,7 @@ class CharacterMultiStyleEnv(CharacterEnv):
         styles = [s for s, h in enumerate(self.has_data) if h]
         clips = torch.multinomial(self.style_weights[styles], n, replacement=True, generator=g).reshape(-1)
         times = self.lib.sample_times(clips, g)
-        w = library_windows(self.lib, self.spec, clips, times, self.cfg.history, self.dt).reshape(len(styles), n, -1)
+        w = self.windows(clips, times).reshape(len(styles), n, -1)
         return {s: w[i] for i, s in enumerate(styles)}
 
     # --- episodes --------------------------------------------------------------------------

@@ -23,7 +23,7 @@ from ampkit.errors import ConfigError
 from ampkit.eval import motion_metrics as M
 from ampkit.eval.episodes import Episode, pose_error, run_episodes, start_times
 from ampkit.eval.metrics import STD_FLOOR, classifier_auc, style_distance, style_distance_by_group, style_distance_floor
-from ampkit.features import amp_feature_groups, library_windows
+from ampkit.features import amp_feature_groups
 from ampkit.rl.policy import ActorCritic
 from ampkit.state import BodyState
 
@@ -222,7 +222,7 @@ def style_report(episodes: list[Episode], env: CharacterEnv, cfg: EvalConfig) ->
         weights[ep.clip_id] += 1.0
     clips = torch.multinomial(weights, 4 * n, replacement=True, generator=g)
     times = env.lib.sample_times(clips, g)
-    ref = library_windows(env.lib, env.spec, clips, times, env.cfg.history, env.dt).reshape(4 * n, -1).double()
+    ref = env.windows(clips, times).reshape(4 * n, -1).double()
     pool, held = ref[: 2 * n], ref[2 * n :]
     out: dict[str, Any] = {
         "style_distance": style_distance(feats, held[:n], floor=STD_FLOOR, scale_from=pool),
@@ -247,7 +247,7 @@ def mode_coverage(episodes: list[Episode], env: CharacterEnv, seed: int = 0) -> 
     refs = {}
     for c in range(env.lib.num_clips):
         ids = torch.full((1024,), c, dtype=torch.long)
-        refs[c] = library_windows(env.lib, env.spec, ids, env.lib.sample_times(ids, g), env.cfg.history, env.dt)
+        refs[c] = env.windows(ids, env.lib.sample_times(ids, g))
         refs[c] = refs[c].reshape(1024, -1)
     clf = fit_style_classifier(refs, seed=seed)
     pred = clf.predict(torch.cat([ep.amp_obs for ep in episodes]).float())
