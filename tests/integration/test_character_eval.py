@@ -72,6 +72,23 @@ def test_walk_on_the_spot_is_flagged_though_its_pose_error_is_zero(walk, feet):
     assert any("barely travels" in f for f in motion_flags(r))
 
 
+def test_a_clip_played_backwards_travels_the_other_way(walk, feet):
+    # the same poses in reverse order: the root goes -x facing +x; a speed of net travel alone read 1.00
+    ref = played(walk)
+    back = BodyState(**{k: v.flip(0) for k, v in ref.as_dict().items()})
+    r = motion_report(back, ref, walk.character, DT, feet)
+    assert r["speed"] == pytest.approx(-r["ref_speed"], rel=1e-6) and r["speed_ratio"] == pytest.approx(-1.0, rel=1e-6)
+    assert any("travels the other way" in f for f in motion_flags(r))
+
+
+def test_a_clip_on_the_spot_has_no_speed_ratio_and_a_tighter_cadence_check():
+    # 3 mm of sway in the clip and 0.1 m/s of drift gave a speed ratio of 349; 0.7 of the cadence passed
+    report = {"ref_speed": 2.9e-4, "speed_ratio": float("nan"), "ref_cadence": 1.6, "cadence_ratio": 0.7}
+    assert motion_flags(report) == ["few foot strikes (cadence ratio 0.70): standing or stepping slowly"]
+    assert motion_flags({**report, "cadence_ratio": 0.85}) == []
+    assert motion_flags({**report, "ref_speed": 1.0, "speed_ratio": 1.0}) == []  # travelling: 0.5-1.5 as before
+
+
 @pytest.mark.parametrize("speed", [0.5, 0.75])
 def test_slowed_clip_gives_its_speed_and_cadence_ratio(walk, feet, speed):
     ref = played(walk)

@@ -17,6 +17,17 @@ def test_travel_speed_is_net_horizontal_travel_per_second():
     assert M.travel_speed(circle, 0.1) == pytest.approx(0.0, abs=1e-12)  # net travel, not path length
 
 
+def test_facing_travel_speed_is_negative_for_travel_against_the_facing():
+    t = np.arange(11) * 0.1
+    back = np.stack((-3.0 * t, 0.0 * t, 0.9 + 0.0 * t), axis=-1)  # 3 m/s towards -x
+    assert M.facing_travel_speed(back, np.zeros(11), 0.1) == pytest.approx(-3.0, rel=1e-12)  # facing +x: backwards
+    assert M.facing_travel_speed(back, np.full(11, np.pi), 0.1) == pytest.approx(3.0, rel=1e-12)  # facing -x
+    side = np.stack((0.0 * t, 3.0 * t, 0.9 + 0.0 * t), axis=-1)  # sideways, a little ahead: forwards
+    assert M.facing_travel_speed(side, np.full(11, 1.5), 0.1) == pytest.approx(3.0, rel=1e-12)
+    spin = np.linspace(0.0, 2 * np.pi, 11)[:-1]  # a full turn (ten frames): no mean facing, the magnitude
+    assert M.facing_travel_speed(back[:10], spin, 0.1) == pytest.approx(3.0, rel=1e-12)
+
+
 def test_foot_contacts_hysteresis_and_touchdowns():
     h = np.array([[0.0], [0.3], [0.6], [0.4], [0.2], [0.35], [0.7], [0.1]])  # land < 0.25, lift > 0.5
     c = M.foot_contacts(h, np.array([0.25]), np.array([0.5]))

@@ -142,7 +142,10 @@ def motion_report(
             (None: every body of ``spec.foot_bodies``, and no penetration).
 
     Returns:
-        ``pose_error_dtw`` (m); ``speed`` and ``ref_speed`` (m/s), ``speed_ratio``; ``cadence`` and
+        ``pose_error_dtw`` (m); ``speed`` and ``ref_speed`` (m/s of net travel, negative where it goes away from
+        the way the motion faces: :func:`ampkit.eval.motion_metrics.facing_travel_speed`), ``speed_ratio``
+        (negative where one goes backwards and the other forwards; NaN where the clip travels under
+        :data:`LOW_TRAVEL`); ``cadence`` and
         ``ref_cadence`` (foot strikes/s), ``cadence_ratio``; ``foot_cadence_ratio_min`` / ``_max`` (each foot's
         strikes over the same foot's in the clip, the lowest and highest); ``foot_clearance`` and ``ref_foot_clearance``
         (m, how high the feet lift), ``clearance_ratio``; ``foot_skate`` and ``ref_foot_skate``
@@ -154,9 +157,11 @@ def motion_report(
     p_pos, r_pos = policy.body_pos.double().numpy(), reference.body_pos.double().numpy()
     plant, _ = M.contact_thresholds(r_pos[:, fi, 2], low=0.1)  # planted: within a tenth of the clip's swing
     rates = {}
-    for pre, pos, root in (("", p_pos, policy.root_pos), ("ref_", r_pos, reference.root_pos)):
+    offset = torch.tensor(spec.heading_offset, dtype=torch.float64)
+    for pre, pos, st in (("", p_pos, policy), ("ref_", r_pos, reference)):
         lo, hi = M.foot_swing(pos[:, fi, 2])
-        out[pre + "speed"] = M.travel_speed(root.double().numpy(), dt)
+        facing = R.heading_angle(R.quat_mul(st.root_rot.double(), offset.expand(st.batch_size, 4)))
+        out[pre + "speed"] = M.facing_travel_speed(st.root_pos.double().numpy(), facing.numpy(), dt)
         rates[pre] = strike_rates(pos[:, fi, 2], dt)
         out[pre + "cadence"] = float(rates[pre].sum())
         out[pre + "foot_clearance"] = float((hi - lo).mean())
@@ -166,7 +171,9 @@ def motion_report(
     if feet is not None:
         out["penetration"] = M.penetration(feet.lowest_z(policy))
         out["ref_penetration"] = M.penetration(feet.lowest_z(reference))
-    out["speed_ratio"] = out["speed"] / out["ref_speed"] if out["ref_speed"] > 0 else float("nan")
+    # a clip that does not travel has no pace to keep (3 mm of sway made 0.1 m/s of drift a ratio of 349)
+    travels = abs(out["ref_speed"]) >= LOW_TRAVEL
+    out["speed_ratio"] = out["speed"] / out["ref_speed"] if travels else float("nan")
     out["cadence_ratio"] = out["cadence"] / out["ref_cadence"] if out["ref_cadence"] > 0 else float("nan")
     stepping = rates["ref_"] > 0  # per foot, against the same foot in the clip: a leg that drags shows here
     per_foot = rates[""][stepping] / rates["ref_"][stepping]
@@ -180,16 +187,20 @@ def motion_report(
 def motion_flags(report: dict[str, float], fall_rate: float = 0.0) -> list[str]:
     """Plain-words warnings for a (mean) :func:`motion_report`: on the spot, slow, fast, shuffling, falling."""
     flags = []
-    if report["ref_speed"] >= LOW_TRAVEL:
+    travels = abs(report["ref_speed"]) >= LOW_TRAVEL
+    if travels:
         s = report["speed_ratio"]
-        if s < 0.25:
+        if s < 0:
+            flags.append(f"travels the other way from the clip (speed ratio {s:.2f}): forwards against backwards")
+        elif s < 0.25:
             flags.append(f"barely travels (speed ratio {s:.2f}): on the spot or standing")
         elif not 0.9 <= s <= 1.1:
             flags.append(f"travels {'slower' if s < 1 else 'faster'} than the clip (speed ratio {s:.2f})")
     c = report.get("cadence_ratio", float("nan"))
-    if report["ref_cadence"] > 0 and c < 0.5:
+    slow, fast = (0.5, 1.5) if travels else (0.8, 1.25)  # on the spot the cadence is the only tempo check
+    if report["ref_cadence"] > 0 and c < slow:
         flags.append(f"few foot strikes (cadence ratio {c:.2f}): standing or stepping slowly")
-    elif report["ref_cadence"] > 0 and c > 1.5:
+    elif report["ref_cadence"] > 0 and c > fast:
         flags.append(f"steps faster than the clip (cadence ratio {c:.2f})")
     lo, hi = report.get("foot_cadence_ratio_min", float("nan")), report.get("foot_cadence_ratio_max", float("nan"))
     if hi > 2.0 * lo:  # uneven, not merely slow or fast (the cadence ratio says that)
@@ -203,12 +214,13 @@ def motion_flags(report: dict[str, float], fall_rate: float = 0.0) -> list[str]:
 
 
 def _mean_std(reports: list[dict[str, float]], prefix: str = "") -> dict[str, float]:
+    """Each key's mean and sample std (ddof 1; 0 for one) over the episodes where it is finite."""
     out: dict[str, float] = {}
     for k in reports[0]:
         v = np.array([r[k] for r in reports], dtype=np.float64)
         ok = v[np.isfinite(v)]
         out[prefix + k] = float(ok.mean()) if ok.size else float("nan")
-        out[prefix + k + "_std"] = float(ok.std()) if ok.size else float("nan")
+        out[prefix + k + "_std"] = float(ok.std(ddof=1)) if ok.size > 1 else (0.0 if ok.size else float("nan"))
     return out
 
 

@@ -48,6 +48,24 @@ def travel_speed(root_pos: Any, dt: float) -> float:
     return float(np.linalg.norm(p[-1, :2] - p[0, :2]) / ((p.shape[0] - 1) * dt))
 
 
+def facing_travel_speed(root_pos: Any, facing: Any, dt: float) -> float:
+    """:func:`travel_speed` signed by the way the motion faces: negative where it travels backwards.
+
+    Args:
+        root_pos: ``[T, 3]`` root positions, ``T >= 2``.
+        facing: ``[T]`` facing angle about z (radians) of each frame.
+        dt: seconds between frames.
+
+    Returns:
+        m/s, negative where the net travel points away from the mean facing direction (a backwards gait,
+        or a forwards one beside a backwards clip); positive where the facing has no mean (a full spin).
+    """
+    p, a = _arr(root_pos, 2, "root_pos", 3), np.asarray(facing, dtype=np.float64)
+    way = np.array([np.cos(a).mean(), np.sin(a).mean()])
+    ahead = float(np.dot(p[-1, :2] - p[0, :2], way))
+    return -travel_speed(p, dt) if ahead < 0 else travel_speed(p, dt)
+
+
 def contact_thresholds(
     height: Any, low: float = 0.25, high: float = 0.5, min_swing: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
