@@ -262,3 +262,21 @@ def test_motion_render_npz_clip(tmp_path: Path) -> None:
     # walk is 1.27 s; exported at 20 fps it keeps 0..1.25 s, rendered at 10 fps that is 0, 0.1, ..., 1.2 s.
     assert abs(load_clip(npz).duration - 1.25) < 1e-9
     assert len(frames) == 13 and frames[0].shape == (48, 64, 3)
+
+
+@pytest.mark.parametrize("fps,kept", [(30, 30), (60, 30), (25, 30)])
+def test_a_gif_lasts_its_frames_time(tmp_path: Path, fps: int, kept: int) -> None:
+    # delays of round(1000 / fps) ms were stored as whole hundredths cut down: 30 fps played 10% fast,
+    # 60 fps as 1/100 s, which players show as 1/10 s (6x slow)
+    from PIL import Image
+
+    n = fps if fps != 25 else 30  # one second (30 frames at 25 fps: 1.2 s)
+    frames = (np.full((8, 8, 3), 8 * i % 256, dtype=np.uint8) for i in range(n))  # no two alike
+    gif = tmp_path / "t.gif"
+    assert rd.write_video(frames, gif, fps=fps, progress=False) == n
+    with Image.open(gif) as im:
+        delays = []
+        for i in range(im.n_frames):
+            im.seek(i)
+            delays.append(im.info["duration"])
+    assert len(delays) == kept and sum(delays) == round(1000 * n / fps) and min(delays) >= 20

@@ -21,6 +21,7 @@ Videos are written as ``.mp4`` (H.264 through the encoder inside the PyAV wheel)
 from __future__ import annotations
 
 import ctypes.util
+import math
 import os
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -38,6 +39,8 @@ from ampkit.state import BodyState
 BACKENDS = ("egl", "osmesa")
 LAYOUTS = ("overlay", "split")
 VIDEO_SUFFIXES = (".mp4", ".gif")
+GIF_MAX_FPS = 50.0
+"""The highest frame rate a GIF is written at (delays of two hundredths of a second)."""
 _LIBRARIES = {"egl": "EGL", "osmesa": "OSMesa"}
 _PACKAGES = {"egl": "apt-get install libegl1", "osmesa": "apt-get install libosmesa6"}
 ARROW_RGBA = np.array([0.15, 0.75, 0.25, 1.0], dtype=np.float32)
@@ -396,7 +399,11 @@ def write_video(
     num_png: int = 0,
     progress: bool = True,
 ) -> int:
-    """Encode ``[H, W, 3]`` uint8 frames to ``.mp4`` (H.264, yuv420p) or ``.gif``; returns the frame count.
+    """Encode ``[H, W, 3]`` uint8 frames to ``.mp4`` (H.264, yuv420p) or ``.gif``; returns the frames taken.
+
+    A GIF's delays are whole hundredths of a second, spread so that the video lasts its frames' time (at
+    30 fps: 3, 3, 4, ... hundredths); above :data:`GIF_MAX_FPS` it keeps every ``ceil(fps / 50)``-th frame,
+    since players show shorter delays than two hundredths as a tenth of a second.
 
     Args:
         frames: the frames, consumed once (a generator renders while it encodes).
@@ -419,6 +426,7 @@ def write_video(
     if png_dir is not None:
         Path(png_dir).mkdir(parents=True, exist_ok=True)
     gif: list[Any] = []
+    gif_every = math.ceil(fps / GIF_MAX_FPS)
     count = 0
     container: Any = None
     stream: Any = None
@@ -428,7 +436,8 @@ def write_video(
             if png_dir is not None and count < num_png:
                 Image.fromarray(frame).save(Path(png_dir) / f"frame_{count:03d}.png")
             if path.suffix.lower() == ".gif":
-                gif.append(Image.fromarray(frame).convert("P", palette=Image.Palette.ADAPTIVE))
+                if count % gif_every == 0:
+                    gif.append(Image.fromarray(frame).convert("P", palette=Image.Palette.ADAPTIVE))
             else:
                 if container is None:
                     container, stream = _open_mp4(path, fps, frame.shape[1], frame.shape[0])
@@ -437,9 +446,10 @@ def write_video(
             bar.advance(task)
     if count == 0:
         raise ConfigError(f"{path}: no frames to write")
-    if gif:
-        # GIF delays are in hundredths of a second; Pillow keeps identical frames with disposal 1.
-        gif[0].save(path, save_all=True, append_images=gif[1:], duration=round(1000 / fps), loop=0, disposal=1)
+    if gif:  # Pillow keeps identical frames with disposal 1; it takes delays in ms and stores hundredths
+        ends = np.round(np.arange(len(gif) + 1) * 100.0 * gif_every / fps)
+        delays = [int(d) * 10 for d in np.diff(ends)]
+        gif[0].save(path, save_all=True, append_images=gif[1:], duration=delays, loop=0, disposal=1)
     if container is not None:
         _encode(container, stream, None)
         container.close()
