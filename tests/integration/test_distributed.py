@@ -149,6 +149,18 @@ def test_rank_seeds_differ_and_backends_follow_the_device():
     assert len(seeds) == 64 and rank_seed(5, 0) == 5
     assert backend_for("cpu", 2, 0) == "gloo" and backend_for("cuda", 2, 2) == "nccl"
     assert backend_for("cuda", 4, 1) == "gloo"  # several ranks on one GPU: NCCL refuses them
+    assert backend_for("cuda:0", 2, 2) == "gloo"  # one index for every rank: both on GPU 0
+    assert backend_for("cuda", 8, 8) == "nccl"  # two machines of 8 GPUs: 8 local ranks each, not the world's 16
+
+
+def test_the_backend_counts_this_machines_ranks(monkeypatch):
+    from ampkit.train.distributed import local_world
+
+    monkeypatch.setenv("WORLD_SIZE", "16")
+    monkeypatch.setenv("LOCAL_WORLD_SIZE", "8")
+    assert local_world() == 8  # two machines of 8: init counted 16 against 8 GPUs and took gloo
+    monkeypatch.delenv("LOCAL_WORLD_SIZE")
+    assert local_world() == 16
 
 
 # ----------------------------------------------------------------- runs under torchrun

@@ -67,9 +67,23 @@ def env_ranks() -> Ranks:
     return Ranks(rank, world)
 
 
-def backend_for(device: str, world: int, gpus: int) -> str:
-    """``nccl`` for CUDA ranks with a GPU each, else ``gloo`` (CPU, or several ranks on one GPU, which NCCL refuses)."""
-    return "nccl" if device.startswith("cuda") and gpus >= world else "gloo"
+def backend_for(device: str, local_world: int, gpus: int) -> str:
+    """``nccl`` for CUDA ranks with a GPU each, else ``gloo``.
+
+    ``local_world`` is the ranks on this machine (torchrun's ``LOCAL_WORLD_SIZE``; the whole world counted
+    against one machine's GPUs sent every multi-node run to gloo). Several ranks on one GPU, which NCCL
+    refuses, take gloo: fewer GPUs than local ranks, or ``cuda:N`` (one index for every rank).
+    """
+    return "nccl" if device == "cuda" and gpus >= local_world else "gloo"
+
+
+def local_world() -> int:
+    """The ranks on this machine (torchrun's ``LOCAL_WORLD_SIZE``; ``WORLD_SIZE`` where it is unset)."""
+    value = os.environ.get("LOCAL_WORLD_SIZE") or os.environ.get("WORLD_SIZE", "1")
+    try:
+        return int(value)
+    except ValueError:
+        raise ConfigError(f"LOCAL_WORLD_SIZE={value!r}: not a whole number; start ranks with torchrun") from None
 
 
 def local_rank() -> int:
@@ -104,7 +118,13 @@ def init(device: str = "cpu") -> Ranks:
     ranks = env_ranks()
     if ranks.world > 1 and not dist.is_initialized():
         gpus = torch.cuda.device_count() if device.startswith("cuda") else 0
-        dist.init_process_group(backend_for(device, ranks.world, gpus), timeout=TIMEOUT)
+        backend = backend_for(device, local_world(), gpus)
+        if backend == "nccl":  # NCCL's object broadcasts and gathers go through the current GPU: this rank's
+            dev = learner_device(device, local_rank())
+            torch.cuda.set_device(dev)
+            dist.init_process_group(backend, timeout=TIMEOUT, device_id=dev)
+        else:
+            dist.init_process_group(backend, timeout=TIMEOUT)
     return ranks
 
 
