@@ -36,3 +36,20 @@ def test_classifier_separates_the_toy_styles_on_held_out_reference_windows():
     _, nearest = cKDTree((x - mean) / std).query((noise.double().numpy() - mean) / std)
     expected = float((nearest < len(train[0])).mean())
     assert abs(expected - 0.80) < 0.03 and abs(share - expected) < 0.05
+
+
+def test_a_feature_no_reference_varies_does_not_decide_the_style():
+    # two styles apart in features 0-4; feature 5 is 0 in every reference window (a neck the clips hold).
+    # Standardised by a spread of 1e-6 it was the classifier's loudest input, through untrained weights:
+    # a policy like style 0 moving it by 0.01 was recognised as style 0 in 0% of windows for 3 of 4 seeds.
+    g = torch.Generator().manual_seed(0)
+    ref = {s: torch.randn(500, 6, generator=g) * 0.3 + torch.tensor([2.0 * s] * 5 + [0.0]) for s in (0, 1)}
+    for s in ref:
+        ref[s][:, 5] = 0.0
+    like0 = torch.randn(400, 6, generator=g) * 0.3
+    for seed in range(4):
+        clf = fit_style_classifier(ref, steps=100, seed=seed)
+        for nudge in (0.01, -0.01):
+            moved = like0.clone()
+            moved[:, 5] = nudge
+            assert (clf.predict(moved) == 0).double().mean() > 0.95, (seed, nudge)
