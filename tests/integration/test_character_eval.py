@@ -72,6 +72,21 @@ def test_walk_on_the_spot_is_flagged_though_its_pose_error_is_zero(walk, feet):
     assert any("barely travels" in f for f in motion_flags(r))
 
 
+def test_skate_is_judged_on_the_motions_own_stance_height(walk, feet):
+    # the same walk with every body 3 cm higher and the whole body sliding 0.5 m/s faster along +x: its
+    # planted feet slide at about 0.5 m/s more than the clip's; below the clip's stance heights it had no
+    # planted frame at all (NaN, left out of the means)
+    ref = played(walk)
+    t = torch.arange(ref.batch_size, dtype=torch.float64) * DT
+    up = BodyState(**{k: v.clone() for k, v in ref.as_dict().items()})
+    up.body_pos[..., 2] += 0.03
+    up.body_pos[..., 0] += 0.5 * t[:, None]
+    up.root_pos[:, 2] += 0.03
+    up.root_pos[:, 0] += 0.5 * t
+    r = motion_report(up, ref, walk.character, DT, feet)
+    assert r["foot_skate"] == pytest.approx(r["ref_foot_skate"] + 0.5, abs=0.05)
+
+
 def test_a_clip_played_backwards_travels_the_other_way(walk, feet):
     # the same poses in reverse order: the root goes -x facing +x; a speed of net travel alone read 1.00
     ref = played(walk)

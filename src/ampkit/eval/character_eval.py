@@ -155,7 +155,6 @@ def motion_report(
     fi = list(feet.bodies) if feet is not None else [skel.body_index(n) for n in spec.foot_bodies]
     out: dict[str, float] = {"pose_error_dtw": pose_error(policy, reference, spec.heading_offset)}
     p_pos, r_pos = policy.body_pos.double().numpy(), reference.body_pos.double().numpy()
-    plant, _ = M.contact_thresholds(r_pos[:, fi, 2], low=0.1)  # planted: within a tenth of the clip's swing
     rates = {}
     offset = torch.tensor(spec.heading_offset, dtype=torch.float64)
     for pre, pos, st in (("", p_pos, policy), ("ref_", r_pos, reference)):
@@ -165,7 +164,10 @@ def motion_report(
         rates[pre] = strike_rates(pos[:, fi, 2], dt)
         out[pre + "cadence"] = float(rates[pre].sum())
         out[pre + "foot_clearance"] = float((hi - lo).mean())
-        planted = pos[:, fi, 2] < plant  # skate: mid-stance only, not the heel-off and landing frames
+        # planted: within a tenth of its own swing of its own lowest (mid-stance only, not heel-off and
+        # landing); the clip's heights cut a policy whose stance sits 3 cm higher off (no planted frame: NaN)
+        plant, _ = M.contact_thresholds(pos[:, fi, 2], low=0.1)
+        planted = pos[:, fi, 2] < plant
         out[pre + "foot_skate"] = M.foot_skate(pos[:, fi], planted, dt)
         out[pre + "jerk"] = M.jerk(pos[:, 1:], dt)
     if feet is not None:
