@@ -110,3 +110,16 @@ def test_a_multi_style_run_with_replaced_style_clips_is_measured_on_its_own_conf
         bench.physics_limit(own.clips, "humanoid-multistyle", seconds=0.05)
     lim = bench.physics_limit(None, "humanoid-multistyle", seconds=0.05, config=own)
     assert lim.rsi.control_steps_per_s > 0 and lim.rsi.mean_ncon < lim.standing.mean_ncon
+
+
+def test_the_limit_judges_falls_as_training_does_a_cartwheels_wrists_may_touch(sim_lib) -> None:
+    # the timed loop allowed only the feet on the floor: a cartwheel's hand plants ended its segments as
+    # falls where training goes on (CharacterEnv: every body the clip brings within ground_margin)
+    sim, walk = sim_lib
+    wheel = MotionLibrary(["humanoid3d_cartwheel"], dtype=torch.float64)
+    wrists = [int(sim.map.body_ids[sim.skeleton.body_index(n)]) for n in ("left_wrist", "right_wrist")]
+    feet = [int(sim.map.body_ids[sim.skeleton.body_index(n)]) for n in sim.spec.foot_bodies]
+    for lib, hands in ((wheel, True), (walk, False)):
+        ok = rsi_starts(sim, lib, 4, segment_steps=2, seed=0).ground_ok
+        assert ok.shape == (4, sim.model.nbody) and ok[:, 0].all() and ok[:, feet].all()
+        assert bool(ok[:, wrists].all()) is hands and int(ok.sum(axis=1).max()) == 1 + len(feet) + 2 * hands

@@ -73,7 +73,11 @@ class Starts:
     ctrl: np.ndarray
     """``[n, steps, nu]`` controls for each control step of a segment."""
     terminates: np.ndarray
-    """``[n]`` bool: a segment from this start ends when a non-foot body touches the floor."""
+    """``[n]`` bool: a segment from this start ends when a body it may not touch the floor with does."""
+    ground_ok: np.ndarray | None = None
+    """``[n, nbody]`` bool over MuJoCo bodies: those that may touch the floor from each start (the world,
+    the feet and what the start's clip itself puts there, as training judges falls); None: the world and
+    the feet."""
 
 
 def rsi_starts(
@@ -84,6 +88,7 @@ def rsi_starts(
     seed: int = 0,
     track: bool = True,
     end_on_fall: bool | Sequence[bool] = True,
+    ground_margin: float = 0.03,
 ) -> Starts:
     """``num`` RSI start states at random clips (by the library's weights) and uniform random phases.
 
@@ -99,10 +104,14 @@ def rsi_starts(
         track: PD targets of control step ``k`` = the reference pose at ``t0 + (k + 1) * dt`` (the pose
             due at the end of the step); False: hold the start pose throughout.
         end_on_fall: early termination per clip of ``lib`` (or one flag for all).
+        ground_margin: a body the clip brings this close (m) to the floor may touch it, as in training
+            (``CharacterEnvConfig.ground_margin``, :func:`ampkit.sim.ground.clip_ground_bodies`).
 
     Returns:
         The :class:`Starts`.
     """
+    from ampkit.sim.ground import clip_ground_bodies
+
     if num < 1 or segment_steps < 1:
         raise ConfigError(f"rsi_starts: num and segment_steps must be >= 1, got {num}, {segment_steps}")
     if lib.character.name != sim.spec.name:
@@ -127,7 +136,11 @@ def rsi_starts(
         ctrl = sim.map.ctrl(dof).reshape(num, segment_steps, -1)
     else:
         ctrl = np.repeat(np.concatenate(hold)[:, None], segment_steps, axis=1)
-    return Starts(np.concatenate(qpos), np.concatenate(qvel), ctrl, flags[clips.cpu().numpy()].copy())
+    ok = np.zeros((lib.num_clips, sim.model.nbody), dtype=bool)
+    ok[:, 0] = True  # the world (the floor's own geoms)
+    ok[:, np.asarray(sim.map.body_ids)] = clip_ground_bodies(sim, lib.clips, ground_margin).numpy()
+    drawn = clips.cpu().numpy()
+    return Starts(np.concatenate(qpos), np.concatenate(qvel), ctrl, flags[drawn].copy(), ok[drawn])
 
 
 def standing_starts(sim: BatchSim, segment_steps: int = 60) -> Starts:
@@ -151,8 +164,12 @@ class _Timer:
         self.data: Any = mujoco.MjData(self.model)
         self.starts, self.label, self.substeps = starts, label, sim.substeps
         self.root_z = sim.map.root_qadr + 2
-        feet = [sim.skeleton.body_index(n) for n in sim.spec.foot_bodies]
-        self.allowed = np.concatenate(([0], sim.map.body_ids[feet]))  # world (floor) and the feet
+        ok = starts.ground_ok
+        if ok is None:  # the world (floor) and the feet
+            ok = np.zeros((starts.qpos.shape[0], self.model.nbody), dtype=bool)
+            ok[:, 0] = True
+            ok[:, np.asarray(sim.map.body_ids)[[sim.skeleton.body_index(n) for n in sim.spec.foot_bodies]]] = True
+        self.ground_ok = ok
         self.geom_body = np.asarray(self.model.geom_bodyid)
         self.seg, self.k, self.steps, self.falls, self.ncon = -1, 0, 0, 0, 0
         self.step_s, self.wall_s, self.cpu_s = 0.0, 0.0, 0.0
@@ -177,7 +194,8 @@ class _Timer:
         b = self.geom_body[np.asarray(d.contact.geom)[: d.ncon]]  # [ncon, 2] body of each geom
         floor = (b[:, 0] == 0) | (b[:, 1] == 0)
         other = np.where(b[:, 0] == 0, b[:, 1], b[:, 0])
-        return bool((floor & ~np.isin(other, self.allowed)).any())
+        allowed = self.ground_ok[self.seg % self.ground_ok.shape[0]]
+        return bool((floor & ~allowed[other]).any())
 
     def run(self, seconds: float) -> None:
         """Step for about ``seconds`` of ``mj_step`` time more."""
