@@ -32,3 +32,19 @@ def test_a_curriculum_on_the_shared_speed_range_is_refused_where_styles_set_thei
     env.set_curriculum_range("task.goal_angle", Range(-1.0, 1.0))  # the goal angle is shared: allowed
     assert env.task.cfg.goal_angle == (-1.0, 1.0)
     assert torch.isfinite(env.task.target_speed).all()
+
+
+def test_evaluations_start_uniformly_though_the_run_trained_with_adaptive_starts():
+    # the benchmark's RSI watch and fall_causes took the run's env config, sampler included: it learnt from
+    # the evaluation's own falls and put the humanoid jump's starts at 0.75 s (59 falls in 64 env-minutes
+    # where uniform starts fell 11 times)
+    from ampkit.train.builders import make_eval_env, make_train_env
+    from ampkit.train.recipes import make_config
+
+    cfg = make_config("humanoid-multistyle", num_envs=4, **{"env_config.adaptive_starts": AdaptiveStartConfig()})
+    assert make_train_env(cfg).starts is not None  # training keeps its sampler
+    ev = make_eval_env(cfg, 64, 0)
+    assert ev.starts is None and ev.cfg.rsi_prob == cfg.env_config.rsi_prob
+    ev.reset()
+    t = ev.start_time[ev.start_time > 0].double() / ev.lib.clip_duration[ev.clip_ids[ev.start_time > 0]]
+    assert t.numel() > 30 and 0.3 < float(t.mean()) < 0.7  # uniform phases over the clips

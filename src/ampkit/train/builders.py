@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import torch
@@ -20,13 +21,23 @@ def build_policy(cfg: TrainConfig, env: VecEnv, device: torch.device | None = No
 
 def make_train_env(cfg: TrainConfig, rank: int = 0) -> VecEnv:
     """Rank ``rank``'s environment of a training config (its ``clips`` replace the environment's own, if given)."""
-    return make_eval_env(cfg, cfg.num_envs, rank_seed(cfg.seed, rank))
+    env_cfg = resolved(cfg).env_config
+    assert env_cfg is not None
+    return build_env(env_cfg, cfg.num_envs, rank_seed(cfg.seed, rank))
 
 
 def make_eval_env(cfg: TrainConfig, num_envs: int, seed: int) -> VecEnv:
-    """A run's environment (from its saved environment config) at another size and seed."""
+    """A run's environment (from its saved environment config) at another size and seed, to evaluate in.
+
+    Its reference-state starts are uniform over each clip's time (``adaptive_starts`` off): a sampler that
+    learns where the policy falls would move an evaluation's starts to them (on the humanoid jump it put
+    them at 0.75 s of the clip: 59 falls in 64 env-minutes, 11 from uniform starts), so that fall rates
+    would depend on how the run was trained and on the evaluation's own falls.
+    """
     env_cfg = resolved(cfg).env_config
     assert env_cfg is not None
+    if getattr(env_cfg, "adaptive_starts", None) is not None:
+        env_cfg = dataclasses.replace(env_cfg, adaptive_starts=None)
     return build_env(env_cfg, num_envs, seed)
 
 
