@@ -37,7 +37,7 @@ def make_eval_env(cfg: TrainConfig, num_envs: int, seed: int) -> VecEnv:
     env_cfg = resolved(cfg).env_config
     assert env_cfg is not None
     if getattr(env_cfg, "adaptive_starts", None) is not None:
-        env_cfg = dataclasses.replace(env_cfg, adaptive_starts=None)
+        env_cfg = dataclasses.replace(env_cfg, **{"adaptive_starts": None})  # character configs only
     return build_env(env_cfg, num_envs, seed)
 
 
