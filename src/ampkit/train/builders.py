@@ -8,6 +8,7 @@ from typing import Any
 import torch
 
 from ampkit.envs import VecEnv, build_env
+from ampkit.envs.character_config import CharacterEnvConfig
 from ampkit.errors import ConfigError
 from ampkit.rl.policy import ActorCritic
 from ampkit.train.config import TrainConfig, resolved
@@ -36,8 +37,8 @@ def make_eval_env(cfg: TrainConfig, num_envs: int, seed: int) -> VecEnv:
     """
     env_cfg = resolved(cfg).env_config
     assert env_cfg is not None
-    if getattr(env_cfg, "adaptive_starts", None) is not None:
-        env_cfg = dataclasses.replace(env_cfg, **{"adaptive_starts": None})  # character configs only
+    if isinstance(env_cfg, CharacterEnvConfig) and env_cfg.adaptive_starts is not None:
+        env_cfg = dataclasses.replace(env_cfg, adaptive_starts=None)
     return build_env(env_cfg, num_envs, seed)
 
 
