@@ -39,8 +39,7 @@ from ampkit.state import BodyState
 BACKENDS = ("egl", "osmesa")
 LAYOUTS = ("overlay", "split")
 VIDEO_SUFFIXES = (".mp4", ".gif")
-GIF_MAX_FPS = 50.0
-"""The highest frame rate a GIF is written at (delays of two hundredths of a second)."""
+GIF_MAX_FPS = 50.0  # the highest frame rate a GIF is written at (delays of two hundredths of a second)
 _LIBRARIES = {"egl": "EGL", "osmesa": "OSMesa"}
 _PACKAGES = {"egl": "apt-get install libegl1", "osmesa": "apt-get install libosmesa6"}
 ARROW_RGBA = np.array([0.15, 0.75, 0.25, 1.0], dtype=np.float32)
@@ -401,9 +400,8 @@ def write_video(
 ) -> int:
     """Encode ``[H, W, 3]`` uint8 frames to ``.mp4`` (H.264, yuv420p) or ``.gif``; returns the frames taken.
 
-    A GIF's delays are whole hundredths of a second, spread so that the video lasts its frames' time (at
-    30 fps: 3, 3, 4, ... hundredths); above :data:`GIF_MAX_FPS` it keeps every ``ceil(fps / 50)``-th frame,
-    since players show shorter delays than two hundredths as a tenth of a second.
+    A GIF's delays are whole hundredths of a second spread to last the frames' time (30 fps: 3, 3, 4, ...);
+    above :data:`GIF_MAX_FPS` it keeps every ``ceil(fps / 50)``-th frame (players show shorter delays as 1/10 s).
 
     Args:
         frames: the frames, consumed once (a generator renders while it encodes).
