@@ -12,7 +12,7 @@ from typing import Any
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from ampkit.log_lines import LogLines, bar_is_live
-from ampkit.train.config import TrainConfig, load_config, resolved, to_dict
+from ampkit.train.config import TrainConfig, config_differences, load_config
 from ampkit.train.trainer import Trainer
 
 
@@ -103,10 +103,9 @@ def resumed_trainer(run_dir: Path, cfg: TrainConfig) -> Trainer:
     Raises SystemExit naming the fields that differ when this call's settings are not the run's (another
     ``--set``, ``--seed`` or ``--env``): the run would go on under settings other than those it started with.
     """
-    ours, theirs = flat(to_dict(resolved(cfg))), flat(to_dict(resolved(load_config(run_dir / "config.json"))))
-    diff = sorted(k for k in ours.keys() | theirs.keys() if ours.get(k) != theirs.get(k))
+    diff = config_differences(load_config(run_dir / "config.json"), cfg)
     if diff:
-        shown = ", ".join(f"{k}: {theirs.get(k)!r} there, {ours.get(k)!r} here" for k in diff[:5])
+        shown = ", ".join(f"{k}: {there!r} there, {here!r} here" for k, there, here in diff[:5])
         raise SystemExit(f"{run_dir} holds an unfinished run with other settings ({shown}); give the same "
                          "arguments to resume it, or another --run-dir to start afresh")  # fmt: skip
     trainer = Trainer.resume(run_dir)
@@ -128,11 +127,3 @@ def start_or_resume(run_dir: Path, cfg: TrainConfig, log: Path) -> tuple[Trainer
     run_dir.mkdir(parents=True, exist_ok=True)
     log.unlink(missing_ok=True)
     return trainer, 0.0
-
-
-def flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """A nested config dict as ``{"a.b.c": value}``."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
-    return out

@@ -111,8 +111,9 @@ def test_a_killed_run_resumes_under_its_own_settings_and_is_refused_under_others
 
 
 def test_flat_names_nested_fields_by_their_path():
-    timed = _timed()
-    assert timed.flat({"a": 1, "b": {"c": 2, "d": {"e": [3]}}}) == {"a": 1, "b.c": 2, "b.d.e": [3]}
+    from ampkit.train.config import flat_dict
+
+    assert flat_dict({"a": 1, "b": {"c": 2, "d": {"e": [3]}}}) == {"a": 1, "b.c": 2, "b.d.e": [3]}
 
 
 def test_a_resumed_runs_callbacks_stay_on_the_grid_of_the_run_never_killed(tmp_path):

@@ -362,6 +362,20 @@ def to_dict(cfg: Any) -> dict[str, Any]:
     return out
 
 
+def flat_dict(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested config dict (:func:`to_dict`) as ``{"dotted.path": value}``."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        out |= flat_dict(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v}
+    return out
+
+
+def config_differences(old: TrainConfig, new: TrainConfig, ignore: tuple[str, ...] = ()) -> list[tuple[str, Any, Any]]:
+    """``(dotted field, old value, new value)`` for every field but ``ignore`` where two resolved configs differ."""
+    a, b = (flat_dict(to_dict(resolved(c))) for c in (old, new))
+    return [(k, a.get(k), b.get(k)) for k in sorted({*a, *b}) if k not in ignore and a.get(k) != b.get(k)]
+
+
 def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
 

@@ -114,23 +114,6 @@ def _identity(spec: TrialSpec, total_steps: int) -> dict[str, Any]:
     return out
 
 
-def _flat(d: dict[str, Any], head: str = "") -> dict[str, Any]:
-    """A nested config dict (:func:`~ampkit.train.config.to_dict`) as ``{"dotted.key": value}``."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        out |= _flat(v, f"{head}{k}.") if isinstance(v, dict) else {f"{head}{k}": v}
-    return out
-
-
-def config_differences(old: Any, new: Any) -> list[str]:
-    """``"key old (now new)"`` for every field but ``total_steps`` where two TrainConfigs differ."""
-    from ampkit.train.config import resolved, to_dict
-
-    a, b = (_flat(to_dict(resolved(c))) for c in (old, new))
-    keys = [k for k in sorted({*a, *b}) if k != "total_steps" and a.get(k) != b.get(k)]
-    return [f"{k} {a.get(k)!r} (now {b.get(k)!r})" for k in keys]
-
-
 def _record(path: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     """``(identity, row)`` of a ``trial.json``; ConfigError if it cannot be read."""
     try:
@@ -199,6 +182,7 @@ def run_trial(spec: TrialSpec, progress: bool = True, say: Callable[[str], Any] 
     from ampkit.eval.character_eval import EvalConfig
     from ampkit.train.builders import make_eval_env
     from ampkit.train.checkpoint import CHECKPOINT_NAME, atomic_write
+    from ampkit.train.config import config_differences  # the whole config: a --set since dropped counts too
     from ampkit.train.rollout import evaluate_policy, evaluate_run
     from ampkit.train.trainer import Trainer
 
@@ -216,7 +200,7 @@ def run_trial(spec: TrialSpec, progress: bool = True, say: Callable[[str], Any] 
             say(f"{spec.run_dir} has no {CHECKPOINT_NAME}: training it from step 0 (the same numbers, more time)")
     if checkpointed:
         trainer = Trainer.resume(spec.run_dir, total_steps=cfg.total_steps)
-        differ = config_differences(trainer.cfg, cfg)  # the whole config: a --set since dropped counts too
+        differ = [f"{k} {o!r} (now {n!r})" for k, o, n in config_differences(trainer.cfg, cfg, ("total_steps",))]
         if differ or trainer.iteration > trainer.iterations:
             diff = ", ".join(differ[:4]) + (f" and {len(differ) - 4} more" if len(differ) > 4 else "")
             raise ConfigError(f"-o/--out: {spec.run_dir} holds a checkpoint at step {trainer.steps} of another trial ("
