@@ -74,10 +74,17 @@ class Starts:
     """``[n, steps, nu]`` controls for each control step of a segment."""
     terminates: np.ndarray
     """``[n]`` bool: a segment from this start ends when a body it may not touch the floor with does."""
-    ground_ok: np.ndarray | None = None
+    ground_ok: np.ndarray
     """``[n, nbody]`` bool over MuJoCo bodies: those that may touch the floor from each start (the world,
-    the feet and what the start's clip itself puts there, as training judges falls); None: the world and
-    the feet."""
+    the feet and what the start's clip itself puts there, as training judges falls)."""
+
+
+def _mujoco_bodies(sim: BatchSim, skeleton_ok: np.ndarray) -> np.ndarray:
+    """``[C, B]`` skeleton-order ground bodies as ``[C, nbody]`` over MuJoCo's bodies, the world (floor) included."""
+    ok = np.zeros((skeleton_ok.shape[0], sim.model.nbody), dtype=bool)
+    ok[:, 0] = True
+    ok[:, np.asarray(sim.map.body_ids)] = skeleton_ok
+    return ok
 
 
 def rsi_starts(
@@ -136,9 +143,7 @@ def rsi_starts(
         ctrl = sim.map.ctrl(dof).reshape(num, segment_steps, -1)
     else:
         ctrl = np.repeat(np.concatenate(hold)[:, None], segment_steps, axis=1)
-    ok = np.zeros((lib.num_clips, sim.model.nbody), dtype=bool)
-    ok[:, 0] = True  # the world (the floor's own geoms)
-    ok[:, np.asarray(sim.map.body_ids)] = clip_ground_bodies(sim, lib.clips, ground_margin).numpy()
+    ok = _mujoco_bodies(sim, clip_ground_bodies(sim, lib.clips, ground_margin).numpy())
     drawn = clips.cpu().numpy()
     return Starts(np.concatenate(qpos), np.concatenate(qvel), ctrl, flags[drawn].copy(), ok[drawn])
 
@@ -150,7 +155,9 @@ def standing_starts(sim: BatchSim, segment_steps: int = 60) -> Starts:
     """
     sim.reset([0])
     ctrl = np.repeat(sim.ctrl([0])[:, None], segment_steps, axis=1)
-    return Starts(sim.qpos([0]), np.zeros((1, sim.model.nv)), ctrl, np.zeros(1, dtype=bool))
+    feet = np.zeros((1, sim.skeleton.num_bodies), dtype=bool)
+    feet[0, [sim.skeleton.body_index(n) for n in sim.spec.foot_bodies]] = True
+    return Starts(sim.qpos([0]), np.zeros((1, sim.model.nv)), ctrl, np.zeros(1, dtype=bool), _mujoco_bodies(sim, feet))
 
 
 class _Timer:
@@ -164,12 +171,6 @@ class _Timer:
         self.data: Any = mujoco.MjData(self.model)
         self.starts, self.label, self.substeps = starts, label, sim.substeps
         self.root_z = sim.map.root_qadr + 2
-        ok = starts.ground_ok
-        if ok is None:  # the world (floor) and the feet
-            ok = np.zeros((starts.qpos.shape[0], self.model.nbody), dtype=bool)
-            ok[:, 0] = True
-            ok[:, np.asarray(sim.map.body_ids)[[sim.skeleton.body_index(n) for n in sim.spec.foot_bodies]]] = True
-        self.ground_ok = ok
         self.geom_body = np.asarray(self.model.geom_bodyid)
         self.seg, self.k, self.steps, self.falls, self.ncon = -1, 0, 0, 0, 0
         self.step_s, self.wall_s, self.cpu_s = 0.0, 0.0, 0.0
@@ -194,7 +195,7 @@ class _Timer:
         b = self.geom_body[np.asarray(d.contact.geom)[: d.ncon]]  # [ncon, 2] body of each geom
         floor = (b[:, 0] == 0) | (b[:, 1] == 0)
         other = np.where(b[:, 0] == 0, b[:, 1], b[:, 0])
-        allowed = self.ground_ok[self.seg % self.ground_ok.shape[0]]
+        allowed = self.starts.ground_ok[self.seg % self.starts.ground_ok.shape[0]]
         return bool((floor & ~allowed[other]).any())
 
     def run(self, seconds: float) -> None:
