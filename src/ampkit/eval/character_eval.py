@@ -21,6 +21,7 @@ from ampkit.characters.spec import CharacterSpec
 from ampkit.envs.character_env import CharacterEnv
 from ampkit.errors import ConfigError
 from ampkit.eval import motion_metrics as M
+from ampkit.eval.anchor import facing_yaw
 from ampkit.eval.episodes import Episode, pose_error, run_episodes, start_times
 from ampkit.eval.metrics import STD_FLOOR, classifier_auc, style_distance, style_distance_by_group, style_distance_floor
 from ampkit.features import amp_feature_groups
@@ -156,11 +157,10 @@ def motion_report(
     out: dict[str, float] = {"pose_error_dtw": pose_error(policy, reference, spec.heading_offset)}
     p_pos, r_pos = policy.body_pos.double().numpy(), reference.body_pos.double().numpy()
     rates = {}
-    offset = torch.tensor(spec.heading_offset, dtype=torch.float64)
     for pre, pos, st in (("", p_pos, policy), ("ref_", r_pos, reference)):
         lo, hi = M.foot_swing(pos[:, fi, 2])
-        facing = R.heading_angle(R.quat_mul(st.root_rot.double(), offset.expand(st.batch_size, 4)))
-        out[pre + "speed"] = M.facing_travel_speed(st.root_pos.double().numpy(), facing.numpy(), dt)
+        facing = facing_yaw(st.root_rot.double().numpy(), spec.heading_offset)
+        out[pre + "speed"] = M.facing_travel_speed(st.root_pos.double().numpy(), facing, dt)
         rates[pre] = strike_rates(pos[:, fi, 2], dt)
         out[pre + "cadence"] = float(rates[pre].sum())
         out[pre + "foot_clearance"] = float((hi - lo).mean())

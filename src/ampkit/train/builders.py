@@ -22,9 +22,13 @@ def build_policy(cfg: TrainConfig, env: VecEnv, device: torch.device | None = No
 
 def make_train_env(cfg: TrainConfig, rank: int = 0) -> VecEnv:
     """Rank ``rank``'s environment of a training config (its ``clips`` replace the environment's own, if given)."""
+    return build_env(_env_config(cfg), cfg.num_envs, rank_seed(cfg.seed, rank))
+
+
+def _env_config(cfg: TrainConfig) -> Any:
     env_cfg = resolved(cfg).env_config
     assert env_cfg is not None
-    return build_env(env_cfg, cfg.num_envs, rank_seed(cfg.seed, rank))
+    return env_cfg
 
 
 def make_eval_env(cfg: TrainConfig, num_envs: int, seed: int) -> VecEnv:
@@ -35,8 +39,7 @@ def make_eval_env(cfg: TrainConfig, num_envs: int, seed: int) -> VecEnv:
     them at 0.75 s of the clip: 59 falls in 64 env-minutes, 11 from uniform starts), so that fall rates
     would depend on how the run was trained and on the evaluation's own falls.
     """
-    env_cfg = resolved(cfg).env_config
-    assert env_cfg is not None
+    env_cfg = _env_config(cfg)
     if isinstance(env_cfg, CharacterEnvConfig) and env_cfg.adaptive_starts is not None:
         env_cfg = dataclasses.replace(env_cfg, adaptive_starts=None)
     return build_env(env_cfg, num_envs, seed)
