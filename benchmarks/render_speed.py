@@ -19,6 +19,7 @@ from pathlib import Path
 import torch
 
 from ampkit.eval import render as rd
+from ampkit.eval import video as vid
 from ampkit.motion.clip import load_clip
 from ampkit.motion.library import MotionLibrary
 
@@ -47,7 +48,7 @@ def main() -> None:
             with tempfile.TemporaryDirectory() as d:
                 for ext in ("mp4", "gif"):
                     t3 = time.perf_counter()
-                    rd.write_video(iter(frames), Path(d) / f"v.{ext}", 30.0, progress=False)
+                    vid.write_video(iter(frames), Path(d) / f"v.{ext}", 30.0, progress=False)
                     enc[ext] = n / (time.perf_counter() - t3)
             rows.append({
                 "size": f"{w}x{h}", "layout": layout, "reference": with_ref, "setup_s": round(t1 - t0, 3),

@@ -10,6 +10,7 @@ from ampkit import rotations as R
 from ampkit.cli import main
 from ampkit.errors import ConfigError
 from ampkit.eval import render as rd
+from ampkit.eval import video as vid
 from ampkit.motion.clip import load_clip
 from ampkit.motion.library import MotionLibrary
 
@@ -195,8 +196,8 @@ def test_mp4_and_gif_decode_back(walk_frames: tuple[np.ndarray, np.ndarray], tmp
 
     alone, _ = walk_frames
     mp4, gif = tmp_path / "walk.mp4", tmp_path / "walk.gif"
-    assert rd.write_video(iter(alone), mp4, fps=30, png_dir=tmp_path / "png", num_png=3, progress=False) == T
-    assert rd.write_video(iter(alone), gif, fps=30, progress=False) == T
+    assert vid.write_video(iter(alone), mp4, fps=30, png_dir=tmp_path / "png", num_png=3, progress=False) == T
+    assert vid.write_video(iter(alone), gif, fps=30, progress=False) == T
     with av.open(str(mp4)) as c:
         decoded = [f.to_ndarray(format="rgb24") for f in c.decode(video=0)]
         assert abs(float(c.streams.video[0].average_rate) - 30.0) < 1e-6
@@ -210,7 +211,7 @@ def test_mp4_and_gif_decode_back(walk_frames: tuple[np.ndarray, np.ndarray], tmp
     assert [p.name for p in pngs] == ["frame_000.png", "frame_001.png", "frame_002.png"]
     np.testing.assert_array_equal(np.asarray(Image.open(pngs[1])), alone[1])
     with pytest.raises(ConfigError, match="unsupported video"):
-        rd.write_video(iter(alone), tmp_path / "x.avi", progress=False)
+        vid.write_video(iter(alone), tmp_path / "x.avi", progress=False)
 
 
 def test_motion_render_cli_quadruped(tmp_path: Path) -> None:
@@ -273,7 +274,7 @@ def test_a_gif_lasts_its_frames_time(tmp_path: Path, fps: int, kept: int) -> Non
     n = fps if fps != 25 else 30  # one second (30 frames at 25 fps: 1.2 s)
     frames = (np.full((8, 8, 3), 8 * i % 256, dtype=np.uint8) for i in range(n))  # no two alike
     gif = tmp_path / "t.gif"
-    assert rd.write_video(frames, gif, fps=fps, progress=False) == n
+    assert vid.write_video(frames, gif, fps=fps, progress=False) == n
     with Image.open(gif) as im:
         delays = []
         for i in range(im.n_frames):

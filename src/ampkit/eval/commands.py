@@ -20,7 +20,7 @@ def check_render_args(width: int, height: int, output: Path) -> None:
 
     Checked before the work (RenderConfig checks the rest of the size), not after the rollout and the drawing.
     """
-    from ampkit.eval.render import VIDEO_SUFFIXES
+    from ampkit.eval.video import VIDEO_SUFFIXES
     from ampkit.motion.commands import check_output
 
     if max(width, height) > MAX_RENDER_SIZE:

@@ -32,7 +32,7 @@ import numpy as np
 from ampkit.characters.spec import CharacterSpec
 from ampkit.errors import ConfigError
 from ampkit.eval.anchor import ANCHORS, anchor_frames, facing_yaw, reanchor_qpos
-from ampkit.eval.video import VIDEO_SUFFIXES, write_video  # noqa: F401 (the render API re-exports them)
+from ampkit.eval.video import write_video
 from ampkit.state import BodyState
 
 BACKENDS = ("egl", "osmesa")

@@ -177,8 +177,9 @@ def write_heading_video(
     to ``path`` with the suffix ``.png``. Returns ``(frames written, plot path)``.
     """
     from ampkit.characters import get_character
-    from ampkit.eval.render import MotionRenderer, states_to_qpos, write_video
+    from ampkit.eval.render import MotionRenderer, states_to_qpos
     from ampkit.eval.velocity_plot import beside, figure_panel, save_velocity_plot, velocity_figure
+    from ampkit.eval.video import write_video
 
     path = Path(path)
     t = ep.times
