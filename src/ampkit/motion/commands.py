@@ -7,7 +7,7 @@ import math
 import sys
 import warnings
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import torch
@@ -123,8 +123,64 @@ def clip_stance(clip: MotionClip, low: float = 0.1, cycles: int = 4) -> dict[str
     return stance_drift(s.body_pos.numpy()[:, feet], root, dt, low)
 
 
+def clip_support(clip: MotionClip, gap: float = 0.02) -> dict[str, object]:
+    """:func:`ampkit.sim.support.support_report` of ``clip``'s own frames, JSON-ready.
+
+    The clip's frames, not a resampling: linear interpolation between frames puts the acceleration at the
+    frames and none between. The character's MuJoCo model gives the masses and the floor; velocities are
+    the motion library's (what a reference-state start is given). ``gap`` is 2 cm: the shipped walk's
+    stance feet stand up to 1.4 cm above the floor.
+    """
+    from ampkit.characters.mjcf import load_model
+    from ampkit.sim.ground import body_floor_distance
+    from ampkit.sim.state_map import StateMap
+    from ampkit.sim.support import body_momentum, support_report
+
+    dt = 1.0 / clip.fps
+    lib = MotionLibrary([clip], dtype=torch.float64)
+    n = clip.num_frames
+    s = lib.sample(torch.zeros(n, dtype=torch.long), torch.arange(n, dtype=torch.float64) * dt)
+    model = load_model(clip.character)
+    smap = StateMap(lib.skeleton, model)
+    rot = s.root_rot.numpy()
+    qpos = smap.qpos(s.root_pos.numpy(), rot, s.dof_pos.numpy())
+    qvel = smap.qvel(rot, s.root_lin_vel.numpy(), s.root_ang_vel.numpy(), s.dof_vel.numpy())
+    lowest = body_floor_distance(model, qpos, smap.body_ids).min(axis=1)
+    com, ang = body_momentum(model, qpos, qvel)
+    rep = support_report(lowest, com, ang, dt, gap)
+    return {
+        "gap": gap,
+        "airborne_share": round(rep.airborne_share, 6),
+        "pushed_share": round(rep.pushed_share, 6),
+        "pushed_spans": [[round(a, 4), round(b, 4)] for a, b in rep.pushed_spans],
+        "worst_flight_momentum": round(rep.worst_flight_momentum, 6),
+        "worst_flight_span": None if rep.worst_flight_span is None else [round(t, 4) for t in rep.worst_flight_span],
+    }
+
+
+def support_line(support: dict[str, Any]) -> str:
+    """What ``motion info`` says of :func:`clip_support`: the frames in the air that free fall cannot explain."""
+    gap_cm = 100 * float(support["gap"])
+    if support["airborne_share"] == 0:
+        return f"some body is within {gap_cm:g} cm of the floor in every frame"
+    line = f"in the air (no body within {gap_cm:g} cm of the floor) {support['airborne_share']:.0%} of the time"
+    if support["worst_flight_span"] is not None:
+        a, b = support["worst_flight_span"]
+        line += (
+            f"; its angular momentum changes by up to {support['worst_flight_momentum']:.2f} kg m^2/s in one stretch "
+            f"in the air ({a:.2f}-{b:.2f} s), where free fall keeps it"
+        )
+    if support["pushed_share"] > 0:
+        spans = ", ".join(f"{a:.2f}-{b:.2f}" for a, b in support["pushed_spans"])
+        line += (
+            f"; {support['pushed_share']:.0%} of frames ({spans} s) rise faster than free fall allows with nothing "
+            "to push on: a physics character cannot follow them, and a start there may be one it cannot recover"
+        )
+    return line
+
+
 def clip_info(clip: MotionClip) -> dict[str, object]:
-    """A JSON-ready summary of a clip: its layout, its speed and (for a clip that travels) its stance drift."""
+    """A JSON-ready summary of a clip: its layout, speed, stance drift (for a clip that travels) and support."""
     skel = clip.character.skeleton()
     stance = clip_stance(clip)
     return {
@@ -140,6 +196,7 @@ def clip_info(clip: MotionClip) -> dict[str, object]:
         "body_names": list(skel.body_names),
         "speed": round(stance.pop("root_speed"), 6),
         "stance": {k: round(v, 6) for k, v in stance.items()} or None,
+        "support": clip_support(clip),
     }
 
 
@@ -162,16 +219,20 @@ def stance_line(name: str, stance: dict[str, float] | None) -> str:
 def motion_info(
     clip: Annotated[str, tyro.conf.Positional], json_out: Annotated[bool, tyro.conf.arg(name="json")] = False
 ) -> None:
-    """Show a clip's frames, fps, duration, loop mode, DoF, joint names, speed and stance drift.
+    """Show a clip's frames, fps, duration, loop mode, DoF, joint names, speed, stance drift and support.
 
     The stance drift is how fast the clip's planted feet slide along its travel (feet below 0.1 of their height
     range in two frames running). A retargeted clip can skate; a body whose feet grip the floor then covers less
-    than the clip's speed, and ``ampkit motion export --plant`` takes the drift out.
+    than the clip's speed, and ``ampkit motion export --plant`` takes the drift out. The support is what free fall
+    says of the frames in which no body is within 2 cm of the floor: the centre of mass should fall at g and the
+    angular momentum stay; frames that rise faster are pushed with nothing to push on.
 
     Args:
         clip: a shipped clip's name (e.g. humanoid3d_walk, dog_trot) or a path (.txt or .npz).
         json_out: print one JSON object instead of text (``speed`` in m/s; ``stance``: ``planted_share``,
-            ``foot_speed`` and ``implied_ratio``, or null for a clip that does not travel).
+            ``foot_speed`` and ``implied_ratio``, or null for a clip that does not travel; ``support``:
+            ``airborne_share``, ``pushed_share``, ``pushed_spans`` (s), ``worst_flight_momentum`` (kg m^2/s) and
+            ``worst_flight_span``).
     """
     info = clip_info(load_clip(clip))
     if json_out:
@@ -182,6 +243,8 @@ def motion_info(
             v = f"{v:.3f} m/s (the root's net horizontal travel)"
         elif k == "stance":
             v = stance_line(clip, v)  # type: ignore[arg-type]
+        elif k == "support":
+            v = support_line(v)  # type: ignore[arg-type]
         print(f"{k:>12}: {', '.join(map(str, v)) if isinstance(v, list) else v}")
 
 
