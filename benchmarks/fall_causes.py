@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from ampkit.motion.commands import clip_support
 from ampkit.train.builders import make_eval_env
 from ampkit.train.rollout import load_run_policy
 
@@ -118,13 +119,15 @@ def watch(policy: Any, env: Any, steps: int) -> dict[str, Any]:
     """``steps`` deterministic control steps of ``env`` (resets as in training).
 
     Returns ``[T, N]`` arrays ``since`` (steps since the last goal change), ``fell``, ``age`` and
-    ``heading_error`` (degrees between the facing and the goal's direction), and a record per fall.
+    ``heading_error`` (degrees between the facing and the goal's direction), and a record per fall (its
+    episode's start time and clip index, the time since the last goal change and that change's turn).
     """
     n = env.num_envs
     obs = env.reset()
     since = torch.full((n,), math.inf)
     turn = torch.zeros(n)
     starts = env.start_time.clone()
+    clips = env.clip_ids.clone()
     direction = env.task.target_dir.clone()
     all_since, all_fell, all_age, all_err, falls = [], [], [], [], []
     age = torch.zeros(n)
@@ -144,10 +147,11 @@ def watch(policy: Any, env: Any, steps: int) -> dict[str, Any]:
         all_fell.append(fell.clone())
         for i in torch.nonzero(fell).flatten().tolist():
             s = float(since[i])
-            falls.append({"start_s": float(starts[i]), "since_change_s": s * env.dt,
+            falls.append({"start_s": float(starts[i]), "clip": int(clips[i]), "since_change_s": s * env.dt,
                           "turn_deg": float(turn[i]) if math.isfinite(s) else math.nan})  # fmt: skip
         since[done], turn[done], age[done] = math.inf, 0.0, 0.0
         starts[done] = env.start_time[done].to(starts.dtype)
+        clips[done] = env.clip_ids[done]
         direction = env.task.target_dir.clone()
     return {"since": torch.stack(all_since).numpy(), "fell": torch.stack(all_fell).numpy(),
             "age": torch.stack(all_age).numpy(), "heading_error": torch.stack(all_err).numpy(),
@@ -156,6 +160,11 @@ def watch(policy: Any, env: Any, steps: int) -> dict[str, Any]:
 
 #: Bins of the heading error (degrees): on course, turning, facing away.
 ERROR_EDGES = [0.0, 30.0, 90.0, 180.01]
+
+
+def in_spans(t: float, spans: list[list[float]], half_frame: float) -> bool:
+    """Whether time ``t`` (s) lies within ``half_frame`` of one of the ``[first, last]`` frame ``spans``."""
+    return any(a - half_frame <= t <= b + half_frame for a, b in spans)
 
 
 def fmt(x: float, spec: str = ".2f") -> str:
@@ -189,6 +198,7 @@ def main() -> None:
     edges = [float(x) for x in np.arange(0.0, episode_s + 1e-9, 2.0)]
     edges[-1] = max(edges[-1], episode_s)
     rows, notes = [], []
+    support = [clip_support(c) for c in env.lib.clips]  # the frames free fall cannot explain, per clip
     for s, name in enumerate(names):
         if args.styles is not None and name not in args.styles:
             continue
@@ -208,9 +218,17 @@ def main() -> None:
                     f"{median_turn} | {by_age} | {by_error} |")  # fmt: skip
         if w["falls"]:
             starts = ", ".join(f"{f['start_s']:.2f}" for f in sorted(w["falls"], key=lambda f: f["start_s"]))
+            pushed = sum(
+                in_spans(f["start_s"], support[f["clip"]]["pushed_spans"], 0.5 / env.lib.clips[f["clip"]].fps)
+                for f in w["falls"]
+            )
+            spans = sorted({f"{a:.2f}-{b:.2f}" for c in {f["clip"] for f in w["falls"]}
+                            for a, b in support[c]["pushed_spans"]})  # fmt: skip
             notes.append(
                 f"- {name}: falls from episodes started at {starts} s of the clip ({early} within "
-                f"{lag * env.dt:.1f} s of their start, left out of the heading-error split)"
+                f"{lag * env.dt:.1f} s of their start, left out of the heading-error split); {pushed} of "
+                f"{len(w['falls'])} started in frames that rise faster than free fall allows with no body "
+                f"within 2 cm of the floor ({', '.join(spans) or 'none'} s; `ampkit motion info`)"
             )
     lines = [
         f"## Where the policy falls: after its heading goal turns, or anywhere (`{Path(args.run_dir).name}`, "

@@ -59,3 +59,11 @@ def test_falls_count_against_the_state_lag_steps_before():
     rates, shares, early = fc.rates_by_state(value, fell, age, 1, [0.0, 30.0, 90.0], dt=1.0)
     assert rates[0] == 0.0 and rates[1] == pytest.approx(30.0) and early == 1
     assert shares == pytest.approx([0.6, 0.4])
+
+
+def test_a_start_counts_in_a_span_within_half_a_frame():
+    spans = [[0.55, 0.8], [1.0, 1.0]]
+    half = 0.5 / 60
+    assert fc.in_spans(0.55 - 0.008, spans, half) and fc.in_spans(0.8 + 0.008, spans, half)
+    assert not fc.in_spans(0.55 - 0.009, spans, half) and not fc.in_spans(0.9, spans, half)
+    assert fc.in_spans(1.0, spans, half) and not fc.in_spans(1.01, spans, half) and not fc.in_spans(0.5, [], half)
