@@ -1,4 +1,4 @@
-"""benchmarks/fall_causes.py: falls split by the time since the last goal change, against hand counts."""
+"""benchmarks/fall_causes.py (falls by the time since the last goal change) and start_falls.py, by hand counts."""
 
 import math
 
@@ -67,3 +67,12 @@ def test_a_start_counts_in_a_span_within_half_a_frame():
     assert fc.in_spans(0.55 - 0.008, spans, half) and fc.in_spans(0.8 + 0.008, spans, half)
     assert not fc.in_spans(0.55 - 0.009, spans, half) and not fc.in_spans(0.9, spans, half)
     assert fc.in_spans(1.0, spans, half) and not fc.in_spans(1.01, spans, half) and not fc.in_spans(0.5, [], half)
+
+
+def test_only_the_first_episode_of_each_environment_counts():
+    sf = benchmark_module("start_falls")
+    done = torch.tensor([[0, 1, 0, 0], [1, 0, 0, 0], [0, 1, 0, 1], [0, 0, 0, 0]], dtype=torch.bool)
+    term = torch.tensor([[0, 0, 0, 0], [1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0]], dtype=torch.bool)
+    # env 0: first episode falls at t=1; env 1: times out at t=0, its second episode's fall does not count;
+    # env 2: termination without an episode end is not a fall; env 3: times out
+    assert sf.first_falls(done, term).tolist() == [True, False, False, False]
