@@ -33,6 +33,29 @@ def test_each_file_is_fsynced_then_renamed_then_its_directory_fsynced(tmp_path, 
     assert cfg_back == TrainConfig() and torch.equal(state["x"], torch.ones(3))
 
 
+def test_the_training_log_is_synced_before_the_checkpoint(tmp_path, monkeypatch):
+    """Flushed lines sit in the page cache; a power cut after the checkpoint's rename would lose them, and the
+    resumed run (which keeps the lines up to the checkpoint's step) would have a gap in its curve."""
+    log = tmp_path / ckpt.METRICS_NAME
+    log.write_text('{"step": 16}\n')
+    events: list[str] = []
+    real_fsync, real_replace = os.fsync, os.replace
+
+    def fsync(fd):
+        events.append("fsync " + os.path.basename(os.readlink(f"/proc/self/fd/{fd}")))
+        return real_fsync(fd)
+
+    def replace(src, dst):
+        events.append("replace " + os.path.basename(dst))
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(ckpt.os, "fsync", fsync)
+    monkeypatch.setattr(ckpt.os, "replace", replace)
+    ckpt.save_checkpoint(tmp_path, TrainConfig(), {"policy": {}, "iteration": 0, "steps": 16})
+    assert events[0] == "fsync " + ckpt.METRICS_NAME
+    assert events.index("replace " + ckpt.CHECKPOINT_NAME) > 0
+
+
 def test_stale_temporaries_of_every_atomic_write_are_removed(tmp_path):
     """A kill mid-write leaves ``.NAME.XXXX.tmp``: the checkpoint, config, run info, snapshots, and the training
     log that a resume trims (once left behind by a kill during that trim); other files stay."""

@@ -136,9 +136,13 @@ def save_checkpoint(run_dir: str | Path, cfg: TrainConfig, state: dict[str, Any]
 
     The checkpoint also carries the whole config (train and environment) as JSON under ``"config"``,
     so a checkpoint and the config it was trained with are one file: :func:`load_checkpoint` reads that.
+    The training log (``metrics.jsonl``, flushed after each line) is synced to the disk first: after a
+    power cut the checkpoint never runs ahead of the lines that a resumed run continues after.
     """
     d = Path(run_dir)
     d.mkdir(parents=True, exist_ok=True)
+    if (d / METRICS_NAME).is_file():
+        _fsync(d / METRICS_NAME)
     atomic_write(d / CONFIG_NAME, lambda p: save_config(cfg, p))
     path = d / CHECKPOINT_NAME
     atomic_write(path, lambda p: _torch_save({**state, "config": json.dumps(to_dict(cfg))}, p))
