@@ -9,7 +9,8 @@ keypoints of held-out clips and predict camera-frame root-relative 3D joints:
   towards the frozen supervised model's encoder features.
 
 All three start from one supervised pre-training and then train for the same number of
-fine-tuning steps, so they see the same supervised data for the same time. The priors learn
+fine-tuning steps on the same supervised minibatches (drawn by equally seeded generators; the priors
+draw their own windows from another), so they see the same supervised data for the same time. The priors learn
 from *unpaired* 3D motion: windows of clips that the supervised set does not contain. Clips
 are split three ways (supervised / prior / test), so the test motions are new to everything.
 """
@@ -169,14 +170,17 @@ def _train(
     amp: AMPLoss | None = None,
     real: torch.Tensor | None = None,
     reference: TemporalLifter | None = None,
+    prior_step: tuple[torch.optim.Optimizer, torch.Generator] | None = None,
 ) -> None:
     """Adam on MPJPE (+ the prior's generator loss and, with ``reference``, the feature regulariser).
 
-    With ``amp``, each step first updates the prior (real windows vs the lifter's detached output).
+    ``g`` draws the supervised minibatches alone, so variants given equally seeded generators see the same
+    ones. With ``amp``, each step first updates the prior (real windows, drawn by ``prior_step``'s generator, vs
+    the lifter's detached output) with ``prior_step``'s optimiser (the warm-up's, its moments carried over).
     """
     target, inputs = data
     opt = torch.optim.Adam(model.parameters(), lr=lr)
-    d_opt = torch.optim.Adam(amp.parameters(), lr=cfg.prior_lr) if amp is not None else None
+    d_opt, g_prior = prior_step if prior_step is not None else (None, None)
     pick = _batches(len(target), cfg.batch, g)
     for step in range(steps):
         idx = pick()
@@ -184,7 +188,9 @@ def _train(
         loss = (pred - target[idx]).norm(dim=-1).mean()
         if amp is not None and real is not None and d_opt is not None:
             lazy = float(cfg.gp_every) if step % cfg.gp_every == 0 else 0.0
-            d_loss = amp.discriminator_loss(real[torch.randint(0, len(real), (cfg.batch,), generator=g)], pred, lazy)
+            d_loss = amp.discriminator_loss(
+                real[torch.randint(0, len(real), (cfg.batch,), generator=g_prior)], pred, lazy
+            )
             d_opt.zero_grad()
             d_loss.backward()
             d_opt.step()
@@ -200,9 +206,9 @@ def _train(
 
 
 def _warm_prior(cfg: PoseDemoConfig, amp: AMPLoss, model: TemporalLifter, inputs: torch.Tensor,
-                real: torch.Tensor, g: torch.Generator, tick: Callable[[], None]) -> None:  # fmt: skip
-    """Train the prior alone: real windows vs the (fixed) lifter's predictions."""
-    d_opt = torch.optim.Adam(amp.parameters(), lr=cfg.prior_lr)
+                real: torch.Tensor, g: torch.Generator, d_opt: torch.optim.Optimizer,
+                tick: Callable[[], None]) -> None:  # fmt: skip
+    """Train the prior alone with ``d_opt``: real windows vs the (fixed) lifter's predictions, drawn by ``g``."""
     for step in range(cfg.prior_warmup_steps):
         with torch.no_grad():
             fake, _ = model(inputs[torch.randint(0, len(inputs), (cfg.batch,), generator=g)])
@@ -242,7 +248,8 @@ def run_pose_demo(cfg: PoseDemoConfig, progress: Callable[[str, int], Callable[[
     trace: dict[str, list[float]] = {"gt": test[0][0, :, 13, 0].tolist()}
     for variant in VARIANTS:
         model = copy.deepcopy(base).requires_grad_(True)
-        amp = None
+        amp, prior_opt = None, None
+        g_batches = torch.Generator().manual_seed(cfg.seed + 5)  # the same supervised minibatches for each variant
         if variant != "supervised":
             per_joint = variant == "per_joint"
             acfg = AMPLossConfig(gp_weight=cfg.gp_weight, feature_weight=cfg.feature_weight if per_joint else 0.0)
@@ -253,11 +260,13 @@ def run_pose_demo(cfg: PoseDemoConfig, progress: Callable[[str, int], Callable[[
             )
             amp = AMPLoss(prior, nj, acfg, parents=parents)
             amp.fit_normaliser(real)
-            _warm_prior(cfg, amp, model, train[1], real, g, prog(f"{variant}: prior warm-up", cfg.prior_warmup_steps))
+            g_prior = torch.Generator().manual_seed(cfg.seed + 6)
+            prior_opt = (torch.optim.Adam(amp.parameters(), lr=cfg.prior_lr), g_prior)
+            _warm_prior(cfg, amp, model, train[1], real, prior_opt[1], prior_opt[0],
+                        prog(f"{variant}: prior warm-up", cfg.prior_warmup_steps))  # fmt: skip
         ref = base if variant == "per_joint" else None
-        _train(
-            cfg, model, train, cfg.finetune_steps, 0.5 * cfg.lr, g, prog(variant, cfg.finetune_steps), amp, real, ref
-        )
+        _train(cfg, model, train, cfg.finetune_steps, 0.5 * cfg.lr, g_batches, prog(variant, cfg.finetune_steps),
+               amp, real, ref, prior_opt)  # fmt: skip
         metrics[variant] = evaluate(model, *test)
         with torch.no_grad():
             trace[variant] = model(test[1][:1])[0][0, :, 13, 0].tolist()
