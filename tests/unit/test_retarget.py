@@ -216,6 +216,17 @@ def test_a_mixamo_skeleton_maps_by_its_names():
     assert len(bm.pairs) == 15 and bm.weight_array()[0] == 10.0
 
 
+def test_a_map_file_names_bones_with_or_without_their_prefix(tmp_path):
+    f = tmp_path / "map.toml"
+    body = {"root": "Hips", "neck": "Neck", "right_wrist": "RightHand", "left_wrist": "LeftHand",
+            "right_ankle": "RightFoot", "left_ankle": "LeftFoot"}  # fmt: skip
+    for prefix in ("", "mixamorig:"):
+        f.write_text("[bodies]\n" + "".join(f'{k} = "{prefix}{v}"\n' for k, v in body.items()))
+        bm, _ = body_map(_mixamo_bones(), HUMANOID, f)
+        d = dict((t, s) for s, t in bm.pairs)
+        assert d["root"] == "mixamorig:Hips" and d["left_ankle"] == "mixamorig:LeftFoot" and len(d) == 6
+
+
 def test_bone_map_errors_name_the_bone_and_the_fix(tmp_path):
     bones = tuple(b for b in _mixamo_bones() if "LeftHand" not in b)
     with pytest.raises(ConfigError, match=r"bones \['LeftHand'\] that the file lacks.*--map"):

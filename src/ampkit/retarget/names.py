@@ -106,7 +106,8 @@ def body_map(
         ConfigError: a mapped bone missing from ``bones`` or a required body unmapped; the message
             lists the bones and says how to fix the map.
     """
-    plain = {strip_prefix(b): b for b in bones}
+    # a map may name a bone as the file spells it (mixamorig:Hips) or without its prefix (Hips)
+    plain = {**{strip_prefix(b): b for b in bones}, **{b: b for b in bones}}
     names = target.skeleton().body_names
     weights: dict[str, float] = {}
     if map_file is not None:
