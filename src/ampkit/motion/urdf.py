@@ -7,6 +7,7 @@ of the shipped pybullet files (CRLF line endings, a trailing NUL byte, pybullet'
 
 from __future__ import annotations
 
+import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -118,6 +119,21 @@ def _floats(text: str | None, n: int, default: float, where: str) -> np.ndarray:
     return vals
 
 
+def _number(el: ET.Element, attr: str, default: float, where: str, least: float | None = None) -> float:
+    """Attribute ``attr`` of ``el`` as a float, ``default`` when absent.
+
+    Raises MotionDataError naming the element and attribute when it is not a number, not finite, or below ``least``.
+    """
+    text = el.get(attr)
+    if text is None:
+        return default
+    v = float(_floats(text, 1, default, f"{where} {el.tag} {attr}")[0])
+    if not np.isfinite(v) or (least is not None and v < least):
+        bound = f" >= {least:g}" if least is not None else ""
+        raise MotionDataError(f"{where}: <{el.tag} {attr}={text!r}>: must be a finite number{bound}")
+    return v
+
+
 def _origin(el: ET.Element | None, where: str) -> Origin:
     if el is None:
         return Origin(np.zeros(3), np.zeros(3))
@@ -131,12 +147,19 @@ def _geometry(el: ET.Element, where: str) -> Geometry | None:
     shape = geom[0]
     origin = _origin(el.find("origin"), where)
     if shape.tag == "sphere":
-        return Geometry("sphere", origin, (float(shape.get("radius", "0")),))
+        return Geometry("sphere", origin, (_number(shape, "radius", 0.0, where, 0.0),))
     if shape.tag == "box":
         return Geometry("box", origin, tuple(_floats(shape.get("size"), 3, 0.0, where + " box size")))
     if shape.tag in ("capsule", "cylinder"):
-        return Geometry(shape.tag, origin, (float(shape.get("radius", "0")), float(shape.get("length", "0"))))
+        size = (_number(shape, "radius", 0.0, where, 0.0), _number(shape, "length", 0.0, where, 0.0))
+        return Geometry(shape.tag, origin, size)
     if shape.tag == "mesh":
+        scale = _floats(shape.get("scale"), 3, 1.0, where + " mesh scale")
+        if not np.allclose(scale, 1.0):
+            raise MotionDataError(
+                f"{where}: <mesh scale={shape.get('scale')!r}>: scaled meshes are not supported; scale the mesh "
+                "file itself (e.g. millimetres to metres) and drop the attribute"
+            )
         return Geometry("mesh", origin, (), shape.get("filename", ""))
     return None
 
@@ -164,11 +187,11 @@ def load_urdf(path: str | Path) -> URDFModel:
         mass, com, inertia = 0.0, Origin(np.zeros(3), np.zeros(3)), np.zeros((3, 3))
         if inertial is not None:
             m = inertial.find("mass")
-            mass = float(m.get("value", "0")) if m is not None else 0.0
+            mass = _number(m, "value", 0.0, where, 0.0) if m is not None else 0.0
             com = _origin(inertial.find("origin"), where)
             i = inertial.find("inertia")
             if i is not None:
-                g = {k: float(i.get(k, "0")) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+                g = {k: _number(i, k, 0.0, where) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
                 inertia = np.array(
                     [[g["ixx"], g["ixy"], g["ixz"]], [g["ixy"], g["iyy"], g["iyz"]], [g["ixz"], g["iyz"], g["izz"]]]
                 )
@@ -191,9 +214,20 @@ def load_urdf(path: str | Path) -> URDFModel:
         lim = el.find("limit")
         lower, upper, effort = -np.inf, np.inf, np.inf
         if lim is not None and jtype in ("revolute", "prismatic"):
-            lower, upper = float(lim.get("lower", "-inf")), float(lim.get("upper", "inf"))
-        if lim is not None and lim.get("effort") is not None:
-            effort = float(lim.get("effort", "inf"))
+            # both bounds or neither: pybullet reads a joint without them as unlimited, and so do we
+            if (lim.get("lower") is None) != (lim.get("upper") is None):
+                raise MotionDataError(
+                    f"{where}: <limit> gives only one of lower and upper; give both (or neither for no limit)"
+                )
+            lower, upper = _number(lim, "lower", -np.inf, where), _number(lim, "upper", np.inf, where)
+            if lower > upper:
+                raise MotionDataError(f"{where}: <limit lower={lower:g} upper={upper:g}>: lower is above upper")
+        if lim is not None:
+            effort = _number(lim, "effort", np.inf, where, 0.0)
+        if el.find("mimic") is not None:
+            warnings.warn(
+                f"{where}: <mimic> is not followed; the joint moves on its own (a DoF of its own)", stacklevel=2
+            )
         joints.append(
             Joint(
                 name=name,
