@@ -279,3 +279,17 @@ def test_rest_offset_axes_scale_by_their_own_ratio_only_where_both_offsets_have_
     # opposite signs on x: by length (equal lengths: 1); a source offset of ~0: the fallback
     np.testing.assert_allclose(_ratio(np.array([-0.05, 0.1, 0.0]), np.array([0.05, 0.1, 0.0]), 7.0), [1, 1, 1])
     np.testing.assert_allclose(_ratio(np.array([0.0, 0.1, 0.0]), np.zeros(3), 7.0), [7.0] * 3)
+
+
+def test_frames_at_limit_counts_either_end_of_each_range():
+    from ampkit.characters.mjcf import load_model
+    from ampkit.characters.quadruped import A1
+    from ampkit.retarget.ik import frames_at_limit, limited_hinges
+
+    model = load_model(A1)  # the Laikago's URDF gives its hinges no limits
+    (name, adr, lo, hi), (other, adr2, lo2, hi2) = limited_hinges(model)[:2]
+    q = np.tile(np.asarray(model.qpos0, dtype=np.float64), (4, 1))
+    q[:, adr2] = 0.5 * (lo2 + hi2)
+    q[:, adr] = [lo, 0.5 * (lo + hi), hi, hi - 1e-6]  # at the lower end, inside, at the upper end, 1e-6 rad in
+    counts = frames_at_limit(model, q)
+    assert counts[name] == 2 and counts[other] == 0

@@ -140,7 +140,6 @@ def solve_ik(
     w_all = np.broadcast_to(w_all, (t_len, k))
     rots = targets.rotations
     hinges = limited_hinges(m)
-    at_limit = {h[0]: 0 for h in hinges}
     q = np.array(m.qpos0, dtype=np.float64) if init_qpos is None else np.array(init_qpos, dtype=np.float64)
     if init_qpos is None and m.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE:
         q[:3] = targets.positions[0, 0]
@@ -186,11 +185,15 @@ def solve_ik(
                 q[adrs] = np.clip(q[adrs], lo_hi[:, 0], lo_hi[:, 1])
             if np.linalg.norm(dv) < cfg.tolerance:
                 break
-        for name, adr, lo, hi in hinges:
-            at_limit[name] += int(q[adr] <= lo + 1e-9 or q[adr] >= hi - 1e-9)
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
         err[t] = np.linalg.norm(targets.positions[t] - d.xpos[ids], axis=-1)
         out[t] = q
         prev = q.copy()
-    return IKResult(out, err, at_limit)
+    return IKResult(out, err, frames_at_limit(m, out))
+
+
+def frames_at_limit(model: Any, qpos: np.ndarray, tol: float = 1e-9) -> dict[str, int]:
+    """``{hinge: frames}`` of ``qpos [T, nq]`` with the hinge within ``tol`` (rad) of either end of its range."""
+    return {name: int(((qpos[:, adr] <= lo + tol) | (qpos[:, adr] >= hi - tol)).sum())
+            for name, adr, lo, hi in limited_hinges(model)}  # fmt: skip

@@ -12,7 +12,7 @@ import numpy as np
 
 from ampkit.eval import motion_metrics as M
 from ampkit.retarget.cleanup import foot_geometry
-from ampkit.retarget.ik import body_ids, limited_hinges
+from ampkit.retarget.ik import body_ids, frames_at_limit, limited_hinges
 from ampkit.retarget.pipeline import Retargeted, feet_of
 
 
@@ -59,5 +59,5 @@ def retarget_report(r: Retargeted) -> dict[str, Any]:
         out[f"penetration_{tag}"] = M.penetration(height)
         out[f"penetration_max_{tag}"] = float(np.maximum(0.0, -height).max())
     out["limit_violations"] = limit_violations(r.model, q_after)
-    out["frames_at_limit"] = {k: v for k, v in r.ik.at_limit.items() if v}
+    out["frames_at_limit"] = {k: v for k, v in frames_at_limit(r.model, q_after).items() if v}
     return out
