@@ -155,6 +155,11 @@ def test_root_channel_layouts(tmp_path):
         ("0.035", 0.035),  # 1/29 = 0.0345 shows as 0.034
         ("0.03", 0.03),  # one significant digit: kept
         ("0.033", 1 / 30),
+        ("0.12", 0.12),  # two digits snap only to a capture rate: not 1/8 (round(12.5) is 12)
+        ("0.015", 0.015),  # not 1/67
+        ("0.045", 0.045),  # not 1/22
+        ("0.042", 1 / 24),  # film, cut
+        ("0.0083", 1 / 120),
     ],
 )
 def test_frame_time_snaps_only_when_cut_to_the_digits_shown(literal, want):

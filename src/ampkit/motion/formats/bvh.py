@@ -40,6 +40,9 @@ MAX_DEPTH = 200
 #: Largest magnitude of an OFFSET or channel value (file units or degrees); like the clip readers'
 #: bound, no capture comes near it, and it keeps the file's own forward kinematics finite.
 MAX_ABS_VALUE = 1e6
+#: Frame rates (Hz) that a ``Frame Time`` of two significant digits snaps to (see :func:`_snap`).
+CAPTURE_RATES = (24, 25, 30, 48, 50, 60, 90, 100, 120, 240)
+
 #: Accepted ``Frame Time`` range in seconds: the clip readers' (1 MHz to one frame per 11.6 days).
 MIN_FRAME_TIME, MAX_FRAME_TIME = 1e-6, 1e6
 #: A count (``Frames``, ``CHANNELS``): ASCII digits only (``str.isdigit`` also takes '²', which ``int`` refuses).
@@ -334,15 +337,18 @@ def _snap(frame_time: float, literal: str) -> float:
 
     Files often write ``0.008333`` (cut) or ``0.016667`` (rounded) for 120 and 60 Hz, which drift by a
     frame every few minutes; a value written to more digits (``0.00833299986``, 120.005 Hz) is kept as it
-    is, and so is one with a single significant digit (``0.03`` may mean 0.03 s as well as 1/33).
+    is, and so is one with a single significant digit (``0.03`` may mean 0.03 s as well as 1/33). Two
+    significant digits snap only to a common capture rate (:data:`CAPTURE_RATES`): ``0.033`` is 1/30 s, but
+    ``0.12`` stays 0.12 s, not 1/8, and ``0.015`` stays 0.015 s, not 1/67.
     :func:`format_bvh` writes 17 significant digits so that its own files are never snapped. (Until
     2026-12-25 any value within a whole last decimal snapped: ``0.4`` read as 0.5 s.)
     """
     whole, _, digits = literal.partition(".")
-    if not (whole.isdigit() and digits.isdigit()) or len(digits.lstrip("0")) + len(whole.lstrip("0")) < 2:
+    significant = len(digits.lstrip("0")) + len(whole.lstrip("0"))
+    if not (whole.isdigit() and digits.isdigit()) or significant < 2:
         return frame_time
     rate = round(1.0 / frame_time)
-    if rate <= 0:
+    if rate <= 0 or (significant == 2 and rate not in CAPTURE_RATES):
         return frame_time
     shown, scaled = int(whole + digits), 10 ** len(digits) / rate  # the literal and 1/N in its last digit's units
     return 1.0 / rate if shown in (math.floor(scaled + 1e-9), round(scaled)) else frame_time
