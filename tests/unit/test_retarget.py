@@ -174,6 +174,33 @@ def test_dog_trot_onto_the_a1_stays_in_the_urdf_limits_and_cleans_up():
     assert rep["penetration_max_after"] < 1e-9
 
 
+def test_the_key_body_error_after_clean_up_leaves_out_its_ground_shift():
+    from dataclasses import replace
+
+    from ampkit.retarget.cleanup import CleanupResult
+    from ampkit.retarget.ik import IKTargets
+    from ampkit.retarget.report import key_body_error
+
+    a1 = get_character("a1")
+    r = retarget_clip(load_clip("laikago_walk"), a1, LAIKAGO_TO_A1)
+    import mujoco
+
+    q = r.ik.qpos
+    d, ids = mujoco.MjData(r.model), body_ids(r.model, r.targets.bodies)
+    at = np.zeros((len(q), len(ids), 3))
+    for t in range(len(q)):
+        d.qpos[:] = q[t]
+        mujoco.mj_kinematics(r.model, d)
+        at[t] = d.xpos[ids]
+    exact = IKTargets(r.targets.bodies, at)  # targets where the IK's bodies are
+    assert key_body_error(r.model, q, exact.bodies, exact.positions).max() < 1e-12
+    lifted = q.copy()
+    lifted[:, 2] += 0.025  # a clean-up that only moved the motion 25 mm up, onto the floor
+    r2 = replace(r, targets=exact, cleanup=CleanupResult(lifted, r.cleanup.contact, 0.025, 0))
+    rep = retarget_report(r2)
+    assert rep["ground_shift"] == 0.025 and rep["key_error_max"] < 1e-9  # 25 mm when the shift counted as error
+
+
 @needs_dogs
 def test_a_toe_planted_over_the_loops_wrap_stays_put_into_the_next_loop():
     a1 = get_character("a1")

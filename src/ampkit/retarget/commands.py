@@ -35,7 +35,8 @@ def print_report(rep: dict[str, Any]) -> None:
     print(
         f"retargeted onto {rep['character']}: scale {rep['scale']:.3f}, {rep['frames']} frames; key bodies within "
         f"{1e3 * rep['ik_error_mean']:.1f} mm of their targets after IK (mean), {1e3 * rep['key_error_mean']:.1f} mm "
-        f"after clean-up (max {1e3 * rep['key_error_max']:.1f})"
+        f"after clean-up (max {1e3 * rep['key_error_max']:.1f}; measured after its ground shift of "
+        f"{1e3 * rep['ground_shift']:+.1f} mm)"
     )
     print(
         f"foot skate {1e3 * rep['foot_skate_before']:.1f} -> {1e3 * rep['foot_skate_after']:.1f} mm/s; penetration "

@@ -39,8 +39,9 @@ def limit_violations(model: Any, qpos: np.ndarray, tol: float = 1e-6) -> int:
 def retarget_report(r: Retargeted) -> dict[str, Any]:
     """The numbers of one retargeted clip (lengths in m, speeds in m/s).
 
-    ``key_error_mean`` / ``key_error_max``: mapped bodies against their targets after clean-up, the
-    root and feet included (``ik_error_mean``: before clean-up); ``foot_skate_before`` / ``_after``:
+    ``key_error_mean`` / ``key_error_max``: mapped bodies against their targets after clean-up (moved by
+    the clean-up's ``ground_shift``, m, which is reported apart), the root and feet included
+    (``ik_error_mean``: before clean-up); ``foot_skate_before`` / ``_after``:
     mean horizontal foot speed over steps in contact at both ends; ``penetration_before`` / ``_after``:
     mean depth of the feet below the floor, ``penetration_max_after`` the deepest; ``limit_violations``
     and ``frames_at_limit`` (per hinge) from the final trajectory.
@@ -51,7 +52,10 @@ def retarget_report(r: Retargeted) -> dict[str, Any]:
     contact = r.cleanup.contact if r.cleanup is not None else None
     out: dict[str, Any] = {"clip": r.clip.name, "character": r.clip.character.name, "frames": r.clip.num_frames,
                            "scale": r.scale, "ik_error_mean": float(r.ik.position_error.mean())}  # fmt: skip
-    err = key_body_error(r.model, q_after, r.targets.bodies, r.targets.positions)
+    shift = r.cleanup.ground_shift if r.cleanup is not None else 0.0
+    out["ground_shift"] = shift
+    # after clean-up, against the targets moved by the clean-up's deliberate ground shift: that is no error
+    err = key_body_error(r.model, q_after, r.targets.bodies, r.targets.positions + np.array([0.0, 0.0, shift]))
     out["key_error_mean"], out["key_error_max"] = float(err.mean()), float(err.max())
     for tag, q in (("before", r.ik.qpos), ("after", q_after)):
         pos, height = foot_geometry(r.model, q, feet)
