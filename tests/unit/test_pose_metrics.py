@@ -115,3 +115,28 @@ def test_reexported_from_eval_metrics():
         pm.accel_error,
         pm.jitter,
     )
+
+
+def test_pa_mpjpe_where_the_best_rotation_needs_the_reflection_fix():
+    """A mirrored pose: the unconstrained best orthogonal map is a reflection, the best rotation is not its SVD.
+
+    Reference: the squared-error optimum over proper rotations, scale and translation found by a generic
+    optimiser from many starts (scipy), its mean per-joint error reported as pa_mpjpe reports it.
+    """
+    from scipy.optimize import minimize
+
+    rng = np.random.default_rng(3)
+    gt = rng.normal(size=(8, 3)) * [1.0, 0.6, 0.3]
+    pred = gt * [-1.0, 1.0, 1.0] + 0.05 * rng.normal(size=(8, 3))  # mirrored in x, plus noise
+    pc, gc = pred - pred.mean(0), gt - gt.mean(0)
+    r, _ = scipy.linalg.orthogonal_procrustes(pc, gc)
+    assert np.linalg.det(r) < 0  # the case the reflection fix exists for
+
+    def sq(x: np.ndarray) -> float:
+        return float(np.square(np.exp(x[3]) * pc @ Rotation.from_rotvec(x[:3]).as_matrix().T - gc).sum())
+
+    best = min((minimize(sq, np.concatenate([rng.normal(size=3) * 2, [0.0]]), method="BFGS") for _ in range(40)),
+               key=lambda res: res.fun)  # fmt: skip
+    aligned = np.exp(best.x[3]) * pc @ Rotation.from_rotvec(best.x[:3]).as_matrix().T
+    want = float(np.linalg.norm(aligned - gc, axis=-1).mean())
+    assert pa_mpjpe(pred[None], gt[None]) == pytest.approx(want, rel=1e-5)
