@@ -167,6 +167,14 @@ def in_spans(t: float, spans: list[list[float]], half_frame: float) -> bool:
     return any(a - half_frame <= t <= b + half_frame for a, b in spans)
 
 
+def open_run(run_dir: str, envs: int, seed: int) -> tuple[str, Any, Any]:
+    """One torch thread, the machine's ``uptime`` line now, the run's last policy and its evaluation environment."""
+    torch.set_num_threads(1)
+    before = uptime()
+    cfg, policy, _ = load_run_policy(run_dir)
+    return before, policy, make_eval_env(cfg, envs, seed)
+
+
 def fmt(x: float, spec: str = ".2f") -> str:
     """``x`` formatted, or ``-`` for nan."""
     return "-" if math.isnan(x) else format(x, spec)
@@ -185,10 +193,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=4242)
     ap.add_argument("--out", default=None, help="a results file to append the section to (default: print only)")
     args = ap.parse_args()
-    torch.set_num_threads(1)
-    before = uptime()
-    cfg, policy, _ = load_run_policy(args.run_dir)
-    env: Any = make_eval_env(cfg, args.envs, args.seed)
+    before, policy, env = open_run(args.run_dir, args.envs, args.seed)
     if getattr(env.task.cfg, "name", None) != "heading":
         raise SystemExit(f"{args.run_dir}: task {env.task.cfg.name!r} has no headings that change; use a heading run")
     names = list(getattr(env, "style_names", ["(one style)"]))

@@ -20,11 +20,9 @@ from typing import Any
 import torch
 
 from ampkit.motion.commands import clip_support
-from ampkit.train.builders import make_eval_env
-from ampkit.train.rollout import load_run_policy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from fall_causes import in_spans  # noqa: E402
+from fall_causes import in_spans, open_run  # noqa: E402
 from machine import append_section, command_line, lscpu_model, uptime  # noqa: E402
 
 
@@ -65,10 +63,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--out", default=None, help="a results file to append the section to (default: print only)")
     args = ap.parse_args()
-    torch.set_num_threads(1)
-    before = uptime()
-    cfg, policy, _ = load_run_policy(args.run_dir)
-    env: Any = make_eval_env(cfg, args.envs, args.seed)
+    before, policy, env = open_run(args.run_dir, args.envs, args.seed)
     if args.style is not None:
         if args.style not in getattr(env, "style_names", []):
             raise SystemExit(f"{args.run_dir}: no style {args.style!r}; it has {getattr(env, 'style_names', [])}")
