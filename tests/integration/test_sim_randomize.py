@@ -1,6 +1,7 @@
 """Domain randomisation written into BatchSim's per-env models changes the physics as configured."""
 
 import numpy as np
+import pytest
 import torch
 
 from ampkit.envs.randomization import DomainRandomizationConfig, Range, sample_parameters
@@ -16,29 +17,39 @@ def make_sim(n):
     return sim
 
 
-def test_parameters_land_in_the_per_env_models():
+MASK = np.zeros(8, dtype=bool)
+MASK[[1, 4, 6]] = True
+
+
+@pytest.mark.parametrize(
+    "given",
+    [np.array([1, 4, 6]), [6, 1, 4], MASK, torch.tensor([4, 6, 1])],
+    ids=["array", "unsorted", "mask", "tensor"],
+)
+def test_parameters_land_in_the_per_env_models(given):
     sim = make_sim(8)
     cfg = DomainRandomizationConfig(friction=Range(0.2, 1.5), mass_scale=Range(0.5, 1.5), pd_gain_scale=Range(0.5, 2.0))
     p = sample_parameters(cfg, 8, sim.skeleton.num_bodies, generator=torch.Generator().manual_seed(0))
     ids = np.array([1, 4, 6])
-    apply_randomization(sim, p, ids)
+    apply_randomization(sim, p, given)  # any form BatchSim takes: a mask once wrote envs 0 and 1
     m, b = sim.model, sim.batch
-    fr, mass, gain, bias = (
-        b.expanded(k) for k in ("geom_friction", "body_mass", "actuator_gainprm", "actuator_biasprm")
+    fr, mass, inertia, gain, bias = (
+        b.expanded(k) for k in ("geom_friction", "body_mass", "body_inertia", "actuator_gainprm", "actuator_biasprm")
     )
     bodies = np.asarray(sim.map.body_ids)
     for i in range(8):
         if i in ids:
             np.testing.assert_allclose(fr[i, :, 0], float(p.friction[i]), rtol=1e-6)
-            np.testing.assert_allclose(
-                mass[i, bodies], m.body_mass[bodies] * p.mass_scale[i].double().numpy(), rtol=1e-6
-            )
+            scale = p.mass_scale[i].double().numpy()
+            np.testing.assert_allclose(mass[i, bodies], m.body_mass[bodies] * scale, rtol=1e-6)
+            np.testing.assert_allclose(inertia[i, bodies], m.body_inertia[bodies] * scale[:, None], rtol=1e-6)
             k = float(p.pd_gain_scale[i])
             np.testing.assert_allclose(gain[i, :, 0], m.actuator_gainprm[:, 0] * k, rtol=1e-6)
             np.testing.assert_allclose(bias[i, :, 1:3], m.actuator_biasprm[:, 1:3] * k, rtol=1e-6)
         else:  # untouched envs keep the nominal model
             np.testing.assert_array_equal(fr[i], m.geom_friction)
             np.testing.assert_array_equal(mass[i], m.body_mass)
+            np.testing.assert_array_equal(gain[i], m.actuator_gainprm)
     # set_const ran: the subtree mass of the root follows the scaled masses.
     total = b.expanded("body_subtreemass")
     assert abs(total[ids[0], bodies[0]] - mass[ids[0], bodies].sum()) < 1e-6

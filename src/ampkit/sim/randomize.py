@@ -19,7 +19,7 @@ from typing import Protocol
 import numpy as np
 import torch
 
-from ampkit.sim.batch_sim import BatchSim
+from ampkit.sim.batch_sim import BatchSim, Ids, env_ids
 
 
 class ModelDraws(Protocol):
@@ -30,15 +30,16 @@ class ModelDraws(Protocol):
     pd_gain_scale: torch.Tensor | None
 
 
-def apply_randomization(sim: BatchSim, params: ModelDraws, ids: np.ndarray | None = None) -> None:
+def apply_randomization(sim: BatchSim, params: ModelDraws, ids: Ids = None) -> None:
     """Set the randomised model parameters of environments ``ids`` (default: all).
 
     Args:
         sim: the simulator; its base model holds the nominal values.
         params: one draw per environment (``[N]`` or ``[N, nbody]`` tensors; ``None`` skips).
-        ids: environment indices to update.
+        ids: environments to update, as every BatchSim method takes them (None: all; indices in any order; a
+            bool mask); MuJoCo's ``set_const`` needs them sorted, so they are sorted first.
     """
-    idx = np.arange(sim.num_envs) if ids is None else np.asarray(ids, dtype=np.int64)
+    idx = np.sort(env_ids(ids, sim.num_envs))
     if idx.size == 0:
         return
     base = sim.model
