@@ -166,3 +166,59 @@ def test_library_rejects_mixed_characters_and_bad_weights():
         MotionLibrary(["humanoid3d_walk", "laikago_walk"])
     with pytest.raises(MotionDataError, match="weights"):
         MotionLibrary(["humanoid3d_walk"], weights=[-1.0])
+
+
+def _quadratic_clip(loop: bool):
+    from dataclasses import replace
+
+    walk = load_clip("humanoid3d_walk")
+    n, dt = 6, 0.1
+    t = np.arange(n) * dt
+    pos = np.tile(walk.root_pos[:1], (n, 1))
+    pos[:, 0] = t**2  # x = t^2: velocity 2t, a forward difference reads 2t + dt
+    hinge = walk.character.skeleton().dof_offsets[walk.character.skeleton().joint_names.index("right_knee")]
+    dof = np.tile(walk.dof_pos[:1], (n, 1))
+    dof[:, hinge] = -3.0 * t  # a constant rate: both differences read -3
+    rot = np.tile(walk.root_rot[:1], (n, 1))
+    return replace(walk, loop=loop, frame_dt=np.full(n - 1, dt), root_pos=pos, root_rot=rot, dof_pos=dof), hinge
+
+
+def test_central_velocities_are_centred_on_their_frame():
+    clip, hinge = _quadratic_clip(loop=False)
+    t = torch.tensor([0.1, 0.2, 0.3], dtype=torch.float64)
+    fwd = MotionLibrary([clip], dtype=torch.float64).sample(torch.zeros(3, dtype=torch.long), t)
+    cen = MotionLibrary([clip], dtype=torch.float64, velocity="central").sample(torch.zeros(3, dtype=torch.long), t)
+    np.testing.assert_allclose(fwd.root_lin_vel[:, 0].numpy(), [0.3, 0.5, 0.7], atol=1e-12)  # 2t + dt
+    np.testing.assert_allclose(cen.root_lin_vel[:, 0].numpy(), [0.2, 0.4, 0.6], atol=1e-12)  # 2t exactly
+    np.testing.assert_allclose(cen.dof_vel[:, hinge].numpy(), [-3.0] * 3, atol=1e-12)
+    # ends of a clip that does not loop keep their one segment: frame 0 reads (0.01 - 0) / 0.1, the last 2*0.45
+    ends = MotionLibrary([clip], dtype=torch.float64, velocity="central").sample(
+        torch.zeros(2, dtype=torch.long), torch.tensor([0.0, 0.5], dtype=torch.float64)
+    )
+    np.testing.assert_allclose(ends.root_lin_vel[:, 0].numpy(), [0.1, 0.9], atol=1e-12)
+    with pytest.raises(Exception, match="'forward' or 'central'"):
+        MotionLibrary([clip], velocity="backward")
+
+
+def test_central_velocities_of_a_loop_take_the_wraps_two_segments():
+    clip, _ = _quadratic_clip(loop=True)
+    lib = MotionLibrary([clip], dtype=torch.float64, velocity="central")
+    s = lib.sample(torch.zeros(2, dtype=torch.long), torch.tensor([0.0, 0.5], dtype=torch.float64))
+    # frame 0 (= the last frame, one loop on): the mean of the last segment (0.25 - 0.16) / 0.1 = 0.9 and the first, 0.1
+    np.testing.assert_allclose(s.root_lin_vel[:, 0].numpy(), [0.5, 0.5], atol=1e-12)
+
+
+def test_the_environment_takes_its_reference_velocities_as_configured():
+    from ampkit.envs.character_config import CharacterEnvConfig
+    from ampkit.envs.character_env import CharacterEnv
+    from ampkit.errors import ConfigError
+
+    walk = load_clip("humanoid3d_walk")
+    env = CharacterEnv(1, 0, CharacterEnvConfig(reference_velocity="central", threads=1))
+    i = 7
+    fwd = (walk.root_pos[i + 1] - walk.root_pos[i]) / walk.frame_dt[i]
+    back = (walk.root_pos[i] - walk.root_pos[i - 1]) / walk.frame_dt[i - 1]
+    s = env.lib.sample(torch.tensor([0]), torch.tensor([walk.frame_times[i]], dtype=torch.float64))
+    np.testing.assert_allclose(s.root_lin_vel[0].numpy(), 0.5 * (fwd + back), atol=1e-5)
+    with pytest.raises(ConfigError, match="reference_velocity='mid': use forward or central"):
+        CharacterEnvConfig(reference_velocity="mid")

@@ -23,6 +23,9 @@ class CharacterEnvConfig:
     """Reference clips: shipped names or paths (.txt, .npz)."""
     clip_weights: tuple[float, ...] | None = None
     """Sampling weight per clip; None: proportional to duration."""
+    reference_velocity: str = "forward"
+    """How the clips' frame velocities (reference windows, RSI starts) are taken: forward differences (half a
+    frame ahead of their frame) or central ones (:class:`ampkit.motion.library.MotionLibrary`)."""
     control_hz: float = 30.0
     """Policy rate."""
     sim_hz: float = 600.0
@@ -86,6 +89,8 @@ class CharacterEnvConfig:
             raise ConfigError("action_scale and action_clip must be positive")
         if not 0.0 <= self.ground_margin <= 1.0:
             raise ConfigError(f"ground_margin={self.ground_margin}: use 0 to 1 m (0.03 by default)")
+        if self.reference_velocity not in ("forward", "central"):
+            raise ConfigError(f"reference_velocity={self.reference_velocity!r}: use forward or central")
         if self.action_offset not in ("reference_mean", "zero"):
             raise ConfigError(f"action_offset={self.action_offset!r}: use reference_mean or zero")
         if self.physics != "cpu" and self.physics.partition(":")[0] != "warp":

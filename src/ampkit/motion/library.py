@@ -22,12 +22,15 @@ from ampkit.motion.clip import MotionClip, load_clip
 from ampkit.state import BodyState
 
 
-def _frame_velocities(clip: MotionClip) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _frame_velocities(clip: MotionClip, central: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per-frame ``(root_lin_vel [T,3], root_ang_vel [T,3], dof_vel [T,ndof])`` by forward differences.
 
     The last frame repeats the last segment's velocity; a looping clip's last frame, the next cycle's first,
     takes the first segment's, so that velocities blend continuously across the wrap (until 2026-12-25 they
     stayed at the last segment's to the wrap and jumped there: 0.9 m/s of root speed on ``humanoid3d_run``).
+    A forward difference is the velocity half a frame later than its frame. ``central``: each frame takes the
+    mean of the segments before and after it instead (the first and last frames of a clip that does not loop
+    keep their one segment's; a looping clip's ends take the wrap's two), which is centred on the frame.
     Stored velocities win where present.
     """
     skel = clip.character.skeleton()
@@ -39,7 +42,11 @@ def _frame_velocities(clip: MotionClip) -> tuple[np.ndarray, np.ndarray, np.ndar
     ang = R.quat_angular_velocity(rot[:-1], rot[1:], dt)
     dvel = skel.dof_velocity(dof[:-1], dof[1:], dt)
 
-    def _pad(x: torch.Tensor) -> np.ndarray:
+    def _pad(x: torch.Tensor) -> np.ndarray:  # [T-1] segments -> [T] frames
+        if central and len(x) > 1:
+            before = torch.cat((x[-1:] if clip.loop else x[:1], x), dim=0)  # segment into each frame
+            after = torch.cat((x, x[:1] if clip.loop else x[-1:]), dim=0)  # segment out of each frame
+            return (0.5 * (before + after)).numpy()
         return torch.cat((x, x[:1] if clip.loop else x[-1:]), dim=0).numpy()
 
     return (
@@ -58,6 +65,7 @@ class MotionLibrary:
         weights: Sequence[float] | None = None,
         device: str | torch.device = "cpu",
         dtype: torch.dtype = torch.float32,
+        velocity: str = "forward",
     ) -> None:
         """Load clips and stack their frames.
 
@@ -66,7 +74,10 @@ class MotionLibrary:
             weights: sampling weight per clip (default: proportional to duration).
             device: where the tensors live.
             dtype: floating point type of everything returned.
+            velocity: frame velocities by forward or central differences (:func:`_frame_velocities`).
         """
+        if velocity not in ("forward", "central"):
+            raise MotionDataError(f"MotionLibrary velocity={velocity!r}: 'forward' or 'central'")
         loaded = [c if isinstance(c, MotionClip) else load_clip(c) for c in clips]
         if not loaded:
             raise MotionDataError("MotionLibrary needs at least one clip")
@@ -90,7 +101,7 @@ class MotionLibrary:
         def t(x: np.ndarray) -> torch.Tensor:
             return torch.as_tensor(np.asarray(x), dtype=dtype, device=self.device)
 
-        vels = [_frame_velocities(c) for c in loaded]
+        vels = [_frame_velocities(c, velocity == "central") for c in loaded]
         self.root_pos = t(np.concatenate([c.root_pos for c in loaded]))
         self.root_rot = t(np.concatenate([c.root_rot for c in loaded]))
         self.dof_pos = t(np.concatenate([c.dof_pos for c in loaded]))
