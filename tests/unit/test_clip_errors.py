@@ -195,3 +195,29 @@ def test_json_the_parser_refuses(tmp_path, text, python_says):
     msg = exact_error(p)
     assert msg.startswith(f"{p}: malformed JSON (") and python_says in msg
     assert msg.endswith("); a DeepMimic clip is an object with 'Loop' and 'Frames'")
+
+
+def test_a_frame_width_two_characters_share_is_read_as_told_or_with_a_warning(tmp_path):
+    import shutil
+    import warnings
+
+    from ampkit.motion.library import MotionLibrary
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a shipped clip animates the character that ships it: no guess
+        assert load_clip("laikago_walk").character.name == "laikago"
+    p = tmp_path / "my_dog.txt"
+    shutil.copy(resolve_clip("laikago_walk"), p)  # 20 numbers a frame: the Laikago's width and the A1's
+    with pytest.warns(UserWarning, match=r"20 numbers a frame fit \['laikago', 'a1'\]; read as 'laikago'"):
+        assert load_clip(p).character.name == "laikago"
+    assert load_clip(p, "a1").character.name == "a1"
+    assert MotionLibrary([str(p)], character="a1").character.name == "a1"
+
+
+def test_a_shipped_clip_for_another_character_names_both():
+    from ampkit.envs.character_config import CharacterEnvConfig
+    from ampkit.envs.character_env import CharacterEnv
+    from ampkit.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="humanoid3d_walk animates 'humanoid', not 'laikago'"):
+        CharacterEnv(1, 0, CharacterEnvConfig(character="laikago", clips=("humanoid3d_walk",), threads=1))

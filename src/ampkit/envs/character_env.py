@@ -83,11 +83,7 @@ class CharacterEnv:
         self.cfg = cfg or CharacterEnvConfig()
         c = self.cfg
         self.num_envs = int(num_envs)
-        self.lib = MotionLibrary(list(c.clips), c.clip_weights, velocity=c.reference_velocity)
-        if self.lib.character.name != c.character:
-            raise ConfigError(
-                f"clips {list(c.clips)} animate {self.lib.character.name!r}, not character {c.character!r}"
-            )
+        self.lib = MotionLibrary(list(c.clips), c.clip_weights, velocity=c.reference_velocity, character=c.character)
         self.sim = make_sim(c, self.num_envs)
         self.spec = self.sim.spec
         self.dt = 1.0 / c.control_hz

@@ -128,11 +128,16 @@ def is_file(path: Path) -> bool:
 
 def shipped_clips() -> dict[str, Path]:
     """The clips that pybullet ships, by name, for every registered character."""
+    return {name: path for name, (path, _) in _shipped().items()}
+
+
+def _shipped() -> dict[str, tuple[Path, CharacterSpec]]:
+    """Each shipped clip's path and the character whose ``clip_glob`` found it."""
     data = pybullet_data_path()
-    out: dict[str, Path] = {}
+    out: dict[str, tuple[Path, CharacterSpec]] = {}
     for spec in CHARACTERS.values():
         for p in sorted(data.glob(spec.clip_glob)) if spec.clip_glob else ():
-            out[p.stem] = p
+            out[p.stem] = (p, spec)
     return out
 
 
@@ -191,4 +196,8 @@ def load_clip(name_or_path: str | Path, character: str | CharacterSpec | None = 
         return dog_json.load_dog_clip(str(name_or_path), spec)
     if path.suffix == ".npz":
         return npz.load_npz(path, spec)
+    if name is not None and name in (shipped := _shipped()):  # a shipped clip animates the character that ships it
+        if spec is not None and spec.name != shipped[name][1].name:
+            raise ConfigError(f"{name} animates {shipped[name][1].name!r}, not {spec.name!r}")
+        spec = shipped[name][1]
     return deepmimic.load_deepmimic(path, spec)

@@ -66,6 +66,7 @@ class MotionLibrary:
         device: str | torch.device = "cpu",
         dtype: torch.dtype = torch.float32,
         velocity: str = "forward",
+        character: str | None = None,
     ) -> None:
         """Load clips and stack their frames.
 
@@ -75,10 +76,12 @@ class MotionLibrary:
             device: where the tensors live.
             dtype: floating point type of everything returned.
             velocity: frame velocities by forward or central differences (:func:`_frame_velocities`).
+            character: the character the clips named by name or path animate (a file's frame width can fit two:
+                the Laikago's and the A1's); None: inferred from each file.
         """
         if velocity not in ("forward", "central"):
             raise MotionDataError(f"MotionLibrary velocity={velocity!r}: 'forward' or 'central'")
-        loaded = [c if isinstance(c, MotionClip) else load_clip(c) for c in clips]
+        loaded = [c if isinstance(c, MotionClip) else load_clip(c, character) for c in clips]
         if not loaded:
             raise MotionDataError("MotionLibrary needs at least one clip")
         chars = {c.character.name for c in loaded}

@@ -9,6 +9,7 @@ frame maps into ampkit's z-up world; this is the only place that mapping is appl
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -117,6 +118,12 @@ def load_deepmimic(path: str | Path, character: CharacterSpec | None = None) -> 
             widths = {c.name: _frame_width(c) for c in CHARACTERS.values()}
             raise MotionDataError(f"{path}: frame 0 has {n0} values; no character matches (widths: {widths})")
         character = matches[0]
+        if len(matches) > 1:
+            warnings.warn(
+                f"{path}: {n0} numbers a frame fit {[c.name for c in matches]}; read as {character.name!r} "
+                "(load_clip(path, character) reads it as another)",
+                stacklevel=2,
+            )
     layout = frame_layout(character)
     width = _frame_width(character)
     for i, fr in enumerate(frames):
