@@ -43,6 +43,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "bf16": {"bf16_updates": True},  # the updates' matrix products in bfloat16 (CPU autocast)
     "disc_beside": {"overlap_discriminator": True},  # the discriminator's update beside the next rollout
     "disc_beside+bf16": {"overlap_discriminator": True, "bf16_updates": True},
+    "central_vel": {"env_config.reference_velocity": "central"},  # clip velocities centred on their frames
     # the learner on a GPU (issue 19; benchmarks/device_run.sh), at the recipe's sizes and at the paper's
     "cuda": {"device": "cuda"},
     "paper-size": {
