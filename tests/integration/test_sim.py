@@ -79,6 +79,16 @@ def test_deterministic_for_a_seed_and_thread_count_independent() -> None:
     assert np.abs(a - d).max() > 0.01
 
 
+def test_a_state_of_another_batch_size_is_refused() -> None:
+    sim = BatchSim("humanoid", 3, threads=1)
+    one = MotionLibrary(["humanoid3d_run"]).sample(torch.zeros(1, dtype=torch.long), torch.tensor([0.1]))
+    before = sim.get_state()
+    for setter in (sim.set_state, sim.set_root_state):  # set_root_state once spread one state over all three
+        with pytest.raises(ConfigError, match="state has batch 1, but 3 env ids were given"):
+            setter(one, [0, 1, 2])
+    torch.testing.assert_close(sim.get_state().root_pos, before.root_pos, atol=0, rtol=0)
+
+
 def test_set_state_subset_then_get_state_round_trip() -> None:
     sim = BatchSim("humanoid", 6, threads=1, dtype=torch.float64)
     before = sim.get_state()
