@@ -221,3 +221,19 @@ def test_a_shipped_clip_for_another_character_names_both():
 
     with pytest.raises(ConfigError, match="humanoid3d_walk animates 'humanoid', not 'laikago'"):
         CharacterEnv(1, 0, CharacterEnvConfig(character="laikago", clips=("humanoid3d_walk",), threads=1))
+
+
+def test_a_bvh_given_as_a_clip_says_how_to_import_it(tmp_path):
+    p = tmp_path / "dance.bvh"
+    p.write_text("HIERARCHY\nROOT Hips\n{\n}\n")
+    with pytest.raises(
+        MotionDataError, match=r"dance.bvh: a BVH file .* `ampkit motion import .*dance.bvh -o dance.npz`"
+    ):
+        load_clip(p)
+
+
+def test_train_refuses_an_empty_clip_list(capsys):
+    from ampkit.cli import main
+
+    assert main(["train", "--clip"]) != 0
+    assert "--clip: give at least one clip" in capsys.readouterr().err

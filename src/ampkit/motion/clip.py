@@ -196,6 +196,11 @@ def load_clip(name_or_path: str | Path, character: str | CharacterSpec | None = 
         return dog_json.load_dog_clip(str(name_or_path), spec)
     if path.suffix == ".npz":
         return npz.load_npz(path, spec)
+    if path.suffix.lower() == ".bvh":
+        raise MotionDataError(
+            f"{path}: a BVH file is a skeleton of its own, not a clip of a character; retarget it first: "
+            f"`ampkit motion import {path} -o {path.with_suffix('.npz').name}`, then give the .npz"
+        )
     if name is not None and name in (shipped := _shipped()):  # a shipped clip animates the character that ships it
         if spec is not None and spec.name != shipped[name][1].name:
             raise ConfigError(f"{name} animates {shipped[name][1].name!r}, not {spec.name!r}")

@@ -103,7 +103,7 @@ def train(
     run_dir: Path | None = None,
     seed: int = 0,
     num_envs: int | None = None,
-    clip: tuple[str, ...] = (),
+    clip: tuple[str, ...] | None = None,
     preset: str | None = None,
     resume: Path | None = None,
     threads: int | None = None,
@@ -142,13 +142,15 @@ def train(
     from ampkit.train.checkpoint import CHECKPOINT_NAME, CONFIG_NAME
     from ampkit.train.trainer import Trainer
 
+    if clip is not None and not clip:  # `--clip` and nothing after it (an empty shell variable): no default
+        raise ConfigError("--clip: give at least one clip (a shipped name or a .txt/.npz path), or leave --clip out")
     if nproc != 1:
         return launch_ranks(nproc)
     if resume is not None:
         if set_:
             raise ConfigError(f"--set {' '.join(set_)}: a resumed run keeps its own config (--resume {resume})")
         given = [flag for flag, on in (("--num-envs", num_envs is not None), ("--threads", threads is not None),
-                                       ("--device", device is not None), ("--clip", bool(clip)),
+                                       ("--device", device is not None), ("--clip", clip is not None),
                                        ("--preset", preset is not None), ("--task-only", task_only),
                                        ("--run-dir", run_dir is not None)) if on]  # fmt: skip
         if given:
