@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import resource
 import shutil
 import signal
@@ -18,11 +19,13 @@ import sys
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
+from ampkit.atomic import RunWriteError
 from ampkit.errors import ConfigError
-from ampkit.train.checkpoint import CHECKPOINT_NAME, CONFIG_NAME, RunWriteError, load_checkpoint, save_checkpoint
+from ampkit.train.checkpoint import CHECKPOINT_NAME, CONFIG_NAME, load_checkpoint, save_checkpoint
 from ampkit.train.config import TrainConfig
 from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer
@@ -150,3 +153,37 @@ def test_a_full_tmpfs_is_a_clear_error_and_the_last_checkpoint_survives(tmp_path
     assert "the previous checkpoint.pt is intact" in error
     assert res == {"error": error, "iteration": 2, "same": True, "temporaries": [], "lock": False}
     assert not any(disk.iterdir())  # the tmpfs lived only in the namespace
+
+
+def test_clip_and_model_files_keep_the_old_file_when_a_write_fails(tmp_path, capsys):
+    """`sim mjcf --out` once truncated a good file to the limit; clips and models now write atomically."""
+    from ampkit.cli import main
+    from ampkit.motion.formats.npz import save_npz
+
+    old_xml, old_npz = tmp_path / "a1.xml", tmp_path / "clip.npz"
+    old_xml.write_text("<mujoco/>\n")
+    save_npz(old_npz, fps=30.0, x=np.zeros(4))
+    before = {p: _digest(p) for p in (old_xml, old_npz)}
+    assert oct(old_npz.stat().st_mode & 0o777) == oct(0o644 & ~_umask())  # readable as other files are (was 0600)
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    old = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    try:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (8192, hard))
+        assert main(["sim", "mjcf", "a1", "--out", str(old_xml)]) == 2
+        with pytest.raises(
+            RunWriteError, match=r"clip.npz: could not write it \(EFBIG.*the previous clip.npz is intact"
+        ):
+            save_npz(old_npz, fps=30.0, x=np.zeros(100_000))
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, old)
+    err = capsys.readouterr().err.strip()
+    assert "Traceback" not in err and "a1.xml: could not write it (EFBIG" in err and "write it again" in err
+    assert {p: _digest(p) for p in (old_xml, old_npz)} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a1.xml", "clip.npz"]  # no temporaries left
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

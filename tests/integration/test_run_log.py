@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from ampkit.train.checkpoint import RunWriteError
+from ampkit.atomic import RunWriteError
 from ampkit.train.logging import RunLogger, trim_metrics
 from ampkit.train.recipes import make_config
 from ampkit.train.trainer import Trainer

@@ -20,8 +20,8 @@ def test_each_file_is_fsynced_then_renamed_then_its_directory_fsynced(tmp_path, 
         events.append(("replace", str(dst)))
         return real_replace(src, dst)
 
-    monkeypatch.setattr(ckpt.os, "fsync", fsync)
-    monkeypatch.setattr(ckpt.os, "replace", replace)
+    monkeypatch.setattr(os, "fsync", fsync)
+    monkeypatch.setattr(os, "replace", replace)
     ckpt.save_checkpoint(tmp_path, TrainConfig(), {"policy": {}, "iteration": 0, "steps": 0, "x": torch.ones(3)})
     d = str(tmp_path)
     kinds = [(k, "dir" if p == d else ("tmp" if os.path.basename(p).startswith(".") else p)) for k, p in events]
@@ -49,8 +49,8 @@ def test_the_training_log_is_synced_before_the_checkpoint(tmp_path, monkeypatch)
         events.append("replace " + os.path.basename(dst))
         return real_replace(src, dst)
 
-    monkeypatch.setattr(ckpt.os, "fsync", fsync)
-    monkeypatch.setattr(ckpt.os, "replace", replace)
+    monkeypatch.setattr(os, "fsync", fsync)
+    monkeypatch.setattr(os, "replace", replace)
     ckpt.save_checkpoint(tmp_path, TrainConfig(), {"policy": {}, "iteration": 0, "steps": 16})
     assert events[0] == "fsync " + ckpt.METRICS_NAME
     assert events.index("replace " + ckpt.CHECKPOINT_NAME) > 0

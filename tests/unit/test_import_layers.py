@@ -13,7 +13,7 @@ ROOT = Path(ampkit.__file__).parent
 
 #: (module prefix, layer); the longest matching prefix wins.
 LAYERS = {
-    "ampkit.rotations": 0, "ampkit.state": 0, "ampkit.errors": 0, "ampkit.nn": 0,
+    "ampkit.rotations": 0, "ampkit.state": 0, "ampkit.errors": 0, "ampkit.nn": 0, "ampkit.atomic": 0,
     "ampkit.motion.skeleton": 1, "ampkit.motion.urdf": 1,
     "ampkit.characters": 2,
     "ampkit.sim.state_map": 2,  # depends on the skeleton alone; retargeting (layer 3) uses it

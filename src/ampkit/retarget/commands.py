@@ -8,6 +8,7 @@ from typing import Annotated, Any
 
 import tyro
 
+from ampkit.atomic import atomic_write
 from ampkit.characters import CHARACTERS, CharacterSpec
 from ampkit.errors import ConfigError
 from ampkit.motion.clip import check_clip, load_clip
@@ -62,7 +63,7 @@ def write_retargeted(r: Retargeted, output: Path, fps: float, report: Path | Non
     print(f"speed {rep['speed']:.3f} m/s; stance: {stance_line(str(output), rep['stance'])}")
     if report is not None:
         report.parent.mkdir(parents=True, exist_ok=True)  # check_output allows folders still to be made
-        report.write_text(json.dumps(rep, indent=1))
+        atomic_write(report, lambda tmp: Path(tmp).write_text(json.dumps(rep, indent=1)), then="write it again")
     print(f"wrote {output}: {len(arrays['root_pos'])} frames at {fps:g} fps, {r.clip.character.name}")
     return rep
 

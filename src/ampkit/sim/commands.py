@@ -8,6 +8,7 @@ from typing import Annotated
 
 import tyro
 
+from ampkit.atomic import atomic_write
 from ampkit.characters import get_character
 from ampkit.characters.mjcf import MJCFConfig, build_mjcf, load_model
 from ampkit.errors import ConfigError
@@ -47,7 +48,7 @@ def sim_mjcf(
         print(text)
         return
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
+    atomic_write(out, lambda tmp: Path(tmp).write_text(text), then="write it again")  # a failed write keeps the old
     summary = {
         "file": str(out),
         "bodies": int(model.nbody) - 1,

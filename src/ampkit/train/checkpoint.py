@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import errno
 import json
-import os
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from ampkit.atomic import atomic_write, fsync_path
 from ampkit.errors import ConfigError
 from ampkit.eval.plots import METRICS_NAME
 from ampkit.train.config import TrainConfig, from_dict, load_config, save_config, to_dict
@@ -23,55 +21,6 @@ RUN_INFO_NAME = "run_info.json"
 SNAPSHOT_DIR = "checkpoints"
 
 
-def _fsync(path: str | Path) -> None:
-    """Flush a file's (or a directory's entries') data to the disk."""
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-class RunWriteError(ConfigError):
-    """A run file could not be written (a full disk, a file-size limit, ...); the message names the file and why.
-
-    A ConfigError, so that the command line reports it as one line (``ampkit train: error: ...``).
-    """
-
-
-_FULL = {
-    errno.ENOSPC: "the disk is full",
-    errno.EDQUOT: "the disk quota is used up",
-    errno.EFBIG: "the file-size limit was hit (ulimit -f, RLIMIT_FSIZE)",
-}
-
-
-def _os_errno(e: BaseException) -> int | None:
-    """The errno of the OSError behind ``e`` (torch.save wraps a failed write in a RuntimeError)."""
-    seen: BaseException | None = e
-    for _ in range(8):
-        if seen is None:
-            return None
-        if isinstance(seen, OSError) and seen.errno is not None:
-            return seen.errno
-        seen = seen.__cause__ or seen.__context__
-    return None
-
-
-def write_failure(path: Path, num: int, action: str, kept: str) -> str:
-    """The message of a failed write: ``{path}: could not {action} ({code}: {strerror}): {why}; {kept}; {fix}``.
-
-    ``why`` and the fix (free space, then ``ampkit train --resume``) are given for a full disk,
-    a used-up quota and a file-size limit.
-    """
-    code = errno.errorcode.get(num, str(num))
-    why = _FULL.get(num, "")
-    msg = f"{path}: could not {action} ({code}: {os.strerror(num)})" + (f": {why}" if why else "") + f"; {kept}"
-    if why:
-        msg += "; free some space (or raise the limit), then continue the run with `ampkit train --resume`"
-    return msg
-
-
 def _torch_save(obj: Any, path: str) -> None:
     """``torch.save`` through a Python file, so that a failed write raises an OSError with its errno.
 
@@ -79,41 +28,6 @@ def _torch_save(obj: Any, path: str) -> None:
     """
     with open(path, "wb") as f:
         torch.save(obj, f)
-
-
-def atomic_write(path: Path, write: Any) -> None:
-    """Write through a temporary file in the same directory: fsync it, rename it over ``path``, fsync the directory.
-
-    A crash at any moment leaves either the old file or the new one, whole, at ``path``. A failed
-    write (a full disk, a file-size limit) removes the temporary file, leaves ``path`` as it was and
-    raises :class:`RunWriteError` naming ``path`` and the cause.
-    """
-    tmp: str | None = None
-    replaced = False
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        os.close(fd)
-        os.chmod(tmp, 0o644)
-        write(tmp)
-        _fsync(tmp)
-        os.replace(tmp, path)
-        replaced = True
-        _fsync(path.parent)
-    except (OSError, RuntimeError) as e:
-        num = _os_errno(e)
-        if num is None:
-            raise
-        if replaced:
-            kept = f"{path} was written, but its directory could not be synced"
-        elif path.exists():
-            kept = f"the previous {path.name} is intact, and the partial new one was removed"
-        else:
-            kept = "the partial file was removed"
-        msg = write_failure(path, num, "write it", kept)
-        raise RunWriteError(msg) from e
-    finally:
-        if tmp is not None and os.path.exists(tmp):
-            os.remove(tmp)
 
 
 def remove_stale_temporaries(run_dir: str | Path) -> list[Path]:
@@ -142,7 +56,7 @@ def save_checkpoint(run_dir: str | Path, cfg: TrainConfig, state: dict[str, Any]
     d = Path(run_dir)
     d.mkdir(parents=True, exist_ok=True)
     if (d / METRICS_NAME).is_file():
-        _fsync(d / METRICS_NAME)
+        fsync_path(d / METRICS_NAME)
     atomic_write(d / CONFIG_NAME, lambda p: save_config(cfg, p))
     path = d / CHECKPOINT_NAME
     atomic_write(path, lambda p: _torch_save({**state, "config": json.dumps(to_dict(cfg))}, p))

@@ -21,7 +21,7 @@ def trim_metrics(path: Path, last_step: int) -> int:
     Lines logged after the checkpoint at ``last_step`` (the run repeats those steps) and a last line
     cut short by a kill are dropped; the file is rewritten atomically, so a crash here loses nothing.
     """
-    from ampkit.train.checkpoint import atomic_write
+    from ampkit.atomic import atomic_write
 
     if not path.is_file():
         return 0
@@ -138,7 +138,7 @@ class RunLogger:
             self.lines.update(step, self.progress.summary if self.progress is not None else "")
 
     def _write_failed(self, e: OSError) -> None:
-        from ampkit.train.checkpoint import RunWriteError, write_failure
+        from ampkit.atomic import RunWriteError, write_failure
 
         assert self.run_dir is not None
         path = self.run_dir / METRICS_NAME

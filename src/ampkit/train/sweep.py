@@ -178,10 +178,11 @@ def run_trial(spec: TrialSpec, progress: bool = True, say: Callable[[str], Any] 
         progress: show the trainer's progress bar.
         say: where the "reusing" and "resumed" lines go.
     """
+    from ampkit.atomic import atomic_write
     from ampkit.envs import get_env
     from ampkit.eval.character_eval import EvalConfig
     from ampkit.train.builders import make_eval_env
-    from ampkit.train.checkpoint import CHECKPOINT_NAME, atomic_write
+    from ampkit.train.checkpoint import CHECKPOINT_NAME
     from ampkit.train.config import config_differences  # the whole config: a --set since dropped counts too
     from ampkit.train.rollout import evaluate_policy, evaluate_run
     from ampkit.train.trainer import Trainer

@@ -20,15 +20,14 @@ them, angles in degrees. The conventions are the de-facto ones (Blender's, Motio
 from __future__ import annotations
 
 import math
-import os
 import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ampkit import rotations as R
+from ampkit.atomic import atomic_write
 from ampkit.errors import MotionDataError
 from ampkit.rotations import euler_to_quat
 
@@ -459,16 +458,9 @@ def format_bvh(m: BVHMotion, decimals: int = 6) -> str:
 
 
 def write_bvh(path: str | Path, m: BVHMotion, decimals: int = 6) -> Path:
-    """Write ``m`` as a BVH file atomically (temp file + rename); values at ``decimals`` places."""
+    """Write ``m`` as a BVH file atomically (:func:`ampkit.atomic.atomic_write`); values at ``decimals`` places."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     text = format_bvh(m, decimals)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".bvh.tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, lambda tmp: Path(tmp).write_text(text), then="write it again")
     return path

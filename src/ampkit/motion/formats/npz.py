@@ -8,14 +8,13 @@ World frame, z-up, metres, (w, x, y, z). ``body_*`` are derived (FK) and kept fo
 
 from __future__ import annotations
 
-import os
-import tempfile
 import zipfile
 import zlib
 from pathlib import Path
 
 import numpy as np
 
+from ampkit.atomic import atomic_write
 from ampkit.characters import CHARACTERS, CharacterSpec
 from ampkit.errors import MotionDataError
 from ampkit.motion.clip import MAX_ABS_VALUE, MIN_FRAME_DT, MotionClip, check_clip, is_file
@@ -24,17 +23,18 @@ _REQUIRED = ("fps", "root_pos", "root_rot", "dof_pos", "joint_names")
 
 
 def save_npz(path: str | Path, **arrays: np.ndarray | float | str | list[str]) -> Path:
-    """Write ``arrays`` atomically (temp file + rename), so a crash never leaves half a file."""
+    """Write ``arrays`` atomically (:func:`ampkit.atomic.atomic_write`).
+
+    A crash or a full disk never leaves half a file, and a failed write is a one-line error naming the file.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
+
+    def write(tmp: str) -> None:
+        with open(tmp, "wb") as f:  # a file object: numpy adds no ``.npz`` to the temporary name
             np.savez(f, **{k: np.asarray(v) for k, v in arrays.items()})  # type: ignore[arg-type]
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    atomic_write(path, write, then="write it again")
     return path
 
 
