@@ -278,6 +278,9 @@ def test_bone_map_errors_name_the_bone_and_the_fix(tmp_path):
         f.write_text(f'[bodies]\nroot = "Hips"\n[weights]\nroot = {value}\n')
         with pytest.raises(ConfigError, match=rf"map.toml: \[weights\] root = {what}: a weight is a finite number"):
             read_map_file(f)
+    f.write_text('[bodies]\nroot = "Hips"\n[weight]\nroot = 50\n')  # a misspelt table is not silently ignored
+    with pytest.raises(ConfigError, match=r"unknown table\(s\) \['weight'\]; a map has \[bodies\]"):
+        read_map_file(f)
     f.write_text('[bodies]\nroot = "Hips"\n[weights]\nrigth_ankle = 50\n')  # a typo is not silently ignored
     with pytest.raises(ConfigError, match=r"\[weights\] rigth_ankle: not a body under \[bodies\]"):
         read_map_file(f)

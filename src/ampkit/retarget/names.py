@@ -78,6 +78,9 @@ def read_map_file(path: str | Path) -> tuple[dict[str, str], dict[str, float]]:
         raise ConfigError(f"--map {p}: no such file") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise ConfigError(f"--map {p}: not a readable TOML file ({e})") from None
+    unknown = [k for k in data if k not in ("bodies", "weights")]
+    if unknown:  # a misspelt [weight] table would otherwise drop its weights without a word
+        raise ConfigError(f"--map {p}: unknown table(s) {unknown}; a map has [bodies] and, optionally, [weights]")
     bodies, weights = data.get("bodies"), data.get("weights", {})
     if not isinstance(bodies, dict) or not bodies:
         raise ConfigError(f'--map {p}: needs a [bodies] table of target body = "source bone" lines')
