@@ -112,14 +112,19 @@ def test_wrong_up_axis_is_refused(tmp_path, capsys):
     assert "rest OFFSET points 90.0 degrees away from humanoid's" in err and "check --up" in err
 
 
-def test_wrong_unit_warns(tmp_path, capsys):
+def test_wrong_unit_warns_or_refuses(tmp_path, capsys):
     out = tmp_path / "w.bvh"
     main(["motion", "export", "humanoid3d_walk", "-o", str(out)])
     capsys.readouterr()
-    assert main(["motion", "import", str(out), "-o", str(tmp_path / "w.npz"), "--scale", "1"]) == 0
+    # 148.9 cm read as metres: 100x the humanoid, garbage; refused, and nothing written
+    assert main(["motion", "import", str(out), "-o", str(tmp_path / "w.npz"), "--scale", "1"]) == 2
     err = capsys.readouterr().err
-    assert "warning:" in err and "the unit looks wrong" in err and "--scale 0.01" in err
-    assert "149 m across" in err  # 148.9 cm read as metres
+    assert "the unit looks wrong" in err and "--scale 0.01" in err and "149 m across" in err
+    assert "nothing was written" in err and not (tmp_path / "w.npz").exists()
+    # 3x too large (inches read as centimetres would be 2.54x): a warning, the clip written
+    assert main(["motion", "import", str(out), "-o", str(tmp_path / "w.npz"), "--scale", "0.03"]) == 0
+    err = capsys.readouterr().err
+    assert "warning:" in err and "the unit looks wrong" in err and "4.47 m across" in err
     assert main(["motion", "import", str(out), "-o", str(tmp_path / "w.npz")]) == 0
     assert "warning" not in capsys.readouterr().err
 

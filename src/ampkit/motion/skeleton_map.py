@@ -224,19 +224,27 @@ def _check_names(m: BVHMotion, skel: Skeleton, spec: CharacterSpec) -> list[int]
 
 
 def _size_note(m: BVHMotion, spec: CharacterSpec, scale: float) -> str | None:
-    """A warning when the file's rest skeleton, at ``scale``, is not within 2x of the character's size."""
+    """A warning when the file's rest skeleton, at ``scale``, is not within 2x of the character's size.
+
+    Raises:
+        MotionDataError: beyond 10x (a centimetre file read as metres is 100x): the clip would be garbage.
+    """
     skel = spec.skeleton()
     ext_file = _size(bvh.rest_positions(m)) * scale
     zero = torch.zeros(1, skel.num_dof, dtype=torch.float64)
     root = torch.as_tensor(rest_rotations(spec)[:1])
     ext_char = _size(skel.forward_kinematics(torch.zeros(1, 3, dtype=torch.float64), root, zero)[0][0].numpy())
-    if 0.5 <= ext_file / max(ext_char, 1e-9) <= 2.0:
+    ratio = ext_file / max(ext_char, 1e-9)
+    if 0.5 <= ratio <= 2.0:
         return None
-    return (
+    msg = (
         f"{m.source}: the skeleton is {ext_file:.3g} m across at rest at --scale {scale:g} "
         f"({ext_file / scale:.4g} file units), {spec.name} {ext_char:.3g} m: the unit looks wrong. BVH files are "
         "usually in centimetres (--scale 0.01); pass --scale 1 for metres, 0.0254 for inches"
     )
+    if not 0.1 <= ratio <= 10.0:
+        raise MotionDataError(msg + "; nothing was written")
+    return msg
 
 
 def _check_rest_offsets(m: BVHMotion, spec: CharacterSpec, bodies: list[int], up: str, scale: float) -> float:
