@@ -6,6 +6,8 @@ forward-kinematics body positions within 1e-5 m. The file stores 6 decimals of d
 centimetres, so the measured errors are about 1e-8.
 """
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -233,3 +235,14 @@ def test_export_flag_errors(tmp_path, capsys):
     assert "--scale and --up apply to --format bvh only" in capsys.readouterr().err
     assert main(["motion", "import", "x.bvh", "-o", str(tmp_path / "w.npz"), "--character", "robot"]) == 2
     assert "--character 'robot' is unknown" in capsys.readouterr().err
+
+
+def test_a_cycle_imports_as_a_loop_when_told(tmp_path, capsys):
+    out = tmp_path / "w.bvh"
+    main(["motion", "export", "humanoid3d_walk", "-o", str(out)])
+    for flag, want in (((), "none"), (("--loop",), "wrap")):  # BVH has no loop flag: never guessed
+        npz = tmp_path / f"w{len(flag)}.npz"
+        assert main(["motion", "import", str(out), "-o", str(npz), *flag]) == 0
+        capsys.readouterr()
+        assert main(["motion", "info", str(npz), "--json"]) == 0
+        assert json.loads(capsys.readouterr().out)["loop"] == want

@@ -339,6 +339,7 @@ def motion_import(
     up: Literal["y", "z"] = "y",
     scale: float = 0.01,
     map_file: Annotated[Path | None, tyro.conf.arg(name="map")] = None,
+    loop: bool = False,
 ) -> None:
     """Convert a BVH file into an ampkit .npz of a character.
 
@@ -357,7 +358,11 @@ def motion_import(
         scale: metres per file unit: 0.01 for centimetres (BVH's usual), 1 for metres, 0.0254 for inches.
         map_file: a TOML bone map ([bodies] body = "bone") for a skeleton without a built-in map; it
             also forces retargeting.
+        loop: the motion is a cycle (``loop: wrap``, its last frame the next cycle's first): it repeats, carrying
+            the root on, and its velocities run on across the wrap. BVH has no loop flag, so it is never guessed.
     """
+    from dataclasses import replace
+
     from ampkit.characters import CHARACTERS
     from ampkit.motion.formats.bvh import read_bvh
     from ampkit.motion.skeleton_map import bvh_to_clip
@@ -380,7 +385,7 @@ def motion_import(
     if map_file is not None or (character not in fits and not mostly_own):  # another skeleton: retarget it
         from ampkit.retarget.commands import import_retargeted
 
-        import_retargeted(m, file, output, character, fps, up, scale, map_file)
+        import_retargeted(m, file, output, character, fps, up, scale, map_file, loop)
         return
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -393,7 +398,7 @@ def motion_import(
         check_clip(clip)
     except MotionDataError as e:
         raise MotionDataError(f"{e}; or check --scale {scale:g} and --up {up}") from None
-    arrays = export_arrays(clip, fps)
+    arrays = export_arrays(replace(clip, loop=loop), fps)
     save_npz(output, **arrays)
     print(
         f"read {file}: {report.source_frames} frames at {report.source_fps:.6g} fps; "

@@ -109,12 +109,14 @@ def motion_retarget(
 
 
 def import_retargeted(m: Any, file: Path, output: Path, character: str, fps: float, up: str, scale: float,
-                      map_file: Path | None) -> None:  # fmt: skip
+                      map_file: Path | None, loop: bool = False) -> None:  # fmt: skip
     """``ampkit motion import`` of a BVH whose bones are not the character's: retarget it (as ``motion retarget``)."""
+    from dataclasses import replace
+
     from ampkit.retarget.source import source_from_bvh
 
     target = CHARACTERS[character]
-    src = resample_source(source_from_bvh(m, up, scale), fps)
+    src = resample_source(replace(source_from_bvh(m, up, scale), loop=loop), fps)
     bm, label = map_for(src, None, target, map_file)
     print(f"{file}: {len(m.joints)} bones onto {character} through the {label} map ({len(bm.pairs)} bodies)")
     r = retarget_clip(src, target, bm, name=output.stem, progress=True)
