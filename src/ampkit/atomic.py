@@ -69,18 +69,19 @@ def write_failure(path: Path, num: int, action: str, kept: str, then: str = RESU
     return msg
 
 
-def atomic_write(path: Path, write: Any, then: str = RESUME_FIX, mode: int = 0o644) -> None:
+def atomic_write(path: Path, write: Any, then: str = RESUME_FIX, mode: int = 0o644, suffix: str = ".tmp") -> None:
     """Write through a temporary file in the same directory: fsync it, rename it over ``path``, fsync the directory.
 
     A crash at any moment leaves either the old file or the new one, whole, at ``path``. A failed
     write (a full disk, a file-size limit) removes the temporary file, leaves ``path`` as it was and
     raises :class:`RunWriteError` naming ``path`` and the cause, with ``then`` as what to do after freeing
-    space. ``write(tmp)`` writes the temporary file by its name; it ends with ``mode`` (umask aside).
+    space. ``write(tmp)`` writes the temporary file by its name (ending in ``suffix``: a writer that picks the
+    format by the extension needs it there); it ends with ``mode`` (umask aside).
     """
     tmp: str | None = None
     replaced = False
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
         os.close(fd)
         os.chmod(tmp, mode & ~_umask())
         write(tmp)

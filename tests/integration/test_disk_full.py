@@ -183,6 +183,28 @@ def test_clip_and_model_files_keep_the_old_file_when_a_write_fails(tmp_path, cap
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a1.xml", "clip.npz"]  # no temporaries left
 
 
+def test_a_video_that_cannot_be_written_whole_keeps_the_old_one(tmp_path):
+    from ampkit.eval.video import write_video
+
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(0, 255, (96, 96, 3), dtype=np.uint8) for _ in range(30)]
+    for name in ("clip.gif", "clip.mp4"):
+        old_file = tmp_path / name
+        old_file.write_bytes(b"an earlier render")
+        soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+        old = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        try:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (4096, hard))  # noise frames compress to far more
+            with pytest.raises(RunWriteError, match=rf"{name}: could not write it \(EFBIG.*render it again"):
+                write_video(iter(frames), old_file, fps=30, progress=False)
+        finally:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+            signal.signal(signal.SIGXFSZ, old)
+        assert old_file.read_bytes() == b"an earlier render"  # it was truncated to the limit
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["clip.gif", "clip.mp4"]
+    assert write_video(iter(frames), tmp_path / "clip.gif", fps=30, progress=False) == 30  # and with room, it writes
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ampkit.atomic import atomic_write
 from ampkit.errors import ConfigError
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
@@ -55,34 +56,39 @@ def write_video(
     path.parent.mkdir(parents=True, exist_ok=True)
     if png_dir is not None:
         Path(png_dir).mkdir(parents=True, exist_ok=True)
-    gif: list[Any] = []
     gif_every = math.ceil(fps / GIF_MAX_FPS)
     count = 0
-    container: Any = None
-    stream: Any = None
-    with Progress(disable=not progress, transient=True) as bar:
-        task = bar.add_task(f"rendering {path.name}", total=total)
-        for frame in frames:
-            if png_dir is not None and count < num_png:
-                Image.fromarray(frame).save(Path(png_dir) / f"frame_{count:03d}.png")
-            if path.suffix.lower() == ".gif":
-                if count % gif_every == 0:
-                    gif.append(Image.fromarray(frame).convert("P", palette=Image.Palette.ADAPTIVE))
-            else:
-                if container is None:
-                    container, stream = _open_mp4(path, fps, frame.shape[1], frame.shape[0])
-                _encode(container, stream, frame)
-            count += 1
-            bar.advance(task)
-    if count == 0:
-        raise ConfigError(f"{path}: no frames to write")
-    if gif:  # Pillow keeps identical frames with disposal 1; it takes delays in ms and stores hundredths
-        ends = np.round(np.arange(len(gif) + 1) * 100.0 * gif_every / fps)
-        delays = [int(d) * 10 for d in np.diff(ends)]
-        gif[0].save(path, save_all=True, append_images=gif[1:], duration=delays, loop=0, disposal=1)
-    if container is not None:
-        _encode(container, stream, None)
-        container.close()
+
+    def write(tmp: str) -> None:  # into a temporary file of the same type, renamed over path when whole
+        nonlocal count
+        gif: list[Any] = []
+        container: Any = None
+        stream: Any = None
+        with Progress(disable=not progress, transient=True) as bar:
+            task = bar.add_task(f"rendering {path.name}", total=total)
+            for frame in frames:
+                if png_dir is not None and count < num_png:
+                    Image.fromarray(frame).save(Path(png_dir) / f"frame_{count:03d}.png")
+                if path.suffix.lower() == ".gif":
+                    if count % gif_every == 0:
+                        gif.append(Image.fromarray(frame).convert("P", palette=Image.Palette.ADAPTIVE))
+                else:
+                    if container is None:
+                        container, stream = _open_mp4(Path(tmp), fps, frame.shape[1], frame.shape[0])
+                    _encode(container, stream, frame)
+                count += 1
+                bar.advance(task)
+        if count == 0:
+            raise ConfigError(f"{path}: no frames to write")
+        if gif:  # Pillow keeps identical frames with disposal 1; it takes delays in ms and stores hundredths
+            ends = np.round(np.arange(len(gif) + 1) * 100.0 * gif_every / fps)
+            delays = [int(d) * 10 for d in np.diff(ends)]
+            gif[0].save(tmp, save_all=True, append_images=gif[1:], duration=delays, loop=0, disposal=1)
+        if container is not None:
+            _encode(container, stream, None)
+            container.close()
+
+    atomic_write(path, write, then="render it again", suffix=".tmp" + path.suffix)
     return count
 
 
