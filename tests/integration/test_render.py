@@ -223,6 +223,7 @@ def test_motion_render_cli_quadruped(tmp_path: Path) -> None:
     with Image.open(out) as im:
         assert im.n_frames == 7 and im.size == (96, 64)  # frames at 0, 0.05, ..., 0.3 s
     assert main(["motion", "render", "laikago_walk", "-o", str(out), "--fps", "0"]) == 2
+    assert main(["motion", "render", "laikago_walk", "-o", str(out), "--num-png", "3"]) == 2  # PNGs to nowhere
 
 
 def test_render_run_dir_policy_beside_reference(tmp_path: Path) -> None:

@@ -69,6 +69,8 @@ def motion_render(
     cfg = RenderConfig(width=width, height=height)
     if png_dir is not None:
         check_output(png_dir, "--png-dir", "dir")
+    elif num_png:
+        raise ConfigError(f"--num-png {num_png}: give --png-dir DIR for the PNGs to go to")
     c = load_clip(clip)
     duration = c.duration if seconds is None else seconds
     n = frame_count(duration, fps, f"the video of {c.name}", least=1)
