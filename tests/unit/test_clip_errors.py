@@ -237,3 +237,16 @@ def test_train_refuses_an_empty_clip_list(capsys):
 
     assert main(["train", "--clip"]) != 0
     assert "--clip: give at least one clip" in capsys.readouterr().err
+
+
+def test_an_npz_field_out_of_step_is_the_one_named(tmp_path):
+    from ampkit.cli import main
+
+    out = tmp_path / "w.npz"
+    assert main(["motion", "export", "humanoid3d_walk", "-o", str(out)]) == 0
+    arrays = dict(np.load(out))
+    arrays["root_pos"] = arrays["root_pos"][:30]  # 39 frames elsewhere
+    np.savez(tmp_path / "cut.npz", **arrays)
+    with pytest.raises(MotionDataError, match=r"cut.npz: the per-frame fields disagree on the number of frames "
+                       r"\(root_pos 30, root_rot 39, dof_pos 39.*root_pos is out of step with the others' 39"):  # fmt: skip
+        load_clip(tmp_path / "cut.npz")

@@ -153,6 +153,17 @@ def load_npz(path: str | Path, character: CharacterSpec | None = None) -> Motion
             f"{path}: field 'fps' is {fps}; it must be a number of frames per second "
             f"from {1.0 / MAX_ABS_VALUE:g} to {1.0 / MIN_FRAME_DT:g}"
         )
+    per_frame = [k for k in ("root_pos", "root_rot", "dof_pos", "root_lin_vel", "root_ang_vel", "dof_vel") if k in z]
+    counts = {k: int(np.shape(z[k])[0]) for k in per_frame if np.ndim(z[k])}  # a scalar: its shape error below
+    if len(set(counts.values())) > 1:  # name the field that is out of step, not whichever is compared second
+        most = max(set(counts.values()), key=list(counts.values()).count)
+        odd = [k for k, n in counts.items() if n != most]
+        shown = ", ".join(f"{k} {n}" for k, n in counts.items())
+        verb = "is" if len(odd) == 1 else "are"
+        raise MotionDataError(
+            f"{path}: the per-frame fields disagree on the number of frames ({shown}): "
+            f"{', '.join(odd)} {verb} out of step with the others' {most}"
+        )
     root_pos = _numbers(path, "root_pos", z["root_pos"], (None, 3), character.name)
     t = int(root_pos.shape[0])
     shapes = {"root_rot": (t, 4), "dof_pos": (t, skel.num_dof)}
