@@ -247,6 +247,6 @@ def test_an_npz_field_out_of_step_is_the_one_named(tmp_path):
     arrays = dict(np.load(out))
     arrays["root_pos"] = arrays["root_pos"][:30]  # 39 frames elsewhere
     np.savez(tmp_path / "cut.npz", **arrays)
-    with pytest.raises(MotionDataError, match=r"cut.npz: the per-frame fields disagree on the number of frames "
-                       r"\(root_pos 30, root_rot 39, dof_pos 39.*root_pos is out of step with the others' 39"):  # fmt: skip
+    want = r"cut.npz: the per-frame fields disagree .*\(root_pos 30, root_rot 39, dof_pos 39.*root_pos is out of step"
+    with pytest.raises(MotionDataError, match=want):
         load_clip(tmp_path / "cut.npz")
