@@ -229,11 +229,12 @@ def main() -> None:
             )
             spans = sorted({f"{a:.2f}-{b:.2f}" for c in {f["clip"] for f in w["falls"]}
                             for a, b in support[c]["pushed_spans"]})  # fmt: skip
+            where = ", ".join(spans) + " s" if spans else "the clip has none"
             notes.append(
                 f"- {name}: falls from episodes started at {starts} s of the clip ({early} within "
                 f"{lag * env.dt:.1f} s of their start, left out of the heading-error split); {pushed} of "
                 f"{len(w['falls'])} started in frames that rise faster than free fall allows with no body "
-                f"within 2 cm of the floor ({', '.join(spans) or 'none'} s; `ampkit motion info`)"
+                f"within 2 cm of the floor ({where}; `ampkit motion info`)"
             )
     lines = [
         f"## Where the policy falls: after its heading goal turns, or anywhere (`{Path(args.run_dir).name}`, "
