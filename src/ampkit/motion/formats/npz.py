@@ -158,10 +158,10 @@ def load_npz(path: str | Path, character: CharacterSpec | None = None) -> Motion
     if len(set(counts.values())) > 1:  # name the field that is out of step, not whichever is compared second
         most = max(set(counts.values()), key=list(counts.values()).count)
         odd = [k for k, n in counts.items() if n != most]
-        shown = ", ".join(f"{k} {n}" for k, n in counts.items())
+        listing = ", ".join(f"{k} {n}" for k, n in counts.items())
         verb = "is" if len(odd) == 1 else "are"
         raise MotionDataError(
-            f"{path}: the per-frame fields disagree on the number of frames ({shown}): "
+            f"{path}: the per-frame fields disagree on the number of frames ({listing}): "
             f"{', '.join(odd)} {verb} out of step with the others' {most}"
         )
     root_pos = _numbers(path, "root_pos", z["root_pos"], (None, 3), character.name)
