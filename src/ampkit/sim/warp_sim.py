@@ -201,8 +201,8 @@ class WarpSim:
     def set_root_state(self, state: BodyState, ids: Ids = None) -> None:
         """Overwrite only the root's pose and velocity (joints keep theirs); body poses update at the next step."""
         idx = self._ids(ids)
-        if state.batch_size != idx.size:
-            raise ConfigError(f"set_root_state: state has batch {state.batch_size}, but {idx.size} env ids were given")
+        if state.batch_size != len(idx):
+            raise ConfigError(f"set_root_state: state has batch {state.batch_size}, but {len(idx)} env ids were given")
         s = {k: getattr(state, k).detach().cpu().double().numpy() for k in ("root_pos", "root_rot", "root_lin_vel",
                                                                             "root_ang_vel")}  # fmt: skip
         qa, va = self.map.root_qadr, self.map.root_vadr
