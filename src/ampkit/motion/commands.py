@@ -123,18 +123,20 @@ def clip_stance(clip: MotionClip, low: float = 0.1, cycles: int = 4) -> dict[str
     return stance_drift(s.body_pos.numpy()[:, feet], root, dt, low)
 
 
-def clip_support(clip: MotionClip, gap: float = 0.02) -> dict[str, object]:
+def clip_support(clip: MotionClip, gap: float | None = None) -> dict[str, object]:
     """:func:`ampkit.sim.support.support_report` of ``clip``'s own frames, JSON-ready.
 
     The clip's frames, not a resampling: linear interpolation between frames puts the acceleration at the
     frames and none between. The character's MuJoCo model gives the masses and the floor; velocities are
-    the motion library's (what a reference-state start is given). ``gap`` is 2 cm: the shipped walk's
-    stance feet stand up to 1.4 cm above the floor.
+    the motion library's (what a reference-state start is given). ``gap``: default
+    :data:`ampkit.sim.support.GAP` (2 cm).
     """
     from ampkit.characters.mjcf import load_model
     from ampkit.sim.ground import body_floor_distance
     from ampkit.sim.state_map import StateMap
-    from ampkit.sim.support import body_momentum, support_report
+    from ampkit.sim.support import GAP, body_momentum, support_report
+
+    gap = GAP if gap is None else gap
 
     dt = 1.0 / clip.fps
     lib = MotionLibrary([clip], dtype=torch.float64)

@@ -14,8 +14,13 @@ from typing import Any
 
 import numpy as np
 
+from ampkit.retarget.cleanup import runs
+
 #: gravity (m/s^2) of the character models (:mod:`ampkit.characters.mjcf` keeps MuJoCo's default)
 GRAVITY = 9.81
+#: a frame is in the air when no collision geom is within this of the floor (m): the shipped walk's stance
+#: feet stand up to 1.4 cm above it
+GAP = 0.02
 
 
 @dataclass(frozen=True)
@@ -57,18 +62,12 @@ def body_momentum(model: Any, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.nd
     return com, ang
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """``(first, last)`` indices of each run of True in ``mask [T]``."""
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1, strict=True))
-
-
 def support_report(
     lowest: np.ndarray,
     com: np.ndarray,
     ang_mom: np.ndarray,
     dt: float,
-    gap: float = 0.01,
+    gap: float = GAP,
     tol: float = 0.25 * GRAVITY,
 ) -> SupportReport:
     """Free-fall check of ``T`` frames sampled every ``dt`` s.
@@ -92,7 +91,8 @@ def support_report(
         acc[1:-1] = (com[2:, 2] - 2.0 * com[1:-1, 2] + com[:-2, 2]) / dt**2
     pushed = air & (acc > -GRAVITY + tol)
     worst, span = 0.0, None
-    for a, b in _runs(air):
+    for a, end in runs(air):  # end exclusive
+        b = end - 1
         if b > a:
             change = float(np.linalg.norm(ang_mom[b] - ang_mom[a]))
             if span is None or change > worst:
@@ -100,7 +100,7 @@ def support_report(
     return SupportReport(
         airborne_share=float(air.mean()),
         pushed_share=float(pushed.mean()),
-        pushed_spans=[(a * dt, b * dt) for a, b in _runs(pushed)],
+        pushed_spans=[(a * dt, (end - 1) * dt) for a, end in runs(pushed)],
         worst_flight_momentum=worst,
         worst_flight_span=span,
     )
