@@ -314,7 +314,8 @@ def test_rest_offset_axes_scale_by_their_own_ratio_only_where_both_offsets_have_
 def test_frames_at_limit_counts_either_end_of_each_range():
     from ampkit.characters.mjcf import load_model
     from ampkit.characters.quadruped import A1
-    from ampkit.retarget.ik import frames_at_limit, limited_hinges
+    from ampkit.retarget.ik import limited_hinges
+    from ampkit.retarget.report import frames_at_limit
 
     model = load_model(A1)  # the Laikago's URDF gives its hinges no limits
     (name, adr, lo, hi), (other, adr2, lo2, hi2) = limited_hinges(model)[:2]

@@ -13,7 +13,7 @@ their range after every step. A target rotation whose quaternion is NaN has no o
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -75,8 +75,6 @@ class IKResult:
     """``[T, nq]`` MuJoCo positions."""
     position_error: np.ndarray
     """``[T, K]`` distance from each body to its target after solving (m)."""
-    at_limit: dict[str, int] = field(default_factory=dict)
-    """Per hinge: frames in which the solution was clamped to the joint's range."""
 
 
 def body_ids(model: Any, names: tuple[str, ...]) -> list[int]:
@@ -190,10 +188,4 @@ def solve_ik(
         err[t] = np.linalg.norm(targets.positions[t] - d.xpos[ids], axis=-1)
         out[t] = q
         prev = q.copy()
-    return IKResult(out, err, frames_at_limit(m, out))
-
-
-def frames_at_limit(model: Any, qpos: np.ndarray, tol: float = 1e-9) -> dict[str, int]:
-    """``{hinge: frames}`` of ``qpos [T, nq]`` with the hinge within ``tol`` (rad) of either end of its range."""
-    return {name: int(((qpos[:, adr] <= lo + tol) | (qpos[:, adr] >= hi - tol)).sum())
-            for name, adr, lo, hi in limited_hinges(model)}  # fmt: skip
+    return IKResult(out, err)

@@ -12,7 +12,7 @@ import numpy as np
 
 from ampkit.eval import motion_metrics as M
 from ampkit.retarget.cleanup import foot_geometry
-from ampkit.retarget.ik import body_ids, frames_at_limit, limited_hinges
+from ampkit.retarget.ik import body_ids, limited_hinges
 from ampkit.retarget.pipeline import Retargeted, feet_of
 
 
@@ -34,6 +34,12 @@ def limit_violations(model: Any, qpos: np.ndarray, tol: float = 1e-6) -> int:
     """Frame x hinge pairs outside the hinge's range by more than ``tol`` (rad)."""
     return sum(int(((qpos[:, adr] < lo - tol) | (qpos[:, adr] > hi + tol)).sum()) for _, adr, lo, hi in
                limited_hinges(model))  # fmt: skip
+
+
+def frames_at_limit(model: Any, qpos: np.ndarray, tol: float = 1e-9) -> dict[str, int]:
+    """``{hinge: frames}`` of ``qpos [T, nq]`` with the hinge within ``tol`` (rad) of either end of its range."""
+    return {name: int(((qpos[:, adr] <= lo + tol) | (qpos[:, adr] >= hi - tol)).sum())
+            for name, adr, lo, hi in limited_hinges(model)}  # fmt: skip
 
 
 def retarget_report(r: Retargeted) -> dict[str, Any]:
