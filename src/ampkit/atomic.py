@@ -20,6 +20,17 @@ from ampkit.errors import ConfigError
 RESUME_FIX = "continue the run with `ampkit train --resume`"
 
 
+def _read_umask() -> int:
+    """The process's file-creation mask (read by setting it and putting it back)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+#: read once at import: setting and restoring it on every write would race with files other threads create
+_UMASK = _read_umask()
+
+
 def fsync_path(path: str | Path) -> None:
     """Flush a file's (or a directory's entries') data to the disk."""
     fd = os.open(path, os.O_RDONLY)
@@ -83,7 +94,7 @@ def atomic_write(path: Path, write: Any, then: str = RESUME_FIX, mode: int = 0o6
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
         os.close(fd)
-        os.chmod(tmp, mode & ~_umask())
+        os.chmod(tmp, mode & ~_UMASK)
         write(tmp)
         fsync_path(tmp)
         os.replace(tmp, path)
@@ -104,10 +115,3 @@ def atomic_write(path: Path, write: Any, then: str = RESUME_FIX, mode: int = 0o6
     finally:
         if tmp is not None and os.path.exists(tmp):
             os.remove(tmp)
-
-
-def _umask() -> int:
-    """The process's file-creation mask (read by setting it and putting it back)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
