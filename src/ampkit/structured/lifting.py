@@ -261,9 +261,10 @@ def run_pose_demo(cfg: PoseDemoConfig, progress: Callable[[str, int], Callable[[
             amp = AMPLoss(prior, nj, acfg, parents=parents)
             amp.fit_normaliser(real)
             g_prior = torch.Generator().manual_seed(cfg.seed + 6)
-            prior_opt = (torch.optim.Adam(amp.parameters(), lr=cfg.prior_lr), g_prior)
-            _warm_prior(cfg, amp, model, train[1], real, prior_opt[1], prior_opt[0],
+            d_opt = torch.optim.Adam(amp.parameters(), lr=cfg.prior_lr)
+            _warm_prior(cfg, amp, model, train[1], real, g_prior, d_opt,
                         prog(f"{variant}: prior warm-up", cfg.prior_warmup_steps))  # fmt: skip
+            prior_opt = (d_opt, g_prior)
         ref = base if variant == "per_joint" else None
         _train(cfg, model, train, cfg.finetune_steps, 0.5 * cfg.lr, g_batches, prog(variant, cfg.finetune_steps),
                amp, real, ref, prior_opt)  # fmt: skip
