@@ -67,3 +67,34 @@ def test_scaled_meshes_and_mimic_joints_are_not_followed_silently(tmp_path):
         warnings.simplefilter("always")
         load_urdf(_urdf(tmp_path, extra='<mimic joint="k"/>'))
     assert any("<mimic> is not followed" in str(w.message) for w in seen)
+
+
+@pytest.mark.parametrize("xyz", ["0 0 0", "nan 0 1"])
+def test_a_moving_joint_axis_without_direction_is_an_error(tmp_path, xyz):
+    p = tmp_path / "axis.urdf"
+    p.write_text(
+        f'<robot name="r">{LINK.format(n="a", m="1")}{LINK.format(n="b", m="1")}<joint name="k" type="revolute">'
+        f'<parent link="a"/><child link="b"/><axis xyz="{xyz}"/><limit lower="-1" upper="1"/></joint></robot>'
+    )
+    with pytest.raises(MotionDataError, match=f"joint 'k': <axis xyz='{xyz}'> has no direction"):
+        load_urdf(p)
+
+
+def test_an_absent_axis_is_x_and_a_given_one_points_where_pybullet_reads_it(tmp_path):
+    pb = pytest.importorskip("pybullet")
+    p = tmp_path / "axes.urdf"
+    p.write_text(
+        f'<robot name="r">{LINK.format(n="a", m="1")}{LINK.format(n="b", m="1")}{LINK.format(n="c", m="1")}'
+        '<joint name="j0" type="continuous"><parent link="a"/><child link="b"/></joint>'
+        '<joint name="j1" type="continuous"><parent link="b"/><child link="c"/><axis xyz="0 3 4"/></joint></robot>'
+    )
+    axes = [j.axis for j in load_urdf(p).joints]
+    np.testing.assert_allclose(axes, [[1.0, 0.0, 0.0], [0.0, 0.6, 0.8]])
+    cid = pb.connect(pb.DIRECT)
+    try:
+        body = pb.loadURDF(str(p), physicsClientId=cid)
+        seen = [pb.getJointInfo(body, k, physicsClientId=cid)[13] for k in range(2)]
+    finally:
+        pb.disconnect(cid)
+    seen = np.asarray(seen)  # pybullet reports the axis as written; its direction is what moves the joint
+    np.testing.assert_allclose(seen / np.linalg.norm(seen, axis=1, keepdims=True), axes, atol=1e-12)
