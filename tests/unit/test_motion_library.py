@@ -168,6 +168,20 @@ def test_library_rejects_mixed_characters_and_bad_weights():
         MotionLibrary(["humanoid3d_walk"], weights=[-1.0])
 
 
+def test_library_names_a_string_for_a_list_and_bad_queries(lib):
+    from ampkit.errors import MotionDataError
+
+    with pytest.raises(MotionDataError, match=r"give a list of clips, e.g. MotionLibrary\(\['humanoid3d_walk'\]\)"):
+        MotionLibrary("humanoid3d_walk")
+    with pytest.raises(MotionDataError, match=r"clip ids \[3, -1\] are out of range; this library holds 3 clips "
+                       r"\(ids 0-2: humanoid3d_walk, humanoid3d_kick, humanoid3d_roll\)"):  # fmt: skip
+        lib.sample(torch.tensor([0, 3, -1]), torch.zeros(3))
+    with pytest.raises(MotionDataError, match="2 of 3 query times are not finite"):
+        lib.sample(torch.tensor([0, 1, 2]), torch.tensor([0.1, float("nan"), float("inf")]))
+    with pytest.raises(MotionDataError, match=r"\(2,\) clip ids for \(3,\) times"):
+        lib.sample(torch.tensor([0, 1]), torch.zeros(3))
+
+
 def _quadratic_clip(loop: bool):
     from dataclasses import replace
 

@@ -81,6 +81,9 @@ class MotionLibrary:
         """
         if velocity not in ("forward", "central"):
             raise MotionDataError(f"MotionLibrary velocity={velocity!r}: 'forward' or 'central'")
+        if isinstance(clips, (str, Path, MotionClip)):
+            one = "clip" if isinstance(clips, MotionClip) else repr(str(clips)[:80])
+            raise MotionDataError(f"MotionLibrary clips={one}: give a list of clips, e.g. MotionLibrary([{one}])")
         loaded = [c if isinstance(c, MotionClip) else load_clip(c, character) for c in clips]
         if not loaded:
             raise MotionDataError("MotionLibrary needs at least one clip")
@@ -157,6 +160,22 @@ class MotionLibrary:
         u = torch.rand(clip_ids.shape, dtype=torch.float64, generator=generator).to(self.device)
         return u * self.clip_duration[clip_ids]
 
+    def check_query(self, clip_ids: torch.Tensor, times: torch.Tensor) -> None:
+        """Raise MotionDataError unless ``clip_ids [N]`` index this library's clips and ``times [N]`` are finite."""
+        if clip_ids.shape != times.shape:
+            raise MotionDataError(f"MotionLibrary: {tuple(clip_ids.shape)} clip ids for {tuple(times.shape)} times")
+        if clip_ids.numel() and (int(clip_ids.min()) < 0 or int(clip_ids.max()) >= self.num_clips):
+            bad = clip_ids[(clip_ids < 0) | (clip_ids >= self.num_clips)][:5].tolist()
+            raise MotionDataError(
+                f"MotionLibrary: clip ids {bad} are out of range; this library holds {self.num_clips} clips "
+                f"(ids 0-{self.num_clips - 1}: {', '.join(self.clip_names)})"
+            )
+        if not bool(torch.isfinite(times).all()):
+            raise MotionDataError(
+                f"MotionLibrary: {int((~torch.isfinite(times)).sum())} of {times.numel()} query times are not finite "
+                "(NaN or inf); times are seconds from each clip's start"
+            )
+
     def frame_blend(
         self, clip_ids: torch.Tensor, times: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -194,7 +213,9 @@ class MotionLibrary:
             A :class:`BodyState` of batch ``N`` in the library's dtype.
         """
         clip_ids = torch.as_tensor(clip_ids, dtype=torch.long, device=self.device)
-        f, blend64, cycle = self.frame_blend(clip_ids, torch.as_tensor(times, device=self.device))
+        times = torch.as_tensor(times, device=self.device)
+        self.check_query(clip_ids, times)
+        f, blend64, cycle = self.frame_blend(clip_ids, times)
         g = f + 1
         a = blend64.to(self.dtype)[:, None]
 
