@@ -137,3 +137,14 @@ def test_cli_reports_a_diverging_run_without_a_traceback_or_a_checkpoint(tmp_pat
     assert "error: iteration 3: every PPO step of the last 3 iterations had a NaN or inf loss" in err
     assert "Traceback" not in err
     assert not (run / CHECKPOINT_NAME).exists()
+
+
+def test_a_resumed_run_keeps_counting_the_iterations_whose_ppo_steps_were_all_skipped(tmp_path):
+    t = Trainer(make_config("toy-style", steps=64 * 32 * 4, seed=0), tmp_path)
+    t.health.skipped_in_a_row = 2  # two iterations in a row with every PPO step skipped, then a checkpoint
+    t.save()
+    resumed = Trainer.resume(tmp_path)
+    assert resumed.health.skipped_in_a_row == 2
+    all_skipped = {"ppo/steps": 0.0, "ppo/skipped_steps": 16.0}
+    with pytest.raises(NonFiniteError, match="every PPO step of the last 3 iterations"):  # max_skipped_iterations 3
+        resumed.health.check_update(resumed.iteration, all_skipped, {"policy": resumed.policy})

@@ -416,6 +416,7 @@ class Trainer:
             "disc_gen": self.disc_gen.get_state(),
             "act_gen": self.act_gen.get_state(),
             "env": env_state(self.env),
+            "health_skipped": self.health.skipped_in_a_row,  # iterations in a row whose PPO steps were all skipped
         }
         if self.prior is not None:
             state["prior"] = self.prior.state_dict()
@@ -440,12 +441,10 @@ class Trainer:
             self.prior.load_state_dict(state["prior"])
         if self.bank is not None:
             self.bank.load_state_dict(state["reference_bank"])
-        if "metric_gen" in state:
-            self.metric_gen.set_state(state["metric_gen"])
-        if "disc_gen" in state:
-            self.disc_gen.set_state(state["disc_gen"])
-        if "act_gen" in state:
-            self.act_gen.set_state(state["act_gen"])
+        for key in ("metric_gen", "disc_gen", "act_gen"):  # older checkpoints lack them
+            if key in state:
+                getattr(self, key).set_state(state[key])
+        self.health.skipped_in_a_row = int(state.get("health_skipped", 0))
         if self.curriculum is not None:
             self.curriculum.load_state_dict(state["curriculum"])
             self.update_curriculum()
