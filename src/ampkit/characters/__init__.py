@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+from ampkit.characters.check import check_character
 from ampkit.characters.humanoid import HUMANOID
 from ampkit.characters.quadruped import A1, LAIKAGO
 from ampkit.characters.spec import CharacterSpec, pybullet_data_path
+from ampkit.errors import ConfigError
 
-CHARACTERS: dict[str, CharacterSpec] = {c.name: c for c in (HUMANOID, LAIKAGO, A1)}
+#: The shipped characters; :func:`register_character` adds a user's own.
+BUILT_IN: tuple[CharacterSpec, ...] = (HUMANOID, LAIKAGO, A1)
+CHARACTERS: dict[str, CharacterSpec] = {c.name: c for c in BUILT_IN}
 
 
 def get_character(name: str) -> CharacterSpec:
@@ -17,4 +21,33 @@ def get_character(name: str) -> CharacterSpec:
         raise KeyError(f"unknown character {name!r}; known: {sorted(CHARACTERS)}") from None
 
 
-__all__ = ["A1", "CHARACTERS", "HUMANOID", "LAIKAGO", "CharacterSpec", "get_character", "pybullet_data_path"]
+def register_character(spec: CharacterSpec, replace: bool = False) -> CharacterSpec:
+    """Check ``spec`` against its URDF (:func:`check_character`) and make its name known to this process.
+
+    Environments (``CharacterEnvConfig.character``), clip readers and the simulator then take it by name.
+    A built-in name cannot be taken; another registered name only with ``replace=True``.
+
+    Raises:
+        ConfigError: the spec does not fit its URDF, or the name is taken.
+    """
+    if any(spec.name == c.name for c in BUILT_IN):
+        raise ConfigError(f"character {spec.name!r} is built in; give yours another name")
+    if spec.name in CHARACTERS and not replace and CHARACTERS[spec.name] != spec:
+        raise ConfigError(f"character {spec.name!r} is already registered; pass replace=True to replace it")
+    check_character(spec)
+    CHARACTERS[spec.name] = spec
+    return spec
+
+
+__all__ = [
+    "A1",
+    "BUILT_IN",
+    "CHARACTERS",
+    "HUMANOID",
+    "LAIKAGO",
+    "CharacterSpec",
+    "check_character",
+    "get_character",
+    "pybullet_data_path",
+    "register_character",
+]
