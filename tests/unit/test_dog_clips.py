@@ -178,7 +178,7 @@ def test_cli_lists_and_describes_them(raw_texts, capsys):
     assert info["source"].endswith("motion_imitation/data/motions/dog_trot.txt")
 
 
-def test_info_gives_the_files_root_speed_and_flags_the_skating_stance(raw_texts, capsys):
+def test_info_gives_the_files_root_speed_and_flags_the_skating_stance(raw_texts, capsys, tmp_path):
     text = raw_texts["dog_trot"]
     frames = np.array(json.loads(text)["Frames"])
     fd = float(re.search(r'"FrameDuration":\s*([0-9.eE+-]+)', text).group(1))
@@ -192,6 +192,11 @@ def test_info_gives_the_files_root_speed_and_flags_the_skating_stance(raw_texts,
     assert main(["motion", "info", "dog_trot"]) == 0
     out = capsys.readouterr().out
     assert "the clip skates" in out and "ampkit motion export dog_trot --fps 60 --plant 0.25" in out
+    slow = tmp_path / "trot30.npz"  # the hint gives a clip's own rate
+    assert main(["motion", "export", "dog_trot", "--fps", "30", "-o", str(slow)]) == 0
+    capsys.readouterr()
+    assert main(["motion", "info", str(slow)]) == 0
+    assert f"ampkit motion export {slow} --fps 30 --plant 0.25" in capsys.readouterr().out
     assert main(["motion", "info", "dog_spin", "--json"]) == 0  # turns on the spot: no travel direction
     assert json.loads(capsys.readouterr().out)["stance"] is None
 

@@ -202,8 +202,8 @@ def clip_info(clip: MotionClip) -> dict[str, object]:
     }
 
 
-def stance_line(name: str, stance: dict[str, float] | None) -> str:
-    """What ``motion info`` says of a clip's stance drift, with the fix when its planted feet skate."""
+def stance_line(name: str, stance: dict[str, float] | None, fps: float) -> str:
+    """What ``motion info`` says of a clip's stance drift, with the fix (at the clip's ``fps``) when its feet skate."""
     if stance is None:
         return f"does not travel (under {MIN_TRAVEL:g} m/s): no stance drift to measure"
     line = (
@@ -211,9 +211,13 @@ def stance_line(name: str, stance: dict[str, float] | None) -> str:
         f"with a planted foot): feet that grip keep {stance['implied_ratio']:.2f} of the clip's speed"
     )
     if stance["implied_ratio"] < SKATE_RATIO:
+        from ampkit.motion.formats.bvh import CAPTURE_RATES
+
+        near = min(CAPTURE_RATES, key=lambda r: abs(r - fps))  # 59.988 fps files (FrameDuration 0.01667) read 60
+        rate = near if abs(near - fps) <= 1e-3 * fps else round(fps, 3)
         line += (
-            f"; the clip skates, so its speed is more than its stride gives. `ampkit motion export {name} --fps 60 "
-            "--plant 0.25 -o planted.npz` takes the drift out of its root path"
+            f"; the clip skates, so its speed is more than its stride gives. `ampkit motion export {name} "
+            f"--fps {rate:g} --plant 0.25 -o planted.npz` takes the drift out of its root path"
         )
     return line
 
@@ -244,7 +248,7 @@ def motion_info(
         if k == "speed":
             v = f"{v:.3f} m/s (the root's net horizontal travel)"
         elif k == "stance":
-            v = stance_line(clip, v)  # type: ignore[arg-type]
+            v = stance_line(clip, v, info["fps"])  # type: ignore[arg-type]
         elif k == "support":
             v = support_line(v)  # type: ignore[arg-type]
         print(f"{k:>12}: {', '.join(map(str, v)) if isinstance(v, list) else v}")

@@ -60,7 +60,7 @@ def write_retargeted(r: Retargeted, output: Path, fps: float, report: Path | Non
     rep["speed"] = stance.pop("root_speed")
     rep["stance"] = stance or None
     print_report(rep)
-    print(f"speed {rep['speed']:.3f} m/s; stance: {stance_line(str(output), rep['stance'])}")
+    print(f"speed {rep['speed']:.3f} m/s; stance: {stance_line(str(output), rep['stance'], fps)}")
     if report is not None:
         report.parent.mkdir(parents=True, exist_ok=True)  # check_output allows folders still to be made
         atomic_write(report, lambda tmp: Path(tmp).write_text(json.dumps(rep, indent=1)), then="write it again")
