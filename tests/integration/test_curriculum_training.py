@@ -84,6 +84,20 @@ def test_curriculum_config_errors():
     )  # fmt: skip
     with pytest.raises(ConfigError, match="'x/y' is not a training statistic"):
         Trainer(bad).train(progress=False)
+    with pytest.raises(ConfigError, match="never sees eval/ keys"):
+        CurriculumConfig(Range(0.5, 1), Range(0.5, 2), 0.0, metric="eval/fall_rate")
+
+
+def test_a_metric_logged_every_few_iterations_drives_the_curriculum_only_when_it_is_there(tmp_path):
+    # train/style_distance is a distance >= 0: threshold 1e9 with lower-is-better passes at every update
+    cur = CurriculumConfig(start=Range(0.5, 1.0), end=Range(0.5, 3.0), threshold=1e9, step=0.25, ema=0.0,
+                           patience=0, higher_is_better=False, metric="train/style_distance")  # fmt: skip
+    t = Trainer(make_config("humanoid-heading", steps=5 * ITER, curriculum=cur, style_distance_every=2, **SMALL),
+                tmp_path)  # fmt: skip
+    t.train(progress=False)
+    logs = [json.loads(line) for line in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    assert ["train/style_distance" in r for r in logs] == [True, False, True, False, True]
+    assert [r["curriculum/level"] for r in logs] == [0.25, 0.25, 0.5, 0.5, 0.75]  # advances at iterations 0, 2, 4
 
 
 def test_sweep_table_reports_safety_terms(tmp_path):

@@ -20,6 +20,10 @@ from dataclasses import dataclass
 from ampkit.envs.randomization import DomainRandomizationConfig, Range
 from ampkit.errors import ConfigError
 
+#: Statistics the trainer logs only in some iterations (no episode ended, nothing to repair, every
+#: ``style_distance_every``): an iteration without them leaves the curriculum as it is.
+SOMETIMES_LOGGED = ("episode/", "health/", "train/style_distance")
+
 CURRICULUM_TARGETS = (
     "task.speed_range",
     "task.location_radius",
@@ -78,7 +82,9 @@ class CurriculumConfig:
     """Advance when the average is >= threshold (True) or <= threshold (False)."""
     metric: str = "episode/length"
     """The training statistic that is tracked (a key of the trainer's log, e.g. ``episode/length``,
-    ``reward/task``); iterations in which it is absent (no episode ended) leave the curriculum as it is."""
+    ``reward/task``, ``train/style_distance``); iterations in which it is absent (:data:`SOMETIMES_LOGGED`: no
+    episode ended, not a ``style_distance_every`` iteration) leave the curriculum as it is. Not an ``eval/`` key:
+    the periodic evaluation runs after the curriculum's update."""
     target: str = "task.speed_range"
     """The environment range it widens: one of :data:`CURRICULUM_TARGETS`."""
 
@@ -89,6 +95,12 @@ class CurriculumConfig:
             raise ConfigError(f"CurriculumConfig.ema = {self.ema}: must be in [0, 1)")
         if self.patience < 0:
             raise ConfigError(f"CurriculumConfig.patience = {self.patience}: must be >= 0")
+        if self.metric.startswith("eval/"):
+            raise ConfigError(
+                f"CurriculumConfig.metric = {self.metric!r}: the periodic evaluation runs after the curriculum's "
+                "update, so it never sees eval/ keys; track a training statistic (episode/length, reward/task, "
+                "train/style_distance)"
+            )
         if self.target not in CURRICULUM_TARGETS:
             raise ConfigError(f"CurriculumConfig.target = {self.target!r}: choose one of {CURRICULUM_TARGETS}")
         if not self.metric:

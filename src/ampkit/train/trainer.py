@@ -21,7 +21,7 @@ from ampkit.adversarial.reference_bank import ReferenceBank
 from ampkit.adversarial.rewards import combine_rewards
 from ampkit.envs import VecEnv
 from ampkit.envs.character_env import CharacterEnvConfig
-from ampkit.envs.curriculum import ThresholdCurriculum
+from ampkit.envs.curriculum import SOMETIMES_LOGGED, ThresholdCurriculum
 from ampkit.envs.vec_env import CurriculumEnv, reference_by_style, style_data
 from ampkit.errors import ConfigError
 from ampkit.eval.metrics import style_distance
@@ -299,7 +299,7 @@ class Trainer:
         c = cur.cfg
         if stats is not None and c.metric in stats:
             cur.update(stats[c.metric])
-        elif stats is not None and not c.metric.startswith("episode/"):
+        elif stats is not None and not c.metric.startswith(SOMETIMES_LOGGED):
             known = sorted(stats)
             raise ConfigError(f"curriculum.metric {c.metric!r} is not a training statistic; choose from {known}")
         if stats is not None and self.sync is not None:  # rank 0's statistics decide for every rank
