@@ -75,10 +75,12 @@ def test_draws_follow_the_probabilities_inside_the_clip():
     assert abs(float(inside.mean()) - 0.15) < 0.001
 
 
+@pytest.mark.parametrize("loop", [True, False])
 @pytest.mark.parametrize("uniform", [0.0, 0.3])
-def test_equal_fall_rates_everywhere_give_uniform_starts(uniform):
-    # the cartwheel's 2.7166 s in 28 bins: the last is 0.0166 s, 0.61% of the clip (it drew 2.7-3.6% before)
-    s = AdaptiveStarts(torch.tensor([2.716558], dtype=torch.float64), torch.tensor([True]),
+def test_equal_fall_rates_everywhere_give_uniform_starts(uniform, loop):
+    # the cartwheel's 2.7166 s in 28 bins: the last is 0.0166 s, 0.61% of the clip (it drew 2.7-3.6% before);
+    # without a loop the last bins look ahead over fewer bins (the last drew 0.07 of a 10-bin clip, not 0.1)
+    s = AdaptiveStarts(torch.tensor([2.716558], dtype=torch.float64), torch.tensor([loop]),
                        AdaptiveStartConfig(uniform=uniform))  # fmt: skip
     s.rates[s.valid] = 0.5
     p = s.probabilities()[0]
@@ -98,3 +100,11 @@ def test_state_round_trip_and_errors():
     for bad in ({"bin_seconds": 0.0}, {"uniform": 1.5}, {"decay": 1.0}, {"lookback": -0.1}):
         with pytest.raises(ConfigError, match="adaptive_starts"):
             AdaptiveStartConfig(**bad)
+
+
+def test_a_non_looping_clips_last_bins_average_the_rates_they_look_ahead_over():
+    s = AdaptiveStarts(torch.tensor([0.4], dtype=torch.float64), torch.tensor([False]),
+                       AdaptiveStartConfig(bin_seconds=0.1, uniform=0.0, lookback=0.5, lookback_bins=2))  # fmt: skip
+    s.rates[0, 3] = 1.0
+    # sums [0, 0.25, 0.5, 1] over kernel masses inside the clip [1.75, 1.75, 1.5, 1] = [0, 1/7, 1/3, 1]
+    torch.testing.assert_close(s.probabilities()[0], torch.tensor([0.0, 3.0, 7.0, 21.0], dtype=torch.float64) / 31)

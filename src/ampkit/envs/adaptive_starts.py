@@ -121,7 +121,11 @@ class AdaptiveStarts:
         c = self.cfg
         # a rate is per episode started in the bin: weighted by the bin's share of the clip's time, so that
         # equal rates everywhere give uniform starts (a short last bin would otherwise draw a full bin's share)
-        w = smoothed_weights(self.rates, self.valid, self.loop, c.lookback, c.lookback_bins) * self.uniform
+        # and divided by the kernel's mass inside the clip: a non-looping clip's last bins look ahead over fewer
+        # bins, and equal rates must still give them their share
+        k = c.lookback_bins
+        mass = smoothed_weights(self.valid.to(self.rates.dtype), self.valid, self.loop, c.lookback, k)
+        w = smoothed_weights(self.rates, self.valid, self.loop, c.lookback, k) / mass.clamp_min(1e-300) * self.uniform
         total = w.sum(dim=1, keepdim=True)
         by_fall = torch.where(total > 0, w / total.clamp_min(1e-300), self.uniform)  # no falls yet: uniform
         return c.uniform * self.uniform + (1.0 - c.uniform) * by_fall
