@@ -60,6 +60,20 @@ def test_start_goal_spread_asks_each_start_for_its_reference_speed_and_evaluatio
     assert eval_env_for(cfg, 2, 1.0, 0).cfg.task.start_goal_spread is None
 
 
+def test_the_logged_target_speed_is_the_one_this_steps_speed_was_measured_against():
+    from ampkit.envs.tasks import TaskConfig
+
+    task = TaskConfig(name="heading", speed_range=(0.5, 3.0), change_seconds=1e-6)  # a new goal after every step
+    env = make_env("humanoid-heading", 8, 0, threads=1, task=task)
+    env.reset()
+    for _ in range(3):
+        asked = env.task.target_speed.clone()
+        _, _, _, x = env.step(torch.zeros(8, env.action_dim))
+        assert not torch.equal(env.task.target_speed, asked)  # redrawn after the step
+        torch.testing.assert_close(x["target_speed"], asked, rtol=0, atol=0)
+        torch.testing.assert_close(x["task/target_speed"], asked.mean())
+
+
 def test_rsi_probability_and_history_parity_with_library():
     env = _env(256, rsi_prob=0.85)
     env.reset()

@@ -159,6 +159,16 @@ def test_bad_seeds_are_refused(tmp_path, capsys, flag, msg):
     assert main(argv) == 2 and msg in capsys.readouterr().err
 
 
+def test_a_weight_given_twice_is_named_as_the_weight(tmp_path, capsys):
+    from ampkit.errors import ConfigError
+    from ampkit.train.sweep import plan_trials
+
+    with pytest.raises(ConfigError, match=r"^--values 0.5 \(given twice\): both would train in"):
+        plan_trials("toy-style", [0.5, 0.5], [0], 4096, tmp_path)
+    with pytest.raises(ConfigError, match=r"^--seeds 1 \(given twice\)"):
+        plan_trials("toy-style", [0.5], [1, 1], 4096, tmp_path)
+
+
 def test_extend_trains_finished_trials_on_under_either_backend(sweeps, tmp_path):
     import shutil
 

@@ -255,6 +255,7 @@ class CharacterEnv:
         root_xy = state.root_pos[:, :2]
         reward = self.task.reward(root_xy, com_vel[:, :2])
         along = self.task.speed_along(root_xy, com_vel[:, :2]) if self.cfg.task.name != "imitate" else None
+        asked = self.task.target_speed.clone() if along is not None else None  # this step's, before new goals
         self.task.update(root_xy, self.heading(state))
         self.steps += 1
         fallen = (res.body_contact & ~self.ground_ok[self.clip_ids]).any(dim=1)
@@ -272,10 +273,10 @@ class CharacterEnv:
             "sim_failed": res.failed,
             "com_vel": com_vel,
         }
-        if along is not None:  # logged per step: how fast the character moves towards its goals, and is asked to
-            extras["task/speed_along"] = along.mean()
-            extras["task/target_speed"] = self.task.target_speed.mean()
-            extras["speed_along"], extras["target_speed"] = along, self.task.target_speed.clone()
+        if along is not None and asked is not None:  # logged per step: how fast the character moves towards its
+            extras["task/speed_along"] = along.mean()  # goals, and is asked to
+            extras["task/target_speed"] = asked.mean()
+            extras["speed_along"], extras["target_speed"] = along, asked
         if self.cfg.safety is not None:
             reward = reward + self._safety(actions, res.readouts, extras)
         self.state = state

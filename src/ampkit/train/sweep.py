@@ -2,14 +2,15 @@
 
 Trains one short run (a *trial*) per style weight ``w`` (with ``w_task = 1 - w``, ``w_style = w``)
 and seed, the same budget for all, evaluates each deterministically (character environments: also
-the DTW pose error of a 10 s episode from each clip's start), and writes a table (``sweep.json``,
-``sweep.md``: per weight, the mean and the standard deviation over seeds of each metric) and a plot
-(``sweep.png``: style distance and task return against ``w``, with error bars). Alvarez et al. (2025)
-report the best compromise near ``w = 0.4-0.5``. For environments with safety rewards
+the DTW pose error of 10 s episodes from phases 0 and 1/2 of each clip and from two random phases), and
+writes a table (``sweep.json``, ``sweep.md``: per weight, the mean and the standard deviation over seeds
+of each metric) and a plot (``sweep.png``: style distance and task return against ``w``, with error
+bars). Alvarez et al. (2025) report the best compromise near ``w = 0.4-0.5``. For environments with safety rewards
 (``CharacterEnvConfig.safety``) the table also has the evaluation's mean of each safety term
 (``safety/torque``, ..., ``safety/reward``). ``--set FIELD=VALUE`` (as in ``ampkit train``) changes every
 trial's config, e.g. faster target speeds so that the task binds; the evaluation uses the changed
-environment too.
+environment too. It uses the environment config's own ranges, not those a curriculum reached (every trial is
+judged on the same task); a trial with a curriculum records the level it reached as ``curriculum_level``.
 
 Trials are resumable: a finished trial writes ``trial.json`` (its row) in its directory and is
 reused by a re-run into the same ``-o``; an unfinished one continues from its last checkpoint
@@ -83,7 +84,14 @@ def plan_trials(
     for sp in specs:
         if sp.run_dir in seen:
             o = seen[sp.run_dir]
-            what = f"--values {o.w} and {sp.w}" if o.w != sp.w else f"--seeds {sp.seed} (given twice)"
+            if o.w != sp.w:
+                what = f"--values {o.w} and {sp.w}"
+            else:
+                what = (
+                    f"--values {sp.w} (given twice)"
+                    if list(values).count(sp.w) > 1
+                    else f"--seeds {sp.seed} (given twice)"
+                )
             raise ConfigError(f"{what}: both would train in {sp.run_dir}; give weights that differ in the first two "
                               "decimals and each seed once")  # fmt: skip
         seen[sp.run_dir] = sp
@@ -219,6 +227,8 @@ def run_trial(spec: TrialSpec, progress: bool = True, say: Callable[[str], Any] 
         ev["reset_fall_rate"] = ev.pop("fall_rate")  # of the task that the style weight trades against
         ev.update(evaluate_run(trainer.policy, cfg, EvalConfig(phases=2, rsi=2, seed=seed + 999, goal="task")))
     row: dict[str, Any] = {"w_style": w, "w_task": 1.0 - w, "seed": seed, "steps": trainer.steps, **ev}
+    if trainer.curriculum is not None:
+        row["curriculum_level"] = trainer.curriculum.level
     if spec.sets:
         row["set"] = list(spec.sets)
     text = json.dumps({"trial": _identity(spec, cfg.total_steps), "row": row}, indent=2)
