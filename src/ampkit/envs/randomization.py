@@ -87,8 +87,8 @@ class RandomizedParameters:
     action_delay: torch.Tensor
     """``[N]`` long, control steps of delay."""
     push_phase: torch.Tensor | None
-    """``[N]`` each env's offset into the push period (seconds, uniform in it): the first push comes
-    ``interval - push_phase`` after the reset."""
+    """``[N]`` each env's offset into the push period (seconds, uniform in it): the first push is applied
+    ``interval - push_phase - dt`` after the reset (before that control step's physics), then every ``interval``."""
 
 
 def sample_parameters(
