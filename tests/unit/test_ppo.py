@@ -78,6 +78,9 @@ def test_kl_adaptive_lr():
     assert adapt_learning_rate(1e-3, kl=0.001, target_kl=0.01) == 1e-3 * 1.5
     assert adapt_learning_rate(1e-3, kl=0.01, target_kl=0.01) == 1e-3
     assert adapt_learning_rate(1e-5, kl=1.0, target_kl=0.01) == 1e-5
+    assert adapt_learning_rate(5e-6, kl=0.05, target_kl=0.01) == 5e-6  # below the floor: the KL is high, not raised
+    assert adapt_learning_rate(5e-2, kl=0.001, target_kl=0.01) == 5e-2  # above the ceiling: the KL is low, not cut
+    assert adapt_learning_rate(5e-2, kl=0.05, target_kl=0.01) == 5e-2 / 1.5
 
 
 def _filled_storage(model, T=8, N=16, seed=0):

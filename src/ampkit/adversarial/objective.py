@@ -45,9 +45,10 @@ def discriminator_objective(
         generator: random source for WGAN-GP interpolation.
 
     Returns:
-        ``([] loss, stats)`` with stats ``loss``, ``gp``, ``real_logit``, ``fake_logit``,
-        ``acc_real`` and ``acc_fake`` (fraction classified correctly: on the real side of the midpoint of the
-        loss's targets, 0.5 for ``lsgan_vibe``'s 1/0 and 0 otherwise; the midpoint itself counts as neither).
+        ``([] loss, stats)`` with stats ``disc/loss`` (the loss without penalties), ``disc/grad_penalty``,
+        ``disc/real_logit``, ``disc/fake_logit``, ``disc/acc_real`` and ``disc/acc_fake`` (fraction classified
+        correctly: on the real side of the midpoint of the loss's targets, 0.5 for ``lsgan_vibe``'s 1/0 and 0
+        otherwise; the midpoint itself counts as neither).
     """
     loss_fn = discriminator_loss_fn(loss)
     mask = disc.feature_mask.to(real.dtype)

@@ -66,11 +66,15 @@ def ppo_loss(
 def adapt_learning_rate(
     lr: float, kl: float, target_kl: float, factor: float = 1.5, lr_min: float = 1e-5, lr_max: float = 1e-2
 ) -> float:
-    """KL-adaptive step size: shrink by ``factor`` if ``kl > 2 target``, grow if ``kl < target / 2``."""
+    """KL-adaptive step size: shrink by ``factor`` if ``kl > 2 target``, grow if ``kl < target / 2``.
+
+    Within ``[lr_min, lr_max]``; a rate outside it only moves the way the KL asks (never grown when the KL is
+    too high, never cut when it is too low).
+    """
     if kl > 2.0 * target_kl:
-        return max(lr / factor, lr_min)
+        return min(lr, max(lr / factor, lr_min))
     if kl < 0.5 * target_kl:
-        return min(lr * factor, lr_max)
+        return max(lr, min(lr * factor, lr_max))
     return lr
 
 
