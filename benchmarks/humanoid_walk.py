@@ -55,7 +55,7 @@ def raw_control_rate(cfg: TrainConfig, seconds: float = 3.0) -> PhysicsLimit:
     """Single-thread control steps/s of the run's model: on RSI states of its clips, and (old) standing."""
     env_cfg = resolved(cfg).env_config
     assert isinstance(env_cfg, CharacterEnvConfig)
-    return physics_limit(run_clips(cfg), cfg.env, seconds, seed=cfg.seed, sim_hz=env_cfg.sim_hz)
+    return physics_limit(run_clips(cfg), cfg.env, seconds, seed=cfg.seed, config=env_cfg)  # every --set of the run
 
 
 def evaluate(trainer: Trainer, seed: int = 4242) -> dict[str, Any]:

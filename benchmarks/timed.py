@@ -65,7 +65,13 @@ def train_for_minutes(
         while done() < total:
             t0 = clock()
             stats: dict[str, Any] = trainer.iterate()
-            spent += clock() - t0
+            t1 = clock()
+            now = spent + t1 - t0
+            ends = (float(trainer.steps) if steps is not None else now) >= total
+            if (ends or (every and at_every is not None and now >= due) or now >= save_due) and busy(trainer):
+                settle(trainer)  # what an evaluation's or a save's wait would finish, timed as training
+                t1 = clock()
+            spent += t1 - t0
             info = (f"{trainer.steps:,} steps, ep len {stats.get('episode/length', float('nan')):.1f}, "
                     f"task {stats.get('reward/task', float('nan')):.2f}")  # fmt: skip
             bar.update(task, completed=min(done(), total), info=info)
@@ -81,6 +87,22 @@ def train_for_minutes(
                 save_due += save_every
     trainer.save()
     return spent
+
+
+def busy(trainer: Any) -> bool:
+    """Whether the trainer has work running or deferred in the background (see :func:`settle`)."""
+    return bool(trainer.prefetching or (trainer.deferred is not None and trainer.deferred.pending))
+
+
+def settle(trainer: Any) -> None:
+    """Finish the trainer's background work, as a save or an evaluation would wait for it.
+
+    That is the rollout collecting beside the updates (``overlap_rollout``) and a deferred discriminator update
+    (``overlap_discriminator``).
+    """
+    trainer.drain()
+    if trainer.deferred is not None:
+        trainer.deferred.flush()
 
 
 def resumed_seconds(log: Path, steps: int) -> float:

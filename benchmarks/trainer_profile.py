@@ -32,6 +32,7 @@ import functools
 import json
 import os
 import tempfile
+import threading
 import time
 from collections import defaultdict
 from collections.abc import Callable
@@ -58,6 +59,7 @@ CPU: dict[str, float] = defaultdict(float)
 """Process CPU seconds (every thread of the process: physics threads, torch threads) per phase."""
 CALLS: dict[str, int] = defaultdict(int)
 IN_TRAINING_STEP = [False]  # features are counted only inside the training env's step, not in evaluations
+INSIDE = threading.local()  # per thread: .rollout (inside collect_rollout), .act (inside policy.act)
 
 
 def timed(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -80,6 +82,27 @@ def timed(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
     return wrapper
 
 
+def inside(flag: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``fn`` with ``INSIDE.<flag>`` set in the calling thread while it runs."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        before = getattr(INSIDE, flag, False)
+        setattr(INSIDE, flag, True)
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            setattr(INSIDE, flag, before)
+
+    return wrapper
+
+
+def timed_if(when: Callable[[], bool], name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``fn``, timed as ``name`` (:func:`timed`) only in calls where ``when()`` holds."""
+    clocked = timed(name, fn)
+    return functools.wraps(fn)(lambda *a, **k: (clocked if when() else fn)(*a, **k))
+
+
 #: (phase, parent phase or "", what it covers)
 PHASES = (
     ("collect", "", "Trainer.collect: the rollout, or (overlap_rollout) the wait for the one in the background"),
@@ -87,8 +110,8 @@ PHASES = (
     ("env.step", "collect", "CharacterEnv.step: PD targets, physics, features, task reward, resets"),
     ("physics", "env.step", "BatchSim.step: MuJoCo substeps of all environments (env_config.threads; 0: every core)"),
     ("features", "env.step", "amp_features of the new states (and of reset states)"),
-    ("policy.act", "collect", "actor forward pass and sampling"),
-    ("policy.value", "collect", "critic on the terminal observations"),
+    ("policy.act", "collect", "the rollout's actor and critic forward passes and sampling"),
+    ("policy.value", "collect", "the rollout's critic on terminal observations (not act's own, nor PPO's)"),
     ("storage.add", "collect", "writing the transition into the rollout storage"),
     ("update_discriminator", "", "discriminator normaliser update and steps (reference sampling included)"),
     ("reference_windows", "-", "env.sample_reference_amp_obs (in the discriminator update and the batch distance)"),
@@ -112,8 +135,9 @@ def instrument(tr: trainer_mod.Trainer, stack: ExitStack) -> None:
         stack.enter_context(mock.patch.object(owner, attr, timed(name, getattr(owner, attr))))
 
     patch(tr, "collect", "collect")
-    patch(trainer_mod, "collect_rollout", "collect_rollout")  # in the trainer's thread
-    patch(collector_mod, "collect_rollout", "collect_rollout")  # in the background (overlap_rollout's Prefetch)
+    for module in (trainer_mod, collector_mod):  # in the trainer's thread; in the background (overlap_rollout)
+        rollout = inside("rollout", timed("collect_rollout", module.collect_rollout))
+        stack.enter_context(mock.patch.object(module, "collect_rollout", rollout))
     step = timed("env.step", env.step)
 
     def flagged_step(actions: torch.Tensor) -> Any:
@@ -132,9 +156,12 @@ def instrument(tr: trainer_mod.Trainer, stack: ExitStack) -> None:
     ))  # fmt: skip
     patch(env, "sample_reference_amp_obs", "reference_windows")
     actor = tr.prefetch.actor if tr.prefetch is not None else tr.policy
+    in_rollout = lambda: getattr(INSIDE, "rollout", False)  # noqa: E731  (not the evaluation's, nor PPO's)
     for policy in {id(tr.policy): tr.policy, id(actor): actor}.values():  # the acting copy too
-        patch(policy, "act", "policy.act")
-        patch(policy, "value", "policy.value")
+        act = inside("act", timed_if(in_rollout, "policy.act", policy.act))
+        stack.enter_context(mock.patch.object(policy, "act", act))
+        value = timed_if(lambda: in_rollout() and not getattr(INSIDE, "act", False), "policy.value", policy.value)
+        stack.enter_context(mock.patch.object(policy, "value", value))
     patch(RolloutStorage, "add", "storage.add")
     patch(tr, "update_discriminator", "update_discriminator")
     patch(tr, "compute_rewards", "compute_rewards")
@@ -153,7 +180,7 @@ def profile(env: str, variant: str, iterations: int) -> dict[str, Any]:
     SPENT.clear()
     CPU.clear()
     CALLS.clear()
-    probe = make_config(env)
+    probe = make_config(env, seed=0, **VARIANTS[variant])  # the variant's own iteration size (paper-size: 16x)
     cfg = make_config(env, steps=iterations * probe.steps_per_iteration, seed=0, **VARIANTS[variant])
     torch.set_num_threads(cfg.threads)
     with tempfile.TemporaryDirectory() as d, ExitStack() as stack:

@@ -29,16 +29,16 @@ from ampkit.train.trainer import Trainer
 from machine import append_section, command_line, cpu_times, machine_line, uptime  # benchmarks/machine.py
 
 #: name -> overrides on the recipe. "before" is the trainer of issue 14's profile: fresh reference
-#: windows for every discriminator batch and the batch style distance every iteration.
+#: windows for every discriminator batch, the batch style distance every iteration and the updates on
+#: torch's one thread (the recipe's two update threads came later).
 VARIANTS: dict[str, dict[str, Any]] = {
-    "before": {"amp.reference_bank": 0, "style_distance_every": 1},
+    "before": {"amp.reference_bank": 0, "style_distance_every": 1, "update_threads": None},
     "recipe": {},
     "overlap": {"overlap_updates": True},  # the discriminator's update in a thread beside PPO's
     "rollout": {"overlap_rollout": True},  # the next rollout simulates in a thread during the updates
     "rollout+overlap": {"overlap_rollout": True, "overlap_updates": True},
-    "threads2": {"update_threads": 2},  # the updates on both cores while the physics threads are idle
+    "threads1": {"update_threads": None},  # the updates on one core (the recipe runs them on both)
     "hz300": {"env_config.sim_hz": 300.0},  # half the physics substeps (10 per control step, not 20)
-    "hz300+threads2": {"env_config.sim_hz": 300.0, "update_threads": 2},
     "hz300+rollout": {"env_config.sim_hz": 300.0, "overlap_rollout": True},
     "bf16": {"bf16_updates": True},  # the updates' matrix products in bfloat16 (CPU autocast)
     "disc_beside": {"overlap_discriminator": True},  # the discriminator's update beside the next rollout

@@ -123,3 +123,22 @@ def test_the_limit_judges_falls_as_training_does_a_cartwheels_wrists_may_touch(s
         ok = rsi_starts(sim, lib, 4, segment_steps=2, seed=0).ground_ok
         assert ok.shape == (4, sim.model.nbody) and ok[:, 0].all() and ok[:, feet].all()
         assert bool(ok[:, wrists].all()) is hands and int(ok.sum(axis=1).max()) == 1 + len(feet) + 2 * hands
+
+
+def test_the_limit_takes_the_runs_own_ground_margin(monkeypatch) -> None:
+    import dataclasses
+
+    import ampkit.sim.limit as limit_mod
+    from ampkit.envs import get_env
+
+    seen: list[float] = []
+    real = limit_mod.rsi_starts
+
+    def spy(*args, **kwargs):  # the real starts; only the margin they were given is recorded
+        seen.append(args[7] if len(args) > 7 else kwargs["ground_margin"])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(limit_mod, "rsi_starts", spy)
+    own = dataclasses.replace(get_env("humanoid-imitate").env_config, ground_margin=0.07)
+    lim = _bench_module().physics_limit(None, "humanoid-imitate", seconds=0.05, config=own)
+    assert seen == [0.07] and lim.rsi.control_steps > 0

@@ -47,6 +47,17 @@ def test_a_budget_of_env_steps_ignores_the_clock(tmp_path):
     assert again == 0.0 and trainer.iteration == 3  # a resumed trainer already at its budget trains no more
 
 
+def test_background_work_is_finished_inside_the_timed_window(tmp_path):
+    timed = _timed()
+    ticks = itertools.count(0.0, 5.0)  # 5 s per clock reading
+    trainer = Trainer(make_config("toy-style", seed=0, overlap_rollout=True), tmp_path / "run")
+    spent = timed.train_for_minutes(trainer, 1.0, "toy", clock=lambda: next(ticks), steps=5000)
+    # 3 iterations reach 6144 steps; the 4th rollout, collecting beside the 3rd update, is joined before the
+    # clock stops: its 2048 steps and its wait (one more reading) both count, so steps per second stays honest
+    assert trainer.iteration == 3 and not trainer.prefetching
+    assert trainer.steps == 4 * 2048 and spent == 3 * 5.0 + 5.0
+
+
 def test_checkpoints_on_schedule_and_a_killed_run_resumes_exactly(tmp_path):
     timed = _timed()
     cfg = make_config("toy-style", seed=0)

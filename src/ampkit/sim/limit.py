@@ -289,11 +289,13 @@ def compare_control_rates(
     segment_steps: int = 30,
     seed: int = 0,
     end_on_fall: bool | Sequence[bool] = True,
+    ground_margin: float = 0.03,
 ) -> tuple[ControlRate, ControlRate]:
     """``(standing, rsi)`` rates measured alternately in chunks of ``chunk_seconds``, ``seconds`` each.
 
     Alternating makes the two see the same machine load, so ``rsi / standing`` compares even on a
     shared machine; each keeps its own ``MjData`` and resumes where its last chunk stopped.
+    ``end_on_fall`` and ``ground_margin`` judge falls as the run does (:func:`rsi_starts`).
     """
     if not (seconds > 0 and chunk_seconds > 0):
         raise ConfigError(
@@ -302,7 +304,9 @@ def compare_control_rates(
     standing = _Timer(sim, standing_starts(sim), "standing")
     rsi = _Timer(
         sim,
-        rsi_starts(sim, lib, _num_starts(seconds, segment_steps), segment_steps, seed, True, end_on_fall),
+        rsi_starts(
+            sim, lib, _num_starts(seconds, segment_steps), segment_steps, seed, True, end_on_fall, ground_margin
+        ),
         "rsi",
     )
     while standing.step_s < seconds or rsi.step_s < seconds:
