@@ -54,3 +54,16 @@ def test_free_style_held_goals_hold_and_their_ratio_is_the_displacement_over_the
     assert out["held_speed_ratio_by_speed"][0] == pytest.approx(float(ratio[[0, 1, 4, 5]].mean()), abs=2e-3)
     assert out["held_speed_ratio_by_speed"][1] == pytest.approx(float(ratio[[2, 3]].mean()), abs=2e-3)
     assert out["held_speed_ratio"] == pytest.approx(float(ratio.mean()), abs=2e-3)
+
+
+def test_a_style_with_clips_starts_its_held_goals_on_its_own_clips():
+    env = eval_env_for(make_config("quadruped-gaits"), 6, 3.0, 0, goal="clip")
+    trot = env.style_names.index("trot")
+    own = torch.nonzero(env.style_weights[trot] > 0).squeeze(-1).tolist()
+    assert len(own) == 1 and env.lib.num_clips == 2  # trot starts on its one clip in training
+    rec = StandingRecorder(env)
+    held_goal_speeds(rec, env, trot, (0.4, 0.8), seconds=0.2, settle_seconds=0.1)
+    clips, times = rec.starts
+    assert clips.tolist() == own * 6  # not the pace clip, which a trot episode never starts on
+    torch.testing.assert_close(times, env.lib.clip_duration[clips].double() * torch.arange(6).double() / 6)
+    torch.testing.assert_close(rec.speeds[0], torch.tensor([0.4, 0.8, 0.4, 0.8, 0.4, 0.8]).to(rec.speeds[0].dtype))

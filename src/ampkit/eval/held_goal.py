@@ -2,9 +2,10 @@
 
 A style with data is judged on its clip's own velocity (``EvalConfig.goal="clip"``); a data-free style has
 no clip, so its counterpart is a goal held straight ahead of the start at each of a few target speeds.
-Starts are reference states spread over all clips and phases (where every style's episodes begin in
-training), the command is forced for the whole episode, goals do not change and commands do not switch
-(build the environment with :func:`ampkit.train.rollout.eval_env_for` and ``goal="clip"``).
+Starts are reference states spread over the commanded style's own clips and their phases (all clips for a
+data-free style: where that style's episodes begin in training), the command is forced for the whole
+episode, goals do not change and commands do not switch (build the environment with
+:func:`ampkit.train.rollout.eval_env_for` and ``goal="clip"``).
 """
 
 from __future__ import annotations
@@ -73,10 +74,11 @@ def held_goal_speeds(
         policy: an actor-critic with ``act(obs, deterministic=True)``.
         env: a multi-style character environment whose goals and commands do not change by themselves
             (:func:`ampkit.train.rollout.eval_env_for` with ``goal="clip"``); its ``num_envs`` episodes start at
-            the clips in turn, at phases spread over each clip, and environment ``i`` (clip ``i % C`` of
-            ``C``, phase ``i // C``) is asked for ``speeds[(i // C) % len(speeds)]``, so that every speed
-            starts from every clip (``speeds[i % len(speeds)]`` until 2026-12-25 tied each speed to one
-            clip where as many speeds as clips were asked). The command is left free again afterwards.
+            the style's ``C`` clips in turn (those its training episodes start on: ``env.style_weights``; all
+            clips for a data-free style; until 2026-12-25 all clips for every style, so a jump was asked for
+            from walk and run states), at phases spread over each clip, and environment ``i`` (clip ``i % C``,
+            phase ``i // C``) is asked for ``speeds[(i // C) % len(speeds)]``, so that every speed starts from
+            every clip. The command is left free again afterwards.
         style: the commanded style's index.
         speeds: target speeds (m/s, > 0).
         seconds: episode length.
@@ -88,14 +90,17 @@ def held_goal_speeds(
     if not speeds or min(speeds) <= 0:
         raise ValueError(f"held goals: target speeds {list(speeds)} must be positive")
     n, lib = env.num_envs, env.lib
-    clips = torch.arange(n) % lib.num_clips
-    phase = (torch.arange(n) // lib.num_clips).double() / max(1, math.ceil(n / lib.num_clips))
+    weights = getattr(env, "style_weights", None)
+    own = torch.nonzero(weights[style] > 0).squeeze(-1) if weights is not None else torch.arange(lib.num_clips)
+    k = len(own)
+    clips = own[torch.arange(n) % k]
+    phase = (torch.arange(n) // k).double() / max(1, math.ceil(n / k))
     times = phase * lib.clip_duration[clips].double()
     env.force_style(style)
     env.reset_at(clips, times)
     facing = env.heading(env.state).double()
     direction = torch.stack((torch.cos(facing), torch.sin(facing)), dim=-1)
-    target = torch.tensor([speeds[(i // lib.num_clips) % len(speeds)] for i in range(n)], dtype=torch.float64)
+    target = torch.tensor([speeds[(i // k) % len(speeds)] for i in range(n)], dtype=torch.float64)
     obs = env.set_heading_goal(direction.to(env.task.target_dir.dtype), target.to(env.task.target_speed.dtype))
     steps, settle = round(seconds / env.dt), round(settle_seconds / env.dt)
     velocity = []
