@@ -38,14 +38,20 @@ def first_falls(done: torch.Tensor, terminated: torch.Tensor) -> torch.Tensor:
 
 
 @torch.no_grad()
-def fall_share(policy: Any, env: Any, clip: int, t0: float, steps: int, deterministic: bool) -> float:
-    """Share of ``env``'s environments whose episode, started at ``t0`` s of clip ``clip``, falls within ``steps``."""
+def fall_share(policy: Any, env: Any, clip: int, t0: float, steps: int, deterministic: bool, seed: int) -> float:
+    """Share of ``env``'s environments whose episode, started at ``t0`` s of clip ``clip``, falls within ``steps``.
+
+    Every call draws from ``seed`` afresh (goals, resets, sampled actions), so a row does not depend on the
+    rows before it. With mean actions the episodes start from one state and differ only in their goals.
+    """
+    env.reseed(seed)
     env.reset()  # goals and style as the evaluation draws them
+    gen = torch.Generator().manual_seed(seed)
     n = env.num_envs
     obs = env.reset_at(torch.full((n,), clip), torch.full((n,), t0, dtype=torch.float64))
     dones, terms = [], []
     for _ in range(steps):
-        obs, _, done, extras = env.step(policy.act(obs, deterministic=deterministic)[0])
+        obs, _, done, extras = env.step(policy.act(obs, deterministic=deterministic, generator=gen)[0])
         dones.append(done)
         terms.append(extras["terminated"])
     return float(first_falls(torch.stack(dones), torch.stack(terms)).float().mean())
@@ -81,7 +87,7 @@ def main() -> None:
     steps = max(1, round(args.seconds / env.dt))
     rows = []
     for t0 in args.times:
-        share = fall_share(policy, env, clip, t0, steps, not args.stochastic)
+        share = fall_share(policy, env, clip, t0, steps, not args.stochastic, args.seed)
         rows.append(f"| {t0:.3f} | {share:.2f} | {'yes' if in_spans(t0, spans, half) else 'no'} |")
         print(rows[-1], flush=True)
     lines = [
@@ -90,7 +96,13 @@ def main() -> None:
         f"Command: `{command_line()}`  ",
         f"Machine: {lscpu_model()}; `uptime` before: {before}; after: {uptime()}  ",
         f"{args.envs} envs started at each time, {'sampled' if args.stochastic else 'mean'} actions, watched "
-        f"{steps * env.dt:.1f} s; goals as the evaluation draws them.",
+        f"{steps * env.dt:.1f} s; goals as the evaluation draws them, from seed {args.seed} afresh at each time"
+        + (
+            "."
+            if args.stochastic
+            else " (mean actions: the episodes start from one state and differ only in their "
+            "goals, so a share is the share of the goals drawn that fall, not of independent trials)."
+        ),
         "",
         "| start (s) | share falling | in the clip's pushed frames |",
         "|---:|---:|---|",

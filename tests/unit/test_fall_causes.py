@@ -76,3 +76,20 @@ def test_only_the_first_episode_of_each_environment_counts():
     # env 0: first episode falls at t=1; env 1: times out at t=0, its second episode's fall does not count;
     # env 2: termination without an episode end is not a fall; env 3: times out
     assert sf.first_falls(done, term).tolist() == [True, False, False, False]
+
+
+def test_a_fixed_start_rows_share_does_not_depend_on_the_rows_before_it():
+    from ampkit.envs import make_env
+
+    sf = benchmark_module("start_falls")
+
+    class Noisy:  # sampled actions from the generator it is given (the script's seed), else torch's global one
+        def act(self, obs, deterministic=False, generator=None):
+            return (0.8 * torch.randn(obs.shape[0], 28, generator=generator),)
+
+    env = make_env("humanoid-heading", 16, 0, threads=1)
+    alone = sf.fall_share(Noisy(), env, 0, 0.5, 40, False, seed=7)
+    sf.fall_share(Noisy(), env, 0, 0.2, 40, False, seed=7)
+    torch.manual_seed(123)  # the global generator moved: the script's seed still decides
+    assert sf.fall_share(Noisy(), env, 0, 0.5, 40, False, seed=7) == alone
+    assert 0.0 < alone <= 1.0  # shaking at 0.8 of the action range, some of the 16 fall within 1.3 s
