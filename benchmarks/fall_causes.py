@@ -244,7 +244,8 @@ def main() -> None:
         f"Machine: {lscpu_model()}; `uptime` before: {before}; after: {uptime()}  ",
         f"{args.envs} envs x {args.steps} control steps per commanded style "
         f"({args.envs * args.steps * env.dt / 60:.1f} env-minutes), deterministic actions, early termination "
-        f"and RSI starts as in training, goals drawn and changed as in training (on average every "
+        f"and RSI probability as in training, starts uniform over each clip (adaptive starts off), goals drawn and "
+        f"changed as in training (on average every "
         f"{env.task.cfg.change_seconds:g} s). Near: within {window * env.dt:.2f} s after a goal change.",
         "",
         "| commanded | falls | env-minutes | falls near a change | time near a change | falls per minute near "

@@ -438,7 +438,8 @@ def main(env: str = ENV, doc: str | None = __doc__) -> None:
     lines += [
         "\nSwitch latency (all envs under one style for 2 s, then switched mid-episode; seconds until the "
         "reference-trained classifier recognises the new style for 5 steps in a row, at the end of the first of "
-        "them; inf: not within 3 s, or the episode ended first; none into a data-free style; percentiles by "
+        "them; inf: no such run of 5 fits in the 3 s watched after the switch (the latest latency that can be read "
+        "is 2.87 s), or the episode ended first; none into a data-free style; percentiles by "
         "nearest rank): "
         f"median {ev['latency_median']:.2f} s, 90th percentile {ev['latency_p90']:.2f} s, "
         f"{ev['within_1s']:.0%} within 1 s. Falls: the share of envs that fell within 3 s of the switch, "
