@@ -339,7 +339,8 @@ def held_lines(ev: dict[str, Any]) -> list[str]:
         return []
     lines = [
         f"\nHeld goals (a data-free style's counterpart of the clip episodes): {HELD_ENVS} deterministic "
-        f"{HELD_SECONDS:g} s episodes per style from reference states over all clips and phases, the command "
+        f"{HELD_SECONDS:g} s episodes per style from reference states over the style's own clips and their "
+        "phases (all clips for a data-free style), the command "
         "forced, one goal straight ahead of the start at the low end, middle and high end of the style's speeds; "
         f"speed along it over the target from {HELD_SETTLE:g} s on, and the angle between the motion and the goal.\n",
         "| style | target speeds (m/s) | speed ratio per target | mean ± spread | direction error (deg) | falls |",
