@@ -188,6 +188,37 @@ def test_config_checks():
     assert get_env("humanoid-multistyle").env_config.termination_flags() == (True, True, True)
 
 
+def test_after_a_switch_falls_are_judged_by_the_new_styles_clips():
+    env = make_env("humanoid-multistyle", 4, 0, threads=1)
+    names = env.sim.skeleton.body_names
+    knees = [names.index("right_knee"), names.index("left_knee")]
+    walk, run = env.style_names.index("walk"), env.style_names.index("run")
+    obs = env.reset_at(torch.zeros(4, dtype=torch.long), torch.zeros(4, dtype=torch.float64))  # walk starts
+    ok, ends = env.fall_rules()
+    assert not bool(ok[:, knees].any()) and bool(ends.all())  # under walk a shin on the floor is a fall
+    env.switch_style(run, obs)
+    ok, ends = env.fall_rules()  # the run clip brings its shins within the ground margin: they may touch
+    assert bool(ok[:, knees].all()) and bool(ends.all())
+    torch.testing.assert_close(ok, env.ground_ok[env.lib.clip_names.index("humanoid3d_run")].expand(4, -1))
+    env.switch_style(walk, obs)  # back to the start clip's own style: its own rules
+    torch.testing.assert_close(env.fall_rules()[0], env.ground_ok[env.clip_ids])
+    # a style whose clips never end an episode keeps falls from ending one after a switch into it
+    cfg = CharacterMultiStyleConfig(
+        styles=(CharacterStyle("walk", ("humanoid3d_walk",)), CharacterStyle("roll", ("humanoid3d_roll",))),
+        threads=1,
+    )
+    g = torch.Generator().manual_seed(0)
+    actions = [0.8 * torch.randn(8, 28, generator=g) for _ in range(60)]  # shaking: the walker falls
+    ended = []
+    for switch in (False, True):
+        e = CharacterMultiStyleEnv(8, 0, cfg)
+        o = e.reset_at(torch.zeros(8, dtype=torch.long), torch.zeros(8, dtype=torch.float64))
+        if switch:
+            e.switch_style(1, o)
+        ended.append(sum(int(e.step(a)[3]["terminated"].sum()) for a in actions))
+    assert ended[0] > 0 and ended[1] == 0
+
+
 def test_exact_resume_round_trip_is_bit_exact():
     def run(env, actions):
         out = []

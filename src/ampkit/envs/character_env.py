@@ -258,8 +258,9 @@ class CharacterEnv:
         asked = self.task.target_speed.clone() if along is not None else None  # this step's, before new goals
         self.task.update(root_xy, self.heading(state))
         self.steps += 1
-        fallen = (res.body_contact & ~self.ground_ok[self.clip_ids]).any(dim=1)
-        fell = fallen & self.clip_terminates[self.clip_ids]
+        may_touch, ends = self.fall_rules()
+        fallen = (res.body_contact & ~may_touch).any(dim=1)
+        fell = fallen & ends
         terminated = fell | res.failed
         time_outs = (self.steps >= self.max_episode_length) & ~terminated
         dones = terminated | time_outs
@@ -349,6 +350,10 @@ class CharacterEnv:
             s = self.sim.get_state(due)
             s.root_lin_vel += push_velocity(r, int(due.numel()), self.rand_gen).to(s.root_lin_vel.dtype)
             self.sim.set_root_state(s, due.numpy())
+
+    def fall_rules(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """``([N, nbody] bodies that may touch the floor, [N] whether a fall ends the episode)``: each env's clip's."""
+        return self.ground_ok[self.clip_ids], self.clip_terminates[self.clip_ids]
 
     def reseed(self, seed: int) -> None:
         """Draw resets, goals and randomisation from ``seed`` again (each evaluation alike, resumed or not)."""

@@ -188,6 +188,11 @@ class CharacterMultiStyleEnv(CharacterEnv):
         """``[S, C]`` probability of starting (and sampling references) from each clip under each style."""
         self.clip_style = torch.tensor([next(i for i, s in enumerate(cfg.styles) if c in s.clips) for c in cfg.clips])
         """``[C]`` the first style owning each clip (the command given by :meth:`reset_at`)."""
+        own = self.style_weights > 0  # [S, C]; every clip for a data-free style
+        self.style_ground_ok = torch.stack([self.ground_ok[o].any(dim=0) for o in own])
+        """``[S, nbody]`` bodies any of a style's clips may touch the floor with (its rules after a switch)."""
+        self.style_terminates = torch.stack([self.clip_terminates[o].all() for o in own])
+        """``[S]`` a fall ends the episode under a style only if it does for every one of its clips."""
         self.obs_dim = self.obs_dim + self.num_styles
         self.command = StyleCommand(self.num_envs, self.num_styles, cfg.switch_prob, self.gen)
         self.style_speeds: torch.Tensor | None = None
@@ -288,6 +293,20 @@ class CharacterMultiStyleEnv(CharacterEnv):
             obs = self._after_switch(switched, obs)
             extras["terminal_obs"] = torch.where(dones.unsqueeze(-1), extras["terminal_obs"], obs)
         return obs, reward, dones, extras
+
+    def fall_rules(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """As :meth:`CharacterEnv.fall_rules`, but per style after a switch.
+
+        An env commanded a style that its start clip is not one of takes that style's rules
+        (:attr:`style_ground_ok`, :attr:`style_terminates`) instead of its start clip's.
+        """
+        may_touch, ends = super().fall_rules()
+        cmd = self.command.ids
+        switched = self.style_weights[cmd, self.clip_ids] == 0
+        if bool(switched.any()):
+            may_touch = torch.where(switched[:, None], self.style_ground_ok[cmd], may_touch)
+            ends = torch.where(switched, self.style_terminates[cmd], ends)
+        return may_touch, ends
 
     def _after_switch(self, switched: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
         """``obs [N, D]`` with the new commands of the ``switched [N]`` envs and, per style, their new target speed."""
