@@ -52,7 +52,7 @@ class CharacterEnvConfig:
     max_episode_seconds: float = 10.0
     """Time limit of an episode."""
     history: int = 2
-    """AMP window length ``K`` in frames (2 to 10)."""
+    """AMP window length ``K`` in frames (1 to 32; 2 by default)."""
     global_obs: bool = False
     """Features in world coordinates (root rotation, velocities and key-body offsets not turned into the
     heading frame, :func:`ampkit.features.amp_features`), for the discriminator's windows and the policy's
