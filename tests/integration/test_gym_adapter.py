@@ -83,3 +83,22 @@ def test_a_fall_is_terminated_with_its_last_observation_and_a_time_out_truncated
 
 def test_single_env_view_passes_gymnasium_check_env():
     check_env(_One(to_gymnasium(make_env("humanoid-imitate", 1, 0, threads=1))), skip_render_check=True)
+
+
+def test_a_multi_style_env_gives_its_style_ids_and_per_style_references():
+    env = make_env("toy-multistyle", 8, 0)
+    venv = to_gymnasium(env)
+    obs, _ = venv.reset(seed=3)
+    assert venv.num_styles == env.num_styles == 2 and venv.has_data == tuple(env.has_data)
+    for _ in range(20):
+        command = obs[:, -venv.num_styles :].argmax(-1)  # the one-hot the policy acted under
+        obs, _, term, trunc, info = venv.step(np.zeros((8, env.action_dim), np.float32))
+        assert info["style_ids"].dtype == np.int64 and (info["style_ids"] == command).all()
+        if (term | trunc).any():
+            assert (info["final_info"]["style_ids"] == info["style_ids"]).all()
+    refs = venv.sample_reference_amp_obs_styles(5)
+    assert sorted(refs) == [s for s, d in enumerate(env.has_data) if d]
+    assert all(r.shape == (5, venv.amp_obs_dim) and r.dtype == np.float32 for r in refs.values())
+    one = to_gymnasium(make_env("toy-style", 2, 0))
+    single = one.sample_reference_amp_obs_styles(3)
+    assert list(single) == [0] and single[0].shape == (3, one.amp_obs_dim) and one.num_styles == 1

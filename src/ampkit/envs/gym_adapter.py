@@ -8,7 +8,10 @@ in ``infos["final_obs"]`` (masked by ``infos["_final_obs"]``; ``infos["final_inf
 ``infos["_final_info"]``, holds that step's info, as gymnasium's own vector environments give it).
 The AMP feature window of the state each step reached, taken before any reset, is in
 ``infos["amp_obs"]`` ``[N, amp_obs_dim]``; reference windows for a discriminator come from
-:meth:`GymVecEnv.sample_reference_amp_obs`.
+:meth:`GymVecEnv.sample_reference_amp_obs`. A multi-style environment (Multi-AMP: one discriminator per
+style) also gives ``infos["style_ids"]`` ``[N]`` (the command each window was made under), ``num_styles``,
+``has_data`` and per-style references (:meth:`GymVecEnv.sample_reference_amp_obs_styles`); its pooled
+:meth:`GymVecEnv.sample_reference_amp_obs` mixes every style's clips.
 """
 
 from __future__ import annotations
@@ -56,6 +59,8 @@ class GymVecEnv(VectorEnv):
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
         self.amp_obs_dim = env.amp_obs_dim
+        self.num_styles = int(getattr(env, "num_styles", 1))
+        self.has_data: tuple[bool, ...] = tuple(getattr(env, "has_data", (True,)))
 
     @staticmethod
     def _np(x: torch.Tensor) -> np.ndarray:
@@ -81,16 +86,26 @@ class GymVecEnv(VectorEnv):
         time_outs = extras["time_outs"]
         done = dones.cpu().numpy().astype(bool)
         infos: dict[str, Any] = {"amp_obs": self._np(extras["amp_obs"])}
+        if "style_ids" in extras:
+            infos["style_ids"] = extras["style_ids"].cpu().numpy().astype(np.int64)
         if done.any():
             infos["final_obs"] = self._np(extras["terminal_obs"])
             infos["_final_obs"] = done
-            infos["final_info"], infos["_final_info"] = {"amp_obs": infos["amp_obs"]}, done
+            infos["final_info"] = {k: infos[k] for k in ("amp_obs", "style_ids") if k in infos}
+            infos["_final_info"] = done
         truncated = time_outs.cpu().numpy().astype(bool)
         return self._np(obs), self._np(reward).astype(np.float64), done & ~truncated, truncated, infos
 
     def sample_reference_amp_obs(self, n: int) -> np.ndarray:
         """``[n, amp_obs_dim]`` reference AMP windows (the discriminator's real samples)."""
         return self._np(self.env.sample_reference_amp_obs(n))
+
+    def sample_reference_amp_obs_styles(self, n: int) -> dict[int, np.ndarray]:
+        """``{style: [n, amp_obs_dim]}`` reference windows of every style with data (one style: ``{0: ...}``)."""
+        by_style = getattr(self.env, "sample_reference_amp_obs_styles", None)
+        if by_style is None:
+            return {0: self.sample_reference_amp_obs(n)}
+        return {s: self._np(w) for s, w in by_style(n).items()}
 
 
 def to_gymnasium(env: VecEnv, action_bound: float | None = None) -> GymVecEnv:
