@@ -25,6 +25,18 @@ def test_parameters_are_drawn_per_env_and_redrawn_at_reset():
     assert not np.allclose(fr2[ids.numpy()], fr[ids.numpy()])
 
 
+def test_reseed_draws_every_envs_parameters_as_a_freshly_built_env_does():
+    rand = {"friction": Range(0.3, 1.2), "mass_scale": Range(0.8, 1.2)}
+    env, fresh = env_with(8, 5, **rand), env_with(8, 5, **rand)
+    built = env.sim.batch.expanded("geom_friction")[:, 0, 0].copy()
+    env._reset_ids(torch.tensor([3]))  # an evaluation's fall resets env 3: its parameters are redrawn
+    assert env.sim.batch.expanded("geom_friction")[3, 0, 0] != built[3]
+    env.reseed(5)
+    np.testing.assert_array_equal(env.sim.batch.expanded("geom_friction")[:, 0, 0], built)
+    torch.testing.assert_close(env.rand.mass_scale, fresh.rand.mass_scale, rtol=0, atol=0)
+    np.testing.assert_array_equal(env.sim.batch.expanded("body_mass"), fresh.sim.batch.expanded("body_mass"))
+
+
 def test_action_delay_holds_back_the_targets():
     delayed = env_with(2, seed=3, action_delay=(2, 2))
     plain = CharacterEnv(2, 3, CharacterEnvConfig(threads=1))

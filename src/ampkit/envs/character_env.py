@@ -356,11 +356,19 @@ class CharacterEnv:
         return self.ground_ok[self.clip_ids], self.clip_terminates[self.clip_ids]
 
     def reseed(self, seed: int) -> None:
-        """Draw resets, goals and randomisation from ``seed`` again (each evaluation alike, resumed or not)."""
+        """Draw resets, goals and randomisation from ``seed`` again (each evaluation alike, resumed or not).
+
+        The randomisation parameters of every env are drawn again too (as at construction with ``seed``): a
+        reset since (an evaluation's fall) redraws its env's, and a reused evaluation environment must not keep
+        them where a rebuilt one would not.
+        """
         self.gen.manual_seed(seed)
         self.task.gen.manual_seed(seed + _TASK_SEED)
-        if self.rand is not None:
+        if self.rand is not None and self.cfg.randomization is not None:
             self.rand_gen.manual_seed(seed + _RAND_SEED)
+            self.rand = sample_parameters(self.cfg.randomization, self.num_envs, self.spec.skeleton().num_bodies,
+                                          self.rand_gen)  # fmt: skip
+            apply_randomization(self.sim, self.rand)
 
     # --- exact resume ----------------------------------------------------------------------
 
