@@ -86,8 +86,9 @@ def rates_by_state(
         value: ``[T, N]`` a per-step quantity (e.g. the heading error, degrees) when step ``t`` ended.
         fell: ``[T, N]`` bool, the episode ended by a fall at that step.
         age: ``[T, N]`` steps since the episode began (as in :func:`rates_by_age`).
-        lag: a fall at step ``t`` counts against ``value[t - lag]`` of the same episode; the last ``lag`` steps
-            are not watched time (what followed them is unseen).
+        lag: a fall at step ``t`` counts against ``value[t - lag]`` of the same episode; a step is watched time
+            only if the step ``lag`` later is in its episode (not the last ``lag`` steps of the rollout, whose
+            sequel is unseen, nor of an episode, whose sequel is another episode's).
         edges: bins ``[edges[i], edges[i + 1])`` of ``value``.
         dt: seconds per step.
 
@@ -95,16 +96,18 @@ def rates_by_state(
         ``(falls per minute per bin (nan: never watched), share of the watched time per bin, falls left out
         because they came within lag steps of their episode's start)``.
     """
-    watched = value[: value.shape[0] - lag]
+    steps = value.shape[0]
+    watched = value[: steps - lag]
+    same = age[lag:] == age[: steps - lag] + lag  # [T - lag, N] step t + lag is in step t's episode
     t, i = np.nonzero(fell)
     keep = age[t, i] > lag
     at = value[t[keep] - lag, i[keep]]
     rates, shares = [], []
     for lo, hi in zip(edges[:-1], edges[1:], strict=True):
-        inside = (watched >= lo) & (watched < hi)
+        inside = (watched >= lo) & (watched < hi) & same
         minutes = float(inside.sum()) * dt / 60.0
         rates.append(float(((at >= lo) & (at < hi)).sum()) / minutes if minutes else math.nan)
-        shares.append(float(inside.mean()))
+        shares.append(float(inside.sum()) / max(1, int(same.sum())))
     return rates, shares, int((~keep).sum())
 
 

@@ -49,16 +49,17 @@ def test_fall_rates_by_seconds_into_the_episode():
 
 
 def test_falls_count_against_the_state_lag_steps_before():
-    # 1 env, dt 1 s, lag 1. Values 10, 50, 50, 10 | new episode 10, 50. A fall at t=2 (age 3: counts against
-    # t=1, value 50) and one at t=4 (age 1 <= lag: left out). Watched: all but the last step -> values
-    # 10, 50, 50, 10, 10 -> 3 s in [0, 30), 2 s in [30, 90).
+    # 1 env, dt 1 s, lag 1. Episodes: t=0-2 (falls at t=2, age 3: counts against t=1, value 50), t=3 (falls at
+    # once, age 1 <= lag: left out), t=4-5. Watched: a step whose next step is in its episode -> t=0, 1, 4
+    # (t=2 and 3 end their episodes: a fall after them would be another episode's; t=5 is the last) ->
+    # values 10, 50, 10 -> 2 s in [0, 30), 1 s in [30, 90): 0 and 60 falls a minute.
     value = np.array([[10], [50], [50], [10], [10], [50]], dtype=float)
-    age = np.array([[1], [2], [3], [4], [1], [2]], dtype=float)
+    age = np.array([[1], [2], [3], [1], [1], [2]], dtype=float)
     fell = np.zeros((6, 1), dtype=bool)
-    fell[2, 0] = fell[4, 0] = True
+    fell[2, 0] = fell[3, 0] = True
     rates, shares, early = fc.rates_by_state(value, fell, age, 1, [0.0, 30.0, 90.0], dt=1.0)
-    assert rates[0] == 0.0 and rates[1] == pytest.approx(30.0) and early == 1
-    assert shares == pytest.approx([0.6, 0.4])
+    assert rates[0] == 0.0 and rates[1] == pytest.approx(60.0) and early == 1
+    assert shares == pytest.approx([2 / 3, 1 / 3])
 
 
 def test_a_start_counts_in_a_span_within_half_a_frame():
