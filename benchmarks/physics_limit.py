@@ -85,7 +85,7 @@ def physics_limit(
         e = make_env(env, 1, seed, threads=1, **over, **env_overrides)
     sim, lib = e.sim, e.lib  # type: ignore[attr-defined]
     flags = [bool(f) for f in e.clip_terminates]  # type: ignore[attr-defined]
-    margin = float(getattr(e.cfg, "ground_margin", 0.03))  # type: ignore[attr-defined]  # as the run judges falls
+    margin = e.cfg.ground_margin  # type: ignore[attr-defined]  # falls judged as the run judges them
     standing, rsi = compare_control_rates(sim, lib, seconds, seed=seed, end_on_fall=flags, ground_margin=margin)
     return PhysicsLimit(standing, rsi)
 

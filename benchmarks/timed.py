@@ -65,13 +65,12 @@ def train_for_minutes(
         while done() < total:
             t0 = clock()
             stats: dict[str, Any] = trainer.iterate()
-            t1 = clock()
-            now = spent + t1 - t0
-            ends = (float(trainer.steps) if steps is not None else now) >= total
-            if (ends or (every and at_every is not None and now >= due) or now >= save_due) and busy(trainer):
+            spent += clock() - t0
+            evaluates = every and at_every is not None and spent >= due
+            if (done() >= total or evaluates or spent >= save_due) and busy(trainer):
+                t0 = clock()
                 settle(trainer)  # what an evaluation's or a save's wait would finish, timed as training
-                t1 = clock()
-            spent += t1 - t0
+                spent += clock() - t0
             info = (f"{trainer.steps:,} steps, ep len {stats.get('episode/length', float('nan')):.1f}, "
                     f"task {stats.get('reward/task', float('nan')):.2f}")  # fmt: skip
             bar.update(task, completed=min(done(), total), info=info)

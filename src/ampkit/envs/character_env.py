@@ -37,6 +37,7 @@ from ampkit.envs.character_config import CharacterEnvConfig
 from ampkit.envs.curriculum import check_target
 from ampkit.envs.randomization import (
     ActionDelay,
+    RandomizedParameters,
     Range,
     add_observation_noise,
     push_velocity,
@@ -112,12 +113,11 @@ class CharacterEnv:
         self.state = self.sim.get_state()
         self.prev_actions = torch.zeros(n, self.action_dim)
         self.prev_foot_force = torch.zeros(n, len(self.spec.foot_bodies))
-        self.rand = None
+        self.rand: RandomizedParameters | None = None
         self.delay: ActionDelay | None = None
         if c.randomization is not None:
-            self.rand_gen = torch.Generator().manual_seed(seed + _RAND_SEED)
-            self.rand = sample_parameters(c.randomization, n, self.spec.skeleton().num_bodies, self.rand_gen)
-            apply_randomization(self.sim, self.rand)
+            self.rand_gen = torch.Generator()
+            self._draw_randomization(seed)
             if c.randomization.action_delay[1] > 0:
                 self.delay = ActionDelay(n, self.action_dim, c.randomization.action_delay[1])
 
@@ -255,7 +255,7 @@ class CharacterEnv:
         root_xy = state.root_pos[:, :2]
         reward = self.task.reward(root_xy, com_vel[:, :2])
         along = self.task.speed_along(root_xy, com_vel[:, :2]) if self.cfg.task.name != "imitate" else None
-        asked = self.task.target_speed.clone() if along is not None else None  # this step's, before new goals
+        asked = self.task.target_speed.clone()  # this step's, before the update draws new goals
         self.task.update(root_xy, self.heading(state))
         self.steps += 1
         may_touch, ends = self.fall_rules()
@@ -274,8 +274,8 @@ class CharacterEnv:
             "sim_failed": res.failed,
             "com_vel": com_vel,
         }
-        if along is not None and asked is not None:  # logged per step: how fast the character moves towards its
-            extras["task/speed_along"] = along.mean()  # goals, and is asked to
+        if along is not None:  # logged per step: how fast the character moves towards its goals, and is asked to
+            extras["task/speed_along"] = along.mean()
             extras["task/target_speed"] = asked.mean()
             extras["speed_along"], extras["target_speed"] = along, asked
         if self.cfg.safety is not None:
@@ -364,11 +364,16 @@ class CharacterEnv:
         """
         self.gen.manual_seed(seed)
         self.task.gen.manual_seed(seed + _TASK_SEED)
-        if self.rand is not None and self.cfg.randomization is not None:
-            self.rand_gen.manual_seed(seed + _RAND_SEED)
-            self.rand = sample_parameters(self.cfg.randomization, self.num_envs, self.spec.skeleton().num_bodies,
-                                          self.rand_gen)  # fmt: skip
-            apply_randomization(self.sim, self.rand)
+        if self.rand is not None:
+            self._draw_randomization(seed)
+
+    def _draw_randomization(self, seed: int) -> None:
+        """Every env's randomisation parameters drawn from ``seed`` (its generator reseeded) and applied."""
+        assert self.cfg.randomization is not None
+        self.rand_gen.manual_seed(seed + _RAND_SEED)
+        self.rand = sample_parameters(self.cfg.randomization, self.num_envs, self.spec.skeleton().num_bodies,
+                                      self.rand_gen)  # fmt: skip
+        apply_randomization(self.sim, self.rand)
 
     # --- exact resume ----------------------------------------------------------------------
 

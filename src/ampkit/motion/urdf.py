@@ -210,17 +210,17 @@ def load_urdf(path: str | Path) -> URDFModel:
             raise MotionDataError(f"{where}: needs <parent link=...> and <child link=...>")
         axis_el = el.find("axis")
         xyz = axis_el.get("xyz") if axis_el is not None else None
-        axis = _floats(xyz, 3, 0.0, where + " axis")
+        axis = _floats(xyz, 3, 0.0, where + " axis") if xyz is not None else np.array([1.0, 0.0, 0.0])  # default x
         norm = float(np.linalg.norm(axis))
-        if xyz is None:
-            axis = np.array([1.0, 0.0, 0.0])  # URDF's default
-        elif jtype in ("revolute", "continuous", "prismatic") and not (np.isfinite(norm) and norm > 0):
+        if np.isfinite(norm) and norm > 0:
+            axis = axis / norm
+        elif jtype in ("revolute", "continuous", "prismatic"):
             raise MotionDataError(
                 f"{where}: <axis xyz={xyz!r}> has no direction; give the {jtype} joint's axis in its child frame "
                 '(for example xyz="0 0 1"), or leave <axis> out for URDF\'s default x'
             )
-        else:
-            axis = axis / norm if np.isfinite(norm) and norm > 0 else np.array([1.0, 0.0, 0.0])
+        else:  # a joint that does not move along it
+            axis = np.array([1.0, 0.0, 0.0])
         lim = el.find("limit")
         lower, upper, effort = -np.inf, np.inf, np.inf
         if lim is not None and jtype in ("revolute", "prismatic"):
