@@ -18,6 +18,7 @@ import datetime
 import math
 import sys
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -25,6 +26,7 @@ import torch
 
 from ampkit.motion.commands import clip_support
 from ampkit.train.builders import make_eval_env
+from ampkit.train.config import TrainConfig, parse_set, with_overrides
 from ampkit.train.rollout import load_run_policy
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -170,11 +172,17 @@ def in_spans(t: float, spans: list[list[float]], half_frame: float) -> bool:
     return any(a - half_frame <= t <= b + half_frame for a, b in spans)
 
 
-def open_run(run_dir: str, envs: int, seed: int) -> tuple[str, Any, Any]:
-    """One torch thread, the machine's ``uptime`` line now, the run's last policy and its evaluation environment."""
+def open_run(run_dir: str, envs: int, seed: int, sets: Sequence[str] = ()) -> tuple[str, Any, Any]:
+    """One torch thread, the machine's ``uptime`` line now, the run's last policy and its evaluation environment.
+
+    ``sets``: ``FIELD=VALUE`` overrides of the run's saved config for the evaluation only, e.g.
+    ``env_config.styles.jump.goal_angle=none`` to ask a policy trained on narrow turns for any turn.
+    """
     torch.set_num_threads(1)
     before = uptime()
     cfg, policy, _ = load_run_policy(run_dir)
+    if sets:
+        cfg = with_overrides(cfg, parse_set(TrainConfig, sets))
     return before, policy, make_eval_env(cfg, envs, seed)
 
 
@@ -195,8 +203,11 @@ def main() -> None:
     ap.add_argument("--styles", nargs="+", default=None, help="commanded styles to watch (default: every one)")
     ap.add_argument("--seed", type=int, default=4242)
     ap.add_argument("--out", default=None, help="a results file to append the section to (default: print only)")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="override a field of the run's config for this evaluation only (repeatable), e.g. "
+                         "env_config.styles.jump.goal_angle=none for goals over the whole circle")  # fmt: skip
     args = ap.parse_args()
-    before, policy, env = open_run(args.run_dir, args.envs, args.seed)
+    before, policy, env = open_run(args.run_dir, args.envs, args.seed, args.set)
     if getattr(env.task.cfg, "name", None) != "heading":
         raise SystemExit(f"{args.run_dir}: task {env.task.cfg.name!r} has no headings that change; use a heading run")
     names = list(getattr(env, "style_names", ["(one style)"]))
@@ -239,6 +250,7 @@ def main() -> None:
                 f"{len(w['falls'])} started in frames that rise faster than free fall allows with no body "
                 f"within 2 cm of the floor ({where}; `ampkit motion info`)"
             )
+    changed = f", except for this evaluation's overrides {', '.join(f'`{x}`' for x in args.set)}" if args.set else ""
     lines = [
         f"## Where the policy falls: after its heading goal turns, or anywhere (`{Path(args.run_dir).name}`, "
         f"{datetime.date.today().isoformat()})",
@@ -249,7 +261,7 @@ def main() -> None:
         f"({args.envs * args.steps * env.dt / 60:.1f} env-minutes), deterministic actions, early termination "
         f"and RSI probability as in training, starts uniform over each clip (adaptive starts off), goals drawn and "
         f"changed as in training (on average every "
-        f"{env.task.cfg.change_seconds:g} s). Near: within {window * env.dt:.2f} s after a goal change.",
+        f"{env.task.cfg.change_seconds:g} s){changed}. Near: within {window * env.dt:.2f} s after a goal change.",
         "",
         "| commanded | falls | env-minutes | falls near a change | time near a change | falls per minute near "
         "| elsewhere | median turn of those changes (deg) | falls per minute by seconds into the episode ("

@@ -48,3 +48,38 @@ def test_evaluations_start_uniformly_though_the_run_trained_with_adaptive_starts
     ev.reset()
     t = ev.start_time[ev.start_time > 0].double() / ev.lib.clip_duration[ev.clip_ids[ev.start_time > 0]]
     assert t.numel() > 30 and 0.3 < float(t.mean()) < 0.7  # uniform phases over the clips
+
+
+def _jump_styles(angle):
+    """humanoid-multistyle's styles with the jump's new goals drawn within ``angle`` rad of the facing."""
+    import dataclasses
+
+    from ampkit.envs.registry import env_config_with
+
+    base = env_config_with("humanoid-multistyle")
+    return tuple(dataclasses.replace(s, goal_angle=angle) if s.name == "jump" else s for s in base.styles)
+
+
+def test_a_styles_goal_angle_holds_for_its_commanded_envs_only_and_refuses_the_shared_curriculum():
+    env = make_env("humanoid-multistyle", 96, 0, threads=1, styles=_jump_styles((-0.4, 0.4)))
+    env.reset()
+    jump = env.style_names.index("jump")
+    assert torch.isnan(env.style_angles[0]).all()  # walk: the task's goal_angle (None: over the circle)
+    torch.testing.assert_close(env.style_angles[jump], torch.tensor([-0.4, 0.4]))
+    cmd = env.command.ids
+    assert 20 < int((cmd == jump).sum()) < 50  # a third of 96
+    assert torch.equal(
+        env.task.angle_bounds[cmd == jump], torch.tensor([-0.4, 0.4]).repeat(int((cmd == jump).sum()), 1)
+    )
+    assert torch.isnan(env.task.angle_bounds[cmd != jump]).all()
+    # every environment's next goal: jump-commanded ones within 0.4 rad of their facing, the others anywhere
+    facing = torch.linspace(-3.0, 3.0, 96)
+    env.task.reset(torch.arange(96), torch.zeros(96, 2), facing)
+    rel = torch.atan2(env.task.target_dir[:, 1], env.task.target_dir[:, 0]) - facing
+    rel = torch.atan2(torch.sin(rel), torch.cos(rel)).abs()
+    assert float(rel[cmd == jump].max()) <= 0.4 + 1e-5
+    assert float(rel[cmd != jump].max()) > 1.5  # 60 draws over the circle: P(all within 1.5 rad) = 0.48^60
+    with pytest.raises(ConfigError, match="styles draw their own goal angles"):
+        env.set_curriculum_range("task.goal_angle", Range(-1.0, 1.0))
+    with pytest.raises(ConfigError, match=r"style 'jump': goal_angle=\(0.5, -0.5\): need -pi <= low <= high"):
+        _jump_styles((0.5, -0.5))

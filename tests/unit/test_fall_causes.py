@@ -94,3 +94,20 @@ def test_a_fixed_start_rows_share_does_not_depend_on_the_rows_before_it():
     torch.manual_seed(123)  # the global generator moved: the script's seed still decides
     assert sf.fall_share(Noisy(), env, 0, 0.5, 40, False, seed=7) == alone
     assert 0.0 < alone <= 1.0  # shaking at 0.8 of the action range, some of the 16 fall within 1.3 s
+
+
+def test_open_run_overrides_reach_the_evaluation_env_only(monkeypatch):
+    # a policy trained with the jump's goals within 0.5 rad, asked for any turn: --set ...goal_angle=none
+    from ampkit.train.config import TrainConfig, parse_set
+    from ampkit.train.recipes import make_config
+
+    trained = make_config(
+        "humanoid-multistyle", **parse_set(TrainConfig, ["env_config.styles.jump.goal_angle=-0.5,0.5"])
+    )
+    monkeypatch.setattr(fc, "load_run_policy", lambda run_dir: (trained, "policy", {}))
+    _, policy, env = fc.open_run("runs/x", 4, 0)
+    assert policy == "policy" and env.mcfg.styles[2].goal_angle == (-0.5, 0.5)
+    torch.testing.assert_close(env.style_angles[2], torch.tensor([-0.5, 0.5]))
+    _, _, env = fc.open_run("runs/x", 4, 0, ["env_config.styles.jump.goal_angle=none"])
+    assert env.mcfg.styles[2].goal_angle is None and env.style_angles is None
+    assert trained.env_config.styles[2].goal_angle == (-0.5, 0.5)  # the run's config is not changed

@@ -221,3 +221,36 @@ def test_start_speed_is_ignored_without_a_spread():
 def test_task_config_validation(kw, field):
     with pytest.raises(ConfigError, match=field):
         TaskConfig(**kw)
+
+
+def test_per_environment_angle_bounds_draw_around_the_facing_where_set_and_over_the_circle_where_nan():
+    """A multi-style env's per-style goal angles: rows with bounds draw facing + U[lo, hi]; nan rows draw
+    2 pi u from the same random numbers as a task without bounds (same seed, same headings)."""
+    n = 4000
+    facing = torch.linspace(-3.0, 3.0, n)
+    ranged = torch.arange(n) % 2 == 0
+    bounds = torch.where(ranged[:, None], torch.tensor([-0.3, 0.6]), torch.tensor([math.nan, math.nan]))
+    task = Task(TaskConfig(name="heading"), n, 0.1, torch.Generator().manual_seed(7))
+    plain = Task(TaskConfig(name="heading"), n, 0.1, torch.Generator().manual_seed(7))
+    task.set_angle_bounds(torch.arange(n), bounds)
+    task.reset(torch.arange(n), torch.zeros(n, 2), facing)
+    plain.reset(torch.arange(n), torch.zeros(n, 2), facing)
+    assert torch.equal(task.target_dir[~ranged], plain.target_dir[~ranged])
+    rel = torch.atan2(task.target_dir[ranged, 1], task.target_dir[ranged, 0]) - facing[ranged]
+    rel = torch.atan2(torch.sin(rel), torch.cos(rel))
+    assert -0.3 - 1e-5 <= float(rel.min()) < -0.29 and 0.59 < float(rel.max()) <= 0.6 + 1e-5
+    assert abs(float(rel.mean()) - 0.15) < 0.015  # uniform on [-0.3, 0.6]: mean 0.15, sd 0.26
+    assert abs(float(rel.std()) - 0.9 / math.sqrt(12)) < 0.01
+    # an episode's first goal under start_goal_spread: straight ahead on nan rows, facing + U[lo, hi] on the others
+    first = Task(TaskConfig(name="heading", start_goal_spread=0.0), n, 0.1, torch.Generator().manual_seed(8))
+    first.set_angle_bounds(torch.arange(n), bounds)
+    first.reset(torch.arange(n), torch.zeros(n, 2), facing, torch.ones(n))
+    ahead = torch.stack((facing.cos(), facing.sin()), -1)
+    torch.testing.assert_close(first.target_dir[~ranged], ahead[~ranged])
+    off = torch.atan2(first.target_dir[ranged, 1], first.target_dir[ranged, 0]) - facing[ranged]
+    off = torch.atan2(torch.sin(off), torch.cos(off))
+    assert float(off.min()) >= -0.3 - 1e-5 and float(off.max()) <= 0.6 + 1e-5 and float(off.std()) > 0.2
+    # the bounds are part of the goal state (exact resume)
+    again = Task(TaskConfig(name="heading"), n, 0.1, torch.Generator())
+    again.load_state_dict(task.state_dict())
+    torch.testing.assert_close(again.angle_bounds, task.angle_bounds, rtol=0, atol=0, equal_nan=True)

@@ -22,6 +22,7 @@ terminates like the clip it started from.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -31,6 +32,7 @@ from ampkit.envs.character_config import _NO_TERMINATION_WORDS, CharacterEnvConf
 from ampkit.envs.character_env import CharacterEnv
 from ampkit.envs.randomization import Range
 from ampkit.envs.style_command import StyleCommand
+from ampkit.envs.tasks import PI
 from ampkit.errors import ConfigError
 from ampkit.state import BodyState
 
@@ -77,6 +79,9 @@ class CharacterStyle:
     speed_kernel: float | None = None
     """The heading reward's ``k`` (``exp(-k e^2)``) while this style is commanded, e.g. a sharper one for a
     slow data-free style, which the paper's 0.25 pays 0.8-0.98 for standing still; None: the task's."""
+    goal_angle: tuple[float, float] | None = None
+    """The direction of each new goal relative to the facing while this style is commanded (radians, as
+    ``task.goal_angle``), e.g. a narrow range for a style whose clips go straight; None: the task's."""
 
     def __post_init__(self) -> None:
         if not self.name:
@@ -85,6 +90,11 @@ class CharacterStyle:
             raise ConfigError(f"style {self.name!r}: speed_range={self.speed_range}: need 0 <= low <= high")
         if self.speed_kernel is not None and not self.speed_kernel > 0:
             raise ConfigError(f"style {self.name!r}: speed_kernel={self.speed_kernel}: must be positive, or None")
+        lo, hi = self.goal_angle if self.goal_angle is not None else (0.0, 0.0)
+        if not -PI <= lo <= hi <= PI:
+            raise ConfigError(
+                f"style {self.name!r}: goal_angle={self.goal_angle}: need -pi <= low <= high <= pi (radians), or None"
+            )
         if not self.clips and self.early_termination is not None:
             raise ConfigError(
                 f"style {self.name!r}: early_termination is set, but the style has no clips (data-free); "
@@ -203,6 +213,11 @@ class CharacterMultiStyleEnv(CharacterEnv):
         """``[S]`` each style's heading kernel, or None when no style sets its own."""
         if any(s.speed_kernel is not None for s in cfg.styles):
             self.style_kernels = torch.tensor([s.speed_kernel or cfg.task.speed_kernel for s in cfg.styles])
+        self.style_angles: torch.Tensor | None = None
+        """``[S, 2]`` each style's goal-angle range (nan: uniform over the circle), or None when no style sets one."""
+        if any(s.goal_angle is not None for s in cfg.styles):
+            nan = (math.nan, math.nan)
+            self.style_angles = torch.tensor([s.goal_angle or cfg.task.goal_angle or nan for s in cfg.styles])
 
     # --- the multi-style contract ----------------------------------------------------------
     @property
@@ -254,7 +269,7 @@ class CharacterMultiStyleEnv(CharacterEnv):
 
         With any style's ``speed_range`` set, every style draws its target speeds from its own range (the
         others from a copy of the task's range taken at construction), so a curriculum on
-        ``task.speed_range`` would reach none of them.
+        ``task.speed_range`` would reach none of them. The same holds for ``goal_angle`` and ``task.goal_angle``.
         """
         if target == "task.speed_range" and self.style_speeds is not None:
             raise ConfigError(
@@ -262,6 +277,12 @@ class CharacterMultiStyleEnv(CharacterEnv):
                 f"speeds (env_config.styles.<name>.speed_range: {[s.speed_range for s in self.mcfg.styles]}), so "
                 "the task's range reaches none of them; set the styles' speed_range to None to use one, or widen "
                 "the styles' ranges instead"
+            )
+        if target == "task.goal_angle" and self.style_angles is not None:
+            raise ConfigError(
+                f"curriculum target task.goal_angle: this multi-style environment's styles draw their own goal "
+                f"angles (env_config.styles.<name>.goal_angle: {[s.goal_angle for s in self.mcfg.styles]}), so "
+                "the task's range reaches none of them; set the styles' goal_angle to None to use one"
             )
         super().set_curriculum_range(target, value)
 
@@ -327,6 +348,8 @@ class CharacterMultiStyleEnv(CharacterEnv):
             self.task.set_speed_bounds(ids, self.style_speeds[styles], redraw=redraw)
         if self.style_kernels is not None:
             self.task.set_kernels(ids, self.style_kernels[styles])
+        if self.style_angles is not None:
+            self.task.set_angle_bounds(ids, self.style_angles[styles])
 
     def switch_style(self, style: int, obs: torch.Tensor) -> torch.Tensor:
         """Command every environment to ``style`` now, mid-episode, and hold it from then on.

@@ -164,6 +164,9 @@ class Task:
         self.kernels: torch.Tensor | None = None
         """``[N]`` per-environment heading kernels (a multi-style env's per-style ones), or None:
         ``cfg.speed_kernel`` for all."""
+        self.angle_bounds: torch.Tensor | None = None
+        """``[N, 2]`` per-environment ``(low, high)`` of new goals' angles to the facing (a multi-style env's
+        per-style ones; nan: uniform over the circle), or None: ``cfg.goal_angle`` for all."""
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         """The goals (for exact resume)."""
@@ -172,6 +175,8 @@ class Task:
             out["speed_bounds"] = self.speed_bounds
         if self.kernels is not None:
             out["kernels"] = self.kernels
+        if self.angle_bounds is not None:
+            out["angle_bounds"] = self.angle_bounds
         return out
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
@@ -182,6 +187,8 @@ class Task:
             self.speed_bounds = state["speed_bounds"].clone()
         if "kernels" in state:
             self.kernels = state["kernels"].clone()
+        if "angle_bounds" in state:
+            self.angle_bounds = state["angle_bounds"].clone()
 
     def set_speed_bounds(self, ids: torch.Tensor, bounds: torch.Tensor, redraw: bool = False) -> None:
         """Draw the target speeds of environments ``ids [n]`` from ``bounds [n, 2]`` from now on.
@@ -199,6 +206,35 @@ class Task:
         if self.kernels is None:
             self.kernels = torch.full(self.target_speed.shape, self.cfg.speed_kernel)
         self.kernels[ids] = kernels.to(self.kernels.dtype)
+
+    def set_angle_bounds(self, ids: torch.Tensor, bounds: torch.Tensor) -> None:
+        """Draw new goals of environments ``ids [n]`` within ``bounds [n, 2]`` radians of the facing from now on.
+
+        A row of nan draws them uniformly over the circle, as ``cfg.goal_angle = None`` does.
+        """
+        if self.angle_bounds is None:
+            self.angle_bounds = torch.tensor(self.cfg.goal_angle or (math.nan, math.nan)).repeat(
+                self.target_speed.shape[0], 1
+            )
+        self.angle_bounds[ids] = bounds.to(self.angle_bounds.dtype)
+
+    def _angles(self, ids: torch.Tensor, facing: torch.Tensor, u: torch.Tensor, first: bool) -> torch.Tensor:
+        """``[n]`` world directions (radians) of new goals of environments ``ids [n]`` facing ``facing [n]``.
+
+        ``u [n]`` uniform in [0, 1). Where an angle range applies (``angle_bounds``, else ``cfg.goal_angle``):
+        the facing plus ``low + (high - low) u``; elsewhere ``2 pi u``, or the facing itself for an episode's
+        ``first`` goal under ``cfg.start_goal_spread``.
+        """
+        if self.angle_bounds is None and self.cfg.goal_angle is None:
+            return facing.to(u.dtype) if first else 2 * math.pi * u
+        if self.angle_bounds is None:
+            lo, hi = (torch.full(u.shape, float(v)) for v in self.cfg.goal_angle)  # type: ignore[union-attr]
+        else:
+            lo, hi = self.angle_bounds[ids, 0].to(u.dtype), self.angle_bounds[ids, 1].to(u.dtype)
+        ranged = torch.isfinite(lo)
+        lo, hi = lo.nan_to_num(0.0), hi.nan_to_num(0.0)
+        free = facing.to(u.dtype) if first else 2 * math.pi * u
+        return torch.where(ranged, facing.to(u.dtype) + lo + (hi - lo) * u, free)
 
     def _speeds(self, ids: torch.Tensor, start_speed: torch.Tensor | None = None) -> torch.Tensor:
         """``[n]`` target speeds for environments ``ids [n]``, uniform in their ranges.
@@ -228,13 +264,7 @@ class Task:
         if n == 0 or self.cfg.name == "imitate":
             return
         u = torch.rand(n, generator=self.gen)
-        if start_speed is not None and self.cfg.start_goal_spread is not None and self.cfg.goal_angle is None:
-            a = facing.to(u.dtype)  # ahead of the start
-        elif self.cfg.goal_angle is None:
-            a = 2 * math.pi * u
-        else:
-            lo, hi = self.cfg.goal_angle
-            a = facing.to(u.dtype) + lo + (hi - lo) * u
+        a = self._angles(ids, facing, u, first=start_speed is not None and self.cfg.start_goal_spread is not None)
         unit = torch.stack((torch.cos(a), torch.sin(a)), dim=-1)
         self.target_speed[ids] = self._speeds(ids, start_speed)
         if self.cfg.name == "heading":
