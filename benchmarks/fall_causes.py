@@ -17,8 +17,8 @@ import argparse
 import datetime
 import math
 import sys
-from pathlib import Path
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
