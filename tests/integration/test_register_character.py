@@ -94,3 +94,44 @@ def test_a_ball_joint_takes_no_sign():
     signs[k] = -1.0
     with pytest.raises(ConfigError, match=f"clip joint '{name}' is a ball joint: its sign must be 1 and offset 0"):
         check_character(replace(spec, clip_hinge_sign=tuple(signs)))
+
+
+def test_a_robot_claiming_built_in_clips_is_refused_and_the_built_in_keeps_them():
+    # a copy of the Laikago under another name with the Laikago's clip_glob took laikago_walk over: the
+    # built-in quadruped's env then failed with "laikago_walk animates 'my_dog', not 'laikago'"
+    from ampkit.characters import LAIKAGO
+    from ampkit.motion.clip import load_clip
+
+    dog = replace(LAIKAGO, name="my_dog", urdf=str(LAIKAGO.urdf_path))
+    try:
+        with pytest.raises(ConfigError, match=r"clip_glob='data/motions/laikago_\*.txt' finds \['laikago_walk'\], "
+                           r"which are 'laikago''s clips"):  # fmt: skip
+            register_character(dog)
+        assert "my_dog" not in CHARACTERS
+        CHARACTERS["my_dog"] = dog  # even if one gets in around the check, the first claim (built-in) wins
+        assert load_clip("laikago_walk").character is LAIKAGO
+    finally:
+        CHARACTERS.pop("my_dog", None)
+
+
+def test_an_edited_urdf_is_read_again(tmp_path, mine):
+    # the kinematic tree was cached by the spec alone: after the user fixed the URDF, the check kept failing
+    import os
+
+    urdf = tmp_path / "a1.urdf"
+    text = A1.urdf_path.read_text()
+    assert text.count('"imu_link"') == 2  # its link and the joint that carries it
+    urdf.write_text(text.replace('"imu_link"', '"imu_box"'))
+    spec = replace(mine, urdf=str(urdf))  # only the tree is read here, not the meshes
+    assert "imu_box" in spec.skeleton().body_names and "imu_link" not in spec.skeleton().body_names
+    urdf.write_text(text)
+    os.utime(urdf, ns=(1, 1))  # a different stamp even where the file system's clock is coarse
+    assert "imu_link" in spec.skeleton().body_names and "imu_box" not in spec.skeleton().body_names
+
+
+def test_an_unknown_character_is_a_config_error_that_says_where_registered_ones_live():
+    from ampkit.characters import get_character
+
+    with pytest.raises(ConfigError, match=r"unknown character 'my_bot'; known: \['a1', 'humanoid', 'laikago'\]\. "
+                       "A robot of your own is known only in the Python process that called register_character"):  # fmt: skip
+        get_character("my_bot")

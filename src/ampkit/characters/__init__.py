@@ -18,7 +18,10 @@ def get_character(name: str) -> CharacterSpec:
     try:
         return CHARACTERS[name]
     except KeyError:
-        raise KeyError(f"unknown character {name!r}; known: {sorted(CHARACTERS)}") from None
+        raise ConfigError(
+            f"unknown character {name!r}; known: {sorted(CHARACTERS)}. A robot of your own is known only in the "
+            "Python process that called register_character(spec) (the ampkit commands know the built-in ones)"
+        ) from None
 
 
 def register_character(spec: CharacterSpec, replace: bool = False) -> CharacterSpec:
@@ -35,8 +38,25 @@ def register_character(spec: CharacterSpec, replace: bool = False) -> CharacterS
     if spec.name in CHARACTERS and not replace and CHARACTERS[spec.name] != spec:
         raise ConfigError(f"character {spec.name!r} is already registered; pass replace=True to replace it")
     check_character(spec)
+    _check_clip_glob(spec)
     CHARACTERS[spec.name] = spec
     return spec
+
+
+def _check_clip_glob(spec: CharacterSpec) -> None:
+    """ConfigError where ``spec.clip_glob`` finds shipped clips that another character already reads."""
+    if not spec.clip_glob:
+        return
+    mine = {p.stem for p in pybullet_data_path().glob(spec.clip_glob)}
+    for other in CHARACTERS.values():
+        if other.name != spec.name and other.clip_glob:
+            taken = sorted(mine & {p.stem for p in pybullet_data_path().glob(other.clip_glob)})
+            if taken:
+                raise ConfigError(
+                    f"character {spec.name!r}: clip_glob={spec.clip_glob!r} finds {taken[:3]}, which are "
+                    f"{other.name!r}'s clips; give clip_glob a pattern of your own robot's files, or '' (clips "
+                    "by path)"
+                )
 
 
 __all__ = [

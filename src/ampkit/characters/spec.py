@@ -114,8 +114,13 @@ class CharacterSpec:
         return p if p.is_absolute() else pybullet_data_path() / p
 
     def skeleton(self) -> Skeleton:
-        """The kinematic tree (cached per character)."""
-        return _skeleton(self)
+        """The kinematic tree (cached per character and URDF file version: an edited URDF is read again)."""
+        try:
+            st = self.urdf_path.stat()
+            stamp = (st.st_mtime_ns, st.st_size)
+        except OSError:
+            stamp = (0, 0)  # the reader raises its own error for a missing file
+        return _skeleton(self, stamp)
 
     def clip_hinge_transform(self) -> tuple[np.ndarray, np.ndarray]:
         """``(sign [n], offset [n])`` per clip joint, as arrays."""
@@ -123,5 +128,7 @@ class CharacterSpec:
 
 
 @functools.lru_cache(maxsize=16)
-def _skeleton(spec: CharacterSpec) -> Skeleton:
+def _skeleton(spec: CharacterSpec, stamp: tuple[int, int]) -> Skeleton:
+    """``spec``'s tree; ``stamp`` (the URDF's mtime in ns and size) only keys the cache."""
+    del stamp
     return skeleton_from_urdf(spec.urdf_path, root=spec.root_link, scale=spec.scale)

@@ -135,9 +135,9 @@ def _shipped() -> dict[str, tuple[Path, CharacterSpec]]:
     """Each shipped clip's path and the character whose ``clip_glob`` found it."""
     data = pybullet_data_path()
     out: dict[str, tuple[Path, CharacterSpec]] = {}
-    for spec in CHARACTERS.values():
+    for spec in CHARACTERS.values():  # built-ins first; a clip belongs to the first character that claims it
         for p in sorted(data.glob(spec.clip_glob)) if spec.clip_glob else ():
-            out[p.stem] = (p, spec)
+            out.setdefault(p.stem, (p, spec))
     return out
 
 

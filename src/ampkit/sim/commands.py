@@ -28,10 +28,7 @@ def sim_mjcf(
         ball_actuator: ball-joint PD servo: ``orientation`` or ``position3``.
         sim_hz: physics rate (the MJCF timestep is its inverse).
     """
-    try:
-        spec = get_character(character)
-    except KeyError as e:
-        raise ConfigError(str(e.args[0])) from None
+    spec = get_character(character)  # ConfigError naming the known ones
     if not sim_hz > 0:
         raise ConfigError(f"--sim-hz must be > 0, got {sim_hz}")
     if out is not None:  # checked before the compile (ampkit.motion.commands.check_output is a layer above)
