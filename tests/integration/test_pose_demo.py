@@ -49,3 +49,15 @@ def test_per_joint_prior_smooths_the_lifter_at_the_same_pa_mpjpe(monkeypatch):
 def test_pose_demo_bad_threads_is_a_clean_error(capsys):
     assert main(["pose-demo", "--threads", "0"]) == 2
     assert "--threads" in capsys.readouterr().err
+
+
+def test_a_plot_name_pil_cannot_write_is_refused_before_the_run(tmp_path, capsys, monkeypatch):
+    # `--plot results.pgn` trained for minutes, then PIL's "unknown file extension" was a traceback
+    import ampkit.structured.commands as cmd
+
+    monkeypatch.setattr(cmd, "run_pose_demo", lambda *a, **k: pytest.fail("the run started"))
+    for name in ("results.pgn", "out"):
+        assert main(["pose-demo", "--quick", "--plot", str(tmp_path / name)]) == 2
+        assert f"--plot {tmp_path / name}: the plot is a PNG image; give a file name ending in .png" in (
+            capsys.readouterr().err
+        )

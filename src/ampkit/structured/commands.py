@@ -63,8 +63,10 @@ def write_plot(result: dict, path: Path) -> None:
         ]
         dr.line(pts, fill=_COLORS[name], width=3 if name == "gt" else 2)
     dr.text((px0, py1 + 4), f"{lo:.2f} .. {hi:.2f} m, black = ground truth", fill="black")
+    from ampkit.atomic import atomic_write
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    img.save(path)
+    atomic_write(path, lambda tmp: img.save(tmp, format="PNG"), then="run pose-demo again", suffix=".png")
 
 
 def _progress(enabled: bool) -> tuple[Callable[[str, int], Callable[[], None]], Callable[[], None]]:
@@ -108,6 +110,8 @@ def pose_demo(
     check_threads(threads)
     check_seed(seed)
     check_output(plot, "--plot")
+    if plot.suffix.lower() != ".png":  # found only after the training otherwise (PIL's unknown file extension)
+        raise ConfigError(f"--plot {plot}: the plot is a PNG image; give a file name ending in .png")
     torch.set_num_threads(threads)
     torch.set_flush_denormal(True)
     cfg = PoseDemoConfig(seed=seed, **(QUICK if quick else {}))  # type: ignore[arg-type]
