@@ -49,6 +49,27 @@ def _usage() -> str:
     return "\n".join(lines)
 
 
+REPEATABLE = ("--set",)
+"""Flags that may be given more than once (each adds a value); any other flag given twice is an error."""
+
+
+def repeated_flag(args: Sequence[str]) -> str | None:
+    """The first flag (other than :data:`REPEATABLE`) that ``args`` gives more than once, or None.
+
+    Repeated, tyro keeps only the last (``--clip a --clip b`` trained on b alone); values after ``--`` are not flags.
+    """
+    seen: set[str] = set()
+    for a in args:
+        if a == "--":
+            break
+        if a.startswith("--") and len(a) > 2:
+            flag = a.partition("=")[0]
+            if flag in seen and flag not in REPEATABLE:
+                return flag
+            seen.add(flag)
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Dispatch ``argv`` to a command; returns the process exit code."""
     import tyro
@@ -60,6 +81,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if len(args) >= n and key in COMMANDS:
             from ampkit.errors import ConfigError, MotionDataError, NonFiniteError
 
+            again = repeated_flag(args[n:])
+            if again is not None:
+                print(f"ampkit {key}: error: {again} is given more than once, and only the last would count; give "
+                      f"it once (several values after one flag, e.g. --clip a.npz b.npz)", file=sys.stderr)  # fmt: skip
+                return 2
             fn = _resolve(COMMANDS[key])
             try:
                 result = tyro.cli(fn, args=args[n:], prog=f"ampkit {key}")

@@ -239,6 +239,19 @@ def test_train_refuses_an_empty_clip_list(capsys):
     assert "--clip: give at least one clip" in capsys.readouterr().err
 
 
+def test_a_flag_given_twice_is_refused_instead_of_keeping_the_last(capsys, monkeypatch):
+    # `--clip humanoid3d_walk --clip humanoid3d_run` trained on the run clip alone, without a word
+    import ampkit.train.commands as cmd
+    from ampkit.cli import main, repeated_flag
+
+    monkeypatch.setattr(cmd, "train", lambda **kw: pytest.fail("the command ran"))
+    assert main(["train", "--clip", "humanoid3d_walk", "--clip", "humanoid3d_run"]) == 2
+    assert "--clip is given more than once, and only the last would count" in capsys.readouterr().err
+    assert repeated_flag(["--seed=1", "--steps", "5", "--seed", "2"]) == "--seed"
+    assert repeated_flag(["--set", "a=1", "--set", "b=2", "--clip", "x", "y"]) is None  # --set adds up
+    assert repeated_flag(["--", "--x", "--x"]) is None
+
+
 def test_an_npz_field_out_of_step_is_the_one_named(tmp_path):
     from ampkit.cli import main
 
