@@ -263,3 +263,25 @@ def test_an_npz_field_out_of_step_is_the_one_named(tmp_path):
     want = r"cut.npz: the per-frame fields disagree .*\(root_pos 30, root_rot 39, dof_pos 39.*root_pos is out of step"
     with pytest.raises(MotionDataError, match=want):
         load_clip(tmp_path / "cut.npz")
+
+
+def test_clip_outputs_must_end_in_their_format_and_an_npz_reads_back_under_any_name(tmp_path, capsys):
+    # `motion export walk -o walk.txt` wrote an .npz named .txt; reading it back blamed a "DeepMimic clip"
+    import numpy as np
+
+    from ampkit.cli import main
+    from ampkit.motion.clip import load_clip
+
+    assert main(["motion", "export", "humanoid3d_walk", "-o", str(tmp_path / "walk.txt")]) == 2
+    assert f"-o/--output {tmp_path / 'walk.txt'}: this writes a .npz file; give a name ending in .npz" in (
+        capsys.readouterr().err
+    )
+    assert not (tmp_path / "walk.txt").exists()
+    assert main(["motion", "export", "humanoid3d_walk", "--format", "bvh", "-o", str(tmp_path / "w.npz")]) == 2
+    assert "this writes a .bvh file; give a name ending in .bvh" in capsys.readouterr().err
+    good = tmp_path / "walk.npz"
+    assert main(["motion", "export", "humanoid3d_walk", "-o", str(good)]) == 0
+    ref = load_clip(good)
+    for name in ("WALK.NPZ", "walk.dat"):  # upper case, or renamed: read as the .npz it is
+        (tmp_path / name).write_bytes(good.read_bytes())
+        np.testing.assert_array_equal(load_clip(tmp_path / name).dof_pos, ref.dof_pos)

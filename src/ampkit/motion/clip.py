@@ -126,6 +126,15 @@ def is_file(path: Path) -> bool:
         return False
 
 
+def _is_zip(path: Path) -> bool:
+    """Whether the file starts as a zip archive does (an .npz is one)."""
+    try:
+        with path.open("rb") as f:
+            return f.read(4) == b"PK\x03\x04"
+    except OSError:
+        return False
+
+
 def shipped_clips() -> dict[str, Path]:
     """The clips that pybullet ships, by name, for every registered character."""
     return {name: path for name, (path, _) in _shipped().items()}
@@ -194,7 +203,7 @@ def load_clip(name_or_path: str | Path, character: str | CharacterSpec | None = 
     path = None if dog else resolve_clip(name_or_path)
     if path is None:
         return dog_json.load_dog_clip(str(name_or_path), spec)
-    if path.suffix == ".npz":
+    if path.suffix.lower() == ".npz" or _is_zip(path):  # an .npz under another name, too
         return npz.load_npz(path, spec)
     if path.suffix.lower() == ".bvh":
         raise MotionDataError(

@@ -23,11 +23,14 @@ from ampkit.motion.planted import sample_arrays
 MAX_FRAMES = 1_000_000
 
 
-def check_output(path: Path, option: str, kind: Literal["file", "dir"] = "file") -> None:
+def check_output(path: Path, option: str, kind: Literal["file", "dir"] = "file", suffix: str | None = None) -> None:
     """ConfigError naming ``option`` unless ``path`` can be written as a file (or made a directory) there.
 
     Checked before the work, so that a bad path fails at once instead of after it (and not as a raw OSError).
+    ``suffix`` (e.g. ``.npz``): the file's name must end in it (any case), so that it is read back as what it is.
     """
+    if suffix is not None and path.suffix.lower() != suffix:
+        raise ConfigError(f"{option} {path}: this writes a {suffix} file; give a name ending in {suffix}")
     try:
         if kind == "file" and path.is_dir():
             raise ConfigError(f"{option} {path}: is a directory; give a file name in it")
@@ -278,7 +281,7 @@ def motion_export(
         clip: a shipped clip's name or a path.
         output: the file to write (written atomically).
         fps: frames per second of the output.
-        fmt: npz or bvh; default: from the output's suffix (.bvh is BVH, anything else .npz).
+        fmt: npz or bvh; default: from the output's suffix (.bvh is BVH, else .npz; the name must end in it).
         scale: BVH only: metres per file unit (default 0.01, centimetres; Blender's BVH import
             then wants Scale 0.01, or pass --scale 1 to write metres).
         up: BVH only: the file's up axis (default y, BVH's usual, which Blender expects).
@@ -296,7 +299,7 @@ def motion_export(
         raise ConfigError(f"--scale must be a finite number > 0 of metres per file unit, got {scale}")
     if plant is not None and not 0.0 < plant < 0.5:
         raise ConfigError(f"--plant {plant}: give the landing fraction of a foot's height range, in (0, 0.5)")
-    check_output(output, "-o/--output")
+    check_output(output, "-o/--output", suffix=f".{kind}")
     c = load_clip(clip)
     arrays = export_arrays(c, fps, plant)
     if kind == "bvh":
@@ -379,7 +382,7 @@ def motion_import(
         raise ConfigError(f"--fps must be > 0, got {fps}")
     if not (scale > 0 and math.isfinite(scale)):
         raise ConfigError(f"--scale must be a finite number > 0 of metres per file unit, got {scale}")
-    check_output(output, "-o/--output")
+    check_output(output, "-o/--output", suffix=".npz")
     m = read_bvh(file)
     frame_count((m.num_frames - 1) * m.frame_time, fps, f"{file} ({m.num_frames} frames of {m.frame_time:g} s)")
     bones = set(m.joint_names)

@@ -95,7 +95,7 @@ def motion_retarget(
         raise ConfigError(f"--character {character!r} is unknown; known: {sorted(CHARACTERS)}")
     if not fps > 0:
         raise ConfigError(f"--fps must be > 0, got {fps}")
-    check_output(output, "-o/--output")
+    check_output(output, "-o/--output", suffix=".npz")
     if report is not None:
         check_output(report, "--report")
     c = load_clip(clip)

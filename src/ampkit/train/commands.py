@@ -315,7 +315,7 @@ def eval(
     if phases < 0 or rsi < 0 or phases + rsi < 1:
         raise ConfigError(f"--phases {phases} --rsi {rsi}: both must be >= 0, with at least one episode per clip")
     if record is not None:
-        check_output(record, "--record")
+        check_output(record, "--record", suffix=".npz")
     cfg, policy, state = load_run_policy(run_dir)
     torch.set_num_threads(cfg.threads)
     character = get_env(cfg.env).is_character
