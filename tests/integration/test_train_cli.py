@@ -242,3 +242,17 @@ def test_train_names_the_clips_that_train_without_early_termination():
     explicit = make_config("humanoid-imitate", clips=("humanoid3d_roll",), **{"env_config.early_termination": (True,)})
     assert commands.termination_note(explicit) is None  # the run's own choice: nothing to announce
     assert commands.termination_note(make_config("toy-style")) is None
+
+
+def test_resuming_a_finished_run_says_so_and_writes_nothing(tmp_path, capsys):
+    # it skipped the loop, rewrote the checkpoint with a lowered budget and printed "trained ... steps"
+    run = tmp_path / "run"
+    assert cli.main(["train", "--env", "toy-style", "--steps", "2048", "--run-dir", str(run), "--no-progress"]) == 0
+    before = (run / "checkpoint.pt").read_bytes()
+    capsys.readouterr()
+    for extra in ([], ["--steps", "1024"]):
+        assert cli.main(["train", "--resume", str(run), "--no-progress", *extra]) == 0
+        out = capsys.readouterr().out
+        assert "already trained 2,048 env steps, which meets the budget of" in out and "trained 2048" not in out
+        assert (run / "checkpoint.pt").read_bytes() == before
+    assert load_checkpoint(run)[0].total_steps == 2048

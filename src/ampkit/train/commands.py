@@ -161,6 +161,15 @@ def train(
     ranks = distributed.init(device or "cpu")  # nccl for CUDA ranks with a GPU each, else gloo
     if resume is not None:
         trainer = Trainer.resume(resume, total_steps=steps, ranks=ranks)
+        if trainer.iteration >= trainer.iterations:  # it printed "trained" and rewrote the budget; nothing is written
+            if ranks.main:
+                print(f"{resume}: already trained {trainer.steps:,} env steps, which meets the budget of "
+                      f"{trainer.cfg.total_steps:,}; nothing to do (give --steps N above {trainer.steps:,} for a new "
+                      "total)")  # fmt: skip
+            distributed.shutdown()
+            if ranks.world > 1:
+                distributed.exit_rank(0)
+            return 0
         out = resume
         env = trainer.cfg.env
     else:
