@@ -93,6 +93,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"ampkit {key}: error: {e}", file=sys.stderr)
                 return 2
             return int(result) if isinstance(result, int) else 0
+    if args and args[0] not in ("-h", "--help"):
+        import difflib
+
+        typed = " ".join(args[:2]) if args[0] in {c.split()[0] for c in COMMANDS if " " in c} else args[0]
+        near = difflib.get_close_matches(typed, list(COMMANDS), n=1)
+        hint = f" (did you mean '{near[0]}'?)" if near else ""
+        print(f"ampkit: unknown command '{typed}'{hint}\n", file=sys.stderr)
     print(_usage(), file=sys.stderr if args and args[0] not in ("-h", "--help") else sys.stdout)
     return 0 if not args or args[0] in ("-h", "--help") else 2
 

@@ -285,3 +285,16 @@ def test_clip_outputs_must_end_in_their_format_and_an_npz_reads_back_under_any_n
     for name in ("WALK.NPZ", "walk.dat"):  # upper case, or renamed: read as the .npz it is
         (tmp_path / name).write_bytes(good.read_bytes())
         np.testing.assert_array_equal(load_clip(tmp_path / name).dof_pos, ref.dof_pos)
+
+
+def test_an_unknown_command_is_named_with_the_nearest_one(capsys):
+    from ampkit.cli import main
+
+    assert main(["trian", "--steps", "5"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ampkit: unknown command 'trian' (did you mean 'train'?)") and "commands:" in err
+    assert main(["motion", "lst"]) == 2
+    assert capsys.readouterr().err.startswith("ampkit: unknown command 'motion lst' (did you mean 'motion list'?)")
+    assert main(["zzzz"]) == 2
+    assert capsys.readouterr().err.startswith("ampkit: unknown command 'zzzz'\n")
+    assert main(["--help"]) == 0 and "unknown" not in capsys.readouterr().out
