@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Callable
-from typing import TextIO
+from typing import Any, TextIO
 
 from rich.console import Console
 
@@ -79,3 +79,45 @@ class LogLines:
         self.stream.write(self.line(done, info) + "\n")
         self.stream.flush()
         return True
+
+
+class Stages:
+    """Progress through a job's named stages on stderr: a rich bar on a terminal, else one line per stage.
+
+    ``with Stages("eval", 4) as s: s.begin("clip episodes"); ...`` (stdout stays free for ``--json``).
+    """
+
+    def __init__(self, label: str, total: int, enabled: bool = True, stream: TextIO | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:  # fmt: skip
+        """``total`` stages; nothing is shown unless ``enabled``; ``stream`` default stderr; ``clock`` gives seconds."""
+        self.label, self.total, self.enabled, self.clock = label, total, enabled, clock
+        self.stream = stream if stream is not None else sys.stderr
+        self.started = 0
+        """Stages begun so far (all but the last of them are done)."""
+        self.start = clock()
+        self.bar: Any = None
+
+    def __enter__(self) -> Stages:
+        console = Console(file=self.stream)
+        if self.enabled and bar_is_live(console):
+            from rich.progress import Progress
+
+            self.bar = Progress(console=console, transient=True)
+            self.bar.start()
+            self.bar.add_task(self.label, total=self.total)
+        return self
+
+    def begin(self, name: str) -> None:
+        """Start stage ``name``; the one before it counts as done."""
+        self.started += 1
+        text = f"{self.label}: {self.started}/{self.total} {name}"
+        if not self.enabled:
+            return
+        if self.bar is not None:
+            self.bar.update(self.bar.task_ids[0], completed=self.started - 1, description=text)
+        else:
+            print(f"{text} ({_clock_text(self.clock() - self.start)} elapsed)", file=self.stream, flush=True)
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.stop()

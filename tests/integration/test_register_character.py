@@ -132,6 +132,8 @@ def test_an_edited_urdf_is_read_again(tmp_path, mine):
 def test_an_unknown_character_is_a_config_error_that_says_where_registered_ones_live():
     from ampkit.characters import get_character
 
-    with pytest.raises(ConfigError, match=r"unknown character 'my_bot'; known: \['a1', 'humanoid', 'laikago'\]\. "
-                       "A robot of your own is known only in the Python process that called register_character"):  # fmt: skip
+    known = r"unknown character 'my_bot'; known: \['a1', 'humanoid', 'laikago'\]\. "
+    with pytest.raises(
+        ConfigError, match=known + "A robot of your own is known only in the Python process that called"
+    ):
         get_character("my_bot")

@@ -53,7 +53,9 @@ def test_train_then_eval_json(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(rollout, "style_distance", kept)
     capsys.readouterr()
     assert cli.main(["eval", str(run), "--json", "--num-envs", "8"]) == 0
-    out = json.loads(capsys.readouterr().out)  # exactly one JSON object on stdout
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)  # exactly one JSON object on stdout; the stage on stderr
+    assert captured.err.startswith(f"eval {run}: 1/1 8 episodes from the environment's resets (0:00:0")
     # 8 envs x 2 episode lengths (200 steps) of policy windows against as many reference windows, by scipy
     ((pol, ref),) = pairs
     assert pol.shape == ref.shape == (1600, 4)

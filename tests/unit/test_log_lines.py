@@ -65,3 +65,21 @@ def test_silent_where_the_bar_is_live_and_unknown_eta_before_progress():
     clock, out = _Clock(), io.StringIO()
     LogLines("x", 10, interval=0.0, stream=out, clock=clock).update(0)
     assert out.getvalue() == "x:   0.0% (0/10), 0:00:00 elapsed, ? left\n"
+
+
+def test_stages_print_one_line_per_stage_with_its_count_and_the_time_so_far():
+    import io
+
+    from ampkit.log_lines import Stages
+
+    t = iter([0.0, 5.0, 75.0])
+    out = io.StringIO()
+    with Stages("eval runs/x", 2, stream=out, clock=lambda: next(t)) as s:
+        s.begin("resets")
+        s.begin("clip episodes")
+    assert out.getvalue() == ("eval runs/x: 1/2 resets (0:00:05 elapsed)\n"
+                              "eval runs/x: 2/2 clip episodes (0:01:15 elapsed)\n")  # fmt: skip
+    quiet = io.StringIO()
+    with Stages("eval", 1, enabled=False, stream=quiet) as s:
+        s.begin("resets")
+    assert quiet.getvalue() == "" and s.started == 1

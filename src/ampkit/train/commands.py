@@ -15,6 +15,7 @@ import tyro
 from ampkit.envs import get_env, list_envs
 from ampkit.envs.vec_env import StyledEnv
 from ampkit.errors import ConfigError
+from ampkit.log_lines import Stages
 from ampkit.train.config import TrainConfig, load_config, parse_set, resolved
 from ampkit.train.recipes import make_config
 
@@ -280,6 +281,7 @@ def eval(
     classifier: bool = True,
     record: Path | None = None,
     goal: Literal["task", "clip"] = "clip",
+    progress: bool = True,
 ) -> int:
     """Evaluate a trained run's deterministic policy.
 
@@ -308,6 +310,7 @@ def eval(
             phase episode, the clip's own mean velocity, so the policy is compared with its clip while asked for
             the clip's own motion; `task` draws their goals as training does (they change and the character
             turns). The task return always comes from episodes with the training goals.
+        progress: name each stage as it starts on stderr (a bar on a terminal, else a line per stage).
     """
     from ampkit.eval.character_eval import EvalConfig
     from ampkit.motion.commands import check_output
@@ -338,23 +341,30 @@ def eval(
         check_num_envs(num_clips(cfg) * (phases + rsi), f"--phases {phases} --rsi {rsi} (x {num_clips(cfg)} clips)")
     env = make_eval_env(cfg, num_envs or (16 if character else 64), seed)
     result: dict[str, Any] = {"env": cfg.env, "steps_trained": int(state["steps"]), "amp": cfg.amp.enabled}
-    result.update(evaluate_policy(policy, env, steps))
-    if character:
-        result["reset_fall_rate"] = result.pop("fall_rate")
-        result["reset_style_distance"] = result.pop("style_distance")
-        ecfg = EvalConfig(seconds=seconds, phases=phases, rsi=rsi, seed=seed, classifier=classifier, goal=goal)
-        result.update(character_metrics(cfg, policy, ecfg, record))
-        result["eval_goal"] = goal
-    if isinstance(env, StyledEnv):  # multi-style: per-command fidelity and an independent classifier
-        from ampkit.eval.multistyle import multi_style_metrics
+    styled = isinstance(env, StyledEnv)
+    held = character and styled and character_config(cfg).task.name == "heading"
+    with Stages(f"eval {run_dir}", 1 + character + styled + held, enabled=progress) as stage:
+        stage.begin(f"{env.num_envs} episodes from the environment's resets")
+        result.update(evaluate_policy(policy, env, steps))
+        if character:
+            result["reset_fall_rate"] = result.pop("fall_rate")
+            result["reset_style_distance"] = result.pop("style_distance")
+            ecfg = EvalConfig(seconds=seconds, phases=phases, rsi=rsi, seed=seed, classifier=classifier, goal=goal)
+            stage.begin(f"{phases + rsi} episodes of {seconds:g} s per clip ({num_clips(cfg)} clips)")
+            result.update(character_metrics(cfg, policy, ecfg, record))
+            result["eval_goal"] = goal
+        if styled:  # multi-style: per-command fidelity and an independent classifier
+            from ampkit.eval.multistyle import multi_style_metrics
 
-        result.update(multi_style_metrics(policy, env))
-        if character and character_config(cfg).task.name == "heading":  # a data-free style's counterpart of clips
+            stage.begin("each command's style distances and classifier")
+            result.update(multi_style_metrics(policy, env))
+        if held:  # a data-free style's counterpart of clip episodes
             from ampkit.train.rollout import held_goals
 
-            held = dict(zip(result["style_names"], held_goals(policy, cfg, seed), strict=True))
-            result["held_goals"] = held
-            result["held_speed_ratio"] = {name: h["held_speed_ratio"] for name, h in held.items()}
+            stage.begin("goals held straight ahead, per style")
+            goals = dict(zip(result["style_names"], held_goals(policy, cfg, seed), strict=True))
+            result["held_goals"] = goals
+            result["held_speed_ratio"] = {name: h["held_speed_ratio"] for name, h in goals.items()}
     if json_out:
         print(json.dumps(result))
     else:
