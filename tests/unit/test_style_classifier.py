@@ -53,3 +53,22 @@ def test_a_feature_no_reference_varies_does_not_decide_the_style():
             moved = like0.clone()
             moved[:, 5] = nudge
             assert (clf.predict(moved) == 0).double().mean() > 0.95, (seed, nudge)
+
+
+def test_fitting_leaves_the_global_generator_where_it_was():
+    # the evaluations seeded torch's global generator, which the trainer's checkpoint saves (torch_rng)
+    from ampkit.eval.metrics import classifier_auc
+    from ampkit.eval.style_classifier import fit_style_classifier
+
+    g = torch.Generator().manual_seed(0)
+    a, b = torch.randn(64, 5, generator=g), torch.randn(64, 5, generator=g) + 1.0
+    torch.manual_seed(1234)
+    expected = torch.rand(3)
+    torch.manual_seed(1234)
+    fit_style_classifier({"a": a, "b": b}, steps=5)
+    classifier_auc(a, b, steps=5)
+    torch.testing.assert_close(torch.rand(3), expected, rtol=0, atol=0)
+    # and the fit itself is still seeded: twice the same
+    first, second = (fit_style_classifier({"a": a, "b": b}, steps=5).net.state_dict() for _ in range(2))
+    for k in first:
+        torch.testing.assert_close(first[k], second[k], rtol=0, atol=0)

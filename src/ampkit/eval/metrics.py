@@ -225,8 +225,9 @@ def classifier_auc(
         p_train[torch.randperm(p.shape[0], generator=g)[: p.shape[0] // 2]] = True
     r_train = torch.zeros(r.shape[0], dtype=torch.bool)
     r_train[torch.randperm(r.shape[0], generator=g)[: r.shape[0] // 2]] = True
-    torch.manual_seed(seed)
-    net = mlp(p.shape[1], (64, 64), 1)
+    with torch.random.fork_rng(devices=[]):  # the seed sets this net only, not the caller's global generator
+        torch.manual_seed(seed)
+        net = mlp(p.shape[1], (64, 64), 1)
     opt = torch.optim.Adam(net.parameters(), lr=1e-3, weight_decay=1e-4)
     x = torch.cat((p[p_train], r[r_train]))
     y = torch.cat((torch.ones(int(p_train.sum())), torch.zeros(int(r_train.sum()))))

@@ -76,8 +76,9 @@ def fit_style_classifier(
     mean, std = mean64.float(), std64.float()
     if not bool(keep.any()):
         raise ValueError("no feature varies over the reference windows: nothing to tell the styles apart by")
-    torch.manual_seed(seed)
-    net = mlp(int(keep.sum()), hidden, len(styles))
+    with torch.random.fork_rng(devices=[]):  # the seed sets this net only, not the caller's global generator
+        torch.manual_seed(seed)
+        net = mlp(int(keep.sum()), hidden, len(styles))
     opt = torch.optim.Adam(net.parameters(), lr=learning_rate)
     z = ((x - mean) / std)[:, keep]
     for _ in range(steps):
