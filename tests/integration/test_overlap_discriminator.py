@@ -136,3 +136,23 @@ def test_refuses_several_ranks_and_the_other_overlaps():
     for other in ("overlap_updates", "overlap_rollout"):
         with pytest.raises(ConfigError, match=f"overlap_discriminator.*{other}"):
             make_config("toy-style", steps=32 * 16, overlap_discriminator=True, **{other: True})
+
+
+def test_a_resumed_run_logs_the_flushed_updates_statistics_as_the_straight_run_does(tmp_path):
+    # the checkpoint's flush ran rollout 2's update; its statistics (logged with iteration 3 in a straight run)
+    # were not in the checkpoint, so the resumed run's log had no disc/* values at that iteration
+    import json
+
+    cfg = make_config("toy-style", steps=32 * 16 * 4, seed=4, overlap_discriminator=True, **SMALL)
+    Trainer(cfg, tmp_path / "straight").train(progress=False)
+    half = make_config("toy-style", steps=32 * 16 * 2, seed=4, overlap_discriminator=True, **SMALL)
+    Trainer(half, tmp_path / "run").train(progress=False)
+    Trainer.resume(tmp_path / "run", total_steps=32 * 16 * 4).train(progress=False)
+
+    def disc(run):
+        lines = [json.loads(x) for x in (tmp_path / run / "metrics.jsonl").read_text().splitlines()]
+        return [{k: v for k, v in x.items() if k.startswith("disc/")} for x in lines]
+
+    straight, resumed = disc("straight"), disc("run")
+    assert len(straight) == len(resumed) == 4 and all(straight[1:])  # iteration 0 has none yet (deferred)
+    assert straight == resumed

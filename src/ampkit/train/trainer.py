@@ -424,6 +424,8 @@ class Trainer:
             state["reference_bank"] = self.bank.state_dict()
         if self.curriculum is not None:
             state["curriculum"] = self.curriculum.state_dict()
+        if self.deferred is not None:  # a flushed update's statistics, logged with the next iteration
+            state["disc_ready"] = dict(self.deferred.ready)
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -445,6 +447,8 @@ class Trainer:
             if key in state:
                 getattr(self, key).set_state(state[key])
         self.health.skipped_in_a_row = int(state.get("health_skipped", 0))
+        if self.deferred is not None:
+            self.deferred.ready = dict(state.get("disc_ready", {}))
         if self.curriculum is not None:
             self.curriculum.load_state_dict(state["curriculum"])
             self.update_curriculum()
