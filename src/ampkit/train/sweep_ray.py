@@ -1,10 +1,11 @@
 """The sweep's trials as Ray Tune trials (``ampkit sweep style-weight --backend ray``).
 
 Each trial is a function trainable that calls :func:`ampkit.train.sweep.run_trial` (the local loop's
-own function) in the trial's absolute directory and reports its row. Each trial asks for all of this
-machine's CPUs, so on one machine they run one at a time (ampkit's trainer uses the cores itself);
-on a cluster (``RAY_ADDRESS``) as many run at once as there are nodes that size. Tune's own files go
-to ``out/ray``. Ray is imported only here, only for ``--backend ray``.
+own function) in the trial's absolute directory, from the driver's working directory (Tune moves a
+worker into its trial's own; relative clip paths would break), and reports its row. Each trial asks for
+all the CPUs of the largest node (and a GPU for ``--set device=cuda``), so on one machine they run one
+at a time (ampkit's trainer uses the cores itself); on a cluster (``RAY_ADDRESS``) one per node. Tune's
+own files go to ``out/ray``. Ray is imported only here, only for ``--backend ray``.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import time
 from typing import Any
 
 from ampkit.errors import ConfigError, MotionDataError, NonFiniteError
-from ampkit.train.sweep import SweepStopped, TrialSpec, run_trial
+from ampkit.train.sweep import SweepStopped, TrialSpec, run_trial, trial_config
 
 INSTALL_HINT = "pip install 'ampkit[ray]' (Ray Tune), or use --backend local"
 
@@ -39,7 +40,7 @@ def start_ray(ray: Any, progress: bool) -> bool:
         if address:
             ray.init(address=address, log_to_driver=progress)
         else:
-            ray.init(num_cpus=os.cpu_count() or 1, include_dashboard=False, log_to_driver=progress)
+            ray.init(num_cpus=len(os.sched_getaffinity(0)), include_dashboard=False, log_to_driver=progress)
     except (ConnectionError, RuntimeError, ValueError) as e:
         where = f"the cluster at RAY_ADDRESS={address}" if address else "a local Ray instance"
         fix = "start its head with `ray start --head` or unset RAY_ADDRESS" if address else INSTALL_HINT
@@ -47,10 +48,29 @@ def start_ray(ray: Any, progress: bool) -> bool:
     return True
 
 
-def ray_trial(config: dict[str, Any], specs: dict[str, TrialSpec]) -> None:
-    """Tune's function trainable: run the trial named ``config["trial"]`` and report its row once."""
+def trial_resources(ray: Any, gpu: bool) -> dict[str, float]:
+    """What one trial asks for: every CPU of the largest live node (and one GPU where ``gpu``).
+
+    ConfigError where a GPU is asked for and no live node has one.
+    """
+    nodes = [n.get("Resources", {}) for n in ray.nodes() if n.get("Alive")]
+    need: dict[str, float] = {"cpu": max((r.get("CPU", 0.0) for r in nodes), default=1.0) or 1.0}
+    if gpu:
+        if not any(r.get("GPU", 0.0) >= 1 for r in nodes):
+            raise ConfigError("--backend ray with --set device=cuda: no Ray node has a GPU; use device=cpu")
+        need["gpu"] = 1.0
+    return need
+
+
+def ray_trial(config: dict[str, Any], specs: dict[str, TrialSpec], cwd: str = "", progress: bool = False) -> None:
+    """Tune's function trainable: run the trial named ``config["trial"]`` from ``cwd`` and report its row once.
+
+    ``progress``: the trainer's progress lines (once a minute where the worker's output is not a terminal).
+    """
     from ray import tune
 
+    if cwd and os.path.isdir(cwd):
+        os.chdir(cwd)
     spec = specs[config["trial"]]
     notes: list[str] = []
 
@@ -58,7 +78,7 @@ def ray_trial(config: dict[str, Any], specs: dict[str, TrialSpec]) -> None:
         print(line)
         notes.append(line)
 
-    row = run_trial(spec, progress=False, say=say)
+    row = run_trial(spec, progress=progress, say=say)
     shown: dict[str, Any] = {k: row[k] for k in ("style_distance", "task_return") if k in row}  # Tune's columns
     tune.report({**shown, "row": row, "notes": notes})
 
@@ -81,10 +101,11 @@ def run_trials_ray(specs: list[TrialSpec], progress: bool = True) -> list[dict[s
     handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}  # ray.init installs its own
     started = start_ray(ray, progress)
     try:
-        cpus = os.cpu_count() or 1
-        concurrent = None if os.environ.get("RAY_ADDRESS") else 1  # a cluster: as many as its CPUs hold
+        need = trial_resources(ray, any(trial_config(sp).device.startswith("cuda") for sp in specs))
+        concurrent = None if os.environ.get("RAY_ADDRESS") else 1  # a cluster: as many as its nodes hold
+        trainable = tune.with_parameters(ray_trial, specs=by_name, cwd=os.getcwd(), progress=progress)
         tuner = tune.Tuner(
-            tune.with_resources(tune.with_parameters(ray_trial, specs=by_name), {"cpu": cpus}),
+            tune.with_resources(trainable, need),
             param_space={"trial": tune.grid_search(list(by_name))},
             tune_config=tune.TuneConfig(max_concurrent_trials=concurrent, reuse_actors=True),
             run_config=tune.RunConfig(
@@ -107,7 +128,7 @@ def run_trials_ray(specs: list[TrialSpec], progress: bool = True) -> list[dict[s
             raise _failure(name, res.error, res.path)
         if not res.metrics or "row" not in res.metrics:
             raise SweepStopped(f"trial {name} stopped before it finished; run the same sweep again to resume it")
-        for line in res.metrics.get("notes", []):
+        for line in res.metrics.get("notes", []) if not progress else ():  # with progress, the worker's own print
             print(f"{name}: {line}")
         rows[name] = res.metrics["row"]
     return [rows[sp.run_dir.name] for sp in specs]
