@@ -21,7 +21,8 @@ def _unit(q: tuple[float, ...], field: str, where: str) -> None:
 def _known(names: tuple[str, ...], known: tuple[str, ...], field: str, what: str, where: str) -> None:
     bad = [n for n in names if n not in known]
     if bad:
-        raise ConfigError(f"{where}: {field} names {bad}, not {what} of the URDF; its {what}s are {list(known)}")
+        plural = "links" if what == "a link" else "joints with DoF"
+        raise ConfigError(f"{where}: {field} names {bad}, not {what} of the URDF; its {plural} are {list(known)}")
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise ConfigError(f"{where}: {field} lists {twice} more than once")
@@ -49,7 +50,8 @@ def check_character(spec: CharacterSpec) -> None:
     try:
         skel = spec.skeleton()
     except MotionDataError as e:
-        raise ConfigError(f"{where}: {e}") from e
+        fix = f"; root_link={spec.root_link!r}: give the name of the URDF's base link" if "root link" in str(e) else ""
+        raise ConfigError(f"{where}: {e}{fix}") from e
     dof = skel.dof_joint_names
     _known(spec.clip_joints, dof, "clip_joints", "a joint with DoF", where)
     missing = [n for n in dof if n not in spec.clip_joints]
@@ -65,6 +67,8 @@ def check_character(spec: CharacterSpec) -> None:
     for name, sign, offset in zip(spec.clip_joints, spec.clip_hinge_sign, spec.clip_hinge_offset, strict=True):
         if kinds[name] == "ball" and (sign, offset) != (1.0, 0.0):
             raise ConfigError(f"{where}: clip joint {name!r} is a ball joint: its sign must be 1 and offset 0")
+        if not np.isfinite(offset):
+            raise ConfigError(f"{where}: clip_hinge_offset of {name!r} is {offset}; give a finite angle (radians)")
         if kinds[name] == "hinge" and abs(sign) != 1.0:
             raise ConfigError(f"{where}: clip_hinge_sign of {name!r} is {sign}; a hinge's sign is 1 or -1")
     bodies = skel.body_names
@@ -72,6 +76,9 @@ def check_character(spec: CharacterSpec) -> None:
     _known(spec.foot_bodies, bodies, "foot_bodies", "a link", where)
     if not spec.key_bodies:
         raise ConfigError(f"{where}: key_bodies is empty; name the end effectors (feet, hands, head) AMP sees")
+    if not spec.foot_bodies:
+        raise ConfigError(f"{where}: foot_bodies is empty; name the links that stand on the floor (any other "
+                          "link's floor contact counts as a fall)")  # fmt: skip
     gains = tuple(g.joint for g in spec.pd_gains)
     _known(gains, dof, "pd_gains", "a joint with DoF", where)
     missing = [n for n in dof if n not in gains]
