@@ -225,3 +225,19 @@ def test_visual_geoms_draw_the_urdf_meshes_and_leave_the_physics_alone() -> None
         runs.append(d.qpos.copy())
     assert runs[0][2] < 0.5 and np.abs(runs[0][7:] - 0.3).max() < 0.3  # it fell and the joints moved to 0.3
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_meshes_of_one_file_name_in_two_folders_become_two_assets(tmp_path):
+    # left/hip.obj and right/hip.obj were both asset "mesh_hip": every geom got the last file
+    import numpy as np
+
+    from ampkit.characters.mjcf import _geom_xml
+    from ampkit.motion.urdf import Geometry, Origin
+
+    at = Origin(np.zeros(3), np.zeros(3))
+    assets = {}
+    for side in ("left", "right", "left"):
+        _geom_xml(f"{side}_geom", Geometry("mesh", at, (), f"{side}/hip.obj"), 1.0, tmp_path, 0.8, assets)
+    assert assets == {"mesh_hip": tmp_path / "left/hip.obj", "mesh_hip_2": tmp_path / "right/hip.obj"}
+    xml = _geom_xml("r", Geometry("mesh", at, (), "right/hip.obj"), 1.0, tmp_path, 0.8, assets)
+    assert 'mesh="mesh_hip_2"' in xml and len(assets) == 2

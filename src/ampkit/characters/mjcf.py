@@ -219,8 +219,12 @@ def _geom_xml(
     if geom.kind in ("capsule", "cylinder"):
         r, length = geom.size
         return f'<geom type="{geom.kind}" size="{_f([r * scale, length * scale / 2])}" {common}/>'
-    mesh = f"{'visual' if group == 1 else 'mesh'}_{Path(geom.filename).stem}"
-    assets[mesh] = mesh_dir / geom.filename
+    base = mesh = f"{'visual' if group == 1 else 'mesh'}_{Path(geom.filename).stem}"
+    path, k = mesh_dir / geom.filename, 1
+    while mesh in assets and assets[mesh] != path:  # left/hip.stl and right/hip.stl: one asset each
+        k += 1
+        mesh = f"{base}_{k}"
+    assets[mesh] = path
     return f'<geom type="mesh" mesh="{mesh}" {common}/>'
 
 
