@@ -92,6 +92,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             except (MotionDataError, ConfigError, NonFiniteError) as e:
                 print(f"ampkit {key}: error: {e}", file=sys.stderr)
                 return 2
+            except OSError as e:  # a folder that cannot be made, a read-only run directory: one line naming the path
+                if e.filename is None:
+                    raise
+                print(f"ampkit {key}: error: {e.filename}: {e.strerror or e}", file=sys.stderr)
+                return 2
             return int(result) if isinstance(result, int) else 0
     if args and args[0] not in ("-h", "--help"):
         import difflib

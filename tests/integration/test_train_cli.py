@@ -258,3 +258,21 @@ def test_resuming_a_finished_run_says_so_and_writes_nothing(tmp_path, capsys):
         assert "already trained 2,048 env steps, which meets the budget of" in out and "trained 2048" not in out
         assert (run / "checkpoint.pt").read_bytes() == before
     assert load_checkpoint(run)[0].total_steps == 2048
+
+
+def test_a_foreign_policy_state_and_an_unmakeable_folder_are_one_line_errors(tmp_path, capsys):
+    # load_run_policy guarded only the keys: a policy state of other shapes was a RuntimeError traceback in
+    # eval, render and export; a folder that cannot be made (mkdir before the atomic write) a raw OSError
+    run = tmp_path / "run"
+    assert cli.main(["train", "--env", "toy-style", "--steps", "2048", "--run-dir", str(run), "--no-progress"]) == 0
+    ckpt = run / "checkpoint.pt"
+    state = torch.load(ckpt, weights_only=False)
+    first = next(k for k in state["policy"] if k.endswith("weight"))
+    state["policy"][first] = torch.zeros(3, 3)
+    torch.save(state, ckpt)
+    capsys.readouterr()
+    assert cli.main(["eval", str(run), "--json", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert f"{ckpt}: its 'policy' state does not fit the policy its config describes (RuntimeError" in err
+    assert cli.main(["motion", "export", "humanoid3d_walk", "-o", "/proc/1/sub/w.npz"]) == 2
+    assert capsys.readouterr().err.strip() == "ampkit motion export: error: /proc/1/sub: No such file or directory"
