@@ -113,7 +113,8 @@ def render(
         height: frame height in pixels (even).
         layout: overlay (both characters in one scene, side by side) or split (two panels).
         anchor: loop (the reference is put beside the policy at each clip cycle), continuous (every frame), none.
-        num_png: the first frames also go to RUN_DIR/frames/frame_000.png, ... (0: none).
+        num_png: the first frames also go to RUN_DIR/frames/OUTPUT_STEM/frame_000.png, ... (0: none), so that
+            renders to other files keep theirs.
         progress: show the progress bar.
         style: (multi-style runs) the commanded style to render, by name.
         switch_to: (with --style) the style commanded from --switch-at on.
@@ -137,18 +138,28 @@ def render(
     if style is not None:
         run_cfg, policy, _ = load_run_policy(run_dir)
         states, commanded, fps = style_episode(policy, run_cfg, seconds, style, switch_to, switch_at)
+        pngs = Path(run_dir) / "frames" / output.stem
         count = render_video(get_character(character_config(run_cfg).character), states, output, fps=fps, config=cfg,
-                             png_dir=Path(run_dir) / "frames", num_png=num_png, progress=progress)  # fmt: skip
+                             png_dir=pngs, num_png=num_png, progress=progress)  # fmt: skip
         switched = f", {switch_to} from {switch_at:g} s" if switch_to is not None else ""
-        print(f"wrote {output}: {count} frames at {fps:g} fps (the policy under {style}{switched})")
+        print(f"wrote {output}: {count} frames at {fps:g} fps (the policy under {style}{switched})"
+              + _pngs(run_dir, output, num_png))  # fmt: skip
         return 0
     ep = rollout_states(run_dir, seconds)
     fps = ep.fps
     count = render_video(get_character(ep.character), ep.policy, output, reference=ep.reference, fps=fps, config=cfg,
-                         png_dir=Path(run_dir) / "frames", num_png=num_png, progress=progress,
+                         png_dir=Path(run_dir) / "frames" / output.stem, num_png=num_png, progress=progress,
                          period=ep.clip_period)  # fmt: skip
-    print(f"wrote {output}: {count} frames at {fps:g} fps (policy orange, reference blue)")
+    print(
+        f"wrote {output}: {count} frames at {fps:g} fps (policy orange, reference blue)"
+        + _pngs(run_dir, output, num_png)
+    )
     return 0
+
+
+def _pngs(run_dir: Path, output: Path, num_png: int) -> str:
+    """Where ``render`` put the first frames as PNGs (empty for none)."""
+    return f"; first frames in {Path(run_dir) / 'frames' / output.stem}/" if num_png > 0 else ""
 
 
 def _render_heading(run_dir: Path, output: Path, seconds: float, cfg: Any, targets: str, progress: bool) -> int:
