@@ -120,6 +120,11 @@ def test_one_named_style_of_a_multi_style_env_is_set_by_its_name():
         make_config("humanoid-multistyle", **parse_set(TrainConfig, ["env_config.styles.trot.speed_kernel=4"]))
     with pytest.raises(ConfigError, match=r"CharacterStyle has no field 'kernel'"):
         parse_set(TrainConfig, ["env_config.styles.walk.kernel=4"])
+    # a multi-style field on a one-style env: the error names the fields it has and the envs that have it
+    with pytest.raises(ConfigError, match=r"CharacterEnvConfig has no field 'styles' .*; its fields are \["
+                       r"'action_clip', .*; environments whose env_config has it: \['humanoid-multistyle', "
+                       r"'quadruped-gaits', 'quadruped-multistyle', 'toy-multistyle'\] \(--env NAME\)"):  # fmt: skip
+        make_config("humanoid-imitate", **parse_set(TrainConfig, ["env_config.styles.walk.speed_kernel=4"]))
     with pytest.raises(ConfigError, match=r"env_config\.styles\.walk\.FIELD=VALUE"):
         parse_set(TrainConfig, ["env_config.styles.walk=4"])
     with pytest.raises(ConfigError, match="speed_kernel=-1.0: must be positive"):

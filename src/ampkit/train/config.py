@@ -168,7 +168,9 @@ def with_overrides(cfg: Any, overrides: dict[str, Any], prefix: str = "") -> Any
     for key, value in overrides.items():
         head, _, rest = key.partition(".")
         if head not in names:
-            raise ConfigError(f"{type(cfg).__name__} has no field {head!r} (from override {prefix + key!r})")
+            where = _envs_with(head) if prefix == "env_config." else ""
+            raise ConfigError(f"{type(cfg).__name__} has no field {head!r} (from override {prefix + key!r}); its "
+                              f"fields are {sorted(names)}{where}")  # fmt: skip
         if rest:
             nested.setdefault(head, {})[rest] = value
         else:
@@ -183,6 +185,14 @@ def with_overrides(cfg: Any, overrides: dict[str, Any], prefix: str = "") -> Any
     for name in getattr(cfg, "DERIVED_FIELDS", ()):  # e.g. a multi-style env's clips: derived again
         direct.setdefault(name, ())
     return dataclasses.replace(cfg, **direct)
+
+
+def _envs_with(name: str) -> str:
+    """``"; environments whose env_config has it: [...] (--env NAME)"``, or empty where none has ``name``."""
+    from ampkit.envs.registry import list_envs
+
+    have = sorted(e.name for e in list_envs() if name in {f.name for f in dataclasses.fields(e.env_config)})
+    return f"; environments whose env_config has it: {have} (--env NAME)" if have else ""
 
 
 def _built(tp: Any, overrides: dict[str, Any], head: str) -> Any:
