@@ -98,3 +98,22 @@ def test_update_threads_apply_to_the_updates_alone():
     assert seen["update"] == {1, 2}  # 1 while rollout 2 simulates beside it, 2 on the last iteration (none)
     with pytest.raises(ConfigError, match="update_threads"):
         make_config("toy-style", update_threads=0)
+
+
+def test_two_updates_side_by_side_take_one_thread_each():
+    # overlap_updates ran PPO and the discriminator's thread at update_threads each: 2 x 2 threads on 2 cores
+    seen: dict[str, set[int]] = {"disc": set(), "ppo": set()}
+    t = Trainer(make_config("toy-style", steps=32 * 16 * 2, seed=5, update_threads=2, overlap_updates=True, **SMALL))
+    disc, ppo = t.update_discriminator, t.update_policy
+
+    def update_discriminator(*a, **k):
+        seen["disc"].add(torch.get_num_threads())  # asked in the discriminator's own thread
+        return disc(*a, **k)
+
+    def update_policy():
+        seen["ppo"].add(torch.get_num_threads())
+        return ppo()
+
+    t.update_discriminator, t.update_policy = update_discriminator, update_policy
+    t.train(progress=False)
+    assert seen == {"disc": {1}, "ppo": {1}} and torch.get_num_threads() == 1

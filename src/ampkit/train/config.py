@@ -86,7 +86,8 @@ class TrainConfig:
     update_threads: int | None = None
     """torch CPU threads for the discriminator and PPO updates while no rollout simulates beside them (the
     physics threads are idle then); None: ``threads``. With ``overlap_rollout`` the updates that a
-    background rollout runs beside keep ``threads``."""
+    background rollout runs beside keep ``threads``; with ``overlap_updates`` the two updates side by side
+    take one thread each."""
     bf16_updates: bool = False
     """Run the discriminator's and PPO's updates under bfloat16 autocast (``torch.autocast``): their matrix
     products in bfloat16, parameters, optimisers, losses and log-probabilities in float32. Faster only where

@@ -260,7 +260,8 @@ class Trainer:
 
     def _update(self, stats: dict[str, float], fake_all: torch.Tensor) -> None:
         """The discriminator and PPO updates on this rollout (their statistics into ``stats``), then health checks."""
-        threads = None if self.prefetching else self.cfg.update_threads  # physics idle till the next rollout
+        # physics idle till the next rollout; two updates side by side (overlap_updates) take one core each
+        threads = None if self.prefetching else 1 if self.cfg.overlap_updates else self.cfg.update_threads
         if threads is not None:
             torch.set_num_threads(threads)
         try:
