@@ -196,9 +196,8 @@ class Trainer:
 
     def batch_style_distance(self, fake_all: torch.Tensor) -> float:
         """Style distance of this rollout's windows ``[M, D]`` to as many reference windows (pooled over styles)."""
-        n, g = fake_all.shape[0], self.metric_gen
-        by_style = self.bank.sample(n, g) if self.bank is not None else reference_by_style(self.env, n, g)
-        real = torch.cat(list(by_style.values()))
+        n = fake_all.shape[0]
+        real = torch.cat(list(self.reference_windows(n, self.metric_gen).values()))
         if real.shape[0] > n:
             real = real[torch.randperm(real.shape[0], generator=self.metric_gen)[:n]]
         return style_distance(fake_all, real)
