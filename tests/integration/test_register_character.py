@@ -140,3 +140,23 @@ def test_an_unknown_character_is_a_config_error_that_says_where_registered_ones_
         ConfigError, match=known + "A robot of your own is known only in the Python process that called"
     ):
         get_character("my_bot")
+
+
+def test_the_readme_example_runs_as_written(tmp_path, monkeypatch):
+    # the example named a my_trot.npz that nothing in the README made; now it retargets and saves one
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    (block,) = [b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "register_character" in b]
+    code = "\n".join(line[2:] if line.startswith("  ") else line for line in block.splitlines())
+    code = code.replace("/path/to/my_robot.urdf", str(A1.urdf_path)).replace("CharacterEnv(256,", "CharacterEnv(4,")
+    monkeypatch.chdir(tmp_path)
+    names: dict = {}
+    try:
+        exec(compile(code, "README.md", "exec"), names)  # noqa: S102
+        env = names["env"]
+        assert env.lib.character is CHARACTERS["my_robot"] and (tmp_path / "my_trot.npz").is_file()
+        assert env.reset().shape[0] == 4 and torch.isfinite(env.step(torch.zeros(4, env.action_dim))[0]).all()
+    finally:
+        CHARACTERS.pop("my_robot", None)
