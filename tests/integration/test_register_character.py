@@ -72,6 +72,7 @@ def test_names_are_taken_once(mine):
         ({"pd_gains": (*A1.pd_gains, JointPD("hip", 1.0, 0.1, 1.0))}, r"pd_gains names \['hip'\]"),
         ({"root_link": "torso"}, "root link 'torso' not found.*; root_link='torso': give the name of the URDF's base"),
         ({"foot_bodies": ()}, "foot_bodies is empty; name the links that stand on the floor"),
+        ({"foot_bodies": ("FR_hip", "FL_hip")}, "no link of foot_bodies has a box or sphere <collision> shape"),
         ({"clip_hinge_offset": (float("nan"), *A1.clip_hinge_offset[1:])}, "clip_hinge_offset of .* is nan; give a"),
         ({"key_bodies": ("FR_toe", "paw")}, r"not a link of the URDF; its links are \['trunk'"),
         ({"urdf": "/nonexistent/robot.urdf"}, "no URDF at /nonexistent/robot.urdf"),
@@ -160,3 +161,17 @@ def test_the_readme_example_runs_as_written(tmp_path, monkeypatch):
         assert env.reset().shape[0] == 4 and torch.isfinite(env.step(torch.zeros(4, env.action_dim))[0]).all()
     finally:
         CHARACTERS.pop("my_robot", None)
+
+
+def test_a_foot_without_a_collision_shape_is_named(tmp_path, mine):
+    # a foot without a collision shape failed only later, in the simulator's contact read-outs
+    import re
+
+    text = A1.urdf_path.read_text()
+    toe = re.search(r'<link name="FR_toe">.*?</link>', text, re.S).group(0)
+    bare = re.sub(r"<collision>.*?</collision>", "", toe, flags=re.S)
+    assert "<collision>" in toe and "<collision>" not in bare
+    urdf = tmp_path / "a1.urdf"
+    urdf.write_text(text.replace(toe, bare))
+    with pytest.raises(ConfigError, match=r"foot_bodies \['FR_toe'\] have no <collision> shape in the URDF"):
+        check_character(replace(mine, urdf=str(urdf)))

@@ -79,6 +79,16 @@ def check_character(spec: CharacterSpec) -> None:
     if not spec.foot_bodies:
         raise ConfigError(f"{where}: foot_bodies is empty; name the links that stand on the floor (any other "
                           "link's floor contact counts as a fall)")  # fmt: skip
+    links = skel.urdf.links
+    bare = [n for n in spec.foot_bodies if not links[n].collisions]
+    if bare:
+        raise ConfigError(f"{where}: foot_bodies {bare} have no <collision> shape in the URDF; the simulator reads "
+                          "foot contacts from them (add one, or leave them out of foot_bodies)")  # fmt: skip
+    if not any(g.kind in ("box", "sphere") for n in spec.foot_bodies for g in links[n].collisions):
+        raise ConfigError(
+            f"{where}: no link of foot_bodies has a box or sphere <collision> shape; the evaluation's foot "
+            "metrics (skate, clearance, strikes) read one: give each foot one"
+        )
     gains = tuple(g.joint for g in spec.pd_gains)
     _known(gains, dof, "pd_gains", "a joint with DoF", where)
     missing = [n for n in dof if n not in gains]

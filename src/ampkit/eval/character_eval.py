@@ -105,7 +105,8 @@ class FootGeometry:
             half.append(np.array([size[0], 0.0, 0.0]) if is_sphere else size[:3])
             sphere.append(is_sphere)
         if not names:
-            raise ValueError(f"no foot body of {spec.name!r} ({spec.foot_bodies}) has a box or sphere geom")
+            raise ConfigError(f"character {spec.name!r}: no link of foot_bodies {list(spec.foot_bodies)} has a box or "
+                              "sphere collision shape, which the foot metrics read: give each foot one")  # fmt: skip
         bodies = tuple(skel.body_index(n) for n in names)
         return FootGeometry(bodies, np.stack(pos), np.stack(rot), np.stack(half), np.array(sphere))
 
