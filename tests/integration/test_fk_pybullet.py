@@ -136,3 +136,36 @@ def test_humanoid_clips_keep_the_sole_near_the_floor():
         # clips; single frames of run dip 7 cm (toe-strike penetration in the mocap itself).
         assert abs(lowest.median().item()) < 0.03, (name, lowest.median().item())
         assert lowest.min().item() > -0.08, (name, lowest.min().item())
+
+
+def test_an_inertial_root_with_its_own_rotation_matches_pybullet(client, tmp_path):
+    # pybullet's base pose is the inertial frame's, rotation included; the reader took the clip's root rotation
+    # for the link's, right only where the inertial origin has no rpy (the Laikago's is 0 0 0)
+    import re
+    from dataclasses import replace
+
+    src = LAIKAGO.urdf_path
+    text = src.read_text().replace('<origin rpy="0 0 0" xyz="0 0.03 0.043794"/>',
+                                   '<origin rpy="0.1 -0.2 0.3" xyz="0 0.03 0.043794"/>', 1)  # fmt: skip
+    assert 'rpy="0.1 -0.2 0.3"' in text
+    text = re.sub(r'filename="([^"/]+)"', lambda m: f'filename="{src.parent / m.group(1)}"', text)
+    urdf = tmp_path / "tilted.urdf"
+    urdf.write_text(text)
+    spec = replace(LAIKAGO, name="tilted_dog", urdf=str(urdf), clip_glob="")
+    path = resolve_clip("laikago_walk")
+    clip = load_clip(path, spec)
+    skel = spec.skeleton()
+    bp, _ = skel.forward_kinematics(
+        torch.tensor(clip.root_pos), torch.tensor(clip.root_rot), torch.tensor(clip.dof_pos)
+    )
+    body = p.loadURDF(str(urdf), physicsClientId=client)
+    raw = json.loads(path.read_text())["Frames"]
+    worst = 0.0
+    for i in range(0, len(raw), 4):
+        links = pybullet_link_positions(
+            client, body, raw[i], LAIKAGO.clip_joints, "xyzw", LAIKAGO.clip_hinge_sign, LAIKAGO.clip_hinge_offset
+        )
+        for b, name in enumerate(skel.body_names[1:], start=1):
+            worst = max(worst, float(np.abs(bp[i, b].numpy() - links[name]).max()))
+    p.removeBody(body, physicsClientId=client)
+    assert worst < 1e-3, f"worst body position error {worst * 1000:.3f} mm"
