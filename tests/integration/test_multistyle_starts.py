@@ -71,7 +71,7 @@ def test_a_styles_goal_angle_holds_for_its_commanded_envs_only_and_refuses_the_s
     assert torch.equal(
         env.task.angle_bounds[cmd == jump], torch.tensor([-0.4, 0.4]).repeat(int((cmd == jump).sum()), 1)
     )
-    assert torch.isnan(env.task.angle_bounds[cmd != jump]).all()
+    assert not env.task.angle_ranged[cmd != jump].any() and env.task.angle_ranged[cmd == jump].all()
     # every environment's next goal: jump-commanded ones within 0.4 rad of their facing, the others anywhere
     facing = torch.linspace(-3.0, 3.0, 96)
     env.task.reset(torch.arange(96), torch.zeros(96, 2), facing)
@@ -83,3 +83,30 @@ def test_a_styles_goal_angle_holds_for_its_commanded_envs_only_and_refuses_the_s
         env.set_curriculum_range("task.goal_angle", Range(-1.0, 1.0))
     with pytest.raises(ConfigError, match=r"style 'jump': goal_angle=\(0.5, -0.5\): need -pi <= low <= high"):
         _jump_styles((0.5, -0.5))
+
+
+def test_a_switch_into_a_style_with_goal_angles_redraws_the_heading_and_the_state_checkpoints():
+    # a switch into jump kept the walk's heading (up to 180 degrees off) until the next goal change; and the
+    # goal state held nan for the styles without a range, which every checkpoint refused
+    from ampkit.envs.tasks import to_heading_frame
+    from ampkit.train.health import require_finite_state
+
+    env = make_env("humanoid-multistyle", 64, 0, threads=1, styles=_jump_styles((-0.3, 0.3)))
+    env.force_style(0)  # walk
+    env.reset()
+    obs = env.step(torch.zeros(64, env.action_dim))[0]
+    facing = env.heading(env.state)
+    env.task.reset(torch.arange(64), env.state.root_pos[:, :2], facing)  # later walk goals: over the circle
+    before = env.task.target_dir.clone()
+    rel = lambda d: torch.atan2(torch.sin(torch.atan2(d[:, 1], d[:, 0]) - facing),  # noqa: E731
+                                torch.cos(torch.atan2(d[:, 1], d[:, 0]) - facing)).abs()  # fmt: skip
+    assert float(rel(before).max()) > 1.0  # walk goals over the circle: some far off the facing
+    obs = env.switch_style(env.style_names.index("jump"), obs)
+    assert float(rel(env.task.target_dir).max()) <= 0.3 + 1e-5
+    torch.testing.assert_close(obs[:, env.frame_dim : env.frame_dim + 2], to_heading_frame(env.task.target_dir, facing))
+    require_finite_state({"env": env.state_dict()}, "checkpoint.pt")
+    again = make_env("humanoid-multistyle", 64, 0, threads=1, styles=_jump_styles((-0.3, 0.3)))
+    again.load_state_dict(env.state_dict())
+    assert torch.equal(again.task.angle_ranged, env.task.angle_ranged) and bool(env.task.angle_ranged.all())
+    env.switch_style(0, obs)  # back to walk: its heading is not redrawn
+    torch.testing.assert_close(env.task.target_dir, again.task.target_dir)

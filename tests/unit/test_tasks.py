@@ -250,7 +250,14 @@ def test_per_environment_angle_bounds_draw_around_the_facing_where_set_and_over_
     off = torch.atan2(first.target_dir[ranged, 1], first.target_dir[ranged, 0]) - facing[ranged]
     off = torch.atan2(torch.sin(off), torch.cos(off))
     assert float(off.min()) >= -0.3 - 1e-5 and float(off.max()) <= 0.6 + 1e-5 and float(off.std()) > 0.2
-    # the bounds are part of the goal state (exact resume)
-    again = Task(TaskConfig(name="heading"), n, 0.1, torch.Generator())
+    # the bounds are part of the goal state (exact resume), finite (a checkpoint refuses nan and inf)
+    from ampkit.train.health import require_finite_state
+
+    require_finite_state(task.state_dict(), "checkpoint.pt")
+    again = Task(TaskConfig(name="heading"), n, 0.1, torch.Generator().manual_seed(9))
     again.load_state_dict(task.state_dict())
-    torch.testing.assert_close(again.angle_bounds, task.angle_bounds, rtol=0, atol=0, equal_nan=True)
+    assert torch.equal(again.angle_ranged, ranged)
+    task.gen.manual_seed(9)
+    for t in (task, again):
+        t.reset(torch.arange(n), torch.zeros(n, 2), facing)
+    assert torch.equal(again.target_dir, task.target_dir)

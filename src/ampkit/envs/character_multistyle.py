@@ -32,7 +32,7 @@ from ampkit.envs.character_config import _NO_TERMINATION_WORDS, CharacterEnvConf
 from ampkit.envs.character_env import CharacterEnv
 from ampkit.envs.randomization import Range
 from ampkit.envs.style_command import StyleCommand
-from ampkit.envs.tasks import PI
+from ampkit.envs.tasks import PI, to_heading_frame
 from ampkit.errors import ConfigError
 from ampkit.state import BodyState
 
@@ -336,10 +336,17 @@ class CharacterMultiStyleEnv(CharacterEnv):
         self._style_task(ids, redraw=True)
         if self.style_speeds is not None and self.cfg.task.name == "heading":  # the new target speed in the obs
             obs[ids, self.frame_dim + 2] = self.task.target_speed[ids]
+        if self.style_angles is not None and self.cfg.task.name == "heading":
+            # into a style with its own goal_angle: a heading within its range now, not the last style's goal
+            assert self.task.angle_ranged is not None
+            sub = ids[self.task.angle_ranged[ids]]
+            facing = self.heading(self.state)[sub]
+            self.task.redraw_headings(sub, facing)
+            obs[sub, self.frame_dim : self.frame_dim + 2] = to_heading_frame(self.task.target_dir[sub], facing)
         return obs
 
     def _style_task(self, ids: torch.Tensor, redraw: bool = False) -> None:
-        """The task's speed range and heading kernel of environments ``ids [n]`` from their commanded styles.
+        """The task's speed range, heading kernel and goal angles of environments ``ids [n]`` from their styles.
 
         ``redraw``: their target speeds are drawn anew at once (a switch).
         """

@@ -166,7 +166,9 @@ class Task:
         ``cfg.speed_kernel`` for all."""
         self.angle_bounds: torch.Tensor | None = None
         """``[N, 2]`` per-environment ``(low, high)`` of new goals' angles to the facing (a multi-style env's
-        per-style ones; nan: uniform over the circle), or None: ``cfg.goal_angle`` for all."""
+        per-style ones; 0 where ``angle_ranged`` is off), or None: ``cfg.goal_angle`` for all."""
+        self.angle_ranged: torch.Tensor | None = None
+        """``[N]`` bool beside ``angle_bounds``: the environment draws within its bounds (else over the circle)."""
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         """The goals (for exact resume)."""
@@ -175,8 +177,8 @@ class Task:
             out["speed_bounds"] = self.speed_bounds
         if self.kernels is not None:
             out["kernels"] = self.kernels
-        if self.angle_bounds is not None:
-            out["angle_bounds"] = self.angle_bounds
+        if self.angle_bounds is not None and self.angle_ranged is not None:  # finite: checkpoints refuse nan
+            out["angle_bounds"], out["angle_ranged"] = self.angle_bounds, self.angle_ranged
         return out
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
@@ -188,7 +190,7 @@ class Task:
         if "kernels" in state:
             self.kernels = state["kernels"].clone()
         if "angle_bounds" in state:
-            self.angle_bounds = state["angle_bounds"].clone()
+            self.angle_bounds, self.angle_ranged = state["angle_bounds"].clone(), state["angle_ranged"].clone()
 
     def set_speed_bounds(self, ids: torch.Tensor, bounds: torch.Tensor, redraw: bool = False) -> None:
         """Draw the target speeds of environments ``ids [n]`` from ``bounds [n, 2]`` from now on.
@@ -196,7 +198,9 @@ class Task:
         With ``redraw`` their current target speeds are drawn anew at once (a style switch).
         """
         if self.speed_bounds is None:
-            self.speed_bounds = torch.tensor(self.cfg.speed_range).repeat(self.target_speed.shape[0], 1)
+            self.speed_bounds = torch.tensor(self.cfg.speed_range, dtype=torch.float32).repeat(
+                self.target_speed.shape[0], 1
+            )
         self.speed_bounds[ids] = bounds.to(self.speed_bounds.dtype)
         if redraw and ids.numel() and self.cfg.name != "imitate":
             self.target_speed[ids] = self._speeds(ids)
@@ -212,11 +216,24 @@ class Task:
 
         A row of nan draws them uniformly over the circle, as ``cfg.goal_angle = None`` does.
         """
-        if self.angle_bounds is None:
-            self.angle_bounds = torch.tensor(self.cfg.goal_angle or (math.nan, math.nan)).repeat(
-                self.target_speed.shape[0], 1
-            )
-        self.angle_bounds[ids] = bounds.to(self.angle_bounds.dtype)
+        if self.angle_bounds is None or self.angle_ranged is None:
+            n, ranged = self.target_speed.shape[0], self.cfg.goal_angle is not None
+            self.angle_bounds = torch.tensor(self.cfg.goal_angle or (0.0, 0.0), dtype=torch.float32).repeat(n, 1)
+            self.angle_ranged = torch.full((n,), ranged)
+        b = bounds.to(torch.float32)
+        self.angle_ranged[ids] = torch.isfinite(b[:, 0])
+        self.angle_bounds[ids] = b.nan_to_num(0.0)
+
+    def redraw_headings(self, ids: torch.Tensor, facing: torch.Tensor) -> None:
+        """New heading directions (not speeds) for environments ``ids [n]`` facing ``facing [n]`` radians.
+
+        Drawn as a mid-episode change draws them (within the angle range where one applies); a multi-style
+        env's switch into a style with its own ``goal_angle``.
+        """
+        if ids.numel() == 0 or self.cfg.name != "heading":
+            return
+        a = self._angles(ids, facing, torch.rand(ids.shape[0], generator=self.gen), first=False)
+        self.target_dir[ids] = torch.stack((torch.cos(a), torch.sin(a)), dim=-1)
 
     def _angles(self, ids: torch.Tensor, facing: torch.Tensor, u: torch.Tensor, first: bool) -> torch.Tensor:
         """``[n]`` world directions (radians) of new goals of environments ``ids [n]`` facing ``facing [n]``.
@@ -227,12 +244,12 @@ class Task:
         """
         if self.angle_bounds is None and self.cfg.goal_angle is None:
             return facing.to(u.dtype) if first else 2 * math.pi * u
-        if self.angle_bounds is None:
+        if self.angle_bounds is None or self.angle_ranged is None:
             lo, hi = (torch.full(u.shape, float(v)) for v in self.cfg.goal_angle)  # type: ignore[union-attr]
+            ranged = torch.ones(u.shape, dtype=torch.bool)
         else:
             lo, hi = self.angle_bounds[ids, 0].to(u.dtype), self.angle_bounds[ids, 1].to(u.dtype)
-        ranged = torch.isfinite(lo)
-        lo, hi = lo.nan_to_num(0.0), hi.nan_to_num(0.0)
+            ranged = self.angle_ranged[ids]
         free = facing.to(u.dtype) if first else 2 * math.pi * u
         return torch.where(ranged, facing.to(u.dtype) + lo + (hi - lo) * u, free)
 
@@ -257,8 +274,9 @@ class Task:
     ) -> None:
         """New goals for environments ``ids [n]`` at ``root_xy [n, 2]``, facing ``facing [n]`` radians about z.
 
-        The facing is used where ``cfg.goal_angle`` is set; ``start_speed [n]`` (m/s, an episode's start
-        state) marks the first goal of an episode, which follows the start where ``cfg.start_goal_spread`` is set.
+        The facing is used where an angle range applies (``cfg.goal_angle``, or ``angle_bounds``);
+        ``start_speed [n]`` (m/s, an episode's start state) marks the first goal of an episode, which follows
+        the start where ``cfg.start_goal_spread`` is set.
         """
         n = ids.shape[0]
         if n == 0 or self.cfg.name == "imitate":
