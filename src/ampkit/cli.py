@@ -98,10 +98,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"ampkit {key}: error: {e.filename}: {e.strerror or e}", file=sys.stderr)
                 return 2
             return int(result) if isinstance(result, int) else 0
-    if args and args[0] not in ("-h", "--help"):
+    groups = {c.split()[0] for c in COMMANDS if " " in c}
+    if args and args[0] in groups and (len(args) == 1 or args[1].startswith("-")):  # `ampkit motion`
+        subs = ", ".join(c for c in COMMANDS if c.startswith(args[0] + " "))
+        print(f"ampkit: {args[0]} needs a subcommand: {subs}\n", file=sys.stderr)
+    elif args and args[0] not in ("-h", "--help"):
         import difflib
 
-        typed = " ".join(args[:2]) if args[0] in {c.split()[0] for c in COMMANDS if " " in c} else args[0]
+        typed = " ".join(args[:2]) if args[0] in groups else args[0]
         near = difflib.get_close_matches(typed, list(COMMANDS), n=1)
         hint = f" (did you mean '{near[0]}'?)" if near else ""
         print(f"ampkit: unknown command '{typed}'{hint}\n", file=sys.stderr)

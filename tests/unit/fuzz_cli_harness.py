@@ -228,7 +228,7 @@ def check_cli(argv: list[str]) -> Outcome:
     elif o.kind == "rc":
         assert o.code in (0, 2), f"{label}: returned {o.code}\n{o.err[-1500:]}"
         if o.code == 2 and argv and " ".join(argv[:2]) not in cli.COMMANDS and argv[0] not in cli.COMMANDS:
-            assert o.err.startswith("usage: ampkit COMMAND"), o.err[:300]  # no such command
+            assert o.err.startswith("ampkit: ") and "usage: ampkit COMMAND" in o.err, o.err[:300]  # no such command
         elif o.code == 2:
             lines = [ln for ln in o.err.splitlines() if ": error: " in ln]
             assert lines and lines[-1].split(": error: ", 1)[1].strip(), f"{label}: no message\n{o.err[-1500:]}"

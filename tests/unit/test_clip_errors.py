@@ -298,3 +298,6 @@ def test_an_unknown_command_is_named_with_the_nearest_one(capsys):
     assert main(["zzzz"]) == 2
     assert capsys.readouterr().err.startswith("ampkit: unknown command 'zzzz'\n")
     assert main(["--help"]) == 0 and "unknown" not in capsys.readouterr().out
+    for bare in (["motion"], ["motion", "--help"]):
+        assert main(bare) == 2
+        assert capsys.readouterr().err.startswith("ampkit: motion needs a subcommand: motion list, motion info, ")

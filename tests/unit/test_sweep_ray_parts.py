@@ -25,7 +25,7 @@ def test_a_trial_asks_for_the_largest_live_nodes_cpus_and_a_gpu_only_for_cuda():
     assert sweep_ray.trial_resources(Nodes({"CPU": 2.0}), gpu=False) == {"cpu": 2.0}
     cluster = Nodes({"CPU": 16.0, "GPU": 1.0}, {"CPU": 32.0}, dead=({"CPU": 64.0},))
     assert sweep_ray.trial_resources(cluster, gpu=False) == {"cpu": 32.0}
-    assert sweep_ray.trial_resources(cluster, gpu=True) == {"cpu": 32.0, "gpu": 1.0}
+    assert sweep_ray.trial_resources(cluster, gpu=True) == {"cpu": 16.0, "gpu": 1.0}  # the GPU node can take it
     with pytest.raises(ConfigError, match="no Ray node has a GPU; use device=cpu"):
         sweep_ray.trial_resources(Nodes({"CPU": 8.0}), gpu=True)
 

@@ -29,8 +29,6 @@ def check_output(path: Path, option: str, kind: Literal["file", "dir"] = "file",
     Checked before the work, so that a bad path fails at once instead of after it (and not as a raw OSError).
     ``suffix`` (e.g. ``.npz``): the file's name must end in it (any case), so that it is read back as what it is.
     """
-    if suffix is not None and path.suffix.lower() != suffix:
-        raise ConfigError(f"{option} {path}: this writes a {suffix} file; give a name ending in {suffix}")
     try:
         if kind == "file" and path.is_dir():
             raise ConfigError(f"{option} {path}: is a directory; give a file name in it")
@@ -44,6 +42,8 @@ def check_output(path: Path, option: str, kind: Literal["file", "dir"] = "file",
                 break
     except OSError as e:  # a name the OS cannot even look up (too long, a loop of links)
         raise ConfigError(f"{option} {path}: {e.strerror or e}") from None
+    if suffix is not None and path.suffix.lower() != suffix:
+        raise ConfigError(f"{option} {path}: this writes a {suffix} file; give a name ending in {suffix}")
 
 
 def frame_count(seconds: float, fps: float, what: str, least: int = 2) -> int:

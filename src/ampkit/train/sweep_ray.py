@@ -3,8 +3,9 @@
 Each trial is a function trainable that calls :func:`ampkit.train.sweep.run_trial` (the local loop's
 own function) in the trial's absolute directory, from the driver's working directory (Tune moves a
 worker into its trial's own; relative clip paths would break), and reports its row. Each trial asks for
-all the CPUs of the largest node (and a GPU for ``--set device=cuda``), so on one machine they run one
-at a time (ampkit's trainer uses the cores itself); on a cluster (``RAY_ADDRESS``) one per node. Tune's
+all the CPUs of the largest node (of the GPU nodes, and a GPU, for ``--set device=cuda``), so on one
+machine they run one at a time (ampkit's trainer uses the cores itself); on a cluster (``RAY_ADDRESS``)
+one per node of that size (smaller nodes take none). Tune's
 own files go to ``out/ray``. Ray is imported only here, only for ``--backend ray``.
 """
 
@@ -49,17 +50,17 @@ def start_ray(ray: Any, progress: bool) -> bool:
 
 
 def trial_resources(ray: Any, gpu: bool) -> dict[str, float]:
-    """What one trial asks for: every CPU of the largest live node (and one GPU where ``gpu``).
+    """What one trial asks for: every CPU of the largest live node (of those with a GPU, and one GPU, where ``gpu``).
 
     ConfigError where a GPU is asked for and no live node has one.
     """
     nodes = [n.get("Resources", {}) for n in ray.nodes() if n.get("Alive")]
-    need: dict[str, float] = {"cpu": max((r.get("CPU", 0.0) for r in nodes), default=1.0) or 1.0}
-    if gpu:
-        if not any(r.get("GPU", 0.0) >= 1 for r in nodes):
+    if gpu:  # the largest node that has a GPU, so that one such node can take the request
+        nodes = [r for r in nodes if r.get("GPU", 0.0) >= 1]
+        if not nodes:
             raise ConfigError("--backend ray with --set device=cuda: no Ray node has a GPU; use device=cpu")
-        need["gpu"] = 1.0
-    return need
+    need: dict[str, float] = {"cpu": max((r.get("CPU", 0.0) for r in nodes), default=1.0) or 1.0}
+    return {**need, "gpu": 1.0} if gpu else need
 
 
 def ray_trial(config: dict[str, Any], specs: dict[str, TrialSpec], cwd: str = "", progress: bool = False) -> None:
