@@ -132,3 +132,18 @@ def _skeleton(spec: CharacterSpec, stamp: tuple[int, int]) -> Skeleton:
     """``spec``'s tree; ``stamp`` (the URDF's mtime in ns and size) only keys the cache."""
     del stamp
     return skeleton_from_urdf(spec.urdf_path, root=spec.root_link, scale=spec.scale)
+
+
+def link_from_inertial(spec: CharacterSpec, pos: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The root link's pose ``(pos [T, 3], rot [T, 4] w, x, y, z)`` from its inertial frame's (pybullet's base pose).
+
+    The inertial frame is the link frame times the URDF's ``<inertial><origin>``: undo its rotation, then
+    its offset. An origin without rotation (the Laikago's) leaves ``rot`` as it is, bit for bit.
+    """
+    from ampkit import rotations as R
+
+    inertial = spec.skeleton().urdf.links[spec.root_link].com
+    if np.any(inertial.rpy != 0):
+        undo = np.broadcast_to(R.quat_conj(R.quat_from_rpy(inertial.rpy)), rot.shape)
+        rot = R.quat_canonical(R.quat_normalize(R.quat_mul(rot, undo)))
+    return pos - R.quat_rotate(rot, np.broadcast_to(inertial.xyz * spec.scale, pos.shape)), rot

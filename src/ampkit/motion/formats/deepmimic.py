@@ -16,6 +16,7 @@ import numpy as np
 
 from ampkit import rotations as R
 from ampkit.characters import CHARACTERS, CharacterSpec
+from ampkit.characters.spec import link_from_inertial
 from ampkit.errors import MotionDataError
 from ampkit.motion.clip import MAX_ABS_VALUE, MIN_FRAME_DT, MotionClip, check_clip, is_file
 
@@ -186,13 +187,8 @@ def _to_clip(
         root_q = root_q[:, [3, 0, 1, 2]]
     root_rot = R.quat_canonical(R.quat_normalize(R.quat_mul(up, R.quat_normalize(root_q))))
     root_pos = R.quat_rotate(np.broadcast_to(up, (len(data), 4)), data[:, 1:4])
-    if spec.clip_root_is_inertial:  # the clip holds the inertial frame's pose (pybullet's base): the link's is
-        inertial = skel.urdf.links[spec.root_link].com  # that pose times the inverse of the inertial origin
-        if np.any(inertial.rpy != 0):  # (the Laikago's is 0 0 0: its clips stay bit for bit as they were)
-            undo = np.broadcast_to(R.quat_conj(R.quat_from_rpy(inertial.rpy)), root_rot.shape)
-            root_rot = R.quat_canonical(R.quat_normalize(R.quat_mul(root_rot, undo)))
-        com = inertial.xyz * spec.scale
-        root_pos = root_pos - R.quat_rotate(root_rot, np.broadcast_to(com, root_pos.shape))
+    if spec.clip_root_is_inertial:  # the clip holds the inertial frame's pose (pybullet's base)
+        root_pos, root_rot = link_from_inertial(spec, root_pos, root_rot)
     sign, offset = spec.clip_hinge_transform()
     dof = np.zeros((len(data), skel.num_dof))
     filled = np.zeros(skel.num_dof, dtype=bool)

@@ -45,6 +45,7 @@ import numpy as np
 from ampkit import rotations as R
 from ampkit.characters import LAIKAGO, CharacterSpec
 from ampkit.characters.quadruped import LAIKAGO_CLIP_JOINTS
+from ampkit.characters.spec import link_from_inertial
 from ampkit.errors import MotionDataError
 from ampkit.motion.clip import MAX_ABS_VALUE, MIN_FRAME_DT, MotionClip, check_clip, is_file
 
@@ -250,8 +251,7 @@ def frames_to_pose(frames: np.ndarray, spec: CharacterSpec) -> tuple[np.ndarray,
     """
     skel = spec.skeleton()
     root_rot = R.quat_canonical(R.quat_normalize(frames[:, [6, 3, 4, 5]]))
-    com = skel.urdf.links[spec.root_link].com.xyz * spec.scale
-    root_pos = frames[:, 0:3] - R.quat_rotate(root_rot, np.broadcast_to(com, (len(frames), 3)))
+    root_pos, root_rot = link_from_inertial(spec, frames[:, 0:3], root_rot)
     dof = np.zeros((len(frames), skel.num_dof))
     for k, jname in enumerate(FILE_JOINTS):
         b = skel.joint_names.index(jname)
