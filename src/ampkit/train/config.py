@@ -52,10 +52,10 @@ class TrainConfig:
     cheap trend beside the periodic evaluation); 0: never. It draws from its own random source, so it
     changes nothing in training."""
     overlap_updates: bool = False
-    """Update the discriminator in a second thread while PPO updates the policy (both single-threaded, on
-    the cores the physics leaves idle then). The style rewards then come from the discriminator before this
-    iteration's update (one iteration older), and the discriminator draws from its own random source.
-    One process only (not with several torch.distributed ranks)."""
+    """Update the discriminator in a second thread while PPO updates the policy (each on half of
+    ``update_threads``, at least one: the cores the physics leaves idle then). The style rewards then come
+    from the discriminator before this iteration's update (one iteration older), and the discriminator
+    draws from its own random source. One process only (not with several torch.distributed ranks)."""
     overlap_discriminator: bool = False
     """Update the discriminator on the last rollout's windows in a second thread while the next rollout
     simulates (1.03-1.04x on 2 cores, whose physics threads leave little idle), instead of before this rollout's rewards
@@ -87,7 +87,7 @@ class TrainConfig:
     """torch CPU threads for the discriminator and PPO updates while no rollout simulates beside them (the
     physics threads are idle then); None: ``threads``. With ``overlap_rollout`` the updates that a
     background rollout runs beside keep ``threads``; with ``overlap_updates`` the two updates side by side
-    take one thread each."""
+    take half of them each (at least one)."""
     bf16_updates: bool = False
     """Run the discriminator's and PPO's updates under bfloat16 autocast (``torch.autocast``): their matrix
     products in bfloat16, parameters, optimisers, losses and log-probabilities in float32. Faster only where

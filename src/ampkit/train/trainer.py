@@ -259,8 +259,9 @@ class Trainer:
 
     def _update(self, stats: dict[str, float], fake_all: torch.Tensor) -> None:
         """The discriminator and PPO updates on this rollout (their statistics into ``stats``), then health checks."""
-        # physics idle till the next rollout; two updates side by side (overlap_updates) take one core each
-        threads = None if self.prefetching else 1 if self.cfg.overlap_updates else self.cfg.update_threads
+        c = self.cfg  # physics idle till the next rollout; overlap_updates: its two updates share the threads
+        half, side = max(1, (c.update_threads or c.threads) // 2), c.overlap_updates and self.prior is not None
+        threads = None if self.prefetching else half if side else c.update_threads
         if threads is not None:
             torch.set_num_threads(threads)
         try:
