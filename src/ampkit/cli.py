@@ -95,7 +95,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             except OSError as e:  # a folder that cannot be made, a read-only run directory: one line naming the path
                 if e.filename is None:
                     raise
-                print(f"ampkit {key}: error: {e.filename}: {e.strerror or e}", file=sys.stderr)
+                where = f"{e.filename} -> {e.filename2}" if e.filename2 else f"{e.filename}"
+                print(f"ampkit {key}: error: {where}: {e.strerror or e}", file=sys.stderr)
                 return 2
             return int(result) if isinstance(result, int) else 0
     groups = {c.split()[0] for c in COMMANDS if " " in c}

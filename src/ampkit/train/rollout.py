@@ -206,12 +206,12 @@ def load_run_policy(run_dir: str | Path) -> tuple[TrainConfig, ActorCritic, dict
 
     cfg, state = load_checkpoint(run_dir)
     sd = state.get("policy")
-    if not isinstance(sd, dict) or "obs_norm.mean" not in sd or "log_std" not in sd:
+    if not isinstance(sd, dict) or not all(isinstance(sd.get(k), torch.Tensor) for k in ("obs_norm.mean", "log_std")):
         raise ConfigError(f"{Path(run_dir) / CHECKPOINT_NAME}: no 'policy' state with a normaliser and log_std")
     try:
         policy = ActorCritic.from_config(cfg.ppo, int(sd["obs_norm.mean"].shape[0]), int(sd["log_std"].shape[0]))
         policy.load_state_dict(sd)
-    except (AttributeError, IndexError, KeyError, RuntimeError, TypeError, ValueError) as e:
+    except (IndexError, KeyError, RuntimeError, ValueError) as e:
         raise ConfigError(
             f"{Path(run_dir) / CHECKPOINT_NAME}: its 'policy' state does not fit the policy its config describes "
             f"({type(e).__name__}: {str(e).splitlines()[0][:160]}); was it written by another version or program?"
