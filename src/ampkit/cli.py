@@ -62,7 +62,7 @@ def repeated_flag(args: Sequence[str]) -> str | None:
     for a in args:
         if a == "--":
             break
-        if a.startswith("--") and len(a) > 2:
+        if a.startswith("--") and len(a) > 2 or len(a) == 2 and a[0] == "-" and a[1].isalpha():  # --clip, -o
             flag = a.partition("=")[0]
             if flag in seen and flag not in REPEATABLE:
                 return flag

@@ -241,9 +241,9 @@ def test_render_run_dir_policy_beside_reference(tmp_path: Path) -> None:
     assert main([*args, "--num-png", "2", "--no-progress"]) == 0
     with Image.open(out) as im:
         assert im.n_frames == 16 and im.size == (128, 96)  # round(0.5 s * 30 Hz) + 1 frames
-    first = np.asarray(Image.open(run / "frames" / "policy" / "frame_000.png"))
+    first = np.asarray(Image.open(run / "frames" / "policy.gif" / "frame_000.png"))
     assert _mask(first, "orange").sum() > 30 and _mask(first, "blue").sum() > 30
-    assert sorted(p.name for p in (run / "frames" / "policy").iterdir()) == ["frame_000.png", "frame_001.png"]
+    assert sorted(p.name for p in (run / "frames" / "policy.gif").iterdir()) == ["frame_000.png", "frame_001.png"]
     # another render keeps the first one's frames (they were all written to RUN_DIR/frames)
     other = [
         "render",
@@ -258,8 +258,8 @@ def test_render_run_dir_policy_beside_reference(tmp_path: Path) -> None:
         "48",
     ]
     assert main([*other, "--num-png", "1", "--no-progress"]) == 0
-    assert sorted(p.name for p in (run / "frames").iterdir()) == ["again", "policy"]
-    assert np.array_equal(np.asarray(Image.open(run / "frames" / "policy" / "frame_000.png")), first)
+    assert sorted(p.name for p in (run / "frames").iterdir()) == ["again.gif", "policy.gif"]
+    assert np.array_equal(np.asarray(Image.open(run / "frames" / "policy.gif" / "frame_000.png")), first)
     assert main(["render", str(run), "-o", str(out), "--layout", "grid"]) == 2  # validated before the rollout
     assert main(["render", str(run), "-o", str(out), "--anchor", "sometimes"]) == 2
     # The reference re-anchors at each cycle of the run's clip: humanoid3d_walk, 38 frames of 0.033332 s.

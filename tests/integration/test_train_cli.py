@@ -55,7 +55,7 @@ def test_train_then_eval_json(tmp_path, capsys, monkeypatch):
     assert cli.main(["eval", str(run), "--json", "--num-envs", "8"]) == 0
     captured = capsys.readouterr()
     out = json.loads(captured.out)  # exactly one JSON object on stdout; the stage on stderr
-    assert captured.err.startswith(f"eval {run}: 1/1 8 episodes from the environment's resets (0:00:0")
+    assert captured.err.startswith(f"eval {run}: 1/1 8 environments from their resets, two episode lengths of steps")
     # 8 envs x 2 episode lengths (200 steps) of policy windows against as many reference windows, by scipy
     ((pol, ref),) = pairs
     assert pol.shape == ref.shape == (1600, 4)

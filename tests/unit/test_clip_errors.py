@@ -250,6 +250,7 @@ def test_a_flag_given_twice_is_refused_instead_of_keeping_the_last(capsys, monke
     assert repeated_flag(["--seed=1", "--steps", "5", "--seed", "2"]) == "--seed"
     assert repeated_flag(["--set", "a=1", "--set", "b=2", "--clip", "x", "y"]) is None  # --set adds up
     assert repeated_flag(["--", "--x", "--x"]) is None
+    assert repeated_flag(["-o", "a.npz", "-o", "b.npz"]) == "-o" and repeated_flag(["--w", "-1", "-1"]) is None
 
 
 def test_an_npz_field_out_of_step_is_the_one_named(tmp_path):

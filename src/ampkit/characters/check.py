@@ -87,7 +87,7 @@ def check_character(spec: CharacterSpec) -> None:
     if not any(g.kind in ("box", "sphere") for n in spec.foot_bodies for g in links[n].collisions):
         raise ConfigError(
             f"{where}: no link of foot_bodies has a box or sphere <collision> shape; the evaluation's foot "
-            "metrics (skate, clearance, strikes) read one: give each foot one"
+            "metrics (skate, clearance, strikes) read the first foot that has one: give a foot one"
         )
     gains = tuple(g.joint for g in spec.pd_gains)
     _known(gains, dof, "pd_gains", "a joint with DoF", where)

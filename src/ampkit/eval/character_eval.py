@@ -106,7 +106,7 @@ class FootGeometry:
             sphere.append(is_sphere)
         if not names:
             raise ConfigError(f"character {spec.name!r}: no link of foot_bodies {list(spec.foot_bodies)} has a box or "
-                              "sphere collision shape, which the foot metrics read: give each foot one")  # fmt: skip
+                              "sphere collision shape, which the foot metrics read: give a foot one")  # fmt: skip
         bodies = tuple(skel.body_index(n) for n in names)
         return FootGeometry(bodies, np.stack(pos), np.stack(rot), np.stack(half), np.array(sphere))
 

@@ -113,7 +113,7 @@ def render(
         height: frame height in pixels (even).
         layout: overlay (both characters in one scene, side by side) or split (two panels).
         anchor: loop (the reference is put beside the policy at each clip cycle), continuous (every frame), none.
-        num_png: the first frames also go to RUN_DIR/frames/OUTPUT_STEM/frame_000.png, ... (0: none), so that
+        num_png: the first frames also go to RUN_DIR/frames/OUTPUT_NAME/frame_000.png, ... (0: none), so that
             renders to other files keep theirs.
         progress: show the progress bar.
         style: (multi-style runs) the commanded style to render, by name.
@@ -138,7 +138,7 @@ def render(
     if style is not None:
         run_cfg, policy, _ = load_run_policy(run_dir)
         states, commanded, fps = style_episode(policy, run_cfg, seconds, style, switch_to, switch_at)
-        pngs = Path(run_dir) / "frames" / output.stem
+        pngs = Path(run_dir) / "frames" / output.name
         count = render_video(get_character(character_config(run_cfg).character), states, output, fps=fps, config=cfg,
                              png_dir=pngs, num_png=num_png, progress=progress)  # fmt: skip
         switched = f", {switch_to} from {switch_at:g} s" if switch_to is not None else ""
@@ -148,7 +148,7 @@ def render(
     ep = rollout_states(run_dir, seconds)
     fps = ep.fps
     count = render_video(get_character(ep.character), ep.policy, output, reference=ep.reference, fps=fps, config=cfg,
-                         png_dir=Path(run_dir) / "frames" / output.stem, num_png=num_png, progress=progress,
+                         png_dir=Path(run_dir) / "frames" / output.name, num_png=num_png, progress=progress,
                          period=ep.clip_period)  # fmt: skip
     print(
         f"wrote {output}: {count} frames at {fps:g} fps (policy orange, reference blue)"
@@ -159,7 +159,7 @@ def render(
 
 def _pngs(run_dir: Path, output: Path, num_png: int) -> str:
     """Where ``render`` put the first frames as PNGs (empty for none)."""
-    return f"; first frames in {Path(run_dir) / 'frames' / output.stem}/" if num_png > 0 else ""
+    return f"; first frames in {Path(run_dir) / 'frames' / output.name}/" if num_png > 0 else ""
 
 
 def _render_heading(run_dir: Path, output: Path, seconds: float, cfg: Any, targets: str, progress: bool) -> int:

@@ -344,7 +344,7 @@ def eval(
     styled = isinstance(env, StyledEnv)
     held = character and styled and character_config(cfg).task.name == "heading"
     with Stages(f"eval {run_dir}", 1 + character + styled + held, enabled=progress) as stage:
-        stage.begin(f"{env.num_envs} episodes from the environment's resets")
+        stage.begin(f"{env.num_envs} environments from their resets, {steps or 'two episode lengths of'} steps each")
         result.update(evaluate_policy(policy, env, steps))
         if character:
             result["reset_fall_rate"] = result.pop("fall_rate")
