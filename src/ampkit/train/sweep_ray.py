@@ -41,7 +41,8 @@ def start_ray(ray: Any, progress: bool) -> bool:
         if address:
             ray.init(address=address, log_to_driver=progress)
         else:
-            ray.init(num_cpus=len(os.sched_getaffinity(0)), include_dashboard=False, log_to_driver=progress)
+            cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+            ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=progress)  # the cores this process may use
     except (ConnectionError, RuntimeError, ValueError) as e:
         where = f"the cluster at RAY_ADDRESS={address}" if address else "a local Ray instance"
         fix = "start its head with `ray start --head` or unset RAY_ADDRESS" if address else INSTALL_HINT
