@@ -117,3 +117,29 @@ def test_two_updates_side_by_side_take_one_thread_each():
     t.update_discriminator, t.update_policy = update_discriminator, update_policy
     t.train(progress=False)
     assert seen == {"disc": {1}, "ppo": {1}} and torch.get_num_threads() == 1
+
+
+def test_an_interrupt_while_the_next_rollout_runs_saves_it_and_resumes_exactly(tmp_path):
+    # Ctrl-C or SIGTERM during iteration 2's update, with rollout 3 collecting in the background: the save
+    # waited for rollout 3 but did not keep it, so the resumed run collected another one with the updated policy
+    cfg = make_config("toy-style", steps=32 * 16 * 6, seed=4, overlap_rollout=True, checkpoint_every=50, **SMALL)
+    straight = Trainer(cfg)
+    straight.train(progress=False)
+    cut = Trainer(cfg, tmp_path / "run")
+    update = cut.update_policy
+
+    def interrupted():
+        if cut.iteration == 2:
+            assert cut.prefetching  # rollout 3 runs in the background now
+            cut._stop = True  # what the Ctrl-C / SIGTERM handler sets
+        return update()
+
+    cut.update_policy = interrupted
+    cut.train(progress=False)
+    assert cut.iteration == 3 and cut.steps == 4 * 32 * 16  # rollout 3 collected, not trained on
+    resumed = Trainer.resume(tmp_path / "run")
+    assert resumed.iteration == 3 and resumed.steps == 4 * 32 * 16
+    resumed.train(progress=False)
+    assert resumed.steps == straight.steps == 6 * 32 * 16
+    for x, y in zip(_params(straight), _params(resumed), strict=True):
+        assert torch.equal(x, y)

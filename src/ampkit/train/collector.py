@@ -180,3 +180,25 @@ class Prefetch:
         obs, out, health = job.join()
         filled, self.spare = self.spare, current
         return obs, out, health, filled
+
+
+def ready_state(storage: RolloutStorage, style_ids: torch.Tensor, stats: dict[str, float],
+                health: HealthCounter) -> dict[str, Any]:  # fmt: skip
+    """A collected rollout not yet trained on, for a checkpoint (``overlap_rollout``: a save while it ran).
+
+    The storage's tensors, the commands, its statistics and the health counts that come with it.
+    """
+    tensors = {k: v.clone() for k, v in vars(storage).items() if isinstance(v, torch.Tensor)}
+    return {"storage": tensors, "step": storage.step, "style_ids": style_ids.clone(), "stats": dict(stats),
+            "health": dict(health.counts)}  # fmt: skip
+
+
+def load_ready(storage: RolloutStorage, style_ids: torch.Tensor, health: HealthCounter,
+               state: dict[str, Any]) -> dict[str, float]:  # fmt: skip
+    """Put :func:`ready_state`'s rollout back into ``storage`` and ``style_ids [T, N]``; returns its statistics."""
+    for k, v in state["storage"].items():
+        getattr(storage, k).copy_(v)
+    storage.step = int(state["step"])
+    style_ids.copy_(state["style_ids"])
+    health.counts = dict(state["health"])
+    return dict(state["stats"])

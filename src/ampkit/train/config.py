@@ -68,7 +68,8 @@ class TrainConfig:
     acting with a copy of the policy from before the update: one iteration of policy lag (PPO's ratios are
     taken against the copy that acted, its values bootstrap the returns) and a curriculum level applies one
     rollout later. Actions draw from their own random source. No rollout overlaps the update before a
-    scheduled checkpoint, so checkpoints resume exactly. Nor the update before the budget's end: a run
+    scheduled checkpoint, and a checkpoint taken at an interrupt saves the rollout that ran in the
+    background, so checkpoints resume exactly. Nor does one overlap the update before the budget's end: a run
     trained on past its budget (``--resume --steps``, ``sweep --extend``) repeats a longer uninterrupted
     run exactly only where the first budget's iterations are a multiple of ``checkpoint_every``. One
     process only."""

@@ -38,7 +38,7 @@ from ampkit.train.checkpoint import (
     save_snapshot,
     write_run_info,
 )
-from ampkit.train.collector import Episodes, Prefetch, collect_rollout
+from ampkit.train.collector import Episodes, Prefetch, collect_rollout, load_ready, ready_state
 from ampkit.train.config import TrainConfig, resolved
 from ampkit.train.deferred_disc import DeferredDiscUpdate, beside
 from ampkit.train.distributed import Ranks, TorchSync, learner_device, local_rank, rank_seed, rank_state, split_state
@@ -394,9 +394,8 @@ class Trainer:
     def state_dict(self) -> dict[str, Any]:
         """Everything a checkpoint holds for an exact resume (tensors and plain numbers only).
 
-        A rollout still collecting in the background (``overlap_rollout``) is waited for first; it is not
-        saved, so a run resumed from a checkpoint taken then (an interrupt, or a ``save`` between the
-        scheduled checkpoints) collects a new one. The loop starts none before its scheduled checkpoints.
+        A rollout still collecting in the background (``overlap_rollout``) is waited for first and saved
+        (an interrupt, or a ``save`` between the scheduled checkpoints), so that the resumed run trains on it.
         A deferred discriminator update (``overlap_discriminator``) runs first, so none is left pending.
         """
         self.drain()
@@ -427,6 +426,8 @@ class Trainer:
             state["curriculum"] = self.curriculum.state_dict()
         if self.deferred is not None:  # a flushed update's statistics, logged with the next iteration
             state["disc_ready"] = dict(self.deferred.ready)
+        if self._ready is not None:  # the rollout collected in the background, not yet trained on
+            state["ready_rollout"] = ready_state(self.storage, self.style_ids, self._ready, self.health)
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -436,7 +437,8 @@ class Trainer:
         self.iteration, self.steps = int(state["iteration"]), int(state["steps"])
         self.obs = state["obs"].clone()
         self.episodes = Episodes(state["ep_return"].clone(), state["ep_length"].clone())
-        self._ready = None
+        ready = state.get("ready_rollout")
+        self._ready = None if ready is None else load_ready(self.storage, self.style_ids, self.health, ready)
         self.gen.set_state(state["gen"])
         torch.set_rng_state(state["torch_rng"])
         self.env.load_state_dict(state["env"])
