@@ -29,15 +29,8 @@ from ampkit.nn import update_autocast
 from ampkit.rl.gae import compute_gae
 from ampkit.rl.ppo import ppo_update
 from ampkit.rl.storage import RolloutStorage
+from ampkit.train import checkpoint as ckpt
 from ampkit.train.builders import build_policy, env_state, make_train_env
-from ampkit.train.checkpoint import (
-    check_dims,
-    load_checkpoint,
-    remove_stale_temporaries,
-    save_checkpoint,
-    save_snapshot,
-    write_run_info,
-)
 from ampkit.train.collector import Episodes, Prefetch, collect_rollout, load_ready, ready_state
 from ampkit.train.config import TrainConfig, resolved
 from ampkit.train.deferred_disc import DeferredDiscUpdate, beside
@@ -347,8 +340,8 @@ class Trainer:
                     raise
                 if self.sync is not None:
                     self.sync.broadcast(True)
-                remove_stale_temporaries(self.run_dir)  # left by a trainer killed mid-write
-                write_run_info(self.run_dir, self.cfg, self.steps)
+                ckpt.remove_stale_temporaries(self.run_dir)  # left by a trainer killed mid-write
+                ckpt.write_run_info(self.run_dir, self.cfg, self.steps)
             elif self.sync is not None and not self.sync.broadcast(None):
                 raise ConfigError(f"{self.run_dir}: rank 0 could not take the run directory (see its message)")
             return self._train(progress)
@@ -465,14 +458,14 @@ class Trainer:
             total_steps: a new step budget (default: the run's own).
             ranks: this process's rank, for a run of several (as many as wrote the checkpoint).
         """
-        cfg, state = load_checkpoint(run_dir)
+        cfg, state = ckpt.load_checkpoint(run_dir)
         if total_steps is not None:
             from ampkit.train.config import with_overrides
 
             cfg = with_overrides(cfg, {"total_steps": total_steps})
         state = rank_state(state, ranks or Ranks(), f"{run_dir}")
         trainer = cls(cfg, run_dir, ranks=ranks)
-        check_dims(run_dir, state, [trainer.env.obs_dim, trainer.env.action_dim, trainer.env.amp_obs_dim], cfg.env)
+        ckpt.check_dims(run_dir, state, [trainer.env.obs_dim, trainer.env.action_dim, trainer.env.amp_obs_dim], cfg.env)
         try:
             trainer.load_state_dict(state)
         except (KeyError, RuntimeError, ValueError) as e:
@@ -502,5 +495,5 @@ class Trainer:
             light = {k: v for k, v in state.items() if k in ("policy", "iteration", "steps", "dims")}
             if self.prior is not None:
                 light["discs"] = self.prior.discs.state_dict()
-            save_snapshot(self.run_dir, light, self.steps, self.cfg.keep_checkpoints)
-        return save_checkpoint(self.run_dir, self.cfg, state)
+            ckpt.save_snapshot(self.run_dir, light, self.steps, self.cfg.keep_checkpoints)
+        return ckpt.save_checkpoint(self.run_dir, self.cfg, state)
