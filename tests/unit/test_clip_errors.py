@@ -302,3 +302,12 @@ def test_an_unknown_command_is_named_with_the_nearest_one(capsys):
     for bare in (["motion"], ["motion", "--help"]):
         assert main(bare) == 2
         assert capsys.readouterr().err.startswith("ampkit: motion needs a subcommand: motion list, motion info, ")
+
+
+def test_train_names_the_flags_the_user_typed(capsys):
+    from ampkit.cli import main
+
+    assert main(["train", "--steps", "0"]) == 2
+    assert "--steps 0: give a positive number of environment steps" in capsys.readouterr().err
+    assert main(["train", "--env", "toy-style", "--clip", "humanoid3d_walk"]) == 2
+    assert "--clip: --env 'toy-style' is not a character environment and has no clips" in capsys.readouterr().err

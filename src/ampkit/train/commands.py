@@ -145,6 +145,11 @@ def train(
 
     if clip is not None and not clip:  # `--clip` and nothing after it (an empty shell variable): no default
         raise ConfigError("--clip: give at least one clip (a shipped name or a .txt/.npz path), or leave --clip out")
+    if steps is not None and steps < 1:
+        raise ConfigError(f"--steps {steps}: give a positive number of environment steps")
+    if clip and resume is None and not get_env(env).is_character:
+        raise ConfigError(f"--clip: --env {env!r} is not a character environment and has no clips; give a character "
+                          "env (see `ampkit envs`) or leave --clip out")  # fmt: skip
     if nproc != 1:
         return launch_ranks(nproc)
     if resume is not None:
