@@ -266,7 +266,7 @@ def test_a_foreign_policy_state_and_an_unmakeable_folder_are_one_line_errors(tmp
     run = tmp_path / "run"
     assert cli.main(["train", "--env", "toy-style", "--steps", "2048", "--run-dir", str(run), "--no-progress"]) == 0
     ckpt = run / "checkpoint.pt"
-    state = torch.load(ckpt, weights_only=False)
+    state = torch.load(ckpt, weights_only=True)
     first = next(k for k in state["policy"] if k.endswith("weight"))
     state["policy"][first] = torch.zeros(3, 3)
     torch.save(state, ckpt)
