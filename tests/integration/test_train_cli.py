@@ -258,6 +258,12 @@ def test_resuming_a_finished_run_says_so_and_writes_nothing(tmp_path, capsys):
         assert "already trained 2,048 env steps, which meets the budget of" in out and "trained 2048" not in out
         assert (run / "checkpoint.pt").read_bytes() == before
     assert load_checkpoint(run)[0].total_steps == 2048
+    # killed after its last checkpoint: the dead trainer's lock file is cleared, as a resume that trains clears it
+    import socket
+
+    (run / "train.lock").write_text(json.dumps({"pid": 999_999_999, "host": socket.gethostname()}))
+    assert cli.main(["train", "--resume", str(run), "--no-progress"]) == 0
+    assert not (run / "train.lock").exists()
 
 
 def test_a_foreign_policy_state_and_an_unmakeable_folder_are_one_line_errors(tmp_path, capsys):
