@@ -262,8 +262,9 @@ def test_resuming_a_finished_run_says_so_and_writes_nothing(tmp_path, capsys):
     import socket
 
     (run / "train.lock").write_text(json.dumps({"pid": 999_999_999, "host": socket.gethostname()}))
+    (run / ".checkpoint.pt.x1y2z3.tmp").write_bytes(b"half")  # and a write it did not finish
     assert cli.main(["train", "--resume", str(run), "--no-progress"]) == 0
-    assert not (run / "train.lock").exists()
+    assert sorted(p.name for p in run.iterdir() if p.name.startswith((".", "train.lock"))) == []
 
 
 def test_a_foreign_policy_state_and_an_unmakeable_folder_are_one_line_errors(tmp_path, capsys):

@@ -168,11 +168,12 @@ def train(
     if resume is not None:
         trainer = Trainer.resume(resume, total_steps=steps, ranks=ranks)
         if trainer.iteration >= trainer.iterations:  # it printed "trained" and rewrote the budget; nothing is written
+            from ampkit.train.checkpoint import remove_stale_temporaries
             from ampkit.train.run_lock import RunLock
 
-            if ranks.main:
-                with RunLock(Path(resume)):  # refused if another trainer runs it; a dead one's stale lock goes
-                    pass
+            if ranks.main:  # as a resume that trains: a live trainer's lock refuses, a dead one's goes with its
+                with RunLock(Path(resume)):  # half-written temporaries
+                    remove_stale_temporaries(Path(resume))
                 print(f"{resume}: already trained {trainer.steps:,} env steps, which meets the budget of "
                       f"{trainer.cfg.total_steps:,}; nothing to do (give --steps N above {trainer.steps:,} for a new "
                       "total)")  # fmt: skip
