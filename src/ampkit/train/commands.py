@@ -165,22 +165,10 @@ def train(
         saved = Path(resume) / CONFIG_NAME
         device = load_config(saved).device if saved.is_file() else None  # the ranks' backend from the run's device
     ranks = distributed.init(device or "cpu")  # nccl for CUDA ranks with a GPU each, else gloo
+    finished = False  # a resumed run that has met its budget: Trainer.train trains and rewrites nothing; say so
     if resume is not None:
         trainer = Trainer.resume(resume, total_steps=steps, ranks=ranks)
-        if trainer.iteration >= trainer.iterations:  # it printed "trained" and rewrote the budget; nothing is written
-            from ampkit.train.checkpoint import remove_stale_temporaries
-            from ampkit.train.run_lock import RunLock
-
-            if ranks.main:  # as a resume that trains: a live trainer's lock refuses, a dead one's goes with its
-                with RunLock(Path(resume)):  # half-written temporaries
-                    remove_stale_temporaries(Path(resume))
-                print(f"{resume}: already trained {trainer.steps:,} env steps, which meets the budget of "
-                      f"{trainer.cfg.total_steps:,}; nothing to do (give --steps N above {trainer.steps:,} for a new "
-                      "total)")  # fmt: skip
-            distributed.shutdown()
-            if ranks.world > 1:
-                distributed.exit_rank(0)
-            return 0
+        finished = trainer.iteration >= trainer.iterations
         out = resume
         env = trainer.cfg.env
     else:
@@ -212,10 +200,11 @@ def train(
             f"{cfg.ppo.actor_hidden}, ppo.critic_hidden={cfg.ppo.critic_hidden} and amp.hidden={cfg.amp.hidden}"
         ) + (f" and --set {' '.join(set_)}" if set_ else "")
         trainer = within_memory(lambda: Trainer(cfg, out, ranks=ranks), sizes)
+    talk = ranks.main and not finished
     note = termination_note(trainer.cfg)
-    if note is not None and ranks.main:
+    if note is not None and talk:
         print(note)
-    if trainer.masked_features and ranks.main:
+    if trainer.masked_features and talk:
         n = trainer.masked_features
         print(f"discriminator: {n} features that the reference never varies are left out (amp.mask_constant_features)")
     try:
@@ -227,7 +216,12 @@ def train(
             f"torchrun --nproc-per-node {ranks.world} -m ampkit train --resume {out}"
         ) from None
     distributed.shutdown()  # every rank finished: leave the group before the interpreter tears gloo down
-    if ranks.main:
+    if ranks.main and finished:
+        print(
+            f"{out}: already trained {trainer.steps:,} env steps, which meets the budget of "
+            f"{trainer.cfg.total_steps:,}; nothing to do (give --steps N above {trainer.steps:,} for a new total)"
+        )
+    elif ranks.main:
         line = (
             f"trained {trainer.steps} steps on {env}: style distance {stats.get('eval/style_distance', math.nan):.3f}"
         )

@@ -25,6 +25,7 @@ from ampkit.envs.curriculum import SOMETIMES_LOGGED, ThresholdCurriculum
 from ampkit.envs.vec_env import CurriculumEnv, reference_by_style, style_data
 from ampkit.errors import ConfigError
 from ampkit.eval.metrics import style_distance
+from ampkit.eval.plots import plot_logged_curves
 from ampkit.nn import update_autocast
 from ampkit.rl.gae import compute_gae
 from ampkit.rl.ppo import ppo_update
@@ -145,8 +146,7 @@ class Trainer:
         self.steps += self.storage.num_steps * self.storage.num_envs * self.ranks.world
         self._ready = out
         if self._range is not None:  # a curriculum level reached while it ran applies from now on
-            target, r = self._range
-            self._range = None
+            (target, r), self._range = self._range, None
             assert isinstance(self.env, CurriculumEnv)
             self.env.set_curriculum_range(target, r)
 
@@ -327,9 +327,12 @@ class Trainer:
 
         Ctrl-C or SIGTERM finishes the current iteration, writes a checkpoint and returns (a second one aborts).
         With several ranks, rank 0 takes the run directory's lock first and tells the others whether it could.
+        A run that has met its budget takes the lock, clears a killed trainer's temporaries and draws its learning
+        curves (a kill may have come between its last checkpoint and them); it trains and rewrites nothing else.
         """
         if self.run_dir is None:
             return self._train(progress)
+        done = self.iteration >= self.iterations  # _train would rewrite the checkpoint (with a lowered budget)
         with ExitStack() as stack:
             if self.ranks.main:
                 try:
@@ -341,10 +344,13 @@ class Trainer:
                 if self.sync is not None:
                     self.sync.broadcast(True)
                 ckpt.remove_stale_temporaries(self.run_dir)  # left by a trainer killed mid-write
-                ckpt.write_run_info(self.run_dir, self.cfg, self.steps)
+                if not done:
+                    ckpt.write_run_info(self.run_dir, self.cfg, self.steps)
             elif self.sync is not None and not self.sync.broadcast(None):
                 raise ConfigError(f"{self.run_dir}: rank 0 could not take the run directory (see its message)")
-            return self._train(progress)
+            if done and self.ranks.main:  # the curves a kill after the last checkpoint may have left undrawn
+                plot_logged_curves(self.run_dir)
+            return {} if done else self._train(progress)
 
     def _train(self, progress: bool) -> dict[str, float]:
         stats: dict[str, float] = {}
@@ -376,8 +382,6 @@ class Trainer:
             if self.run_dir is not None:
                 self.save()
                 if main:  # learning_curves.png, once some metrics are logged
-                    from ampkit.eval.plots import plot_logged_curves
-
                     plot_logged_curves(self.run_dir)
         finally:
             for num, handler in old.items():
