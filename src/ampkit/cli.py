@@ -99,19 +99,22 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"ampkit {key}: error: {where}: {e.strerror or e}", file=sys.stderr)
                 return 2
             return int(result) if isinstance(result, int) else 0
+    if not args or args[0] in ("-h", "--help"):
+        print(_usage())
+        return 0
     groups = {c.split()[0] for c in COMMANDS if " " in c}
-    if args and args[0] in groups and (len(args) == 1 or args[1].startswith("-")):  # `ampkit motion`
+    if args[0] in groups and (len(args) == 1 or args[1].startswith("-")):  # `ampkit motion`
         subs = ", ".join(c for c in COMMANDS if c.startswith(args[0] + " "))
         print(f"ampkit: {args[0]} needs a subcommand: {subs}\n", file=sys.stderr)
-    elif args and args[0] not in ("-h", "--help"):
+    else:
         import difflib
 
         typed = " ".join(args[:2]) if args[0] in groups else args[0]
         near = difflib.get_close_matches(typed, list(COMMANDS), n=1)
         hint = f" (did you mean '{near[0]}'?)" if near else ""
         print(f"ampkit: unknown command '{typed}'{hint}\n", file=sys.stderr)
-    print(_usage(), file=sys.stderr if args and args[0] not in ("-h", "--help") else sys.stdout)
-    return 0 if not args or args[0] in ("-h", "--help") else 2
+    print(_usage(), file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":
