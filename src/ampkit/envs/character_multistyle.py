@@ -32,7 +32,7 @@ from ampkit.envs.character_config import _NO_TERMINATION_WORDS, CharacterEnvConf
 from ampkit.envs.character_env import CharacterEnv
 from ampkit.envs.randomization import Range
 from ampkit.envs.style_command import StyleCommand
-from ampkit.envs.tasks import PI, to_heading_frame
+from ampkit.envs.tasks import check_goal_angle, to_heading_frame
 from ampkit.errors import ConfigError
 from ampkit.state import BodyState
 
@@ -90,11 +90,7 @@ class CharacterStyle:
             raise ConfigError(f"style {self.name!r}: speed_range={self.speed_range}: need 0 <= low <= high")
         if self.speed_kernel is not None and not self.speed_kernel > 0:
             raise ConfigError(f"style {self.name!r}: speed_kernel={self.speed_kernel}: must be positive, or None")
-        lo, hi = self.goal_angle if self.goal_angle is not None else (0.0, 0.0)
-        if not -PI <= lo <= hi <= PI:
-            raise ConfigError(
-                f"style {self.name!r}: goal_angle={self.goal_angle}: need -pi <= low <= high <= pi (radians), or None"
-            )
+        check_goal_angle(self.goal_angle, f"style {self.name!r}: goal_angle")
         if not self.clips and self.early_termination is not None:
             raise ConfigError(
                 f"style {self.name!r}: early_termination is set, but the style has no clips (data-free); "

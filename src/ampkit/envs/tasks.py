@@ -19,6 +19,12 @@ PI = math.pi + 1e-9
 """The bound of ``TaskConfig.goal_angle``: pi, with room for a curriculum's interpolated end point."""
 
 
+def check_goal_angle(angle: tuple[float, float] | None, field: str) -> None:
+    """ConfigError naming ``field`` unless ``angle`` is None or a range ``(low, high)`` within ``[-pi, pi]``."""
+    if angle is not None and not -PI <= angle[0] <= angle[1] <= PI:
+        raise ConfigError(f"{field}={angle}: need -pi <= low <= high <= pi (radians), or None")
+
+
 SPEED_ERRORS = ("absolute", "relative")
 RELATIVE_FLOOR = 0.1
 """m/s: a relative speed error divides by ``max(v*, this)``, so a target of 0 stays finite."""
@@ -137,8 +143,7 @@ class TaskConfig:
             raise ConfigError(f"task.speed_error={self.speed_error!r}: use one of {SPEED_ERRORS}")
         if self.reach_radius <= 0:
             raise ConfigError(f"task.reach_radius={self.reach_radius}: must be positive")
-        if self.goal_angle is not None and not -PI <= self.goal_angle[0] <= self.goal_angle[1] <= PI:
-            raise ConfigError(f"task.goal_angle={self.goal_angle}: need -pi <= low <= high <= pi (radians), or None")
+        check_goal_angle(self.goal_angle, "task.goal_angle")
 
     @property
     def obs_dim(self) -> int:
