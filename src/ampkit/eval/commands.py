@@ -135,31 +135,22 @@ def render(
         if style is not None:
             raise ConfigError("--targets and --style: choose one (a heading schedule or a commanded style)")
         return _render_heading(run_dir, output, seconds, cfg, targets, progress)
+    pngs = Path(run_dir) / "frames" / output.name  # one folder per output: another render keeps its frames
+    where = f"; first frames in {pngs}/" if num_png > 0 else ""
     if style is not None:
         run_cfg, policy, _ = load_run_policy(run_dir)
         states, commanded, fps = style_episode(policy, run_cfg, seconds, style, switch_to, switch_at)
-        pngs = Path(run_dir) / "frames" / output.name
         count = render_video(get_character(character_config(run_cfg).character), states, output, fps=fps, config=cfg,
                              png_dir=pngs, num_png=num_png, progress=progress)  # fmt: skip
         switched = f", {switch_to} from {switch_at:g} s" if switch_to is not None else ""
-        print(f"wrote {output}: {count} frames at {fps:g} fps (the policy under {style}{switched})"
-              + _pngs(run_dir, output, num_png))  # fmt: skip
+        print(f"wrote {output}: {count} frames at {fps:g} fps (the policy under {style}{switched}){where}")
         return 0
     ep = rollout_states(run_dir, seconds)
     fps = ep.fps
     count = render_video(get_character(ep.character), ep.policy, output, reference=ep.reference, fps=fps, config=cfg,
-                         png_dir=Path(run_dir) / "frames" / output.name, num_png=num_png, progress=progress,
-                         period=ep.clip_period)  # fmt: skip
-    print(
-        f"wrote {output}: {count} frames at {fps:g} fps (policy orange, reference blue)"
-        + _pngs(run_dir, output, num_png)
-    )
+                         png_dir=pngs, num_png=num_png, progress=progress, period=ep.clip_period)  # fmt: skip
+    print(f"wrote {output}: {count} frames at {fps:g} fps (policy orange, reference blue){where}")
     return 0
-
-
-def _pngs(run_dir: Path, output: Path, num_png: int) -> str:
-    """Where ``render`` put the first frames as PNGs (empty for none)."""
-    return f"; first frames in {Path(run_dir) / 'frames' / output.name}/" if num_png > 0 else ""
 
 
 def _render_heading(run_dir: Path, output: Path, seconds: float, cfg: Any, targets: str, progress: bool) -> int:
