@@ -105,6 +105,17 @@ def check_dims(run_dir: str | Path, state: dict[str, Any], dims: list[int], env:
         )
 
 
+def load_or_explain(run_dir: str | Path, load: Any, state: dict[str, Any]) -> None:
+    """``load(state)``; a checkpoint that does not fit this trainer (a missing key, a wrong shape) is a ConfigError."""
+    try:
+        load(state)
+    except (KeyError, RuntimeError, ValueError) as e:
+        raise ConfigError(
+            f"{run_dir}: the checkpoint does not fit this version of ampkit's trainer ({type(e).__name__}: "
+            f"{str(e).splitlines()[0][:200]}); evaluate it with the version that wrote it, or start a new run"
+        ) from None
+
+
 def save_snapshot(run_dir: str | Path, state: dict[str, Any], steps: int, keep: int) -> Path:
     """Write ``run_dir/checkpoints/step_<steps>.pt`` atomically and delete all but the newest ``keep``.
 

@@ -56,6 +56,14 @@ def rank_seed(seed: int, rank: int) -> int:
     return seed if rank == 0 else (seed + 1_000_003 * rank) % 2**63
 
 
+def check_one_process(cfg: Any, world: int) -> None:
+    """ConfigError if ``world > 1`` ranks would run ``cfg``'s thread overlaps (their collectives would interleave)."""
+    for name in ("overlap_updates", "overlap_rollout", "overlap_discriminator"):
+        if getattr(cfg, name) and world > 1:
+            raise ConfigError(f"{name}: one process only (its threads would interleave the ranks' "
+                              "collectives); leave it False with torchrun")  # fmt: skip
+
+
 def env_ranks() -> Ranks:
     """The ranks torchrun describes in ``RANK`` / ``WORLD_SIZE`` (one process when they are unset)."""
     try:

@@ -31,6 +31,7 @@ from ampkit.rl.gae import compute_gae
 from ampkit.rl.ppo import ppo_update
 from ampkit.rl.storage import RolloutStorage
 from ampkit.train import checkpoint as ckpt
+from ampkit.train import distributed as dist
 from ampkit.train.builders import build_policy, env_state, make_train_env
 from ampkit.train.collector import Episodes, Prefetch, collect_rollout, load_ready, ready_state
 from ampkit.train.config import TrainConfig, resolved
@@ -80,10 +81,7 @@ class Trainer:
         self.disc_gen = torch.Generator().manual_seed(seed + 3)  # the discriminator's draws with overlap_updates
         self.deferred = (DeferredDiscUpdate(lambda w, ids: self.update_discriminator(w, self.disc_gen, ids))
                          if cfg.overlap_discriminator and self.prior is not None else None)  # fmt: skip
-        for name in ("overlap_updates", "overlap_rollout", "overlap_discriminator"):
-            if getattr(cfg, name) and self.ranks.world > 1:
-                raise ConfigError(f"{name}: one process only (its threads would interleave the ranks' "
-                                  "collectives); leave it False with torchrun")  # fmt: skip
+        dist.check_one_process(cfg, self.ranks.world)
         self.masked_features = 0
         if self.prior is not None and cfg.amp.mask_constant_features:
             g = torch.Generator().manual_seed(seed + 5)  # not the env's: it draws the resets
@@ -470,13 +468,7 @@ class Trainer:
         state = rank_state(state, ranks or Ranks(), f"{run_dir}")
         trainer = cls(cfg, run_dir, ranks=ranks)
         ckpt.check_dims(run_dir, state, [trainer.env.obs_dim, trainer.env.action_dim, trainer.env.amp_obs_dim], cfg.env)
-        try:
-            trainer.load_state_dict(state)
-        except (KeyError, RuntimeError, ValueError) as e:
-            raise ConfigError(
-                f"{run_dir}: the checkpoint does not fit this version of ampkit's trainer ({type(e).__name__}: "
-                f"{str(e).splitlines()[0][:200]}); evaluate it with the version that wrote it, or start a new run"
-            ) from None
+        ckpt.load_or_explain(run_dir, trainer.load_state_dict, state)
         return trainer
 
     def save(self) -> Path:
