@@ -137,9 +137,7 @@ def test_an_unknown_character_is_a_config_error_that_says_where_registered_ones_
     from ampkit.characters import get_character
 
     known = r"unknown character 'my_bot'; known: \['a1', 'humanoid', 'laikago'\]\. "
-    with pytest.raises(
-        ConfigError, match=known + "A robot of your own is known only in the Python process that called"
-    ):
+    with pytest.raises(ConfigError, match=known + "A robot of your own: give the path of its TOML file"):
         get_character("my_bot")
 
 

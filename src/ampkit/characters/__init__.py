@@ -6,6 +6,7 @@ from ampkit.characters.check import check_character
 from ampkit.characters.humanoid import HUMANOID
 from ampkit.characters.quadruped import A1, LAIKAGO
 from ampkit.characters.spec import CharacterSpec, pybullet_data_path
+from ampkit.characters.spec_file import is_character_file, read_character_file
 from ampkit.errors import ConfigError
 
 #: The shipped characters; :func:`register_character` adds a user's own.
@@ -14,13 +15,19 @@ CHARACTERS: dict[str, CharacterSpec] = {c.name: c for c in BUILT_IN}
 
 
 def get_character(name: str) -> CharacterSpec:
-    """Look a character up by name; the error lists the known names."""
+    """Look a character up by name, or read and register the TOML file it names (``my_robot.toml``).
+
+    The error lists the known names. A file is :func:`ampkit.characters.spec_file.read_character_file`'s.
+    """
+    if is_character_file(name):
+        spec = read_character_file(name)
+        return CHARACTERS[spec.name] if CHARACTERS.get(spec.name) == spec else register_character(spec, replace=True)
     try:
         return CHARACTERS[name]
     except KeyError:
         raise ConfigError(
-            f"unknown character {name!r}; known: {sorted(CHARACTERS)}. A robot of your own is known only in the "
-            "Python process that called register_character(spec) (the ampkit commands know the built-in ones)"
+            f"unknown character {name!r}; known: {sorted(CHARACTERS)}. A robot of your own: give the path of its "
+            "TOML file (ampkit.characters.spec_file), or call register_character(spec) in the same Python process"
         ) from None
 
 

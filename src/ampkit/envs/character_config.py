@@ -18,7 +18,7 @@ class CharacterEnvConfig:
     """A character imitating clips, optionally while solving a task."""
 
     character: str = "humanoid"
-    """Character name (``humanoid``, ``laikago``)."""
+    """Character name (``humanoid``, ``a1`` ...), or a robot's TOML file (:mod:`ampkit.characters.spec_file`)."""
     clips: tuple[str, ...] = ("humanoid3d_walk",)
     """Reference clips: shipped names or paths (.txt, .npz)."""
     clip_weights: tuple[float, ...] | None = None

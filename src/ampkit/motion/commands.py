@@ -360,8 +360,8 @@ def motion_import(
     Args:
         file: the .bvh file.
         output: the .npz file to write (written atomically).
-        character: the character whose skeleton the file animates; default: the one whose body
-            names the file's bones are (humanoid if none).
+        character: the character whose skeleton the file animates (a name, or a robot's .toml file); default:
+            the one whose body names the file's bones are (humanoid if none).
         fps: frames per second of the output (the file's frames are resampled; slerp for rotations).
         up: the file's up axis: y (BVH's usual) or z.
         scale: metres per file unit: 0.01 for centimetres (BVH's usual), 1 for metres, 0.0254 for inches.
@@ -372,10 +372,13 @@ def motion_import(
     """
     from dataclasses import replace
 
-    from ampkit.characters import CHARACTERS
+    from ampkit.characters import CHARACTERS, get_character
+    from ampkit.characters.spec_file import is_character_file
     from ampkit.motion.formats.bvh import read_bvh
     from ampkit.motion.skeleton_map import bvh_to_clip
 
+    if character is not None and is_character_file(character):  # a robot of one's own: registered from here on
+        character = get_character(character).name
     if character is not None and character not in CHARACTERS:
         raise ConfigError(f"--character {character!r} is unknown; known: {sorted(CHARACTERS)}")
     if not fps > 0:

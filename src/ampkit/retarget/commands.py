@@ -9,7 +9,8 @@ from typing import Annotated, Any
 import tyro
 
 from ampkit.atomic import atomic_write
-from ampkit.characters import CHARACTERS, CharacterSpec
+from ampkit.characters import CHARACTERS, CharacterSpec, get_character
+from ampkit.characters.spec_file import is_character_file
 from ampkit.errors import ConfigError
 from ampkit.motion.clip import check_clip, load_clip
 from ampkit.motion.formats.npz import save_npz
@@ -82,7 +83,7 @@ def motion_retarget(
     Args:
         clip: a shipped clip's name or a path (.txt, .npz).
         output: the .npz to write (written atomically).
-        character: the character to retarget onto (humanoid, laikago, a1).
+        character: the character to retarget onto (humanoid, laikago, a1, or a robot's .toml file).
         map_file: a TOML body map ([bodies] target = "source body"); default: the identity for the same
             character, the built-in map for laikago -> a1.
         fps: frames per second of the output.
@@ -91,6 +92,8 @@ def motion_retarget(
     """
     from ampkit.motion.commands import check_output, frame_count
 
+    if is_character_file(character):  # a robot of one's own: registered from here on
+        character = get_character(character).name
     if character not in CHARACTERS:
         raise ConfigError(f"--character {character!r} is unknown; known: {sorted(CHARACTERS)}")
     if not fps > 0:

@@ -23,7 +23,7 @@ def sim_mjcf(
     """Write a character's generated MJCF (standing on the floor), e.g. to open it in MuJoCo's viewer.
 
     Args:
-        character: a registered character (`ampkit envs` uses humanoid, laikago and a1).
+        character: a registered character (`ampkit envs` uses humanoid, laikago and a1), or a robot's .toml file.
         out: file to write; default: print to stdout.
         ball_actuator: ball-joint PD servo: ``orientation`` or ``position3``.
         sim_hz: physics rate (the MJCF timestep is its inverse).

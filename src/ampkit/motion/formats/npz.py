@@ -143,7 +143,7 @@ def load_npz(path: str | Path, character: CharacterSpec | None = None) -> Motion
         if name not in CHARACTERS:
             raise MotionDataError(
                 f"{path}: field 'character' is {str(name)[:40]!r}; known characters: {sorted(CHARACTERS)} "
-                "(fix the field or pass the character)"
+                "(fix the field or pass the character; a robot of your own: its .toml file)"
             )
         character = CHARACTERS[str(name)]
     skel = character.skeleton()

@@ -1,0 +1,155 @@
+"""A robot of one's own from a TOML file: the ampkit commands take its path wherever they take a character name.
+
+``ampkit sim mjcf my_robot.toml``, ``ampkit motion retarget dog_trot --character my_robot.toml --map map.toml``,
+``ampkit train --env a1-imitate --set env_config.character=my_robot.toml --clip my_trot.npz``: each reads the
+file (:func:`read_character_file`), checks it against its URDF and registers it under its ``name`` for the
+rest of the process (:func:`ampkit.characters.register_character`). A run keeps the path in its config, so
+``ampkit eval`` and a resume read the same file again. The file's fields are :class:`CharacterSpec`'s::
+
+    name = "my_robot"               # default: the file's stem; names its clips (.npz) and run folders
+    urdf = "my_robot.urdf"          # relative to this file's folder, or absolute
+    root_link = "trunk"
+    key_bodies = ["FR_toe", "FL_toe", "RR_toe", "RL_toe"]
+    foot_bodies = ["FR_toe", "FL_toe", "RR_toe", "RL_toe"]
+    # optional: scale (1.0), up_rotation and heading_offset ([1, 0, 0, 0], w x y z), clip_quat_order ("wxyz"),
+    # clip_joints (the URDF's joints with DoF, in its order), clip_hinge_sign (1 each), clip_hinge_offset
+    # (0 each), clip_root_is_inertial (false), inertia_from_shapes (false)
+
+    [pd_gains]                      # N m / rad, N m s / rad, N m; "default" serves every joint not named
+    default = { kp = 100.0, kd = 2.0, torque_limit = 55.0 }
+    FR_hip_joint = { kp = 100.0, kd = 2.0, torque_limit = 20.0 }
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from pathlib import Path
+from typing import Any
+
+import tomllib
+
+from ampkit.characters.spec import CharacterSpec, JointPD
+from ampkit.errors import ConfigError
+
+#: The suffix that makes a character name a file's path.
+SUFFIX = ".toml"
+_NAMES = ("root_link", "clip_quat_order")
+_LISTS = ("clip_joints", "key_bodies", "foot_bodies")
+_NUMBER_LISTS = ("up_rotation", "heading_offset", "clip_hinge_sign", "clip_hinge_offset")
+_FLAGS = ("clip_root_is_inertial", "inertia_from_shapes")
+_PD = ("kp", "kd", "torque_limit")
+FIELDS = ("name", "urdf", "scale", *_NAMES, *_LISTS, *_NUMBER_LISTS, *_FLAGS, "pd_gains")
+
+
+def is_character_file(name: str) -> bool:
+    """Whether a character name is a spec file's path (it ends in ``.toml``)."""
+    return name.endswith(SUFFIX)
+
+
+def read_character_file(path: str | Path) -> CharacterSpec:
+    """The :class:`CharacterSpec` a TOML file describes (read again when the file changes).
+
+    Raises:
+        ConfigError: no such file, not TOML, an unknown or missing field, or a value of the wrong kind; the
+            message names the file and the field. (That the spec fits its URDF is
+            :func:`ampkit.characters.check_character`'s to say.)
+    """
+    p = Path(path)
+    try:
+        st = p.stat()
+    except OSError as e:
+        raise ConfigError(f"character file {p}: {e.strerror or e} (relative paths start at {Path.cwd()})") from None
+    return _read(p.resolve(), (st.st_mtime_ns, st.st_size))
+
+
+@functools.lru_cache(maxsize=16)
+def _read(p: Path, stamp: tuple[int, int]) -> CharacterSpec:
+    """``p``'s spec; ``stamp`` (mtime in ns, size) only keys the cache."""
+    del stamp
+    try:
+        data = tomllib.loads(p.read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+        raise ConfigError(f"character file {p}: not a readable TOML file ({e})") from None
+    where = f"character file {p}"
+    unknown = [k for k in data if k not in FIELDS]
+    if unknown:
+        raise ConfigError(f"{where}: unknown field(s) {unknown}; a character file has {list(FIELDS)}")
+    for key in ("urdf", "root_link", "key_bodies", "foot_bodies", "pd_gains"):
+        if key not in data:
+            raise ConfigError(f"{where}: needs {key!r} (see ampkit.characters.spec_file for an example)")
+    kw: dict[str, Any] = {"name": _text(data.get("name", p.stem), "name", where)}
+    urdf = Path(_text(data["urdf"], "urdf", where))
+    kw["urdf"] = str(urdf if urdf.is_absolute() else p.parent / urdf)
+    kw["scale"] = _number(data.get("scale", 1.0), "scale", where)
+    for key in _NAMES:
+        if key in data:
+            kw[key] = _text(data[key], key, where)
+    kw.setdefault("clip_quat_order", "wxyz")
+    for key in _LISTS:
+        if key in data:
+            kw[key] = tuple(_text(v, f"{key}[{i}]", where) for i, v in enumerate(_list(data[key], key, where)))
+    for key in _NUMBER_LISTS:
+        if key in data:
+            kw[key] = tuple(_number(v, f"{key}[{i}]", where) for i, v in enumerate(_list(data[key], key, where)))
+    for key in _FLAGS:
+        if key in data:
+            if not isinstance(data[key], bool):
+                raise ConfigError(f"{where}: {key} = {data[key]!r}: true or false")
+            kw[key] = data[key]
+    kw.setdefault("up_rotation", (1.0, 0.0, 0.0, 0.0))
+    kw.setdefault("heading_offset", (1.0, 0.0, 0.0, 0.0))
+    spec = CharacterSpec(**{"clip_joints": (), "clip_hinge_sign": (), "clip_hinge_offset": (), **kw})
+    if "clip_joints" not in kw:  # the URDF's joints with DoF, in its order
+        try:
+            spec = dataclasses.replace(spec, clip_joints=spec.skeleton().dof_joint_names)
+        except Exception as e:  # noqa: BLE001 - the URDF reader's own error, with this file's name in front
+            raise ConfigError(f"{where}: {e}") from None
+    n = len(spec.clip_joints)
+    spec = dataclasses.replace(
+        spec,
+        clip_hinge_sign=spec.clip_hinge_sign or (1.0,) * n,
+        clip_hinge_offset=spec.clip_hinge_offset or (0.0,) * n,
+    )
+    return dataclasses.replace(spec, pd_gains=_gains(data["pd_gains"], spec, where))
+
+
+def _gains(table: Any, spec: CharacterSpec, where: str) -> tuple[JointPD, ...]:
+    """One JointPD per joint with DoF from a ``[pd_gains]`` table (``default`` for those it leaves out)."""
+    if not isinstance(table, dict) or not table:
+        raise ConfigError(f"{where}: [pd_gains] is a table of joint = {{ kp = 100.0, kd = 2.0, torque_limit = 55.0 }}")
+    gains: dict[str, JointPD] = {}
+    for joint, v in table.items():
+        if not isinstance(v, dict) or sorted(v) != sorted(_PD):
+            raise ConfigError(f"{where}: pd_gains.{joint} = {v!r}: give {{ kp = ..., kd = ..., torque_limit = ... }}")
+        try:
+            gains[joint] = JointPD(joint, *(_number(v[k], f"pd_gains.{joint}.{k}", where) for k in _PD))
+        except ConfigError as e:
+            raise ConfigError(f"{where}: pd_gains.{joint}: {e}") from None
+    default = gains.pop("default", None)
+    if default is not None:
+        try:
+            dof = spec.skeleton().dof_joint_names
+        except Exception as e:  # noqa: BLE001 - as above
+            raise ConfigError(f"{where}: {e}") from None
+        gains = {j: gains.get(j) or dataclasses.replace(default, joint=j) for j in (*dof, *gains)}
+    return tuple(gains.values())
+
+
+def _text(v: Any, field: str, where: str) -> str:
+    if not isinstance(v, str) or not v:
+        raise ConfigError(f'{where}: {field} = {v!r}: give a name in quotes, e.g. {field} = "trunk"')
+    return v
+
+
+def _number(v: Any, field: str, where: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise ConfigError(f"{where}: {field} = {v!r}: give a finite number")
+    return float(v)
+
+
+def _list(v: Any, field: str, where: str) -> list[Any]:
+    if not isinstance(v, list):
+        raise ConfigError(f"{where}: {field} = {v!r}: give a list in brackets, e.g. {field} = [...]")
+    return v
