@@ -12,7 +12,7 @@ import os
 
 import pytest
 
-from ampkit.characters import A1, CHARACTERS, get_character
+from ampkit.characters import A1, CHARACTERS, FILES, get_character
 from ampkit.characters.spec_file import read_character_file
 from ampkit.cli import main
 from ampkit.errors import ConfigError
@@ -39,16 +39,22 @@ def a1_file(tmp_path):
     # the URDF by a path relative to the file's own folder, as a user keeps a robot's files together
     (tmp_path / "robot").mkdir()
     (tmp_path / "robot" / "a1.urdf").symlink_to(A1.urdf_path)
-    (tmp_path / "robot" / "a1_description").symlink_to(A1.urdf_path.parent / "a1_description")
+    (tmp_path / "robot" / "meshes").symlink_to(A1.urdf_path.parent / "meshes")
     f = tmp_path / "robot" / "my_a1.toml"
     f.write_text(A1_FILE.format(urdf="a1.urdf"))
     yield f
+    forget()
+
+
+def forget():
+    """As in a new process: no robot read from a file is known."""
     CHARACTERS.pop("my_a1", None)
+    FILES.pop("my_a1", None)
 
 
 def test_the_a1_as_a_file_is_the_a1_spec(a1_file):
     spec = read_character_file(a1_file)
-    assert spec.urdf == str(a1_file.parent.resolve() / "a1.urdf")
+    assert spec.urdf == str(a1_file.parent / "a1.urdf") and (a1_file.parent / "meshes").is_dir()
     gains = {g.joint: g for g in spec.pd_gains}
     assert gains == {g.joint: g for g in A1.pd_gains} and len(spec.pd_gains) == 12
     assert gains["RL_hip_joint"].torque_limit == 20.0 and gains["RL_lower_joint"].torque_limit == 55.0
@@ -76,12 +82,15 @@ def test_get_character_registers_the_file_once_and_reads_an_edit(a1_file):
         (lambda t: t.replace("kp = 100.0, kd = 2.0, torque_limit = 20.0", "kp = 0.0, kd = 2.0, torque_limit = 20.0"),
          r"pd_gains.FR_hip_joint: JointPD 'FR_hip_joint': need kp > 0"),
         (lambda t: t.replace("[pd_gains]", "[pd_gains"), r"not a readable TOML file"),
+        (lambda t: t.replace("kp = 100.0, kd = 2.0, torque_limit = 20.0", 'kp = "x", kd = 2.0, torque_limit = 20.0'),
+         r"pd_gains.FR_hip_joint.kp = 'x': give a finite number"),
     ],
 )  # fmt: skip
 def test_a_broken_field_is_named_with_the_file(a1_file, edit, message):
     a1_file.write_text(edit(A1_FILE.format(urdf="a1.urdf")))
-    with pytest.raises(ConfigError, match=rf"character file {a1_file}: .*{message}"):
+    with pytest.raises(ConfigError, match=rf"character file {a1_file}: .*{message}") as err:
         read_character_file(a1_file)
+    assert str(err.value).count("character file") == 1  # the file named once, not once per layer
 
 
 def test_a_missing_file_or_a_foot_the_urdf_lacks(tmp_path, a1_file, monkeypatch):
@@ -89,25 +98,39 @@ def test_a_missing_file_or_a_foot_the_urdf_lacks(tmp_path, a1_file, monkeypatch)
     with pytest.raises(ConfigError, match=rf"character file nope.toml: No such file .*start at {tmp_path}"):
         get_character("nope.toml")
     a1_file.write_text(A1_FILE.format(urdf="a1.urdf").replace('"FR_lower", ', '"FR_shin", '))
-    with pytest.raises(ConfigError, match=r"character 'my_a1' .*foot_bodies .*'FR_shin'"):  # check_character's
-        get_character(str(a1_file))
+    with pytest.raises(ConfigError, match=rf"character file {a1_file}: character 'my_a1' .*foot_bodies .*'FR_shin'"):
+        get_character(str(a1_file))  # check_character's message, behind the file's name
+
+
+def test_a_name_is_one_robot(tmp_path, a1_file):
+    builtin = tmp_path / "a1.toml"
+    builtin.write_text(A1_FILE.format(urdf=A1.urdf_path).replace('name = "my_a1"', 'name = "a1"'))
+    with pytest.raises(ConfigError, match=rf"character file {builtin}: the name 'a1' is taken by a built-in"):
+        get_character(str(builtin))
+    get_character(str(a1_file))
+    twin = tmp_path / "twin.toml"
+    twin.write_text(A1_FILE.format(urdf=A1.urdf_path))  # another file of the same name: its clips would mix
+    with pytest.raises(ConfigError, match=rf"character file {twin}: the name 'my_a1' is taken by {a1_file}"):
+        get_character(str(twin))
 
 
 def test_the_commands_take_the_file_retarget_train_eval_and_mjcf(tmp_path, a1_file, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     f = "robot/my_a1.toml"  # relative: the run's config keeps it, and eval reads it again from here
     assert main(["motion", "retarget", "a1_dog_trot", "--character", f, "-o", "trot.npz"]) == 0
+    forget()  # the clip names its robot's file, and a new process reads it from there
     assert main(["motion", "info", "trot.npz", "--json"]) == 0
     assert json.loads(capsys.readouterr().out.splitlines()[-1])["character"] == "my_a1"
     args = ["--set", "num_envs=8", "--set", "total_steps=128", "--set", "eval_every=0", "--set", "rollout_steps=8"]
     assert main(["train", "--env", "a1-imitate", "--set", f"env_config.character={f}", "--clip", "trot.npz",
                  "--run-dir", "run", "--no-progress", *args]) == 0  # fmt: skip
     assert json.loads((tmp_path / "run" / "config.json").read_text())["env_config"]["character"] == f
-    CHARACTERS.pop("my_a1")  # as in a new process: eval reads the file again
+    forget()  # eval reads the file again
     eval_args = ["--phases", "1", "--rsi", "0", "--seconds", "1", "--no-classifier", "--steps", "20", "--num-envs", "2"]
     assert main(["eval", "run", "--json", *eval_args]) == 0
     out = json.loads(capsys.readouterr().out.splitlines()[-1])
-    assert out["episodes"] >= 1 and 0 <= out["fall_rate"] <= 1 and CHARACTERS["my_a1"].urdf.endswith("a1.urdf")
+    assert out["episodes"] >= 1 and 0 <= out["fall_rate"] <= 1
+    assert CHARACTERS["my_a1"].urdf == str(tmp_path / "robot" / "a1.urdf")
     # the same robot, so the same generated model as the built-in A1's but for its name
     assert main(["sim", "mjcf", f, "--out", "mine.xml"]) == 0 and main(["sim", "mjcf", "a1", "--out", "a1.xml"]) == 0
     mine, a1 = ((tmp_path / n).read_text() for n in ("mine.xml", "a1.xml"))

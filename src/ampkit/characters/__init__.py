@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from ampkit.characters.check import check_character
 from ampkit.characters.humanoid import HUMANOID
 from ampkit.characters.quadruped import A1, LAIKAGO
@@ -12,6 +14,8 @@ from ampkit.errors import ConfigError
 #: The shipped characters; :func:`register_character` adds a user's own.
 BUILT_IN: tuple[CharacterSpec, ...] = (HUMANOID, LAIKAGO, A1)
 CHARACTERS: dict[str, CharacterSpec] = {c.name: c for c in BUILT_IN}
+#: Characters read from a TOML file (:mod:`ampkit.characters.spec_file`): name -> the file's absolute path.
+FILES: dict[str, str] = {}
 
 
 def get_character(name: str) -> CharacterSpec:
@@ -20,8 +24,7 @@ def get_character(name: str) -> CharacterSpec:
     The error lists the known names. A file is :func:`ampkit.characters.spec_file.read_character_file`'s.
     """
     if is_character_file(name):
-        spec = read_character_file(name)
-        return CHARACTERS[spec.name] if CHARACTERS.get(spec.name) == spec else register_character(spec, replace=True)
+        return _from_file(name)
     try:
         return CHARACTERS[name]
     except KeyError:
@@ -29,6 +32,28 @@ def get_character(name: str) -> CharacterSpec:
             f"unknown character {name!r}; known: {sorted(CHARACTERS)}. A robot of your own: give the path of its "
             "TOML file (ampkit.characters.spec_file), or call register_character(spec) in the same Python process"
         ) from None
+
+
+def character_ref(name: str) -> str:
+    """What a clip file stores as its character: the name, or for a robot read from a TOML file that file's path."""
+    return FILES.get(name, name)
+
+
+def _from_file(path: str) -> CharacterSpec:
+    """Read, check and register the robot of a TOML file (again where the file or its URDF changed)."""
+    spec = read_character_file(path)
+    where, full = f"character file {path}", str(Path(path).absolute())
+    owner = FILES.get(spec.name)
+    if spec.name in CHARACTERS and owner != full:  # two robots of one name would share their clips
+        by = owner or "a built-in character or a spec registered in Python"
+        raise ConfigError(f"{where}: the name {spec.name!r} is taken by {by}; give this robot another name")
+    if CHARACTERS.get(spec.name) != spec:
+        try:
+            register_character(spec, replace=True)
+        except ConfigError as e:
+            raise ConfigError(f"{where}: {e}") from None
+    FILES[spec.name] = full
+    return CHARACTERS[spec.name]
 
 
 def register_character(spec: CharacterSpec, replace: bool = False) -> CharacterSpec:
@@ -47,6 +72,7 @@ def register_character(spec: CharacterSpec, replace: bool = False) -> CharacterS
     check_character(spec)
     _check_clip_glob(spec)
     CHARACTERS[spec.name] = spec
+    FILES.pop(spec.name, None)  # a spec from Python; _from_file notes its file again after this call
     return spec
 
 
@@ -73,6 +99,7 @@ __all__ = [
     "HUMANOID",
     "LAIKAGO",
     "CharacterSpec",
+    "character_ref",
     "check_character",
     "get_character",
     "pybullet_data_path",

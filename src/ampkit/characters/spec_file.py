@@ -4,7 +4,9 @@
 ``ampkit train --env a1-imitate --set env_config.character=my_robot.toml --clip my_trot.npz``: each reads the
 file (:func:`read_character_file`), checks it against its URDF and registers it under its ``name`` for the
 rest of the process (:func:`ampkit.characters.register_character`). A run keeps the path in its config, so
-``ampkit eval`` and a resume read the same file again. The file's fields are :class:`CharacterSpec`'s::
+``ampkit eval`` and a resume read the same file again, and a clip made for the robot (.npz) stores the file's
+absolute path as its character, so that it opens in any process. The file's fields are
+:class:`CharacterSpec`'s (but ``clip_glob``: its clips go by path)::
 
     name = "my_robot"               # default: the file's stem; names its clips (.npz) and run folders
     urdf = "my_robot.urdf"          # relative to this file's folder, or absolute
@@ -23,7 +25,6 @@ rest of the process (:func:`ampkit.characters.register_character`). A run keeps 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from pathlib import Path
 from typing import Any
@@ -49,33 +50,24 @@ def is_character_file(name: str) -> bool:
 
 
 def read_character_file(path: str | Path) -> CharacterSpec:
-    """The :class:`CharacterSpec` a TOML file describes (read again when the file changes).
+    """The :class:`CharacterSpec` a TOML file describes (read anew at every call: the file or its URDF may change).
 
     Raises:
         ConfigError: no such file, not TOML, an unknown or missing field, or a value of the wrong kind; the
             message names the file and the field. (That the spec fits its URDF is
             :func:`ampkit.characters.check_character`'s to say.)
     """
-    p = Path(path)
-    try:
-        st = p.stat()
-    except OSError as e:
-        raise ConfigError(f"character file {p}: {e.strerror or e} (relative paths start at {Path.cwd()})") from None
-    return _read(p.resolve(), (st.st_mtime_ns, st.st_size))
-
-
-@functools.lru_cache(maxsize=16)
-def _read(p: Path, stamp: tuple[int, int]) -> CharacterSpec:
-    """``p``'s spec; ``stamp`` (mtime in ns, size) only keys the cache."""
-    del stamp
+    p = Path(path).absolute()  # not resolve(): a linked file's urdf is relative to the link's folder
     try:
         data = tomllib.loads(p.read_text())
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+    except OSError as e:
+        raise ConfigError(f"character file {path}: {e.strerror or e} (relative paths start at {Path.cwd()})") from None
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise ConfigError(f"character file {p}: not a readable TOML file ({e})") from None
     where = f"character file {p}"
     unknown = [k for k in data if k not in FIELDS]
     if unknown:
-        raise ConfigError(f"{where}: unknown field(s) {unknown}; a character file has {list(FIELDS)}")
+        raise ConfigError(f"{where}: unknown field(s) {unknown}; the fields are {list(FIELDS)}")
     for key in ("urdf", "root_link", "key_bodies", "foot_bodies", "pd_gains"):
         if key not in data:
             raise ConfigError(f"{where}: needs {key!r} (see ampkit.characters.spec_file for an example)")
@@ -123,8 +115,9 @@ def _gains(table: Any, spec: CharacterSpec, where: str) -> tuple[JointPD, ...]:
     for joint, v in table.items():
         if not isinstance(v, dict) or sorted(v) != sorted(_PD):
             raise ConfigError(f"{where}: pd_gains.{joint} = {v!r}: give {{ kp = ..., kd = ..., torque_limit = ... }}")
+        kp, kd, limit = (_number(v[k], f"pd_gains.{joint}.{k}", where) for k in _PD)
         try:
-            gains[joint] = JointPD(joint, *(_number(v[k], f"pd_gains.{joint}.{k}", where) for k in _PD))
+            gains[joint] = JointPD(joint, kp, kd, limit)
         except ConfigError as e:
             raise ConfigError(f"{where}: pd_gains.{joint}: {e}") from None
     default = gains.pop("default", None)

@@ -15,6 +15,7 @@ import functools
 import numpy as np
 import torch
 
+from ampkit.characters import character_ref
 from ampkit.errors import MotionDataError
 from ampkit.motion.clip import MotionClip, check_clip
 
@@ -52,7 +53,7 @@ def sample_arrays(clip: MotionClip, n: int, fps: float, plant: float | None = No
         arrays["root_lin_vel"][:, :2] += np.gradient(off, 1.0 / fps, axis=0)
     arrays.update(
         fps=np.asarray(fps, dtype=np.float64),
-        character=np.asarray(clip.character.name),
+        character=np.asarray(character_ref(clip.character.name)),  # a robot from a TOML file: its path
         loop=np.asarray(clip.loop),
         body_names=np.array(skel.body_names),
         joint_names=np.array(skel.dof_joint_names),

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from ampkit.characters import character_ref
 from ampkit.envs import VecEnv, build_env
 from ampkit.envs.character_env import CharacterEnv, CharacterEnvConfig
 from ampkit.errors import ConfigError
@@ -231,7 +232,7 @@ def episode_arrays(ep: Episode, joint_names: list[str], body_names: list[str]) -
     arrays: dict[str, np.ndarray] = {k: v.double().numpy() for k, v in ep.policy.as_dict().items()}
     arrays.update(
         fps=np.asarray(ep.fps, dtype=np.float64),
-        character=np.asarray(ep.character),
+        character=np.asarray(character_ref(ep.character)),  # a robot from a TOML file: its path
         loop=np.asarray(False),
         body_names=np.array(body_names),
         joint_names=np.array(joint_names),

@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from ampkit.atomic import atomic_write
-from ampkit.characters import CHARACTERS, CharacterSpec
-from ampkit.errors import MotionDataError
+from ampkit.characters import CHARACTERS, CharacterSpec, get_character
+from ampkit.characters.spec_file import is_character_file
+from ampkit.errors import ConfigError, MotionDataError
 from ampkit.motion.clip import MAX_ABS_VALUE, MIN_FRAME_DT, MotionClip, check_clip, is_file
 
 _REQUIRED = ("fps", "root_pos", "root_rot", "dof_pos", "joint_names")
@@ -140,12 +141,18 @@ def load_npz(path: str | Path, character: CharacterSpec | None = None) -> Motion
         raise MotionDataError(f"{path}: missing field(s) {missing}; an ampkit clip needs {list(_REQUIRED)}")
     if character is None:
         name = _scalar(path, z, "character", "U") if "character" in z else "humanoid"
-        if name not in CHARACTERS:
+        if is_character_file(str(name)):  # a robot from a TOML file: read it again
+            try:
+                character = get_character(str(name))
+            except ConfigError as e:
+                raise MotionDataError(f"{path}: field 'character': {e}") from None
+        elif name not in CHARACTERS:
             raise MotionDataError(
                 f"{path}: field 'character' is {str(name)[:40]!r}; known characters: {sorted(CHARACTERS)} "
                 "(fix the field or pass the character; a robot of your own: its .toml file)"
             )
-        character = CHARACTERS[str(name)]
+        else:
+            character = CHARACTERS[str(name)]
     skel = character.skeleton()
     fps = float(_scalar(path, z, "fps", "iuf"))  # type: ignore[arg-type]
     if not np.isfinite(fps) or not 1.0 / MAX_ABS_VALUE <= fps <= 1.0 / MIN_FRAME_DT:
