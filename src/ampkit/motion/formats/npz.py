@@ -149,7 +149,7 @@ def load_npz(path: str | Path, character: CharacterSpec | None = None) -> Motion
         elif name not in CHARACTERS:
             raise MotionDataError(
                 f"{path}: field 'character' is {str(name)[:40]!r}; known characters: {sorted(CHARACTERS)} "
-                "(fix the field or pass the character; a robot of your own: its .toml file)"
+                "(fix the field or pass the character)"
             )
         else:
             character = CHARACTERS[str(name)]
