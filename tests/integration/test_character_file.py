@@ -127,10 +127,13 @@ def test_the_commands_take_the_file_retarget_train_eval_and_mjcf(tmp_path, a1_fi
     assert json.loads((tmp_path / "run" / "config.json").read_text())["env_config"]["character"] == f
     forget()  # eval reads the file again
     eval_args = ["--phases", "1", "--rsi", "0", "--seconds", "1", "--no-classifier", "--steps", "20", "--num-envs", "2"]
-    assert main(["eval", "run", "--json", *eval_args]) == 0
+    assert main(["eval", "run", "--json", "--record", "rec.npz", *eval_args]) == 0
     out = json.loads(capsys.readouterr().out.splitlines()[-1])
     assert out["episodes"] >= 1 and 0 <= out["fall_rate"] <= 1
     assert CHARACTERS["my_a1"].urdf == str(tmp_path / "robot" / "a1.urdf")
+    forget()  # the recorded episode, too, opens in a new process
+    assert main(["motion", "info", "rec.npz", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out.splitlines()[-1])["character"] == "my_a1"
     # the same robot, so the same generated model as the built-in A1's but for its name
     assert main(["sim", "mjcf", f, "--out", "mine.xml"]) == 0 and main(["sim", "mjcf", "a1", "--out", "a1.xml"]) == 0
     mine, a1 = ((tmp_path / n).read_text() for n in ("mine.xml", "a1.xml"))
