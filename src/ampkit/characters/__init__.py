@@ -34,6 +34,11 @@ def get_character(name: str) -> CharacterSpec:
         ) from None
 
 
+def registered_name(name: str) -> str:
+    """``name`` itself, or for a TOML file's path the ``name`` of the robot in it (read and registered here)."""
+    return _from_file(name).name if is_character_file(name) else name
+
+
 def character_ref(name: str) -> str:
     """What a clip file stores as its character: the name, or for a robot read from a TOML file that file's path."""
     return FILES.get(name, name)
@@ -103,5 +108,6 @@ __all__ = [
     "check_character",
     "get_character",
     "pybullet_data_path",
+    "registered_name",
     "register_character",
 ]

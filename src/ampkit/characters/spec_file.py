@@ -93,22 +93,25 @@ def read_character_file(path: str | Path) -> CharacterSpec:
     kw.setdefault("up_rotation", (1.0, 0.0, 0.0, 0.0))
     kw.setdefault("heading_offset", (1.0, 0.0, 0.0, 0.0))
     spec = CharacterSpec(**{"clip_joints": (), "clip_hinge_sign": (), "clip_hinge_offset": (), **kw})
-    if "clip_joints" not in kw:  # the URDF's joints with DoF, in its order
+    dof: tuple[str, ...] = ()  # the URDF's joints with DoF, in its order: read once, if a default needs them
+    if "clip_joints" not in kw or (isinstance(data["pd_gains"], dict) and "default" in data["pd_gains"]):
         try:
-            spec = dataclasses.replace(spec, clip_joints=spec.skeleton().dof_joint_names)
+            dof = spec.skeleton().dof_joint_names
         except Exception as e:  # noqa: BLE001 - the URDF reader's own error, with this file's name in front
             raise ConfigError(f"{where}: {e}") from None
-    n = len(spec.clip_joints)
-    spec = dataclasses.replace(
+    joints = spec.clip_joints if "clip_joints" in kw else dof
+    n = len(joints)
+    return dataclasses.replace(
         spec,
+        clip_joints=joints,
         clip_hinge_sign=spec.clip_hinge_sign or (1.0,) * n,
         clip_hinge_offset=spec.clip_hinge_offset or (0.0,) * n,
+        pd_gains=_gains(data["pd_gains"], dof, where),
     )
-    return dataclasses.replace(spec, pd_gains=_gains(data["pd_gains"], spec, where))
 
 
-def _gains(table: Any, spec: CharacterSpec, where: str) -> tuple[JointPD, ...]:
-    """One JointPD per joint with DoF from a ``[pd_gains]`` table (``default`` for those it leaves out)."""
+def _gains(table: Any, dof: tuple[str, ...], where: str) -> tuple[JointPD, ...]:
+    """One JointPD per joint with DoF from a ``[pd_gains]`` table (``default`` for those of ``dof`` it leaves out)."""
     if not isinstance(table, dict) or not table:
         raise ConfigError(f"{where}: [pd_gains] is a table of joint = {{ kp = 100.0, kd = 2.0, torque_limit = 55.0 }}")
     gains: dict[str, JointPD] = {}
@@ -122,10 +125,6 @@ def _gains(table: Any, spec: CharacterSpec, where: str) -> tuple[JointPD, ...]:
             raise ConfigError(f"{where}: pd_gains.{joint}: {e}") from None
     default = gains.pop("default", None)
     if default is not None:
-        try:
-            dof = spec.skeleton().dof_joint_names
-        except Exception as e:  # noqa: BLE001 - as above
-            raise ConfigError(f"{where}: {e}") from None
         gains = {j: gains.get(j) or dataclasses.replace(default, joint=j) for j in (*dof, *gains)}
     return tuple(gains.values())
 

@@ -8,8 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ampkit.characters import CHARACTERS, CharacterSpec, get_character, pybullet_data_path
-from ampkit.characters.spec_file import is_character_file
+from ampkit.characters import CHARACTERS, CharacterSpec, get_character, pybullet_data_path, registered_name
 from ampkit.errors import ConfigError, MotionDataError
 
 #: Largest magnitude a reader accepts for any stored number (metres, radians, seconds, m/s, rad/s).
@@ -188,8 +187,8 @@ def load_clip(name_or_path: str | Path, character: str | CharacterSpec | None = 
     from ampkit.motion.planted import is_planted_name, planted_clip
     from ampkit.retarget.pipeline import derived_clip, is_derived
 
-    if isinstance(character, str) and is_character_file(character):  # a robot of one's own, from its TOML file
-        character = get_character(character)
+    if isinstance(character, str):  # a robot of one's own may come as its TOML file
+        character = registered_name(character)
     if isinstance(character, str) and character not in CHARACTERS:
         raise ConfigError(f"{name_or_path}: character {character!r} is unknown; pass one of {sorted(CHARACTERS)}")
     spec = get_character(character) if isinstance(character, str) else character

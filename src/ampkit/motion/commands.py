@@ -372,13 +372,12 @@ def motion_import(
     """
     from dataclasses import replace
 
-    from ampkit.characters import CHARACTERS, get_character
-    from ampkit.characters.spec_file import is_character_file
+    from ampkit.characters import CHARACTERS, registered_name
     from ampkit.motion.formats.bvh import read_bvh
     from ampkit.motion.skeleton_map import bvh_to_clip
 
-    if character is not None and is_character_file(character):  # a robot of one's own: registered from here on
-        character = get_character(character).name
+    if character is not None:  # a robot of one's own may come as its TOML file
+        character = registered_name(character)
     if character is not None and character not in CHARACTERS:
         raise ConfigError(f"--character {character!r} is unknown; known: {sorted(CHARACTERS)}")
     if not fps > 0:

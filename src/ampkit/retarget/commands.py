@@ -9,8 +9,7 @@ from typing import Annotated, Any
 import tyro
 
 from ampkit.atomic import atomic_write
-from ampkit.characters import CHARACTERS, CharacterSpec, get_character
-from ampkit.characters.spec_file import is_character_file
+from ampkit.characters import CHARACTERS, CharacterSpec, registered_name
 from ampkit.errors import ConfigError
 from ampkit.motion.clip import check_clip, load_clip
 from ampkit.motion.formats.npz import save_npz
@@ -92,8 +91,7 @@ def motion_retarget(
     """
     from ampkit.motion.commands import check_output, frame_count
 
-    if is_character_file(character):  # a robot of one's own: registered from here on
-        character = get_character(character).name
+    character = registered_name(character)  # a robot of one's own may come as its TOML file
     if character not in CHARACTERS:
         raise ConfigError(f"--character {character!r} is unknown; known: {sorted(CHARACTERS)}")
     if not fps > 0:
