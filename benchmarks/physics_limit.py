@@ -136,7 +136,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     load0 = _sh("uptime")
-    start = datetime.datetime.now(datetime.timezone.utc)
+    start = datetime.datetime.now(datetime.UTC)
     lim = physics_limit(args.clips, args.env, args.seconds, args.seed)
     load1 = _sh("uptime")
     model = next((ln.split(":", 1)[1].strip() for ln in _sh("lscpu").splitlines() if ln.startswith("Model name")), "?")

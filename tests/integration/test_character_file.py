@@ -84,6 +84,9 @@ def test_get_character_registers_the_file_once_and_reads_an_edit(a1_file):
         (lambda t: t.replace("[pd_gains]", "[pd_gains"), r"not a readable TOML file"),
         (lambda t: t.replace("kp = 100.0, kd = 2.0, torque_limit = 20.0", 'kp = "x", kd = 2.0, torque_limit = 20.0'),
          r"pd_gains.FR_hip_joint.kp = 'x': give a finite number"),
+        (lambda t: "scale = " + "9" * 400 + "\n" + t, r"scale = 9999.*\.\.\.: give a finite number"),
+        (lambda t: t.replace('urdf = "a1.urdf"', 'urdf = "gone.urdf"'),
+         r"urdf = 'gone.urdf' \(relative to .*robot\): .*not found"),
     ],
 )  # fmt: skip
 def test_a_broken_field_is_named_with_the_file(a1_file, edit, message):
@@ -102,6 +105,27 @@ def test_a_missing_file_or_a_foot_the_urdf_lacks(tmp_path, a1_file, monkeypatch)
         get_character(str(a1_file))  # check_character's message, behind the file's name
 
 
+def test_a_name_from_the_stem_and_any_case_of_the_suffix(tmp_path, a1_file):
+    spaced = tmp_path / "robot" / "my robot.toml"
+    spaced.write_text(A1_FILE.format(urdf="a1.urdf").replace('name = "my_a1"\n', ""))
+    with pytest.raises(ConfigError, match=r"the file's stem 'my robot', its name where it has no name field: a"):
+        get_character(str(spaced))
+    upper = tmp_path / "robot" / "MY_A1.TOML"
+    upper.write_text(A1_FILE.format(urdf="a1.urdf"))
+    assert get_character(str(upper)).name == "my_a1" and FILES["my_a1"] == str(upper)
+
+
+def test_one_file_by_two_paths_is_one_robot(tmp_path, a1_file, monkeypatch):
+    get_character(str(a1_file))
+    monkeypatch.chdir(tmp_path / "robot")
+    assert get_character("../robot/my_a1.toml") is CHARACTERS["my_a1"]  # '..' collapsed, not another file
+    assert FILES["my_a1"] == str(a1_file)
+    (tmp_path / "link.toml").symlink_to(a1_file)  # a link: the same file, its urdf beside the link
+    (tmp_path / "a1.urdf").symlink_to(A1.urdf_path)
+    assert get_character(str(tmp_path / "link.toml")).urdf == str(tmp_path / "a1.urdf")
+    assert FILES["my_a1"] == str(tmp_path / "link.toml")
+
+
 def test_a_name_is_one_robot(tmp_path, a1_file):
     builtin = tmp_path / "a1.toml"
     builtin.write_text(A1_FILE.format(urdf=A1.urdf_path).replace('name = "my_a1"', 'name = "a1"'))
@@ -116,7 +140,7 @@ def test_a_name_is_one_robot(tmp_path, a1_file):
 
 def test_the_commands_take_the_file_retarget_train_eval_and_mjcf(tmp_path, a1_file, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    f = "robot/my_a1.toml"  # relative: the run's config keeps it, and eval reads it again from here
+    f = "robot/my_a1.toml"  # relative: the run's config keeps its absolute path
     assert main(["motion", "retarget", "a1_dog_trot", "--character", f, "-o", "trot.npz"]) == 0
     forget()  # the clip names its robot's file, and a new process reads it from there
     assert main(["motion", "info", "trot.npz", "--json"]) == 0
@@ -124,10 +148,14 @@ def test_the_commands_take_the_file_retarget_train_eval_and_mjcf(tmp_path, a1_fi
     args = ["--set", "num_envs=8", "--set", "total_steps=128", "--set", "eval_every=0", "--set", "rollout_steps=8"]
     assert main(["train", "--env", "a1-imitate", "--set", f"env_config.character={f}", "--clip", "trot.npz",
                  "--run-dir", "run", "--no-progress", *args]) == 0  # fmt: skip
-    assert json.loads((tmp_path / "run" / "config.json").read_text())["env_config"]["character"] == f
-    forget()  # eval reads the file again
+    saved = json.loads((tmp_path / "run" / "config.json").read_text())["env_config"]["character"]
+    assert saved == str(tmp_path / f)  # absolute: eval and resume read it from any folder
+    forget()  # eval reads the file again, from another folder
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
     eval_args = ["--phases", "1", "--rsi", "0", "--seconds", "1", "--no-classifier", "--steps", "20", "--num-envs", "2"]
-    assert main(["eval", "run", "--json", "--record", "rec.npz", *eval_args]) == 0
+    assert main(["eval", str(tmp_path / "run"), "--json", "--record", "../rec.npz", *eval_args]) == 0
+    monkeypatch.chdir(tmp_path)
     out = json.loads(capsys.readouterr().out.splitlines()[-1])
     assert out["episodes"] >= 1 and 0 <= out["fall_rate"] <= 1
     assert CHARACTERS["my_a1"].urdf == str(tmp_path / "robot" / "a1.urdf")

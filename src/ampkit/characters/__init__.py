@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
 
 from ampkit.characters.check import check_character
 from ampkit.characters.humanoid import HUMANOID
 from ampkit.characters.quadruped import A1, LAIKAGO
 from ampkit.characters.spec import CharacterSpec, pybullet_data_path
-from ampkit.characters.spec_file import is_character_file, read_character_file
+from ampkit.characters.spec_file import file_path, is_character_file, read_character_file
 from ampkit.errors import ConfigError
 
 #: The shipped characters; :func:`register_character` adds a user's own.
@@ -47,9 +47,9 @@ def character_ref(name: str) -> str:
 def _from_file(path: str) -> CharacterSpec:
     """Read, check and register the robot of a TOML file (again where the file or its URDF changed)."""
     spec = read_character_file(path)
-    where, full = f"character file {path}", str(Path(path).absolute())
+    where, full = f"character file {path}", file_path(path)
     owner = FILES.get(spec.name)
-    if spec.name in CHARACTERS and owner != full:  # two robots of one name would share their clips
+    if spec.name in CHARACTERS and not _same_file(owner, full):  # two robots of one name would share their clips
         by = owner or "a built-in character or a spec registered in Python"
         raise ConfigError(f"{where}: the name {spec.name!r} is taken by {by}; give this robot another name")
     if CHARACTERS.get(spec.name) != spec:
@@ -59,6 +59,16 @@ def _from_file(path: str) -> CharacterSpec:
             raise ConfigError(f"{where}: {e}") from None
     FILES[spec.name] = full
     return CHARACTERS[spec.name]
+
+
+def _same_file(owner: str | None, path: str) -> bool:
+    """Whether a registered robot's file ``owner`` is the file at ``path`` (the same path, or linked to it)."""
+    if owner is None:
+        return False
+    try:
+        return owner == path or os.path.samefile(owner, path)
+    except OSError:  # the old file is gone: this one is another
+        return False
 
 
 def register_character(spec: CharacterSpec, replace: bool = False) -> CharacterSpec:

@@ -28,6 +28,11 @@ def _known(names: tuple[str, ...], known: tuple[str, ...], field: str, what: str
         raise ConfigError(f"{where}: {field} lists {twice} more than once")
 
 
+def is_valid_name(name: str) -> bool:
+    """Whether ``name`` can name a character: letters, digits, ``_`` or ``-`` (it names clips and run folders)."""
+    return bool(name) and name.replace("_", "").replace("-", "").isalnum()
+
+
 def check_character(spec: CharacterSpec) -> None:
     """Raise ConfigError (or MotionDataError for the URDF itself) unless ``spec`` fits its URDF.
 
@@ -37,7 +42,7 @@ def check_character(spec: CharacterSpec) -> None:
     joint with DoF.
     """
     where = f"character {spec.name!r} ({spec.urdf})"
-    if not spec.name or not spec.name.replace("_", "").replace("-", "").isalnum():
+    if not is_valid_name(spec.name):
         raise ConfigError(f"{where}: name must be letters, digits, '_' or '-' (it names clips and run folders)")
     if not (np.isfinite(spec.scale) and spec.scale > 0):
         raise ConfigError(f"{where}: scale={spec.scale} must be a positive length scale (1.0: the URDF's metres)")

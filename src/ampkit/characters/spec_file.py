@@ -26,11 +26,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import tomllib
 from pathlib import Path
 from typing import Any
 
-import tomllib
-
+from ampkit.characters.check import is_valid_name
 from ampkit.characters.spec import CharacterSpec, JointPD
 from ampkit.errors import ConfigError
 
@@ -45,8 +46,16 @@ FIELDS = ("name", "urdf", "scale", *_NAMES, *_LISTS, *_NUMBER_LISTS, *_FLAGS, "p
 
 
 def is_character_file(name: str) -> bool:
-    """Whether a character name is a spec file's path (it ends in ``.toml``)."""
-    return name.endswith(SUFFIX)
+    """Whether a character name is a spec file's path (it ends in ``.toml``, in any case)."""
+    return name.lower().endswith(SUFFIX)
+
+
+def file_path(name: str | Path) -> str:
+    """A spec file's path as a run's config and a clip keep it: absolute, ``~`` expanded, ``..`` collapsed.
+
+    Not :func:`os.path.realpath`: a linked file's ``urdf`` is relative to the link's folder.
+    """
+    return os.path.normpath(Path(name).expanduser().absolute())
 
 
 def read_character_file(path: str | Path) -> CharacterSpec:
@@ -57,11 +66,12 @@ def read_character_file(path: str | Path) -> CharacterSpec:
             message names the file and the field. (That the spec fits its URDF is
             :func:`ampkit.characters.check_character`'s to say.)
     """
-    p = Path(path).absolute()  # not resolve(): a linked file's urdf is relative to the link's folder
+    p = Path(file_path(path))
     try:
-        data = tomllib.loads(p.read_text())
+        data = tomllib.loads(p.read_text(encoding="utf-8"))  # TOML is UTF-8 whatever the locale
     except OSError as e:
-        raise ConfigError(f"character file {path}: {e.strerror or e} (relative paths start at {Path.cwd()})") from None
+        hint = "" if Path(path).expanduser().is_absolute() else f" (relative paths start at {Path.cwd()})"
+        raise ConfigError(f"character file {path}: {e.strerror or e}{hint}") from None
     except (UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise ConfigError(f"character file {p}: not a readable TOML file ({e})") from None
     where = f"character file {p}"
@@ -71,13 +81,18 @@ def read_character_file(path: str | Path) -> CharacterSpec:
     for key in ("urdf", "root_link", "key_bodies", "foot_bodies", "pd_gains"):
         if key not in data:
             raise ConfigError(f"{where}: needs {key!r} (see ampkit.characters.spec_file for an example)")
-    kw: dict[str, Any] = {"name": _text(data.get("name", p.stem), "name", where)}
-    urdf = Path(_text(data["urdf"], "urdf", where))
+    named = "name" if "name" in data else "name (the file's stem)"
+    kw: dict[str, Any] = {"name": _text(data.get("name", p.stem), named, where, "my_robot")}
+    if not is_valid_name(kw["name"]):
+        field = "name" if "name" in data else f"the file's stem {p.stem!r}, its name where it has no name field"
+        raise ConfigError(f'{where}: {field}: a name is letters, digits, "_" or "-" (it names clips and run '
+                          'folders); give one, e.g. name = "my_robot"')  # fmt: skip
+    urdf = Path(_text(data["urdf"], "urdf", where, "my_robot.urdf")).expanduser()
     kw["urdf"] = str(urdf if urdf.is_absolute() else p.parent / urdf)
     kw["scale"] = _number(data.get("scale", 1.0), "scale", where)
     for key in _NAMES:
         if key in data:
-            kw[key] = _text(data[key], key, where)
+            kw[key] = _text(data[key], key, where, "trunk" if key == "root_link" else "wxyz")
     kw.setdefault("clip_quat_order", "wxyz")
     for key in _LISTS:
         if key in data:
@@ -98,7 +113,7 @@ def read_character_file(path: str | Path) -> CharacterSpec:
         try:
             dof = spec.skeleton().dof_joint_names
         except Exception as e:  # noqa: BLE001 - the URDF reader's own error, with this file's name in front
-            raise ConfigError(f"{where}: {e}") from None
+            raise ConfigError(f"{where}: urdf = {data['urdf']!r} (relative to {p.parent}): {e}") from None
     joints = spec.clip_joints if "clip_joints" in kw else dof
     n = len(joints)
     return dataclasses.replace(
@@ -129,15 +144,20 @@ def _gains(table: Any, dof: tuple[str, ...], where: str) -> tuple[JointPD, ...]:
     return tuple(gains.values())
 
 
-def _text(v: Any, field: str, where: str) -> str:
+def _text(v: Any, field: str, where: str, example: str = "FR_toe") -> str:
     if not isinstance(v, str) or not v:
-        raise ConfigError(f'{where}: {field} = {v!r}: give a name in quotes, e.g. {field} = "trunk"')
+        raise ConfigError(f'{where}: {field} = {v!r}: give a name in quotes, e.g. {field.split()[0]} = "{example}"')
     return v
 
 
 def _number(v: Any, field: str, where: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise ConfigError(f"{where}: {field} = {v!r}: give a finite number")
+    try:  # an integer too large for a float raises OverflowError
+        ok = not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(float(v))
+    except OverflowError:
+        ok = False
+    if not ok:
+        text = repr(v) if len(repr(v)) < 40 else f"{repr(v)[:20]}..."
+        raise ConfigError(f"{where}: {field} = {text}: give a finite number")
     return float(v)
 
 

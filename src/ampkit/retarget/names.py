@@ -22,9 +22,8 @@ both skeletons, as in a T-pose); positions alone would leave a foot free to pitc
 from __future__ import annotations
 
 import math
-from pathlib import Path
-
 import tomllib
+from pathlib import Path
 
 from ampkit.characters import CharacterSpec
 from ampkit.errors import ConfigError
@@ -73,7 +72,7 @@ def read_map_file(path: str | Path) -> tuple[dict[str, str], dict[str, float]]:
     """``(bodies, weights)`` of a TOML map file; ConfigError naming the file and the field."""
     p = Path(path)
     try:
-        data = tomllib.loads(p.read_text())
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ConfigError(f"--map {p}: no such file") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:

@@ -182,7 +182,7 @@ def write_run_info(run_dir: str | Path, cfg: TrainConfig, step: int = 0) -> Path
 def _read_json(path: Path) -> dict[str, Any] | None:
     """The JSON object in ``path``, or None where it is missing or unreadable."""
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
     return data if isinstance(data, dict) else None

@@ -12,6 +12,7 @@ from typing import Annotated, Any, Literal, TypeVar
 import torch
 import tyro
 
+from ampkit.characters.spec_file import file_path, is_character_file
 from ampkit.envs import get_env, list_envs
 from ampkit.envs.vec_env import StyledEnv
 from ampkit.errors import ConfigError
@@ -182,6 +183,7 @@ def train(
         if clip:
             extra["clips"] = tuple(clip)
         extra.update(parse_set(TrainConfig, set_))
+        extra = absolute_paths(extra)
         env, seed = extra.pop("env", env), extra.pop("seed", seed)  # --set env / seed: make_config's own arguments
         cfg = make_config(env, steps, seed, preset, **extra)
         keys = set_keys(set_)
@@ -266,6 +268,21 @@ def launch_ranks(nproc: int) -> int:
 
 #: Longest deterministic evaluation episode (``ampkit eval --seconds``), an hour.
 EVAL_MAX_SECONDS = 3600.0
+
+
+def absolute_paths(extra: dict[str, Any]) -> dict[str, Any]:
+    """Config overrides with a robot's TOML file and clip files (not shipped names) as absolute paths.
+
+    A run keeps its config, and ``ampkit eval`` or ``--resume`` may start from another folder.
+    """
+    out = dict(extra)
+    robot = out.get("env_config.character")
+    if isinstance(robot, str) and is_character_file(robot):
+        out["env_config.character"] = file_path(robot)
+    for key in ("clips", "env_config.clips"):
+        if isinstance(out.get(key), tuple):
+            out[key] = tuple(file_path(c) if os.path.isfile(c) else c for c in out[key])
+    return out
 
 
 def set_keys(items: tuple[str, ...]) -> set[str]:

@@ -475,7 +475,7 @@ def load_config(path: str | Path) -> TrainConfig:
     """Read a :class:`TrainConfig` written by :func:`save_config`."""
     p = Path(path)
     try:
-        data = json.loads(p.read_text())
+        data = json.loads(p.read_text(encoding="utf-8"))
     except FileNotFoundError as e:
         raise ConfigError(f"{p}: no config file here; pass a run directory written by `ampkit train`") from e
     except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as e:

@@ -125,7 +125,7 @@ def _identity(spec: TrialSpec, total_steps: int) -> dict[str, Any]:
 def _record(path: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     """``(identity, row)`` of a ``trial.json``; ConfigError if it cannot be read."""
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(path.read_text(encoding="utf-8"))
         return dict(data["trial"]), dict(data["row"])
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise ConfigError(f"{path}: not a readable trial record ({e}); delete it to run the trial again") from None

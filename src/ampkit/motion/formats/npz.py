@@ -145,7 +145,10 @@ def load_npz(path: str | Path, character: CharacterSpec | None = None) -> Motion
             try:
                 character = get_character(str(name))
             except ConfigError as e:
-                raise MotionDataError(f"{path}: field 'character': {e}") from None
+                raise MotionDataError(
+                    f"{path}: field 'character': {e}; the clip names its robot by that file: put the file back "
+                    "there, or pass the character"
+                ) from None
         elif name not in CHARACTERS:
             raise MotionDataError(
                 f"{path}: field 'character' is {str(name)[:40]!r}; known characters: {sorted(CHARACTERS)} "
