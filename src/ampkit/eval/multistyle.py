@@ -42,24 +42,31 @@ def multi_style_metrics(
         for data-free ``j``), ``style_distance_std_floor`` (the floor used), for a character
         ``style_distance_groups_by_command`` (``[S]``: per feature group, the distance of command ``i``'s
         motion to its own style's reference; ``None`` for a data-free style), and
-        ``style_accuracy`` (mean of the confusion diagonal over styles with data).
+        ``style_accuracy`` (mean of the confusion diagonal over styles with data), ``style_windows`` (``[S]``
+        windows judged per command: those of ``history`` policy frames; a reset refills the history from the
+        reference, and a window holding such a frame would read as the commanded style).
     """
     spec = getattr(env, "spec", None)
     floor = (STD_FLOOR if spec is not None else 0.0) if floor is None else floor
     groups = amp_feature_groups(spec, env.cfg.history) if spec is not None else None
     refs: dict[int, torch.Tensor] = env.sample_reference_amp_obs_styles(reference_windows)
     clf = fit_style_classifier(refs) if len(refs) >= 2 else None
-    commanded, recognised, dist, by_group = [], [], [], []
+    history = int(getattr(env.cfg, "history", 1))
+    commanded, recognised, dist, by_group, counts = [], [], [], [], []
     for s in range(env.num_styles):
         env.force_style(s)
         obs = env.reset()
         windows = []
+        fresh = torch.zeros(env.num_envs, dtype=torch.int64)  # steps of the policy's own since the history was refilled
         for _ in range(steps):
             with torch.no_grad():
                 actions, _, _ = policy.act(obs, deterministic=True)
-            obs, _, _, extras = env.step(actions)
-            windows.append(extras["amp_obs"])
+            obs, _, dones, extras = env.step(actions)
+            fresh += 1
+            windows.append(extras["amp_obs"][fresh >= history])  # no reference frame of a reset's refill in it
+            fresh[dones.bool()] = 0
         w = torch.cat(windows)
+        counts.append(int(w.shape[0]))
         dist.append([style_distance(w, refs[j], floor=floor) if j in refs else None for j in range(env.num_styles)])
         if groups is not None:
             by_group.append(style_distance_by_group(w, refs[s], groups, floor=floor) if s in refs else None)
@@ -70,6 +77,7 @@ def multi_style_metrics(
     names = getattr(env, "style_names", None)
     out: dict[str, Any] = {"style_names": list(names) if names else [str(s) for s in range(env.num_styles)]}
     out["style_distance_matrix"], out["style_distance_std_floor"] = dist, floor
+    out["style_windows"] = counts
     if groups is not None:
         out["style_distance_groups_by_command"] = by_group
     if clf is not None:
