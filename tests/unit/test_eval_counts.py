@@ -1,5 +1,6 @@
 """Fall-rate counting and the episode pose error, on scripted episodes with hand-worked numbers."""
 
+import dataclasses
 import math
 
 import pytest
@@ -155,3 +156,33 @@ def test_episode_pose_error_by_hand_in_each_characters_heading_frame():
     torch.testing.assert_close(local, torch.tensor([[0.0, 0, 0], [1.0, 0, 0.5], [0.3, 1, 0]], dtype=torch.float64))
     # 301 frames each (10 s at 30 Hz) of the held poses: every frame pair costs (0 + 0.3) / 2 = 0.15 m.
     assert pose_error(_repeat(pol, 301), _repeat(ref, 301), offset) == pytest.approx(0.15, rel=1e-9)
+
+
+def test_a_clip_that_does_not_loop_is_judged_over_its_own_span(walk_env, monkeypatch):
+    # The policy walks the walk clip on for 1 s; the reference is that clip cut at 0.5 s (no loop), so past
+    # 0.5 s it holds its last frame. Over the clip's span the two are the same motion (ratios 1); over the
+    # whole second the held reference would travel half as far, and the policy read twice its pace.
+    env = walk_env
+
+    def scripted(policy, env_, clips, times, steps, goal="task"):
+        eps = []
+        for _ in range(len(clips)):
+            k = torch.arange(steps + 1, dtype=torch.float64) * env.dt
+            walked = env.lib.sample(torch.zeros(steps + 1, dtype=torch.long), k)
+            held = env.lib.sample(torch.zeros(steps + 1, dtype=torch.long), k.clamp(max=0.5))
+            eps.append(Episode(policy=walked, reference=held, fallen=torch.zeros(steps + 1, dtype=torch.bool),
+                               task_rewards=torch.zeros(steps), amp_obs=torch.zeros(steps, env.amp_obs_dim),
+                               task_speed=torch.zeros(steps), target_speed=torch.zeros(steps), fps=1.0 / env.dt,
+                               character="humanoid", clip="walk", clip_id=0, start_time=0.0, clip_period=None,
+                               clip_duration=0.5))  # fmt: skip
+        return eps
+
+    monkeypatch.setattr(character_eval, "run_episodes", scripted)
+    ep = scripted(None, env, torch.zeros(1), torch.zeros(1), 30)[0]
+    assert env.dt == pytest.approx(1 / 30) and ep.clip_frames == 16  # frames at 0, 1/30, ..., 15/30 = 0.5 s
+    assert ep.within_clip()[1].root_pos.shape[0] == 16
+    looped = dataclasses.replace(ep, clip_period=1.2)
+    assert looped.clip_frames == 31  # a looping clip goes on: every frame
+    out = evaluate_character(None, env, EvalConfig(seconds=1.0, phases=1, rsi=0, style=False, classifier=False))
+    assert out["speed_ratio"] == pytest.approx(1.0, abs=1e-9) and out["pose_error_dtw"] == pytest.approx(0.0)
+    assert out["cadence_ratio"] == pytest.approx(1.0) or math.isnan(out["cadence_ratio"])

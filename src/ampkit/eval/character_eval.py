@@ -281,7 +281,8 @@ def evaluate_character(policy: ActorCritic, env: CharacterEnv, cfg: EvalConfig |
         cfg: the evaluation settings.
 
     Returns:
-        Means over episodes of :func:`motion_report`'s numbers with ``*_std`` spreads beside them,
+        Means over episodes of :func:`motion_report`'s numbers (where a clip does not loop, over the frames up to
+        its end: :attr:`~ampkit.eval.episodes.Episode.clip_frames`) with ``*_std`` spreads beside them,
         ``task_speed_ratio`` (task envs: mean speed along the commanded direction over the mean
         target speed), ``fall_rate`` (fraction of episodes with a fall), ``fell_from_clip_start``, ``episodes``,
         ``per_clip`` (the same per clip, multi-clip runs), the style numbers of :func:`style_report`,
@@ -293,7 +294,7 @@ def evaluate_character(policy: ActorCritic, env: CharacterEnv, cfg: EvalConfig |
     steps = max(1, round(cfg.seconds / env.dt))
     episodes = run_episodes(policy, env, clips, times, steps, cfg.goal)
     feet = FootGeometry.from_model(env.sim.model, env.spec)
-    reports = [motion_report(ep.policy, ep.reference, env.spec, env.dt, feet) for ep in episodes]
+    reports = [motion_report(*ep.within_clip(), env.spec, env.dt, feet) for ep in episodes]  # a clip's span
     fell = [float(ep.fell) for ep in episodes]
     out: dict[str, Any] = _mean_std(reports)
     out["fall_rate"] = float(np.mean(fell))

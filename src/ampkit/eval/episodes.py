@@ -8,6 +8,7 @@ over the same times. All episodes of one evaluation run side by side in one envi
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +53,25 @@ class Episode:
     """Clip phase (s) the episode starts from."""
     clip_period: float | None
     """Cycle of the reference clip (s), or None where it does not loop."""
+    clip_duration: float = math.inf
+    """Length of the reference clip (s); past its end a clip that does not loop holds its last frame."""
+
+    @property
+    def clip_frames(self) -> int:
+        """Frames with a reference to follow: all ``T`` for a looping clip, else those at or before the clip's end.
+
+        Where a clip that does not loop ends first, its held last frame would make it stand for the rest of the
+        episode (a 2 s clip's travel over a 10 s episode: a fifth of its speed). At least 2.
+        """
+        t = int(self.policy.root_pos.shape[0])
+        if self.clip_period is not None or not math.isfinite(self.clip_duration):
+            return t
+        return max(2, min(t, math.floor((self.clip_duration - self.start_time) * self.fps + 1e-6) + 1))
+
+    def within_clip(self) -> tuple[BodyState, BodyState]:
+        """``(policy, reference)`` over the first :attr:`clip_frames` frames."""
+        n = slice(0, self.clip_frames)
+        return self.policy.index(n), self.reference.index(n)
 
     @property
     def fell(self) -> bool:
@@ -189,6 +209,7 @@ def run_episodes(
             clip_id=int(clips[i]),
             start_time=float(times[i]),
             clip_period=periods[int(clips[i])],
+            clip_duration=float(lib.clip_duration[int(clips[i])]),
         )  # fmt: skip
         for i in range(e)
     ]
