@@ -333,7 +333,8 @@ class CharacterMultiStyleEnv(CharacterEnv):
         if self.style_speeds is not None and self.cfg.task.name == "heading":  # the new target speed in the obs
             obs[ids, self.frame_dim + 2] = self.task.target_speed[ids]
         if self.style_angles is not None and self.cfg.task.name == "heading":
-            # into a style with its own goal_angle: a heading within its range now, not the last style's goal
+            # into a style with an angle range (its own goal_angle, or the task's where some style sets its own; a
+            # redraw that lands on the same style too): a heading within that range now, not the last style's goal
             assert self.task.angle_ranged is not None
             sub = ids[self.task.angle_ranged[ids]]
             facing = self.heading(self.state)[sub]
