@@ -16,9 +16,11 @@ class StandingRecorder:
 
     def __init__(self, env):
         self.env, self.com, self.dirs, self.speeds, self.commands, self.facing = env, [], [], [], [], None
+        self.deterministic = []
 
     def act(self, obs, deterministic=True):
         env = self.env
+        self.deterministic.append(deterministic)
         if self.facing is None:
             self.facing = env.heading(env.state).double()
             self.starts = (env.clip_ids.clone(), env.start_time.clone())
@@ -62,7 +64,8 @@ def test_a_style_with_clips_starts_its_held_goals_on_its_own_clips():
     own = torch.nonzero(env.style_weights[trot] > 0).squeeze(-1).tolist()
     assert len(own) == 1 and env.lib.num_clips == 2  # trot starts on its one clip in training
     rec = StandingRecorder(env)
-    held_goal_speeds(rec, env, trot, (0.4, 0.8), seconds=0.2, settle_seconds=0.1)
+    held_goal_speeds(rec, env, trot, (0.4, 0.8), seconds=0.2, settle_seconds=0.1, deterministic=False)
+    assert rec.deterministic == [False] * 6  # sampled actions where asked (benchmarks/held_pace.py)
     clips, times = rec.starts
     assert clips.tolist() == own * 6  # not the pace clip, which a trot episode never starts on
     torch.testing.assert_close(times, env.lib.clip_duration[clips].double() * torch.arange(6).double() / 6)

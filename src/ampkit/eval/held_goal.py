@@ -66,9 +66,15 @@ def held_goal_summary(
 
 @torch.no_grad()
 def held_goal_speeds(
-    policy: Any, env: Any, style: int, speeds: Sequence[float], seconds: float = 6.0, settle_seconds: float = 2.0
+    policy: Any,
+    env: Any,
+    style: int,
+    speeds: Sequence[float],
+    seconds: float = 6.0,
+    settle_seconds: float = 2.0,
+    deterministic: bool = True,
 ) -> dict[str, Any]:
-    """Run the deterministic policy under command ``style`` with a held goal straight ahead of each start.
+    """Run the (deterministic) policy under command ``style`` with a held goal straight ahead of each start.
 
     Args:
         policy: an actor-critic with ``act(obs, deterministic=True)``.
@@ -83,6 +89,7 @@ def held_goal_speeds(
         speeds: target speeds (m/s, > 0).
         seconds: episode length.
         settle_seconds: left out of the measure at the start (time to turn and speed up).
+        deterministic: the policy's mean action (as every evaluation here); False: sampled as in training.
 
     Returns:
         :func:`held_goal_summary` of the episodes.
@@ -106,7 +113,7 @@ def held_goal_speeds(
     velocity = []
     fallen = torch.zeros(n, dtype=torch.bool)
     for _ in range(steps):
-        obs, _, dones, extras = env.step(policy.act(obs, deterministic=True)[0])
+        obs, _, dones, extras = env.step(policy.act(obs, deterministic=deterministic)[0])
         velocity.append(extras["com_vel"][:, :2].double())
         fallen |= extras["fallen"] | dones
     env.force_style(None)
