@@ -138,6 +138,7 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
     nan = float("nan")
     # a data-free style has no clip to be asked for: its counterpart is a goal held straight ahead of the start
     held = held_goals(policy, cfg, seed)
+    sampled = held_goals(policy, cfg, seed, deterministic=False)  # as in training: the mean action may differ
     for s in range(env.num_styles):
         clips = (env.clip_style == s).nonzero()  # the style's first clip (a reset there commands its style)
         env.force_style(s)
@@ -148,7 +149,9 @@ def evaluate(trainer: Trainer, seed: int, envs: int, steps: int) -> dict[str, An
                 "foot_cadence_ratio_max", "fall_rate")  # fmt: skip
         forced = {**rsi_falls(ev, env.num_envs, steps, env.dt),
                   "task_speed_ratio": ev.get("task/speed_along", nan) / ev.get("task/target_speed", nan)}  # fmt: skip
-        per_style.append({**{k: own.get(k, nan) for k in keys}, **forced, **held[s], "rsi": ev})
+        per_style.append({**{k: own.get(k, nan) for k in keys}, **forced, **held[s], "rsi": ev,
+                          "held_sampled_ratio_by_speed": sampled[s]["held_speed_ratio_by_speed"],
+                          "held_sampled_fall_rate": sampled[s]["held_fall_rate"]})  # fmt: skip
     env.force_style(None)
     out["per_style"] = per_style
     out.update(switch_latencies(policy, env))  # 2 s under one style, then 3 s after a switch, per ordered pair
@@ -351,6 +354,16 @@ def held_lines(ev: dict[str, Any]) -> list[str]:
         ratios = " / ".join(f"{v:.3f}" for v in r["held_speed_ratio_by_speed"])
         lines.append(f"| {n} | {speeds} | {ratios} | {r['held_speed_ratio']:.3f} ± {r['held_speed_ratio_std']:.3f} | "
                      f"{r['held_direction_error_deg']:.0f} | {r['held_fall_rate']:.2f} |")  # fmt: skip
+    if all("held_sampled_ratio_by_speed" in r for r in rows):  # evaluations since 2026-12-25
+        lines += [
+            "\nThe same episodes with the policy's sampled actions, as in training (every other number here is the "
+            "mean action's):\n",
+            "| style | speed ratio per target, sampled | falls |",
+            "|---|---|---:|",
+        ]
+        for n, r in zip(ev["style_names"], rows, strict=True):
+            ratios = " / ".join(f"{v:.3f}" for v in r["held_sampled_ratio_by_speed"])
+            lines.append(f"| {n} | {ratios} | {r['held_sampled_fall_rate']:.2f} |")
     return lines
 
 

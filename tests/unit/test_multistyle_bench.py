@@ -142,6 +142,11 @@ def test_held_goals_ask_for_the_ends_and_middle_of_each_styles_speeds_and_get_th
     assert lines[-1] == "| free | 0.30 / 0.65 / 1.00 | 1.120 / 0.951 / 0.800 | 0.957 ± 0.160 | 12 | 0.00 |"
     assert "12 deterministic 6 s episodes per style" in lines[-4]
     assert lines[-5] == "| free | - | - | - | - | - | 0.00 | 0.79 | 0.857 |"  # the per-style table stays as it was
+    row |= {"held_sampled_ratio_by_speed": [1.05, 0.99, 0.93], "held_sampled_fall_rate": 0.25}
+    lines = bench.per_style_lines(ev, 16, 150)
+    assert lines[-4:] == ["\nThe same episodes with the policy's sampled actions, as in training (every other number "
+                          "here is the mean action's):\n", "| style | speed ratio per target, sampled | falls |",
+                          "|---|---|---:|", "| free | 1.050 / 0.990 / 0.930 | 0.25 |"]  # fmt: skip
 
 
 def test_rsi_falls_counts_the_falls_and_the_minutes_watched():

@@ -102,18 +102,25 @@ def held_speeds(cfg: TrainConfig, style: int) -> tuple[float, float, float]:
     return lo, (lo + hi) / 2, hi
 
 
-def held_goals(policy: ActorCritic, cfg: TrainConfig, seed: int = 0) -> list[dict[str, Any]]:
+def held_goals(
+    policy: ActorCritic, cfg: TrainConfig, seed: int = 0, deterministic: bool = True
+) -> list[dict[str, Any]]:
     """Per style of a multi-style heading run, :func:`ampkit.eval.held_goal.held_goal_speeds` at :func:`held_speeds`.
 
     :data:`HELD_ENVS` episodes of :data:`HELD_SECONDS` per style in an environment whose goals and commands hold
     (:func:`eval_env_for` with ``goal="clip"``); the data-free styles' counterpart of the clip episodes.
+    ``deterministic=False``: the policy's sampled actions, as in training (their draws seeded by ``seed``, torch's
+    global generator left as it was).
     """
     from ampkit.eval.held_goal import held_goal_speeds
 
     env: Any = eval_env_for(cfg, HELD_ENVS, HELD_SECONDS, seed, goal="clip")
-    return [
-        held_goal_speeds(policy, env, s, held_speeds(cfg, s), HELD_SECONDS, HELD_SETTLE) for s in range(env.num_styles)
-    ]
+    with torch.random.fork_rng():
+        torch.manual_seed(seed)
+        return [
+            held_goal_speeds(policy, env, s, held_speeds(cfg, s), HELD_SECONDS, HELD_SETTLE, deterministic)
+            for s in range(env.num_styles)
+        ]
 
 
 def training_eval(policy: ActorCritic, cfg: TrainConfig, env: CharacterEnv | None) -> tuple[dict[str, float], Any]:
