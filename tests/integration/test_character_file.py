@@ -86,7 +86,7 @@ def test_get_character_registers_the_file_once_and_reads_an_edit(a1_file):
          r"pd_gains.FR_hip_joint.kp = 'x': give a finite number"),
         (lambda t: "scale = " + "9" * 400 + "\n" + t, r"scale = 9999.*\.\.\.: give a finite number"),
         (lambda t: t.replace('urdf = "a1.urdf"', 'urdf = "gone.urdf"'),
-         r"urdf = 'gone.urdf' \(relative to .*robot\): .*not found"),
+         r"urdf = 'gone.urdf': no file at .*robot/gone.urdf \(a relative path starts at the folder of this file"),
     ],
 )  # fmt: skip
 def test_a_broken_field_is_named_with_the_file(a1_file, edit, message):

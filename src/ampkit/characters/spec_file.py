@@ -89,6 +89,9 @@ def read_character_file(path: str | Path) -> CharacterSpec:
                           'folders); give one, e.g. name = "my_robot"')  # fmt: skip
     urdf = Path(_text(data["urdf"], "urdf", where, "my_robot.urdf")).expanduser()
     kw["urdf"] = str(urdf if urdf.is_absolute() else p.parent / urdf)
+    if not Path(kw["urdf"]).is_file():
+        raise ConfigError(f"{where}: urdf = {data['urdf']!r}: no file at {kw['urdf']} (a relative path starts at the "
+                          "folder of this file)")  # fmt: skip
     kw["scale"] = _number(data.get("scale", 1.0), "scale", where)
     for key in _NAMES:
         if key in data:
@@ -113,7 +116,7 @@ def read_character_file(path: str | Path) -> CharacterSpec:
         try:
             dof = spec.skeleton().dof_joint_names
         except Exception as e:  # noqa: BLE001 - the URDF reader's own error, with this file's name in front
-            raise ConfigError(f"{where}: urdf = {data['urdf']!r} (relative to {p.parent}): {e}") from None
+            raise ConfigError(f"{where}: urdf = {data['urdf']!r}: {e}") from None
     joints = spec.clip_joints if "clip_joints" in kw else dof
     n = len(joints)
     return dataclasses.replace(
