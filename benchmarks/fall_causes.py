@@ -120,8 +120,8 @@ def turn_degrees(before: torch.Tensor, after: torch.Tensor) -> torch.Tensor:
 
 
 @torch.no_grad()
-def watch(policy: Any, env: Any, steps: int) -> dict[str, Any]:
-    """``steps`` deterministic control steps of ``env`` (resets as in training).
+def watch(policy: Any, env: Any, steps: int, deterministic: bool = True) -> dict[str, Any]:
+    """``steps`` control steps of ``env`` (resets as in training), the mean action or (``deterministic=False``) sampled.
 
     Returns ``[T, N]`` arrays ``since`` (steps since the last goal change), ``fell``, ``age`` and
     ``heading_error`` (degrees between the facing and the goal's direction), and a record per fall (its
@@ -137,7 +137,7 @@ def watch(policy: Any, env: Any, steps: int) -> dict[str, Any]:
     all_since, all_fell, all_age, all_err, falls = [], [], [], [], []
     age = torch.zeros(n)
     for _ in range(steps):
-        obs, _, done, extras = env.step(policy.act(obs, deterministic=True)[0])
+        obs, _, done, extras = env.step(policy.act(obs, deterministic=deterministic)[0])
         # a finished episode's reset draws its successor's first goal: not a change within the episode that ended
         changed = ((env.task.target_dir - direction).norm(dim=-1) > 1e-6) & ~done
         turn = torch.where(changed, turn_degrees(direction, env.task.target_dir), turn)
@@ -206,7 +206,9 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="override a field of the run's config for this evaluation only (repeatable), e.g. "
                          "env_config.styles.jump.goal_angle=none for goals over the whole circle")  # fmt: skip
+    ap.add_argument("--sampled", action="store_true", help="sample the policy's actions as in training (default: mean)")
     args = ap.parse_args()
+    torch.manual_seed(args.seed)  # the sampled actions' draws
     before, policy, env = open_run(args.run_dir, args.envs, args.seed, args.set)
     if getattr(env.task.cfg, "name", None) != "heading":
         raise SystemExit(f"{args.run_dir}: task {env.task.cfg.name!r} has no headings that change; use a heading run")
@@ -223,7 +225,7 @@ def main() -> None:
             continue
         if hasattr(env, "force_style"):
             env.force_style(s)
-        w = watch(policy, env, args.steps)
+        w = watch(policy, env, args.steps, deterministic=not args.sampled)
         r = split_rates(w["since"], w["fell"], window, env.dt)
         near = [f for f in w["falls"] if f["since_change_s"] < window * env.dt]
         turns = [abs(f["turn_deg"]) for f in near]
@@ -258,7 +260,8 @@ def main() -> None:
         f"Command: `{command_line()}`  ",
         f"Machine: {lscpu_model()}; `uptime` before: {before}; after: {uptime()}  ",
         f"{args.envs} envs x {args.steps} control steps per commanded style "
-        f"({args.envs * args.steps * env.dt / 60:.1f} env-minutes), deterministic actions, early termination "
+        f"({args.envs * args.steps * env.dt / 60:.1f} env-minutes), "
+        f"{'sampled actions (as in training)' if args.sampled else 'deterministic actions'}, early termination "
         f"and RSI probability as in training, starts uniform over each clip (adaptive starts off), goals drawn and "
         f"changed as in training (on average every "
         f"{env.task.cfg.change_seconds:g} s){changed}. Near: within {window * env.dt:.2f} s after a goal change.",
