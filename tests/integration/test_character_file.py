@@ -13,7 +13,7 @@ import os
 import pytest
 
 from ampkit.characters import A1, CHARACTERS, FILES, get_character
-from ampkit.characters.spec_file import read_character_file
+from ampkit.characters.spec_file import file_path, read_character_file
 from ampkit.cli import main
 from ampkit.errors import ConfigError
 
@@ -124,6 +124,10 @@ def test_one_file_by_two_paths_is_one_robot(tmp_path, a1_file, monkeypatch):
     (tmp_path / "a1.urdf").symlink_to(A1.urdf_path)
     assert get_character(str(tmp_path / "link.toml")).urdf == str(tmp_path / "a1.urdf")
     assert FILES["my_a1"] == str(tmp_path / "link.toml")
+    (tmp_path / "deep" / "inner").mkdir(parents=True)
+    (tmp_path / "deep" / "mine.toml").symlink_to(a1_file)
+    (tmp_path / "to_inner").symlink_to(tmp_path / "deep" / "inner")  # to_inner/.. is deep, as the system reads it
+    assert file_path(tmp_path / "to_inner" / ".." / "mine.toml") == str(tmp_path / "deep" / "mine.toml")
 
 
 def test_a_name_is_one_robot(tmp_path, a1_file):

@@ -166,14 +166,15 @@ def test_a_clip_that_does_not_loop_is_judged_over_its_own_span(walk_env, monkeyp
 
     def scripted(policy, env_, clips, times, steps, goal="task"):
         eps = []
-        for _ in range(len(clips)):
-            k = torch.arange(steps + 1, dtype=torch.float64) * env.dt
+        for i in range(len(clips)):
+            start = 0.0 if i == 0 else 0.49  # the second: 0.01 s before the clip's end, one frame within it
+            k = start + torch.arange(steps + 1, dtype=torch.float64) * env.dt
             walked = env.lib.sample(torch.zeros(steps + 1, dtype=torch.long), k)
             held = env.lib.sample(torch.zeros(steps + 1, dtype=torch.long), k.clamp(max=0.5))
             eps.append(Episode(policy=walked, reference=held, fallen=torch.zeros(steps + 1, dtype=torch.bool),
                                task_rewards=torch.zeros(steps), amp_obs=torch.zeros(steps, env.amp_obs_dim),
                                task_speed=torch.zeros(steps), target_speed=torch.zeros(steps), fps=1.0 / env.dt,
-                               character="humanoid", clip="walk", clip_id=0, start_time=0.0, clip_period=None,
+                               character="humanoid", clip="walk", clip_id=0, start_time=start, clip_period=None,
                                clip_duration=0.5))  # fmt: skip
         return eps
 
@@ -183,6 +184,10 @@ def test_a_clip_that_does_not_loop_is_judged_over_its_own_span(walk_env, monkeyp
     assert ep.within_clip()[1].root_pos.shape[0] == 16
     looped = dataclasses.replace(ep, clip_period=1.2)
     assert looped.clip_frames == 31  # a looping clip goes on: every frame
-    out = evaluate_character(None, env, EvalConfig(seconds=1.0, phases=1, rsi=0, style=False, classifier=False))
+    late = scripted(None, env, torch.zeros(2), torch.zeros(2), 30)[1]
+    assert late.clip_frames == 1 and late.within_clip()[0].root_pos.shape[0] == 4  # 0.49 s: its next frame is past
+    # two episodes: the late one's frames would read several times the pace (the reference moves 0.01 s); left out
+    out = evaluate_character(None, env, EvalConfig(seconds=1.0, phases=2, rsi=0, style=False, classifier=False))
+    assert out["episodes"] == 2
     assert out["speed_ratio"] == pytest.approx(1.0, abs=1e-9) and out["pose_error_dtw"] == pytest.approx(0.0)
     assert out["cadence_ratio"] == pytest.approx(1.0) or math.isnan(out["cadence_ratio"])

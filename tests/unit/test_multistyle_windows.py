@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import torch
 
 from ampkit.envs.toy_multistyle import ToyMultiStyleConfig, ToyMultiStyleEnv
@@ -59,3 +61,10 @@ def test_windows_after_a_reset_are_left_out():
     assert all(n < 8 * 12 for n in out["style_windows"])  # fewer than the windows stepped
     one = Recorded(ToyMultiStyleEnv(8, 0, ToyMultiStyleConfig(base=ToyStyleConfig(max_episode_length=4, history=1))))
     assert multi_style_metrics(Still(one.action_dim), one, steps=12, reference_windows=200)["style_windows"] == [96, 96]
+
+
+def test_a_command_that_leaves_no_window_has_no_distance_and_no_accuracy():
+    env = ToyMultiStyleEnv(4, 0, ToyMultiStyleConfig(base=ToyStyleConfig(history=2)))
+    out = multi_style_metrics(Still(env.action_dim), env, steps=1, reference_windows=200)  # 1 step: no whole window
+    assert out["style_windows"] == [0, 0] and math.isnan(out["style_accuracy"])
+    assert all(math.isnan(d) for row in out["style_distance_matrix"] for d in row)

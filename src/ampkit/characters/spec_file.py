@@ -51,11 +51,13 @@ def is_character_file(name: str) -> bool:
 
 
 def file_path(name: str | Path) -> str:
-    """A spec file's path as a run's config and a clip keep it: absolute, ``~`` expanded, ``..`` collapsed.
+    """A spec file's path as a run's config and a clip keep it: absolute, ``~`` expanded, its folder resolved.
 
-    Not :func:`os.path.realpath`: a linked file's ``urdf`` is relative to the link's folder.
+    The folder as :func:`os.path.realpath` resolves it (``links/../x.toml`` is the file the system opens), the
+    file itself not: a linked file's ``urdf`` is relative to the link's folder.
     """
-    return os.path.normpath(Path(name).expanduser().absolute())
+    p = Path(name).expanduser().absolute()
+    return str(Path(os.path.realpath(p.parent)) / p.name)
 
 
 def read_character_file(path: str | Path) -> CharacterSpec:

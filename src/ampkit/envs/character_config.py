@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from ampkit.envs.adaptive_starts import AdaptiveStartConfig
 from ampkit.envs.randomization import DomainRandomizationConfig
@@ -11,6 +12,15 @@ from ampkit.envs.tasks import TaskConfig
 from ampkit.errors import ConfigError
 
 _NO_TERMINATION_WORDS = ("roll", "getup", "get_up", "crawl")
+
+
+def falls_end_episodes(clip: str) -> bool:
+    """The default early-termination switch of a clip: off where its name says it lies on the floor by design.
+
+    The words are roll, getup, get_up and crawl, in the file's stem only: a folder named ``controller`` is no roll.
+    """
+    name = Path(str(clip)).stem.lower()
+    return not any(w in name for w in _NO_TERMINATION_WORDS)
 
 
 @dataclass(frozen=True)
@@ -105,4 +115,4 @@ class CharacterEnvConfig:
         """The per-clip early-termination switches, defaults resolved."""
         if self.early_termination is not None:
             return self.early_termination
-        return tuple(not any(w in str(c).lower() for w in _NO_TERMINATION_WORDS) for c in self.clips)
+        return tuple(falls_end_episodes(c) for c in self.clips)

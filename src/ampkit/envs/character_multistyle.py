@@ -28,7 +28,7 @@ from typing import ClassVar
 
 import torch
 
-from ampkit.envs.character_config import _NO_TERMINATION_WORDS, CharacterEnvConfig
+from ampkit.envs.character_config import CharacterEnvConfig, falls_end_episodes
 from ampkit.envs.character_env import CharacterEnv
 from ampkit.envs.randomization import Range
 from ampkit.envs.style_command import StyleCommand
@@ -109,7 +109,7 @@ def _style_flags(styles: tuple[CharacterStyle, ...]) -> dict[str, bool]:
     for s in styles:
         for c in s.clips:
             f = s.early_termination
-            f = not any(w in str(c).lower() for w in _NO_TERMINATION_WORDS) if f is None else f
+            f = falls_end_episodes(c) if f is None else f
             if flags.setdefault(c, f) != f:
                 raise ConfigError(f"clip {c!r} is in two styles with different early_termination; make them agree")
     return flags

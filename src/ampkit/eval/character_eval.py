@@ -22,7 +22,7 @@ from ampkit.envs.character_env import CharacterEnv
 from ampkit.errors import ConfigError
 from ampkit.eval import motion_metrics as M
 from ampkit.eval.anchor import facing_yaw
-from ampkit.eval.episodes import Episode, pose_error, run_episodes, start_times
+from ampkit.eval.episodes import MIN_FRAMES, Episode, pose_error, run_episodes, start_times
 from ampkit.eval.metrics import STD_FLOOR, classifier_auc, style_distance, style_distance_by_group, style_distance_floor
 from ampkit.features import amp_feature_groups
 from ampkit.rl.policy import ActorCritic
@@ -294,7 +294,10 @@ def evaluate_character(policy: ActorCritic, env: CharacterEnv, cfg: EvalConfig |
     steps = max(1, round(cfg.seconds / env.dt))
     episodes = run_episodes(policy, env, clips, times, steps, cfg.goal)
     feet = FootGeometry.from_model(env.sim.model, env.spec)
-    reports = [motion_report(*ep.within_clip(), env.spec, env.dt, feet) for ep in episodes]  # a clip's span
+    reports = []
+    for ep in episodes:  # over each clip's span; a start in the last frames of a clip that does not loop: nan
+        r = motion_report(*ep.within_clip(), env.spec, env.dt, feet)
+        reports.append(r if ep.clip_frames >= MIN_FRAMES else dict.fromkeys(r, float("nan")))
     fell = [float(ep.fell) for ep in episodes]
     out: dict[str, Any] = _mean_std(reports)
     out["fall_rate"] = float(np.mean(fell))

@@ -22,6 +22,9 @@ from ampkit.motion.library import MotionLibrary
 from ampkit.rl.policy import ActorCritic
 from ampkit.state import BodyState
 
+#: Fewest frames a motion is judged on (jerk takes the third difference of positions).
+MIN_FRAMES = 4
+
 
 @dataclass
 class Episode:
@@ -61,16 +64,20 @@ class Episode:
         """Frames with a reference to follow: all ``T`` for a looping clip, else those at or before the clip's end.
 
         Where a clip that does not loop ends first, its held last frame would make it stand for the rest of the
-        episode (a 2 s clip's travel over a 10 s episode: a fifth of its speed). At least 2.
+        episode (a 2 s clip's travel over a 10 s episode: a fifth of its speed). At least 1 (the start).
         """
         t = int(self.policy.root_pos.shape[0])
         if self.clip_period is not None or not math.isfinite(self.clip_duration):
             return t
-        return max(2, min(t, math.floor((self.clip_duration - self.start_time) * self.fps + 1e-6) + 1))
+        return max(1, min(t, math.floor((self.clip_duration - self.start_time) * self.fps + 1e-6) + 1))
 
     def within_clip(self) -> tuple[BodyState, BodyState]:
-        """``(policy, reference)`` over the first :attr:`clip_frames` frames."""
-        n = slice(0, self.clip_frames)
+        """``(policy, reference)`` over the first :attr:`clip_frames` frames.
+
+        At least :data:`MIN_FRAMES` (the motion numbers need them; ``evaluate_character`` leaves an episode with
+        fewer within its clip out).
+        """
+        n = slice(0, max(MIN_FRAMES, self.clip_frames))
         return self.policy.index(n), self.reference.index(n)
 
     @property

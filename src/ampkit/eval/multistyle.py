@@ -42,7 +42,8 @@ def multi_style_metrics(
         for data-free ``j``), ``style_distance_std_floor`` (the floor used), for a character
         ``style_distance_groups_by_command`` (``[S]``: per feature group, the distance of command ``i``'s
         motion to its own style's reference; ``None`` for a data-free style), and
-        ``style_accuracy`` (mean of the confusion diagonal over styles with data), ``style_windows`` (``[S]``
+        ``style_accuracy`` (mean of the confusion diagonal over styles with data and windows; distances are nan
+        for a command that left fewer than 2 windows), ``style_windows`` (``[S]``
         windows judged per command: those of ``history`` policy frames; a reset refills the history from the
         reference, and a window holding such a frame would read as the commanded style).
     """
@@ -52,7 +53,11 @@ def multi_style_metrics(
     refs: dict[int, torch.Tensor] = env.sample_reference_amp_obs_styles(reference_windows)
     clf = fit_style_classifier(refs) if len(refs) >= 2 else None
     history = int(getattr(env.cfg, "history", 1))
-    commanded, recognised, dist, by_group, counts = [], [], [], [], []
+    commanded: list[torch.Tensor] = []
+    recognised: list[torch.Tensor] = []
+    dist: list[list[float | None]] = []
+    by_group: list[dict[str, float] | None] = []
+    counts: list[int] = []
     for s in range(env.num_styles):
         env.force_style(s)
         obs = env.reset()
@@ -67,6 +72,10 @@ def multi_style_metrics(
             fresh[dones.bool()] = 0
         w = torch.cat(windows)
         counts.append(int(w.shape[0]))
+        if w.shape[0] < 2:  # every episode ended within a window's length: nothing to fit a distance to
+            dist.append([math.nan if j in refs else None for j in range(env.num_styles)])
+            by_group.append(None)
+            continue
         dist.append([style_distance(w, refs[j], floor=floor) if j in refs else None for j in range(env.num_styles)])
         if groups is not None:
             by_group.append(style_distance_by_group(w, refs[s], groups, floor=floor) if s in refs else None)
@@ -81,9 +90,11 @@ def multi_style_metrics(
     if groups is not None:
         out["style_distance_groups_by_command"] = by_group
     if clf is not None:
-        m = confusion_matrix(torch.cat(commanded), torch.cat(recognised), env.num_styles)
+        none = torch.zeros(0, dtype=torch.int64)  # no command left a window: every row is empty (zeros)
+        m = confusion_matrix(torch.cat([none, *commanded]), torch.cat([none, *recognised]), env.num_styles)
         out["style_confusion"] = m.tolist()
-        out["style_accuracy"] = float(torch.stack([m[s, s] for s in refs]).mean())
+        judged = [s for s in refs if counts[s] >= 2]  # a command with (almost) no windows has no row to read
+        out["style_accuracy"] = float(torch.stack([m[s, s] for s in judged]).mean()) if judged else math.nan
     return out
 
 

@@ -279,9 +279,9 @@ def absolute_paths(extra: dict[str, Any]) -> dict[str, Any]:
     robot = out.get("env_config.character")
     if isinstance(robot, str) and is_character_file(robot):
         out["env_config.character"] = file_path(robot)
-    for key in ("clips", "env_config.clips"):
-        if isinstance(out.get(key), tuple):
-            out[key] = tuple(file_path(c) if os.path.isfile(c) else c for c in out[key])
+    for key, value in extra.items():  # clips, env_config.clips, env_config.styles.NAME.clips
+        if (key == "clips" or key.endswith(".clips")) and isinstance(value, tuple):
+            out[key] = tuple(file_path(c) if isinstance(c, str) and os.path.isfile(c) else c for c in value)
     return out
 
 
