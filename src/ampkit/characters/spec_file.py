@@ -83,8 +83,7 @@ def read_character_file(path: str | Path) -> CharacterSpec:
     for key in ("urdf", "root_link", "key_bodies", "foot_bodies", "pd_gains"):
         if key not in data:
             raise ConfigError(f"{where}: needs {key!r} (see ampkit.characters.spec_file for an example)")
-    named = "name" if "name" in data else "name (the file's stem)"
-    kw: dict[str, Any] = {"name": _text(data.get("name", p.stem), named, where, "my_robot")}
+    kw: dict[str, Any] = {"name": _text(data["name"], "name", where, "my_robot") if "name" in data else p.stem}
     if not is_valid_name(kw["name"]):
         field = "name" if "name" in data else f"the file's stem {p.stem!r}, its name where it has no name field"
         raise ConfigError(f'{where}: {field}: a name is letters, digits, "_" or "-" (it names clips and run '
@@ -151,7 +150,7 @@ def _gains(table: Any, dof: tuple[str, ...], where: str) -> tuple[JointPD, ...]:
 
 def _text(v: Any, field: str, where: str, example: str = "FR_toe") -> str:
     if not isinstance(v, str) or not v:
-        raise ConfigError(f'{where}: {field} = {v!r}: give a name in quotes, e.g. {field.split()[0]} = "{example}"')
+        raise ConfigError(f'{where}: {field} = {v!r}: give a name in quotes, e.g. {field} = "{example}"')
     return v
 
 
